@@ -1,0 +1,68 @@
+"""``gear-sim VERB ...``: one module per verb (as ros2cli's verbs).
+
+Each verb module defines ``DESCRIPTION``, ``add_arguments(parser)`` and
+``run(args) -> int``.  Errors of the user's making raise
+:class:`gear_sim.cli.common.UsageError` (exit status 2, message on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Mapping, Sequence
+
+#: verb -> module, imported only when used
+VERBS: dict[str, str] = {
+    "bifurcation": "gear_sim.cli.bifurcation",
+    "lyapunov": "gear_sim.cli.lyapunov",
+    "bands": "gear_sim.cli.bands",
+    "response": "gear_sim.cli.response",
+    "physical": "gear_sim.cli.physical",
+    "recover": "gear_sim.cli.recover",
+    "report": "gear_sim.cli.report",
+    "session": "gear_sim.cli.session",
+}
+
+
+def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequence[str] | None) -> int:
+    from gear_sim.cli.common import UsageError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    sub.required = True
+    modules = {}
+    # Build sub-parsers lazily: only import the verb that was asked for,
+    # but list every verb in --help.
+    wanted = next((a for a in argv if not a.startswith("-")), None)
+    for verb, modname in verbs.items():
+        if verb == wanted:
+            mod = importlib.import_module(modname)
+            modules[verb] = mod
+            p = sub.add_parser(verb, help=mod.DESCRIPTION, description=mod.DESCRIPTION)
+            mod.add_arguments(p)
+        else:
+            sub.add_parser(verb, help=f"(see '{prog} {verb} --help')", add_help=False)
+    args = parser.parse_args(argv)
+    mod = modules.get(args.verb)
+    if mod is None:  # e.g. 'gear-sim --x bifurcation'
+        mod = importlib.import_module(verbs[args.verb])
+        p = argparse.ArgumentParser(prog=f"{prog} {args.verb}", description=mod.DESCRIPTION)
+        mod.add_arguments(p)
+        args = p.parse_args(argv[argv.index(args.verb) + 1:])
+    try:
+        return int(mod.run(args) or 0)
+    except UsageError as exc:
+        print(f"{prog} {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog} {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return dispatch("gear-sim", VERBS, "Gear pair simulation, nonlinear-dynamics analysis and session tools.", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""Helpers shared by the command-line verbs: argument validators, output folders, progress."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from gear_sim.params import ParameterError
+
+
+class UsageError(Exception):
+    """An error in what the user asked for; the verb exits with status 2."""
+
+
+def positive_float(name: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not v > 0 or v != v or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        return v
+    return conv
+
+
+def positive_int(name: str, minimum: int = 1):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {v}")
+        return v
+    return conv
+
+
+def output_dir(path: str | os.PathLike) -> Path:
+    """Create the output folder (and parents) or raise UsageError naming it."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create output folder {str(p)!r}: {exc.strerror}") from None
+    if not os.access(p, os.W_OK):
+        raise UsageError(f"output folder {str(p)!r} is not writable")
+    return p
+
+
+def param_error_to_usage(exc: ParameterError) -> UsageError:
+    return UsageError(str(exc))
+
+
+class Progress:
+    """A one-line progress indicator on stderr: a bar on a terminal, periodic lines otherwise."""
+
+    def __init__(self, total: int, label: str, stream=None, every_s: float = 2.0) -> None:
+        self.total = max(int(total), 1)
+        self.label = label
+        self.done = 0
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.every_s = every_s
+        self.t0 = time.monotonic()
+        self._last = -1e9
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        now = time.monotonic()
+        if self.done >= self.total or now - self._last >= (0.1 if self.tty else self.every_s):
+            self._last = now
+            frac = self.done / self.total
+            el = now - self.t0
+            eta = el / frac - el if frac > 0 else float("nan")
+            if self.tty:
+                bar = "#" * int(30 * frac)
+                self.stream.write(f"\r{self.label} [{bar:<30}] {self.done}/{self.total} {el:5.1f}s eta {eta:5.1f}s")
+                if self.done >= self.total:
+                    self.stream.write("\n")
+            else:
+                self.stream.write(f"{self.label}: {self.done}/{self.total} ({100*frac:.0f}%) {el:.1f}s elapsed, eta {eta:.1f}s\n")
+            self.stream.flush()
+
+    def close(self) -> None:
+        if self.done < self.total and self.tty:
+            self.stream.write("\n")

@@ -1,0 +1,115 @@
+"""The dimensionless gear pair of SPEC §1 as compiled right-hand side and Jacobian.
+
+State x = (x1, x2) = (u, u'); time is dimensionless (τ = ω0 t, written t).
+Parameter tuple p = (xi, k1, fe, fav, omega) (see :meth:`GearParams.as_array`).
+Forcing channels (q0, q1) = (cos ωt, sin ωt); the control v enters as b0*v with b0 = 1::
+
+    x1' = x2
+    x2' = -2ξ x2 - (1 + k1 q0) f(x1) + fav + fe ω² q0 + v
+
+Every function here is a numba ``njit`` function and also callable from Python.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from gear_sim.params import GearParams
+from gear_sim.systems import ForcedSystem
+
+PARAM_NAMES = ("xi", "k1", "fe", "fav", "omega")
+
+
+@nb.njit(cache=True, inline="always")
+def backlash(u):
+    """Backlash function f(u): u-1 (u>1), 0 (|u|<=1), u+1 (u<-1). Branch-free."""
+    return max(u - 1.0, 0.0) + min(u + 1.0, 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def backlash_slope(u):
+    """df/du: 1 outside the backlash, 0 inside (at |u| = 1 the inner value 0 is used)."""
+    return 1.0 if (u > 1.0 or u < -1.0) else 0.0
+
+
+@nb.njit(cache=True)
+def gear_forcing(t, p):
+    """Forcing channels of the gear pair at time t: (cos ωt, sin ωt)."""
+    wt = p[4] * t
+    return math.cos(wt), math.sin(wt)
+
+
+@nb.njit(cache=True, inline="always")
+def gear_field(x1, x2, q0, q1, v, p):
+    """Right-hand side (x1', x2') of the gear pair with control v (b0 = 1)."""
+    return x2, (-2.0 * p[0] * x2 - (1.0 + p[1] * q0) * backlash(x1)
+                + p[3] + p[2] * p[4] * p[4] * q0 + v)
+
+
+@nb.njit(cache=True, inline="always")
+def gear_jacobian(x1, x2, q0, q1, v, p):
+    """Jacobian of :func:`gear_field` in (x1, x2): (j11, j12, j21, j22)."""
+    return 0.0, 1.0, -(1.0 + p[1] * q0) * backlash_slope(x1), -2.0 * p[0]
+
+
+@nb.njit(cache=True, inline="always")
+def gear_disturbance(x1, t, p):
+    """The lumped disturbance x3 = fe ω² cos ωt - k1 cos(ωt) f(x1) (SPEC §3)."""
+    c = math.cos(p[4] * t)
+    return p[2] * p[4] * p[4] * c - p[1] * c * backlash(x1)
+
+
+@nb.njit(cache=True)
+def gear_rk4_held(x1, x2, t, h, substeps, v, p):
+    """Advance the gear pair over [t, t+h) with v held constant, ``substeps`` RK4 steps.
+
+    Returns (x1, x2, t + h).  Forcing is evaluated exactly at each stage time.
+    """
+    dt = h / substeps
+    for k in range(substeps):
+        ts = t + k * dt
+        qa0, qa1 = gear_forcing(ts, p)
+        qb0, qb1 = gear_forcing(ts + 0.5 * dt, p)
+        qc0, qc1 = gear_forcing(ts + dt, p)
+        a1, a2 = gear_field(x1, x2, qa0, qa1, v, p)
+        b1, b2 = gear_field(x1 + 0.5 * dt * a1, x2 + 0.5 * dt * a2, qb0, qb1, v, p)
+        c1, c2 = gear_field(x1 + 0.5 * dt * b1, x2 + 0.5 * dt * b2, qb0, qb1, v, p)
+        d1, d2 = gear_field(x1 + dt * c1, x2 + dt * c2, qc0, qc1, v, p)
+        x1 = x1 + dt / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + dt / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    return x1, x2, t + h
+
+
+def param_tuple(params: GearParams) -> tuple[float, float, float, float, float]:
+    """The tuple p the compiled functions take."""
+    return (params.xi, params.k1, params.fe, params.fav, params.omega)
+
+
+def rhs(t: float, x: np.ndarray, params: GearParams, v: float = 0.0) -> np.ndarray:
+    """Right-hand side dx/dt at time t for state x (shape (2,)), in the scipy ``fun(t, y)`` layout."""
+    p = param_tuple(params)
+    q0, q1 = gear_forcing(t, p)
+    return np.array(gear_field(float(x[0]), float(x[1]), q0, q1, float(v), p))
+
+
+def jacobian(t: float, x: np.ndarray, params: GearParams, v: float = 0.0) -> np.ndarray:
+    """Jacobian d(rhs)/dx at time t, shape (2, 2)."""
+    p = param_tuple(params)
+    q0, q1 = gear_forcing(t, p)
+    return np.array(gear_jacobian(float(x[0]), float(x[1]), q0, q1, float(v), p)).reshape(2, 2)
+
+
+GEAR_PAIR = ForcedSystem(
+    name="gear_pair",
+    field=gear_field,
+    jacobian=gear_jacobian,
+    forcing=gear_forcing,
+    param_names=PARAM_NAMES,
+    defaults=(0.06, 0.06, 0.25, 0.2, 1.0),
+    frequency_param="omega",
+    jacobian_trace=lambda p: -2.0 * p[0],
+    description="gear pair with backlash, mesh stiffness and transmission error (SPEC §1)",
+)
+"""The gear pair as a :class:`ForcedSystem` for the analysis functions."""

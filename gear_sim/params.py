@@ -1,0 +1,194 @@
+"""Parameters of the gear pair model (SPEC §1) as validated value objects.
+
+Dimensionless model (paper eq. 4), time τ = ω0 t written t::
+
+    u'' + 2ξ u' + (1 + k1 cos ωt) f(u) = fav + fe ω² cos ωt
+
+:class:`GearParams` holds (ξ, k1, fe, fav, ω); :func:`from_physical` builds it
+from the dimensional quantities and returns ω0 and the time scale too.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+
+class ParameterError(ValueError):
+    """A parameter is out of its bound; the message names parameter, bound and value."""
+
+
+def check_finite(name: str, value: Any) -> float:
+    """Return ``value`` as float, or raise :class:`ParameterError` if it is not a finite real."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def check_range(name: str, value: Any, low: float | None = None, high: float | None = None,
+                low_open: bool = False, high_open: bool = False) -> float:
+    """Validate ``low (<|<=) value (<|<=) high``; the error names the parameter, bound and value."""
+    v = check_finite(name, value)
+    if low is not None and (v <= low if low_open else v < low):
+        op = ">" if low_open else ">="
+        raise ParameterError(f"{name} must be {op} {low:g}, got {v:g}")
+    if high is not None and (v >= high if high_open else v > high):
+        op = "<" if high_open else "<="
+        raise ParameterError(f"{name} must be {op} {high:g}, got {v:g}")
+    return v
+
+
+@dataclass(frozen=True)
+class GearParams:
+    """Dimensionless gear pair parameters (paper defaults).
+
+    Attributes
+    ----------
+    xi : damping ratio ξ, >= 0.
+    k1 : relative stiffness fluctuation k1/k0, 0 <= k1 < 1 (the stiffness stays positive).
+    fe : transmission error amplitude em/b, >= 0.
+    fav : mean load Fav/(b k0), finite.
+    omega : mesh frequency ω = ωh/ω0, > 0.
+    """
+
+    xi: float = 0.06
+    k1: float = 0.06
+    fe: float = 0.25
+    fav: float = 0.2
+    omega: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "xi", check_range("xi", self.xi, 0.0))
+        object.__setattr__(self, "k1", check_range("k1", self.k1, 0.0, 1.0, high_open=True))
+        object.__setattr__(self, "fe", check_range("fe", self.fe, 0.0))
+        object.__setattr__(self, "fav", check_finite("fav", self.fav))
+        object.__setattr__(self, "omega", check_range("omega", self.omega, 0.0, low_open=True))
+
+    @property
+    def period(self) -> float:
+        """Forcing period T = 2π/ω (dimensionless time)."""
+        return 2.0 * math.pi / self.omega
+
+    def with_(self, **changes: float) -> "GearParams":
+        """A copy with some fields changed (validated)."""
+        return replace(self, **changes)
+
+    def as_array(self) -> np.ndarray:
+        """Parameter vector ``[xi, k1, fe, fav, omega]`` used by the compiled kernels, shape (5,)."""
+        return np.array([self.xi, self.k1, self.fe, self.fav, self.omega], dtype=np.float64)
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "GearParams":
+        """Build from a mapping; unknown keys are an error that names them."""
+        known = {"xi", "k1", "fe", "fav", "omega"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(f"unknown gear parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class PhysicalGearParams:
+    """Dimensional gear pair quantities (SI units), paper eq. 1-3.
+
+    Ip, Ig [kg m²] inertias; Rp, Rg [m] base radii; k0 [N/m] mean mesh stiffness;
+    k1 [N/m] stiffness fluctuation amplitude; C [N s/m] mesh damping; b [m] half
+    backlash (2b total); em [m] transmission error amplitude; Tp, Tg [N m]
+    input and load torques; omega_h [rad/s] mesh frequency.
+    """
+
+    Ip: float
+    Ig: float
+    Rp: float
+    Rg: float
+    k0: float
+    k1: float
+    C: float
+    b: float
+    em: float
+    Tp: float
+    Tg: float
+    omega_h: float
+
+    def __post_init__(self) -> None:
+        for name in ("Ip", "Ig", "Rp", "Rg", "k0", "b", "omega_h"):
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, low_open=True))
+        for name in ("C", "em"):
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
+        k1 = check_range("k1", self.k1, 0.0)
+        if k1 >= self.k0:
+            raise ParameterError(f"k1 must be < k0 = {self.k0:g} (stiffness stays positive), got {k1:g}")
+        object.__setattr__(self, "k1", k1)
+        for name in ("Tp", "Tg"):
+            object.__setattr__(self, name, check_finite(name, getattr(self, name)))
+
+    @property
+    def equivalent_mass(self) -> float:
+        """me = Ip Ig / (Ip Rg² + Ig Rp²) [kg]."""
+        return self.Ip * self.Ig / (self.Ip * self.Rg ** 2 + self.Ig * self.Rp ** 2)
+
+    @property
+    def mean_force(self) -> float:
+        """Fav = me (Rp Tp / Ip + Rg Tg / Ig) [N]."""
+        return self.equivalent_mass * (self.Rp * self.Tp / self.Ip + self.Rg * self.Tg / self.Ig)
+
+
+@dataclass(frozen=True)
+class Nondimensionalisation:
+    """Result of :func:`from_physical`.
+
+    params : the dimensionless :class:`GearParams`.
+    omega0 : natural frequency sqrt(k0/me) [rad/s]; dimensionless time τ = ω0 t.
+    time_scale : 1/ω0 [s], the physical duration of one unit of τ.
+    length_scale : b [m]; u = x/b.
+    equivalent_mass : me [kg].
+    mean_force : Fav [N].
+    """
+
+    params: GearParams
+    omega0: float
+    time_scale: float
+    length_scale: float
+    equivalent_mass: float
+    mean_force: float = field(default=0.0)
+
+    def to_seconds(self, tau: float | np.ndarray) -> float | np.ndarray:
+        """Dimensionless time τ to seconds."""
+        return tau * self.time_scale
+
+    def to_metres(self, u: float | np.ndarray) -> float | np.ndarray:
+        """Dimensionless displacement u to metres along the line of action."""
+        return u * self.length_scale
+
+
+def from_physical(phys: PhysicalGearParams | None = None, **quantities: float) -> Nondimensionalisation:
+    """Dimensionless parameters, ω0 and the time scale from the physical quantities.
+
+    Either pass a :class:`PhysicalGearParams` or its fields as keywords.
+    ξ = C/(2 me ω0), k1 -> k1/k0, fe = em/b, fav = Fav/(b k0), ω = ωh/ω0.
+    """
+    if phys is None:
+        phys = PhysicalGearParams(**quantities)
+    elif quantities:
+        raise TypeError("pass either a PhysicalGearParams or keyword quantities, not both")
+    me = phys.equivalent_mass
+    omega0 = math.sqrt(phys.k0 / me)
+    fav_force = phys.mean_force
+    params = GearParams(
+        xi=phys.C / (2.0 * me * omega0),
+        k1=phys.k1 / phys.k0,
+        fe=phys.em / phys.b,
+        fav=fav_force / (phys.b * phys.k0),
+        omega=phys.omega_h / omega0,
+    )
+    return Nondimensionalisation(params=params, omega0=omega0, time_scale=1.0 / omega0,
+                                 length_scale=phys.b, equivalent_mass=me, mean_force=fav_force)
