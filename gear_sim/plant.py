@@ -37,10 +37,15 @@ class GearPlant:
     substeps : RK4 steps per sample, >= 1.
     x0 : initial state (u, u').
     t0 : initial time.
+    noise_std : standard deviation of the additive Gaussian measurement noise, >= 0.
+    noise_seed : seed of that noise; sample k's noise is the k-th draw of
+        ``numpy.random.default_rng(noise_seed).standard_normal()`` times noise_std.
+    actuator_limit : |v| is clamped to this before it is applied (inf: no limit), > 0.
     """
 
     def __init__(self, params: GearParams | None = None, h: float = 0.01, substeps: int = 10,
-                 x0: Sequence[float] = (1.2, 0.0), t0: float = 0.0) -> None:
+                 x0: Sequence[float] = (1.2, 0.0), t0: float = 0.0, noise_std: float = 0.0,
+                 noise_seed: int = 0, actuator_limit: float = float("inf")) -> None:
         self.params = params if params is not None else GearParams()
         self.h = check_range("h", h, 0.0, low_open=True)
         if int(substeps) != substeps or substeps < 1:
@@ -55,6 +60,26 @@ class GearPlant:
         self.k = 0
         self.v_applied = 0.0
         self._p = param_tuple(self.params)
+        self.noise_std = check_range("noise_std", noise_std, 0.0)
+        self.noise_seed = int(noise_seed)
+        self._rng = np.random.default_rng(self.noise_seed)
+        self._noise_k = -1
+        self._noise = 0.0
+        self.actuator_limit = self._check_limit(actuator_limit)
+        self.clamped_count = 0
+
+    @staticmethod
+    def _check_limit(limit: float) -> float:
+        try:
+            lim = float(limit)
+        except (TypeError, ValueError):
+            raise ParameterError(f"actuator_limit must be a number > 0 (inf for none), got {limit!r}") from None
+        if not lim > 0:
+            raise ParameterError(f"actuator_limit must be > 0 (inf for none), got {lim:g}")
+        return lim
+
+    def set_actuator_limit(self, limit: float) -> None:
+        self.actuator_limit = self._check_limit(limit)
 
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
@@ -62,8 +87,23 @@ class GearPlant:
         self._p = param_tuple(params)
 
     def measure(self) -> float:
-        """The measured displacement y_k = u(t_k) (noise-free)."""
-        return self.x1
+        """The measured displacement y_k = u(t_k) + noise_k (the same value if asked twice in a sample)."""
+        if self.noise_std == 0.0:
+            return self.x1
+        if self._noise_k != self.k:
+            self._noise = self.noise_std * float(self._rng.standard_normal())
+            self._noise_k = self.k
+        return self.x1 + self._noise
+
+    def clamp(self, v: float) -> float:
+        """v clamped to the actuator limit (counted in ``clamped_count`` when it bites)."""
+        if v > self.actuator_limit:
+            self.clamped_count += 1
+            return self.actuator_limit
+        if v < -self.actuator_limit:
+            self.clamped_count += 1
+            return -self.actuator_limit
+        return v
 
     def disturbance(self) -> float:
         """The lumped disturbance x3 at the current time and state."""
@@ -77,8 +117,8 @@ class GearPlant:
         return np.array([self.x1, self.x2])
 
     def step(self, v: float = 0.0) -> None:
-        """Hold v over [t_k, t_k + h) and integrate; afterwards t = t_{k+1}."""
-        v = float(v)
+        """Clamp v to the actuator limit, hold it over [t_k, t_k + h), integrate; then t = t_{k+1}."""
+        v = self.clamp(float(v))
         self.v_applied = v
         self.x1, self.x2, _ = gear_rk4_held(self.x1, self.x2, self.t, self.h, self.substeps, v, self._p)
         self.k += 1
