@@ -1,0 +1,47 @@
+"""Shared test fixtures.
+
+``ros_env``: an environment for child processes that start ROS 2 nodes, with
+DDS kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
+ROS_DOMAIN_ID of the test's own, so that tests never see each other's traffic.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+# Domain ids 1..200 are handed out in order, one per test that asks; a run
+# offsets them by its process id so that two runs at once rarely collide.
+_BASE = 1 + (os.getpid() % 4) * 50
+_ids = itertools.count(0)
+
+
+def next_domain_id() -> int:
+    return 1 + (_BASE - 1 + next(_ids)) % 200
+
+
+@pytest.fixture
+def ros_domain_id() -> int:
+    return next_domain_id()
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    # the source tree first, so that tests run what is checked out
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return env
+
+
+@pytest.fixture
+def python_exe() -> str:
+    return sys.executable
