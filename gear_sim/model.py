@@ -101,6 +101,20 @@ def jacobian(t: float, x: np.ndarray, params: GearParams, v: float = 0.0) -> np.
     return np.array(gear_jacobian(float(x[0]), float(x[1]), q0, q1, float(v), p)).reshape(2, 2)
 
 
+def contact_regime(extremes) -> str:
+    """Contact state of a steady motion from (min u, max u, min u', max u') over it.
+
+    'in mesh' (u > 1 throughout), 'single-sided impact' (the teeth separate,
+    u <= 1, but never hit the back side), 'double-sided impact' (u <= -1 too).
+    """
+    umin = float(extremes[0])
+    if umin > 1.0:
+        return "in mesh"
+    if umin > -1.0:
+        return "single-sided impact"
+    return "double-sided impact"
+
+
 GEAR_PAIR = ForcedSystem(
     name="gear_pair",
     field=gear_field,
@@ -111,5 +125,8 @@ GEAR_PAIR = ForcedSystem(
     frequency_param="omega",
     jacobian_trace=lambda p: -2.0 * p[0],
     description="gear pair with backlash, mesh stiffness and transmission error (SPEC §1)",
+    state_names=("u", "u'"),
+    default_x0=(1.2, 0.0),
+    regime=contact_regime,
 )
 """The gear pair as a :class:`ForcedSystem` for the analysis functions."""

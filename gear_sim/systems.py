@@ -38,10 +38,14 @@ class ForcedSystem:
     forcing: Any
     param_names: tuple[str, ...]
     defaults: tuple[float, ...]
+    # regime(extremes) -> label of the motion's regime (e.g. contact state) from
+    # (min x1, max x1, min x2, max x2) over the recorded window; optional
     frequency_param: str = "omega"
     jacobian_trace: Callable[[Sequence[float]], float] | None = None
     description: str = ""
     state_names: tuple[str, str] = ("u", "u'")
+    default_x0: tuple[float, float] = (0.0, 0.0)
+    regime: Callable[[Sequence[float]], str] | None = None
     extra: Mapping[str, Any] = dc_field(default_factory=dict)
 
     def __post_init__(self) -> None:
