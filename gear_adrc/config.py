@@ -1,0 +1,283 @@
+"""Validated configuration of the ADRC controller (SPEC §3), no ROS.
+
+:class:`ControllerConfig` carries every gain of the three observers the
+package offers and of their control laws, with the paper's values as
+defaults:
+
+``observer="han"``
+    the paper's model-assisted nonlinear ESO (eq. 10) with Han's ``fal``
+    and the active compensation ``v = -z3/b0``;
+``observer="linear"``
+    the same model-assisted ESO with linear error feedback tuned by one
+    observer bandwidth ``omega_o`` (Gao: β1 = 3ωo, β2 = 3ωo², β3 = ωo³),
+    same compensation law;
+``observer="plain"``
+    a nonlinear ESO without the plant model (z3 estimates the whole
+    right-hand side) and the usual ADRC PD law to ``setpoint``:
+    ``v = (kp (r - z1) - kd z2 - z3) / b0``.
+
+:data:`PARAMETERS` describes each field (type, default, range or choices,
+description) so that the controller node can declare ROS parameters with
+descriptors.  Bad values raise :class:`ConfigError` naming the parameter,
+the bound and the value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace as dc_replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from gear_sim.params import ParameterError
+
+INF = float("inf")
+
+OBSERVERS = ("han", "linear", "plain")
+
+
+class ConfigError(ParameterError):
+    """A controller parameter is invalid; the message names the parameter, the bound and the value.
+
+    Subclass of :class:`gear_sim.params.ParameterError`, hence of :class:`ValueError`.
+    """
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Description of one :class:`ControllerConfig` field, for ROS parameter descriptors.
+
+    Attributes
+    ----------
+    name : field name (also the ROS parameter name).
+    type : ``float``, ``int``, ``bool`` or ``str``.
+    default : the default value (may be ``inf`` for the optional limits).
+    min, max : numeric bounds, ``None`` when unbounded on that side.
+    min_inclusive, max_inclusive : whether the bound itself is allowed.
+        ROS ranges are always inclusive; exclusive bounds are enforced by
+        :meth:`ControllerConfig.from_mapping`.
+    choices : allowed values of a ``str`` field, else ``None``.
+    description : one line, with units.
+    """
+
+    name: str
+    type: type
+    default: Any
+    min: float | None = None
+    max: float | None = None
+    min_inclusive: bool = True
+    max_inclusive: bool = True
+    choices: tuple[str, ...] | None = None
+    description: str = ""
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("observer", str, "han", choices=OBSERVERS,
+              description="observer and law: 'han' (paper's model-assisted nonlinear ESO, v=-z3/b0), "
+                          "'linear' (model-assisted linear ESO, bandwidth omega_o, v=-z3/b0), "
+                          "'plain' (nonlinear ESO without plant model, PD law to setpoint)"),
+    ParamSpec("h", float, 0.01, 0.0, None, min_inclusive=False,
+              description="sample time of the observer (dimensionless time units); must equal the plant's sample time"),
+    ParamSpec("b0", float, 1.0, 0.0, None, min_inclusive=False,
+              description="input gain of the control v in the model (dimensionless); paper: 1"),
+    ParamSpec("alpha1", float, 0.5, 0.0, 1.0, min_inclusive=False,
+              description="fal exponent of the z2 correction (0 < alpha1 <= 1; 1 = linear)"),
+    ParamSpec("alpha2", float, 0.5, 0.0, 1.0, min_inclusive=False,
+              description="fal exponent of the z3 correction (0 < alpha2 <= 1; 1 = linear)"),
+    ParamSpec("delta1", float, 0.05, 0.0, None, min_inclusive=False,
+              description="fal linear zone half-width of the z2 correction (units of u)"),
+    ParamSpec("delta2", float, 0.25, 0.0, None, min_inclusive=False,
+              description="fal linear zone half-width of the z3 correction (units of u)"),
+    ParamSpec("beta1", float, 100.0, 0.0, None, min_inclusive=False,
+              description="observer gain on z1 (1/time); paper: 1/h; beta1*h must be <= 2"),
+    ParamSpec("beta2", float, 1200.0, 0.0, None, min_inclusive=False,
+              description="observer gain on z2 (1/time^2)"),
+    ParamSpec("beta3", float, 5e4, 0.0, None, min_inclusive=False,
+              description="observer gain on z3 (1/time^3)"),
+    ParamSpec("omega_o", float, 50.0, 0.0, None, min_inclusive=False,
+              description="bandwidth of the 'linear' observer (1/time): beta = 3w, 3w^2, w^3; omega_o*h must be < 2"),
+    ParamSpec("xi", float, 0.06, 0.0, None,
+              description="damping ratio of the observer's nominal model (may differ from the plant's)"),
+    ParamSpec("fav", float, 0.2, None, None,
+              description="mean load of the observer's nominal model (dimensionless; may differ from the plant's)"),
+    ParamSpec("kp", float, 25.0, 0.0, None,
+              description="'plain' PD law: proportional gain (1/time^2) on setpoint - z1"),
+    ParamSpec("kd", float, 10.0, 0.0, None,
+              description="'plain' PD law: derivative gain (1/time) on -z2"),
+    ParamSpec("setpoint", float, 1.2, None, None,
+              description="'plain' PD law: set point of u (teeth in mesh for u > 1)"),
+    ParamSpec("output_limit", float, INF, 0.0, None, min_inclusive=False,
+              description="|v| is clamped to this (inf: no limit)"),
+    ParamSpec("rate_limit", float, INF, 0.0, None, min_inclusive=False,
+              description="|dv/dt| limit in units of v per unit time, i.e. |v_k - v_{k-1}| <= rate_limit*h (inf: none)"),
+    ParamSpec("enabled", bool, True,
+              description="control on (True) or off (False: v = 0, the observer keeps running)"),
+    ParamSpec("enable_time", float, 0.0, 0.0, None,
+              description="control switches on at the first sample with t_k = k*h >= enable_time (time units)"),
+)
+
+_SPECS: dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else repr(v)
+
+
+def _coerce(spec: ParamSpec, value: Any) -> Any:
+    """Type-check one value against its spec; returns it converted (int -> float)."""
+    name = spec.name
+    if spec.type is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise ConfigError(f"{name} must be a bool (true/false), got {value!r} ({type(value).__name__})")
+    if spec.type is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} must be a string, got {value!r} ({type(value).__name__})")
+        if spec.choices is not None and value not in spec.choices:
+            raise ConfigError(f"{name} must be one of {list(spec.choices)}, got {value!r}")
+        return value
+    if spec.type is int:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise ConfigError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+        v: Any = int(value)
+    else:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ConfigError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+        v = float(value)
+        if math.isnan(v):
+            raise ConfigError(f"{name} must be a number, got nan")
+        allow_inf = spec.default == INF
+        if math.isinf(v) and not (allow_inf and v > 0):
+            extra = "" if not allow_inf else " (only +inf, meaning no limit)"
+            raise ConfigError(f"{name} must be finite{extra}, got {v:g}")
+    if spec.min is not None:
+        if spec.min_inclusive and v < spec.min:
+            raise ConfigError(f"{name} must be >= {spec.min:g}, got {_fmt(v)}")
+        if not spec.min_inclusive and v <= spec.min:
+            raise ConfigError(f"{name} must be > {spec.min:g}, got {_fmt(v)}")
+    if spec.max is not None:
+        if spec.max_inclusive and v > spec.max:
+            raise ConfigError(f"{name} must be <= {spec.max:g}, got {_fmt(v)}")
+        if not spec.max_inclusive and v >= spec.max:
+            raise ConfigError(f"{name} must be < {spec.max:g}, got {_fmt(v)}")
+    return v
+
+
+def observer_gains(config: "ControllerConfig") -> tuple[float, float, float]:
+    """The (β1, β2, β3) the selected observer uses: the configured ones, or 3ωo, 3ωo², ωo³ for 'linear'."""
+    if config.observer == "linear":
+        w = config.omega_o
+        return 3.0 * w, 3.0 * w * w, w * w * w
+    return config.beta1, config.beta2, config.beta3
+
+
+def linearised_spectral_radius(config: "ControllerConfig") -> float:
+    """Spectral radius of the observer's error recursion linearised for small errors.
+
+    For |e| inside the fal linear zones (|e| <= δ), fal(e, α, δ) = e/δ^(1-α),
+    so the discrete error e_{k+1} = A e_k with
+    ``A = I + h [[-β1, 1, 0], [-β2 g1, -2ξ m, 1], [-β3 g2, 0, 0]]``
+    (g_i = δ_i^(α_i-1), or 1 for 'linear'; m = 1 for the model-assisted
+    observers, 0 for 'plain').  A value >= 1 means the observer cannot converge.
+    """
+    b1, b2, b3 = observer_gains(config)
+    if config.observer == "linear":
+        g1 = g2 = 1.0
+    else:
+        g1 = config.delta1 ** (config.alpha1 - 1.0)
+        g2 = config.delta2 ** (config.alpha2 - 1.0)
+    m = 0.0 if config.observer == "plain" else 1.0
+    a = np.eye(3) + config.h * np.array([[-b1, 1.0, 0.0],
+                                         [-b2 * g1, -2.0 * config.xi * m, 1.0],
+                                         [-b3 * g2, 0.0, 0.0]])
+    return float(np.max(np.abs(np.linalg.eigvals(a))))
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Every setting of the ADRC controller; defaults are the paper's (SPEC §3).
+
+    All times are dimensionless (τ = ω0 t).  See :data:`PARAMETERS` for the
+    range and meaning of each field.  Construction validates; invalid values
+    raise :class:`ConfigError`.
+    """
+
+    observer: str = "han"
+    h: float = 0.01
+    b0: float = 1.0
+    alpha1: float = 0.5
+    alpha2: float = 0.5
+    delta1: float = 0.05
+    delta2: float = 0.25
+    beta1: float = 100.0
+    beta2: float = 1200.0
+    beta3: float = 5e4
+    omega_o: float = 50.0
+    xi: float = 0.06
+    fav: float = 0.2
+    kp: float = 25.0
+    kd: float = 10.0
+    setpoint: float = 1.2
+    output_limit: float = INF
+    rate_limit: float = INF
+    enabled: bool = True
+    enable_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _coerce(_SPECS[f.name], getattr(self, f.name)))
+        self._check_stability()
+
+    def _check_stability(self) -> None:
+        h = self.h
+        if self.observer == "linear":
+            if self.omega_o * h >= 2.0:
+                raise ConfigError(
+                    f"omega_o*h must be < 2 for the discrete linear observer to be stable "
+                    f"(its error poles are at 1 - omega_o*h), got omega_o={self.omega_o:g}, h={h:g}, "
+                    f"omega_o*h={self.omega_o * h:g}; use omega_o < {2.0 / h:g} or a smaller h")
+        elif self.beta1 * h > 2.0:
+            raise ConfigError(
+                f"beta1*h must be <= 2 for the discrete observer to be stable, got beta1={self.beta1:g}, "
+                f"h={h:g}, beta1*h={self.beta1 * h:g}; Han's rule of thumb is beta1 = 1/h = {1.0 / h:g}")
+        rho = linearised_spectral_radius(self)
+        if not rho < 1.0:
+            b1, b2, b3 = observer_gains(self)
+            names = "omega_o" if self.observer == "linear" else "beta1, beta2, beta3"
+            raise ConfigError(
+                f"{names} with h={h:g} give an unstable discrete observer: the small-error "
+                f"linearisation has spectral radius {rho:.4g} >= 1 (beta = {b1:g}, {b2:g}, {b3:g}); "
+                f"reduce the gains or h (Han's rule of thumb: beta1 = 1/h, beta2 ~ 1/(3h^2), beta3 ~ 1/(32h^3))")
+
+    # -- construction helpers -------------------------------------------------
+    @classmethod
+    def from_mapping(cls, m: Mapping[str, Any]) -> "ControllerConfig":
+        """Build from a mapping (YAML, ROS parameters); unknown keys, wrong types and bad values raise ConfigError."""
+        if not isinstance(m, Mapping):
+            raise ConfigError(f"controller configuration must be a mapping, got {type(m).__name__}")
+        unknown = sorted(str(k) for k in m if k not in _SPECS)
+        if unknown:
+            raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
+        values = {k: _coerce(_SPECS[k], v) for k, v in m.items()}
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> "ControllerConfig":
+        """A validated copy with some fields changed (unknown names raise ConfigError)."""
+        unknown = sorted(k for k in changes if k not in _SPECS)
+        if unknown:
+            raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
+        return dc_replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of all fields (JSON-friendly except that the limits may be inf)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """The observer gains (β1, β2, β3) actually used by the selected observer."""
+        return observer_gains(self)
+
+    @classmethod
+    def paper(cls, **changes: Any) -> "ControllerConfig":
+        """The paper's controller (Han ESO, h = 0.01, α = 0.5, δ = 0.05/0.25, β = 100/1200/5e4)."""
+        return cls(**changes)

@@ -1,0 +1,109 @@
+"""Controller: sampling semantics, enable time, limits, laws, reset and set_config."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gear_adrc.config import ControllerConfig
+from gear_adrc.controller import Controller, MeasurementError
+from gear_adrc.observers import HanESO
+
+
+def test_step_updates_with_previous_v_then_returns_minus_z3():
+    ctl = Controller(ControllerConfig())
+    ref = HanESO()
+    v_prev = 0.0
+    for k, y in enumerate([1.2, 1.21, 1.19, 1.25, 1.3, 1.22]):
+        v = ctl.step(y)
+        ref.update(y, v_prev)          # the observer sees v_{k-1}
+        assert ctl.z == ref.z
+        assert v == -ref.z3            # v_k computed after the update
+        assert ctl.k == k + 1 and ctl.v == v
+        v_prev = v
+    assert ctl.t == pytest.approx(6 * 0.01)
+
+
+def test_before_enable_time_output_is_zero_and_observer_assumes_zero():
+    ctl = Controller(ControllerConfig(enable_time=0.05))
+    ref = HanESO()
+    outs = []
+    for k in range(10):
+        y = 1.2 + 0.01 * math.sin(k)
+        outs.append(ctl.step(y))
+        ref.update(y, 0.0 if k <= 5 else outs[k - 1])
+        assert ctl.z == pytest.approx(ref.z, abs=0)
+    # t_k = k h: samples 0..4 are before 0.05, sample 5 (t = 0.05) is the first controlled one
+    assert outs[:5] == [0.0] * 5
+    assert all(v != 0.0 for v in outs[5:])
+
+
+def test_disabled_controller_outputs_zero_but_observes():
+    ctl = Controller(ControllerConfig(enabled=False))
+    for k in range(50):
+        assert ctl.step(1.2 + 0.1 * math.sin(0.3 * k)) == 0.0
+    assert ctl.z[2] != 0.0
+
+
+def test_output_and_rate_limits():
+    ctl = Controller(ControllerConfig(output_limit=0.05))
+    vs = [ctl.step(1.2 + 0.3 * math.sin(0.5 * k)) for k in range(300)]
+    assert max(abs(v) for v in vs) == pytest.approx(0.05)
+    assert ctl.limited_count > 0
+    ctl = Controller(ControllerConfig(rate_limit=2.0))   # at most 0.02 per sample
+    vs = [ctl.step(1.2 + 0.3 * math.sin(0.5 * k)) for k in range(300)]
+    steps = [abs(b - a) for a, b in zip([0.0] + vs, vs)]
+    assert max(steps) <= 0.02 + 1e-15
+    assert max(steps) == pytest.approx(0.02)
+
+
+def test_plain_law_is_pd_to_the_setpoint_minus_z3():
+    cfg = ControllerConfig(observer="plain", kp=16.0, kd=8.0, setpoint=1.3)
+    ctl = Controller(cfg)
+    for y in (1.0, 1.1, 1.25):
+        v = ctl.step(y)
+        z1, z2, z3 = ctl.z
+        assert v == pytest.approx(16.0 * (1.3 - z1) - 8.0 * z2 - z3)
+
+
+def test_non_finite_measurement_is_rejected_and_state_kept():
+    ctl = Controller()
+    ctl.step(1.2)
+    before = (ctl.z, ctl.k, ctl.v)
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(MeasurementError, match="finite"):
+            ctl.step(bad)
+    assert (ctl.z, ctl.k, ctl.v) == before
+    with pytest.raises((MeasurementError, TypeError, ValueError)):
+        ctl.step("garbage")
+
+
+def test_reset_and_set_config_keep_the_contract():
+    ctl = Controller()
+    for k in range(20):
+        ctl.step(1.2 + 0.01 * k)
+    ctl.reset(1.5)
+    assert ctl.z == (1.5, 0.0, 0.0) and ctl.k == 0 and ctl.v == 0.0
+    for k in range(20):
+        ctl.step(1.5)
+    z = ctl.z
+    ctl.set_config(ctl.config.replace(beta3=3e4, observer="linear"))
+    assert ctl.z == z                         # estimates kept
+    assert ctl.config.observer == "linear"
+    v = ctl.step(1.5)
+    assert v == -ctl.z[2]
+    ctl.set_config(ctl.config.replace(enabled=False))
+    assert ctl.step(1.5) == 0.0
+    # changing h keeps the time running on
+    t = ctl.t
+    ctl.set_config(ctl.config.replace(h=0.005, enabled=True))
+    ctl.step(1.5)
+    assert ctl.t == pytest.approx(t + 0.005)
+
+
+def test_v_applied_override_feeds_the_observer():
+    a, b = Controller(), Controller()
+    for y in (1.2, 1.25, 1.3):
+        a.step(y, v_applied=0.0)
+        b.step(y)
+    assert a.z != b.z

@@ -1,0 +1,171 @@
+"""fal and the extended state observers on disturbances whose value is known."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_adrc.config import ControllerConfig
+from gear_adrc.fal import fal, fal_array, fal_nb
+from gear_adrc.observers import (HanESO, LinearESO, PlainESO, han_eso_update_nb, han_eso_update_numpy,
+                                 make_observer)
+
+
+@pytest.mark.parametrize("alpha, delta", [(0.5, 0.05), (0.5, 0.25), (0.25, 0.1), (0.75, 1.0), (1.0, 0.3)])
+def test_fal_is_continuous_at_delta_and_odd(alpha, delta):
+    for d in (delta, -delta):
+        inside = fal(d, alpha, delta)
+        outside = fal(d * (1 + 1e-12), alpha, delta)
+        assert inside == pytest.approx(math.copysign(delta ** alpha, d), rel=1e-12)
+        assert outside == pytest.approx(inside, rel=1e-10)
+    for e in np.linspace(-3.0, 3.0, 601):
+        assert fal(-e, alpha, delta) == -fal(e, alpha, delta)
+    # inside the zone it is linear with slope delta^(alpha-1), outside |e|^alpha sign(e)
+    assert fal(0.5 * delta, alpha, delta) == pytest.approx(0.5 * delta * delta ** (alpha - 1))
+    assert fal(2.0 * delta, alpha, delta) == pytest.approx((2.0 * delta) ** alpha)
+    assert fal(0.0, alpha, delta) == 0.0
+
+
+def test_fal_with_alpha_one_is_the_identity_and_the_three_forms_agree():
+    e = np.linspace(-2, 2, 401)
+    assert np.allclose([fal(x, 1.0, 0.1) for x in e], e)
+    ref = np.array([fal(x, 0.5, 0.05) for x in e])
+    assert np.array_equal(fal_array(e, 0.5, 0.05), ref)
+    assert np.array_equal(np.array([fal_nb(x, 0.5, 0.05) for x in e]), ref)
+
+
+def _simulate_observer(obs, disturbance, n, h=0.01, xi=0.06, fav=0.2, x0=(1.2, 0.0), fine=20,
+                       control=None):
+    """Independent plant u'' = -2 xi u' - f(u) + fav + d(t) + v (RK4, `fine` steps per sample).
+
+    Returns arrays t, x1, x2, d, z1, z2, z3 (shape (n - 1,)), with the estimates
+    made from y_k aligned with the truth at t_{k+1}: the explicit-Euler update
+    predicts one sample ahead.
+    """
+    def f(u):
+        return max(u - 1.0, 0.0) + min(u + 1.0, 0.0)
+
+    def rhs(t, a, b, v):
+        return b, -2 * xi * b - f(a) + fav + disturbance(t) + v
+
+    x1, x2 = x0
+    v = 0.0
+    out = np.empty((n, 7))
+    dt = h / fine
+    for k in range(n):
+        t = k * h
+        obs.update(x1, v)
+        out[k] = (t, x1, x2, disturbance(t), obs.z1, obs.z2, obs.z3)
+        v = 0.0 if control is None else control(obs)
+        for j in range(fine):
+            s = t + j * dt
+            k1 = rhs(s, x1, x2, v)
+            k2 = rhs(s + dt / 2, x1 + dt / 2 * k1[0], x2 + dt / 2 * k1[1], v)
+            k3 = rhs(s + dt / 2, x1 + dt / 2 * k2[0], x2 + dt / 2 * k2[1], v)
+            k4 = rhs(s + dt, x1 + dt * k3[0], x2 + dt * k3[1], v)
+            x1 += dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            x2 += dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    t, x1, x2, d = out[1:, 0], out[1:, 1], out[1:, 2], out[1:, 3]
+    z1, z2, z3 = out[:-1, 4], out[:-1, 5], out[:-1, 6]
+    return t, x1, x2, d, z1, z2, z3
+
+
+@pytest.mark.parametrize("obs", [HanESO(), LinearESO()], ids=["han", "linear"])
+def test_eso_converges_to_a_constant_disturbance(obs):
+    d0 = 0.37
+    # the plant rests at u = 1 + fav + d0; the observer starts with z3 = 0 and must find d0
+    # (a moving plant adds an O(h) bias, the explicit-Euler truncation error, see below)
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(obs, lambda t: d0, 3000, x0=(1.2 + d0, 0.0))
+    late = t > 10.0
+    assert np.max(np.abs(z3[late] - d0)) < 1e-6
+    assert np.max(np.abs(z1[late] - x1[late])) < 1e-6
+    assert np.max(np.abs(z2[late] - x2[late])) < 1e-5
+    # it did start wrong: z3 = 0 at first
+    assert abs(z3[0] - d0) > 0.3
+
+
+def test_eso_on_a_moving_plant_has_only_the_euler_bias():
+    # released away from rest, the plant rings at its natural frequency; the explicit-Euler
+    # observer then carries a bias of order h d(x2')/dt in z3, small against d0
+    d0 = 0.37
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(HanESO(), lambda t: d0, 3000)
+    late = t > 10.0
+    jerk = np.max(np.abs(np.gradient(np.gradient(x2, t), t)[late]))
+    err = np.max(np.abs(z3[late] - d0))
+    assert err < 1e-2 * d0
+    assert err < 2 * 0.01 * jerk
+
+
+def test_updated_estimates_predict_the_next_sample():
+    # after update(y_k) the estimates refer to t_{k+1}; against x(t_k) they are a sample late
+    obs = HanESO()
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(obs, lambda t: 0.5 * math.cos(t), 2000)
+    late = t > 10.0
+    ahead = np.max(np.abs(z1[late] - x1[late]))
+    same = np.max(np.abs(z1[1:][late[1:]] - x1[:-1][late[1:]]))
+    assert ahead < 0.05 * same
+
+
+def test_eso_tracks_a_sinusoidal_disturbance_with_the_predicted_lag():
+    amp, om = 0.8, 1.0
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(HanESO(), lambda t: amp * math.cos(om * t), 4000)
+    late = t > 15.0
+    err3 = np.max(np.abs(z3[late] - d[late]))
+    # small-error linearisation: |E3/D| ~ omega * beta2_eff / beta3_eff
+    # (beta2_eff = 1200 / 0.05**0.5, beta3_eff = 5e4 / 0.25**0.5)
+    predicted = om * (1200 / 0.05 ** 0.5) / (5e4 / 0.25 ** 0.5) * amp
+    assert err3 < 1.3 * predicted
+    assert err3 > 0.5 * predicted  # a finite-bandwidth observer does lag
+    assert np.max(np.abs(z1[late] - x1[late])) < 1e-3
+    assert np.max(np.abs(z2[late] - x2[late])) < 0.03 * np.max(np.abs(x2[late]))
+
+
+def test_plain_eso_estimates_the_whole_right_hand_side():
+    amp = 0.5
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(PlainESO(), lambda t: amp * math.cos(0.5 * t), 4000)
+    f = np.maximum(x1 - 1, 0) + np.minimum(x1 + 1, 0)
+    total = -0.12 * x2 - f + 0.2 + d
+    late = t > 15.0
+    assert np.max(np.abs(z3[late] - total[late])) < 0.1
+    assert np.max(np.abs(z1[late] - x1[late])) < 2e-3
+
+
+def test_compensated_plant_settles_at_one_plus_fav():
+    # with v = -z3 the constant disturbance is cancelled: u -> 1 + fav (in mesh)
+    t, x1, x2, d, z1, z2, z3 = _simulate_observer(HanESO(), lambda t: -0.6, 12000, x0=(0.0, 0.0),
+                                                  control=lambda o: -o.z3)
+    assert abs(x1[-1] - 1.2) < 1e-3
+    # without control the same disturbance pushes the teeth apart (u < 1)
+    t, x1u, *_ = _simulate_observer(HanESO(), lambda t: -0.6, 12000, x0=(0.0, 0.0))
+    assert x1u[-1] < 1.0
+
+
+def test_first_update_starts_from_the_measurement_and_reset_clears():
+    obs = HanESO()
+    assert not obs.initialised
+    obs.update(1.3, 0.0)
+    assert obs.initialised and obs.z1 == pytest.approx(1.3 + 0.01 * 0.0)
+    obs.update(1.31, 0.0)
+    obs.reset(0.9)
+    assert obs.z == (0.9, 0.0, 0.0)
+    obs.reset()
+    assert not obs.initialised
+
+
+def test_compiled_and_numpy_updates_agree_with_the_float_update():
+    cfg = ControllerConfig()
+    obs = make_observer(cfg)
+    obs.reset(1.0)
+    rng = np.random.default_rng(3)
+    z_nb = (1.0, 0.0, 0.0)
+    z_np = np.array([1.0, 0.0, 0.0])
+    for _ in range(500):
+        y = 1.0 + 0.3 * rng.standard_normal()
+        v = rng.standard_normal()
+        obs.update(y, v)
+        z_nb = han_eso_update_nb(*z_nb, y, v, cfg.h, cfg.beta1, cfg.beta2, cfg.beta3, cfg.alpha1, cfg.alpha2,
+                                 cfg.delta1, cfg.delta2, cfg.xi, cfg.fav, cfg.b0)
+        z_np = han_eso_update_numpy(z_np, y, v, cfg)
+    assert np.allclose(obs.z, z_nb, rtol=1e-12, atol=1e-9)
+    assert np.allclose(obs.z, z_np, rtol=1e-12, atol=1e-9)
