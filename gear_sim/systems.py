@@ -156,3 +156,14 @@ LINEAR_OSCILLATOR = ForcedSystem(
     state_names=("x", "x'"),
 )
 """Forced damped linear oscillator: exponents are known in closed form (both -ζ when underdamped)."""
+
+
+def get_system(name: str) -> ForcedSystem:
+    """A built-in system by name: 'gear_pair', 'duffing' or 'linear_oscillator'."""
+    from gear_sim.model import GEAR_PAIR
+
+    systems = {s.name: s for s in (GEAR_PAIR, DUFFING, LINEAR_OSCILLATOR)}
+    try:
+        return systems[name]
+    except KeyError:
+        raise ParameterError(f"unknown system {name!r}; choose one of {sorted(systems)}") from None

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Mapping, Sequence
 
@@ -58,6 +59,12 @@ def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequen
     except KeyboardInterrupt:
         print(f"{prog} {args.verb}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. piped into head
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

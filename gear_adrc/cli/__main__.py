@@ -1,0 +1,5 @@
+import sys
+
+from gear_adrc.cli import main
+
+sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from gear_sim.cli import main
+
+sys.exit(main())

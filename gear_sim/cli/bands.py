@@ -1,0 +1,60 @@
+"""``gear-sim bands``: classify a sweep and find the band edges (the paper's five bands)."""
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+
+from gear_sim.analysis.bands import band_table
+from gear_sim.analysis.lyapunov import lyapunov_sweep
+from gear_sim.cli.common import output_dir, positive_int
+from gear_sim.cli.sweepargs import add_sweep_arguments, progress_for, resolve_system, sweep_values, write_json
+from gear_sim.plotting import plot_lyapunov, plot_orbit_diagram
+
+DESCRIPTION = ("Sweep with Lyapunov exponents, classify each value (period-n, quasi-periodic, chaotic; "
+               "for the gear pair also in mesh / single- / double-sided impact), find every edge "
+               "(period doublings and halvings, chaos onset and end, branch jumps), refine them by "
+               "bisection and print the band table. Writes bands.txt, bands.json, bands.csv, bands.png, "
+               "lyapunov.png in --out.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_sweep_arguments(p)
+    p.add_argument("--periods", type=positive_int("--periods"), default=300,
+                   help="forcing periods for the exponents (default 300)")
+    p.add_argument("--refine", type=positive_int("--refine", 0), default=6,
+                   help="bisection steps per edge (default 6: grid step / 64)")
+    p.add_argument("--check", action="store_true",
+                   help="exit with status 1 if the gear pair sweep does not tell the paper's five-band story")
+
+
+def run(args: argparse.Namespace) -> int:
+    system, base = resolve_system(args)
+    name, values = sweep_values(args, system)
+    out = output_dir(args.out)
+    bar, cb = progress_for(args, len(values), f"sweep over {name}")
+    t0 = time.monotonic()
+    d = lyapunov_sweep(system, name, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
+                       n_transient=args.transient, n_periods=args.periods, n_record=min(args.record, args.periods),
+                       workers=args.workers, progress=cb)
+    t1 = time.monotonic()
+    table = band_table(d, system, refine=args.refine, workers=args.workers,
+                       progress=None if args.quiet else (lambda msg: print(msg, flush=True)))
+    t2 = time.monotonic()
+    text = table.format()
+    print(text)
+    (out / "bands.txt").write_text(text + "\n")
+    write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1, "base": base})
+    with open(out / "bands.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["at", "low", "high", "event", "left", "right"])
+        for e in table.edges:
+            w.writerow([f"{e.at:.6f}", f"{e.low:.6f}", f"{e.high:.6f}", e.event, e.left, e.right])
+    plot_orbit_diagram(d, out / "bands.png", table=table)
+    plot_lyapunov(d, out / "lyapunov.png", table=table)
+    d.save_npz(out / "sweep.npz")
+    print(f"\nsweep {t1 - t0:.2f} s, edge refinement {t2 - t1:.2f} s; wrote {out / 'bands.txt'}, "
+          f"{out / 'bands.json'}, {out / 'bands.png'}")
+    if args.check and table.story and not table.story_ok:
+        return 1
+    return 0

@@ -1,0 +1,38 @@
+"""``gear-sim physical``: dimensionless parameters, ω0 and the time scale from physical quantities."""
+from __future__ import annotations
+
+import argparse
+import json
+
+from gear_sim.cli.common import UsageError
+from gear_sim.params import ParameterError, from_physical
+
+DESCRIPTION = ("Convert physical gear pair quantities (SI units) to the dimensionless model: prints xi, k1, "
+               "fe, fav, omega, the natural frequency omega0 [rad/s] and the time scale 1/omega0 [s].")
+FIELDS = (("Ip", "drive gear inertia [kg m^2]"), ("Ig", "driven gear inertia [kg m^2]"),
+          ("Rp", "drive base radius [m]"), ("Rg", "driven base radius [m]"),
+          ("k0", "mean mesh stiffness [N/m]"), ("k1", "mesh stiffness fluctuation [N/m]"),
+          ("C", "mesh damping [N s/m]"), ("b", "half backlash [m] (2b total)"),
+          ("em", "transmission error amplitude [m]"), ("Tp", "input torque [N m]"),
+          ("Tg", "load torque [N m]"), ("omega_h", "mesh frequency [rad/s]"))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    for name, help_ in FIELDS:
+        p.add_argument(f"--{name}", type=float, required=True, help=help_)
+    p.add_argument("--json", action="store_true", help="print JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        nd = from_physical(**{name: getattr(args, name) for name, _ in FIELDS})
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    out = nd.params.to_dict() | {"omega0": nd.omega0, "time_scale_s": nd.time_scale,
+                                 "equivalent_mass_kg": nd.equivalent_mass, "mean_force_N": nd.mean_force}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, v in out.items():
+            print(f"{k:>20} = {v:.6g}")
+    return 0

@@ -1,0 +1,56 @@
+"""``gear-sim response``: time history, phase diagram, Poincaré section and spectrum (Figs. 4-8)."""
+from __future__ import annotations
+
+import argparse
+import csv
+
+from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_responses
+from gear_sim.cli.common import UsageError, output_dir, positive_int
+from gear_sim.cli.sweepargs import add_system_arguments, progress_for, resolve_system, write_json
+from gear_sim.plotting import plot_response, plot_responses
+
+DESCRIPTION = ("Steady response at one or more values of omega (default: the paper's 0.5 0.8 1.0 1.2 1.4 "
+               "1.6 1.75 1.8 2.0): time history, phase diagram (u, u'), stroboscopic Poincaré section "
+               "and amplitude spectrum. Writes response_omega_<w>.png/.npz per value, responses.png "
+               "and responses.csv in --out.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_system_arguments(p)
+    p.add_argument("--omega", type=float, nargs="+", default=list(REPRESENTATIVE_OMEGAS),
+                   help="forcing frequencies (default: the paper's representative values)")
+    p.add_argument("--periods", type=positive_int("--periods"), default=100,
+                   help="periods recorded after the transient (default 100)")
+    p.add_argument("--out", default="results/response", help="output folder")
+    p.add_argument("--quiet", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    system, base = resolve_system(args)
+    for w in args.omega:
+        if not w > 0:
+            raise UsageError(f"--omega must be > 0, got {w:g}")
+    out = output_dir(args.out)
+    bar, cb = progress_for(args, len(args.omega), "responses")
+    rs = representative_responses(system, args.omega, base=base, x0=args.x0,
+                                  steps_per_period=args.steps_per_period, n_transient=args.transient,
+                                  n_periods=args.periods, progress=cb)
+    rows = []
+    for r in rs:
+        stem = f"response_{system.frequency_param}_{r.omega:.4g}"
+        plot_response(r, out / f"{stem}.png")
+        r.save_npz(out / f"{stem}.npz")
+        rows.append(dict(omega=r.omega, motion=r.motion.label, lambda1=float(r.exponents[0]),
+                         lambda2=float(r.exponents[1]), u_min=float(r.x[:, 0].min()),
+                         u_max=float(r.x[:, 0].max()), u_rms=float((r.x[:, 0] ** 2).mean() ** 0.5)))
+    plot_responses(rs, out / "responses.png")
+    with open(out / "responses.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    write_json(out / "responses.json", rows)
+    print(f"{'omega':>6}  {'motion':<34} {'lambda1':>8} {'u min':>7} {'u max':>7}")
+    for r in rows:
+        print(f"{r['omega']:6.3f}  {r['motion']:<34} {r['lambda1']:+8.4f} {r['u_min']:7.3f} {r['u_max']:7.3f}")
+    print(f"wrote {out / 'responses.png'} and one PNG/NPZ per omega in {out}")
+    return 0

@@ -1,0 +1,98 @@
+"""Arguments shared by the sweep verbs (bifurcation, lyapunov, bands)."""
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import numpy as np
+
+from gear_sim.cli.common import Progress, UsageError, positive_int
+from gear_sim.params import GearParams, ParameterError
+from gear_sim.systems import get_system
+
+
+def parse_assignment(text: str) -> tuple[str, float]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--set takes NAME=VALUE, got {text!r}")
+    name, value = text.split("=", 1)
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--set {name}: value must be a number, got {value!r}") from None
+
+
+def add_system_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--system", default="gear_pair", help="gear_pair (default), duffing or linear_oscillator")
+    p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[],
+                   metavar="NAME=VALUE", help="a parameter other than the swept one, e.g. --set xi=0.05 "
+                   "(gear pair defaults: xi=0.06 k1=0.06 fe=0.25 fav=0.2)")
+    p.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"), default=None,
+                   help="initial state (default for the gear pair: 1.2 0)")
+    p.add_argument("--steps-per-period", type=positive_int("--steps-per-period", 4), default=400,
+                   help="RK4 steps per forcing period (default 400)")
+    p.add_argument("--transient", type=positive_int("--transient", 0), default=300,
+                   help="forcing periods discarded (default 300)")
+
+
+def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) -> None:
+    add_system_arguments(p)
+    p.add_argument("--param", default=None, help="parameter swept (default: the forcing frequency, omega)")
+    p.add_argument("--start", type=float, default=0.1, help="first value (default 0.1)")
+    p.add_argument("--stop", type=float, default=2.0, help="last value (default 2.0)")
+    p.add_argument("--num", type=positive_int("--num", 2), default=default_num,
+                   help=f"number of values (default {default_num})")
+    p.add_argument("--record", type=positive_int("--record"), default=100,
+                   help="periods recorded on the section (default 100)")
+    p.add_argument("--workers", type=positive_int("--workers"), default=None,
+                   help="worker processes (default: all CPUs; results do not depend on it)")
+    p.add_argument("--out", default="results", help="output folder (default ./results)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
+    try:
+        system = get_system(args.system)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    base = dict(zip(system.param_names, system.defaults))
+    for name, value in args.sets:
+        if name not in system.param_names:
+            raise UsageError(f"--set {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        base[name] = value
+    if system.name == "gear_pair":
+        try:
+            GearParams(**base)
+        except ParameterError as exc:
+            raise UsageError(f"--set: {exc}") from None
+    return system, base
+
+
+def sweep_values(args: argparse.Namespace, system: Any) -> tuple[str, np.ndarray]:
+    name = args.param or system.frequency_param
+    if name not in system.param_names:
+        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+    if not args.stop > args.start:
+        raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
+    if name == system.frequency_param and args.start <= 0:
+        raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
+    values = np.linspace(args.start, args.stop, args.num)
+    if system.name == "gear_pair":
+        for v in (values[0], values[-1]):
+            try:
+                GearParams(**{**dict(zip(system.param_names, system.defaults)), name: float(v)})
+            except ParameterError as exc:
+                raise UsageError(f"--start/--stop: {exc}") from None
+    return name, values
+
+
+def progress_for(args: argparse.Namespace, total: int, label: str):
+    if args.quiet:
+        return None, None
+    bar = Progress(total, label)
+    return bar, bar.update
+
+
+def write_json(path, obj: Any) -> None:
+    with open(path, "w") as fh:
+        json.dump(obj, fh, indent=2)

@@ -1,0 +1,123 @@
+"""Figures (PNG) of the analysis results; matplotlib with the Agg backend, no display needed."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+BAND_COLOURS = ("#e8f1fb", "#fdf0e0", "#eaf6ea", "#fbe9ea", "#f1ecf8")
+
+
+def _shade_bands(ax: Any, table: Any) -> None:
+    if table is None or not getattr(table, "story", None):
+        return
+    for b in table.story:
+        ax.axvspan(b.start, b.stop, color=BAND_COLOURS[(b.index - 1) % 5], zorder=0, lw=0)
+        ax.text(0.5 * (b.start + b.stop), 1.0, f"band {b.index}", transform=ax.get_xaxis_transform(),
+                ha="center", va="bottom", fontsize=8)
+
+
+def plot_orbit_diagram(diagram: Any, path: str | Path, *, table: Any = None, coordinate: int = 0,
+                       title: str | None = None, with_exponent: bool | None = None) -> Path:
+    """Bifurcation diagram (section points against the parameter); λ1 below it if computed."""
+    with_exponent = diagram.exponents is not None if with_exponent is None else with_exponent
+    rows = 2 if with_exponent else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 4.2 * rows), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    n, m, _ = diagram.points.shape
+    xs = np.repeat(diagram.values, m)
+    ax.plot(xs, diagram.points[:, :, coordinate].ravel(), ",", color="k", alpha=0.6, rasterized=True)
+    ax.scatter(xs, diagram.points[:, :, coordinate].ravel(), s=0.15, c="k", lw=0, rasterized=True)
+    names = {"gear_pair": ("u(nT)", "u'(nT)")}.get(diagram.system, ("x1(nT)", "x2(nT)"))
+    ax.set_ylabel(names[coordinate])
+    _shade_bands(ax, table)
+    if table is not None:
+        for e in table.edges:
+            if e.event.startswith(("period doubling", "chaos", "period halving")):
+                ax.axvline(e.at, color="tab:red", lw=0.5, alpha=0.5)
+    ax.set_title(title or f"Bifurcation diagram of {diagram.system} over {diagram.param_name} "
+                          f"({n} values, {diagram.settings.n_record} periods after {diagram.settings.n_transient})", pad=16)
+    if with_exponent:
+        ax2 = axes[1, 0]
+        _plot_exponents(ax2, diagram, table)
+    axes[-1, 0].set_xlabel(diagram.param_name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return Path(path)
+
+
+def _plot_exponents(ax: Any, diagram: Any, table: Any) -> None:
+    ax.plot(diagram.values, diagram.exponents[:, 0], color="tab:blue", lw=0.9, label="λ1 (maximal)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_ylabel("maximal Lyapunov exponent λ1")
+    _shade_bands(ax, table)
+    ax.legend(loc="lower left", fontsize=8)
+
+
+def plot_lyapunov(diagram: Any, path: str | Path, *, table: Any = None, both: bool = True) -> Path:
+    """Lyapunov exponents over the sweep (Fig. 3): λ1, and λ2 with the sum check."""
+    fig, ax = plt.subplots(figsize=(10, 4.2))
+    _plot_exponents(ax, diagram, table)
+    if both:
+        ax.plot(diagram.values, diagram.exponents[:, 1], color="tab:gray", lw=0.7, alpha=0.7, label="λ2")
+        ax.plot(diagram.values, diagram.exponents.sum(axis=1), color="tab:green", lw=0.7, ls="--",
+                label="λ1 + λ2")
+        ax.legend(loc="lower left", fontsize=8)
+    ax.set_xlabel(diagram.param_name)
+    ax.set_title(f"Lyapunov exponents of {diagram.system} over {diagram.param_name} "
+                 f"({diagram.settings.n_lyap} periods)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return Path(path)
+
+
+def _response_axes(axes: Sequence[Any], r: Any, show_periods: int = 12) -> None:
+    N = (len(r.t) - 1) // max(len(r.section), 1)
+    last = min(len(r.t), show_periods * N + 1)
+    t, x = r.t[-last:], r.x[-last:]
+    a0, a1, a2, a3 = axes
+    a0.plot(t, x[:, 0], lw=0.8)
+    a0.axhline(1.0, color="tab:red", lw=0.5, ls="--")
+    a0.axhline(-1.0, color="tab:red", lw=0.5, ls=":")
+    a0.set_xlabel("t")
+    a0.set_ylabel("u")
+    a1.plot(r.x[:, 0], r.x[:, 1], lw=0.3)
+    a1.axvline(1.0, color="tab:red", lw=0.5, ls="--")
+    a1.set_xlabel("u")
+    a1.set_ylabel("u'")
+    a2.plot(r.section[:, 0], r.section[:, 1], "o", ms=2.5, color="tab:red")
+    a2.set_xlabel("u(nT)")
+    a2.set_ylabel("u'(nT)")
+    sel = r.order <= 4.0
+    a3.plot(r.order[sel], r.amplitude[sel], lw=0.8)
+    a3.set_xlabel("frequency / ω")
+    a3.set_ylabel("amplitude of u")
+    a0.set_title(f"ω = {r.omega:g}: {r.motion.label}, λ1 = {r.exponents[0]:+.4f}", fontsize=9, loc="left")
+
+
+def plot_response(r: Any, path: str | Path) -> Path:
+    """Time history, phase diagram, Poincaré section and spectrum at one ω (Figs. 4-8)."""
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    _response_axes(axes, r)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_responses(responses: Sequence[Any], path: str | Path) -> Path:
+    """All responses in one figure, one row each."""
+    fig, axes = plt.subplots(len(responses), 4, figsize=(16, 2.9 * len(responses)), squeeze=False)
+    for row, r in zip(axes, responses):
+        _response_axes(row, r)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
