@@ -238,6 +238,25 @@ def trajectory(p_row, x0, N, n_transient, n_periods):
         x1 = x1 + h / 6.0 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
         x2 = x2 + h / 6.0 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
     return out
+
+
+@nb.njit(cache=True)
+def rk4_held(p_row, x1, x2, t, h, substeps, v):
+    """Advance one interval [t, t+h) with input v held, ``substeps`` RK4 steps; returns (x1, x2)."""
+    p = ({ptuple_row})
+    dt = h / substeps
+    for k in range(substeps):
+        ts = t + k * dt
+        a0, a1 = _forcing(ts, p)
+        b0, b1 = _forcing(ts + 0.5 * dt, p)
+        c0, c1 = _forcing(ts + dt, p)
+        k11, k12 = _field(x1, x2, a0, a1, v, p)
+        k21, k22 = _field(x1 + 0.5 * dt * k11, x2 + 0.5 * dt * k12, b0, b1, v, p)
+        k31, k32 = _field(x1 + 0.5 * dt * k21, x2 + 0.5 * dt * k22, b0, b1, v, p)
+        k41, k42 = _field(x1 + dt * k31, x2 + dt * k32, c0, c1, v, p)
+        x1 = x1 + dt / 6.0 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
+        x2 = x2 + dt / 6.0 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
+    return x1, x2
 '''
 
 
