@@ -148,14 +148,47 @@ def _find_jumps(values: np.ndarray, points: np.ndarray, classes: list[MotionClas
     return jumps
 
 
-def band_table(diagram: OrbitDiagram, system: Any, *, refine: int = 6, workers: int | None = None,
-               jump_abs: float = 0.05, jump_factor: float = 10.0, classify_kw: Mapping[str, Any] | None = None,
+def settle_marginal(diagram: OrbitDiagram, system: Any, *, marginal: float = 0.02, factor: int = 4,
+                    workers: int | None = None) -> tuple[OrbitDiagram, int]:
+    """Re-run, with a ``factor`` times longer transient, the values whose λ1 is within
+    ``marginal`` of 0 and not clearly chaotic: near a bifurcation the orbit converges
+    slowly and a short transient mistakes its period.  Returns (diagram, count re-run)."""
+    if diagram.exponents is None:
+        return diagram, 0
+    lam = diagram.exponents[:, 0]
+    idx = np.flatnonzero((lam > -marginal) & (lam < marginal))
+    if idx.size == 0:
+        return diagram, 0
+    s = diagram.settings
+    from gear_sim.analysis.orbit import SweepSettings
+
+    longer = SweepSettings(s.steps_per_period, s.n_transient * factor, s.n_record, s.n_lyap)
+    out = sweep_params(system, diagram.params[idx], x0=np.asarray(diagram.x0), settings=longer, workers=workers)
+    pts, ext, exps = out
+    new = OrbitDiagram(system=diagram.system, param_name=diagram.param_name, values=diagram.values,
+                       points=diagram.points.copy(), extremes=diagram.extremes.copy(), params=diagram.params,
+                       param_names=diagram.param_names, settings=diagram.settings,
+                       exponents=diagram.exponents.copy(), x0=diagram.x0,
+                       meta=dict(diagram.meta, settled=idx.tolist(), settle_factor=factor))
+    new.points[idx], new.extremes[idx], new.exponents[idx] = pts, ext, exps
+    return new, int(idx.size)
+
+
+def band_table(diagram: OrbitDiagram, system: Any, *, refine: int = 6, settle: bool = True,
+               workers: int | None = None, jump_abs: float = 0.05, jump_factor: float = 10.0,
+               classify_kw: Mapping[str, Any] | None = None,
                progress: Callable[[str], None] | None = None) -> BandTable:
     """Segments and edges of a sweep (run with ``lyapunov=True`` to tell chaos apart).
 
     refine : bisection steps per edge (each halves its uncertainty), 0 for grid resolution.
+    settle : first re-run the marginal values (|λ1| small) with a longer transient
+        (:func:`settle_marginal`); the bisection midpoints use that longer transient too.
     """
     classify_kw = dict(classify_kw or {})
+    if settle and diagram.exponents is not None:
+        diagram, n = settle_marginal(diagram, system, workers=workers)
+        if progress:
+            progress(f"re-ran {n} marginal values with a longer transient")
     regime = system.regime
     values = diagram.values
     classes = classify_diagram(diagram, regime, **classify_kw)
@@ -187,7 +220,12 @@ def band_table(diagram: OrbitDiagram, system: Any, *, refine: int = 6, workers: 
         raw.append(dict(i=a1, lo=float(values[a1]), hi=float(values[a1 + 1]), left=ca, right=cb, event=ev,
                         pl=diagram.points[a1], pr=diagram.points[a1 + 1]))
     if refine and raw:
-        _refine(raw, diagram, system, refine, workers, classify_kw, progress)
+        settings = diagram.settings
+        if settle and diagram.exponents is not None:
+            factor = int(diagram.meta.get("settle_factor", 4))
+            settings = type(settings)(settings.steps_per_period, settings.n_transient * factor,
+                                      settings.n_record, settings.n_lyap)
+        _refine(raw, diagram, system, refine, workers, classify_kw, progress, settings)
     edges = [Edge(at=0.5 * (r["lo"] + r["hi"]), low=r["lo"], high=r["hi"], event=r["event"],
                   left=r["left"].label, right=r["right"].label) for r in raw]
     table = BandTable(diagram.param_name, segments, edges)
@@ -197,7 +235,7 @@ def band_table(diagram: OrbitDiagram, system: Any, *, refine: int = 6, workers: 
 
 
 def _refine(raw: list[dict], diagram: OrbitDiagram, system: Any, steps: int, workers: int | None,
-            classify_kw: Mapping[str, Any], progress: Callable[[str], None] | None) -> None:
+            classify_kw: Mapping[str, Any], progress: Callable[[str], None] | None, settings: Any) -> None:
     j = diagram.param_names.index(diagram.param_name)
     x0 = np.asarray(diagram.x0)
     base_rows = {r["i"]: diagram.params[r["i"]] for r in raw}
@@ -205,7 +243,7 @@ def _refine(raw: list[dict], diagram: OrbitDiagram, system: Any, steps: int, wor
         mids = np.array([0.5 * (r["lo"] + r["hi"]) for r in raw])
         P = np.array([base_rows[r["i"]] for r in raw])
         P[:, j] = mids
-        out = sweep_params(system, P, x0=x0, settings=diagram.settings, workers=workers)
+        out = sweep_params(system, P, x0=x0, settings=settings, workers=workers)
         pts, ext = out[0], out[1]
         exps = out[2] if len(out) > 2 else None
         for k, r in enumerate(raw):
