@@ -21,11 +21,15 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
-from gear_adrc.closed_loop import ClosedLoopResult, _json_safe, band_of
+from gear_adrc.closed_loop import ClosedLoopResult, _json_safe, band_of, simulate_pair
+from gear_sim.params import GearParams
+
+if TYPE_CHECKING:
+    from gear_adrc.config import ControllerConfig
 
 
 @dataclass
@@ -196,3 +200,31 @@ def save_csv(metrics: Sequence[RunMetrics], path: str | Path) -> Path:
     lines = [",".join(keys)] + [",".join("" if d[k] is None else str(d[k]) for k in keys) for d in dicts]
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+@dataclass
+class BandRun:
+    """A controlled run, its uncontrolled twin and the metrics, at one mesh frequency."""
+
+    omega: float
+    controlled: ClosedLoopResult
+    baseline: ClosedLoopResult
+    metrics: RunMetrics
+    baseline_metrics: RunMetrics
+
+
+def run_bands(omegas: Sequence[float], config: "ControllerConfig", n_samples: int, *, settle_time: float,
+              plant_base: GearParams | None = None, progress: Any = None, **sim: Any) -> list[BandRun]:
+    """Controlled and uncontrolled runs at each ω (the plant otherwise ``plant_base``), with metrics.
+
+    ``sim`` goes to :func:`gear_adrc.closed_loop.simulate` (x0, substeps, noise, delay,
+    actuator limit, control_on_time); the baseline is the same run with control off.
+    ``progress.update(n)`` is called with the samples done.
+    """
+    base = plant_base if plant_base is not None else GearParams()
+    out = []
+    for om in omegas:
+        params = base.with_(omega=float(om))
+        c, b = simulate_pair(params, config, n_samples, progress=progress, **sim)
+        out.append(BandRun(float(om), c, b, compute_metrics(c, settle_time, b), compute_metrics(b, settle_time)))
+    return out

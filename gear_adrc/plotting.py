@@ -1,0 +1,136 @@
+"""Figures of the ADRC runs (PNG, matplotlib Agg): Fig. 9 observer, Fig. 10 control effect."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from gear_adrc.closed_loop import band_of  # noqa: E402
+
+BAND_NAMES = {1: "period-1 meshing", 2: "single-sided impact", 3: "period doubling", 4: "chaos",
+              5: "anti period doubling"}
+TRUE_COLOUR = "k"
+EST_COLOUR = "tab:orange"
+UC_COLOUR = "0.55"
+C_COLOUR = "tab:blue"
+
+
+def _window(t: np.ndarray, start: float, stop: float) -> np.ndarray:
+    return (t >= start - 1e-9) & (t <= stop + 1e-9)
+
+
+def _backlash_lines(ax: Any, u_min: float = -np.inf) -> None:
+    """Mark u = 1 (contact, drive side) and, if the motion gets near it, u = -1 (back side)."""
+    ax.axhline(1.0, color="tab:red", lw=0.6, ls="--")
+    if u_min < -0.5:
+        ax.axhline(-1.0, color="tab:red", lw=0.6, ls=":")
+
+
+def plot_observer_figure(runs: Sequence[Any], path: str | Path, *, window: float = 40.0,
+                         title: str | None = None) -> Path:
+    """Fig. 9: the estimates z1, z2, z3 (aligned to the time they estimate) against x1, x2, x3.
+
+    ``runs``: :class:`gear_adrc.closed_loop.ClosedLoopResult` objects, one column each; the
+    last ``window`` time units of each run are shown, one row per state, with the maximum
+    error over the shown window in each panel.
+    """
+    n = len(runs)
+    fig, axes = plt.subplots(3, n, figsize=(3.6 * n, 7.6), squeeze=False, sharex="col")
+    names = (("x1 = u", "z1"), ("x2 = u'", "z2"), ("x3 (disturbance)", "z3"))
+    for j, r in enumerate(runs):
+        t_end = float(r.t[-1])
+        w = _window(r.t, t_end - window, t_end)
+        est = r.estimates()
+        truth = (r.x1, r.x2, r.extended_state())
+        for i in range(3):
+            ax = axes[i, j]
+            ax.plot(r.t[w], truth[i][w], color=TRUE_COLOUR, lw=1.6, label=f"true {names[i][0]}")
+            ax.plot(r.t[w], est[i][w], color=EST_COLOUR, lw=0.9, ls="--", label=f"estimate {names[i][1]}")
+            err = np.nanmax(np.abs(est[i][w] - truth[i][w]))
+            ax.text(0.02, 0.04, f"max |{names[i][1]} - x{i + 1}| = {err:.2g}", transform=ax.transAxes,
+                    fontsize=7.5, bbox=dict(facecolor="white", alpha=0.8, lw=0, pad=1.5))
+            if i == 0:
+                _backlash_lines(ax, float(np.min(r.x1[w])))
+                om = r.plant_params.omega
+                b = band_of(om)
+                state = "controlled" if np.isfinite(r.control_on_time) and r.control_on_time <= t_end - window \
+                    else "uncontrolled"
+                ax.set_title(f"band {b} ({BAND_NAMES[b]})\nω = {om:g}, {state}", fontsize=9)
+            if j == 0:
+                ax.set_ylabel(names[i][0])
+                if i == 0:
+                    ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+            if i == 2:
+                ax.set_xlabel("t (dimensionless)")
+            ax.grid(alpha=0.25, lw=0.5)
+    cfg = runs[0].config
+    fig.suptitle(title or (f"Fig. 9 - observer '{cfg.observer}' estimates against the truth "
+                           f"(h = {cfg.h:g}, β = {cfg.gains[0]:g}, {cfg.gains[1]:g}, {cfg.gains[2]:g}; "
+                           f"α = {cfg.alpha1:g}/{cfg.alpha2:g}, δ = {cfg.delta1:g}/{cfg.delta2:g})"),
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: float = 40.0,
+                        title: str | None = None) -> Path:
+    """Fig. 10: controlled against uncontrolled response, one row per band.
+
+    ``band_runs``: :class:`gear_adrc.metrics.BandRun` objects.  Columns: the whole run
+    (uncontrolled in grey, controlled in blue, the switch-on time marked); the last
+    ``window`` time units; the control v over that window.
+    """
+    n = len(band_runs)
+    fig, axes = plt.subplots(n, 3, figsize=(15, 2.5 * n + 0.8), squeeze=False,
+                             gridspec_kw=dict(width_ratios=(2.2, 1.3, 1.0)))
+    for i, br in enumerate(band_runs):
+        c, b, m = br.controlled, br.baseline, br.metrics
+        a0, a1, a2 = axes[i]
+        a0.plot(b.t, b.x1, color=UC_COLOUR, lw=0.5, label="uncontrolled (uc)")
+        on = c.control_on_time
+        shown = c.t >= on - 1e-9 if np.isfinite(on) else np.zeros_like(c.t, dtype=bool)
+        a0.plot(c.t[shown], c.x1[shown], color=C_COLOUR, lw=0.6, label="controlled (c)")
+        if np.isfinite(c.control_on_time) and c.control_on_time > 0:
+            a0.axvline(c.control_on_time, color="tab:green", lw=1.0, ls="-.")
+            a0.text(c.control_on_time, 1.0, " control on", transform=a0.get_xaxis_transform(), color="tab:green",
+                    fontsize=7.5, va="top")
+        a0.axvspan(m.settle_time, c.t[-1], color="tab:blue", alpha=0.06, lw=0)
+        _backlash_lines(a0, float(min(np.min(b.x1), np.min(c.x1))))
+        a0.set_ylabel("u")
+        a0.set_title(f"band {m.band} ({BAND_NAMES[m.band]}), ω = {br.omega:g}: peak-to-peak "
+                     f"{m.baseline_u_ptp:.3g} (uc) -> {m.u_ptp:.3g} (c), {100 * m.ptp_reduction:.1f} % smaller; "
+                     f"in mesh {100 * m.baseline_mesh_fraction:.0f} % -> {100 * m.mesh_fraction:.0f} %",
+                     fontsize=8.5, loc="left")
+        t_end = float(c.t[-1])
+        w = _window(c.t, t_end - window, t_end)
+        a1.plot(b.t[w], b.x1[w], color=UC_COLOUR, lw=1.0)
+        a1.plot(c.t[w], c.x1[w], color=C_COLOUR, lw=1.2)
+        _backlash_lines(a1, float(np.min(b.x1[w])))
+        a1.set_title(f"last {window:g} time units: u_c in [{m.u_min:.3f}, {m.u_max:.3f}]", fontsize=8.5)
+        a2.plot(c.t[w], c.v[w], color="tab:purple", lw=0.9)
+        a2.plot(c.t[w], -c.x3[w], color="k", lw=0.6, ls=":", label="-x3 (ideal cancellation)")
+        a2.set_title(f"control v (rms {m.v_rms:.3g})", fontsize=8.5)
+        if i == 0:
+            a0.legend(loc="lower right", fontsize=7, ncol=2, framealpha=0.85)
+            a2.legend(loc="upper right", fontsize=7, framealpha=0.85)
+        for ax in (a0, a1, a2):
+            ax.grid(alpha=0.25, lw=0.5)
+        if i == n - 1:
+            for ax in (a0, a1, a2):
+                ax.set_xlabel("t (dimensionless)")
+    cfg = band_runs[0].controlled.config
+    fig.suptitle(title or (f"Fig. 10 - controlled (c) against uncontrolled (uc), observer '{cfg.observer}', "
+                           f"same gains in all bands (h = {cfg.h:g}, β = {cfg.gains[0]:g}, {cfg.gains[1]:g}, "
+                           f"{cfg.gains[2]:g}); shaded: metrics window; dashed red: u = 1 (mesh), dotted: u = -1"),
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.975))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
