@@ -1,0 +1,195 @@
+"""Reading recorded sessions back: summary, raw messages, decoded messages.
+
+Built on ``mcap.reader`` (with CRC validation); decoding uses rclpy's
+``deserialize_message`` with the Python class of the recorded type, so it
+needs the ROS 2 Python packages of the types (std_msgs, rosgraph_msgs, ...).
+Reading raw messages and summaries needs no ROS.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Optional
+
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader, make_reader
+
+from gear_sim.recording.qos import QosRecord, parse_offered_qos
+from gear_sim.recording.writer import PART_SUFFIX
+
+
+# mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
+_START_KEYWORD = ("starting_at" if "starting_at" in inspect.signature(SeekingReader.iter_messages).parameters
+                  else "start_time")
+
+
+class BagReadError(RuntimeError):
+    """A recording cannot be read (missing, not MCAP, no summary, ...)."""
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """One recorded topic."""
+
+    topic: str
+    type_name: str
+    channel_id: int
+    message_count: int
+    offered_qos: tuple[QosRecord, ...]
+    offered_qos_text: str
+    type_hash: str
+    schema_encoding: str
+    schema_text: str
+
+
+@dataclass(frozen=True)
+class BagSummary:
+    """The summary section of a recording (times in ns since the Unix epoch)."""
+
+    path: Path
+    profile: str
+    library: str
+    message_count: int
+    start_ns: int
+    end_ns: int
+    topics: dict[str, TopicSummary]
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) * 1e-9 if self.message_count else 0.0
+
+
+@dataclass(frozen=True)
+class RecordedMessage:
+    """One message as stored: topic, type, times (ns), publisher sequence, CDR bytes."""
+
+    topic: str
+    type_name: str
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: bytes
+
+
+def _open(path: str | os.PathLike):
+    p = Path(path)
+    if not p.is_file():
+        raise BagReadError(f"{p}: no such file")
+    return p, open(p, "rb")
+
+
+def read_summary(path: str | os.PathLike) -> BagSummary:
+    """The summary of a finished recording.
+
+    Raises
+    ------
+    BagReadError
+        If the file is missing, not MCAP, or has no summary (e.g. a ``.part``
+        left by a killed recorder: see ``gear-sim recover``).
+    """
+    p, f = _open(path)
+    with f:
+        try:
+            reader = make_reader(f, validate_crcs=True)
+            header = reader.get_header()
+            summary = reader.get_summary()
+        except (McapError, ValueError, EOFError) as exc:
+            hint = ""
+            if p.name.endswith(PART_SUFFIX) or "footer" in str(exc).lower() or "magic" in str(exc).lower():
+                hint = " (if it is a recording that was cut off, run 'gear-sim recover' on it)"
+            raise BagReadError(f"{p}: cannot read the MCAP summary: {exc}{hint}") from None
+        if summary is None or summary.statistics is None:
+            raise BagReadError(f"{p}: the file has no summary with statistics "
+                               "(if it is a recording that was cut off, run 'gear-sim recover' on it)")
+        stats = summary.statistics
+        topics: dict[str, TopicSummary] = {}
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            qos_text = ch.metadata.get("offered_qos_profiles", "")
+            try:
+                offered = tuple(parse_offered_qos(qos_text))
+            except ValueError:
+                offered = ()
+            topics[ch.topic] = TopicSummary(
+                topic=ch.topic,
+                type_name=schema.name if schema else "",
+                channel_id=cid,
+                message_count=int(stats.channel_message_counts.get(cid, 0)),
+                offered_qos=offered,
+                offered_qos_text=qos_text,
+                type_hash=ch.metadata.get("topic_type_hash", ""),
+                schema_encoding=schema.encoding if schema else "",
+                schema_text=schema.data.decode("utf-8", "replace") if schema else "",
+            )
+        return BagSummary(path=p, profile=header.profile, library=header.library,
+                          message_count=int(stats.message_count),
+                          start_ns=int(stats.message_start_time), end_ns=int(stats.message_end_time),
+                          topics=topics)
+
+
+def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = None, *,
+                  start_ns: Optional[int] = None, log_time_order: bool = True) -> Iterator[RecordedMessage]:
+    """Yield the stored messages (optionally of some topics, from ``start_ns`` on), CRCs checked.
+
+    Raises
+    ------
+    BagReadError
+        If the file cannot be read.
+    """
+    p, f = _open(path)
+    with f:
+        reader = make_reader(f, validate_crcs=True)
+        wanted = None if topics is None else list(topics)
+        bounds = {}
+        if start_ns is not None:
+            bounds = {_START_KEYWORD: int(start_ns)}
+        try:
+            for schema, channel, message in reader.iter_messages(
+                    topics=wanted, log_time_order=log_time_order, **bounds):
+                yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
+                                      message.publish_time, message.sequence, message.data)
+        except (McapError, ValueError, EOFError) as exc:
+            raise BagReadError(f"{p}: cannot read messages: {exc}") from None
+
+
+_classes: dict[str, Any] = {}
+
+
+def message_class(type_name: str) -> Any:
+    """The Python class of ``pkg/msg/Type`` (imports ``pkg.msg``).
+
+    Raises
+    ------
+    BagReadError
+        If the module or class is not installed.
+    """
+    cls = _classes.get(type_name)
+    if cls is None:
+        parts = type_name.split("/")
+        if len(parts) == 2:
+            parts = [parts[0], "msg", parts[1]]
+        if len(parts) != 3 or not all(parts):
+            raise BagReadError(f"type name {type_name!r} is not of the form 'package/msg/Type'")
+        try:
+            module = importlib.import_module(f"{parts[0]}.{parts[1]}")
+            cls = getattr(module, parts[2])
+        except (ImportError, AttributeError) as exc:
+            raise BagReadError(f"no Python class for {type_name}: {exc}") from None
+        _classes[type_name] = cls
+    return cls
+
+
+def decode(message: RecordedMessage) -> Any:
+    """Deserialize a recorded message with rclpy (needs the type's Python package)."""
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(message.data, message_class(message.type_name))
+
+
+def iter_decoded(path: str | os.PathLike, topics: Optional[Iterable[str]] = None) -> Iterator[tuple[RecordedMessage, Any]]:
+    """Yield ``(RecordedMessage, decoded ROS message)`` pairs in log-time order."""
+    for m in iter_messages(path, topics):
+        yield m, decode(m)
