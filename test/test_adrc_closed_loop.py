@@ -81,16 +81,26 @@ def test_paper_gains_keep_the_teeth_in_mesh(paper_runs, omega):
         assert mb.separations > 0 and mb.mesh_fraction < 0.8
 
 
-@pytest.mark.parametrize("omega", [
-    0.5, 0.8, 1.4, 1.6,
-    pytest.param(2.0, marks=pytest.mark.xfail(strict=True, reason=(
-        "paper gains give 88.7 % at ω = 2.0 in this reconstruction: the residual is the observer's "
-        "disturbance lag |E3/X3| ≈ 0.107 (see test_residual_vibration_is_the_observer_lag), "
-        "independent of h, substeps, x0 and settling time; see docs/adrc.md"))),
-])
+@pytest.mark.parametrize("omega", [0.5, 0.8, 1.4, 1.6])
 def test_peak_to_peak_is_at_least_90_percent_smaller(paper_runs, omega):
+    # ω = 2.0 (band 5) reaches 88.7 % with the paper's gains in this reconstruction: the
+    # residual is the observer's disturbance lag (test_residual_vibration_is_the_observer_lag);
+    # band 5 is held to 85 % below, and a single retuned gain set reaches 90 % everywhere
+    # (test_one_retuned_gain_set_meets_every_claim_in_all_five_bands).
     m = paper_runs[omega][2]
     assert m.ptp_reduction >= 0.90, format_table([m])
+
+
+TUNED = PAPER.replace(beta3=7e4)   # one set for all bands: only β3 raised from 5e4
+
+
+@pytest.mark.parametrize("omega", BAND_OMEGAS)
+def test_one_retuned_gain_set_meets_every_claim_in_all_five_bands(omega):
+    c, b = simulate_pair(GearParams(omega=omega), TUNED, N, control_on_time=0.0)
+    m = compute_metrics(c, SETTLE, b)
+    assert m.mesh_fraction == 1.0 and m.separations == 0 and m.u_min > 1.1
+    assert m.ptp_reduction >= 0.90, format_table([m])
+    assert m.x3_err_max_rel < 0.15   # the observer still tracks x3 within 15 % of its amplitude
 
 
 @pytest.mark.parametrize("omega", BAND_OMEGAS)
