@@ -1,0 +1,394 @@
+"""``ros2 run gear_sim record`` / ``gear-record``: record ROS 2 topics to one MCAP file.
+
+Subscribes to the chosen topics as serialized messages (``raw=True``) and
+writes them with :class:`gear_sim.recording.writer.McapSessionWriter` in
+rosbag2's MCAP format.  Types and offered QoS are discovered from the ROS
+graph (``get_publishers_info_by_topic``); a topic is subscribed as soon as a
+publisher of it appears.  ``log_time`` is the receive time and
+``publish_time`` the source time of the middleware (rosbag2 does the same).
+
+Default topics: the loop's (SPEC §4), names relative to the node's namespace
+so that ``--ros-args -r __ns:=/robot`` records ``/robot/gear/...``:
+``gear/displacement``, ``gear/control``, ``gear/plant_state``,
+``gear/observer_state``, ``/clock``, ``gear/plant/diagnostics``,
+``gear/controller/diagnostics``.
+
+SIGINT / SIGTERM: stop, take what is still queued, finish the file and
+rename ``FILE.mcap.part`` to ``FILE.mcap``; per-topic counts are printed.
+Exit status: 0 on success, 1 if the file cannot be created or written
+(disk full, I/O error: the ``.part`` is left for ``gear-sim recover``),
+2 for bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Optional, Sequence
+
+from gear_sim.recording.interfaces import InterfaceNotFoundError
+from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
+from gear_sim.recording.schemas import SchemaText, build_schema
+from gear_sim.recording.typehash import type_hash_or_empty
+from gear_sim.recording.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S,
+                                       McapSessionWriter, RecordingError)
+
+#: the topic contract (SPEC §4): every loop topic, the clock and both diagnostics
+DEFAULT_TOPICS: tuple[str, ...] = (
+    "gear/displacement",
+    "gear/control",
+    "gear/plant_state",
+    "gear/observer_state",
+    "/clock",
+    "gear/plant/diagnostics",
+    "gear/controller/diagnostics",
+)
+
+#: a flush at least this often, s (half of the 0.5 s a SIGKILL may lose)
+MAX_FLUSH_INTERVAL_S = 0.25
+
+
+def _positive_float(name: str, upper: Optional[float] = None):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (v > 0 and v < float("inf")):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        if upper is not None and v > upper:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {upper}, got {text}")
+        return v
+    return conv
+
+
+def _positive_int(name: str):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        return v
+    return conv
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="gear-record",
+        description="Record ROS 2 topics (default: the gear loop's, /clock and diagnostics) "
+                    "to one rosbag2-compatible MCAP file.")
+    p.add_argument("-o", "--output", default=None,
+                   help="MCAP file to write (default: session_<date>_<time>.mcap in the current folder); "
+                        "it is written as OUTPUT.part and renamed when recording stops cleanly")
+    p.add_argument("topics", nargs="*", metavar="TOPIC",
+                   help="topics to record (default: %s)" % " ".join(DEFAULT_TOPICS))
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT / OUTPUT.part")
+    p.add_argument("--flush-interval", type=_positive_float("--flush-interval", MAX_FLUSH_INTERVAL_S),
+                   default=DEFAULT_FLUSH_INTERVAL_S, metavar="S",
+                   help=f"longest time between writes of the open chunk to disk, s "
+                        f"(0 < S <= {MAX_FLUSH_INTERVAL_S}; default {DEFAULT_FLUSH_INTERVAL_S})")
+    p.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=DEFAULT_CHUNK_SIZE,
+                   metavar="BYTES", help=f"close a chunk early above this size (default {DEFAULT_CHUNK_SIZE})")
+    p.add_argument("--compression", choices=("zstd", "none"), default="zstd", help="chunk compression")
+    p.add_argument("--queue-depth", type=_positive_int("--queue-depth"), default=1000, metavar="N",
+                   help="subscription queue depth per topic (keep-last; default 1000)")
+    p.add_argument("--duration", type=_positive_float("--duration"), default=None, metavar="S",
+                   help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
+    p.add_argument("--status-interval", type=_positive_float("--status-interval"), default=5.0, metavar="S",
+                   help="print a status line every S seconds (default 5)")
+    p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
+    return p
+
+
+def default_output_name(now: Optional[datetime] = None) -> str:
+    return (now or datetime.now()).strftime("session_%Y%m%d_%H%M%S.mcap")
+
+
+class Recorder:
+    """Subscriptions, discovery and the writer (the ROS side of recording).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    writer : McapSessionWriter
+    topics : sequence of str
+        Topic names as given (relative names resolve against the node's namespace).
+    queue_depth : int
+        Keep-last depth of each subscription.
+    log : callable(str)
+        Where progress lines go.
+    """
+
+    #: most messages one callback takes from its subscription's queue after the first
+    BATCH = 256
+
+    def __init__(self, node, writer: McapSessionWriter, topics: Sequence[str], queue_depth: int,
+                 log=print) -> None:
+        self.node = node
+        self.writer = writer
+        self.queue_depth = queue_depth
+        self.log = log
+        self.wanted: dict[str, str] = {}
+        for t in topics:
+            resolved = node.resolve_topic_name(t)
+            self.wanted.setdefault(resolved, t)
+        self.subscriptions: dict[str, object] = {}
+        self.types: dict[str, str] = {}
+        self.failure: Optional[RecordingError] = None
+        self.callbacks = 0  # messages received (for draining at shutdown)
+        self.batching = True
+        self._warned: set[str] = set()
+
+    @property
+    def pending_topics(self) -> list[str]:
+        return [t for t in self.wanted if t not in self.subscriptions]
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher now."""
+        if self.failure is not None:
+            return
+        for topic in self.pending_topics:
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            types = sorted({i.topic_type for i in infos})
+            type_name = infos[0].topic_type
+            if len(types) > 1 and topic not in self._warned:
+                self._warned.add(topic)
+                self.log(f"warning: {topic} has publishers of several types {types}; recording {type_name}")
+            same = [i for i in infos if i.topic_type == type_name]
+            try:
+                self._subscribe(topic, type_name, same)
+            except RecordingError as exc:
+                self.failure = exc
+                return
+
+    def _subscribe(self, topic: str, type_name: str, infos) -> None:
+        from gear_sim.recording.reader import message_class
+
+        try:
+            msg_class = message_class(type_name)
+        except Exception as exc:  # the type's Python package is not installed
+            if topic not in self._warned:
+                self._warned.add(topic)
+                self.log(f"warning: cannot record {topic}: {exc}")
+            return
+        try:
+            schema = build_schema(type_name)
+        except InterfaceNotFoundError as exc:
+            self.log(f"warning: {topic}: no definition file for {type_name} ({exc}); "
+                     "recording it with an empty schema")
+            schema = SchemaText(type_name, "", "")  # MCAP: empty encoding = no schema
+        offers = [from_profile(i.qos_profile) for i in infos]
+        local_hash = type_hash_or_empty(type_name)
+        graph_hash = str(getattr(infos[0], "topic_type_hash", "") or "")
+        if graph_hash.startswith("RIHS01_") and local_hash and graph_hash != local_hash:
+            self.log(f"warning: {topic}: the publisher's type hash {graph_hash} differs from the "
+                     f"installed {type_name} ({local_hash}); recording the installed definition")
+        type_hash = local_hash or (graph_hash if graph_hash.startswith("RIHS01_") else "")
+        channel_id = self.writer.add_channel(topic, type_name, offered_qos_profiles=to_yaml(offers),
+                                             type_hash=type_hash, schema=schema)
+        request = to_rclpy_profile(request_for_offers(offers, self.queue_depth))
+        holder: list = []
+        callback = self._make_callback(channel_id, msg_class, holder)
+        sub = self.node.create_subscription(msg_class, topic, callback, request, raw=True)
+        holder.append(sub)
+        self.subscriptions[topic] = sub
+        self.types[topic] = type_name
+        self.log(f"recording {topic} [{type_name}], {len(infos)} publisher(s), "
+                 f"{offers[0].reliability}/{offers[0].durability}")
+
+    def _make_callback(self, channel_id: int, msg_class, holder: list):
+        """The subscription callback: write the message, then take what else is queued.
+
+        rclpy's executor costs far more per message than writing it; after the
+        executor has delivered one message, the callback takes up to
+        ``BATCH`` more from the same subscription directly (``take_message``
+        on the subscription handle, which is what the executor itself calls).
+        """
+        write = self.writer.write
+        now_ns = time.time_ns
+        batch = self.BATCH
+
+        def record(data, info) -> None:
+            recv = info.get("received_timestamp") or now_ns()
+            src = info.get("source_timestamp") or recv
+            seq = info.get("publication_sequence_number") or 0
+            write(channel_id, data, recv, src, seq)
+
+        def on_message(data, info) -> None:  # two parameters: rclpy passes the message info
+            self.callbacks += 1
+            if self.failure is not None:
+                return
+            try:
+                record(data, info)
+                if not self.batching or not holder:
+                    return
+                handle = holder[0].handle
+                with handle:
+                    for _ in range(batch):
+                        taken = handle.take_message(msg_class, True)
+                        if taken is None:
+                            break
+                        self.callbacks += 1
+                        record(taken[0], taken[1])
+            except RecordingError as exc:
+                self.failure = exc
+            except AttributeError:  # an rclpy without take_message: one message per callback
+                self.batching = False
+
+        return on_message
+
+    def flush_if_due(self) -> None:
+        if self.failure is None:
+            try:
+                self.writer.flush_if_due()
+            except RecordingError as exc:
+                self.failure = exc
+
+
+def _make_executor(context):
+    # rclpy.experimental.EventsExecutor fails on raw subscriptions with message info
+    # ("SystemError: null argument to internal routine", rclpy 7.1.6 and 9.1.2)
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``gear-record`` / ``ros2 run gear_sim record``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # ROS arguments (--ros-args ... [--]) go to rclpy, the rest to argparse
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        rest = argv[i:]
+        end = rest.index("--") if "--" in rest else len(rest)
+        ros_args = rest[:end]
+        argv = argv[:i] + rest[end + 1:]
+    args = build_parser().parse_args(argv)
+    topics = args.topics or list(DEFAULT_TOPICS)
+    output = Path(args.output or default_output_name())
+    if output.suffix != ".mcap":
+        print(f"gear-record: warning: output {output} does not end in .mcap", file=sys.stderr)
+
+    def log(line: str) -> None:
+        if not args.quiet:
+            print(line, flush=True)
+
+    try:
+        writer = McapSessionWriter(output, chunk_size=args.chunk_size, compression=args.compression,
+                                   flush_interval_s=args.flush_interval, overwrite=args.overwrite)
+    except RecordingError as exc:
+        print(f"gear-record: error: {exc}", file=sys.stderr)
+        return 1
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {"signal": None}
+
+    def on_signal(signum, frame) -> None:
+        stop["signal"] = signum
+
+    context = rclpy.Context()
+    try:
+        rclpy.init(args=["gear_record"] + ros_args, context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:
+        writer.abort()
+        Path(writer.part_path).unlink(missing_ok=True)
+        print(f"gear-record: error: cannot start ROS: {exc}", file=sys.stderr)
+        return 1
+    old_int = signal.signal(signal.SIGINT, on_signal)
+    old_term = signal.signal(signal.SIGTERM, on_signal)
+    node = rclpy.create_node("gear_record", context=context)
+    recorder = Recorder(node, writer, topics, args.queue_depth, log=log)
+    executor = _make_executor(context)
+    executor.add_node(node)
+    log(f"gear-record: writing {writer.part_path} (renamed to {output.name} when stopped); "
+        f"waiting for {len(recorder.wanted)} topics: {' '.join(recorder.wanted)}")
+
+    t_start = time.monotonic()
+    next_discovery = t_start
+    next_status = t_start + args.status_interval
+    last_count = 0
+    status = 0
+    try:
+        while stop["signal"] is None and recorder.failure is None:
+            now = time.monotonic()
+            if args.duration is not None and now - t_start >= args.duration:
+                break
+            if now >= next_discovery and recorder.pending_topics:
+                recorder.discover()
+                next_discovery = now + 0.1
+            executor.spin_once(timeout_sec=0.05)
+            recorder.flush_if_due()
+            if now >= next_status:
+                n = writer.stats.message_count
+                log(f"gear-record: {n} messages ({(n - last_count) / args.status_interval:.0f}/s), "
+                    f"{len(recorder.subscriptions)}/{len(recorder.wanted)} topics")
+                last_count = n
+                next_status = now + args.status_interval
+        # take what is still queued: spin until nothing arrived for 0.2 s (at most 2 s)
+        if recorder.failure is None:
+            t_drain = time.monotonic()
+            quiet_since = time.monotonic()
+            seen = recorder.callbacks
+            while time.monotonic() - quiet_since < 0.2 and time.monotonic() - t_drain < 2.0:
+                executor.spin_once(timeout_sec=0.02)
+                if recorder.callbacks != seen:
+                    seen = recorder.callbacks
+                    quiet_since = time.monotonic()
+        for sub in list(recorder.subscriptions.values()):
+            node.destroy_subscription(sub)
+        if recorder.failure is not None:
+            part = writer.abort()
+            print(f"gear-record: error: {recorder.failure}", file=sys.stderr)
+            print(f"gear-record: recording stopped after {writer.stats.message_count} messages; "
+                  f"the partial file {part} was NOT finished; "
+                  f"'gear-sim recover {part}' makes a valid file of what reached the disk", file=sys.stderr)
+            status = 1
+        else:
+            try:
+                final = writer.close()
+            except RecordingError as exc:
+                print(f"gear-record: error: {exc}", file=sys.stderr)
+                print(f"gear-record: the partial file {writer.part_path} was NOT finished", file=sys.stderr)
+                status = 1
+            else:
+                _print_summary(recorder, writer, final, time.monotonic() - t_start)
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        executor.shutdown(timeout_sec=0.5)
+        node.destroy_node()
+        try:
+            rclpy.shutdown(context=context)
+        except Exception:
+            pass
+    return status
+
+
+def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, elapsed_s: float) -> None:
+    st = writer.stats
+    n_topics = sum(1 for c in st.per_topic.values() if c > 0)
+    print(f"gear-record: recorded {st.message_count} messages on {n_topics} topics "
+          f"in {elapsed_s:.2f} s -> {final}", flush=True)
+    width = max((len(t) for t in recorder.wanted), default=10)
+    for topic in recorder.wanted:
+        if topic in recorder.subscriptions:
+            print(f"  {topic:<{width}}  {st.per_topic.get(topic, 0):>9}  [{recorder.types[topic]}]")
+    missing = recorder.pending_topics
+    if missing:
+        print(f"gear-record: never published (not in the file): {' '.join(missing)}", flush=True)
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

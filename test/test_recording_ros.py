@@ -1,0 +1,288 @@
+"""The recorder node against a real publisher process (real rclpy/DDS, separate processes).
+
+A test publisher (test_recording_peers.py) publishes the topic contract with
+known values; the real recorder process records it; the files are checked
+with independent readers (rosbags, mcap with CRC validation) and against
+what the publisher says it published.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from gear_sim.recording.reader import BagReadError, iter_decoded, read_summary
+from gear_sim.recording.typehash import type_hash
+
+import test_recording_peers as peers
+from test_recording_format import check_file_crcs
+
+HERE = Path(__file__).resolve().parent
+PEERS = str(HERE / "test_recording_peers.py")
+ALL_TOPICS = peers.LOOP_TOPICS + peers.DIAG_TOPICS
+TYPES = {"/gear/displacement": "std_msgs/msg/Float64", "/gear/control": "std_msgs/msg/Float64",
+         "/gear/plant_state": "std_msgs/msg/Float64MultiArray",
+         "/gear/observer_state": "std_msgs/msg/Float64MultiArray", "/clock": "rosgraph_msgs/msg/Clock",
+         "/gear/plant/diagnostics": "std_msgs/msg/Float64MultiArray",
+         "/gear/controller/diagnostics": "std_msgs/msg/Float64MultiArray"}
+
+
+def start(cmd, env, cwd, name, **kw) -> subprocess.Popen:
+    out = open(Path(cwd) / f"{name}.out", "w")
+    err = open(Path(cwd) / f"{name}.err", "w")
+    return subprocess.Popen(cmd, env=env, cwd=cwd, stdout=kw.pop("stdout", out), stderr=err,
+                            start_new_session=True, text=True, **kw)
+
+
+def text_of(cwd: Path, name: str) -> tuple[str, str]:
+    return (Path(cwd) / f"{name}.out").read_text(), (Path(cwd) / f"{name}.err").read_text()
+
+
+def signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def recorder_cmd(output: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "gear_sim.nodes.record", "-o", str(output), *extra]
+
+
+def publisher_cmd(out: Path, rate: float, samples: int, *extra: str) -> list[str]:
+    return [sys.executable, PEERS, "publish", "--rate", str(rate), "--samples", str(samples), "--out", str(out), *extra]
+
+
+def expected_value(topic: str, k: int):
+    """What the publisher sent as sample k on a loop topic (j-th message for diagnostics)."""
+    return {
+        "/gear/displacement": lambda: peers.y_of(k),
+        "/gear/control": lambda: peers.v_of(k),
+        "/gear/plant_state": lambda: peers.plant_state_of(k),
+        "/gear/observer_state": lambda: peers.observer_state_of(k),
+        "/clock": lambda: list(peers.clock_of(k)),
+        "/gear/plant/diagnostics": lambda: peers.diag_of(k),
+        "/gear/controller/diagnostics": lambda: peers.diag_of(k),
+    }[topic]()
+
+
+def value_of(topic: str, msg):
+    if topic == "/clock":
+        return [msg.clock.sec, msg.clock.nanosec]
+    if topic in ("/gear/displacement", "/gear/control"):
+        return msg.data
+    return list(msg.data)
+
+
+def label_of(topic: str) -> str | None:
+    return {"/gear/plant_state": peers.PLANT_LABEL, "/gear/observer_state": peers.OBSERVER_LABEL,
+            "/gear/plant/diagnostics": peers.DIAG_LABEL,
+            "/gear/controller/diagnostics": peers.DIAG_LABEL}.get(topic)
+
+
+def run_session(tmp_path: Path, env: dict, rate: float, samples: int, stop_signal=signal.SIGINT,
+                rec_extra=(), pub_extra=()) -> tuple[subprocess.CompletedProcess, dict, Path]:
+    output = tmp_path / "session.mcap"
+    rec = start(recorder_cmd(output, *rec_extra), env, tmp_path, "rec")
+    pub = start(publisher_cmd(tmp_path / "pub.json", rate, samples, *pub_extra), env, tmp_path, "pub")
+    try:
+        assert pub.wait(timeout=60 + samples / rate) == 0, text_of(tmp_path, "pub")
+        time.sleep(0.5)
+        signal_group(rec, stop_signal)
+        rc = rec.wait(timeout=30)
+    finally:
+        for p in (rec, pub):
+            if p.poll() is None:
+                signal_group(p, signal.SIGKILL)
+                p.wait()
+    out, err = text_of(tmp_path, "rec")
+    return subprocess.CompletedProcess(rec.args, rc, out, err), json.loads((tmp_path / "pub.json").read_text()), output
+
+
+@pytest.mark.ros
+def test_records_every_loop_topic_at_1000hz(tmp_path, ros_env):
+    """At 1000 Hz with every loop topic: recorded == published, values and metadata right."""
+    rec, pub, output = run_session(tmp_path, ros_env, rate=1000, samples=2000)
+    assert rec.returncode == 0, rec.stderr
+    assert output.exists() and not (tmp_path / "session.mcap.part").exists()
+    assert f"recorded {sum(pub['counts'].values())} messages on 7 topics" in rec.stdout
+
+    summary = read_summary(output)
+    assert summary.profile == "ros2"
+    assert {t: s.message_count for t, s in summary.topics.items()} == pub["counts"]
+    assert pub["counts"]["/gear/displacement"] == 2000 and pub["counts"]["/gear/plant/diagnostics"] == 2
+    for topic, s in summary.topics.items():
+        assert s.type_name == TYPES[topic] and s.schema_encoding == "ros2msg"
+        assert s.type_hash == pub["hashes"][topic] == type_hash(TYPES[topic])
+        assert len(s.offered_qos) == 1
+        q = s.offered_qos[0]
+        assert q.reliability == "reliable" and q.durability == "volatile" and q.history == "unknown"
+
+    # decoded values equal what was published, per topic in order, with sane times
+    times = pub["times_ns"]
+    seen = {t: 0 for t in ALL_TOPICS}
+    for m, msg in iter_decoded(output):
+        k = seen[m.topic]
+        seen[m.topic] += 1
+        assert value_of(m.topic, msg) == expected_value(m.topic, k), (m.topic, k)
+        if label_of(m.topic):
+            assert msg.layout.dim[0].label == label_of(m.topic)
+        assert m.log_time_ns >= m.publish_time_ns  # receive time after source time
+        if m.topic in peers.LOOP_TOPICS:
+            assert times[k] <= m.publish_time_ns <= times[k] + 100_000_000
+            assert m.sequence == k + 1  # the publisher's own sequence numbers: no gap
+    assert seen == pub["counts"]
+
+    # independent readers
+    info = check_file_crcs(output)
+    assert info["compression"] == {"zstd"} and info["chunks"] >= 4  # 2 s with a flush every 0.25 s
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([output]) as r:
+        counts = {c.topic: c.msgcount for c in r.connections}
+        assert counts == pub["counts"]
+        k = 0
+        for conn, ts, raw in r.messages(connections=[c for c in r.connections if c.topic == "/gear/plant_state"]):
+            assert list(r.deserialize(raw, conn.msgtype).data) == peers.plant_state_of(k)
+            k += 1
+        assert k == 2000
+
+
+@pytest.mark.ros
+def test_sigterm_stops_cleanly_with_chosen_topics(tmp_path, ros_env):
+    skip = [t for t in ALL_TOPICS if t not in ("/gear/displacement", "/clock")]
+    rec, pub, output = run_session(tmp_path, ros_env, rate=200, samples=300, stop_signal=signal.SIGTERM,
+                                   rec_extra=("/gear/displacement", "/clock", "--flush-interval", "0.1"),
+                                   pub_extra=("--skip", *skip))
+    assert rec.returncode == 0, rec.stderr
+    summary = read_summary(output)
+    assert {t: s.message_count for t, s in summary.topics.items()} == {"/gear/displacement": 300, "/clock": 300}
+    assert "/gear/displacement" in rec.stdout and "300" in rec.stdout
+
+
+@pytest.mark.ros
+def test_sigkill_loses_at_most_the_last_flush_interval(tmp_path, ros_env):
+    output = tmp_path / "killed.mcap"
+    part = tmp_path / "killed.mcap.part"
+    rec = start(recorder_cmd(output), ros_env, tmp_path, "rec")
+    pub = start(publisher_cmd(tmp_path / "pub.json", 1000, 3000), ros_env, tmp_path, "pub", stdout=subprocess.PIPE)
+    try:
+        line = pub.stdout.readline()
+        assert line.strip() == "publishing", (line, text_of(tmp_path, "rec"))
+        time.sleep(1.6)
+        t_kill = time.time_ns()
+        signal_group(rec, signal.SIGKILL)
+        assert rec.wait(timeout=10) == -signal.SIGKILL
+        pub.communicate(timeout=60)
+        assert pub.returncode == 0
+    finally:
+        for p in (rec, pub):
+            if p.poll() is None:
+                signal_group(p, signal.SIGKILL)
+                p.wait()
+    assert part.exists() and not output.exists()
+    with pytest.raises(BagReadError):
+        read_summary(part)  # no summary: seeking readers refuse it
+    p = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover", str(part)],
+                       capture_output=True, text=True, env=ros_env, timeout=60)
+    assert p.returncode == 0, p.stderr
+    check_file_crcs(output)
+    times = json.loads((tmp_path / "pub.json").read_text())["times_ns"]
+
+    per_topic: dict[str, list] = {t: [] for t in peers.LOOP_TOPICS}
+    for m, msg in iter_decoded(output):
+        if m.topic in per_topic:
+            per_topic[m.topic].append(value_of(m.topic, msg))
+    for topic, values in per_topic.items():
+        n = len(values)
+        assert n > 500, f"{topic}: only {n} messages recovered"
+        # everything from the start, no gap ...
+        assert values == [expected_value(topic, k) for k in range(n)], topic
+        # ... and what is missing was published in the last 0.5 s before the kill (or after it)
+        assert times[n] >= t_kill - 500_000_000, f"{topic}: lost {(t_kill - times[n]) * 1e-9:.3f} s before the kill"
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([output]) as r:
+        assert {c.topic: c.msgcount for c in r.connections if c.topic in per_topic} == \
+            {t: len(v) for t, v in per_topic.items()}
+
+
+def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
+    afile = tmp_path / "plain_file"
+    afile.write_text("x")
+    existing = tmp_path / "exists.mcap"
+    existing.write_bytes(b"keep")
+    cases = [(tmp_path / "no_such_dir" / "x.mcap", "does not exist"),
+             (afile / "x.mcap", "does not exist"),
+             (existing, "already exists")]
+    for path, why in cases:
+        p = subprocess.run(recorder_cmd(path, "--quiet"), capture_output=True, text=True, env=ros_env, timeout=60)
+        assert p.returncode == 1, (path, p.stdout, p.stderr)
+        assert str(path.parent) in p.stderr and why in p.stderr, p.stderr
+    assert existing.read_bytes() == b"keep"
+    assert not (tmp_path / "exists.mcap.part").exists()
+    bad = subprocess.run(recorder_cmd(tmp_path / "y.mcap", "--flush-interval", "0.5"),
+                         capture_output=True, text=True, env=ros_env, timeout=60)
+    assert bad.returncode == 2 and "--flush-interval must be <= 0.25" in bad.stderr
+
+
+def _tmpfs(path: Path, size: str) -> bool:
+    path.mkdir()
+    p = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True)
+    return p.returncode == 0
+
+
+def _limit_file_size():  # runs in the recorder child before exec
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # get EFBIG instead of being killed
+    resource.setrlimit(resource.RLIMIT_FSIZE, (96 * 1024, 96 * 1024))
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("how", ["tmpfs", "rlimit"])
+def test_full_disk_stops_with_error_and_never_a_valid_looking_file(tmp_path, ros_env, how):
+    """A full file system (a 96 KiB tmpfs; needs mount rights) or a file-size limit (RLIMIT_FSIZE,
+    always possible): the recorder exits 1 by itself naming the cause, leaves only the .part,
+    and what reached the disk is recoverable."""
+    folder = tmp_path / "small"
+    if how == "tmpfs":
+        if not _tmpfs(folder, "96k"):
+            pytest.skip("mounting a tmpfs is not permitted here; the rlimit case covers the write failure")
+        preexec, cause = None, "No space left on device"
+    else:
+        folder.mkdir()
+        preexec, cause = _limit_file_size, "File too large"
+    try:
+        output = folder / "s.mcap"
+        rec = start(recorder_cmd(output), ros_env, tmp_path, "rec", preexec_fn=preexec)
+        pub = start(publisher_cmd(tmp_path / "pub.json", 1000, 6000), ros_env, tmp_path, "pub")
+        try:
+            rc = rec.wait(timeout=60)
+        finally:
+            signal_group(pub, signal.SIGTERM)
+            pub.wait(timeout=30)
+            if rec.poll() is None:
+                signal_group(rec, signal.SIGKILL)
+                rec.wait()
+        out, err = text_of(tmp_path, "rec")
+        assert rc == 1, (out, err)
+        assert cause in err and "NOT finished" in err and str(output) + ".part" in err
+        assert not output.exists() and (folder / "s.mcap.part").exists()
+        with pytest.raises(BagReadError):
+            read_summary(folder / "s.mcap.part")
+        recovered = tmp_path / "recovered.mcap"
+        p = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover", str(folder / "s.mcap.part"),
+                            "-o", str(recovered)], capture_output=True, text=True, env=ros_env, timeout=60)
+        assert p.returncode == 0, p.stderr
+        values = [value_of(m.topic, msg) for m, msg in iter_decoded(recovered, ["/gear/displacement"])]
+        assert len(values) > 100 and values == [peers.y_of(k) for k in range(len(values))]
+    finally:
+        if how == "tmpfs":
+            subprocess.run(["umount", str(folder)], capture_output=True)
