@@ -1,0 +1,251 @@
+"""``ros2 run gear_sim replay FILE`` / ``gear-replay FILE``: republish a recorded session.
+
+Publishes the recorded (serialized) messages on their topics with their
+recorded spacing (log times), optionally faster or slower (``--rate``), from
+an offset into the recording (``--start-offset``), for some topics only
+(``--topics``), repeatedly (``--loop``).  Each topic's publisher uses the QoS
+the recording says its publishers offered (``offered_qos_profiles``, adapted
+as rosbag2's player does).  ``--clock [HZ]`` publishes the recording time on
+``/clock`` (as ``ros2 bag play --clock``); the recorded ``/clock`` topic is
+then not republished, so that there is one clock source.
+
+Exit status: 0 when done (or stopped by SIGINT/SIGTERM), 1 if the file
+cannot be read, 2 for bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+from gear_sim.recording.playback import PassResult, play_pass
+from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
+from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
+
+CLOCK_TOPIC = "/clock"
+
+
+class ReplayUsageError(ValueError):
+    """A replay option out of range or not matching the recording."""
+
+
+def _finite(name: str, minimum: float, inclusive: bool):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        ok = (v >= minimum if inclusive else v > minimum) and v < float("inf")
+        if not ok:
+            raise argparse.ArgumentTypeError(
+                f"{name} must be a finite number {'>=' if inclusive else '>'} {minimum:g}, got {text}")
+        return v
+    return conv
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gear-replay",
+                                description="Republish the topics of a recorded MCAP session with their original timing.")
+    p.add_argument("file", metavar="FILE", help="MCAP recording (a finished one; for a .part run 'gear-sim recover')")
+    p.add_argument("--rate", type=_finite("--rate", 0.0, False), default=1.0, metavar="R",
+                   help="speed factor (> 0; 2 = twice as fast; default 1)")
+    p.add_argument("--start-offset", type=_finite("--start-offset", 0.0, True), default=0.0, metavar="S",
+                   help="start S seconds into the recording (>= 0, less than its length; default 0)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+                   help="replay only these recorded topics (default: all)")
+    p.add_argument("--loop", action="store_true", help="start again at the start offset when the end is reached")
+    p.add_argument("--clock", type=_finite("--clock", 0.0, False), nargs="?", const=40.0, default=None,
+                   metavar="HZ", help="publish the recording time on /clock, HZ times per second "
+                                      "(default 40 when given); the recorded /clock is then not replayed")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="before playing, wait until every replayed topic has at least N matched "
+                        "subscriptions (default 0: do not wait; DDS discovery can take a second or two)")
+    p.add_argument("--wait-timeout", type=_finite("--wait-timeout", 0.0, False), default=30.0, metavar="S",
+                   help="give up waiting for subscribers after S seconds (exit status 1; default 30)")
+    p.add_argument("--delay", type=_finite("--delay", 0.0, True), default=0.5, metavar="S",
+                   help="then wait S seconds more before the first message (default 0.5)")
+    p.add_argument("--status-interval", type=_finite("--status-interval", 0.0, False), default=5.0, metavar="S",
+                   help="print a status line every S seconds (default 5)")
+    p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
+    return p
+
+
+def plan_topics(summary, wanted: Optional[Sequence[str]], clock: bool) -> list[str]:
+    """The recorded topics to republish (raises ReplayUsageError for a topic not in the file)."""
+    recorded = [t for t, s in summary.topics.items() if s.message_count > 0]
+    if wanted:
+        unknown = [t for t in wanted if t not in summary.topics]
+        if unknown:
+            raise ReplayUsageError(f"--topics: {' '.join(unknown)} not in {summary.path.name}; "
+                                   f"recorded topics: {' '.join(sorted(summary.topics))}")
+        topics = [t for t in recorded if t in set(wanted)]
+    else:
+        topics = recorded
+    if clock:
+        topics = [t for t in topics if t != CLOCK_TOPIC]
+    if not topics:
+        raise ReplayUsageError(f"no messages to replay in {summary.path.name} for the chosen topics")
+    return topics
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``gear-replay`` / ``ros2 run gear_sim replay``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        rest = argv[i:]
+        end = rest.index("--") if "--" in rest else len(rest)
+        ros_args = rest[:end]
+        argv = argv[:i] + rest[end + 1:]
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.wait_for_subscribers < 0:
+        parser.error(f"--wait-for-subscribers must be >= 0, got {args.wait_for_subscribers}")
+
+    try:
+        summary = read_summary(args.file)
+    except BagReadError as exc:
+        print(f"gear-replay: error: {exc}", file=sys.stderr)
+        return 1
+    try:
+        topics = plan_topics(summary, args.topics, args.clock is not None)
+        if args.start_offset >= summary.duration_s and args.start_offset > 0:
+            raise ReplayUsageError(f"--start-offset must be < the recording's length "
+                                   f"{summary.duration_s:.3f} s, got {args.start_offset:g}")
+    except ReplayUsageError as exc:
+        print(f"gear-replay: error: {exc}", file=sys.stderr)
+        return 2
+
+    def log(line: str) -> None:
+        if not args.quiet:
+            print(line, flush=True)
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {"signal": None}
+
+    def on_signal(signum, frame) -> None:
+        stop["signal"] = signum
+
+    context = rclpy.Context()
+    try:
+        rclpy.init(args=["gear_replay"] + ros_args, context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:
+        print(f"gear-replay: error: cannot start ROS: {exc}", file=sys.stderr)
+        return 1
+    old_int = signal.signal(signal.SIGINT, on_signal)
+    old_term = signal.signal(signal.SIGTERM, on_signal)
+    node = rclpy.create_node("gear_replay", context=context)
+    status = 0
+    try:
+        publishers = {}
+        for t in topics:
+            ts = summary.topics[t]
+            try:
+                cls = message_class(ts.type_name)
+            except BagReadError as exc:
+                log(f"warning: not replaying {t}: {exc}")
+                continue
+            qos = to_rclpy_profile(offer_for_replay(ts.offered_qos))
+            publishers[t] = node.create_publisher(cls, t, qos)
+            log(f"replaying {t} [{ts.type_name}] {ts.message_count} messages, "
+                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()} depth {qos.depth}")
+        if not publishers:
+            print("gear-replay: error: no topic can be replayed", file=sys.stderr)
+            return 1
+        clock_cb = None
+        if args.clock is not None:
+            from rosgraph_msgs.msg import Clock
+
+            clock_pub = node.create_publisher(
+                Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+
+            def clock_cb(bag_ns: int) -> None:
+                msg = Clock()
+                msg.clock.sec = bag_ns // 1_000_000_000
+                msg.clock.nanosec = bag_ns % 1_000_000_000
+                clock_pub.publish(msg)
+
+            log(f"publishing the recording time on {CLOCK_TOPIC} at {args.clock:g} Hz")
+        start_ns = summary.start_ns + int(round(args.start_offset * 1e9))
+        total_s = summary.duration_s - args.start_offset
+        if args.wait_for_subscribers > 0:
+            all_pubs = dict(publishers)
+            if args.clock is not None:
+                all_pubs[CLOCK_TOPIC] = clock_pub
+            give_up = time.monotonic() + args.wait_timeout
+            log(f"gear-replay: waiting for {args.wait_for_subscribers} subscriber(s) on each topic")
+            while stop["signal"] is None:
+                short = [t for t, p in all_pubs.items() if p.get_subscription_count() < args.wait_for_subscribers]
+                if not short:
+                    break
+                if time.monotonic() > give_up:
+                    print(f"gear-replay: error: after {args.wait_timeout:g} s, fewer than "
+                          f"{args.wait_for_subscribers} subscriber(s) on {' '.join(short)}", file=sys.stderr)
+                    return 1
+                time.sleep(0.02)
+        deadline = time.monotonic() + args.delay
+        while time.monotonic() < deadline and stop["signal"] is None:
+            time.sleep(0.01)
+
+        def publish(m) -> None:
+            publishers[m.topic].publish(m.data)
+
+        def show(res: PassResult, log_ns: int) -> None:
+            played = (log_ns - start_ns) * 1e-9
+            log(f"gear-replay: {played:.1f}/{total_s:.1f} s of the recording, "
+                f"{sum(res.published.values())} messages this pass")
+
+        totals: dict[str, int] = {t: 0 for t in publishers}
+        passes = 0
+        t0 = time.monotonic()
+        log(f"gear-replay: playing {summary.path.name} from {args.start_offset:g} s at x{args.rate:g}"
+            f"{' in a loop' if args.loop else ''}")
+        while stop["signal"] is None:
+            try:
+                res = play_pass(iter_messages(summary.path, list(publishers), start_ns=start_ns), publish,
+                                rate=args.rate, clock=clock_cb, clock_hz=args.clock or 40.0,
+                                stop=lambda: stop["signal"] is not None,
+                                status=None if args.quiet else show, status_interval_s=args.status_interval)
+            except BagReadError as exc:
+                print(f"gear-replay: error: {exc}", file=sys.stderr)
+                status = 1
+                break
+            passes += 1
+            for t, n in res.published.items():
+                totals[t] += n
+            if not args.loop or res.stopped or not res.published:
+                break
+        for pub in publishers.values():  # let reliable subscribers get the last messages
+            try:
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+            except Exception:
+                pass
+        n = sum(totals.values())
+        print(f"gear-replay: published {n} messages on {sum(1 for v in totals.values() if v)} topics "
+              f"in {passes} pass(es), {time.monotonic() - t0:.2f} s"
+              f"{' (stopped)' if stop['signal'] is not None else ''}", flush=True)
+        width = max(len(t) for t in totals)
+        for t, c in totals.items():
+            print(f"  {t:<{width}}  {c:>9}", flush=True)
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        node.destroy_node()
+        try:
+            rclpy.shutdown(context=context)
+        except Exception:
+            pass
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
