@@ -1,0 +1,236 @@
+"""Benchmark of the recording write path (issue 5: target >= 50 000 messages per second).
+
+Measures, in one run, on the same message mix (the loop's topics as CDR bytes:
+displacement and control Float64, plant and observer state Float64MultiArray of
+5, Clock; serialized once up front, as the recorder receives them):
+
+1. baseline: ``mcap.writer.Writer.add_message`` with the same file settings
+   (zstd chunks, message indexes, CRCs, summary), no wrapper;
+2. ``McapSessionWriter.write`` with the recorder's default flush interval (0.25 s);
+3. ``McapSessionWriter.write`` flushing every 1250 messages: the chunk the
+   recorder writes at 1000 Hz with five loop topics and a 0.25 s flush, so the
+   cost of many small zstd chunks is included;
+4. reading the file back (``gear_sim.recording.reader.iter_messages``, CRCs
+   checked) and recovering it from a cut-off copy (``recover``).
+
+Prints messages per second (best of --repeat), bytes per message on disk and
+the ratio to the baseline.  With ``--ros`` it also runs the real recorder
+process against a real publisher process at several loop rates and prints
+recorded / published (needs rclpy; DDS stays on this machine).
+
+    PYTHONPATH=. python bench/bench_record.py [--messages 200000] [--repeat 3] [--ros] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TARGET_MSGS_PER_S = 50_000
+LOOP_TYPES = {
+    "/gear/displacement": "std_msgs/msg/Float64",
+    "/gear/control": "std_msgs/msg/Float64",
+    "/gear/plant_state": "std_msgs/msg/Float64MultiArray",
+    "/gear/observer_state": "std_msgs/msg/Float64MultiArray",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
+
+
+def message_mix(n_samples: int) -> list[list[bytes]]:
+    """Per sample, the CDR bytes of the five loop messages (values change with k)."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+    out = []
+    for k in range(n_samples):
+        y, v = 1.2 + 0.3 * ((k * 7919) % 1000) / 1000.0, -0.1 * ((k * 104729) % 997) / 997.0
+        ps = Float64MultiArray(data=[k * 0.01, y, 0.1 * k, 0.5, v])
+        ps.layout.dim = [MultiArrayDimension(label="t,x1,x2,x3,v", size=5, stride=5)]
+        os_ = Float64MultiArray(data=[k * 0.01, y + 1e-3, -0.1 * k, 0.2, v])
+        os_.layout.dim = [MultiArrayDimension(label="t,z1,z2,z3,v", size=5, stride=5)]
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(k * 10_000_000, 1_000_000_000)
+        out.append([serialize_message(Float64(data=y)), serialize_message(Float64(data=v)),
+                    serialize_message(ps), serialize_message(os_), serialize_message(c)])
+    return out
+
+
+def bench_baseline(path: Path, mix, t0: int) -> float:
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    from gear_sim.recording.schemas import build_schema
+
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD, index_types=IndexType.ALL, enable_crcs=True,
+                   enable_data_crcs=True)
+        w.start(profile="ros2", library="bench")
+        ids = []
+        for topic, type_name in LOOP_TYPES.items():
+            s = build_schema(type_name)
+            sid = w.register_schema(s.name, s.encoding, s.data)
+            ids.append(w.register_channel(topic, "cdr", sid, {"offered_qos_profiles": "[]", "topic_type_hash": ""}))
+        add = w.add_message
+        start = time.perf_counter()
+        for k, msgs in enumerate(mix):
+            t = t0 + k * 1_000_000
+            for cid, data in zip(ids, msgs):
+                add(channel_id=cid, log_time=t, data=data, publish_time=t, sequence=k)
+        w.finish()
+        elapsed = time.perf_counter() - start
+    return len(mix) * len(LOOP_TYPES) / elapsed
+
+
+def bench_session(path: Path, mix, t0: int, flush_every: int | None) -> float:
+    from gear_sim.recording.writer import McapSessionWriter
+
+    for p in (path, path.with_name(path.name + ".part")):
+        p.unlink(missing_ok=True)
+    w = McapSessionWriter(path)
+    ids = [w.add_channel(t, ty) for t, ty in LOOP_TYPES.items()]
+    write = w.write
+    n = 0
+    start = time.perf_counter()
+    for k, msgs in enumerate(mix):
+        t = t0 + k * 1_000_000
+        for cid, data in zip(ids, msgs):
+            write(cid, data, t, t, k)
+        if flush_every is not None:
+            n += len(msgs)
+            if n >= flush_every:
+                w.flush()
+                n = 0
+    w.close()
+    elapsed = time.perf_counter() - start
+    return len(mix) * len(LOOP_TYPES) / elapsed
+
+
+def bench_read(path: Path) -> tuple[float, int]:
+    from gear_sim.recording.reader import iter_messages
+
+    start = time.perf_counter()
+    n = sum(1 for _ in iter_messages(path))
+    return n / (time.perf_counter() - start), n
+
+
+def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
+    from gear_sim.recording.recover import recover
+
+    part = workdir / "cut.mcap.part"
+    data = path.read_bytes()
+    part.write_bytes(data[: int(len(data) * 0.9)])
+    out = workdir / "cut.mcap"
+    out.unlink(missing_ok=True)
+    start = time.perf_counter()
+    res = recover(part, out)
+    return res.message_count / (time.perf_counter() - start), res.message_count
+
+
+def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
+    """Real recorder process vs real publisher process: recorded / published per loop rate."""
+    repo = Path(__file__).resolve().parents[1]
+    peers = repo / "test" / "test_recording_peers.py"
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=env.get("BENCH_ROS_DOMAIN_ID", "97"),
+               PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join([str(repo), env.get("PYTHONPATH", "")]))
+    from gear_sim.recording.reader import read_summary
+
+    rows = []
+    for rate in rates:
+        out = workdir / f"ros_{int(rate)}.mcap"
+        for p in (out, out.with_name(out.name + ".part")):
+            p.unlink(missing_ok=True)
+        rec = subprocess.Popen([sys.executable, "-m", "gear_sim.nodes.record", "-o", str(out), "--quiet"],
+                               env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        pub_json = workdir / "pub.json"
+        subprocess.run([sys.executable, str(peers), "publish", "--rate", str(rate),
+                              "--samples", str(int(rate * seconds)), "--out", str(pub_json)],
+                             env=env, capture_output=True, text=True, timeout=120 + seconds)
+        time.sleep(0.5)
+        os.killpg(rec.pid, signal.SIGINT)
+        rec.wait(timeout=60)
+        published = json.loads(pub_json.read_text())
+        recorded = {t: s.message_count for t, s in read_summary(out).topics.items()}
+        n_pub = sum(published["counts"].values())
+        n_rec = sum(recorded.get(t, 0) for t in published["counts"])
+        rows.append({"rate_hz": rate, "published": n_pub, "recorded": n_rec, "ratio": n_rec / n_pub,
+                     "publish_elapsed_s": published["elapsed_s"], "messages_per_s": n_pub / published["elapsed_s"]})
+        print(f"  {rate:6.0f} Hz loop: published {n_pub:6d} ({rows[-1]['messages_per_s']:7.0f}/s), "
+              f"recorded {n_rec:6d}  ratio {n_rec / n_pub:.4f}", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--messages", type=int, default=200_000, help="messages per measurement (default 200000)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per measurement, best is kept (default 3)")
+    ap.add_argument("--ros", action="store_true", help="also run the real recorder against a real publisher")
+    ap.add_argument("--ros-rates", type=float, nargs="+", default=[1000, 2000, 3000], metavar="HZ")
+    ap.add_argument("--ros-seconds", type=float, default=3.0)
+    ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    args = ap.parse_args(argv)
+    if args.messages < 1000 or args.repeat < 1:
+        ap.error("--messages must be >= 1000 and --repeat >= 1")
+
+    import mcap
+
+    n_samples = args.messages // len(LOOP_TYPES)
+    print(f"bench_record: Python {platform.python_version()}, mcap {getattr(mcap, '__version__', '?')}, "
+          f"{os.cpu_count()} cpus; {n_samples * len(LOOP_TYPES)} messages ({len(LOOP_TYPES)} loop topics)", flush=True)
+    mix = message_mix(n_samples)
+    nbytes = sum(len(b) for msgs in mix for b in msgs)
+    t0 = time.time_ns()
+    work = Path(tempfile.mkdtemp(prefix="bench_record_"))
+    results: dict = {"messages": n_samples * len(LOOP_TYPES), "payload_bytes": nbytes}
+    try:
+        cases = [("baseline: mcap.writer.Writer", lambda: bench_baseline(work / "base.mcap", mix, t0)),
+                 ("McapSessionWriter, flush every 0.25 s", lambda: bench_session(work / "s1.mcap", mix, t0, None)),
+                 ("McapSessionWriter, flush every 1250 msgs (1 kHz chunks)",
+                  lambda: bench_session(work / "s2.mcap", mix, t0, 1250))]
+        best = {}
+        for name, fn in cases:
+            rates = [fn() for _ in range(args.repeat)]
+            best[name] = max(rates)
+        base = best[cases[0][0]]
+        for name, _ in cases:
+            r = best[name]
+            print(f"  {name:<58} {r:10.0f} msg/s  {r * nbytes / (n_samples * len(LOOP_TYPES)) / 1e6:6.1f} MB/s"
+                  f"  x{r / base:.2f} of baseline", flush=True)
+        sizes = {n: (work / f).stat().st_size for n, f in (("baseline", "base.mcap"), ("session", "s1.mcap"),
+                                                            ("session_1khz_chunks", "s2.mcap"))}
+        per_msg = {k: v / (n_samples * len(LOOP_TYPES)) for k, v in sizes.items()}
+        print(f"  bytes per message on disk: baseline {per_msg['baseline']:.1f}, session {per_msg['session']:.1f}, "
+              f"1 kHz chunks {per_msg['session_1khz_chunks']:.1f} (payload {nbytes / (n_samples * len(LOOP_TYPES)):.1f})")
+        read_rate, n_read = bench_read(work / "s2.mcap")
+        rec_rate, n_rec = bench_recover(work / "s2.mcap", work)
+        print(f"  read back (CRC checked): {read_rate:10.0f} msg/s ({n_read} messages)")
+        print(f"  recover a cut-off copy:  {rec_rate:10.0f} msg/s ({n_rec} messages recovered)")
+        session = best[cases[2][0]]
+        verdict = "PASS" if session >= TARGET_MSGS_PER_S else "FAIL"
+        print(f"target >= {TARGET_MSGS_PER_S} msg/s with 1 kHz chunks: {session:.0f} msg/s "
+              f"({session / TARGET_MSGS_PER_S:.1f}x the target) {verdict}; "
+              f"the 1 kHz loop needs {1000 * len(LOOP_TYPES)} msg/s ({session / (1000 * len(LOOP_TYPES)):.0f}x headroom)")
+        results.update({"msgs_per_s": {k: v for k, v in best.items()}, "ratio_to_baseline":
+                        {k: v / base for k, v in best.items()}, "bytes_per_message": per_msg,
+                        "read_msgs_per_s": read_rate, "recover_msgs_per_s": rec_rate,
+                        "target_msgs_per_s": TARGET_MSGS_PER_S, "pass": session >= TARGET_MSGS_PER_S})
+        if args.ros:
+            print("real recorder vs real publisher (5 loop topics + 2 diagnostics):", flush=True)
+            results["ros"] = bench_ros(args.ros_rates, args.ros_seconds, work)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0 if results["pass"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
