@@ -236,7 +236,11 @@ def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
 
 def _tmpfs(path: Path, size: str) -> bool:
     path.mkdir()
-    p = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True)
+    try:
+        p = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                           capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
     return p.returncode == 0
 
 

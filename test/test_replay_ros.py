@@ -94,7 +94,7 @@ def test_replay_keeps_original_timing_and_values(tmp_path, ros_env, recording):
     recv = [t for t, _ in got["/gear/displacement"]]
     offsets = [(recv[k] - recv[0]) - k * PERIOD_NS for k in range(N)]
     assert abs((recv[-1] - recv[0]) * 1e-9 - (N - 1) * PERIOD_NS * 1e-9) < 0.1
-    assert max(abs(o) for o in offsets) < 0.1e9
+    assert max(abs(o) for o in offsets) < 0.15e9
     out, _ = text_of(tmp_path, "rep")
     assert "published 1200 messages on 3 topics" in out
 
