@@ -1,0 +1,101 @@
+"""``gear-adrc evaluate SESSION.mcap``: re-run a differently tuned observer on a recorded session.
+
+Feeds the recorded measurements y_k and the applied control to a fresh
+controller with the recorded configuration changed by ``--set`` /
+``--observer`` / ``--config``, and compares its estimates (and those of the
+recorded controller, and of a re-run with the recorded gains as a check)
+with the recorded truth x1, x2, x3.  Prints a table, writes
+``evaluation.json``, ``evaluation.npz`` and ``evaluation.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from gear_adrc.cli.table import _assignment, _controller_value, _load_yaml
+from gear_adrc.config import ConfigError
+from gear_sim.cli.common import UsageError, output_dir, positive_float
+
+DESCRIPTION = ("Re-run a differently tuned observer/controller offline on a recorded session's measurements "
+               "(/gear/displacement, with the applied control from /gear/plant_state) and compare its "
+               "estimates and those of the recorded controller with the recorded truth (/gear/plant_state "
+               "x1, x2, x3): table on stdout, evaluation.json/.npz/.png in --out.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", metavar="SESSION.mcap", help="a recorded session (from gear-sim session or gear-record)")
+    c = p.add_argument_group("the re-tuned controller (changes to the recorded configuration)")
+    c.add_argument("--observer", choices=("han", "linear", "plain"), default=None,
+                   help="observer of the re-tuned controller (default: the recorded one)")
+    c.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[], metavar="NAME=VALUE",
+                   help="controller parameter to change, e.g. --set beta3=7e4 (repeatable; see docs/adrc.md)")
+    c.add_argument("--config", default=None, metavar="YAML",
+                   help="parameters to change from a YAML mapping (plain or a ROS parameter file); "
+                        "--observer/--set override it")
+    s = p.add_argument_group("the recording")
+    s.add_argument("--omega", type=positive_float("--omega"), default=None,
+                   help="mesh frequency of the plant (default: from the session's scenario)")
+    s.add_argument("--scenario", default=None, metavar="YAML",
+                   help="the session's scenario file (default: found in or beside the recording)")
+    s.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
+    s.add_argument("--feed", choices=("applied", "commanded"), default="applied",
+                   help="control passed to the observer as v_applied: the plant's applied v (default) or the "
+                        "recorded controller's own previous output")
+    s.add_argument("--settle", type=float, default=None, metavar="T",
+                   help="time units skipped at the start of each segment for the segment windows "
+                        "(default: half of the segment)")
+    o = p.add_argument_group("output")
+    o.add_argument("--out", default=None, help="output folder (default: <session folder>/evaluation)")
+    o.add_argument("--span", type=positive_float("--span"), default=20.0,
+                   help="time units shown in the estimates panel (default 20)")
+
+
+def _changes(args: argparse.Namespace) -> dict[str, Any]:
+    values: dict[str, Any] = _load_yaml(args.config) if args.config else {}
+    for name, text in args.ctl_sets:
+        values[name] = _controller_value(name, text)
+    if args.observer:
+        values["observer"] = args.observer
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    from gear_adrc.evaluate import EvaluationError, evaluate_recording, plot_evaluation
+    from gear_sim.reporting import ReportError
+
+    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
+        raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
+    session = Path(args.session)
+    if not session.is_file():
+        raise UsageError(f"SESSION {session}: no such file")
+    changes = _changes(args)
+    out = output_dir(args.out or session.parent / "evaluation")
+    try:
+        ev = evaluate_recording(session, changes, omega=args.omega, feed=args.feed, settle=args.settle,
+                                namespace=args.namespace, scenario_path=args.scenario)
+    except ConfigError as exc:
+        raise UsageError(f"re-tuned controller: {exc}") from None
+    except (ReportError, EvaluationError) as exc:
+        raise UsageError(str(exc)) from None
+    rec, cand = ev.runs[0].config, ev.runs[-1].config
+    print(f"session {session}: {ev.meta['samples']} samples (h = {ev.meta['h']:g}), omega = "
+          f"{ev.plant_params.omega:g}; control fed to the observers: {ev.feed}")
+    if not changes:
+        print("note: no change given (--set/--observer/--config): the re-tuned controller is the recorded one")
+    else:
+        print("re-tuned: " + ", ".join(f"{k} = {getattr(rec, k)!r} -> {getattr(cand, k)!r}" for k in changes))
+    print(ev.format_table())
+    d = ev.reproduction_max_abs
+    print(f"re-run with the recorded gains against the recorded estimates: max |dz1|, |dz2|, |dz3| = "
+          f"{d[0]:.3g}, {d[1]:.3g}, {d[2]:.3g}")
+    print("columns: e_i = |z_i - x_i| with z_i aligned to the time it estimates (t_{k+1}); e3_rel = e3_max / "
+          "max|x3|; v_rms = RMS of the control that estimator would command (not applied)")
+    if ev.runs[-1].diverged_at is not None:
+        print(f"warning: the re-tuned observer diverged at t = {ev.runs[-1].diverged_at:g}")
+    j = ev.save_json(out / "evaluation.json")
+    z = ev.save_npz(out / "evaluation.npz")
+    png = plot_evaluation(ev, out / "evaluation.png", span=args.span)
+    print(f"wrote {j}, {z} and {png}")
+    return 0

@@ -1,0 +1,392 @@
+"""Offline re-evaluation of an observer on a recorded session (no ROS in the numerical part).
+
+A session records the measurement stream y_k (``/gear/displacement``), the
+truth x1, x2, x3 and the control v applied over each interval
+(``/gear/plant_state``) and the recorded controller's estimates
+(``/gear/observer_state``).  :func:`rerun_observer` feeds y_k and the
+recorded applied control to a :class:`~gear_adrc.controller.Controller` with
+any configuration, exactly as the controller node calls it::
+
+    v = controller.step(y_k, v_applied=v_{k-1})     # v_{k-1}: applied over [t_{k-1}, t_k)
+
+so its estimates are comparable with the recorded ones even though the
+re-tuned controller is not in the loop (open-loop re-evaluation of a
+closed-loop recording: the plant motion is the recorded one).  After
+``step(y_k)`` the estimates refer to t_{k+1} (docs/adrc.md); errors are taken
+against the truth at t_{k+1}.
+
+With the recorded configuration and the control the recorded controller
+assumed (``feed="commanded"``: its own previous output, which is what the
+node passes) the re-run reproduces the recorded estimates; in a lockstep
+session the applied and the commanded control are the same numbers, so the
+default ``feed="applied"`` reproduces them too.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+from gear_adrc.closed_loop import ClosedLoopResult, _json_safe
+from gear_adrc.config import ControllerConfig
+from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
+from gear_sim.params import GearParams
+
+FEEDS = ("applied", "commanded")
+
+
+class EvaluationError(RuntimeError):
+    """The recording cannot support the evaluation (the message says what is missing)."""
+
+
+@dataclass
+class ObserverRun:
+    """Estimates of one observer over the recorded samples (arrays of shape (n,), NaN before it started).
+
+    Attributes
+    ----------
+    name : label used in tables and figures.
+    config : the controller configuration.
+    z1, z2, z3 : estimates after the update with y_k (refer to t_{k+1}).
+    v_cmd : the control this controller would have commanded at sample k (not applied).
+    start_index : first row processed.
+    skipped : rows without a finite measurement (not processed).
+    """
+
+    name: str
+    config: ControllerConfig
+    z1: np.ndarray
+    z2: np.ndarray
+    z3: np.ndarray
+    v_cmd: np.ndarray
+    start_index: int
+    skipped: int = 0
+    diverged_at: Optional[float] = None
+
+
+def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: ControllerConfig, *,
+                   start_index: int = 0, name: str = "re-run") -> ObserverRun:
+    """Run a fresh :class:`Controller` over a recorded measurement stream.
+
+    Parameters
+    ----------
+    y : measured y_k per sample, shape (n,); NaN rows (missing messages) are skipped
+        and leave NaN estimates.
+    v_applied : control applied over [t_k, t_k + h) per sample, shape (n,); row k-1 is
+        passed as ``v_applied`` at sample k (0 for the first processed sample, as a fresh
+        controller assumes).
+    t : sample times t_k, shape (n,); the controller's clock starts at t[start_index]
+        (for ``enable_time``).
+    config : the configuration to evaluate (its h should be the recording's).
+    start_index : first row to process (e.g. where the recorded controller started).
+
+    Returns
+    -------
+    ObserverRun
+    """
+    n = len(y)
+    if not (len(v_applied) == n == len(t)):
+        raise ValueError(f"y, v_applied and t must have the same length, got {len(y)}, {len(v_applied)}, {len(t)}")
+    if not 0 <= start_index < n:
+        raise ValueError(f"start_index must be in [0, {n}), got {start_index}")
+    ctl = Controller(config)
+    ctl.reset(t0=float(t[start_index]))
+    out = np.full((4, n), np.nan)
+    skipped = 0
+    prev_v = 0.0
+    diverged = None
+    for k in range(start_index, n):
+        yk = y[k]
+        if not math.isfinite(yk):
+            skipped += 1
+            continue
+        vk = prev_v if k == start_index else v_applied[k - 1]
+        if not math.isfinite(vk):
+            vk = ctl.v
+        try:
+            v = ctl.step(yk, v_applied=vk)
+        except (MeasurementError, ObserverDivergedError):
+            diverged = float(t[k])
+            break
+        z = ctl.z
+        out[0, k], out[1, k], out[2, k], out[3, k] = z[0], z[1], z[2], v
+    return ObserverRun(name, config, out[0], out[1], out[2], out[3], start_index, skipped, diverged)
+
+
+@dataclass
+class ErrorStats:
+    """max and RMS of |ẑ_i - x_i| over one window, i = 1, 2, 3 (ẑ aligned to the time it estimates)."""
+
+    window: str
+    start: float
+    stop: float
+    n: int
+    err_max: tuple[float, float, float]
+    err_rms: tuple[float, float, float]
+    x3_max_abs: float
+    v_rms: float
+
+    @property
+    def e3_rel(self) -> float:
+        return self.err_max[2] / self.x3_max_abs if self.x3_max_abs > 0 else math.inf
+
+
+def _as_result(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
+               plant_params: GearParams) -> ClosedLoopResult:
+    return ClosedLoopResult(t=t, y=x1, x1=x1, x2=x2, x3=x3, v=np.zeros_like(t), v_cmd=run.v_cmd,
+                            z1=run.z1, z2=run.z2, z3=run.z3, plant_params=plant_params, config=run.config,
+                            control_on_time=math.inf)
+
+
+def estimation_errors(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
+                      plant_params: GearParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ẑ_i(t_k) - x_i(t_k) per row (row k compares the estimate made from y_{k-1}), shape (n,) each.
+
+    The truth of z3 is x3 for the model-assisted observers and the whole right-hand side
+    for 'plain' (:meth:`ClosedLoopResult.extended_state`).
+    """
+    return _as_result(run, t, x1, x2, x3, plant_params).errors()
+
+
+def error_stats(errors: Sequence[np.ndarray], t: np.ndarray, truth3: np.ndarray, v_cmd: np.ndarray,
+                window: str, start: float, stop: float) -> ErrorStats:
+    """:class:`ErrorStats` of rows with start <= t <= stop (NaN rows ignored)."""
+    m = (t >= start - 1e-9) & (t <= stop + 1e-9)
+    ok = m & np.isfinite(errors[0])
+    if not np.any(ok):
+        nan = (math.nan, math.nan, math.nan)
+        return ErrorStats(window, start, stop, 0, nan, nan, math.nan, math.nan)
+    emax = tuple(float(np.nanmax(np.abs(e[ok]))) for e in errors)
+    erms = tuple(float(np.sqrt(np.nanmean(e[ok] ** 2))) for e in errors)
+    vv = v_cmd[ok][np.isfinite(v_cmd[ok])]
+    return ErrorStats(window, float(start), float(stop), int(np.count_nonzero(ok)), emax, erms,
+                      float(np.max(np.abs(truth3[ok]))), float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan)
+
+
+@dataclass
+class Evaluation:
+    """The recorded controller, its re-run with the same gains and a re-tuned one, on one session."""
+
+    t: np.ndarray
+    x: tuple[np.ndarray, np.ndarray, np.ndarray]
+    runs: list[ObserverRun]
+    errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    stats: dict[str, list[ErrorStats]]
+    reproduction_max_abs: tuple[float, float, float]
+    feed: str
+    plant_params: GearParams
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _json_safe({
+            "feed": self.feed,
+            "plant": self.plant_params.to_dict(),
+            "reproduction_max_abs_dz": list(self.reproduction_max_abs),
+            "runs": [{"name": r.name, "config": r.config.to_dict(), "start_index": r.start_index,
+                      "skipped": r.skipped, "diverged_at": r.diverged_at,
+                      "windows": [dict(window=s.window, start=s.start, stop=s.stop, n=s.n,
+                                       err_max=list(s.err_max), err_rms=list(s.err_rms),
+                                       x3_max_abs=s.x3_max_abs, e3_rel=s.e3_rel, v_cmd_rms=s.v_rms)
+                                  for s in self.stats[r.name]]}
+                     for r in self.runs],
+            **self.meta,
+        })
+
+    def format_table(self) -> str:
+        """One row per (estimator, window): max and RMS of |ẑ_i - x_i|."""
+        head = ("estimator", "observer", "beta1/beta2/beta3", "window", "samples", "e1_max", "e1_rms", "e2_max",
+                "e2_rms", "e3_max", "e3_rms", "e3_rel", "v_rms")
+        rows = [head]
+        for r in self.runs:
+            g = r.config.gains
+            for s in self.stats[r.name]:
+                rows.append((r.name, r.config.observer, f"{g[0]:g}/{g[1]:g}/{g[2]:g}", s.window, str(s.n),
+                             *(f"{x:.2e}" for pair in zip(s.err_max, s.err_rms) for x in pair),
+                             f"{100 * s.e3_rel:.1f}%", f"{s.v_rms:.3f}"))
+        widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
+        lines = ["  ".join(c.ljust(widths[i]) if i < 4 else c.rjust(widths[i]) for i, c in enumerate(row))
+                 for row in rows]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        return "\n".join(lines)
+
+    def save_json(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        return path
+
+    def save_npz(self, path: str | Path) -> Path:
+        path = Path(path)
+        arrays = {"t": self.t, "x1": self.x[0], "x2": self.x[1], "x3": self.x[2]}
+        for i, r in enumerate(self.runs):
+            for c in ("z1", "z2", "z3", "v_cmd"):
+                arrays[f"run{i}_{c}"] = getattr(r, c)
+        np.savez_compressed(path, names=np.array([r.name for r in self.runs]), **arrays)
+        return path
+
+
+def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
+             v_applied: np.ndarray, recorded_z: tuple[np.ndarray, np.ndarray, np.ndarray],
+             recorded_v: np.ndarray, recorded_config: ControllerConfig, candidate: ControllerConfig,
+             plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *,
+             feed: str = "applied", candidate_name: str = "re-tuned") -> Evaluation:
+    """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``.
+
+    Parameters
+    ----------
+    t, y, x1, x2, x3, v_applied : per-sample rows of the session (shape (n,)), see
+        :class:`gear_sim.reporting.SessionSamples`.
+    recorded_z : the recorded controller's estimates after its update with y_k.
+    recorded_v : the control it published at sample k.
+    recorded_config, candidate : configurations of the recorded controller and of the one to evaluate.
+    plant_params : the plant (for the 'plain' observer's extended state).
+    windows : name -> (start, stop) time windows for the statistics.
+    feed : 'applied' (the plant's applied control, default) or 'commanded' (the recorded
+        controller's own previous output, what it assumed).
+
+    Raises
+    ------
+    EvaluationError : no recorded estimates or measurements to start from.
+    """
+    if feed not in FEEDS:
+        raise ValueError(f"feed must be one of {FEEDS}, got {feed!r}")
+    rz1 = recorded_z[0]
+    started = np.flatnonzero(np.isfinite(rz1))
+    have_y = np.flatnonzero(np.isfinite(y))
+    if not len(have_y):
+        raise EvaluationError("the recording holds no measurement (/gear/displacement) matched to a plant sample")
+    # start where the recorded controller started, so that 'same gains' reproduces it
+    start = int(started[0]) if len(started) else int(have_y[0])
+    v_feed = v_applied if feed == "applied" else np.where(np.isfinite(recorded_v), recorded_v, v_applied)
+    rec = ObserverRun("recorded controller", recorded_config, rz1, recorded_z[1], recorded_z[2], recorded_v,
+                      start)
+    same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains")
+    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name)
+    runs = [rec, same, cand]
+    errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    stats: dict[str, list[ErrorStats]] = {}
+    for r in runs:
+        e = estimation_errors(r, t, x1, x2, x3, plant_params)
+        errors[r.name] = e
+        truth3 = _as_result(r, t, x1, x2, x3, plant_params).extended_state()
+        stats[r.name] = [error_stats(e, t, truth3, r.v_cmd, name, a, b) for name, (a, b) in windows.items()]
+    both = np.isfinite(rz1) & np.isfinite(same.z1)
+    repro = tuple(float(np.max(np.abs(a[both] - b[both]))) if np.any(both) else math.nan
+                  for a, b in zip(recorded_z, (same.z1, same.z2, same.z3)))
+    return Evaluation(t, (x1, x2, x3), runs, errors, stats, repro, feed, plant_params)
+
+
+def _block_max(t: np.ndarray, e: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
+    """Block centres and the NaN-ignoring maximum of ``e`` over consecutive blocks of ``block`` rows."""
+    n = len(e) // block * block
+    if n == 0:
+        return t[:0], e[:0]
+    eb = e[:n].reshape(-1, block)
+    ok = np.isfinite(eb).any(axis=1)
+    out = np.full(len(eb), np.nan)
+    out[ok] = np.nanmax(np.where(np.isfinite(eb[ok]), eb[ok], -np.inf), axis=1)
+    out[out <= 0] = np.nan
+    return t[:n].reshape(-1, block).mean(axis=1), out
+
+
+def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, title: str = "") -> Path:
+    """Estimates of the recorded and the re-tuned observer against the truth (last ``span`` time
+    units, left) and |ẑ_i - x_i| over the whole session (right, log scale)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = ev.t
+    rec, cand = ev.runs[0], ev.runs[-1]
+    fig, axes = plt.subplots(3, 2, figsize=(12, 7.6), squeeze=False,
+                             gridspec_kw=dict(width_ratios=(1.0, 1.4)))
+    t_end = float(t[-1])
+    m = t >= t_end - span - 1e-9
+    names = ("x1 = u", "x2 = u'", "x3")
+    # one point per 1/200 of the session (at least one sample): the envelope of the error
+    block = max(1, len(t) // 200)
+    for i in range(3):
+        ax = axes[i, 0]
+        truth = ev.x[i]
+        ax.plot(t[m], truth[m], color="k", lw=1.6, label="truth")
+        for r, col, ls in ((rec, "tab:blue", "--"), (cand, "tab:orange", ":")):
+            zi = getattr(r, f"z{i + 1}")
+            shifted = np.full_like(zi, np.nan)
+            shifted[1:] = zi[:-1]
+            ax.plot(t[m], shifted[m], color=col, lw=1.1, ls=ls, label=r.name)
+        ax.set_ylabel(names[i])
+        ax.grid(alpha=0.25, lw=0.5)
+        if i == 0:
+            ax.legend(fontsize=7.5, loc="upper right")
+            ax.set_title(f"estimates against the truth, last {span:g} time units", fontsize=9.5)
+        ax2 = axes[i, 1]
+        for r, col in ((rec, "tab:blue"), (cand, "tab:orange")):
+            tb, eb = _block_max(t, np.abs(ev.errors[r.name][i]), block)
+            ax2.semilogy(tb, eb, color=col, lw=1.0, drawstyle="steps-mid",
+                         label=f"{r.name}: max {np.nanmax(eb):.2g}" if np.any(np.isfinite(eb)) else r.name)
+        ax2.set_ylabel(f"|z{i + 1} - x{i + 1}|")
+        ax2.grid(alpha=0.25, lw=0.5, which="both")
+        ax2.legend(fontsize=7, loc="lower right")
+        if i == 0:
+            ax2.set_title(f"estimation error over the session (max over blocks of {block} samples)", fontsize=9.5)
+    axes[2, 0].set_xlabel("t")
+    axes[2, 1].set_xlabel("t")
+    fig.suptitle(title or f"offline re-evaluation on the recorded measurements (control fed: {ev.feed})",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, omega: Optional[float] = None,
+                       feed: str = "applied", settle: Optional[float] = None, namespace: str = "",
+                       scenario_path: Optional[str | Path] = None,
+                       recorded_config: Optional[ControllerConfig] = None) -> Evaluation:
+    """:func:`evaluate` on a recorded session: the recorded controller against ``recorded.replace(**changes)``.
+
+    Parameters
+    ----------
+    session_path : the MCAP file.
+    changes : controller parameters that differ from the recorded configuration
+        (e.g. ``{"beta3": 7e4}`` or ``{"observer": "linear", "omega_o": 40}``).
+    omega : mesh frequency, if the scenario does not say.
+    feed : see :func:`evaluate`.
+    settle : time units skipped at the start of each segment (see
+        :func:`gear_sim.reporting.segment_windows`; default half of it).
+    recorded_config : the recorded controller's configuration (default: from the scenario).
+
+    Windows of the statistics: ``all`` (every sample), and the metrics windows
+    of the ``uncontrolled`` and ``controlled`` segments.
+
+    Raises
+    ------
+    gear_sim.reporting.ReportError, EvaluationError, ConfigError
+    """
+    from gear_sim.reporting import (assemble_samples, load_session, scenario_controller_config,
+                                    scenario_plant_params, segment_windows)
+
+    session = load_session(session_path, namespace=namespace, scenario_path=scenario_path)
+    plant = scenario_plant_params(session.scenario, omega)
+    rec_cfg = recorded_config if recorded_config is not None else scenario_controller_config(session.scenario)
+    s = assemble_samples(session)
+    # the switch-on of the session (what the recorded controller did), unless the changes say otherwise
+    on = s.control_on_time
+    rec_cfg = rec_cfg.replace(enabled=False) if math.isinf(on) else rec_cfg.replace(enabled=True, enable_time=on)
+    cand = rec_cfg.replace(**dict(changes))
+    if session.get("observer_state") is None:
+        raise EvaluationError(f"{session.path}: no {session.topic_name('observer_state')} recorded, "
+                              "nothing to compare with")
+    windows = {"all": (float(s.t[0]), float(s.t[-1]))}
+    for name, w in segment_windows(s, settle).items():
+        windows[name] = (w.window_start, w.stop)
+    ev = evaluate(s.t, s.y, s.x1, s.x2, s.x3, s.v, (s.z1, s.z2, s.z3), s.v_cmd, rec_cfg, cand, plant, windows,
+                  feed=feed)
+    ev.meta.update(session=str(session.path), scenario=session.scenario.get("scenario"),
+                   scenario_source=session.scenario_source, mode=session.scenario.get("mode"),
+                   changes=dict(changes), h=s.h, samples=len(s), gaps=s.gaps)
+    return ev

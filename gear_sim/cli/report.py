@@ -1,0 +1,81 @@
+"""``gear-sim report SESSION.mcap``: metrics, figures and a Markdown summary of one recorded session.
+
+See :mod:`gear_sim.reporting` for what is computed and how the topics are
+aligned sample by sample.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from gear_sim.cli.common import UsageError, output_dir, positive_float
+
+DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
+               "(RMS, peak-to-peak and mean of u, time in mesh, separations, back-side impacts, control "
+               "effort, estimation errors |z_i - x_i|, reductions controlled vs uncontrolled), figures (time "
+               "history, phase diagram, Poincaré section, segments, observer against truth, loop latency) as "
+               "PNG with their numbers, and report.md.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", metavar="SESSION.mcap", help="a finished recording (a .part: run 'gear-sim recover' first)")
+    p.add_argument("--omega", type=positive_float("--omega"), default=None,
+                   help="mesh frequency ω of the plant, for the Poincaré section T = 2π/ω and the band "
+                        "(default: from the session's scenario)")
+    p.add_argument("--control-on", default=None, metavar="T",
+                   help="simulation time the control switched on, or 'never' (default: from the scenario, else "
+                        "the first non-zero control)")
+    p.add_argument("--settle", type=float, default=None, metavar="T",
+                   help="time units skipped at the start of each segment before its metrics window "
+                        "(default: half of the segment)")
+    p.add_argument("--scenario", default=None, metavar="YAML",
+                   help="the session's scenario file (default: found in or beside the recording)")
+    p.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
+    p.add_argument("--span", type=positive_float("--span"), default=40.0,
+                   help="time units shown in the zoomed figures (default 40)")
+    p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def parse_control_on(text: str | None) -> float | None:
+    """'never'/'inf' -> inf, a number >= 0 -> float, None -> None; UsageError otherwise."""
+    if text is None:
+        return None
+    low = str(text).strip().lower()
+    if low in ("never", "off", "inf", "none"):
+        return math.inf
+    try:
+        v = float(low)
+    except ValueError:
+        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}") from None
+    if not (v >= 0 and math.isfinite(v)):
+        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}")
+    return v
+
+
+def run(args: argparse.Namespace) -> int:
+    from gear_sim.reporting import ReportError, make_report
+
+    session = Path(args.session)
+    if not session.is_file():
+        hint = ""
+        part = session.with_name(session.name + ".part")
+        if part.is_file():
+            hint = f" (there is {part.name}: turn it into a valid file with 'gear-sim recover {part}')"
+        raise UsageError(f"SESSION {session}: no such file{hint}")
+    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
+        raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
+    on = parse_control_on(args.control_on)
+    out = output_dir(args.out or session.parent / "report")
+    log = (lambda s: None) if args.quiet else (lambda s: print(f"report: {s}", file=sys.stderr, flush=True))
+    try:
+        rep = make_report(session, out, omega=args.omega, settle=args.settle, control_on_time=on,
+                          namespace=args.namespace, scenario_path=args.scenario, span=args.span, log=log)
+    except ReportError as exc:
+        raise UsageError(str(exc)) from None
+    for line in rep.summary_lines():
+        print(line)
+    print(f"wrote {len(rep.files)} files to {out}: " + ", ".join(f.name for f in rep.files.values()))
+    return 0
