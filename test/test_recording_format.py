@@ -7,7 +7,6 @@ here, ``mcap``'s seeking reader, and ``rosbags`` (both ``rosbag2.Reader`` and
 """
 from __future__ import annotations
 
-import struct
 import zlib
 from pathlib import Path
 

@@ -8,7 +8,6 @@ what the publisher says it published.
 from __future__ import annotations
 
 import json
-import math
 import os
 import resource
 import signal

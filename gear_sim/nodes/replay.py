@@ -18,7 +18,6 @@ import argparse
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Optional, Sequence
 
 from gear_sim.recording.playback import PassResult, play_pass

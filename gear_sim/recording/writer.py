@@ -33,7 +33,6 @@ import mcap
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from gear_sim import __version__
-from gear_sim.recording.qos import to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
 from gear_sim.recording.typehash import type_hash_or_empty
 
