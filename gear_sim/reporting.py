@@ -184,11 +184,14 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
         summary = read_summary(p)
     except BagReadError as exc:
         raise ReportError(str(exc)) from None
+    except Exception as exc:  # e.g. struct.error from a file that is not MCAP at all
+        raise ReportError(f"{p}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
     wanted = [t for t, s in summary.topics.items() if s.type_name in _LOOP_TYPES]
     rows: dict[str, dict[str, list]] = {t: {"log": [], "pub": [], "seq": [], "val": [], "label": None}
                                         for t in wanted}
     try:
-        for m in iter_messages(p, wanted):
+        # file order (the order the recorder wrote them); sorted by log time per topic below
+        for m in iter_messages(p, wanted, log_time_order=False):
             r = rows[m.topic]
             vals, label = _decode_values(m.type_name, decode(m))
             if r["label"] is None and label is not None:
@@ -209,9 +212,11 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
             labels = tuple(s.strip() for s in r["label"].split(","))
         else:
             labels = ("data",) if width == 1 else tuple(f"c{i}" for i in range(width))
-        topics[t] = TopicData(t, summary.topics[t].type_name, np.asarray(r["log"], dtype=np.int64),
-                              np.asarray(r["pub"], dtype=np.int64), np.asarray(r["seq"], dtype=np.int64),
-                              values, labels)
+        log_ns = np.asarray(r["log"], dtype=np.int64)
+        order = np.argsort(log_ns, kind="stable")
+        topics[t] = TopicData(t, summary.topics[t].type_name, log_ns[order],
+                              np.asarray(r["pub"], dtype=np.int64)[order],
+                              np.asarray(r["seq"], dtype=np.int64)[order], values[order], labels)
     if scenario is not None:
         scn, source = dict(scenario), "given"
     elif scenario_path is not None:
