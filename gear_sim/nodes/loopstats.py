@@ -1,0 +1,311 @@
+"""Loop statistics of the ROS 2 closed loop (pure Python, no ROS imports).
+
+:class:`LatencyHistogram`
+    durations in microseconds into log-spaced bins: percentiles with a
+    relative resolution of about 1 % and O(1) memory, however long the run;
+    the exact maximum and mean are kept beside.
+:class:`AnswerMatcher`
+    which sample a control answers.  The topics carry bare ``Float64``
+    values, so the plant matches answers by order: the controller answers
+    every displacement exactly once, the first control received answers the
+    oldest displacement still outstanding.  Outstanding samples can be
+    declared lost (a timeout, a restarted controller), after which a late
+    answer counts as *surplus* instead of being mistaken for the answer to
+    a newer sample.
+:class:`PlantLoopStats`, :class:`ControllerLoopStats`
+    the counters and histograms each node keeps, with :meth:`fields` (the
+    labelled row published on the diagnostics topic) and :meth:`report`
+    (the text printed at shutdown).
+
+Definitions (docs/ros.md):
+
+* achieved rate: (ticks - 1) / (time of the last tick - time of the first tick), in samples per wall second;
+* tick jitter: how late each tick starts behind its absolute deadline ``t_start + k/rate_hz``, in µs;
+* round trip: from the plant's publish of y_k to the arrival of the control answering it, in µs;
+* deadline miss: at the tick that integrates sample k, the control answering y_k has not arrived.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Optional
+
+
+class LatencyHistogram:
+    """Histogram of durations (µs) with log-spaced bins.
+
+    Parameters
+    ----------
+    lowest_us : values below this fall into the first bin (reported as <= lowest_us).
+    highest_us : values above this fall into the last bin (the exact maximum is kept anyway).
+    bins_per_decade : resolution; 200 per decade gives bins 1.16 % wide.
+    """
+
+    def __init__(self, lowest_us: float = 0.1, highest_us: float = 1e8, bins_per_decade: int = 200) -> None:
+        if not (0 < lowest_us < highest_us):
+            raise ValueError(f"need 0 < lowest_us < highest_us, got {lowest_us!r}, {highest_us!r}")
+        self.lowest_us = float(lowest_us)
+        self.bins_per_decade = int(bins_per_decade)
+        self._log_lo = math.log10(self.lowest_us)
+        self._n_bins = int(math.ceil((math.log10(highest_us) - self._log_lo) * self.bins_per_decade)) + 1
+        self._counts = [0] * self._n_bins
+        self.count = 0
+        self.total = 0.0
+        self.max = float("nan")
+        self.min = float("nan")
+
+    def add(self, value_us: float) -> None:
+        """Record one duration in µs (negative values count as 0)."""
+        v = value_us if value_us > 0.0 else 0.0
+        if v <= self.lowest_us:
+            i = 0
+        else:
+            i = int((math.log10(v) - self._log_lo) * self.bins_per_decade) + 1
+            if i >= self._n_bins:
+                i = self._n_bins - 1
+        self._counts[i] += 1
+        if self.count == 0:
+            self.max = self.min = v
+        else:
+            if v > self.max:
+                self.max = v
+            if v < self.min:
+                self.min = v
+        self.count += 1
+        self.total += v
+
+    def _upper_edge(self, i: int) -> float:
+        return 10.0 ** (self._log_lo + i / self.bins_per_decade)
+
+    def percentile(self, q: float) -> float:
+        """The q-th percentile (0 < q <= 100) in µs: the upper edge of its bin, capped at the maximum; nan if empty."""
+        if not 0.0 < q <= 100.0:
+            raise ValueError(f"q must be in (0, 100], got {q!r}")
+        if self.count == 0:
+            return float("nan")
+        rank = math.ceil(q / 100.0 * self.count)
+        seen = 0
+        for i, c in enumerate(self._counts):
+            seen += c
+            if seen >= rank:
+                return min(self._upper_edge(i), self.max)
+        return self.max  # pragma: no cover - the loop always returns
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.count if self.count else float("nan")
+
+    def merge(self, other: "LatencyHistogram") -> None:
+        """Add another histogram with the same binning."""
+        if other._n_bins != self._n_bins or other.bins_per_decade != self.bins_per_decade:
+            raise ValueError("histograms have different binning")
+        if other.count == 0:
+            return
+        for i, c in enumerate(other._counts):
+            self._counts[i] += c
+        self.max = other.max if self.count == 0 else max(self.max, other.max)
+        self.min = other.min if self.count == 0 else min(self.min, other.min)
+        self.count += other.count
+        self.total += other.total
+
+
+class AnswerMatcher:
+    """Match controls to the samples they answer, by order (one answer per displacement).
+
+    Parameters
+    ----------
+    max_outstanding : more unanswered samples than this and the oldest are declared lost
+        (their answers will not come, e.g. dropped or the controller restarted).
+    """
+
+    def __init__(self, max_outstanding: int = 8) -> None:
+        if max_outstanding < 1:
+            raise ValueError(f"max_outstanding must be >= 1, got {max_outstanding!r}")
+        self.max_outstanding = int(max_outstanding)
+        self._pending: deque[tuple[int, int]] = deque()  # (sample k, publish time ns)
+        self.last_sent = -1
+        self.last_answered = -1
+        self.lost = 0
+        self.surplus = 0
+
+    def sent(self, k: int, t_ns: int) -> None:
+        """The displacement of sample k went out at wall time t_ns."""
+        self._pending.append((k, t_ns))
+        self.last_sent = k
+        while len(self._pending) > self.max_outstanding:
+            self._pending.popleft()
+            self.lost += 1
+
+    def received(self, t_ns: int) -> Optional[tuple[int, int]]:
+        """A control arrived at t_ns: (sample k it answers, round trip ns), or None (surplus answer)."""
+        if not self._pending:
+            self.surplus += 1
+            return None
+        k, t_sent = self._pending.popleft()
+        self.last_answered = k
+        return k, t_ns - t_sent
+
+    def answered(self, k: int) -> bool:
+        """Whether the answer to sample k has arrived (False for samples declared lost)."""
+        return self.last_answered >= k and not (self._pending and self._pending[0][0] <= k)
+
+    @property
+    def outstanding(self) -> int:
+        return len(self._pending)
+
+    def resync(self) -> int:
+        """Declare every outstanding sample lost; returns how many."""
+        n = len(self._pending)
+        self._pending.clear()
+        self.lost += n
+        return n
+
+
+def _r(x: float, nd: int = 1) -> str:
+    return "-" if x != x else f"{x:.{nd}f}"
+
+
+@dataclass
+class PlantLoopStats:
+    """What the plant node counts; all times wall clock.
+
+    Attributes (counts are samples unless said otherwise)
+    ----------
+    samples : samples integrated (plant steps).
+    deadline_misses : ticks where the control answering the last displacement had not arrived.
+    controls_received, controls_rejected, controls_clamped : control messages; non-finite ones
+        are rejected (the last valid value is held); beyond the actuator limit: clamped.
+    failsafe_samples : samples integrated with the fail-safe zero control (controller silent).
+    failsafe_events : how often the fail-safe engaged.
+    interlock_samples : samples before ``control_enable_time`` (v forced to 0 by the interlock).
+    lost_answers, surplus_answers : see :class:`AnswerMatcher`.
+    overruns : real time: ticks that started more than one period late (the schedule was reset).
+    """
+
+    rate_hz: float = float("nan")
+    samples: int = 0
+    deadline_misses: int = 0
+    controls_received: int = 0
+    controls_rejected: int = 0
+    controls_clamped: int = 0
+    failsafe_samples: int = 0
+    failsafe_events: int = 0
+    interlock_samples: int = 0
+    lost_answers: int = 0
+    surplus_answers: int = 0
+    overruns: int = 0
+    sim_time: float = 0.0
+    jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
+    round_trip: LatencyHistogram = field(default_factory=LatencyHistogram)
+    first_tick_ns: Optional[int] = None
+    last_tick_ns: Optional[int] = None
+    ticks: int = 0
+
+    def tick(self, now_ns: int, lateness_ns: Optional[int]) -> None:
+        """Record a tick at now_ns, late by lateness_ns behind its deadline (None: lockstep, no deadline)."""
+        if self.first_tick_ns is None:
+            self.first_tick_ns = now_ns
+        self.last_tick_ns = now_ns
+        self.ticks += 1
+        if lateness_ns is not None:
+            self.jitter.add(lateness_ns * 1e-3)
+
+    @property
+    def achieved_rate_hz(self) -> float:
+        if self.ticks < 2 or self.last_tick_ns == self.first_tick_ns:
+            return float("nan")
+        return (self.ticks - 1) / ((self.last_tick_ns - self.first_tick_ns) * 1e-9)
+
+    @property
+    def miss_fraction(self) -> float:
+        return self.deadline_misses / self.samples if self.samples else float("nan")
+
+    LABELS = ("samples", "sim_time", "rate_hz_target", "rate_hz_achieved",
+              "jitter_p50_us", "jitter_p99_us", "jitter_max_us",
+              "rtt_p50_us", "rtt_p99_us", "rtt_max_us",
+              "deadline_misses", "controls_received", "controls_rejected", "controls_clamped",
+              "failsafe_samples", "failsafe_events", "interlock_samples",
+              "lost_answers", "surplus_answers", "overruns")
+
+    def fields(self) -> dict[str, float]:
+        """The diagnostics row, in :attr:`LABELS` order."""
+        j, r = self.jitter, self.round_trip
+        vals = (self.samples, self.sim_time, self.rate_hz, self.achieved_rate_hz,
+                j.percentile(50) if j.count else float("nan"), j.percentile(99) if j.count else float("nan"), j.max,
+                r.percentile(50) if r.count else float("nan"), r.percentile(99) if r.count else float("nan"), r.max,
+                self.deadline_misses, self.controls_received, self.controls_rejected, self.controls_clamped,
+                self.failsafe_samples, self.failsafe_events, self.interlock_samples,
+                self.lost_answers, self.surplus_answers, self.overruns)
+        return {k: float(v) for k, v in zip(self.LABELS, vals)}
+
+    def report(self, mode: str) -> str:
+        """Multi-line human-readable summary."""
+        f = self.fields()
+        lines = [f"plant loop statistics ({mode}): {self.samples} samples, simulation time {self.sim_time:.4g}"]
+        lines.append(f"  achieved rate {_r(f['rate_hz_achieved'])} samples/s" +
+                     (f" (target {self.rate_hz:g})" if mode == "real-time" else " (lockstep, as fast as possible)"))
+        if self.jitter.count:
+            lines.append(f"  tick jitter (lateness behind deadline) p50 {_r(f['jitter_p50_us'])} us, "
+                         f"p99 {_r(f['jitter_p99_us'])} us, max {_r(f['jitter_max_us'])} us")
+        lines.append(f"  round trip displacement -> control p50 {_r(f['rtt_p50_us'])} us, "
+                     f"p99 {_r(f['rtt_p99_us'])} us, max {_r(f['rtt_max_us'])} us ({self.round_trip.count} matched)")
+        frac = self.miss_fraction
+        lines.append(f"  deadline misses {self.deadline_misses} ({_r(100 * frac, 3)} %)"
+                     + (f", overruns {self.overruns}" if mode == "real-time" else ""))
+        lines.append(f"  controls received {self.controls_received}, rejected (non-finite) {self.controls_rejected}, "
+                     f"clamped {self.controls_clamped}; lost answers {self.lost_answers}, "
+                     f"surplus {self.surplus_answers}")
+        lines.append(f"  fail-safe samples {self.failsafe_samples} in {self.failsafe_events} episode(s), "
+                     f"interlock samples {self.interlock_samples}")
+        return "\n".join(lines)
+
+
+@dataclass
+class ControllerLoopStats:
+    """What the controller node counts.
+
+    Attributes
+    ----------
+    samples : measurements processed by the observer.
+    measurements_received, measurements_rejected : non-finite or beyond ``max_abs_measurement``
+        are rejected before the observer; the last valid control is sent again.
+    controls_published : one per measurement received.
+    watchdog_trips : how often the measurements stopped for longer than ``measurement_timeout``.
+    observer_resets : re-initialisations (after a watchdog trip or a diverged observer).
+    limited : samples where the controller's own output/rate limit changed v.
+    compute : time from the measurement's arrival in the callback to the control's publish, µs.
+    """
+
+    samples: int = 0
+    measurements_received: int = 0
+    measurements_rejected: int = 0
+    controls_published: int = 0
+    watchdog_trips: int = 0
+    observer_resets: int = 0
+    limited: int = 0
+    t: float = 0.0
+    v: float = 0.0
+    compute: LatencyHistogram = field(default_factory=LatencyHistogram)
+
+    LABELS = ("samples", "t", "v", "measurements_received", "measurements_rejected", "controls_published",
+              "watchdog_trips", "observer_resets", "limited",
+              "compute_p50_us", "compute_p99_us", "compute_max_us")
+
+    def fields(self) -> dict[str, float]:
+        c = self.compute
+        vals = (self.samples, self.t, self.v, self.measurements_received, self.measurements_rejected,
+                self.controls_published, self.watchdog_trips, self.observer_resets, self.limited,
+                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max)
+        return {k: float(v) for k, v in zip(self.LABELS, vals)}
+
+    def report(self) -> str:
+        f = self.fields()
+        return "\n".join([
+            f"controller loop statistics: {self.samples} samples processed, controller time {self.t:.4g}",
+            f"  measurements received {self.measurements_received}, rejected {self.measurements_rejected}; "
+            f"controls published {self.controls_published}; limited {self.limited}",
+            f"  compute (measurement in -> control out) p50 {_r(f['compute_p50_us'])} us, "
+            f"p99 {_r(f['compute_p99_us'])} us, max {_r(f['compute_max_us'])} us",
+            f"  watchdog trips {self.watchdog_trips}, observer re-initialisations {self.observer_resets}",
+        ])

@@ -1,0 +1,452 @@
+"""``ros2 run gear_sim plant`` / ``gear-plant``: the gear pair as a ROS 2 node.
+
+Per sample k (SPEC §3, the same calls in the same order as
+:func:`gear_adrc.closed_loop.simulate`):
+
+1. ``y_k = plant.measure()``; publish ``/clock`` = t_k and ``gear/displacement`` = y_k;
+2. the control v_k answering y_k: lockstep waits for it; real time takes what
+   has arrived by the next tick (else holds the last valid one: a deadline miss);
+3. publish ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)];
+   ``plant.step(v_k)`` (actuator clamp, zero-order hold, RK4 sub-steps).
+
+Real time: a tick thread with absolute deadlines (sleep, then a short spin)
+runs the samples at ``rate_hz``; the integration of [t_k, t_k + h) happens at
+the tick that ends the interval, with the control that arrived during it, so a
+run without deadline misses computes exactly what lockstep computes.
+Lockstep: the tick thread publishes y_k and waits (``lockstep_timeout``) for
+the control answering it.  Controls are matched to samples by order (the
+controller answers every displacement once; :class:`AnswerMatcher`).
+
+Faults: no valid control for ``control_timeout`` (lockstep: one sample not
+answered within ``lockstep_timeout``) -> zero control (fail-safe), one
+warning, back to closed loop when control returns.  Non-finite controls are
+rejected and counted (the last valid value is held); |v| beyond
+``actuator_limit`` is clamped and counted.
+
+Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS`; docs/ros.md.
+"""
+from __future__ import annotations
+
+import array
+import ctypes
+import math
+import os
+import sys
+import threading
+import time
+from typing import Any, Optional, Sequence
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rcl_interfaces.msg import SetParametersResult
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from gear_sim.nodes import qos as Q
+from gear_sim.nodes.loopstats import AnswerMatcher, PlantLoopStats
+from gear_sim.nodes.params import (GEAR_FIELDS, PLANT_PARAMETERS, StartupError, check_change,
+                                   declare_parameters)
+from gear_sim.nodes.runtime import StopFlag, run_node
+from gear_sim.params import GearParams, ParameterError
+from gear_sim.plant import GearPlant
+
+PROG = "plant"
+_SETTLE_S = 0.5  # after discovery, before the first sample: let both directions of the loop match
+
+
+def labelled_array(label: str, n: int) -> Float64MultiArray:
+    """An empty Float64MultiArray with one labelled dimension (comma-separated field names)."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n)]
+    msg.layout.data_offset = 0
+    return msg
+
+
+def time_msg(t: float) -> Time:
+    """builtin_interfaces/Time for a (non-negative) simulation time in seconds."""
+    sec = math.floor(t)
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec += 1
+        nsec -= 1_000_000_000
+    return Time(sec=int(sec), nanosec=nsec)
+
+
+def _set_timer_slack_ns(ns: int) -> None:
+    """Linux: make sleeps of this thread wake up closer to their deadline (PR_SET_TIMERSLACK)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(29, ctypes.c_ulong(ns), 0, 0, 0)
+    except Exception:
+        pass
+
+
+class PlantNode(Node):
+    """The plant node; see the module docstring."""
+
+    def __init__(self, stop: StopFlag, context: Any) -> None:
+        super().__init__("plant", context=context)
+        self._stop = stop
+        self.exit_status = 0
+        self._specs = {s.name: s for s in PLANT_PARAMETERS}
+        p = declare_parameters(self, PLANT_PARAMETERS, "plant")
+        self.p = p
+        try:
+            gear = GearParams(**{k: p[k] for k in GEAR_FIELDS})
+            self.plant = GearPlant(gear, h=p["h"], substeps=p["substeps"], x0=(p["initial_u"], p["initial_du"]),
+                                   noise_std=p["noise_std"], noise_seed=p["noise_seed"],
+                                   actuator_limit=p["actuator_limit"])
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from None
+        self.executor_kind = p["executor"]
+        self.lockstep = bool(p["lockstep"])
+        self.mode = "lockstep" if self.lockstep else "real-time"
+        self.stats = PlantLoopStats(rate_hz=p["rate_hz"])
+        self._matcher = AnswerMatcher(max_outstanding=8)
+        self._lock = threading.Lock()
+        self._answer_event = threading.Event()
+        self._awaiting = -1
+        self._v_valid = 0.0
+        self._have_control = False
+        self._last_valid_ns = 0
+        self._pending: dict[str, Any] = {}
+        self._failsafe = False
+        self._failsafe_since_k = 0
+        self._warned_rejected = False
+        self._record = bool(p["trajectory_file"])
+        self._rows = {c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v")} if self._record else None
+        self._thread: Optional[threading.Thread] = None
+        self._finished = False
+
+        self._pub_y = self.create_publisher(Float64, Q.TOPIC_DISPLACEMENT, Q.LOOP_QOS)
+        self._pub_state = self.create_publisher(Float64MultiArray, Q.TOPIC_PLANT_STATE, Q.STATE_QOS)
+        self._pub_clock = self.create_publisher(ClockMsg, Q.TOPIC_CLOCK, Q.CLOCK_QOS)
+        self._pub_diag = self.create_publisher(Float64MultiArray, Q.TOPIC_PLANT_DIAGNOSTICS, Q.DIAGNOSTICS_QOS)
+        self._sub_v = self.create_subscription(Float64, Q.TOPIC_CONTROL, self._on_control, Q.LOOP_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=self._steady)
+        self._msg_y = Float64()
+        self._msg_state = labelled_array(Q.PLANT_STATE_LABEL, 5)
+        self._msg_diag = labelled_array(",".join(PlantLoopStats.LABELS), len(PlantLoopStats.LABELS))
+        self._msg_clock = ClockMsg()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.get_logger().info(
+            f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
+            + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
+            f"publishing {self.resolve_topic_name(Q.TOPIC_DISPLACEMENT)}, subscribed to "
+            f"{self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        gear_changes = {}
+        for prm in params:
+            reason = check_change(self._specs, prm.name, prm.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+            if prm.name in GEAR_FIELDS:
+                gear_changes[prm.name] = prm.value
+        if gear_changes:
+            with self._lock:
+                base = {k: self._pending.get(k, getattr(self.plant.params, k)) for k in GEAR_FIELDS}
+            base.update(gear_changes)
+            try:
+                GearParams(**base)
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _on_parameters_set(self, params: list) -> None:
+        with self._lock:
+            for prm in params:
+                if prm.name in self._specs:
+                    self._pending[prm.name] = prm.value
+
+    def _apply_pending(self) -> None:
+        """At a sample boundary (tick thread): bring the accepted run-time changes into force."""
+        with self._lock:
+            if not self._pending:
+                return
+            changes, self._pending = self._pending, {}
+        gear = {k: changes[k] for k in GEAR_FIELDS if k in changes}
+        if gear:
+            self.plant.set_params(self.plant.params.with_(**gear))
+        if "noise_std" in changes:
+            self.plant.noise_std = float(changes["noise_std"])
+        if "actuator_limit" in changes:
+            self.plant.set_actuator_limit(changes["actuator_limit"])
+        if "rate_hz" in changes:
+            self.stats.rate_hz = changes["rate_hz"]
+        self.p.update(changes)
+        self.get_logger().info("in force from sample %d (t = %g): %s" % (
+            self.plant.k, self.plant.t, ", ".join(f"{k} = {v!r}" for k, v in changes.items())))
+
+    # ------------------------------------------------------------------ control in
+    def _on_control(self, msg: Float64) -> None:
+        now = time.perf_counter_ns()
+        v = msg.data
+        warn = False
+        with self._lock:
+            st = self.stats
+            st.controls_received += 1
+            m = self._matcher.received(now)
+            if m is not None:
+                st.round_trip.add((m[1]) * 1e-3)
+            if math.isfinite(v):
+                self._v_valid = v
+                self._have_control = True
+                self._last_valid_ns = now
+            else:
+                st.controls_rejected += 1
+                warn = not self._warned_rejected
+                self._warned_rejected = True
+            if self._awaiting >= 0 and self._matcher.answered(self._awaiting):
+                self._answer_event.set()
+        if warn:
+            self.get_logger().warning(f"rejected a non-finite control ({v!r}); holding the last valid control "
+                                      f"{self._v_valid:g} (further rejections are counted, not logged)")
+
+    # ------------------------------------------------------------------ the loop
+    def start(self, executor: Any) -> None:
+        self._thread = threading.Thread(target=self._run, name="plant-tick", daemon=True)
+        self._thread.start()
+
+    def _connected(self) -> bool:
+        return self._pub_y.get_subscription_count() > 0 and self._sub_v.get_publisher_count() > 0
+
+    def _wait_for_controller(self) -> bool:
+        t0 = time.monotonic()
+        next_note = t0 + 5.0
+        limit = self.p["startup_timeout"]
+        self.get_logger().info(f"waiting for a controller on {self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+        while not self._stop.is_set():
+            if self._connected():
+                self._stop.wait(_SETTLE_S)
+                if self._connected():
+                    self.get_logger().info(f"controller connected after {time.monotonic() - t0:.2f} s")
+                    return True
+            now = time.monotonic()
+            if limit > 0 and now - t0 > limit:
+                self.get_logger().error(f"no controller connected within startup_timeout = {limit:g} s")
+                self.exit_status = 1
+                self._stop.set("startup_timeout")
+                return False
+            if now >= next_note:
+                self.get_logger().info(f"still waiting for a controller ({now - t0:.0f} s)")
+                next_note = now + 5.0
+            self._stop.wait(0.02)
+        return False
+
+    def _emit_measurement(self) -> None:
+        """Measure y_k and publish it (after /clock = t_k); the sample is then outstanding."""
+        plant = self.plant
+        y = plant.measure()
+        if self.p["publish_clock"]:
+            self._msg_clock.clock = time_msg(plant.t)
+            self._pub_clock.publish(self._msg_clock)
+        self._answer_event.clear()
+        self._y = y
+        with self._lock:
+            self._awaiting = plant.k
+            self._matcher.sent(plant.k, time.perf_counter_ns())
+        self._msg_y.data = y
+        self._pub_y.publish(self._msg_y)
+
+    def _finish_sample(self, v: float) -> None:
+        """Apply v over [t_k, t_k + h): interlock, clamp, integrate; publish the truth row of sample k."""
+        plant = self.plant
+        st = self.stats
+        if plant.t < self.p["control_enable_time"] - 1e-9 * plant.h:
+            if v != 0.0:
+                st.interlock_samples += 1
+            v = 0.0
+        v = plant.clamp(v)
+        t, x1, x2, x3 = plant.t, plant.x1, plant.x2, plant.disturbance()
+        y = self._y
+        plant.step(v)
+        st.samples += 1
+        st.sim_time = plant.t
+        st.controls_clamped = plant.clamped_count
+        self._msg_state.data = array.array("d", (t, x1, x2, x3, v))
+        self._pub_state.publish(self._msg_state)
+        if self._rows is not None:
+            r = self._rows
+            r["t"].append(t)
+            r["y"].append(y)
+            r["x1"].append(x1)
+            r["x2"].append(x2)
+            r["x3"].append(x3)
+            r["v"].append(v)
+
+    def _enter_failsafe(self, why: str) -> None:
+        if not self._failsafe:
+            self._failsafe = True
+            self._failsafe_since_k = self.plant.k
+            self.stats.failsafe_events += 1
+            self.get_logger().warning(f"{why}: applying zero control (fail-safe) from t = {self.plant.t:g}; "
+                                      f"the plant keeps running and resumes closed loop when control returns")
+
+    def _leave_failsafe(self) -> None:
+        if self._failsafe:
+            self._failsafe = False
+            n = self.plant.k - self._failsafe_since_k
+            self.get_logger().info(f"control is back at t = {self.plant.t:g} after {n} fail-safe sample(s): "
+                                   f"closed loop resumed")
+
+    def _decide_realtime(self, now: int, k: int) -> float:
+        st = self.stats
+        with self._lock:
+            answered = self._matcher.answered(k)
+            v, have, last = self._v_valid, self._have_control, self._last_valid_ns
+            st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
+        if not answered:
+            st.deadline_misses += 1
+        silent_ns = now - (last if have else self._t_start_ns)
+        if silent_ns > self.p["control_timeout"] * 1e9:
+            self._enter_failsafe(f"no valid control for {silent_ns * 1e-9:.3g} s "
+                                 f"(control_timeout = {self.p['control_timeout']:g} s)")
+            st.failsafe_samples += 1
+            return 0.0
+        if self._failsafe:
+            self._leave_failsafe()
+        return v if have else 0.0
+
+    def _decide_lockstep(self, k: int) -> float:
+        st = self.stats
+        wait_s = (1.0 / self.p["rate_hz"]) if self._failsafe else self.p["lockstep_timeout"]
+        end = time.monotonic() + wait_s
+        while True:
+            with self._lock:
+                answered = self._matcher.answered(k)
+                v, have = self._v_valid, self._have_control
+            if answered or self._stop.is_set():
+                break
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            self._answer_event.wait(min(left, 0.05))
+        with self._lock:
+            if not answered:
+                self._matcher.resync()
+            st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
+        if not answered:
+            st.deadline_misses += 1
+            st.failsafe_samples += 1
+            self._enter_failsafe(f"no control for sample {k} within "
+                                 + (f"lockstep_timeout = {self.p['lockstep_timeout']:g} s" if not self._failsafe
+                                    else "one period"))
+            return 0.0
+        if self._failsafe:
+            self._leave_failsafe()
+        return v if have else 0.0
+
+    def _run(self) -> None:
+        try:
+            _set_timer_slack_ns(1)
+            prio = self.p["realtime_priority"]
+            if prio > 0:
+                try:
+                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+                except (OSError, AttributeError) as exc:
+                    self.get_logger().warning(f"realtime_priority = {prio}: cannot set SCHED_FIFO ({exc}); "
+                                              f"running with normal scheduling")
+            if self.lockstep or self.p["wait_for_controller"]:
+                if not self._wait_for_controller():
+                    return
+            self._loop()
+        except Exception as exc:  # the node reports and stops instead of dying silently
+            self.get_logger().error(f"plant loop failed: {type(exc).__name__}: {exc}")
+            self.exit_status = 1
+            self._stop.set("error")
+
+    def _loop(self) -> None:
+        st = self.stats
+        max_samples = self.p["max_samples"]
+        busy_ns = self.p["busy_wait_us"] * 1000
+        self._t_start_ns = time.perf_counter_ns()
+        st.tick(self._t_start_ns, None if self.lockstep else 0)
+        self._emit_measurement()
+        period = int(round(1e9 / self.p["rate_hz"]))
+        deadline = self._t_start_ns + period
+        stop = self._stop
+        while not stop.is_set():
+            k = self.plant.k
+            if self.lockstep:
+                v = self._decide_lockstep(k)
+                if stop.is_set():
+                    break
+                st.tick(time.perf_counter_ns(), None)
+            else:
+                now = time.perf_counter_ns()
+                while deadline - now > busy_ns:
+                    time.sleep(min((deadline - now - busy_ns) * 1e-9, 0.05))
+                    if stop.is_set():
+                        return
+                    now = time.perf_counter_ns()
+                while now < deadline:
+                    now = time.perf_counter_ns()
+                late = now - deadline
+                st.tick(now, late)
+                v = self._decide_realtime(now, k)
+            self._finish_sample(v)
+            if max_samples and st.samples >= max_samples:
+                stop.set(f"finished max_samples = {max_samples}")
+                return
+            self._apply_pending()
+            self._emit_measurement()
+            if not self.lockstep:
+                new_period = int(round(1e9 / self.p["rate_hz"]))
+                if new_period != period:
+                    period = new_period
+                deadline += period
+                if time.perf_counter_ns() - deadline > period:  # more than a period behind: restart the schedule
+                    st.overruns += 1
+                    deadline = time.perf_counter_ns() + period
+
+    # ------------------------------------------------------------------ diagnostics, end
+    def _publish_diagnostics(self) -> None:
+        self._msg_diag.data = array.array("d", self.stats.fields().values())
+        try:
+            self._pub_diag.publish(self._msg_diag)
+        except Exception:
+            pass
+
+    def finish(self, reason: str) -> None:
+        if self._finished:
+            return
+        self._finished = True
+        self._stop.set(reason)
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        with self._lock:
+            self.stats.lost_answers, self.stats.surplus_answers = self._matcher.lost, self._matcher.surplus
+        if self.context.ok():
+            self._publish_diagnostics()
+        report = self.stats.report(self.mode)
+        print(f"plant: stopped ({reason}); final statistics:\n{report}", flush=True)
+        if self._rows is not None:
+            self._write_trajectory()
+
+    def _write_trajectory(self) -> None:
+        import numpy as np
+
+        path = self.p["trajectory_file"]
+        try:
+            np.savez(path, **{c: np.frombuffer(a, dtype=np.float64) if len(a) else np.zeros(0)
+                              for c, a in self._rows.items()})
+            print(f"plant: wrote {len(self._rows['t'])} samples to {path}", flush=True)
+        except OSError as exc:
+            print(f"plant: error: cannot write trajectory_file {path!r}: {exc}", file=sys.stderr, flush=True)
+            self.exit_status = 1
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``gear-plant`` and ``ros2 run gear_sim plant``; returns the exit status."""
+    sys.setswitchinterval(1e-4)  # the tick thread gets the GIL back quickly from the executor thread
+    return run_node(PROG, lambda args, stop, context: PlantNode(stop, context), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""QoS profiles of the gear loop topics (docs/ros.md, "QoS").
+
+Loop topics (``gear/displacement``, ``gear/control``): RELIABLE, VOLATILE,
+KEEP_LAST depth 10.
+
+* RELIABLE: in lockstep the plant waits for the answer to each sample; a lost
+  message would stall it until the timeout.  On one machine retransmissions
+  cost nothing measurable (docs/ros.md, benchmark).
+* VOLATILE: a control or a measurement from before a subscriber joined is
+  stale; it must not be replayed to a late joiner.
+* KEEP_LAST 10 (not 1): a reader that stalls briefly still gets every sample,
+  so the observer sees each measurement once and the plant can match each
+  answer to its sample by order.  The plant always applies the newest control;
+  a deep queue never delays it.  KEEP_LAST never blocks the writer.
+
+State topics (``gear/plant_state``, ``gear/observer_state``): RELIABLE,
+VOLATILE, KEEP_LAST 100, so that a recorder or a plotter that falls behind for
+up to 100 samples loses nothing, and one that falls further behind never
+slows the loop.
+
+``/clock``: RELIABLE, VOLATILE, KEEP_LAST 1 (only the newest time matters;
+reliable writers also match the BEST_EFFORT subscription rclpy's time source
+uses for ``use_sim_time``).
+
+Diagnostics: RELIABLE, VOLATILE, KEEP_LAST 10, about 1 Hz.
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def _profile(depth: int) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+#: gear/displacement and gear/control
+LOOP_QOS = _profile(10)
+#: gear/plant_state and gear/observer_state
+STATE_QOS = _profile(100)
+#: /clock
+CLOCK_QOS = _profile(1)
+#: gear/plant/diagnostics and gear/controller/diagnostics
+DIAGNOSTICS_QOS = _profile(10)
+#: the controller's subscription of /clock (matches any publisher)
+CLOCK_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+#: default topic names (relative: a node namespace or a remapping moves them)
+TOPIC_DISPLACEMENT = "gear/displacement"
+TOPIC_CONTROL = "gear/control"
+TOPIC_PLANT_STATE = "gear/plant_state"
+TOPIC_OBSERVER_STATE = "gear/observer_state"
+TOPIC_PLANT_DIAGNOSTICS = "gear/plant/diagnostics"
+TOPIC_CONTROLLER_DIAGNOSTICS = "gear/controller/diagnostics"
+TOPIC_CLOCK = "/clock"
+
+#: labels of the Float64MultiArray state topics (SPEC §4)
+PLANT_STATE_LABEL = "t,x1,x2,x3,v"
+OBSERVER_STATE_LABEL = "t,z1,z2,z3,v"

@@ -1,0 +1,121 @@
+"""What the plant and controller nodes share: start-up, one executor for the node's life, clean stop.
+
+:func:`run_node` initialises rclpy with the process arguments (``--ros-args``
+...), builds the node, adds it to one executor (``EventsExecutor`` where
+rclpy has it, else ``SingleThreadedExecutor``), spins it with
+``spin_once`` until SIGINT/SIGTERM or the node asks to stop, then lets the
+node finish (final statistics), destroys it and shuts rclpy down.
+
+Exit status: 0 after a clean stop (Ctrl-C, SIGTERM, or the node finished),
+2 when the node refused its parameters (:class:`StartupError`, message on
+stderr naming the parameter), 1 for a node failure.
+
+Note: ``EventsExecutor.spin()`` of the wheels used here does not process
+callbacks; ``spin_once(timeout)`` in a loop does, so that is what is used
+with either executor.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from typing import Any, Callable, Optional, Sequence
+
+from gear_sim.nodes.params import StartupError
+
+
+def make_executor(kind: str, context: Any) -> Any:
+    """An executor of the given kind ('events' or 'single'); 'events' falls back to 'single' if missing."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # pragma: no cover - both supported distros have it
+            kind = "single"
+        else:
+            return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
+
+
+class StopFlag:
+    """Set by a signal handler or by the node itself; records why."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.reason = ""
+
+    def set(self, reason: str) -> None:
+        if not self._event.is_set():
+            self.reason = reason
+        self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, timeout: float) -> bool:
+        return self._event.wait(timeout)
+
+
+def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
+             argv: Optional[Sequence[str]] = None) -> int:
+    """Run a node built by ``build(args, stop, context)`` until stopped; returns the exit status.
+
+    The built node must offer ``executor_kind`` (str), ``start(executor)``
+    (called once it is in the executor), ``finish()`` (stop threads, print final
+    statistics; called before it is destroyed) and ``exit_status`` (int).
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    args = list(sys.argv if argv is None else [sys.argv[0], *argv])
+    stop = StopFlag()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set(signal.Signals(signum).name)
+
+    context = rclpy.Context()
+    try:
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # bad --ros-args, e.g. a missing params file
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    executor = None
+    status = 0
+    try:
+        try:
+            node = build(args, stop, context)
+        except StartupError as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor(node.executor_kind, context)
+        executor.add_node(node)
+        node.start(executor)
+        while not stop.is_set() and context.ok():
+            executor.spin_once(timeout_sec=0.05)
+        status = node.exit_status
+    except KeyboardInterrupt:  # a signal before our handler was installed
+        pass
+    except Exception as exc:
+        print(f"{prog}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            try:
+                node.finish(stop.reason or "stopped")
+            except Exception as exc:  # never lose the clean exit for a reporting problem
+                print(f"{prog}: error while finishing: {type(exc).__name__}: {exc}", file=sys.stderr)
+                status = status or 1
+            if executor is not None:
+                try:
+                    executor.remove_node(node)
+                    executor.shutdown()
+                except Exception:
+                    pass
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for s, h in old.items():
+            signal.signal(s, h)
+    return status
