@@ -19,8 +19,8 @@ Faults:
 * no measurement for ``measurement_timeout`` wall seconds (the plant is gone):
   the watchdog reports it once; no control is published while there is no
   measurement; when measurements return the observer is re-initialised
-  (z1 = y, z2 = z3 = 0) and, with ``sync_time_to_clock``, its time set from
-  the plant's ``/clock``.
+  (z1 = y, z2 = z3 = 0) and its time restarts at 0 (a restarted plant starts
+  at t = 0), or, with ``sync_time_to_clock``, at the plant's ``/clock``.
 """
 from __future__ import annotations
 
@@ -54,11 +54,15 @@ NODE_PARAMETERS: tuple[NodeParam, ...] = (
                           "(no control is published; the observer re-initialises when measurements return)"),
     NodeParam("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
               description="measurements with |y| above this (or not finite) are rejected before the observer"),
-    NodeParam("sync_time_to_clock", bool, True,
-              description="at (re)initialisation take the observer's time t0 from the plant's /clock, so that "
-                          "enable_time and observer_state t are plant simulation time"),
+    NodeParam("sync_time_to_clock", bool, False, read_only=True,
+              description="subscribe to /clock and at (re)initialisation take the observer's time t0 from it, so "
+                          "that enable_time and observer_state t are the plant's simulation time even when the "
+                          "controller starts late (costs one more message per sample; false: t0 = 0)"),
     NodeParam("diagnostics_period", float, 1.0, 0.05, 3600.0, read_only=True,
               description="wall seconds between loop statistics on gear/controller/diagnostics"),
+    NodeParam("busy_poll", bool, False, read_only=True,
+              description="poll for measurements without sleeping: lower and steadier latency for one busy CPU "
+                          "core"),
     NodeParam("executor", str, "events", choices=("events", "single"), read_only=True,
               description="rclpy executor: 'events' (EventsExecutor) or 'single' (SingleThreadedExecutor)"),
 )
@@ -83,6 +87,7 @@ class ControllerNode(Node):
             raise StartupError(str(exc)) from None
         self.p = {s.name: values[s.name] for s in NODE_PARAMETERS}
         self.executor_kind = self.p["executor"]
+        self.busy_poll = bool(self.p["busy_poll"])
         self.ctl = Controller(self.config)
         self.stats = ControllerLoopStats()
         self._pending_config: Optional[ControllerConfig] = None
@@ -98,7 +103,8 @@ class ControllerNode(Node):
         self._pub_diag = self.create_publisher(Float64MultiArray, Q.TOPIC_CONTROLLER_DIAGNOSTICS,
                                                Q.DIAGNOSTICS_QOS)
         self._sub_y = self.create_subscription(Float64, Q.TOPIC_DISPLACEMENT, self._on_measurement, Q.LOOP_QOS)
-        self._sub_clock = self.create_subscription(ClockMsg, Q.TOPIC_CLOCK, self._on_clock, Q.CLOCK_SUB_QOS)
+        if self.p["sync_time_to_clock"]:
+            self._sub_clock = self.create_subscription(ClockMsg, Q.TOPIC_CLOCK, self._on_clock, Q.CLOCK_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self._check_watchdog, clock=steady)
         self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics, clock=steady)

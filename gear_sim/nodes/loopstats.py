@@ -180,7 +180,8 @@ class PlantLoopStats:
     failsafe_events : how often the fail-safe engaged.
     interlock_samples : samples before ``control_enable_time`` (v forced to 0 by the interlock).
     lost_answers, surplus_answers : see :class:`AnswerMatcher`.
-    overruns : real time: ticks that started more than one period late (the schedule was reset).
+    work : per sample, the time from the tick to the end of its publishing, µs.
+    overruns : real time: how often the loop fell so far behind (> 50 ms) that the schedule restarted.
     """
 
     rate_hz: float = float("nan")
@@ -198,6 +199,7 @@ class PlantLoopStats:
     sim_time: float = 0.0
     jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
     round_trip: LatencyHistogram = field(default_factory=LatencyHistogram)
+    work: LatencyHistogram = field(default_factory=LatencyHistogram)
     first_tick_ns: Optional[int] = None
     last_tick_ns: Optional[int] = None
     ticks: int = 0
@@ -226,7 +228,7 @@ class PlantLoopStats:
               "rtt_p50_us", "rtt_p99_us", "rtt_max_us",
               "deadline_misses", "controls_received", "controls_rejected", "controls_clamped",
               "failsafe_samples", "failsafe_events", "interlock_samples",
-              "lost_answers", "surplus_answers", "overruns")
+              "lost_answers", "surplus_answers", "overruns", "work_p50_us", "work_p99_us", "work_max_us")
 
     def fields(self) -> dict[str, float]:
         """The diagnostics row, in :attr:`LABELS` order."""
@@ -236,7 +238,9 @@ class PlantLoopStats:
                 r.percentile(50) if r.count else float("nan"), r.percentile(99) if r.count else float("nan"), r.max,
                 self.deadline_misses, self.controls_received, self.controls_rejected, self.controls_clamped,
                 self.failsafe_samples, self.failsafe_events, self.interlock_samples,
-                self.lost_answers, self.surplus_answers, self.overruns)
+                self.lost_answers, self.surplus_answers, self.overruns,
+                self.work.percentile(50) if self.work.count else float("nan"),
+                self.work.percentile(99) if self.work.count else float("nan"), self.work.max)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self, mode: str) -> str:
@@ -250,6 +254,9 @@ class PlantLoopStats:
                          f"p99 {_r(f['jitter_p99_us'])} us, max {_r(f['jitter_max_us'])} us")
         lines.append(f"  round trip displacement -> control p50 {_r(f['rtt_p50_us'])} us, "
                      f"p99 {_r(f['rtt_p99_us'])} us, max {_r(f['rtt_max_us'])} us ({self.round_trip.count} matched)")
+        if self.work.count:
+            lines.append(f"  work per tick (integrate + publish) p50 {_r(f['work_p50_us'])} us, "
+                         f"p99 {_r(f['work_p99_us'])} us, max {_r(f['work_max_us'])} us")
         frac = self.miss_fraction
         lines.append(f"  deadline misses {self.deadline_misses} ({_r(100 * frac, 3)} %)"
                      + (f", overruns {self.overruns}" if mode == "real-time" else ""))

@@ -3,18 +3,20 @@
 Per sample k (SPEC §3, the same calls in the same order as
 :func:`gear_adrc.closed_loop.simulate`):
 
-1. ``y_k = plant.measure()``; publish ``/clock`` = t_k and ``gear/displacement`` = y_k;
+1. ``y_k = plant.measure()``; publish ``gear/displacement`` = y_k, then ``/clock`` = t_k;
 2. the control v_k answering y_k: lockstep waits for it; real time takes what
    has arrived by the next tick (else holds the last valid one: a deadline miss);
 3. publish ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)];
    ``plant.step(v_k)`` (actuator clamp, zero-order hold, RK4 sub-steps).
 
-Real time: a tick thread with absolute deadlines (sleep, then a short spin)
-runs the samples at ``rate_hz``; the integration of [t_k, t_k + h) happens at
+Real time: the main thread runs the samples at ``rate_hz`` against absolute
+deadlines; while it waits it spins the node's one executor (callbacks: the
+control, parameter services, timers), the last ``busy_wait_us`` before a
+deadline by polling; the integration of [t_k, t_k + h) happens at
 the tick that ends the interval, with the control that arrived during it, so a
 run without deadline misses computes exactly what lockstep computes.
-Lockstep: the tick thread publishes y_k and waits (``lockstep_timeout``) for
-the control answering it.  Controls are matched to samples by order (the
+Lockstep: it publishes y_k and spins until the control answering it arrives
+(at most ``lockstep_timeout``).  Controls are matched to samples by order (the
 controller answers every displacement once; :class:`AnswerMatcher`).
 
 Faults: no valid control for ``control_timeout`` (lockstep: one sample not
@@ -53,6 +55,7 @@ from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 
 PROG = "plant"
+_MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
 _SETTLE_S = 0.5  # after discovery, before the first sample: let both directions of the loop match
 
 
@@ -100,13 +103,13 @@ class PlantNode(Node):
                                    actuator_limit=p["actuator_limit"])
         except ParameterError as exc:
             raise StartupError(str(exc)) from None
+        self._warm_up()
         self.executor_kind = p["executor"]
         self.lockstep = bool(p["lockstep"])
         self.mode = "lockstep" if self.lockstep else "real-time"
         self.stats = PlantLoopStats(rate_hz=p["rate_hz"])
         self._matcher = AnswerMatcher(max_outstanding=8)
         self._lock = threading.Lock()
-        self._answer_event = threading.Event()
         self._awaiting = -1
         self._v_valid = 0.0
         self._have_control = False
@@ -117,7 +120,7 @@ class PlantNode(Node):
         self._warned_rejected = False
         self._record = bool(p["trajectory_file"])
         self._rows = {c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v")} if self._record else None
-        self._thread: Optional[threading.Thread] = None
+        self._executor: Any = None
         self._finished = False
 
         self._pub_y = self.create_publisher(Float64, Q.TOPIC_DISPLACEMENT, Q.LOOP_QOS)
@@ -138,6 +141,15 @@ class PlantNode(Node):
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
             f"publishing {self.resolve_topic_name(Q.TOPIC_DISPLACEMENT)}, subscribed to "
             f"{self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+
+    def _warm_up(self) -> None:
+        """Load/compile the numba kernels now, not in the middle of the first sample."""
+        p = self.plant
+        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0)
+        twin.measure()
+        twin.disturbance()
+        twin.step(0.5)
+        time_msg(0.5)
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list) -> SetParametersResult:
@@ -202,16 +214,22 @@ class PlantNode(Node):
                 st.controls_rejected += 1
                 warn = not self._warned_rejected
                 self._warned_rejected = True
-            if self._awaiting >= 0 and self._matcher.answered(self._awaiting):
-                self._answer_event.set()
         if warn:
             self.get_logger().warning(f"rejected a non-finite control ({v!r}); holding the last valid control "
                                       f"{self._v_valid:g} (further rejections are counted, not logged)")
 
     # ------------------------------------------------------------------ the loop
     def start(self, executor: Any) -> None:
-        self._thread = threading.Thread(target=self._run, name="plant-tick", daemon=True)
-        self._thread.start()
+        self._executor = executor
+
+    def _spin_for(self, seconds: float) -> None:
+        """Process callbacks for about this long (or until stopped)."""
+        end = time.monotonic() + seconds
+        while not self._stop.is_set():
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            self._executor.spin_once(timeout_sec=min(left, 0.05))
 
     def _connected(self) -> bool:
         return self._pub_y.get_subscription_count() > 0 and self._sub_v.get_publisher_count() > 0
@@ -223,7 +241,7 @@ class PlantNode(Node):
         self.get_logger().info(f"waiting for a controller on {self.resolve_topic_name(Q.TOPIC_CONTROL)}")
         while not self._stop.is_set():
             if self._connected():
-                self._stop.wait(_SETTLE_S)
+                self._spin_for(_SETTLE_S)
                 if self._connected():
                     self.get_logger().info(f"controller connected after {time.monotonic() - t0:.2f} s")
                     return True
@@ -236,23 +254,22 @@ class PlantNode(Node):
             if now >= next_note:
                 self.get_logger().info(f"still waiting for a controller ({now - t0:.0f} s)")
                 next_note = now + 5.0
-            self._stop.wait(0.02)
+            self._spin_for(0.02)
         return False
 
     def _emit_measurement(self) -> None:
         """Measure y_k and publish it (after /clock = t_k); the sample is then outstanding."""
         plant = self.plant
         y = plant.measure()
-        if self.p["publish_clock"]:
-            self._msg_clock.clock = time_msg(plant.t)
-            self._pub_clock.publish(self._msg_clock)
-        self._answer_event.clear()
         self._y = y
+        self._msg_y.data = y
         with self._lock:
             self._awaiting = plant.k
             self._matcher.sent(plant.k, time.perf_counter_ns())
-        self._msg_y.data = y
         self._pub_y.publish(self._msg_y)
+        if self.p["publish_clock"]:
+            self._msg_clock.clock = time_msg(plant.t)
+            self._pub_clock.publish(self._msg_clock)
 
     def _finish_sample(self, v: float) -> None:
         """Apply v over [t_k, t_k + h): interlock, clamp, integrate; publish the truth row of sample k."""
@@ -317,17 +334,20 @@ class PlantNode(Node):
         st = self.stats
         wait_s = (1.0 / self.p["rate_hz"]) if self._failsafe else self.p["lockstep_timeout"]
         end = time.monotonic() + wait_s
+        spin_once = self._executor.spin_once
+        matcher = self._matcher
         while True:
-            with self._lock:
-                answered = self._matcher.answered(k)
-                v, have = self._v_valid, self._have_control
+            answered = matcher.answered(k)
             if answered or self._stop.is_set():
                 break
             left = end - time.monotonic()
             if left <= 0:
                 break
-            self._answer_event.wait(min(left, 0.05))
+            spin_once(timeout_sec=min(left, 0.05))
+        if self._stop.is_set():
+            return 0.0
         with self._lock:
+            v, have = self._v_valid, self._have_control
             if not answered:
                 self._matcher.resync()
             st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
@@ -342,7 +362,8 @@ class PlantNode(Node):
             self._leave_failsafe()
         return v if have else 0.0
 
-    def _run(self) -> None:
+    def run(self) -> None:
+        """The sample loop; runs in the main thread and spins the node's executor while it waits."""
         try:
             _set_timer_slack_ns(1)
             prio = self.p["realtime_priority"]
@@ -371,6 +392,8 @@ class PlantNode(Node):
         period = int(round(1e9 / self.p["rate_hz"]))
         deadline = self._t_start_ns + period
         stop = self._stop
+        spin_once = self._executor.spin_once
+        perf_ns = time.perf_counter_ns
         while not stop.is_set():
             k = self.plant.k
             if self.lockstep:
@@ -379,29 +402,35 @@ class PlantNode(Node):
                     break
                 st.tick(time.perf_counter_ns(), None)
             else:
-                now = time.perf_counter_ns()
+                now = perf_ns()
                 while deadline - now > busy_ns:
-                    time.sleep(min((deadline - now - busy_ns) * 1e-9, 0.05))
+                    spin_once(timeout_sec=min((deadline - now - busy_ns) * 1e-9, 0.05))
                     if stop.is_set():
                         return
-                    now = time.perf_counter_ns()
-                while now < deadline:
-                    now = time.perf_counter_ns()
+                    now = perf_ns()
+                while now < deadline:  # the last stretch: poll for callbacks, no sleeping
+                    spin_once(timeout_sec=0.0)
+                    now = perf_ns()
                 late = now - deadline
                 st.tick(now, late)
                 v = self._decide_realtime(now, k)
+            t_work = time.perf_counter_ns()
             self._finish_sample(v)
             if max_samples and st.samples >= max_samples:
                 stop.set(f"finished max_samples = {max_samples}")
                 return
             self._apply_pending()
             self._emit_measurement()
+            st.work.add((time.perf_counter_ns() - t_work) * 1e-3)
             if not self.lockstep:
                 new_period = int(round(1e9 / self.p["rate_hz"]))
                 if new_period != period:
                     period = new_period
                 deadline += period
-                if time.perf_counter_ns() - deadline > period:  # more than a period behind: restart the schedule
+                # a late tick is caught up by running the next ones at once; only when the loop is
+                # far behind (a stall) does the schedule restart, so that it does not race through
+                # hundreds of samples
+                if time.perf_counter_ns() - deadline > max(_MAX_CATCH_UP_S * 1e9, 3 * period):
                     st.overruns += 1
                     deadline = time.perf_counter_ns() + period
 
@@ -418,8 +447,6 @@ class PlantNode(Node):
             return
         self._finished = True
         self._stop.set(reason)
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
         with self._lock:
             self.stats.lost_answers, self.stats.surplus_answers = self._matcher.lost, self._matcher.surplus
         if self.context.ok():

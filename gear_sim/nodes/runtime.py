@@ -16,6 +16,7 @@ with either executor.
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -62,7 +63,8 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
     """Run a node built by ``build(args, stop, context)`` until stopped; returns the exit status.
 
     The built node must offer ``executor_kind`` (str), ``start(executor)``
-    (called once it is in the executor), ``finish()`` (stop threads, print final
+    (called once it is in the executor), optionally ``run()`` (a loop that spins
+    the executor itself until the stop flag is set), ``finish(reason)`` (stop threads, print final
     statistics; called before it is destroyed) and ``exit_status`` (int).
     """
     import rclpy
@@ -92,9 +94,18 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
             return 2
         executor = make_executor(node.executor_kind, context)
         executor.add_node(node)
+        # everything built so far lives for the whole run: keep it out of the cyclic garbage
+        # collector's scans, which otherwise stall a 1 kHz loop for milliseconds now and then
+        gc.collect()
+        gc.freeze()
         node.start(executor)
+        run = getattr(node, "run", None)
+        if run is not None:  # the node drives the executor itself
+            run()
+        # busy polling keeps the thread (and the CPU) awake: lower latency, one core busy
+        timeout = 0.0 if getattr(node, "busy_poll", False) else 0.05
         while not stop.is_set() and context.ok():
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=timeout)
         status = node.exit_status
     except KeyboardInterrupt:  # a signal before our handler was installed
         pass
