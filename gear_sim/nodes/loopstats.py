@@ -89,6 +89,8 @@ class LatencyHistogram:
         for i, c in enumerate(self._counts):
             seen += c
             if seen >= rank:
+                if i == self._n_bins - 1:  # the overflow bin: no upper edge
+                    return self.max
                 return min(self._upper_edge(i), self.max)
         return self.max  # pragma: no cover - the loop always returns
 

@@ -56,7 +56,7 @@ from gear_sim.plant import GearPlant
 
 PROG = "plant"
 _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
-_SETTLE_S = 0.5  # after discovery, before the first sample: let both directions of the loop match
+_SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
 
 
 def labelled_array(label: str, n: int) -> Float64MultiArray:
@@ -108,7 +108,7 @@ class PlantNode(Node):
         self.lockstep = bool(p["lockstep"])
         self.mode = "lockstep" if self.lockstep else "real-time"
         self.stats = PlantLoopStats(rate_hz=p["rate_hz"])
-        self._matcher = AnswerMatcher(max_outstanding=8)
+        self._matcher = AnswerMatcher(max_outstanding=128)
         self._lock = threading.Lock()
         self._awaiting = -1
         self._v_valid = 0.0

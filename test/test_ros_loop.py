@@ -1,0 +1,320 @@
+"""The ROS 2 closed loop: the real plant and controller nodes as separate processes over DDS.
+
+Each test has its own ROS_DOMAIN_ID and LOCALHOST discovery (conftest.ros_env).
+Checked: lockstep equals the offline closed loop to the last bit; the loop
+closes and keeps the teeth in mesh in the chaotic band in real time; run-time
+parameter changes are validated and take effect; and each fault of the issue
+(controller gone, plant gone, garbage measurements and controls, actuator
+clamp) behaves as stated; SIGINT and SIGTERM give exit status 0 with final
+statistics.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from gear_adrc.closed_loop import simulate
+from gear_adrc.config import ControllerConfig
+from gear_sim.params import GearParams
+
+from test_ros_peers import (NodeProcess, controller_cmd, final_stats, plant_cmd, probe_cmd, probe_result)
+
+pytestmark = pytest.mark.ros
+
+
+def _kill_all(*procs):
+    for p in procs:
+        if p is not None:
+            p.kill()
+
+
+def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, python_exe, tmp_path):
+    """Lockstep between two processes = gear_adrc.closed_loop.simulate, 6000 samples, with noise."""
+    n, on = 6000, 10.0
+    traj = tmp_path / "traj.npz"
+    probe = ctl = plant = None
+    try:
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/plant_state": "array", "gear/observer_state": "array"},
+            "actions": [{"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0, "idle": 1.0},
+                        {"do": "sleep", "s": 0.3}]}, tmp_path), ros_env, tmp_path)
+        probe.wait_for("probe ready", 30)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {
+            "lockstep": True, "omega": 1.6, "max_samples": n, "noise_std": 0.002, "noise_seed": 11,
+            "trajectory_file": str(traj)}), ros_env, tmp_path)
+        assert plant.wait(90) == 0, plant.text()[-3000:]
+        probe.wait(60)
+        assert ctl.stop(signal.SIGINT) == 0
+        p_text, c_text = plant.text(), ctl.text()
+    finally:
+        _kill_all(plant, ctl, probe)
+
+    ref = simulate(GearParams(omega=1.6), ControllerConfig(enable_time=on), n, noise_std=0.002, noise_seed=11)
+    got = np.load(traj)
+    assert len(got["t"]) == n
+    for c in ("t", "y", "x1", "x2", "x3", "v"):
+        diff = np.max(np.abs(got[c] - getattr(ref, c)[:n]))
+        assert diff <= 1e-9, (c, diff)
+    # control does something: before it, the teeth separate (chaos, band 4); after the switch-on
+    # transient (about 13 time units offline), they stay in mesh
+    t, u = got["t"], got["x1"]
+    assert u[t < on].min() < 1.0
+    assert u[t > on + 20.0].min() > 1.0
+    assert np.std(got["v"][t > on]) > 0.05
+
+    stats = final_stats(p_text)
+    assert stats["samples"] == n and stats["misses"] == 0 and stats["controls_received"] == n
+    assert stats["rate"] > 200  # lockstep runs as fast as the machine allows (benchmark: bench/bench_loop.py)
+    assert final_stats(c_text)["ctl_samples"] == n
+    assert "final statistics" in c_text
+
+    # what went over the topics: labelled arrays with the same numbers.  (A Python subscriber slower
+    # than the lockstep loop loses samples beyond the KEEP_LAST 100 queue: docs/ros.md, QoS.)
+    rec = probe_result(tmp_path)["records"]
+    ps, obs = rec["gear/plant_state"], rec["gear/observer_state"]
+    assert len(ps) >= 500 and len(obs) >= 500
+    assert ps[0]["label"] == "t,x1,x2,x3,v" and obs[0]["label"] == "t,z1,z2,z3,v"
+    rows = np.array([m["data"] for m in ps])
+    k = np.rint(rows[:, 0] / 0.01).astype(int)
+    np.testing.assert_array_equal(rows[:, 1], ref.x1[k])
+    np.testing.assert_array_equal(rows[:, 4], ref.v[k])
+    orows = np.array([m["data"] for m in obs])
+    ko = np.rint(orows[:, 0] / 0.01).astype(int)
+    np.testing.assert_array_equal(orows[:, 3], ref.z3[ko])
+    np.testing.assert_array_equal(orows[:, 4], ref.v_cmd[ko])
+
+
+def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path):
+    """Real time at 1000 Hz, control on at t = 10: in mesh after it; SIGTERM/SIGINT exit 0 with statistics."""
+    traj = tmp_path / "rt.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": 10.0}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {
+            "rate_hz": 1000.0, "omega": 1.6, "wait_for_controller": True, "trajectory_file": str(traj)}),
+            ros_env, tmp_path)
+        plant.wait_for(r"controller connected", 30)
+        t0 = time.monotonic()
+        time.sleep(4.0)
+        assert plant.stop(signal.SIGTERM) == 0
+        wall = time.monotonic() - t0
+        assert ctl.stop(signal.SIGINT) == 0
+        p_text, c_text = plant.text(), ctl.text()
+    finally:
+        _kill_all(plant, ctl)
+    got = np.load(traj)
+    t, u, v = got["t"], got["x1"], got["v"]
+    # real time: about 1000 samples per wall second (4 s -> t ~ 40)
+    assert 0.7 * wall * 1000 < len(t) < 1.2 * wall * 1000 + 1000
+    assert u[t < 10.0].min() < 1.0           # uncontrolled chaos separates the teeth
+    late = t > 32.0
+    assert late.sum() > 500 and u[late].min() > 1.0   # controlled: in mesh
+    assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
+    s = final_stats(p_text)
+    assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text
+    assert 500 < s["rate"] < 1010 and s["controls_received"] > 0.9 * s["samples"]
+    assert s["failsafe_events"] == 0
+    assert "controller: stopped (SIGINT)" in c_text
+
+
+def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python_exe, tmp_path):
+    ctl = plant = probe = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 200.0, "omega": 1.6,
+                                                           "wait_for_controller": True}), ros_env, tmp_path)
+        plant.wait_for(r"controller connected", 30)
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/observer_state": "array", "gear/plant_state": "array"},
+            "actions": [
+                {"do": "wait_messages", "topic": "gear/observer_state", "n": 50},
+                {"do": "set", "node": "plant", "values": {"omega": -1.0}},
+                {"do": "set", "node": "plant", "values": {"h": 0.02}},
+                {"do": "set", "node": "controller", "values": {"beta1": 500.0}},
+                {"do": "set", "node": "controller", "values": {"observer": "kalman"}},
+                {"do": "set", "node": "controller", "values": {"enabled": False}},
+                {"do": "sleep", "s": 0.5},
+                {"do": "set", "node": "plant", "values": {"omega": 0.8}},
+                {"do": "sleep", "s": 0.5},
+            ]}, tmp_path), ros_env, tmp_path)
+        assert probe.wait(60) == 0, probe.text()
+        assert plant.stop(signal.SIGINT) == 0
+        assert ctl.stop(signal.SIGTERM) == 0
+        p_text, c_text = plant.text(), ctl.text()
+    finally:
+        _kill_all(probe, plant, ctl)
+    res = probe_result(tmp_path)
+    sets = [a for a in res["actions"] if a["do"] == "set"]
+    outcome = [(a["node"], list(a["values"])[0], a["results"][0]["successful"], a["results"][0]["reason"])
+               for a in sets]
+    assert outcome[0][:3] == ("plant", "omega", False) and "omega" in outcome[0][3]
+    assert outcome[1][:3] == ("plant", "h", False) and "read-only" in outcome[1][3]
+    assert outcome[2][:3] == ("controller", "beta1", False) and "beta1*h must be <= 2" in outcome[2][3]
+    assert outcome[3][:3] == ("controller", "observer", False) and "kalman" in outcome[3][3]
+    assert outcome[4][2] and outcome[5][2], outcome
+    # enabled = false takes effect at the next sample: from then on v = 0, and the plant applies 0.
+    # (The probe counts messages when the reply arrives; a few already sent may still be queued: 20.)
+    obs = res["records"]["gear/observer_state"]
+    n_off = sets[4]["n_before"]["gear/observer_state"]
+    v = [m["data"][4] for m in obs]
+    assert any(x != 0.0 for x in v[:n_off])
+    first_zero = next(i for i in range(n_off, len(v)) if v[i] == 0.0)
+    assert first_zero - n_off <= 20 and len(v) - first_zero > 50
+    assert all(x == 0.0 for x in v[first_zero:])
+    ps = [m["data"][4] for m in res["records"]["gear/plant_state"]]
+    n_ps = sets[4]["n_before"]["gear/plant_state"]
+    assert all(x == 0.0 for x in ps[n_ps + 20:]) and len(ps) - n_ps > 50
+    assert "in force from sample" in p_text and "omega = 0.8" in p_text
+    assert "accepted, in force from the next sample: enabled = False" in c_text
+
+
+def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_path):
+    ctl = ctl2 = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 500.0, "omega": 1.6,
+                                                           "control_timeout": 0.1, "wait_for_controller": True}),
+                            ros_env, tmp_path)
+        plant.wait_for(r"controller connected", 30)
+        time.sleep(1.0)
+        ctl.send(signal.SIGKILL)  # a crash, no goodbye
+        ctl.proc.wait(5)
+        plant.wait_for(r"fail-safe", 5)
+        time.sleep(1.0)
+        assert plant.proc.poll() is None  # keeps running
+        ctl2 = NodeProcess("controller2", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        plant.wait_for(r"control is back", 30)
+        time.sleep(0.5)
+        assert plant.stop(signal.SIGINT) == 0
+        assert ctl2.stop(signal.SIGINT) == 0
+        text = plant.text()
+    finally:
+        _kill_all(plant, ctl, ctl2)
+    assert text.count("applying zero control (fail-safe)") == 1   # warned once
+    s = final_stats(text)
+    assert s["failsafe_events"] == 1 and s["failsafe_samples"] > 300  # > 1 s at 500 Hz
+    c2 = final_stats(ctl2.text())
+    assert c2["ctl_samples"] > 100
+
+
+def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, tmp_path):
+    ctl = p1 = p2 = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_timeout": 0.3}),
+                          ros_env, tmp_path)
+        p1 = NodeProcess("plant1", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 400,
+                                                          "wait_for_controller": True}), ros_env, tmp_path)
+        assert p1.wait(30) == 0, p1.text()
+        ctl.wait_for(r"no measurement for", 5)
+        p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 300,
+                                                          "wait_for_controller": True}), ros_env, tmp_path)
+        assert p2.wait(30) == 0, p2.text()
+        ctl.wait_for(r"measurements are back: observer re-initialised", 5)
+        ctl.wait_for(r"no measurement for", 5, count=2)
+        assert ctl.stop(signal.SIGTERM) == 0
+        text = ctl.text()
+    finally:
+        _kill_all(ctl, p1, p2)
+    s = final_stats(text)
+    assert s["watchdog_trips"] == 2 and s["resets"] == 1
+    # one control per measurement; (nearly) every sample of both plants arrived
+    assert s["controls_published"] == s["meas_received"] and 0.95 * 700 <= s["meas_received"] <= 700
+    assert final_stats(p2.text())["controls_received"] >= 0.95 * 300
+
+
+def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, python_exe, tmp_path):
+    ctl = probe = None
+    values = [1.2, 1.21, float("nan"), 1.22, float("inf"), 5e6, -float("inf"), 1.23, 1.24]
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/control": "float", "gear/observer_state": "array"},
+            "publish_topics": ["gear/displacement"],
+            "actions": [{"do": "wait_subscribers", "topic": "gear/displacement"},
+                        {"do": "publish", "topic": "gear/displacement", "values": values, "gap": 0.05},
+                        {"do": "wait_messages", "topic": "gear/control", "n": len(values), "timeout": 10}]},
+            tmp_path), ros_env, tmp_path)
+        assert probe.wait(60) == 0, probe.text()
+        time.sleep(0.2)
+        assert ctl.proc.poll() is None  # fed garbage, still running
+        assert ctl.stop(signal.SIGINT) == 0
+        text = ctl.text()
+    finally:
+        _kill_all(probe, ctl)
+    v = probe_result(tmp_path)["records"]["gear/control"]
+    assert len(v) == len(values)  # one answer per measurement, garbage included
+    assert all(math.isfinite(x) for x in v)
+    # the answers to bad measurements repeat the last valid control
+    assert v[2] == v[1] and v[4] == v[3] and v[5] == v[3] and v[6] == v[3]
+    # the observer saw exactly the valid ones: same as an offline controller fed them
+    from gear_adrc.controller import Controller
+    ref = Controller(ControllerConfig())
+    expect = []
+    for y in values:
+        if math.isfinite(y) and abs(y) <= 1000.0:
+            expect.append(ref.step(y))
+        else:
+            ref.k += 1
+            expect.append(expect[-1])
+    assert v == expect
+    s = final_stats(text)
+    assert s["meas_rejected"] == 4 and s["ctl_samples"] == 5
+    assert "rejected measurement nan" in text
+
+
+def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp_path):
+    """Non-finite controls are rejected by the plant; finite ones beyond actuator_limit clamped, counted."""
+    traj = tmp_path / "p.npz"
+    plant = probe = None
+    bad = [0.5, float("nan"), float("inf"), 0.2, -3.0]
+    try:
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 100.0, "actuator_limit": 1.0,
+                                                           "control_timeout": 5.0,
+                                                           "trajectory_file": str(traj)}), ros_env, tmp_path)
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "publish_topics": ["gear/control"],
+            "actions": [{"do": "wait_subscribers", "topic": "gear/control"},
+                        {"do": "publish", "topic": "gear/control", "values": bad, "gap": 0.2}]},
+            tmp_path), ros_env, tmp_path)
+        assert probe.wait(60) == 0, probe.text()
+        time.sleep(0.3)
+        assert plant.proc.poll() is None
+        assert plant.stop(signal.SIGINT) == 0
+        text = plant.text()
+    finally:
+        _kill_all(probe, plant)
+    s = final_stats(text)
+    assert s["controls_received"] == 5 and s["controls_rejected"] == 2
+    assert "rejected a non-finite control" in text
+    v = np.load(traj)["v"]
+    assert np.all(np.isfinite(v))
+    applied = set(np.unique(v).tolist())
+    assert {0.5, 0.2, -1.0} <= applied and applied <= {0.0, 0.5, 0.2, -1.0}  # -3 clamped to -1, nan/inf held
+    assert s["clamped"] == np.count_nonzero(v == -1.0) > 0
+
+
+def test_lockstep_actuator_clamp_matches_offline_count(ros_env, python_exe, tmp_path):
+    n = 1500
+    traj = tmp_path / "c.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"lockstep": True, "omega": 1.6, "max_samples": n,
+                                                           "actuator_limit": 0.3, "trajectory_file": str(traj)}),
+                            ros_env, tmp_path)
+        assert plant.wait(60) == 0, plant.text()
+        assert ctl.stop() == 0
+        text = plant.text()
+    finally:
+        _kill_all(plant, ctl)
+    ref = simulate(GearParams(omega=1.6), ControllerConfig(), n, actuator_limit=0.3)
+    got = np.load(traj)
+    assert np.max(np.abs(got["x1"] - ref.x1[:n])) <= 1e-9
+    # the offline run clamps the same samples (its last row is not integrated)
+    offline_clamps = int(np.count_nonzero(np.abs(ref.v_cmd[:n]) > 0.3))
+    assert final_stats(text)["clamped"] == offline_clamps > 0

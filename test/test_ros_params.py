@@ -1,0 +1,108 @@
+"""Parameter files for the nodes: the shipped ones load; bad ones are refused with a message naming the key.
+
+Every node here is a real process given ``--ros-args --params-file FILE``.
+The refusals are started together (they exit within a couple of seconds).
+"""
+from __future__ import annotations
+
+import re
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from test_ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd
+
+pytestmark = pytest.mark.ros
+
+CONFIGS = REPO / "msg_configs"
+
+
+def _write(path: Path, plant: dict | None = None, controller: dict | None = None) -> Path:
+    doc = {}
+    if plant is not None:
+        doc["plant"] = {"ros__parameters": plant}
+    if controller is not None:
+        doc["controller"] = {"ros__parameters": controller}
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+BAD = [
+    # (node, section values, what the message must say)
+    ("plant", {"omegaa": 1.6}, r"unknown plant parameter\(s\) \['omegaa'\]"),
+    ("plant", {"omega": 2}, r"parameter 'omega' must be a floating-point number \(write 2\.0\)"),
+    ("plant", {"omega": -0.5}, r"parameter 'omega' must be > 0, got -0\.5"),
+    ("plant", {"substeps": 0}, r"parameter 'substeps' must be >= 1, got 0"),
+    ("plant", {"lockstep": "yes"}, r"parameter 'lockstep' must be a boolean"),
+    ("controller", {"beta_3": 5e4}, r"unknown controller parameter\(s\) \['beta_3'\]"),
+    ("controller", {"beta1": "100"}, r"parameter 'beta1' must be a floating-point number"),
+    ("controller", {"alpha1": 1.5}, r"parameter 'alpha1' must be <= 1, got 1\.5"),
+    ("controller", {"observer": "kalman"}, r"parameter 'observer' must be one of \['han', 'linear', 'plain'\]"),
+    ("controller", {"beta1": 300.0}, r"beta1\*h must be <= 2"),
+]
+
+
+def test_bad_parameter_files_are_refused_naming_the_key(ros_env, python_exe, tmp_path):
+    procs = []
+    try:
+        for i, (node, values, _) in enumerate(BAD):
+            f = _write(tmp_path / f"bad{i}.yaml", **{node: values})
+            cmd = (plant_cmd if node == "plant" else controller_cmd)(python_exe, {}, "--params-file", str(f))
+            procs.append(NodeProcess(f"bad{i}", cmd, ros_env, tmp_path))
+        for p in procs:
+            p.wait(60)
+        for p, (node, values, pattern) in zip(procs, BAD):
+            text = p.text()
+            assert p.proc.returncode == 2, (values, text[-2000:])
+            assert re.search(pattern, text), (pattern, text[-2000:])
+            assert f"{node}: error:" in text
+            assert "Traceback" not in text
+    finally:
+        for p in procs:
+            p.kill()
+
+
+def test_missing_parameter_file_is_refused(ros_env, python_exe, tmp_path):
+    p = NodeProcess("nofile", plant_cmd(python_exe, {}, "--params-file", str(tmp_path / "nope.yaml")),
+                    ros_env, tmp_path)
+    try:
+        assert p.wait(60) == 2
+        assert "plant: error:" in p.text() and "nope.yaml" in p.text()
+    finally:
+        p.kill()
+
+
+def test_shipped_parameter_files_cover_both_nodes_and_the_five_bands():
+    omegas = {}
+    for name in ("paper_default", "band1", "band2", "band3", "band4", "band5"):
+        doc = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+        assert set(doc) == {"plant", "controller"}, name
+        omegas[name] = doc["plant"]["ros__parameters"]["omega"]
+        # the same sample time in both sections
+        assert doc["plant"]["ros__parameters"]["h"] == doc["controller"]["ros__parameters"]["h"]
+    assert [omegas[f"band{i}"] for i in range(1, 6)] == [0.5, 0.8, 1.4, 1.6, 2.0]
+
+
+@pytest.mark.parametrize("name", ["band4", "paper_default"])
+def test_shipped_parameter_file_runs_the_loop(ros_env, python_exe, tmp_path, name):
+    """A shipped file loads in both nodes (every key known and in range) and runs a lockstep loop."""
+    f = str(CONFIGS / f"{name}.yaml")
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, "--params-file", f), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {}, "--params-file", f, "-p", "lockstep:=true",
+                                               "-p", "max_samples:=300"), ros_env, tmp_path)
+        assert plant.wait(60) == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGINT) == 0
+        text = plant.text()
+    finally:
+        for p in (plant, ctl):
+            if p is not None:
+                p.kill()
+    omega = yaml.safe_load(Path(f).read_text())["plant"]["ros__parameters"]["omega"]
+    assert f"omega = {omega:g}" in text
+    s = final_stats(text)
+    assert s["samples"] == 300 and s["controls_received"] == 300 and s["misses"] == 0

@@ -1,0 +1,265 @@
+"""Helpers for the ROS loop tests: node processes, and a probe peer (a real rclpy node in its own process).
+
+The probe (``python test_ros_peers.py probe SCRIPT.json``) runs a list of
+actions given as JSON and writes its findings as JSON: set parameters on a
+node through its real parameter service, publish values on a topic, record
+a topic.  It is a separate process, like any other ROS tool, so the nodes
+under test see a real peer over DDS.
+
+No tests in this file.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+
+
+class NodeProcess:
+    """A node (or any command) in its own process group, output to files in ``workdir``."""
+
+    def __init__(self, name: str, cmd: Sequence[str], env: dict, workdir: Path, cwd: Optional[Path] = None) -> None:
+        self.name = name
+        self.cmd = list(cmd)
+        self.out_path = Path(workdir) / f"{name}.out"
+        self.err_path = Path(workdir) / f"{name}.err"
+        self._out = open(self.out_path, "w")
+        self._err = open(self.err_path, "w")
+        self.proc = subprocess.Popen(self.cmd, env=env, cwd=str(cwd or workdir), stdout=self._out, stderr=self._err,
+                                     stdin=subprocess.DEVNULL, start_new_session=True, text=True)
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def text(self) -> str:
+        for f in (self._out, self._err):
+            if not f.closed:
+                f.flush()
+        return self.out_path.read_text() + self.err_path.read_text()
+
+    def wait_for(self, pattern: str, timeout: float, count: int = 1) -> str:
+        """Wait until the output matches pattern (regex) ``count`` times; returns the output."""
+        end = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        while time.monotonic() < end:
+            t = self.text()
+            if len(rx.findall(t)) >= count:
+                return t
+            if self.proc.poll() is not None:
+                t = self.text()
+                if len(rx.findall(t)) >= count:
+                    return t
+                raise AssertionError(f"{self.name} exited with {self.proc.returncode} before {pattern!r}:\n{t[-4000:]}")
+            time.sleep(0.05)
+        raise AssertionError(f"{self.name}: no {pattern!r} within {timeout} s:\n{self.text()[-4000:]}")
+
+    def send(self, sig: int) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        """Signal the process group and wait; SIGKILL if it does not end. Returns the exit status."""
+        if self.proc.poll() is None:
+            self.send(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.send(signal.SIGKILL)
+                self.proc.wait(5)
+        return self.proc.returncode
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{self.name} still running after {timeout} s:\n{self.text()[-4000:]}") from None
+
+    def kill(self) -> None:
+        """Make sure the whole group is gone (for finally blocks)."""
+        if self.proc.poll() is None:
+            self.send(signal.SIGKILL)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
+        self._out.close()
+        self._err.close()
+
+
+def ros_args(params: dict[str, Any]) -> list[str]:
+    """``-p name:=value`` arguments (booleans lower case, floats with a decimal point)."""
+    out = []
+    for k, v in params.items():
+        if isinstance(v, bool):
+            s = "true" if v else "false"
+        elif isinstance(v, float):
+            s = repr(v) if math.isfinite(v) else (".inf" if v > 0 else "-.inf")
+        else:
+            s = str(v)
+        out += ["-p", f"{k}:={s}"]
+    return out
+
+
+def plant_cmd(python: str, params: dict[str, Any], *extra: str) -> list[str]:
+    return [python, "-m", "gear_sim.nodes.plant", "--ros-args", *ros_args(params), *extra]
+
+
+def controller_cmd(python: str, params: dict[str, Any], *extra: str) -> list[str]:
+    return [python, "-m", "gear_adrc.nodes.controller", "--ros-args", *ros_args(params), *extra]
+
+
+def final_stats(text: str) -> dict[str, float]:
+    """Numbers out of the final statistics a node prints (a few named fields)."""
+    pats = {
+        "samples": r"\((?:real-time|lockstep)\): (\d+) samples",
+        "rate": r"achieved rate ([\d.]+|-) samples/s",
+        "misses": r"deadline misses (\d+)",
+        "controls_received": r"controls received (\d+)",
+        "controls_rejected": r"rejected \(non-finite\) (\d+)",
+        "clamped": r"clamped (\d+);",
+        "failsafe_samples": r"fail-safe samples (\d+)",
+        "failsafe_events": r"in (\d+) episode",
+        "rtt_p50": r"round trip displacement -> control p50 ([\d.]+) us",
+        "ctl_samples": r"controller loop statistics: (\d+) samples",
+        "meas_received": r"measurements received (\d+)",
+        "meas_rejected": r"measurements received \d+, rejected (\d+)",
+        "controls_published": r"controls published (\d+)",
+        "watchdog_trips": r"watchdog trips (\d+)",
+        "resets": r"observer re-initialisations (\d+)",
+    }
+    out = {}
+    for k, p in pats.items():
+        m = re.findall(p, text)
+        if m and m[-1] != "-":
+            out[k] = float(m[-1])
+    return out
+
+
+def probe_cmd(python: str, script: dict, workdir: Path, name: str = "probe") -> list[str]:
+    path = Path(workdir) / f"{name}.json"
+    path.write_text(json.dumps(script))
+    return [python, str(HERE / "test_ros_peers.py"), "probe", str(path)]
+
+
+def probe_result(workdir: Path, name: str = "probe") -> dict:
+    return json.loads((Path(workdir) / f"{name}.result.json").read_text())
+
+
+# =========================================================================== the probe process
+def _probe_main(script_path: str) -> int:
+    import rclpy
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    sys.path.insert(0, str(REPO))
+    from gear_sim.nodes import qos as Q
+
+    script = json.loads(Path(script_path).read_text())
+    result_path = Path(script_path).with_suffix(".result.json")
+    result: dict[str, Any] = {"actions": []}
+    rclpy.init()
+    node = rclpy.create_node("gear_test_probe")
+    from rclpy.executors import SingleThreadedExecutor
+
+    records: dict[str, list] = {}
+    subs = []
+    for topic, kind in script.get("record", {}).items():
+        records[topic] = []
+        mtype = Float64 if kind == "float" else Float64MultiArray
+
+        def cb(msg, topic=topic, kind=kind):
+            if kind == "float":
+                records[topic].append(msg.data)
+            else:
+                records[topic].append({"label": msg.layout.dim[0].label if msg.layout.dim else "",
+                                       "data": list(msg.data)})
+
+        qos = Q.STATE_QOS if kind == "array" else Q.LOOP_QOS
+        subs.append(node.create_subscription(mtype, topic, cb, qos))
+    pubs = {}
+    for topic in script.get("publish_topics", []):
+        pubs[topic] = node.create_publisher(Float64, topic, Q.LOOP_QOS)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+
+    print("probe ready", flush=True)
+    try:
+        for act in script["actions"]:
+            kind = act["do"]
+            if kind == "sleep":
+                spin(act["s"])
+            elif kind == "wait_subscribers":
+                end = time.monotonic() + act.get("timeout", 20.0)
+                while pubs[act["topic"]].get_subscription_count() < 1 and time.monotonic() < end:
+                    spin(0.05)
+                spin(0.5)
+            elif kind == "wait_messages":
+                # until n messages, or the timeout, or (with "idle") no new message for that long
+                end = time.monotonic() + act.get("timeout", 20.0)
+                idle = act.get("idle")
+                last_n, last_change = 0, time.monotonic()
+                while len(records[act["topic"]]) < act["n"] and time.monotonic() < end:
+                    spin(0.02)
+                    n_now = len(records[act["topic"]])
+                    if n_now != last_n:
+                        last_n, last_change = n_now, time.monotonic()
+                    elif idle and n_now and time.monotonic() - last_change > idle:
+                        break
+                result["actions"].append({"do": kind, "topic": act["topic"], "n": len(records[act["topic"]])})
+            elif kind == "publish":
+                for v in act["values"]:
+                    pubs[act["topic"]].publish(Float64(data=float(v)))
+                    spin(act.get("gap", 0.05))
+            elif kind == "set":
+                cli = node.create_client(SetParameters, f"/{act['node']}/set_parameters")
+                if not cli.wait_for_service(timeout_sec=20.0):
+                    result["actions"].append({"do": kind, "error": "no service"})
+                    continue
+                req = SetParameters.Request()
+                req.parameters = [Parameter(n, value=v).to_parameter_msg() for n, v in act["values"].items()]
+                fut = cli.call_async(req)
+                end = time.monotonic() + 20.0
+                while not fut.done() and time.monotonic() < end:
+                    ex.spin_once(timeout_sec=0.05)
+                res = fut.result()
+                result["actions"].append({"do": kind, "node": act["node"], "values": act["values"],
+                                          "results": [{"successful": r.successful, "reason": r.reason}
+                                                      for r in res.results] if res else None,
+                                          "n_before": {t: len(v) for t, v in records.items()}})
+                node.destroy_client(cli)
+            else:
+                raise ValueError(f"unknown probe action {kind!r}")
+    finally:
+        result["records"] = records
+        result_path.write_text(json.dumps(result))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print("probe done", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "probe":
+        sys.exit(_probe_main(sys.argv[2]))
+    print("usage: test_ros_peers.py probe SCRIPT.json", file=sys.stderr)
+    sys.exit(2)
