@@ -69,7 +69,8 @@ class ObserverRun:
 
 
 def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: ControllerConfig, *,
-                   start_index: int = 0, name: str = "re-run") -> ObserverRun:
+                   start_index: int = 0, name: str = "re-run",
+                   initial: Optional[tuple[float, float, float, float]] = None) -> ObserverRun:
     """Run a fresh :class:`Controller` over a recorded measurement stream.
 
     Parameters
@@ -83,6 +84,10 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         (for ``enable_time``).
     config : the configuration to evaluate (its h should be the recording's).
     start_index : first row to process (e.g. where the recorded controller started).
+    initial : (z1, z2, z3, v) after the update with y at ``start_index`` (e.g. the recorded
+        controller's, when the recording starts after the controller did); the run then
+        continues from those estimates with row ``start_index + 1``.  None: a fresh observer
+        (z1 = y, z2 = z3 = 0) at ``start_index``.
 
     Returns
     -------
@@ -94,17 +99,28 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
     if not 0 <= start_index < n:
         raise ValueError(f"start_index must be in [0, {n}), got {start_index}")
     ctl = Controller(config)
-    ctl.reset(t0=float(t[start_index]))
     out = np.full((4, n), np.nan)
-    skipped = 0
+    first = start_index
     prev_v = 0.0
+    if initial is not None:
+        if start_index + 1 >= n:
+            raise ValueError("initial state given at the last row: nothing left to run")
+        first = start_index + 1
+        ctl.reset(t0=float(t[first]))
+        ctl.observer.set_state(initial[:3])
+        ctl.v = float(initial[3])
+        prev_v = float(v_applied[start_index]) if math.isfinite(v_applied[start_index]) else ctl.v
+        out[:, start_index] = initial
+    else:
+        ctl.reset(t0=float(t[start_index]))
+    skipped = 0
     diverged = None
-    for k in range(start_index, n):
+    for k in range(first, n):
         yk = y[k]
         if not math.isfinite(yk):
             skipped += 1
             continue
-        vk = prev_v if k == start_index else v_applied[k - 1]
+        vk = prev_v if k == first else v_applied[k - 1]
         if not math.isfinite(vk):
             vk = ctl.v
         try:
@@ -180,12 +196,31 @@ class Evaluation:
     feed: str
     plant_params: GearParams
     meta: dict[str, Any] = field(default_factory=dict)
+    #: rows whose measurement and truth were both missing from the recording, interpolated (noise-free
+    #: sessions; a missing measurement with its truth recorded is y = x1 exactly)
+    reconstructed: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    @property
+    def exact_until(self) -> float:
+        """Time of the first interpolated measurement (inf: none): before it the re-runs saw exactly
+        what the recorded controller saw."""
+        idx = np.flatnonzero(self.reconstructed)
+        return float(self.t[idx[0]]) if len(idx) else math.inf
+
+    def reproduction_before(self, t_stop: float) -> tuple[float, float, float]:
+        """max |z_recorded - z_re-run| (recorded gains) over rows with t < t_stop."""
+        rec, same = self.runs[0], self.runs[1]
+        m = np.isfinite(rec.z1) & np.isfinite(same.z1) & (self.t < t_stop)
+        return tuple(float(np.max(np.abs(getattr(rec, c)[m] - getattr(same, c)[m]))) if np.any(m) else math.nan
+                     for c in ("z1", "z2", "z3"))
 
     def to_dict(self) -> dict[str, Any]:
         return _json_safe({
             "feed": self.feed,
             "plant": self.plant_params.to_dict(),
             "reproduction_max_abs_dz": list(self.reproduction_max_abs),
+            "reconstructed_measurements": int(np.count_nonzero(self.reconstructed)),
+            "exact_until": self.exact_until,
             "runs": [{"name": r.name, "config": r.config.to_dict(), "start_index": r.start_index,
                       "skipped": r.skipped, "diverged_at": r.diverged_at,
                       "windows": [dict(window=s.window, start=s.start, stop=s.stop, n=s.n,
@@ -232,7 +267,8 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
              v_applied: np.ndarray, recorded_z: tuple[np.ndarray, np.ndarray, np.ndarray],
              recorded_v: np.ndarray, recorded_config: ControllerConfig, candidate: ControllerConfig,
              plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *,
-             feed: str = "applied", candidate_name: str = "re-tuned") -> Evaluation:
+             feed: str = "applied", candidate_name: str = "re-tuned", fresh_start: bool = True,
+             noise_free: bool = False) -> Evaluation:
     """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``.
 
     Parameters
@@ -246,6 +282,15 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     windows : name -> (start, stop) time windows for the statistics.
     feed : 'applied' (the plant's applied control, default) or 'commanded' (the recorded
         controller's own previous output, what it assumed).
+    fresh_start : True if the recorded controller's first recorded update was its first
+        (the re-runs then start the same way, z1 = y, z2 = z3 = 0); False if the recording
+        starts after the controller did: the re-runs then start from the recorded estimates
+        at the first recorded sample.
+    noise_free : True if the measurement had no noise (y = x1): a missing displacement
+        is then reconstructed from the truth (see :func:`fill_measurements`).
+
+    Missing rows: a control missing from ``v_applied`` is replaced by the one the recorded
+    controller published for that sample; a measurement that is still missing is skipped.
 
     Raises
     ------
@@ -254,17 +299,30 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     if feed not in FEEDS:
         raise ValueError(f"feed must be one of {FEEDS}, got {feed!r}")
     rz1 = recorded_z[0]
+    reconstructed = np.zeros(len(t), bool)
+    n_filled = 0
+    if noise_free:
+        n_filled = int(np.count_nonzero(~np.isfinite(y) & np.isfinite(x1)))
+        y, reconstructed = fill_measurements(t, y, x1, x2)
     started = np.flatnonzero(np.isfinite(rz1))
     have_y = np.flatnonzero(np.isfinite(y))
     if not len(have_y):
         raise EvaluationError("the recording holds no measurement (/gear/displacement) matched to a plant sample")
     # start where the recorded controller started, so that 'same gains' reproduces it
     start = int(started[0]) if len(started) else int(have_y[0])
-    v_feed = v_applied if feed == "applied" else np.where(np.isfinite(recorded_v), recorded_v, v_applied)
+    if feed == "applied":
+        v_feed = np.where(np.isfinite(v_applied), v_applied, recorded_v)
+    else:
+        v_feed = np.where(np.isfinite(recorded_v), recorded_v, v_applied)
+    initial = None
+    if not fresh_start and len(started) and start + 1 < len(t):
+        initial = (float(rz1[start]), float(recorded_z[1][start]), float(recorded_z[2][start]),
+                   float(recorded_v[start]) if math.isfinite(recorded_v[start]) else 0.0)
     rec = ObserverRun("recorded controller", recorded_config, rz1, recorded_z[1], recorded_z[2], recorded_v,
                       start)
-    same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains")
-    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name)
+    same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains",
+                          initial=initial)
+    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name, initial=initial)
     runs = [rec, same, cand]
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     stats: dict[str, list[ErrorStats]] = {}
@@ -276,7 +334,44 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     both = np.isfinite(rz1) & np.isfinite(same.z1)
     repro = tuple(float(np.max(np.abs(a[both] - b[both]))) if np.any(both) else math.nan
                   for a, b in zip(recorded_z, (same.z1, same.z2, same.z3)))
-    return Evaluation(t, (x1, x2, x3), runs, errors, stats, repro, feed, plant_params)
+    ev = Evaluation(t, (x1, x2, x3), runs, errors, stats, repro, feed, plant_params)
+    ev.reconstructed = reconstructed
+    ev.meta["measurements_taken_from_x1"] = n_filled
+    return ev
+
+
+def fill_measurements(t: np.ndarray, y: np.ndarray, x1: np.ndarray,
+                      x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Missing measurements of a noise-free session, from the plant's truth.
+
+    y_k = x1(t_k) exactly where the truth row was recorded; where it was lost as
+    well, the cubic Hermite interpolant of (x1, x2 = x1') between the nearest
+    recorded rows (error O(Δt^4) for a gap Δt).  Gaps at the ends stay NaN.
+
+    Returns
+    -------
+    (y_filled, interpolated) : arrays of shape (n,); ``interpolated`` marks the rows filled by
+        interpolation (not exact); rows filled with x1 are exact.
+    """
+    y = np.array(y, dtype=float, copy=True)
+    missing = ~np.isfinite(y)
+    if not np.any(missing):
+        return y, missing
+    exact = missing & np.isfinite(x1)
+    y[exact] = x1[exact]
+    missing = missing & ~exact
+    rest = np.flatnonzero(~np.isfinite(y))
+    have = np.flatnonzero(np.isfinite(x1) & np.isfinite(x2))
+    if len(rest) and len(have) >= 2:
+        j = np.searchsorted(have, rest)
+        inside = (j > 0) & (j < len(have))
+        r, j = rest[inside], j[inside]
+        a, b = have[j - 1], have[j]
+        dt = t[b] - t[a]
+        s = (t[r] - t[a]) / dt
+        y[r] = ((2 * s**3 - 3 * s**2 + 1) * x1[a] + (s**3 - 2 * s**2 + s) * dt * x2[a]
+                + (-2 * s**3 + 3 * s**2) * x1[b] + (s**3 - s**2) * dt * x2[b])
+    return y, missing & np.isfinite(y)
 
 
 def _block_max(t: np.ndarray, e: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -384,9 +479,16 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     windows = {"all": (float(s.t[0]), float(s.t[-1]))}
     for name, w in segment_windows(s, settle).items():
         windows[name] = (w.window_start, w.stop)
+    obs = session.require("observer_state")
+    # the controller's publisher counts from 1: a first recorded sequence number above 1 means the
+    # recording started after the controller's first update
+    fresh = int(obs.seq[0]) <= 1
+    noise = (session.scenario.get("plant") or {}).get("noise_std", 0.0)
+    noise_free = noise in (0, 0.0, None)
     ev = evaluate(s.t, s.y, s.x1, s.x2, s.x3, s.v, (s.z1, s.z2, s.z3), s.v_cmd, rec_cfg, cand, plant, windows,
-                  feed=feed)
-    ev.meta.update(session=str(session.path), scenario=session.scenario.get("scenario"),
+                  feed=feed, fresh_start=fresh, noise_free=noise_free)
+    ev.meta.update(fresh_start=fresh, noise_free=noise_free, session=str(session.path),
+                   scenario=session.scenario.get("scenario"),
                    scenario_source=session.scenario_source, mode=session.scenario.get("mode"),
                    changes=dict(changes), h=s.h, samples=len(s), gaps=s.gaps)
     return ev

@@ -365,8 +365,22 @@ class SessionSamples:
 
     def result(self, mask: np.ndarray, plant_params: GearParams, config: ControllerConfig,
                control_on_time: Optional[float] = None) -> ClosedLoopResult:
-        """The rows in ``mask`` as a :class:`ClosedLoopResult` (for :func:`compute_metrics`)."""
-        sl = {c: getattr(self, c)[mask].copy() for c in ("t", "y", "x1", "x2", "x3", "v", "v_cmd", "z1", "z2", "z3")}
+        """The rows in ``mask`` that have the plant's truth, as a :class:`ClosedLoopResult`
+        (for :func:`compute_metrics`).
+
+        Rows without truth (a lost ``plant_state``) are left out; an estimate whose
+        target sample t_{k+1} is missing is set to NaN, so that the one-row shift of
+        :meth:`ClosedLoopResult.estimates` never pairs an estimate with the wrong sample.
+        """
+        have = np.isfinite(self.x1)
+        target_missing = np.ones(len(have), bool)
+        target_missing[:-1] = ~have[1:]
+        rows = mask & have
+        sl = {c: getattr(self, c)[rows].copy() for c in ("t", "y", "x1", "x2", "x3", "v", "v_cmd")}
+        for c in ("z1", "z2", "z3"):
+            z = getattr(self, c).copy()
+            z[target_missing] = np.nan
+            sl[c] = z[rows]
         on = self.control_on_time if control_on_time is None else control_on_time
         return ClosedLoopResult(plant_params=plant_params, config=config, control_on_time=on,
                                 meta={"source": "session"}, **sl)

@@ -4,7 +4,8 @@
         output:=session.mcap
 
 Starts ``ros2 run gear_sim plant``, ``ros2 run gear_adrc controller`` (both with
-the parameters of ``share/gear_sim/msg_configs/<scenario>.yaml``) and
+the parameters of ``share/gear_sim/msg_configs/<scenario>.yaml``, whose sections
+``plant:`` and ``controller:`` are the nodes' names) and
 ``ros2 run gear_sim record -o <output>``.  Stop with Ctrl-C: the recorder
 finishes the MCAP file.  Without a ROS install use ``gear-session`` instead
 (same three processes, plus progress, a clean stop and the report).
@@ -34,8 +35,8 @@ def generate_launch_description() -> LaunchDescription:
                               description="MCAP file the recorder writes"),
         Node(package="gear_sim", executable="record", name="gear_record", output="screen",
              arguments=["-o", LaunchConfiguration("output")]),
-        Node(package="gear_adrc", executable="controller", name="gear_controller", output="screen",
+        Node(package="gear_adrc", executable="controller", name="controller", output="screen",
              parameters=[params_file, {"enable_time": enable_time}]),
-        Node(package="gear_sim", executable="plant", name="gear_plant", output="screen",
+        Node(package="gear_sim", executable="plant", name="plant", output="screen",
              parameters=[params_file, {"lockstep": lockstep}]),
     ])

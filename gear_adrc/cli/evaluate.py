@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+
+import numpy as np
 from typing import Any
 
 from gear_adrc.cli.table import _assignment, _controller_value, _load_yaml
@@ -90,6 +92,18 @@ def run(args: argparse.Namespace) -> int:
     d = ev.reproduction_max_abs
     print(f"re-run with the recorded gains against the recorded estimates: max |dz1|, |dz2|, |dz3| = "
           f"{d[0]:.3g}, {d[1]:.3g}, {d[2]:.3g}")
+    n_rec = int(ev.reconstructed.sum())
+    n_x1 = ev.meta.get("measurements_taken_from_x1", 0)
+    if n_x1:
+        print(f"note: {n_x1} measurements missing from the recording were taken from the recorded x1 "
+              f"(noise-free session: y = x1 exactly)")
+    if n_rec:
+        e = ev.reproduction_before(ev.exact_until)
+        print(f"note: {n_rec} samples lost both their measurement and their truth in the recording; their y was "
+              f"interpolated (cubic Hermite on x1, x2), the first at t = {ev.exact_until:g}; before it the "
+              f"re-run matches the recorded estimates to max |dz| = {e[0]:.3g}, {e[1]:.3g}, {e[2]:.3g}")
+    elif not ev.meta.get("noise_free", True) and int(np.count_nonzero(~np.isfinite(ev.runs[1].z1))) > 0:
+        print("note: measurements missing from the recording (noisy session) were skipped by the re-runs")
     print("columns: e_i = |z_i - x_i| with z_i aligned to the time it estimates (t_{k+1}); e3_rel = e3_max / "
           "max|x3|; v_rms = RMS of the control that estimator would command (not applied)")
     if ev.runs[-1].diverged_at is not None:

@@ -50,6 +50,10 @@ RECORDER_MODULE = "gear_sim.nodes.record"
 STOP_ORDER = ("plant", "controller", "recorder")
 
 MCAP_NAME = "session.mcap"
+#: lockstep: niceness added to the plant and the controller, so that the recorder keeps up with them
+LOCKSTEP_NICE = 5
+#: default length of a real-time session, wall seconds
+DEFAULT_REALTIME_WALL_S = 60.0
 SCENARIO_NAME = "scenario.yaml"
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -165,10 +169,16 @@ class Child:
     stopped_by: str = ""
     _log: Any = None
 
-    def start(self, env: dict[str, str], cwd: Path) -> None:
+    def start(self, env: dict[str, str], cwd: Path, nice: int = 0) -> None:
+        """Start in a new session (its own process group); ``nice`` > 0 lowers its CPU priority."""
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd,
                                      start_new_session=True)
+        if nice > 0:
+            try:
+                os.setpriority(os.PRIO_PROCESS, self.proc.pid, os.getpriority(os.PRIO_PROCESS, 0) + nice)
+            except OSError:
+                pass
 
     @property
     def pid(self) -> int:
@@ -224,42 +234,67 @@ def stop_child(child: Child, *, int_timeout: float, term_timeout: float = 5.0,
 
 
 # =========================================================================== progress monitor
-class ClockMonitor:
-    """Follows /clock (the plant's simulation time) from this process, through its own rclpy context.
+class ProgressMonitor:
+    """Follows the plant's simulation time from this process, through its own rclpy context.
 
-    ``poll(timeout)`` spins once; ``t`` is the latest simulation time (None before the first),
-    ``count`` the number of clock messages seen.
+    Reads the plant's loop statistics (``gear/plant/diagnostics``, about 1 Hz,
+    field ``sim_time``) rather than ``/clock`` (one message per sample), so
+    that watching costs the loop nothing.  ``poll(timeout)`` spins once; ``t``
+    is the latest simulation time (None before the first), ``diagnostics``
+    the latest row (label -> value), ``last_change`` the monotonic time ``t``
+    last advanced.
     """
 
-    def __init__(self, topic: str = "/clock") -> None:
+    def __init__(self, topic: str = "/gear/plant/diagnostics", domain_id: Optional[int] = None) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
-        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64MultiArray
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(args=["gear_session_monitor"], context=self.context,
+        rclpy.init(args=["gear_session_monitor"], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("gear_session_monitor", context=self.context)
         self.t: Optional[float] = None
+        self.diagnostics: dict[str, float] = {}
         self.count = 0
         self.last_change = time.monotonic()
-        qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(Clock, topic, self._on_clock, qos)
+        qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.node.create_subscription(Float64MultiArray, topic, self._on_diagnostics, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def _on_clock(self, msg: Any) -> None:
-        t = msg.clock.sec + msg.clock.nanosec * 1e-9
-        if self.t is None or t != self.t:
-            self.last_change = time.monotonic()
-        self.t = t
+    def _on_diagnostics(self, msg: Any) -> None:
+        labels = msg.layout.dim[0].label.split(",") if len(msg.layout.dim) else []
+        row = {k.strip(): float(v) for k, v in zip(labels, msg.data)}
+        self.diagnostics = row
+        t = row.get("sim_time")
+        if t is not None and math.isfinite(t):
+            if self.t is None or t != self.t:
+                self.last_change = time.monotonic()
+            self.t = t
         self.count += 1
 
     def poll(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
+
+    def subscribers(self, topic: str) -> int:
+        """Subscriptions to ``topic`` in the ROS graph (this process has none on the loop topics)."""
+        return self.node.count_subscribers(topic)
+
+    def wait_for_subscribers(self, topics: Sequence[str], timeout: float,
+                             alive: Callable[[], bool] = lambda: True) -> list[str]:
+        """Spin until every topic has a subscriber (or ``timeout`` s, or ``alive()`` is False);
+        returns the topics still without one."""
+        end = time.monotonic() + timeout
+        missing = list(topics)
+        while missing and time.monotonic() < end and alive():
+            self.poll(0.05)
+            missing = [t for t in missing if self.subscribers(t) == 0]
+        return missing
 
     def close(self) -> None:
         try:
@@ -288,6 +323,8 @@ class SessionPlan:
     controller_overrides: dict[str, Any] = field(default_factory=dict)
     timeout_s: float = 0.0
     stop_timeout_s: float = 10.0
+    stall_s: float = 20.0
+    startup_timeout_s: float = 30.0
     report: bool = True
     python: str = sys.executable
 
@@ -322,8 +359,14 @@ class SessionPlan:
             return repr(v) if math.isfinite(v) else (".inf" if v > 0 else "-.inf")
         return str(v)
 
+    @property
+    def n_samples(self) -> int:
+        """Plant samples in the session: t = 0, h, ..., duration (like closed_loop.simulate's rows)."""
+        return int(round(self.duration / self.h)) + 1
+
     def plant_params(self) -> dict[str, Any]:
-        p = {"lockstep": self.lockstep}
+        p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
+                             "wait_for_controller": True}
         if self.rate_hz is not None:
             p["rate_hz"] = float(self.rate_hz)
         p.update(self.plant_overrides)
@@ -388,6 +431,24 @@ def _fmt_t(x: Optional[float]) -> str:
     return "-" if x is None else f"{x:.2f}"
 
 
+def _progress_line(plan: SessionPlan, monitor: ProgressMonitor, elapsed: float) -> str:
+    d = monitor.diagnostics
+    t = monitor.t
+    frac = 0.0 if t is None else min(t / plan.duration, 1.0)
+    if t is None:
+        return f"session: starting ({elapsed:.1f} s wall): waiting for the plant's first loop statistics"
+    line = f"session: t = {_fmt_t(t)} / {plan.duration:g} ({100 * frac:.0f} %), {elapsed:.1f} s wall"
+    if d.get("rate_hz_achieved", float("nan")) == d.get("rate_hz_achieved"):
+        line += f", {d['rate_hz_achieved']:.0f} samples/s"
+    if d.get("rtt_p50_us") == d.get("rtt_p50_us") and "rtt_p50_us" in d:
+        line += f", round trip p50 {d['rtt_p50_us']:.0f} us"
+    if not plan.lockstep and d.get("deadline_misses"):
+        line += f", {d['deadline_misses']:.0f} deadline misses"
+    if d.get("failsafe_samples"):
+        line += f", {d['failsafe_samples']:.0f} fail-safe samples"
+    return line
+
+
 def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
                 progress_every_s: float = 2.0) -> SessionOutcome:
     """Start the three processes, follow the simulation time, stop them, recover/keep the MCAP, report.
@@ -404,9 +465,10 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
     cmds = plan.commands()
     children = {name: Child(name, cmds[name], logs / f"{name}.log") for name in ("recorder", "controller", "plant")}
     problems: list[str] = []
-    monitor: Optional[ClockMonitor] = None
+    monitor: Optional[ProgressMonitor] = None
     t0 = time.monotonic()
     interrupted = False
+    finished = False
     sim_t: Optional[float] = None
 
     old_handlers = {}
@@ -426,50 +488,79 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
             + f"; ROS_DOMAIN_ID={plan.domain_id}, discovery LOCALHOST; output {out}")
         if plan.expected_wall_s:
             say(f"session: this takes about {plan.expected_wall_s:.0f} s of wall time")
-        # the recorder first, so that it is subscribed when the first sample goes out
+        # Start order: the plant first (it waits for a controller before its first sample), then the
+        # recorder; the controller only once the recorder has subscribed to the plant's topics, so that
+        # the recording holds every sample.  The controller's topics are subscribed by the recorder
+        # while the plant lets the loop settle (0.5 s) after the controller connected.
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process watches the loop:
+        os.environ["ROS_DOMAIN_ID"] = str(plan.domain_id)           # the same domain, localhost only
+        os.environ.pop("ROS_STATIC_PEERS", None)
+        # lockstep runs as fast as the CPUs allow: the loop yields to the recorder, which must keep up
+        # (the loop topics keep only the last 10 samples for a slow reader)
+        loop_nice = LOCKSTEP_NICE if plan.lockstep else 0
+        children["plant"].start(env, out, nice=loop_nice)
         children["recorder"].start(env, out)
-        monitor = ClockMonitor()
-        children["controller"].start(env, out)
-        children["plant"].start(env, out)
+        monitor = ProgressMonitor(domain_id=plan.domain_id)
+        plant_topics = ["/gear/displacement", "/gear/plant_state", "/clock"]
+        missing = monitor.wait_for_subscribers(
+            plant_topics, plan.startup_timeout_s,
+            alive=lambda: children["recorder"].poll() is None and children["plant"].poll() is None)
+        if missing and children["recorder"].poll() is None and children["plant"].poll() is None:
+            say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed to "
+                f"{', '.join(missing)}; starting the controller anyway (the recording may miss the first samples)")
+        children["controller"].start(env, out, nice=loop_nice)
         say("session: started " + ", ".join(f"{c.name} (pid {c.pid})" for c in children.values()))
 
         start_deadline = time.monotonic() + 60.0
         next_progress = time.monotonic() + progress_every_s
         deadline = time.monotonic() + plan.timeout_s
+        overdue: Optional[float] = None
         while True:
             monitor.poll(0.05)
             sim_t = monitor.t
             now = time.monotonic()
+            plant_rc = children["plant"].poll()
+            if plant_rc == 0:  # it ran its max_samples and stopped by itself: the session is complete
+                t_end = time.monotonic() + 0.5
+                while time.monotonic() < t_end:  # its final diagnostics
+                    monitor.poll(0.05)
+                sim_t = monitor.t
+                finished = True
+                break
             dead = [c for c in children.values() if c.poll() is not None]
             if dead:
                 for c in dead:
                     problems.append(f"{c.name} exited early with status {c.poll()} (log: {c.log_path})")
-                    say(f"session: error: {c.name} exited early with status {c.poll()}; last lines of {c.log_path}:\n"
-                        f"{c.tail()}")
+                    say(f"session: error: {c.name} exited early with status {c.poll()}; last lines of "
+                        f"{c.log_path}:\n{c.tail()}")
                 break
             if interrupted:
                 problems.append("interrupted")
                 say("session: interrupted; stopping")
                 break
             if sim_t is not None and sim_t >= plan.duration - 1e-9 * plan.h:
-                break
+                # the plant stops itself after max_samples; give it a moment before stopping it
+                overdue = overdue if overdue is not None else now + 5.0
+                if now > overdue:
+                    say("session: note: the plant did not stop by itself after max_samples; stopping it")
+                    finished = True
+                    break
             if sim_t is None and now > start_deadline:
-                problems.append("the plant published no /clock within 60 s")
-                say(f"session: error: no simulation time on /clock within 60 s; see {children['plant'].log_path}")
+                problems.append("the plant published no loop statistics within 60 s")
+                say(f"session: error: no loop statistics from the plant within 60 s; see {children['plant'].log_path}")
                 break
-            if sim_t is not None and now - monitor.last_change > 15.0:
-                problems.append(f"the loop stalled at t = {sim_t:g} (no progress for 15 s)")
-                say(f"session: error: the loop stalled at t = {sim_t:g}; see the logs in {logs}")
+            if sim_t is not None and overdue is None and now - monitor.last_change > plan.stall_s:
+                what = "waiting for the controller?" if sim_t == 0 else "no progress"
+                problems.append(f"the loop stalled at t = {sim_t:g} ({what}, {plan.stall_s:g} s)")
+                say(f"session: error: the loop stalled at t = {sim_t:g} for {plan.stall_s:g} s ({what}); "
+                    f"see the logs in {logs}")
                 break
             if now > deadline:
                 problems.append(f"timeout: t = {_fmt_t(sim_t)} of {plan.duration:g} after {plan.timeout_s:g} s")
                 say(f"session: error: --timeout {plan.timeout_s:g} s reached at t = {_fmt_t(sim_t)}")
                 break
             if now >= next_progress:
-                el = now - t0
-                frac = 0.0 if sim_t is None else min(sim_t / plan.duration, 1.0)
-                say(f"session: t = {_fmt_t(sim_t)} / {plan.duration:g} ({100 * frac:.0f} %), {el:.1f} s wall, "
-                    f"{monitor.count / max(el, 1e-9):.0f} samples/s")
+                say(_progress_line(plan, monitor, now - t0))
                 next_progress = now + progress_every_s
     finally:
         status_by_child = _stop_all(children, plan, say, problems)
@@ -480,7 +571,9 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
         for sig, h in old_handlers.items():
             signal.signal(sig, h)
     wall = time.monotonic() - t0
-    say(f"session: stopped at t = {_fmt_t(sim_t)} after {wall:.1f} s wall")
+    n_done = monitor.diagnostics.get("samples") if monitor is not None else None
+    done = f"{n_done:.0f} samples" if n_done is not None else f"t = {_fmt_t(sim_t)}"
+    say(f"session: {'completed' if finished else 'stopped'} after {done} ({wall:.1f} s wall)")
 
     mcap = _keep_recording(plan, say, problems)
     report_lines: list[str] = []
@@ -591,10 +684,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a scenario name from msg_configs/ (e.g. band1 .. band5) or a path to a ROS parameter "
                         "YAML (default band4)")
     p.add_argument("--duration", type=float, default=None, metavar="T",
-                   help="simulation time to run, dimensionless (default: 300 in lockstep; 30 s of wall time in "
-                        "real time, i.e. 30 * rate_hz * h)")
+                   help="simulation time to run, dimensionless (default: 300 in lockstep; 60 s of wall time in "
+                        "real time, i.e. 60 * rate_hz * h)")
     p.add_argument("--control-on", default=None, metavar="T",
-                   help="simulation time the control switches on, or 'never' (default: half the duration)")
+                   help="simulation time the control switches on, or 'never' (default: a third of the duration)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true",
                       help="the plant waits for the control of each sample: deterministic, as fast as the machine "
@@ -661,7 +754,7 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
     if not lockstep and rate is None:
         raise UsageError(f"--rate: the scenario {path} gives no rate_hz; give --rate HZ or --lockstep")
     if args.duration is None:
-        duration = 300.0 if lockstep else 30.0 * rate * h
+        duration = 300.0 if lockstep else DEFAULT_REALTIME_WALL_S * rate * h
     else:
         duration = args.duration
     if not (duration > 0 and math.isfinite(duration)):
@@ -669,7 +762,7 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
     if duration < 2 * h:
         raise UsageError(f"--duration {duration:g} is shorter than two samples (h = {h:g})")
     if args.control_on is None:
-        on = duration / 2
+        on = duration / 3
     else:
         text = str(args.control_on).strip().lower()
         if text in ("never", "off", "none", "inf"):

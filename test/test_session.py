@@ -1,0 +1,186 @@
+"""gear-sim session end to end: real plant, controller and recorder processes over DDS (localhost).
+
+Each test runs the session command as a separate process with its own
+ROS_DOMAIN_ID (fixture ros_env) and checks what it leaves behind.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gear_adrc.closed_loop import simulate
+from gear_adrc.config import ControllerConfig
+from gear_adrc.evaluate import evaluate_recording
+from gear_adrc.metrics import compute_metrics
+from gear_sim.params import GearParams
+from gear_sim.recording.reader import read_summary
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _scenario(tmp_path: Path, omega: float = 1.6, rate_hz: float = 500.0) -> Path:
+    p = tmp_path / f"band_{omega:g}.yaml"
+    p.write_text(yaml.safe_dump({
+        "plant": {"ros__parameters": {"omega": omega, "h": 0.01, "rate_hz": rate_hz}},
+        "controller": {"ros__parameters": {"h": 0.01}}}))
+    return p
+
+
+def _session(ros_env, *argv, timeout=240):
+    return subprocess.run([sys.executable, "-m", "gear_sim.cli.session", *argv], capture_output=True, text=True,
+                          env=ros_env, timeout=timeout, cwd=REPO)
+
+
+def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, tmp_path):
+    out = tmp_path / "lock"
+    r = _session(ros_env, "--scenario", "band4", "--lockstep", "--duration", "60", "--control-on", "30",
+                 "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    # progress, the clean end and the metrics table
+    assert "session: completed after 6001 samples" in r.stderr
+    assert "uncontrolled" in r.stdout and "controlled" in r.stdout and "ptp_red" in r.stdout
+    for name in ("session.mcap", "scenario.yaml", "logs/plant.log", "logs/controller.log", "logs/recorder.log",
+                 "report/report.md", "report/metrics.json", "report/time_history.png", "report/poincare.png",
+                 "report/observer.png", "report/latency.png", "report/segments.png", "report/phase.png"):
+        assert (out / name).is_file(), name
+    summ = read_summary(out / "session.mcap")
+    assert summ.topics["/gear/plant_state"].message_count > 5900
+    scn = yaml.safe_load((out / "scenario.yaml").read_text())
+    assert scn["mode"] == "lockstep" and scn["control_on_time"] == 30.0 and scn["plant"]["omega"] == 1.6
+
+    # lockstep = the offline closed loop, number for number (SPEC §4), on every recorded row (at full
+    # lockstep speed the recorder may lose a few messages: the loop topics keep 10 samples for a slow reader)
+    z = np.load(out / "report" / "samples.npz")
+    res = simulate(GearParams(omega=1.6), ControllerConfig(), 6000, control_on_time=30.0)
+    for c in ("x1", "x2", "x3", "v", "y", "v_cmd", "z1", "z2", "z3"):
+        ok = np.isfinite(z[c])
+        assert ok.mean() > 0.98, c
+        np.testing.assert_array_equal(z[c][ok], getattr(res, c)[ok], err_msg=c)
+
+    # the report's metrics are those of the recorded arrays, computed here independently
+    doc = json.loads((out / "report" / "metrics.json").read_text())
+    t, x1 = z["t"], z["x1"]
+    w = (t >= 45.0 - 1e-9) & np.isfinite(x1)
+    assert doc["controlled"]["u_ptp"] == float(np.ptp(x1[w]))
+    assert doc["controlled"]["u_mean"] == float(np.mean(x1[w]))
+    assert doc["controlled"]["mesh_fraction"] == float(np.mean(x1[w] > 1.0))
+    pair = w[1:] & np.isfinite(z["z1"][:-1])        # estimate made at t_k (row k) of x(t_{k+1})
+    assert doc["controlled"]["err_max"][0] == float(np.max(np.abs(z["z1"][:-1][pair] - x1[1:][pair])))
+    wu = (t >= 15.0 - 1e-9) & (t < 30.0 - 1e-9) & np.isfinite(x1)
+    assert doc["uncontrolled"]["u_ptp"] == float(np.ptp(x1[wu]))
+    assert doc["controlled"]["ptp_ratio"] == float(np.ptp(x1[w])) / float(np.ptp(x1[wu]))
+    assert doc["latency"]["source"]["count"] > 5900
+
+    # evaluate: the recorded gains reproduce the recorded estimates exactly (up to the first sample whose
+    # measurement and truth were both lost, if any); other gains give different, sensible numbers
+    same = evaluate_recording(out / "session.mcap", {})
+    assert same.reproduction_before(same.exact_until) == (0.0, 0.0, 0.0)
+    assert max(same.reproduction_max_abs) < 1e-2
+    ev = evaluate_recording(out / "session.mcap", {"beta3": 7e4})
+    a = next(s for s in ev.stats["recorded controller"] if s.window == "controlled")
+    b = next(s for s in ev.stats["re-tuned"] if s.window == "controlled")
+    assert b.err_rms[2] < 0.9 * a.err_rms[2] and b.err_max[0] < 1e-4
+
+
+def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
+    out = tmp_path / "rt"
+    t0 = time.monotonic()
+    r = _session(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
+    wall = time.monotonic() - t0
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
+    assert wall > 10.0  # 4001 samples at 400 per second cannot go faster
+    assert "loop latency" in r.stdout
+    doc = json.loads((out / "report" / "metrics.json").read_text())
+    assert doc["samples"]["n"] == 4001 and doc["scenario"]["mode"] == "realtime"
+    assert doc["latency"]["source"]["count"] > 3000
+    assert 0 < doc["latency"]["source"]["p50_s"] < 0.02
+    assert doc["latency"]["plant_diagnostics"]["rate_hz_target"] == 400.0
+    # the default switch-on is at a third; band 2 separates without control
+    assert abs(doc["samples"]["control_on_time"] - 40 / 3) < 1e-12
+    assert doc["plant"]["omega"] == 0.8
+    assert doc["uncontrolled"]["separations"] > 0
+    # the observer saw the commanded controls: re-running it that way reproduces it exactly
+    ev = evaluate_recording(out / "session.mcap", {}, feed="commanded")
+    assert ev.reproduction_max_abs == (0.0, 0.0, 0.0)
+
+
+def _read_until_time(proc, t_min: float, timeout: float) -> str:
+    """Lines of proc.stderr until a progress line shows simulation time >= t_min (or the timeout)."""
+    seen = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if line.startswith("session: t = ") and float(line.split()[3]) >= t_min:
+            break
+    return "".join(seen)
+
+
+def _start(ros_env, *argv) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "gear_sim.cli.session", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ros_env, cwd=REPO, start_new_session=True)
+
+
+def _cleanup(p: subprocess.Popen) -> None:
+    """If a test failed half-way: stop the session the way a user would (it stops its children)."""
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            p.wait(60)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):
+    out = tmp_path / "dies"
+    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--duration", "200", "--out", str(out))
+    try:
+        head = _read_until_time(p, 5.0, 90)
+        assert "session: t = " in head, head
+        pid = int(head.split("controller (pid ")[1].split(")")[0])
+        os.killpg(pid, signal.SIGKILL)
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        _cleanup(p)
+    stderr = head + stderr
+    assert p.returncode == 1, stderr[-3000:]
+    assert "controller exited early with status -9" in stderr
+    summ = read_summary(out / "session.mcap")       # finished by the recorder's clean stop
+    assert summ.topics["/gear/plant_state"].message_count > 100
+    assert (out / "report" / "report.md").is_file()
+
+
+def test_sigint_to_the_session_stops_everything_and_keeps_the_recording(ros_env, tmp_path):
+    out = tmp_path / "int"
+    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--duration", "200", "--out", str(out),
+               "--no-report")
+    try:
+        head = _read_until_time(p, 5.0, 90)
+        assert "session: t = " in head, head
+        pids = [int(x.split(")")[0]) for x in head.split("(pid ")[1:]]
+        os.killpg(p.pid, signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        _cleanup(p)
+    assert p.returncode == 130, (head + stderr)[-3000:]
+    assert "interrupted; stopping" in stderr
+    for pid in pids:  # every child is gone
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    summ = read_summary(out / "session.mcap")
+    assert summ.topics["/gear/displacement"].message_count > 100
+    assert not (out / "report").exists()
