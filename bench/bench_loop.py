@@ -1,0 +1,289 @@
+"""Benchmark of the ROS 2 loop: plant and controller as two processes over real DDS (localhost).
+
+Runs, with the Python this script runs under (a venv with the Kilted or Jazzy wheels):
+
+1. baseline: a bare rclpy ping-pong between two processes at the same rate
+   (Float64 out, Float64 back, same QoS and executor; nothing else) -- the
+   floor of rclpy + DDS on this machine, measured in the same run;
+2. real time: ``gear-plant`` at ``--rate`` samples per wall second for
+   ``--duration`` seconds against ``gear-controller``: achieved rate, tick
+   jitter, round trip, deadline misses, CPU of each node;
+3. lockstep: ``--lockstep-samples`` samples as fast as possible: samples per
+   second, CPU of each node.
+
+Prints a table, the targets of issue 4 with [ok]/[NO], ratios against the
+baseline, and writes the figures to ``--out`` (JSON).  Example::
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST /tmp/probe/kilted/bin/python bench/bench_loop.py --duration 30
+
+Targets (2-core machine): achieved rate >= 999 Hz, p99 round trip <= 1 ms,
+deadline misses <= 0.1 %, lockstep >= 2000 samples/s.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process and all its threads, s (0 if gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+class Proc:
+    def __init__(self, name: str, cmd: list[str], env: dict, logdir: Path) -> None:
+        self.name = name
+        self.log = logdir / f"{name}.log"
+        self._f = open(self.log, "w")
+        self.p = subprocess.Popen(cmd, env=env, stdout=self._f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                  start_new_session=True, cwd=str(logdir))
+
+    def text(self) -> str:
+        self._f.flush()
+        return self.log.read_text()
+
+    def wait_for(self, pattern: str, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if re.search(pattern, self.text()):
+                return
+            if self.p.poll() is not None:
+                break
+            time.sleep(0.02)
+        raise RuntimeError(f"{self.name}: no {pattern!r} within {timeout} s; log {self.log}:\n{self.text()[-2000:]}")
+
+    def stop(self, sig: int = signal.SIGINT) -> int:
+        if self.p.poll() is None:
+            try:
+                os.killpg(self.p.pid, sig)
+                self.p.wait(15)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                try:
+                    os.killpg(self.p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.p.wait(5)
+        self._f.close()
+        return self.p.returncode
+
+
+def _num(text: str, pattern: str) -> float:
+    m = re.findall(pattern, text)
+    return float(m[-1]) if m and m[-1] != "-" else float("nan")
+
+
+def parse_plant(text: str) -> dict[str, float]:
+    return {
+        "samples": _num(text, r"\((?:real-time|lockstep)\): (\d+) samples"),
+        "rate_hz": _num(text, r"achieved rate ([\d.]+|-)"),
+        "jitter_p50_us": _num(text, r"tick jitter .* p50 ([\d.]+) us"),
+        "jitter_p99_us": _num(text, r"tick jitter .* p99 ([\d.]+) us"),
+        "jitter_max_us": _num(text, r"tick jitter .* max ([\d.]+) us"),
+        "rtt_p50_us": _num(text, r"round trip .* p50 ([\d.]+) us"),
+        "rtt_p99_us": _num(text, r"round trip .* p99 ([\d.]+) us"),
+        "rtt_max_us": _num(text, r"round trip .* max ([\d.]+) us"),
+        "deadline_misses": _num(text, r"deadline misses (\d+)"),
+        "miss_percent": _num(text, r"deadline misses \d+ \(([\d.]+) %\)"),
+        "failsafe_samples": _num(text, r"fail-safe samples (\d+)"),
+    }
+
+
+def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str) -> dict:
+    """One plant + controller run until the plant's max_samples; returns its figures and CPU use."""
+    args = []
+    for k, v in plant_params.items():
+        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
+    ctl = Proc(f"{tag}_controller", [python, "-m", "gear_adrc.nodes.controller"], env, logdir)
+    plant = Proc(f"{tag}_plant", [python, "-m", "gear_sim.nodes.plant", "--ros-args", "-p", "omega:=1.6", *args],
+                 env, logdir)
+    try:
+        plant.wait_for(r"controller connected", 60)
+        t0 = time.monotonic()
+        c0 = {"plant": cpu_seconds(plant.p.pid), "controller": cpu_seconds(ctl.p.pid)}
+        last = dict(c0)
+        t_last = t0
+        while plant.p.poll() is None:
+            time.sleep(0.2)
+            cp = cpu_seconds(plant.p.pid)
+            if cp == cp:  # still there
+                last = {"plant": cp, "controller": cpu_seconds(ctl.p.pid)}
+                t_last = time.monotonic()
+        wall = t_last - t0
+        if plant.p.returncode != 0:
+            raise RuntimeError(f"plant exited with {plant.p.returncode}; log {plant.log}")
+        out = parse_plant(plant.text())
+        out["cpu_plant_percent"] = 100.0 * (last["plant"] - c0["plant"]) / wall
+        out["cpu_controller_percent"] = 100.0 * (last["controller"] - c0["controller"]) / wall
+        out["wall_s"] = wall
+    finally:
+        plant.stop()
+        ctl.stop()
+    return out
+
+
+# --------------------------------------------------------------------------- baseline ping-pong
+def _pingpong(role: str, rate: float, n: int, out: str) -> int:
+    sys.path.insert(0, str(REPO))
+    import rclpy
+    from std_msgs.msg import Float64
+
+    from gear_sim.nodes import qos as Q
+    from gear_sim.nodes.loopstats import LatencyHistogram
+    from gear_sim.nodes.runtime import make_executor
+
+    rclpy.init()
+    node = rclpy.create_node(f"bench_{role}")
+    if role == "echo":
+        pub = node.create_publisher(Float64, "bench/b", Q.LOOP_QOS)
+        node.create_subscription(Float64, "bench/a", lambda m: pub.publish(m), Q.LOOP_QOS)
+        ex = make_executor("events", rclpy.get_default_context())
+        ex.add_node(node)
+        stop = []
+        signal.signal(signal.SIGINT, lambda *a: stop.append(1))
+        signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+        print("echo ready", flush=True)
+        while not stop:
+            ex.spin_once(timeout_sec=0.05)
+        return 0
+    pub = node.create_publisher(Float64, "bench/a", Q.LOOP_QOS)
+    got = []
+    sub = node.create_subscription(Float64, "bench/b", lambda m: got.append(time.perf_counter_ns()), Q.LOOP_QOS)
+    ex = make_executor("events", rclpy.get_default_context())
+    ex.add_node(node)
+    while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+        ex.spin_once(timeout_sec=0.05)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    period = int(1e9 / rate)
+    rtt = LatencyHistogram()
+    misses = 0
+    msg = Float64()
+    t0 = time.perf_counter_ns()
+    deadline = t0
+    for k in range(n):
+        before = len(got)
+        sent = time.perf_counter_ns()
+        msg.data = float(k)
+        pub.publish(msg)
+        deadline += period
+        answered = False
+        while True:
+            now = time.perf_counter_ns()
+            if not answered and len(got) > before:
+                rtt.add((got[before] - sent) * 1e-3)
+                answered = True
+            left = deadline - now
+            if left <= 0:
+                break
+            ex.spin_once(timeout_sec=max(left - 200_000, 0) * 1e-9 if left > 200_000 else 0.0)
+        if not answered:
+            misses += 1
+    Path(out).write_text(json.dumps({"rtt_p50_us": rtt.percentile(50), "rtt_p99_us": rtt.percentile(99),
+                                     "rtt_max_us": rtt.max, "deadline_misses": misses,
+                                     "miss_percent": 100.0 * misses / n, "samples": n}))
+    return 0
+
+
+def run_baseline(python: str, env: dict, logdir: Path, rate: float, n: int) -> dict:
+    echo = Proc("baseline_echo", [python, __file__, "_pingpong", "echo", str(rate), "0", "-"], env, logdir)
+    try:
+        echo.wait_for("echo ready", 60)
+        out = logdir / "baseline.json"
+        r = subprocess.run([python, __file__, "_pingpong", "ping", str(rate), str(n), str(out)], env=env,
+                           timeout=n / rate + 120, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"baseline ping failed: {r.stderr[-2000:]}")
+        return json.loads(out.read_text())
+    finally:
+        echo.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "_pingpong":
+        return _pingpong(argv[1], float(argv[2]), int(argv[3]), argv[4])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rate", type=float, default=1000.0, help="real-time samples per second (default 1000)")
+    ap.add_argument("--duration", type=float, default=30.0, help="real-time run length, wall s (default 30)")
+    ap.add_argument("--lockstep-samples", type=int, default=20000, help="lockstep run length (default 20000)")
+    ap.add_argument("--baseline-samples", type=int, default=10000, help="baseline ping-pong length (default 10000)")
+    ap.add_argument("--domain", type=int, default=57, help="ROS_DOMAIN_ID for the runs (default 57)")
+    ap.add_argument("--out", type=Path, default=Path("bench_loop_results"), help="folder for logs and figures")
+    ap.add_argument("--skip-baseline", action="store_true")
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(a.domain), PYTHONUNBUFFERED="1")
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    python = sys.executable
+    import rclpy  # noqa: F401  (which distro)
+    from importlib.metadata import version
+
+    try:
+        rclpy_version = version("ros-rclpy")
+    except Exception:
+        rclpy_version = version("ros-jazzy-rclpy")
+    print(f"bench_loop: rclpy {rclpy_version}, {os.cpu_count()} CPUs, python {python}", flush=True)
+
+    results: dict = {"rclpy": rclpy_version, "cpus": os.cpu_count()}
+    if not a.skip_baseline:
+        print(f"[1/3] baseline: bare rclpy ping-pong at {a.rate:g} Hz, {a.baseline_samples} samples", flush=True)
+        results["baseline"] = run_baseline(python, env, a.out, a.rate, a.baseline_samples)
+    n_rt = int(a.rate * a.duration)
+    print(f"[2/3] real time: plant + controller at {a.rate:g} Hz for {a.duration:g} s ({n_rt} samples)", flush=True)
+    results["realtime"] = run_loop(python, env, a.out, {"rate_hz": float(a.rate), "max_samples": n_rt,
+                                                         "wait_for_controller": True}, "realtime")
+    print(f"[3/3] lockstep: {a.lockstep_samples} samples as fast as possible", flush=True)
+    results["lockstep"] = run_loop(python, env, a.out, {"lockstep": True, "max_samples": a.lockstep_samples},
+                                   "lockstep")
+    (a.out / "bench_loop.json").write_text(json.dumps(results, indent=2))
+
+    rt, ls = results["realtime"], results["lockstep"]
+    print()
+    print(f"{'figure':<40} {'value':>12}")
+    rows = [("real time: achieved rate (Hz)", rt["rate_hz"]),
+            ("real time: tick jitter p50 / p99 / max (us)",
+             f"{rt['jitter_p50_us']:.0f} / {rt['jitter_p99_us']:.0f} / {rt['jitter_max_us']:.0f}"),
+            ("real time: round trip p50 / p99 / max (us)",
+             f"{rt['rtt_p50_us']:.0f} / {rt['rtt_p99_us']:.0f} / {rt['rtt_max_us']:.0f}"),
+            ("real time: deadline misses", f"{rt['deadline_misses']:.0f} ({rt['miss_percent']:.3f} %)"),
+            ("real time: CPU plant / controller (%)", f"{rt['cpu_plant_percent']:.0f} / {rt['cpu_controller_percent']:.0f}"),
+            ("lockstep: samples per second", ls["rate_hz"]),
+            ("lockstep: CPU plant / controller (%)", f"{ls['cpu_plant_percent']:.0f} / {ls['cpu_controller_percent']:.0f}")]
+    if "baseline" in results:
+        b = results["baseline"]
+        rows += [("baseline ping-pong: round trip p50 / p99 (us)", f"{b['rtt_p50_us']:.0f} / {b['rtt_p99_us']:.0f}"),
+                 ("baseline ping-pong: deadline misses", f"{b['deadline_misses']} ({b['miss_percent']:.3f} %)"),
+                 ("ratio loop / baseline: round trip p50", rt["rtt_p50_us"] / b["rtt_p50_us"]),
+                 ("ratio loop / baseline: round trip p99", rt["rtt_p99_us"] / b["rtt_p99_us"])]
+    for name, v in rows:
+        print(f"{name:<48} {v:>14.2f}" if isinstance(v, float) else f"{name:<48} {v:>14}")
+    print()
+    checks = [("achieved rate >= 999 Hz", rt["rate_hz"] >= 0.999 * a.rate),
+              ("p99 round trip <= 1 ms", rt["rtt_p99_us"] <= 1000.0),
+              ("deadline misses <= 0.1 %", rt["miss_percent"] <= 0.1),
+              ("lockstep >= 2000 samples/s", ls["rate_hz"] >= 2000.0)]
+    for name, ok in checks:
+        print(f"[{'ok' if ok else 'NO'}] {name}")
+    print(f"\nfigures: {a.out / 'bench_loop.json'}; logs in {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Install the package the way the README says and run the installed ``ros2 run`` executables.
+
+scripts/setup_env.sh does ``pip install --no-deps --force-reinstall .`` into a
+virtual environment that already has the ROS 2 wheels.  Here: a fresh venv
+made by this venv's interpreter, which sees this venv's packages (the ROS 2
+wheels, numpy, ...) through a ``.pth`` file, and this package installed into
+it with the same pip command from a copy of the source tree (so that the
+build leaves nothing behind in the checkout).  Then, as ``ros2 run`` would:
+find the package prefix through the ament index (AMENT_PREFIX_PATH), and run
+``<prefix>/lib/gear_sim/plant`` and ``<prefix>/lib/gear_adrc/controller``
+with the installed parameter file, from a folder outside the source tree and
+without PYTHONPATH: the code that runs is the installed one.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import site
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from test_ros_peers import REPO, NodeProcess, final_stats
+
+pytestmark = pytest.mark.ros
+
+SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "gear_sim", "gear_adrc")
+
+
+def _copy_source(dst: Path) -> None:
+    dst.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc", "*.egg-info", "build")
+    for name in SOURCES:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dst / name, ignore=ignore)
+        else:
+            shutil.copy2(src, dst / name)
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    base = tmp_path_factory.mktemp("install")
+    _copy_source(base / "src")
+    venv = base / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    pyver = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    parent_site = [p for p in site.getsitepackages() if p.endswith("site-packages")][0]
+    (venv / "lib" / pyver / "site-packages" / "_parent_venv.pth").write_text(
+        f"import site; site.addsitedir({parent_site!r})\n")
+    r = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
+                        "--no-deps", "--force-reinstall", str(base / "src")],
+                       capture_output=True, text=True, timeout=300, cwd=base)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return venv
+
+
+def _env(ros_env: dict, prefix: Path) -> dict:
+    env = dict(ros_env)
+    env.pop("PYTHONPATH", None)
+    env["AMENT_PREFIX_PATH"] = str(prefix)
+    return env
+
+
+def test_install_layout_ament_index_and_launchers(installed):
+    prefix = installed
+    index = prefix / "share" / "ament_index" / "resource_index" / "packages"
+    assert (index / "gear_sim").is_file() and (index / "gear_adrc").is_file()
+    assert (prefix / "share" / "gear_sim" / "package.xml").is_file()
+    assert (prefix / "share" / "gear_adrc" / "package.xml").is_file()
+    assert "<name>gear_adrc</name>" in (prefix / "share" / "gear_adrc" / "package.xml").read_text()
+    for f in ("paper_default", "band1", "band2", "band3", "band4", "band5"):
+        assert (prefix / "share" / "gear_sim" / "msg_configs" / f"{f}.yaml").is_file()
+    for exe in (prefix / "lib" / "gear_sim" / "plant", prefix / "lib" / "gear_adrc" / "controller"):
+        assert exe.is_file() and exe.stat().st_mode & stat.S_IXUSR, exe
+    for script in ("gear-plant", "gear-controller"):
+        assert (prefix / "bin" / script).is_file()
+    # how ros2 run resolves a package: the ament index under AMENT_PREFIX_PATH
+    r = subprocess.run([str(prefix / "bin" / "python"), "-c",
+                        "from ament_index_python.packages import get_package_prefix as g;"
+                        "print(g('gear_sim')); print(g('gear_adrc'))"],
+                       capture_output=True, text=True, env={**os.environ, "AMENT_PREFIX_PATH": str(prefix)},
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [str(prefix), str(prefix)]
+
+
+def test_installed_executables_run_the_loop(installed, ros_env, tmp_path):
+    prefix = installed
+    env = _env(ros_env, prefix)
+    params = str(prefix / "share" / "gear_sim" / "msg_configs" / "band4.yaml")
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", [str(prefix / "lib" / "gear_adrc" / "controller"), "--ros-args",
+                                         "--params-file", params], env, tmp_path)
+        plant = NodeProcess("plant", [str(prefix / "lib" / "gear_sim" / "plant"), "--ros-args", "--params-file",
+                                      params, "-p", "lockstep:=true", "-p", "max_samples:=500"], env, tmp_path)
+        assert plant.wait(90) == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGINT) == 0
+        p_text, c_text = plant.text(), ctl.text()
+    finally:
+        for p in (plant, ctl):
+            if p is not None:
+                p.kill()
+    s = final_stats(p_text)
+    assert s["samples"] == 500 and s["controls_received"] == 500 and s["misses"] == 0
+    assert "omega = 1.6" in p_text
+    assert final_stats(c_text)["ctl_samples"] == 500
+    # the installed code ran, not the checkout
+    r = subprocess.run([str(prefix / "bin" / "python"), "-c", "import gear_sim.nodes.plant as m; print(m.__file__)"],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
+    assert r.stdout.strip().startswith(str(prefix)), r.stdout + r.stderr
+
+
+def test_installed_console_script_refuses_bad_parameter(installed, ros_env, tmp_path):
+    env = _env(ros_env, installed)
+    r = subprocess.run([str(installed / "bin" / "gear-plant"), "--ros-args", "-p", "omega:=-1.0"],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
+    assert r.returncode == 2
+    assert "parameter 'omega' must be > 0, got -1" in r.stderr
