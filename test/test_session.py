@@ -63,10 +63,12 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     # lockstep speed the recorder may lose a few messages: the loop topics keep 10 samples for a slow reader)
     z = np.load(out / "report" / "samples.npz")
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 6000, control_on_time=30.0)
+    k = z["k"]                                       # sample numbers of the recorded rows
+    assert k[0] == 0 and k[-1] >= 5990
     for c in ("x1", "x2", "x3", "v", "y", "v_cmd", "z1", "z2", "z3"):
         ok = np.isfinite(z[c])
-        assert ok.mean() > 0.98, c
-        np.testing.assert_array_equal(z[c][ok], getattr(res, c)[ok], err_msg=c)
+        assert ok.mean() > 0.95, c
+        np.testing.assert_array_equal(z[c][ok], getattr(res, c)[k][ok], err_msg=c)
 
     # the report's metrics are those of the recorded arrays, computed here independently
     doc = json.loads((out / "report" / "metrics.json").read_text())

@@ -169,11 +169,19 @@ class Child:
     stopped_by: str = ""
     _log: Any = None
 
-    def start(self, env: dict[str, str], cwd: Path, nice: int = 0) -> None:
-        """Start in a new session (its own process group); ``nice`` > 0 lowers its CPU priority."""
+    def start(self, env: dict[str, str], cwd: Path, nice: int = 0, cpus: Optional[set[int]] = None) -> None:
+        """Start in a new session (its own process group); ``nice`` > 0 lowers its CPU priority,
+        ``cpus`` restricts it (and every thread it starts) to those CPUs."""
         self._log = open(self.log_path, "wb")
+        preexec = None
+        if cpus:
+            def preexec() -> None:  # in the child, before exec: all its threads inherit it
+                try:
+                    os.sched_setaffinity(0, cpus)
+                except OSError:
+                    pass
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd,
-                                     start_new_session=True)
+                                     start_new_session=True, preexec_fn=preexec)
         if nice > 0:
             try:
                 os.setpriority(os.PRIO_PROCESS, self.proc.pid, os.getpriority(os.PRIO_PROCESS, 0) + nice)
@@ -231,6 +239,22 @@ def stop_child(child: Child, *, int_timeout: float, term_timeout: float = 5.0,
         except subprocess.TimeoutExpired:
             prev_wait, prev_name = wait, name
     return p.poll()
+
+
+def lockstep_cpus() -> tuple[Optional[set[int]], Optional[set[int]]]:
+    """CPU sets for a lockstep session: (plant and controller, recorder).
+
+    In lockstep the plant and the controller take turns (one waits while the other
+    works), so one CPU serves both; the recorder gets the others to itself and keeps
+    up with the loop.  (None, None) with fewer than 2 usable CPUs.
+    """
+    try:
+        usable = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None, None
+    if len(usable) < 2:
+        return None, None
+    return {usable[0]}, set(usable[1:])
 
 
 # =========================================================================== progress monitor
@@ -498,8 +522,9 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
         # lockstep runs as fast as the CPUs allow: the loop yields to the recorder, which must keep up
         # (the loop topics keep only the last 10 samples for a slow reader)
         loop_nice = LOCKSTEP_NICE if plan.lockstep else 0
-        children["plant"].start(env, out, nice=loop_nice)
-        children["recorder"].start(env, out)
+        loop_cpus, recorder_cpus = lockstep_cpus() if plan.lockstep else (None, None)
+        children["plant"].start(env, out, nice=loop_nice, cpus=loop_cpus)
+        children["recorder"].start(env, out, cpus=recorder_cpus)
         monitor = ProgressMonitor(domain_id=plan.domain_id)
         plant_topics = ["/gear/displacement", "/gear/plant_state", "/clock"]
         missing = monitor.wait_for_subscribers(
@@ -508,7 +533,7 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
         if missing and children["recorder"].poll() is None and children["plant"].poll() is None:
             say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed to "
                 f"{', '.join(missing)}; starting the controller anyway (the recording may miss the first samples)")
-        children["controller"].start(env, out, nice=loop_nice)
+        children["controller"].start(env, out, nice=loop_nice, cpus=loop_cpus)
         say("session: started " + ", ".join(f"{c.name} (pid {c.pid})" for c in children.values()))
 
         start_deadline = time.monotonic() + 60.0
