@@ -108,7 +108,7 @@ class PlantNode(Node):
         self.lockstep = bool(p["lockstep"])
         self.mode = "lockstep" if self.lockstep else "real-time"
         self.stats = PlantLoopStats(rate_hz=p["rate_hz"])
-        self._matcher = AnswerMatcher(max_outstanding=128)
+        self._matcher = AnswerMatcher(max_outstanding=12)  # the loop queues hold 10
         self._lock = threading.Lock()
         self._awaiting = -1
         self._v_valid = 0.0

@@ -1,18 +1,20 @@
 """QoS profiles of the gear loop topics (docs/ros.md, "QoS").
 
 Loop topics (``gear/displacement``, ``gear/control``): RELIABLE, VOLATILE,
-KEEP_LAST depth 100.
+KEEP_LAST depth 10.
 
 * RELIABLE: in lockstep the plant waits for the answer to each sample; a lost
   message would stall it until the timeout.  On one machine retransmissions
   cost nothing measurable (docs/ros.md, benchmark).
 * VOLATILE: a control or a measurement from before a subscriber joined is
   stale; it must not be replayed to a late joiner.
-* KEEP_LAST 100 (not 1): a reader that stalls (up to 100 ms at 1 kHz) still
+* KEEP_LAST 10: a reader that stalls briefly (up to 10 ms at 1 kHz) still
   gets every sample, so the observer sees each measurement once (each of its
   updates assumes one sample time h) and the plant can match each answer to
-  its sample by order.  The plant always applies the newest control; a deep
-  queue never delays it.  KEEP_LAST never blocks the writer.
+  its sample by order; a reader that cannot keep up at all is at most 10
+  samples behind (a deeper queue, tried with 100, left an overloaded
+  controller answering 26 ms old measurements).  KEEP_LAST never blocks the
+  writer.
 
 State topics (``gear/plant_state``, ``gear/observer_state``): RELIABLE,
 VOLATILE, KEEP_LAST 100, so that a recorder or a plotter that falls behind for
@@ -36,7 +38,7 @@ def _profile(depth: int) -> QoSProfile:
 
 
 #: gear/displacement and gear/control
-LOOP_QOS = _profile(100)
+LOOP_QOS = _profile(10)
 #: gear/plant_state and gear/observer_state
 STATE_QOS = _profile(100)
 #: /clock
