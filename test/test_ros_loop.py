@@ -299,14 +299,16 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
 
 
 def test_lockstep_actuator_clamp_matches_offline_count(ros_env, python_exe, tmp_path):
+    """Also: the loop runs in a namespace, with one topic remapped the usual ROS way."""
     n = 1500
     traj = tmp_path / "c.npz"
     ctl = plant = None
+    remap = ["-r", "__ns:=/rig2", "-r", "gear/control:=/rig2/actuator/v"]
     try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, *remap), ros_env, tmp_path)
         plant = NodeProcess("plant", plant_cmd(python_exe, {"lockstep": True, "omega": 1.6, "max_samples": n,
-                                                           "actuator_limit": 0.3, "trajectory_file": str(traj)}),
-                            ros_env, tmp_path)
+                                                           "actuator_limit": 0.3, "trajectory_file": str(traj)},
+                                               *remap), ros_env, tmp_path)
         assert plant.wait(60) == 0, plant.text()
         assert ctl.stop() == 0
         text = plant.text()
@@ -318,3 +320,4 @@ def test_lockstep_actuator_clamp_matches_offline_count(ros_env, python_exe, tmp_
     # the offline run clamps the same samples (its last row is not integrated)
     offline_clamps = int(np.count_nonzero(np.abs(ref.v_cmd[:n]) > 0.3))
     assert final_stats(text)["clamped"] == offline_clamps > 0
+    assert "publishing /rig2/gear/displacement, subscribed to /rig2/actuator/v" in text

@@ -6,8 +6,8 @@ Per sample k (SPEC §3, the same calls in the same order as
 1. ``y_k = plant.measure()``; publish ``gear/displacement`` = y_k, then ``/clock`` = t_k;
 2. the control v_k answering y_k: lockstep waits for it; real time takes what
    has arrived by the next tick (else holds the last valid one: a deadline miss);
-3. publish ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)];
-   ``plant.step(v_k)`` (actuator clamp, zero-order hold, RK4 sub-steps).
+3. ``plant.step(v_k)`` (actuator clamp, zero-order hold, RK4 sub-steps); then, right after
+   y_{k+1} went out, ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)].
 
 Real time: the main thread runs the samples at ``rate_hz`` against absolute
 deadlines; while it waits it spins the node's one executor (callbacks: the
@@ -119,6 +119,7 @@ class PlantNode(Node):
         self._failsafe_since_k = 0
         self._warned_rejected = False
         self._record = bool(p["trajectory_file"])
+        self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._rows = {c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v")} if self._record else None
         self._executor: Any = None
         self._finished = False
@@ -271,8 +272,13 @@ class PlantNode(Node):
             self._msg_clock.clock = time_msg(plant.t)
             self._pub_clock.publish(self._msg_clock)
 
+    def _publish_state(self) -> None:
+        """gear/plant_state for the sample just integrated (after y_{k+1} went out: that one is urgent)."""
+        self._msg_state.data = array.array("d", self._state_row)
+        self._pub_state.publish(self._msg_state)
+
     def _finish_sample(self, v: float) -> None:
-        """Apply v over [t_k, t_k + h): interlock, clamp, integrate; publish the truth row of sample k."""
+        """Apply v over [t_k, t_k + h): interlock, clamp, integrate; keep the truth row of sample k."""
         plant = self.plant
         st = self.stats
         if plant.t < self.p["control_enable_time"] - 1e-9 * plant.h:
@@ -286,8 +292,7 @@ class PlantNode(Node):
         st.samples += 1
         st.sim_time = plant.t
         st.controls_clamped = plant.clamped_count
-        self._msg_state.data = array.array("d", (t, x1, x2, x3, v))
-        self._pub_state.publish(self._msg_state)
+        self._state_row = (t, x1, x2, x3, v)
         if self._rows is not None:
             r = self._rows
             r["t"].append(t)
@@ -417,10 +422,12 @@ class PlantNode(Node):
             t_work = time.perf_counter_ns()
             self._finish_sample(v)
             if max_samples and st.samples >= max_samples:
+                self._publish_state()
                 stop.set(f"finished max_samples = {max_samples}")
                 return
             self._apply_pending()
             self._emit_measurement()
+            self._publish_state()
             st.work.add((time.perf_counter_ns() - t_work) * 1e-3)
             if not self.lockstep:
                 new_period = int(round(1e9 / self.p["rate_hz"]))
