@@ -290,7 +290,8 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         is then reconstructed from the truth (see :func:`fill_measurements`).
 
     Missing rows: a control missing from ``v_applied`` is replaced by the one the recorded
-    controller published for that sample; a measurement that is still missing is skipped.
+    controller published for that sample, and if that is lost too (for the re-tuned run) by
+    the re-run of the recorded controller's output; a measurement that is still missing is skipped.
 
     Raises
     ------
@@ -322,6 +323,9 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
                       start)
     same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains",
                           initial=initial)
+    # a control lost from the recording altogether: what the recorded controller computed there,
+    # as its re-run (which reproduces it) tells, is the best estimate of what was applied
+    v_feed = np.where(np.isfinite(v_feed), v_feed, same.v_cmd)
     cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name, initial=initial)
     runs = [rec, same, cand]
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}

@@ -946,24 +946,29 @@ def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
 
 
 def plot_latency(lat: LatencyStats, path: str | os.PathLike) -> Path:
-    """Histograms of the loop latency (source times and recorder receive times), microseconds."""
+    """Histograms of the loop latency, microseconds: from the source times (left; the loop's own
+    latency) and from the recorder's receive times (right; includes the recorder's queueing)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for arr, col, name in ((lat.source_s, "tab:blue", "source times (y_k published -> v_k published)"),
-                           (lat.receive_s, "tab:orange", "recorder receive times")):
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    panels = ((lat.source_s, "tab:blue", "source times: y_k published -> v_k published"),
+              (lat.receive_s, "tab:orange", "recorder receive times of y_k and v_k"))
+    for ax, (arr, col, name) in zip(axes, panels):
         a = arr[np.isfinite(arr)] * 1e6
-        if not len(a):
-            continue
-        hi = np.percentile(a, 99.5)
-        lo = min(0.0, a.min())
-        ax.hist(np.clip(a, lo, hi), bins=80, range=(lo, hi), color=col, alpha=0.55,
-                label=f"{name}: median {np.median(a):.0f} µs, p99 {np.percentile(a, 99):.0f} µs")
-    ax.set_xlabel("latency (µs; values above the 99.5th percentile in the last bin)")
-    ax.set_ylabel("samples")
-    ax.set_title(f"loop latency, {len(lat.k)} samples", fontsize=10)
-    ax.legend(fontsize=7.5)
-    ax.grid(alpha=0.25, lw=0.5)
-    fig.tight_layout()
+        if len(a):
+            hi = max(float(np.percentile(a, 99.5)), 1.0)
+            lo = min(0.0, float(a.min()))
+            ax.hist(np.clip(a, lo, hi), bins=80, range=(lo, hi), color=col, alpha=0.8)
+            for q, ls in ((50, "-"), (99, "--")):
+                ax.axvline(np.percentile(a, q), color="k", lw=0.8, ls=ls)
+            ax.set_title(f"{name}\nmedian {np.median(a):.0f} µs (—), p99 {np.percentile(a, 99):.0f} µs (- -), "
+                         f"max {a.max():.0f} µs", fontsize=9)
+        else:
+            ax.set_title(f"{name}: no matched samples", fontsize=9)
+        ax.set_xlabel("µs (values above the 99.5th percentile in the last bin)")
+        ax.grid(alpha=0.25, lw=0.5)
+    axes[0].set_ylabel("samples")
+    fig.suptitle(f"loop latency per sample ({len(lat.k)} controls matched to their measurement)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
@@ -1004,6 +1009,18 @@ class Report:
             lines.append(f"loop latency (y_k published -> v_k published, {st['count']} samples): median "
                          f"{st['p50_s'] * 1e6:.0f} us, p99 {st['p99_s'] * 1e6:.0f} us, max {st['max_s'] * 1e6:.0f} us; "
                          f"at the recorder: median {rt['p50_s'] * 1e6:.0f} us")
+        d = lat.diagnostics
+        if d:
+            parts = []
+            if "rate_hz_achieved" in d:
+                parts.append(f"{d['rate_hz_achieved']:.0f} samples/s")
+            if "rtt_p50_us" in d:
+                parts.append(f"round trip p50 {d['rtt_p50_us']:.0f} us, p99 {d.get('rtt_p99_us', float('nan')):.0f} us")
+            for key, label in (("deadline_misses", "deadline misses"), ("failsafe_samples", "fail-safe samples"),
+                               ("controls_clamped", "clamped controls"), ("lost_answers", "lost answers")):
+                if key in d:
+                    parts.append(f"{label} {d[key]:.0f}")
+            lines.append("plant's loop statistics (last /gear/plant/diagnostics): " + ", ".join(parts))
         return lines
 
 

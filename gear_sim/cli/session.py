@@ -474,11 +474,15 @@ def _progress_line(plan: SessionPlan, monitor: ProgressMonitor, elapsed: float) 
 
 
 def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
-                progress_every_s: float = 2.0) -> SessionOutcome:
+                progress_every_s: Optional[float] = None) -> SessionOutcome:
     """Start the three processes, follow the simulation time, stop them, recover/keep the MCAP, report.
 
     Never raises for a child's failure: problems are collected into the outcome (status 1).
+    ``progress_every_s``: seconds between progress lines (default 2, or 5 for sessions
+    expected to last a minute or more).
     """
+    if progress_every_s is None:
+        progress_every_s = 5.0 if (plan.expected_wall_s or 0.0) >= 60.0 else 2.0
     import yaml
 
     out = plan.out
