@@ -1045,8 +1045,8 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     lines = [f"# Session report: {report.session.path.name}", ""]
     lines.append(f"- scenario: {scn.get('scenario', '-')} ({report.session.scenario_source or 'no scenario record'})")
     if scn.get("mode"):
-        lines.append(f"- mode: {scn.get('mode')}" + (f", {scn['rate_hz']:g} samples per second"
-                                                       if isinstance(scn.get("rate_hz"), (int, float)) else ""))
+        realtime = scn.get("mode") == "realtime" and isinstance(scn.get("rate_hz"), (int, float))
+        lines.append(f"- mode: {scn.get('mode')}" + (f", {scn['rate_hz']:g} samples per second" if realtime else ""))
     lines.append(f"- plant: omega = {p.omega:g} (band {band_of(p.omega)}), xi = {p.xi:g}, k1 = {p.k1:g}, "
                  f"fe = {p.fe:g}, fav = {p.fav:g}")
     c = m.config

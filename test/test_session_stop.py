@@ -99,6 +99,11 @@ def _session_cli(*argv, cwd):
     (["--domain-id", "999"], "--domain-id must be in 0..232"),
     (["--rate", "0"], "--rate must be a finite number > 0"),
     (["--set", "enable_time=3"], "use --control-on"),
+    (["--set", "beta9=2"], "--set beta9: unknown controller parameter"),
+    (["--set", "beta3=1e7"], "unstable discrete observer"),
+    (["--set", "observer=lin"], "must be one of ['han', 'linear', 'plain']"),
+    (["--plant", "rate_hz=5"], "--plant rate_hz: set by the session; use --rate"),
+    (["--plant", "noise_std=-1"], "--plant noise_std=-1: parameter 'noise_std' must be >= 0"),
 ])
 def test_bad_input_names_the_option_and_starts_nothing(tmp_path, scenario, argv, message):
     if argv[:2] != ["--scenario", "no_such_band"]:

@@ -760,6 +760,57 @@ def _check_writable(out: Path) -> None:
             raise UsageError(f"--out {out}: already holds {name}; choose a new folder (nothing is overwritten)")
 
 
+def check_overrides(plant_sets: Sequence[tuple[str, str]], ctl_sets: Sequence[tuple[str, str]],
+                    scn: ScenarioFile) -> tuple[dict[str, Any], dict[str, Any]]:
+    """--plant / --set NAME=VALUE checked against the nodes' parameter specs (type, range) and, for
+    the controller, as a whole configuration; returns (plant, controller) overrides typed for ROS."""
+    from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
+    from gear_adrc.config import ConfigError, ControllerConfig
+    from gear_sim.nodes.params import PLANT_PARAMETERS, coerce
+
+    try:
+        from gear_adrc.nodes.controller import NODE_PARAMETERS
+    except ImportError:  # pragma: no cover - rclpy missing: only the ControllerConfig fields are known
+        NODE_PARAMETERS = ()
+    reserved = {"plant": {"lockstep": "--lockstep/--realtime", "rate_hz": "--rate", "max_samples": "--duration"},
+                "controller": {"enabled": "--control-on T|never", "enable_time": "--control-on T|never"}}
+
+    def typed(option: str, kind: str, specs: Sequence[Any], sets: Sequence[tuple[str, str]]) -> dict[str, Any]:
+        by_name = {sp.name: sp for sp in specs}
+        out: dict[str, Any] = {}
+        for name, text in sets:
+            if name in reserved[kind]:
+                raise UsageError(f"{option} {name}: set by the session; use {reserved[kind][name]}")
+            sp = by_name.get(name)
+            if sp is None:
+                raise UsageError(f"{option} {name}: unknown {kind} parameter; known: {', '.join(sorted(by_name))}")
+            value = _yaml_value(text)
+            if sp.type is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if sp.type is float and isinstance(value, str):  # YAML reads 1e7 as text; Python does not
+                try:
+                    value = float(value.strip().lstrip(".") if value.strip().lower() in (".inf", "+.inf")
+                                  else value)
+                except ValueError:
+                    pass
+            try:
+                out[name] = coerce(sp, value)
+            except ValueError as exc:
+                raise UsageError(f"{option} {name}={text}: {exc}") from None
+        return out
+
+    plant = typed("--plant", "plant", PLANT_PARAMETERS, plant_sets)
+    ctl = typed("--set", "controller", list(CONFIG_PARAMETERS) + list(NODE_PARAMETERS), ctl_sets)
+    fields = {sp.name for sp in CONFIG_PARAMETERS}
+    merged = {k: v for k, v in scn.controller.items() if k in fields}
+    merged.update({k: v for k, v in ctl.items() if k in fields})
+    try:
+        ControllerConfig.from_mapping(merged)
+    except ConfigError as exc:
+        raise UsageError(f"--set / --scenario controller parameters: {exc}") from None
+    return plant, ctl
+
+
 def plan_from_args(args: argparse.Namespace) -> SessionPlan:
     """Validate every option before anything starts (UsageError naming the option)."""
     path = resolve_scenario(args.scenario)
@@ -820,12 +871,7 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
             raise UsageError(f"--timeout must be a finite number of seconds > 0, got {timeout:g}")
     out = Path(args.out) if args.out else Path("results") / datetime.now().strftime(f"session_{name}_%Y%m%d_%H%M%S")
     _check_writable(out)
-    plant_over = {k: _yaml_value(v) for k, v in args.plant_sets}
-    ctl_over = {k: _yaml_value(v) for k, v in args.ctl_sets}
-    if any(k in ctl_over for k in ("enabled", "enable_time")):
-        raise UsageError("--set enabled/enable_time: use --control-on T|never to switch the control")
-    if any(k in plant_over for k in ("lockstep", "rate_hz")):
-        raise UsageError("--plant lockstep/rate_hz: use --lockstep / --rate")
+    plant_over, ctl_over = check_overrides(args.plant_sets, args.ctl_sets, scn)
     return SessionPlan(scenario_name=name, scenario=scn, duration=float(duration), control_on=float(on),
                        lockstep=lockstep, rate_hz=rate, h=h, out=out.resolve(), domain_id=domain,
                        plant_overrides=plant_over, controller_overrides=ctl_over, timeout_s=float(timeout),
