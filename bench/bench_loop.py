@@ -12,7 +12,9 @@ Runs, with the Python this script runs under (a venv with the Kilted or Jazzy wh
    second, CPU of each node.
 
 Prints a table, the targets of issue 4 with [ok]/[NO], ratios against the
-baseline, and writes the figures to ``--out`` (JSON).  Example::
+baseline, the CPU that everything else on the machine used meanwhile (the
+figures depend on it: 100 % = one core), and writes the figures to ``--out``
+(JSON).  Example::
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST /tmp/probe/kilted/bin/python bench/bench_loop.py --duration 30
 
@@ -42,6 +44,13 @@ def cpu_seconds(pid: int) -> float:
     except OSError:
         return float("nan")
     return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def machine_busy_seconds() -> float:
+    """CPU seconds spent by the whole machine (all CPUs, not idle/iowait) since boot."""
+    f = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+    v = [int(x) for x in f]
+    return (sum(v[:8]) - v[3] - v[4]) / TICK
 
 
 class Proc:
@@ -114,6 +123,8 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str)
         plant.wait_for(r"controller connected", 60)
         t0 = time.monotonic()
         c0 = {"plant": cpu_seconds(plant.p.pid), "controller": cpu_seconds(ctl.p.pid)}
+        m0 = machine_busy_seconds()
+        m_last = m0
         last = dict(c0)
         t_last = t0
         while plant.p.poll() is None:
@@ -121,6 +132,7 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str)
             cp = cpu_seconds(plant.p.pid)
             if cp == cp:  # still there
                 last = {"plant": cp, "controller": cpu_seconds(ctl.p.pid)}
+                m_last = machine_busy_seconds()
                 t_last = time.monotonic()
         wall = t_last - t0
         if plant.p.returncode != 0:
@@ -128,6 +140,9 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str)
         out = parse_plant(plant.text())
         out["cpu_plant_percent"] = 100.0 * (last["plant"] - c0["plant"]) / wall
         out["cpu_controller_percent"] = 100.0 * (last["controller"] - c0["controller"]) / wall
+        ours = (last["plant"] - c0["plant"]) + (last["controller"] - c0["controller"])
+        # everything else the machine did meanwhile (other processes, kernel): the background load
+        out["cpu_others_percent"] = 100.0 * max(m_last - m0 - ours, 0.0) / wall
         out["wall_s"] = wall
     finally:
         plant.stop()
@@ -264,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
              f"{rt['rtt_p50_us']:.0f} / {rt['rtt_p99_us']:.0f} / {rt['rtt_max_us']:.0f}"),
             ("real time: deadline misses", f"{rt['deadline_misses']:.0f} ({rt['miss_percent']:.3f} %)"),
             ("real time: CPU plant / controller (%)", f"{rt['cpu_plant_percent']:.0f} / {rt['cpu_controller_percent']:.0f}"),
+            ("real time: CPU of everything else (%)", f"{rt['cpu_others_percent']:.0f}"),
             ("lockstep: samples per second", ls["rate_hz"]),
             ("lockstep: CPU plant / controller (%)", f"{ls['cpu_plant_percent']:.0f} / {ls['cpu_controller_percent']:.0f}")]
     if "baseline" in results:

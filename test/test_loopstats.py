@@ -74,6 +74,30 @@ def test_matcher_resync_and_overflow_declare_samples_lost():
     assert m.received(25) == (5, 5)
 
 
+def test_matcher_realigns_after_a_lost_message_but_not_in_a_backlog():
+    """One lost displacement must not shift every later answer onto the previous sample."""
+    period = 1_000_000
+    m = AnswerMatcher(max_outstanding=12, late_ns=period, realign_after=16)
+    m.sent(0, 0)                        # its answer is lost
+    got = []
+    for k in range(1, 40):
+        t = k * period
+        m.sent(k, t)
+        got.append(m.received(t + 300_000))   # the answer to sample k, 0.3 ms later
+    assert got[0] == (0, 1_300_000)            # first matched one behind (it could be a late answer) ...
+    assert all(g[1] == 1_300_000 for g in got[:15])
+    assert got[15] == (16, 300_000)            # ... until 16 in a row: realigned, sample 0 declared lost
+    assert all(g == (k, 300_000) for k, g in enumerate(got[15:], start=16))
+    assert m.lost == 1 and m.realigned == 1 and m.answered(39)
+
+    # a real backlog: the controller stalls 8 periods, then answers everything in a burst
+    b = AnswerMatcher(max_outstanding=12, late_ns=period, realign_after=16)
+    for k in range(9):
+        b.sent(k, k * period)
+    burst = [b.received(9 * period + 10_000 * i) for i in range(9)]
+    assert [x[0] for x in burst] == list(range(9)) and b.lost == 0 and b.realigned == 0
+
+
 def test_plant_stats_rate_and_fields():
     st = PlantLoopStats(rate_hz=1000.0)
     for k in range(1001):

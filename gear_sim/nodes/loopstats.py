@@ -11,7 +11,9 @@
     oldest displacement still outstanding.  Outstanding samples can be
     declared lost (a timeout, a restarted controller), after which a late
     answer counts as *surplus* instead of being mistaken for the answer to
-    a newer sample.
+    a newer sample.  In real time a lost message would otherwise leave every later
+    answer matched to the sample before its own; the matcher notices that (a long
+    run of answers older than one period while a newer sample waits) and realigns.
 :class:`PlantLoopStats`, :class:`ControllerLoopStats`
     the counters and histograms each node keeps, with :meth:`fields` (the
     labelled row published on the diagnostics topic) and :meth:`report`
@@ -119,12 +121,21 @@ class AnswerMatcher:
     ----------
     max_outstanding : more unanswered samples than this and the oldest are declared lost
         (their answers will not come, e.g. dropped or the controller restarted).
+    late_ns : real time: an answer matched to a sample older than this (one period) while a
+        newer sample also waits is suspicious; ``realign_after`` of them in a row mean the
+        oldest sample's answer was lost, and it is dropped.  A real backlog (a controller that
+        stalled, then answers a burst) ends within the depth of the loop queues.  None: off.
+    realign_after : see ``late_ns``.
     """
 
-    def __init__(self, max_outstanding: int = 8) -> None:
+    def __init__(self, max_outstanding: int = 8, late_ns: Optional[int] = None, realign_after: int = 16) -> None:
         if max_outstanding < 1:
             raise ValueError(f"max_outstanding must be >= 1, got {max_outstanding!r}")
         self.max_outstanding = int(max_outstanding)
+        self.late_ns = late_ns
+        self.realign_after = int(realign_after)
+        self._streak = 0
+        self.realigned = 0
         self._pending: deque[tuple[int, int]] = deque()  # (sample k, publish time ns)
         self.last_sent = -1
         self.last_answered = -1
@@ -141,10 +152,22 @@ class AnswerMatcher:
 
     def received(self, t_ns: int) -> Optional[tuple[int, int]]:
         """A control arrived at t_ns: (sample k it answers, round trip ns), or None (surplus answer)."""
-        if not self._pending:
+        pend = self._pending
+        if not pend:
             self.surplus += 1
             return None
-        k, t_sent = self._pending.popleft()
+        k, t_sent = pend[0]
+        if self.late_ns is not None and len(pend) >= 2 and t_ns - t_sent > self.late_ns:
+            self._streak += 1
+            if self._streak >= self.realign_after:  # one behind for good: the oldest answer was lost
+                pend.popleft()
+                self.lost += 1
+                self.realigned += 1
+                self._streak = 0
+                k, t_sent = pend[0]
+        else:
+            self._streak = 0
+        pend.popleft()
         self.last_answered = k
         return k, t_ns - t_sent
 

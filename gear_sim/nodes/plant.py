@@ -317,9 +317,10 @@ class PlantNode(Node):
             self.get_logger().info(f"control is back at t = {self.plant.t:g} after {n} fail-safe sample(s): "
                                    f"closed loop resumed")
 
-    def _decide_realtime(self, now: int, k: int) -> float:
+    def _decide_realtime(self, now: int, k: int, period_ns: int) -> float:
         st = self.stats
         with self._lock:
+            self._matcher.late_ns = period_ns
             answered = self._matcher.answered(k)
             v, have, last = self._v_valid, self._have_control, self._last_valid_ns
             st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
@@ -418,7 +419,7 @@ class PlantNode(Node):
                     now = perf_ns()
                 late = now - deadline
                 st.tick(now, late)
-                v = self._decide_realtime(now, k)
+                v = self._decide_realtime(now, k, period)
             t_work = time.perf_counter_ns()
             self._finish_sample(v)
             if max_samples and st.samples >= max_samples:
