@@ -40,13 +40,17 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
     try:
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "record": {"gear/plant_state": "array", "gear/observer_state": "array"},
-            "actions": [{"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0, "idle": 1.0},
+            "actions": [{"do": "wait_publishers", "topics": ["gear/plant_state"]},
+                        {"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0, "idle": 1.0},
                         {"do": "sleep", "s": 0.3}]}, tmp_path), ros_env, tmp_path)
         probe.wait_for("probe ready", 30)
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
+        # the plant waits for a controller; start that once the probe hears the plant (as gear-sim session
+        # does with its recorder), so that the probe is subscribed before the first sample
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "noise_std": 0.002, "noise_seed": 11,
             "trajectory_file": str(traj)}), ros_env, tmp_path)
+        probe.wait_for("probe matched", 30)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
         assert plant.wait(90) == 0, plant.text()[-3000:]
         probe.wait(60)
         assert ctl.stop(signal.SIGINT) == 0
@@ -77,7 +81,7 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
     # than the lockstep loop loses samples beyond the KEEP_LAST 100 queue: docs/ros.md, QoS.)
     rec = probe_result(tmp_path)["records"]
     ps, obs = rec["gear/plant_state"], rec["gear/observer_state"]
-    assert len(ps) >= 500 and len(obs) >= 500
+    assert len(ps) >= 500 and len(obs) >= 500, (len(ps), len(obs))
     assert ps[0]["label"] == "t,x1,x2,x3,v" and obs[0]["label"] == "t,z1,z2,z3,v"
     rows = np.array([m["data"] for m in ps])
     k = np.rint(rows[:, 0] / 0.01).astype(int)

@@ -208,6 +208,13 @@ def _probe_main(script_path: str) -> int:
             kind = act["do"]
             if kind == "sleep":
                 spin(act["s"])
+            elif kind == "wait_publishers":
+                # until each recorded topic in the list has a matched publisher
+                end = time.monotonic() + act.get("timeout", 30.0)
+                want = [sub for sub in subs if sub.topic_name.lstrip("/") in [t.lstrip("/") for t in act["topics"]]]
+                while any(sub.get_publisher_count() < 1 for sub in want) and time.monotonic() < end:
+                    spin(0.05)
+                print("probe matched", flush=True)
             elif kind == "wait_subscribers":
                 end = time.monotonic() + act.get("timeout", 20.0)
                 while pubs[act["topic"]].get_subscription_count() < 1 and time.monotonic() < end:
