@@ -161,7 +161,6 @@ def probe_result(workdir: Path, name: str = "probe") -> dict:
 # =========================================================================== the probe process
 def _probe_main(script_path: str) -> int:
     import rclpy
-    from rcl_interfaces.msg import Parameter as ParameterMsg
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray

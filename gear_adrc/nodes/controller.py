@@ -25,7 +25,6 @@ Faults:
 from __future__ import annotations
 
 import array
-import math
 import sys
 import time
 from typing import Any, Optional, Sequence

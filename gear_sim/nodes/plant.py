@@ -38,7 +38,6 @@ import threading
 import time
 from typing import Any, Optional, Sequence
 
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
