@@ -70,7 +70,8 @@ class ObserverRun:
 
 def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: ControllerConfig, *,
                    start_index: int = 0, name: str = "re-run",
-                   initial: Optional[tuple[float, float, float, float]] = None) -> ObserverRun:
+                   initial: Optional[tuple[float, float, float, float]] = None,
+                   skip: Optional[np.ndarray] = None) -> ObserverRun:
     """Run a fresh :class:`Controller` over a recorded measurement stream.
 
     Parameters
@@ -88,6 +89,8 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         controller's, when the recording starts after the controller did); the run then
         continues from those estimates with row ``start_index + 1``.  None: a fresh observer
         (z1 = y, z2 = z3 = 0) at ``start_index``.
+    skip : rows not to process, shape (n,) bool (e.g. measurements the recorded controller
+        never received), handled like missing measurements.
 
     Returns
     -------
@@ -117,7 +120,7 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
     diverged = None
     for k in range(first, n):
         yk = y[k]
-        if not math.isfinite(yk):
+        if not math.isfinite(yk) or (skip is not None and skip[k]):
             skipped += 1
             continue
         vk = prev_v if k == first else v_applied[k - 1]
@@ -268,7 +271,7 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
              recorded_v: np.ndarray, recorded_config: ControllerConfig, candidate: ControllerConfig,
              plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *,
              feed: str = "applied", candidate_name: str = "re-tuned", fresh_start: bool = True,
-             noise_free: bool = False) -> Evaluation:
+             noise_free: bool = False, unseen: Optional[np.ndarray] = None) -> Evaluation:
     """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``.
 
     Parameters
@@ -288,6 +291,8 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         at the first recorded sample.
     noise_free : True if the measurement had no noise (y = x1): a missing displacement
         is then reconstructed from the truth (see :func:`fill_measurements`).
+    unseen : rows whose measurement the recorded controller never received (shape (n,) bool);
+        the re-runs skip them too, so that they see the stream it saw.
 
     Missing rows: a control missing from ``v_applied`` is replaced by the one the recorded
     controller published for that sample, and if that is lost too (for the re-tuned run) by
@@ -322,11 +327,12 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     rec = ObserverRun("recorded controller", recorded_config, rz1, recorded_z[1], recorded_z[2], recorded_v,
                       start)
     same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains",
-                          initial=initial)
+                          initial=initial, skip=unseen)
     # a control lost from the recording altogether: what the recorded controller computed there,
     # as its re-run (which reproduces it) tells, is the best estimate of what was applied
     v_feed = np.where(np.isfinite(v_feed), v_feed, same.v_cmd)
-    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name, initial=initial)
+    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name, initial=initial,
+                          skip=unseen)
     runs = [rec, same, cand]
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     stats: dict[str, list[ErrorStats]] = {}
@@ -490,8 +496,10 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     noise = (session.scenario.get("plant") or {}).get("noise_std", 0.0)
     noise_free = noise in (0, 0.0, None)
     ev = evaluate(s.t, s.y, s.x1, s.x2, s.x3, s.v, (s.z1, s.z2, s.z3), s.v_cmd, rec_cfg, cand, plant, windows,
-                  feed=feed, fresh_start=fresh, noise_free=noise_free)
+                  feed=feed, fresh_start=fresh, noise_free=noise_free,
+                  unseen=s.unseen if len(s.unseen) == len(s.t) else None)
     ev.meta.update(fresh_start=fresh, noise_free=noise_free, session=str(session.path),
+                   controller_missed=int(np.count_nonzero(s.unseen)), controller_match=s.controller_match,
                    scenario=session.scenario.get("scenario"),
                    scenario_source=session.scenario_source, mode=session.scenario.get("mode"),
                    changes=dict(changes), h=s.h, samples=len(s), gaps=s.gaps)

@@ -341,6 +341,9 @@ class SessionSamples:
         the first non-zero v_cmd.
     control_on_source : where ``control_on_time`` came from.
     gaps : number of missing plant samples between the first and the last.
+    matched : messages matched to a sample, per topic.
+    controller_match : how the controller's messages were matched (see :func:`controller_rows`).
+    unseen : rows whose measurement the controller never processed.
     """
 
     h: float
@@ -359,6 +362,10 @@ class SessionSamples:
     control_on_source: str
     gaps: int
     matched: dict[str, int] = field(default_factory=dict)
+    #: how the controller's messages were matched to samples (see :func:`controller_rows`)
+    controller_match: str = "t column"
+    #: rows whose measurement the controller never processed (it missed them), shape (n,)
+    unseen: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     def __len__(self) -> int:
         return len(self.t)
@@ -387,7 +394,7 @@ class SessionSamples:
 
     def save_npz(self, path: str | os.PathLike) -> Path:
         path = Path(path)
-        np.savez_compressed(path, h=self.h, control_on_time=self.control_on_time,
+        np.savez_compressed(path, h=self.h, control_on_time=self.control_on_time, unseen=self.unseen,
                             **{c: getattr(self, c) for c in SAMPLE_COLUMNS})
         return path
 
@@ -413,6 +420,110 @@ def _scatter(n: int, index: np.ndarray, values: np.ndarray) -> np.ndarray:
     ok = (index >= 0) & (index < n)
     out[index[ok]] = values[ok]
     return out
+
+
+def _last_published_before(pub_ns: np.ndarray, ref_pub_ns: np.ndarray, ref_k: np.ndarray) -> np.ndarray:
+    """For each time in ``pub_ns``: the sample number of the last reference message published at or
+    before it (-1 if none).  ``ref_pub_ns`` / ``ref_k``: the plant's displacements."""
+    order = np.argsort(ref_pub_ns, kind="stable")
+    rp, rk = ref_pub_ns[order], ref_k[order]
+    idx = np.searchsorted(rp, pub_ns, side="right") - 1
+    out = np.full(len(pub_ns), -1, dtype=np.int64)
+    ok = idx >= 0
+    out[ok] = rk[idx[ok]]
+    return out
+
+
+def _nondecreasing_fit(d: np.ndarray) -> np.ndarray:
+    """Least-squares non-decreasing fit of a series (pool-adjacent-violators), shape as ``d``."""
+    sums: list[float] = []
+    counts: list[int] = []
+    for x in d.tolist():
+        sums.append(float(x))
+        counts.append(1)
+        while len(sums) > 1 and sums[-2] * counts[-1] > sums[-1] * counts[-2]:
+            s2, c2 = sums.pop(), counts.pop()
+            sums[-1] += s2
+            counts[-1] += c2
+    return np.repeat(np.array(sums) / np.array(counts), counts)
+
+
+@dataclass
+class ControllerRows:
+    """Sample numbers of the controller's messages (``k_obs`` per observer_state, ``k_ctl`` per control;
+    -1: unknown), how they were found, and the plant samples the controller never processed."""
+
+    k_obs: Optional[np.ndarray]
+    k_ctl: Optional[np.ndarray]
+    method: str
+    unseen: np.ndarray  # sample numbers
+
+
+def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndarray]) -> ControllerRows:
+    """Match the controller's messages to plant samples.
+
+    The observer_state t column is the controller's own clock (its sample count times h).
+    It equals the plant's sample time unless the controller missed measurements (a
+    reader that falls more than the loop topics' history behind loses samples): its clock
+    then lags.  How many it missed is the plant's last displacement sequence number minus
+    the controller's last observer_state sequence number (each counts one message per
+    sample / per processed measurement from 1).  Only then are the rows corrected: an
+    observer_state belongs to the last displacement published before it (source time
+    stamps), so the lag (stamp-based minus t-based sample number) is a non-decreasing
+    step function from 0 to the number missed; its least-squares non-decreasing fit,
+    rounded and bounded, is added to the t-based numbers.  (A controller that merely
+    fell behind for a while and caught up again missed nothing: its t column is exact.)
+    A control belongs to the observer_state with the same publisher sequence number
+    (both are published once per processed measurement).
+    """
+    obs, ctl = session.get("observer_state"), session.get("control")
+    disp = session.get("displacement")
+    k_obs = None
+    method = "t column"
+    unseen = np.zeros(0, dtype=np.int64)
+    stamps = disp is not None and k_disp is not None and np.any(disp.pub_ns) and np.all(k_disp >= 0)
+    if obs is not None:
+        try:
+            k_t = _sample_numbers(obs.column("t"), h)
+        except KeyError as exc:
+            raise ReportError(str(exc)) from None
+        k_obs = k_t
+        missed = 0
+        if stamps and np.any(obs.seq) and np.any(disp.seq):
+            # the displacement numbered like the controller's first update is the first it processed
+            first_k = int(k_t[np.argmin(obs.seq)]) - int(obs.seq.min()) + 1
+            plant_last = int(disp.seq.max()) - int(np.median(disp.seq - k_disp)) - first_k  # samples since
+            missed = max(0, plant_last + 1 - int(obs.seq.max()))
+        if missed and np.any(obs.pub_ns):
+            k_ts = _last_published_before(obs.pub_ns, disp.pub_ns, k_disp)
+            order = np.argsort(obs.seq, kind="stable")
+            d = np.where(k_ts >= 0, k_ts - k_t, 0)[order]
+            lag_sorted = np.clip(np.rint(_nondecreasing_fit(d)), 0, missed).astype(np.int64)
+            lag = np.empty_like(lag_sorted)
+            lag[order] = lag_sorted
+            if np.any(lag != 0):
+                k_obs = k_t + lag
+                method = (f"t column corrected by the time stamps (the controller missed {missed} "
+                          f"measurement(s); its clock lagged the plant's)")
+        # samples the controller skipped: between two of its consecutive updates (sequence +1)
+        order = np.argsort(obs.seq, kind="stable")
+        sq, kk = obs.seq[order], k_obs[order]
+        step = (np.diff(sq) == 1) & (np.diff(kk) > 1)
+        if np.any(step):
+            unseen = np.concatenate([np.arange(a + 1, b) for a, b in zip(kk[:-1][step], kk[1:][step])])
+    k_ctl = None
+    if ctl is not None:
+        if obs is not None and np.any(obs.seq) and np.any(ctl.seq):
+            by_seq = dict(zip(obs.seq.tolist(), k_obs.tolist()))
+            k_ctl = np.array([by_seq.get(q, -1) for q in ctl.seq.tolist()], dtype=np.int64)
+            miss = k_ctl < 0
+            if np.any(miss):  # observer_state of that step lost by the recorder: the median offset
+                off = int(np.median(obs.seq - k_obs))
+                k_ctl[miss] = ctl.seq[miss] - off
+        elif stamps and np.any(ctl.pub_ns):
+            k_ctl = _last_published_before(ctl.pub_ns, disp.pub_ns, k_disp)
+            method = "time stamps"
+    return ControllerRows(k_obs, k_ctl, method, unseen)
 
 
 def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
@@ -457,6 +568,7 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
 
     y = np.full(n, np.nan)
     disp = session.get("displacement")
+    k_disp = None
     if disp is not None:
         k_disp, _ = _match_by_sequence(ps.seq[first], k_unique, disp.seq)
         if np.all(k_disp < 0):  # no sequence numbers: assume one per sample from the first plant sample
@@ -466,32 +578,25 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
 
     z = [np.full(n, np.nan) for _ in range(3)]
     v_cmd = np.full(n, np.nan)
-    obs = session.get("observer_state")
+    rows_c = controller_rows(session, h, k_disp)
+    obs, ctl = session.get("observer_state"), session.get("control")
     if obs is not None:
         try:
-            k_obs = _sample_numbers(obs.column("t"), h)
             zc = [obs.column(c) for c in ("z1", "z2", "z3")]
             vc = obs.column("v")
         except KeyError as exc:
             raise ReportError(str(exc)) from None
-        z = [_scatter(n, k_obs - k0, c) for c in zc]
-        v_cmd = _scatter(n, k_obs - k0, vc)
+        z = [_scatter(n, rows_c.k_obs - k0, c) for c in zc]
+        v_cmd = _scatter(n, rows_c.k_obs - k0, vc)
         matched["observer_state"] = int(np.count_nonzero(np.isfinite(z[0])))
-        ctl = session.get("control")
-        if ctl is not None:
-            k_ctl, _ = _match_by_sequence(obs.seq, k_obs, ctl.seq)
-            if not np.all(k_ctl < 0):
-                v_from_ctl = _scatter(n, k_ctl - k0, ctl.values[:, 0])
-                have = np.isfinite(v_from_ctl)
-                v_cmd[have] = v_from_ctl[have]
-            matched["control"] = len(ctl)
-    else:
-        ctl = session.get("control")
-        if ctl is not None:
-            k_ctl, _ = _match_by_sequence(ps.seq[first], k_unique, ctl.seq)
-            if not np.all(k_ctl < 0):
-                v_cmd = _scatter(n, k_ctl - k0, ctl.values[:, 0])
-            matched["control"] = len(ctl)
+    if ctl is not None and rows_c.k_ctl is not None:
+        v_from_ctl = _scatter(n, rows_c.k_ctl - k0, ctl.values[:, 0])
+        have = np.isfinite(v_from_ctl)
+        v_cmd[have] = v_from_ctl[have]
+        matched["control"] = int(np.count_nonzero(have))
+    unseen = np.zeros(n, bool)
+    u_idx = rows_c.unseen - k0
+    unseen[u_idx[(u_idx >= 0) & (u_idx < n)]] = True
 
     if control_on_time is not None:
         on, src = float(control_on_time), "given"
@@ -508,7 +613,8 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
             nz = np.flatnonzero(np.isfinite(v_cmd) & (v_cmd != 0.0))
             on, src = (float(t[nz[0]]), "first non-zero control") if len(nz) else (INF, "no control seen")
     return SessionSamples(h=float(h), k=k, t=t, y=y, v_cmd=v_cmd, z1=z[0], z2=z[1], z3=z[2],
-                          control_on_time=on, control_on_source=src, gaps=gaps, matched=matched, **rows)
+                          control_on_time=on, control_on_source=src, gaps=gaps, matched=matched,
+                          controller_match=rows_c.method, unseen=unseen, **rows)
 
 
 # =========================================================================== metrics
@@ -735,11 +841,9 @@ def loop_latency(session: RecordedSession, samples: SessionSamples) -> LatencySt
     h = samples.h
     k_ps = _sample_numbers(ps.column("t"), h)
     k_disp, _ = _match_by_sequence(ps.seq, k_ps, disp.seq)
-    obs = session.get("observer_state")
-    if obs is not None:
-        k_ctl, _ = _match_by_sequence(obs.seq, _sample_numbers(obs.column("t"), h), ctl.seq)
-    else:
-        k_ctl, _ = _match_by_sequence(ps.seq, k_ps, ctl.seq)
+    k_ctl = controller_rows(session, h, k_disp if not np.all(k_disp < 0) else None).k_ctl
+    if k_ctl is None:
+        return empty
     if np.all(k_disp < 0) or np.all(k_ctl < 0):
         return empty
     # first displacement of each sample number
@@ -992,9 +1096,11 @@ class Report:
         p = m.plant_params
         c = m.config
         on = "never" if math.isinf(s.control_on_time) else f"{s.control_on_time:g}"
+        missed = int(np.count_nonzero(s.unseen))
         lines = [f"session {self.session.path}: {len(s)} samples (h = {s.h:g}, t = {s.t[0]:g} .. {s.t[-1]:g}), "
                  f"{s.gaps} missing; omega = {p.omega:g} (band {band_of(p.omega)}); control on at t = {on} "
-                 f"({s.control_on_source})",
+                 f"({s.control_on_source})"
+                 + (f"; the controller missed {missed} measurement(s)" if missed else ""),
                  f"controller: observer {c.observer}, beta = {c.gains[0]:g}/{c.gains[1]:g}/{c.gains[2]:g}; "
                  + ", ".join(f"{n} window t >= {w.window_start:g}" for n, w in m.windows.items()),
                  format_session_table(m)]
@@ -1055,7 +1161,11 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     on = "never" if math.isinf(s.control_on_time) else f"t = {s.control_on_time:g}"
     lines.append(f"- {len(s)} plant samples, t = {s.t[0]:g} .. {s.t[-1]:g}, {s.gaps} missing; control on at {on} "
                  f"({s.control_on_source})")
-    lines.append("- messages matched per sample: " + ", ".join(f"{k} {v}" for k, v in s.matched.items()))
+    lines.append("- messages matched per sample: " + ", ".join(f"{k} {v}" for k, v in s.matched.items())
+                 + f"; controller messages matched by the {s.controller_match}")
+    if np.any(s.unseen):
+        lines.append(f"- the controller never received {int(np.count_nonzero(s.unseen))} measurement(s) "
+                     f"(it fell behind the loop topic's history)")
     lines += ["", "## Metrics", "",
               "| | " + " | ".join(n for n in m.windows) + " |",
               "|---|" + "---|" * len(m.windows)]
@@ -1169,6 +1279,8 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
     doc["scenario"] = session.scenario
     doc["scenario_source"] = session.scenario_source
     doc["samples"] = {"n": len(samples), "h": samples.h, "gaps": samples.gaps, "matched": samples.matched,
+                      "controller_match": samples.controller_match,
+                      "controller_missed": int(np.count_nonzero(samples.unseen)),
                       "control_on_time": samples.control_on_time, "control_on_source": samples.control_on_source}
     doc["latency"] = {"definition": "source time of v_k minus source time of y_k (s); receive: the same with "
                                     "the recorder's receive times",

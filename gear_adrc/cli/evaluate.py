@@ -92,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
     d = ev.reproduction_max_abs
     print(f"re-run with the recorded gains against the recorded estimates: max |dz1|, |dz2|, |dz3| = "
           f"{d[0]:.3g}, {d[1]:.3g}, {d[2]:.3g}")
+    if ev.meta.get("controller_missed"):
+        print(f"note: the recorded controller never received {ev.meta['controller_missed']} measurements "
+              f"(it fell behind the loop topic's history); the re-runs skip them as it did")
     n_rec = int(ev.reconstructed.sum())
     n_x1 = ev.meta.get("measurements_taken_from_x1", 0)
     if n_x1:
