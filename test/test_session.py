@@ -20,7 +20,6 @@ import yaml
 from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_adrc.evaluate import evaluate_recording
-from gear_adrc.metrics import compute_metrics
 from gear_sim.params import GearParams
 from gear_sim.recording.reader import read_summary
 
