@@ -1090,6 +1090,21 @@ class Report:
     latency: LatencyStats
     files: dict[str, Path]
 
+    @property
+    def expected_samples(self) -> Optional[int]:
+        """The plant samples the session ran (its ``max_samples``), None if the scenario does not say."""
+        v = (self.session.scenario.get("plant") or {}).get("max_samples")
+        return int(v) if isinstance(v, (int, float)) and v > 0 else None
+
+    def count_text(self) -> str:
+        """'N of M plant samples recorded (K missing)', or 'N samples, K missing' without a known M."""
+        s = self.samples
+        recorded = len(s) - s.gaps
+        exp = self.expected_samples
+        if exp is not None:
+            return f"{recorded} of {exp} plant samples recorded ({max(exp - recorded, 0)} missing)"
+        return f"{len(s)} samples, {s.gaps} missing"
+
     def summary_lines(self) -> list[str]:
         """The lines printed by ``gear-sim report``: settings, the metrics table, key figures."""
         s, m, lat = self.samples, self.metrics, self.latency
@@ -1097,8 +1112,8 @@ class Report:
         c = m.config
         on = "never" if math.isinf(s.control_on_time) else f"{s.control_on_time:g}"
         missed = int(np.count_nonzero(s.unseen))
-        lines = [f"session {self.session.path}: {len(s)} samples (h = {s.h:g}, t = {s.t[0]:g} .. {s.t[-1]:g}), "
-                 f"{s.gaps} missing; omega = {p.omega:g} (band {band_of(p.omega)}); control on at t = {on} "
+        lines = [f"session {self.session.path}: {self.count_text()} (h = {s.h:g}, t = {s.t[0]:g} .. {s.t[-1]:g}); "
+                 f"omega = {p.omega:g} (band {band_of(p.omega)}); control on at t = {on} "
                  f"({s.control_on_source})"
                  + (f"; the controller missed {missed} measurement(s)" if missed else ""),
                  f"controller: observer {c.observer}, beta = {c.gains[0]:g}/{c.gains[1]:g}/{c.gains[2]:g}; "
@@ -1159,7 +1174,7 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     lines.append(f"- controller: observer `{c.observer}`, h = {c.h:g}, beta = {c.gains[0]:g} / {c.gains[1]:g} / "
                  f"{c.gains[2]:g}")
     on = "never" if math.isinf(s.control_on_time) else f"t = {s.control_on_time:g}"
-    lines.append(f"- {len(s)} plant samples, t = {s.t[0]:g} .. {s.t[-1]:g}, {s.gaps} missing; control on at {on} "
+    lines.append(f"- {report.count_text()}, t = {s.t[0]:g} .. {s.t[-1]:g}; control on at {on} "
                  f"({s.control_on_source})")
     lines.append("- messages matched per sample: " + ", ".join(f"{k} {v}" for k, v in s.matched.items())
                  + f"; controller messages matched by the {s.controller_match}")

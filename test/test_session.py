@@ -58,7 +58,7 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     # not received when the plant exits); the session reports that as missing samples
     n_recorded = summ.topics["/gear/plant_state"].message_count
     assert n_recorded > 3000
-    assert ("0 missing" in r.stdout) == (n_recorded == 6001)
+    assert f"{n_recorded} of 6001 plant samples recorded ({6001 - n_recorded} missing)" in r.stdout
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
     assert scn["mode"] == "lockstep" and scn["control_on_time"] == 30.0 and scn["plant"]["omega"] == 1.6
 
