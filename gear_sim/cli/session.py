@@ -50,6 +50,8 @@ RECORDER_MODULE = "gear_sim.nodes.record"
 STOP_ORDER = ("plant", "controller", "recorder")
 
 MCAP_NAME = "session.mcap"
+#: lockstep: samples per wall second at most, so that the recorder records every message
+LOCKSTEP_MAX_RATE_HZ = 2000.0
 #: lockstep: niceness added to the plant and the controller, so that the recorder keeps up with them
 LOCKSTEP_NICE = 5
 #: default length of a real-time session, wall seconds
@@ -391,6 +393,9 @@ class SessionPlan:
     def plant_params(self) -> dict[str, Any]:
         p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
                              "wait_for_controller": True}
+        if self.lockstep:
+            # the recorder must keep up with every sample: cap the lockstep pace
+            p["lockstep_max_rate_hz"] = LOCKSTEP_MAX_RATE_HZ
         if self.rate_hz is not None:
             p["rate_hz"] = float(self.rate_hz)
         p.update(self.plant_overrides)

@@ -90,6 +90,9 @@ PLANT_PARAMETERS: tuple[NodeParam, ...] = (
                   "(fail-safe)"),
     P("lockstep_timeout", float, 2.0, 0.0, 3600.0, min_inclusive=False,
       description="lockstep: wall seconds to wait for the control of one sample before fail-safe"),
+    P("lockstep_max_rate_hz", float, 0.0, 0.0, 1.0e6,
+      description="lockstep: at most this many samples per wall second, so that slow subscribers such as "
+                  "a recorder keep up (0: as fast as the machine allows)"),
     P("wait_for_controller", bool, False, read_only=True,
       description="real time: do not start before a controller is connected (lockstep always waits)"),
     P("startup_timeout", float, 0.0, 0.0, 86400.0,

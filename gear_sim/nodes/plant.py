@@ -423,12 +423,20 @@ class PlantNode(Node):
             self._finish_sample(v)
             if max_samples and st.samples >= max_samples:
                 self._publish_state()
+                self._wait_acked()
                 stop.set(f"finished max_samples = {max_samples}")
                 return
             self._apply_pending()
             self._emit_measurement()
             self._publish_state()
             st.work.add((time.perf_counter_ns() - t_work) * 1e-3)
+            if self.lockstep and self.p["lockstep_max_rate_hz"] > 0:
+                # pace: sample k+1 not before t_start + (k+1)/max_rate
+                target = self._t_start_ns + int(self.plant.k * 1e9 / self.p["lockstep_max_rate_hz"])
+                now = perf_ns()
+                while target > now and not stop.is_set():
+                    spin_once(timeout_sec=min((target - now) * 1e-9, 0.05))
+                    now = perf_ns()
             if not self.lockstep:
                 new_period = int(round(1e9 / self.p["rate_hz"]))
                 if new_period != period:
@@ -440,6 +448,16 @@ class PlantNode(Node):
                 if time.perf_counter_ns() - deadline > max(_MAX_CATCH_UP_S * 1e9, 3 * period):
                     st.overruns += 1
                     deadline = time.perf_counter_ns() + period
+
+    def _wait_acked(self, timeout_s: float = 1.0) -> None:
+        """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""
+        from rclpy.duration import Duration
+
+        for pub in (self._pub_y, self._pub_state, self._pub_clock):
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
+            except Exception:  # not every middleware supports it; the exit still goes on
+                pass
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
