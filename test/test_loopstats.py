@@ -157,3 +157,12 @@ def test_plant_parameter_defaults_are_valid_and_run_time_rules():
     assert "read-only" in check_change(SPECS, "h", 0.02)
     assert "'omega' must be > 0" in check_change(SPECS, "omega", -1.0)
     assert check_change(SPECS, "use_sim_time", True) is None   # not ours: rclpy's
+
+
+def test_split_ros_args():
+    from gear_sim.nodes.runtime import split_ros_args
+
+    assert split_ros_args(["-o", "a.mcap"]) == (["-o", "a.mcap"], [])
+    assert split_ros_args(["x", "--ros-args", "-r", "__ns:=/r", "--", "--quiet"]) == \
+        (["x", "--quiet"], ["--ros-args", "-r", "__ns:=/r"])
+    assert split_ros_args(["--ros-args", "-p", "a:=1"]) == ([], ["--ros-args", "-p", "a:=1"])

@@ -29,6 +29,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Optional, Sequence
 
+from gear_sim.nodes.runtime import split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
@@ -262,15 +263,8 @@ def _make_executor(context):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-record`` / ``ros2 run gear_sim record``; returns the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
     # ROS arguments (--ros-args ... [--]) go to rclpy, the rest to argparse
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        rest = argv[i:]
-        end = rest.index("--") if "--" in rest else len(rest)
-        ros_args = rest[:end]
-        argv = argv[:i] + rest[end + 1:]
+    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     topics = args.topics or list(DEFAULT_TOPICS)
     output = Path(args.output or default_output_name())

@@ -25,6 +25,21 @@ from typing import Any, Callable, Optional, Sequence
 from gear_sim.nodes.params import StartupError
 
 
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split a command line into (own arguments, ROS arguments).
+
+    The ROS arguments are ``--ros-args ...`` up to an optional ``--``; what
+    follows that ``--`` belongs to the command again.
+    """
+    argv = list(argv)
+    if "--ros-args" not in argv:
+        return argv, []
+    i = argv.index("--ros-args")
+    rest = argv[i:]
+    end = rest.index("--") if "--" in rest else len(rest)
+    return argv[:i] + rest[end + 1:], rest[:end]
+
+
 def make_executor(kind: str, context: Any) -> Any:
     """An executor of the given kind ('events' or 'single'); 'events' falls back to 'single' if missing."""
     if kind == "events":
