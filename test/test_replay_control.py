@@ -41,7 +41,9 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
     assert recorded[0] == 0.0 and any(v != 0.0 for v in recorded)   # control switched on part-way
 
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
-    ctl_cmd = scn["commands"]["controller"]           # the very command line the session used
+    # the very command line the session used; a replay at rate 0.2 stretches every pause of the
+    # recording five-fold, so the plant-silence watchdog must not mistake one for a lost plant
+    ctl_cmd = scn["commands"]["controller"] + ["-p", "measurement_timeout:=60.0"]
     logs = tmp_path / "logs"
     logs.mkdir()
     ctl = rec = None
