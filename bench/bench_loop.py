@@ -156,15 +156,17 @@ def _pingpong(role: str, rate: float, n: int, out: str) -> int:
     import rclpy
     from std_msgs.msg import Float64
 
-    from gear_sim.nodes import qos as Q
-    from gear_sim.nodes.loopstats import LatencyHistogram
-    from gear_sim.nodes.runtime import make_executor
+    from gear_sim import contract as C
+    from gear_sim.ros.messages import qos_profile
+    from gear_sim.ros.loopstats import LatencyHistogram
+    from gear_sim.ros.runtime import make_executor
 
     rclpy.init()
     node = rclpy.create_node(f"bench_{role}")
+    loop_qos = qos_profile(C.LOOP_QOS)
     if role == "echo":
-        pub = node.create_publisher(Float64, "bench/b", Q.LOOP_QOS)
-        node.create_subscription(Float64, "bench/a", lambda m: pub.publish(m), Q.LOOP_QOS)
+        pub = node.create_publisher(Float64, "bench/b", loop_qos)
+        node.create_subscription(Float64, "bench/a", lambda m: pub.publish(m), loop_qos)
         ex = make_executor("events", rclpy.get_default_context())
         ex.add_node(node)
         stop = []
@@ -174,9 +176,9 @@ def _pingpong(role: str, rate: float, n: int, out: str) -> int:
         while not stop:
             ex.spin_once(timeout_sec=0.05)
         return 0
-    pub = node.create_publisher(Float64, "bench/a", Q.LOOP_QOS)
+    pub = node.create_publisher(Float64, "bench/a", loop_qos)
     got = []
-    sub = node.create_subscription(Float64, "bench/b", lambda m: got.append(time.perf_counter_ns()), Q.LOOP_QOS)
+    sub = node.create_subscription(Float64, "bench/b", lambda m: got.append(time.perf_counter_ns()), loop_qos)
     ex = make_executor("events", rclpy.get_default_context())
     ex.add_node(node)
     while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:

@@ -34,14 +34,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from gear_sim import contract as C
+
 TARGET_MSGS_PER_S = 50_000
-LOOP_TYPES = {
-    "/gear/displacement": "std_msgs/msg/Float64",
-    "/gear/control": "std_msgs/msg/Float64",
-    "/gear/plant_state": "std_msgs/msg/Float64MultiArray",
-    "/gear/observer_state": "std_msgs/msg/Float64MultiArray",
-    "/clock": "rosgraph_msgs/msg/Clock",
-}
+LOOP_TYPES = {t.resolve(): t.type for t in C.TOPICS if "diagnostics" not in t.role}
 
 
 def message_mix(n_samples: int) -> list[list[bytes]]:

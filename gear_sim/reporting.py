@@ -55,18 +55,11 @@ from gear_adrc.closed_loop import ClosedLoopResult, _json_safe, band_of
 from gear_adrc.config import PARAMETERS as CONTROLLER_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.metrics import RunMetrics, compute_metrics, format_table
+from gear_sim import contract as C
 from gear_sim.params import GearParams, ParameterError
 
 #: role -> default topic name (SPEC §4); relative names resolve against ``namespace``
-LOOP_TOPICS: dict[str, str] = {
-    "displacement": "gear/displacement",
-    "control": "gear/control",
-    "plant_state": "gear/plant_state",
-    "observer_state": "gear/observer_state",
-    "clock": "/clock",
-    "plant_diagnostics": "gear/plant/diagnostics",
-    "controller_diagnostics": "gear/controller/diagnostics",
-}
+LOOP_TOPICS: dict[str, str] = {t.role: t.name for t in C.TOPICS}
 
 #: name of the scenario file the session command writes beside the MCAP file
 SCENARIO_FILE = "scenario.yaml"

@@ -7,8 +7,10 @@ import random
 import numpy as np
 import pytest
 
-from gear_sim.nodes.loopstats import AnswerMatcher, ControllerLoopStats, LatencyHistogram, PlantLoopStats
-from gear_sim.nodes.params import PLANT_PARAMETERS, check_change, coerce, range_text
+from gear_sim.ros.loopstats import AnswerMatcher, ControllerLoopStats, LatencyHistogram, PlantLoopStats
+from gear_sim.nodes.params import PLANT_PARAMETERS
+from gear_sim.ros.parameters import check_change
+from gear_sim.spec import coerce, range_text
 
 
 def test_histogram_percentiles_match_numpy_within_bin_width():
@@ -160,7 +162,7 @@ def test_plant_parameter_defaults_are_valid_and_run_time_rules():
 
 
 def test_split_ros_args():
-    from gear_sim.nodes.runtime import split_ros_args
+    from gear_sim.ros.runtime import split_ros_args
 
     assert split_ros_args(["-o", "a.mcap"]) == (["-o", "a.mcap"], [])
     assert split_ros_args(["x", "--ros-args", "-r", "__ns:=/r", "--", "--quiet"]) == \

@@ -21,12 +21,15 @@ import signal
 import sys
 import time
 
+from gear_sim import contract as C
+
 #: sample time of the test loop (dimensionless sim time per sample)
 H = 0.01
-LOOP_TOPICS = ("/gear/displacement", "/gear/control", "/gear/plant_state", "/gear/observer_state", "/clock")
-DIAG_TOPICS = ("/gear/plant/diagnostics", "/gear/controller/diagnostics")
-PLANT_LABEL = "t,x1,x2,x3,v"
-OBSERVER_LABEL = "t,z1,z2,z3,v"
+LOOP_TOPICS = tuple(C.BY_ROLE[r].resolve() for r in ("displacement", "control", "plant_state", "observer_state",
+                                                      "clock"))
+DIAG_TOPICS = (C.PLANT_DIAGNOSTICS.resolve(), C.CONTROLLER_DIAGNOSTICS.resolve())
+PLANT_LABEL = C.PLANT_STATE.label
+OBSERVER_LABEL = C.OBSERVER_STATE.label
 DIAG_LABEL = "samples,period_mean,period_max,late"
 
 

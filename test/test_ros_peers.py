@@ -166,7 +166,8 @@ def _probe_main(script_path: str) -> int:
     from std_msgs.msg import Float64, Float64MultiArray
 
     sys.path.insert(0, str(REPO))
-    from gear_sim.nodes import qos as Q
+    from gear_sim import contract as C
+    from gear_sim.ros.messages import qos_profile
 
     script = json.loads(Path(script_path).read_text())
     result_path = Path(script_path).with_suffix(".result.json")
@@ -188,11 +189,11 @@ def _probe_main(script_path: str) -> int:
                 records[topic].append({"label": msg.layout.dim[0].label if msg.layout.dim else "",
                                        "data": list(msg.data)})
 
-        qos = Q.STATE_QOS if kind == "array" else Q.LOOP_QOS
+        qos = qos_profile(C.PLANT_STATE if kind == "array" else C.DISPLACEMENT)
         subs.append(node.create_subscription(mtype, topic, cb, qos))
     pubs = {}
     for topic in script.get("publish_topics", []):
-        pubs[topic] = node.create_publisher(Float64, topic, Q.LOOP_QOS)
+        pubs[topic] = node.create_publisher(Float64, topic, qos_profile(C.CONTROL))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
 

@@ -38,11 +38,12 @@ from std_msgs.msg import Float64, Float64MultiArray
 from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
-from gear_sim.nodes import qos as Q
-from gear_sim.nodes.loopstats import ControllerLoopStats
-from gear_sim.nodes.params import NodeParam, StartupError, check_change, declare_parameters
-from gear_sim.nodes.plant import labelled_array
-from gear_sim.nodes.runtime import StopFlag, run_node
+from gear_sim import contract as C
+from gear_sim.ros.loopstats import ControllerLoopStats
+from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
+from gear_sim.spec import NodeParam
+from gear_sim.ros.messages import labelled_array, qos_profile
+from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
 
@@ -97,18 +98,21 @@ class ControllerNode(Node):
         self._clock_t: Optional[float] = None
         self._warned_rejected = 0
 
-        self._pub_v = self.create_publisher(Float64, Q.TOPIC_CONTROL, Q.LOOP_QOS)
-        self._pub_obs = self.create_publisher(Float64MultiArray, Q.TOPIC_OBSERVER_STATE, Q.STATE_QOS)
-        self._pub_diag = self.create_publisher(Float64MultiArray, Q.TOPIC_CONTROLLER_DIAGNOSTICS,
-                                               Q.DIAGNOSTICS_QOS)
-        self._sub_y = self.create_subscription(Float64, Q.TOPIC_DISPLACEMENT, self._on_measurement, Q.LOOP_QOS)
+        self._pub_v = self.create_publisher(Float64, C.CONTROL.name, qos_profile(C.CONTROL))
+        self._pub_obs = self.create_publisher(Float64MultiArray, C.OBSERVER_STATE.name,
+                                              qos_profile(C.OBSERVER_STATE))
+        self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
+                                               qos_profile(C.CONTROLLER_DIAGNOSTICS))
+        self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
+                                               qos_profile(C.DISPLACEMENT))
         if self.p["sync_time_to_clock"]:
-            self._sub_clock = self.create_subscription(ClockMsg, Q.TOPIC_CLOCK, self._on_clock, Q.CLOCK_SUB_QOS)
+            self._sub_clock = self.create_subscription(ClockMsg, C.CLOCK_TOPIC.name, self._on_clock,
+                                                       qos_profile(C.CLOCK_SUBSCRIPTION_QOS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self._check_watchdog, clock=steady)
         self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics, clock=steady)
         self._msg_v = Float64()
-        self._msg_obs = labelled_array(Q.OBSERVER_STATE_LABEL, 5)
+        self._msg_obs = labelled_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
         self._msg_diag = labelled_array(",".join(ControllerLoopStats.LABELS), len(ControllerLoopStats.LABELS))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -116,8 +120,8 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"controller ready: observer {c.observer}, h = {c.h:g}, gains {c.gains}, control "
             + (f"on from t = {c.enable_time:g}" if c.enabled else "off")
-            + f"; subscribed to {self.resolve_topic_name(Q.TOPIC_DISPLACEMENT)}, publishing "
-            f"{self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+            + f"; subscribed to {self.resolve_topic_name(C.DISPLACEMENT.name)}, publishing "
+            f"{self.resolve_topic_name(C.CONTROL.name)}")
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list) -> SetParametersResult:

@@ -771,7 +771,8 @@ def check_overrides(plant_sets: Sequence[tuple[str, str]], ctl_sets: Sequence[tu
     the controller, as a whole configuration; returns (plant, controller) overrides typed for ROS."""
     from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
     from gear_adrc.config import ConfigError, ControllerConfig
-    from gear_sim.nodes.params import PLANT_PARAMETERS, coerce
+    from gear_sim.nodes.params import PLANT_PARAMETERS
+    from gear_sim.spec import coerce
 
     try:
         from gear_adrc.nodes.controller import NODE_PARAMETERS

@@ -25,7 +25,7 @@ warning, back to closed loop when control returns.  Non-finite controls are
 rejected and counted (the last valid value is held); |v| beyond
 ``actuator_limit`` is clamped and counted.
 
-Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS`; docs/ros.md.
+Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS`; docs/ros.md.  Topics: :mod:`gear_sim.contract`.
 """
 from __future__ import annotations
 
@@ -38,42 +38,24 @@ import threading
 import time
 from typing import Any, Optional, Sequence
 
-from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 
-from gear_sim.nodes import qos as Q
-from gear_sim.nodes.loopstats import AnswerMatcher, PlantLoopStats
-from gear_sim.nodes.params import (GEAR_FIELDS, PLANT_PARAMETERS, StartupError, check_change,
-                                   declare_parameters)
-from gear_sim.nodes.runtime import StopFlag, run_node
+from gear_sim import contract as C
+from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
+from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
+from gear_sim.ros.messages import labelled_array, qos_profile, time_msg
+from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
+from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 
 PROG = "plant"
 _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
-
-
-def labelled_array(label: str, n: int) -> Float64MultiArray:
-    """An empty Float64MultiArray with one labelled dimension (comma-separated field names)."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n)]
-    msg.layout.data_offset = 0
-    return msg
-
-
-def time_msg(t: float) -> Time:
-    """builtin_interfaces/Time for a (non-negative) simulation time in seconds."""
-    sec = math.floor(t)
-    nsec = int(round((t - sec) * 1e9))
-    if nsec >= 1_000_000_000:
-        sec += 1
-        nsec -= 1_000_000_000
-    return Time(sec=int(sec), nanosec=nsec)
 
 
 def _set_timer_slack_ns(ns: int) -> None:
@@ -123,15 +105,16 @@ class PlantNode(Node):
         self._executor: Any = None
         self._finished = False
 
-        self._pub_y = self.create_publisher(Float64, Q.TOPIC_DISPLACEMENT, Q.LOOP_QOS)
-        self._pub_state = self.create_publisher(Float64MultiArray, Q.TOPIC_PLANT_STATE, Q.STATE_QOS)
-        self._pub_clock = self.create_publisher(ClockMsg, Q.TOPIC_CLOCK, Q.CLOCK_QOS)
-        self._pub_diag = self.create_publisher(Float64MultiArray, Q.TOPIC_PLANT_DIAGNOSTICS, Q.DIAGNOSTICS_QOS)
-        self._sub_v = self.create_subscription(Float64, Q.TOPIC_CONTROL, self._on_control, Q.LOOP_QOS)
+        self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, qos_profile(C.DISPLACEMENT))
+        self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, qos_profile(C.PLANT_STATE))
+        self._pub_clock = self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, qos_profile(C.CLOCK_TOPIC))
+        self._pub_diag = self.create_publisher(Float64MultiArray, C.PLANT_DIAGNOSTICS.name,
+                                               qos_profile(C.PLANT_DIAGNOSTICS))
+        self._sub_v = self.create_subscription(Float64, C.CONTROL.name, self._on_control, qos_profile(C.CONTROL))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=self._steady)
         self._msg_y = Float64()
-        self._msg_state = labelled_array(Q.PLANT_STATE_LABEL, 5)
+        self._msg_state = labelled_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
         self._msg_diag = labelled_array(",".join(PlantLoopStats.LABELS), len(PlantLoopStats.LABELS))
         self._msg_clock = ClockMsg()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -139,8 +122,8 @@ class PlantNode(Node):
         self.get_logger().info(
             f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
-            f"publishing {self.resolve_topic_name(Q.TOPIC_DISPLACEMENT)}, subscribed to "
-            f"{self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+            f"publishing {self.resolve_topic_name(C.DISPLACEMENT.name)}, subscribed to "
+            f"{self.resolve_topic_name(C.CONTROL.name)}")
 
     def _warm_up(self) -> None:
         """Load/compile the numba kernels now, not in the middle of the first sample."""
@@ -238,7 +221,7 @@ class PlantNode(Node):
         t0 = time.monotonic()
         next_note = t0 + 5.0
         limit = self.p["startup_timeout"]
-        self.get_logger().info(f"waiting for a controller on {self.resolve_topic_name(Q.TOPIC_CONTROL)}")
+        self.get_logger().info(f"waiting for a controller on {self.resolve_topic_name(C.CONTROL.name)}")
         while not self._stop.is_set():
             if self._connected():
                 self._spin_for(_SETTLE_S)

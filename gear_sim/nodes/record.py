@@ -29,7 +29,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Optional, Sequence
 
-from gear_sim.nodes.runtime import split_ros_args
+from gear_sim import contract as C
+from gear_sim.ros.runtime import split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
@@ -38,15 +39,7 @@ from gear_sim.recording.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVA
                                        McapSessionWriter, RecordingError)
 
 #: the topic contract (SPEC §4): every loop topic, the clock and both diagnostics
-DEFAULT_TOPICS: tuple[str, ...] = (
-    "gear/displacement",
-    "gear/control",
-    "gear/plant_state",
-    "gear/observer_state",
-    "/clock",
-    "gear/plant/diagnostics",
-    "gear/controller/diagnostics",
-)
+DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in C.TOPICS)
 
 #: a flush at least this often, s (half of the 0.5 s a SIGKILL may lose)
 MAX_FLUSH_INTERVAL_S = 0.25

@@ -20,12 +20,13 @@ import sys
 import time
 from typing import Optional, Sequence
 
-from gear_sim.nodes.runtime import split_ros_args
+from gear_sim import contract as C
+from gear_sim.ros.runtime import split_ros_args
 from gear_sim.recording.playback import PassResult, play_pass
 from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
 from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
 
-CLOCK_TOPIC = "/clock"
+CLOCK_TOPIC = C.CLOCK_TOPIC.name
 
 
 class ReplayUsageError(ValueError):

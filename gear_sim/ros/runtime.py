@@ -22,7 +22,7 @@ import sys
 import threading
 from typing import Any, Callable, Optional, Sequence
 
-from gear_sim.nodes.params import StartupError
+from gear_sim.ros.parameters import StartupError
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:

@@ -1,0 +1,133 @@
+"""The loop's topic contract (SPEC §4), written once; no ROS imports.
+
+Every topic the plant and the controller exchange, the clock and both
+diagnostics: its role, its default name (relative names move with a node
+namespace or a remapping; ``/clock`` is absolute), its message type, the
+labels of its Float64MultiArray rows, the QoS its publisher offers and who
+publishes it.  The nodes, the recorder, replay, reports, the session and the
+tests all read their names, types and profiles from here, so "where do I add
+a topic" has one answer: :data:`TOPICS`.
+
+QoS (docs/ros.md, "QoS"):
+
+* loop topics (displacement, control): RELIABLE, VOLATILE, KEEP_LAST 10.
+  RELIABLE: in lockstep the plant waits for the answer to each sample, a lost
+  message would stall it until the timeout.  VOLATILE: a value from before a
+  subscriber joined is stale and must not reach a late joiner.  KEEP_LAST 10:
+  a reader that stalls briefly (10 ms at 1 kHz) still gets every sample; one
+  that cannot keep up at all is at most 10 samples behind (a deeper queue,
+  tried with 100, left an overloaded controller answering 26 ms old
+  measurements).  KEEP_LAST never blocks the writer.
+* state topics (plant_state, observer_state): RELIABLE, VOLATILE, KEEP_LAST
+  100, so that a recorder or a plotter that falls behind for up to 100 samples
+  loses nothing, and one that falls further behind never slows the loop.
+* ``/clock``: RELIABLE, VOLATILE, KEEP_LAST 1 (only the newest time matters;
+  reliable writers also match the BEST_EFFORT subscription rclpy's time source
+  uses for ``use_sim_time``).  The controller subscribes with
+  :data:`CLOCK_SUBSCRIPTION_QOS` (BEST_EFFORT: matches any publisher).
+* diagnostics: RELIABLE, VOLATILE, KEEP_LAST 10, about 1 Hz.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from gear_sim.recording.qos import QosRecord
+
+FLOAT64 = "std_msgs/msg/Float64"
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+CLOCK = "rosgraph_msgs/msg/Clock"
+
+
+def _reliable(depth: int) -> QosRecord:
+    return QosRecord(history="keep_last", depth=depth, reliability="reliable", durability="volatile")
+
+
+#: gear/displacement and gear/control
+LOOP_QOS = _reliable(10)
+#: gear/plant_state and gear/observer_state
+STATE_QOS = _reliable(100)
+#: /clock
+CLOCK_QOS = _reliable(1)
+#: the two diagnostics topics
+DIAGNOSTICS_QOS = _reliable(10)
+#: a subscription of /clock that matches any publisher
+CLOCK_SUBSCRIPTION_QOS = QosRecord(history="keep_last", depth=1, reliability="best_effort",
+                                   durability="volatile")
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the contract.
+
+    Attributes
+    ----------
+    role : short name used in code and reports (``"displacement"``, ...).
+    name : default name; relative names resolve against the node's namespace.
+    type : ROS message type, ``pkg/msg/Type``.
+    qos : the profile the publisher offers.
+    publisher : ``"plant"`` or ``"controller"``.
+    labels : column labels of a Float64MultiArray row (its ``layout.dim[0].label``), else None.
+    description : one line.
+    """
+
+    role: str
+    name: str
+    type: str
+    qos: QosRecord
+    publisher: str
+    labels: Optional[tuple[str, ...]] = None
+    description: str = ""
+
+    @property
+    def label(self) -> str:
+        """The labels joined by commas, as the array's ``layout.dim[0].label`` carries them."""
+        return ",".join(self.labels or ())
+
+    def resolve(self, namespace: str = "") -> str:
+        """The absolute name in ``namespace`` (``""`` or ``"/"``: the root)."""
+        return resolve_name(self.name, namespace)
+
+
+def resolve_name(name: str, namespace: str = "") -> str:
+    """An absolute topic name: ``name`` itself if absolute, else ``namespace/name``."""
+    if name.startswith("/"):
+        return name
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return f"{ns}/{name}"
+
+
+DISPLACEMENT = Topic("displacement", "gear/displacement", FLOAT64, LOOP_QOS, "plant",
+                     description="measured relative displacement y_k = u(t_k) + noise")
+CONTROL = Topic("control", "gear/control", FLOAT64, LOOP_QOS, "controller",
+                description="control v_k to hold over [t_k, t_k + h)")
+PLANT_STATE = Topic("plant_state", "gear/plant_state", FLOAT64_ARRAY, STATE_QOS, "plant",
+                    labels=("t", "x1", "x2", "x3", "v"),
+                    description="ground truth at t_k and the v applied over [t_k, t_k + h)")
+OBSERVER_STATE = Topic("observer_state", "gear/observer_state", FLOAT64_ARRAY, STATE_QOS, "controller",
+                       labels=("t", "z1", "z2", "z3", "v"),
+                       description="t_k, the estimates after the update with y_k, and v_k")
+CLOCK_TOPIC = Topic("clock", "/clock", CLOCK, CLOCK_QOS, "plant",
+                    description="simulation time t_k (the plant is the clock source)")
+PLANT_DIAGNOSTICS = Topic("plant_diagnostics", "gear/plant/diagnostics", FLOAT64_ARRAY, DIAGNOSTICS_QOS,
+                          "plant", description="labelled loop statistics of the plant, about 1 Hz")
+CONTROLLER_DIAGNOSTICS = Topic("controller_diagnostics", "gear/controller/diagnostics", FLOAT64_ARRAY,
+                               DIAGNOSTICS_QOS, "controller",
+                               description="labelled loop statistics of the controller, about 1 Hz")
+
+#: every topic of the loop, in the order recorders list them
+TOPICS: tuple[Topic, ...] = (DISPLACEMENT, CONTROL, PLANT_STATE, OBSERVER_STATE, CLOCK_TOPIC,
+                             PLANT_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
+#: role -> topic
+BY_ROLE: dict[str, Topic] = {t.role: t for t in TOPICS}
+
+
+def topics_of(publisher: str) -> tuple[Topic, ...]:
+    """The topics one node (``"plant"`` or ``"controller"``) publishes."""
+    return tuple(t for t in TOPICS if t.publisher == publisher)
+
+
+__all__ = ["Topic", "TOPICS", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
+           "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
+           "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "FLOAT64", "FLOAT64_ARRAY", "CLOCK", "resolve_name",
+           "topics_of"]

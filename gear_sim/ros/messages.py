@@ -1,0 +1,34 @@
+"""rclpy objects for the topic contract (:mod:`gear_sim.contract`): QoS profiles, labelled arrays, times."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from gear_sim.contract import Topic
+from gear_sim.recording.qos import QosRecord, to_rclpy_profile
+
+
+def qos_profile(what: Topic | QosRecord) -> Any:
+    """The rclpy ``QoSProfile`` of a contract topic (or of a :class:`QosRecord`)."""
+    return to_rclpy_profile(what.qos if isinstance(what, Topic) else what)
+
+
+def labelled_array(label: str, n: int) -> Float64MultiArray:
+    """An empty Float64MultiArray with one labelled dimension (comma-separated field names)."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n)]
+    msg.layout.data_offset = 0
+    return msg
+
+
+def time_msg(t: float) -> Time:
+    """builtin_interfaces/Time for a (non-negative) simulation time in seconds."""
+    sec = math.floor(t)
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec += 1
+        nsec -= 1_000_000_000
+    return Time(sec=int(sec), nanosec=nsec)

@@ -1,0 +1,94 @@
+"""Declared ROS parameters from :mod:`gear_sim.spec` specs (imports rclpy lazily).
+
+:func:`declare_parameters` checks the overrides a parameter file or ``-p``
+gave before declaring (unknown key, wrong type, out of range:
+:class:`StartupError` naming the parameter), then declares every spec with a
+descriptor and its range; :func:`check_change` validates a run-time change.
+"""
+from __future__ import annotations
+
+from typing import Any, Iterable, Mapping, Optional, Sequence
+
+from gear_sim.spec import INF, INT64_MAX, coerce, range_text
+
+
+class StartupError(RuntimeError):
+    """A node cannot start with the parameters it was given (the message names the parameter)."""
+
+
+def descriptor(spec: Any):
+    """A ``rcl_interfaces/ParameterDescriptor`` for a spec, with its range and read-only flag."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+    ptype = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}[spec.type]
+    d = ParameterDescriptor(name=spec.name, type=ptype, description=spec.description,
+                            read_only=bool(getattr(spec, "read_only", False)))
+    d.additional_constraints = range_text(spec)
+    if spec.type is float and (spec.min is not None or spec.max is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.min) if spec.min is not None else -INF,
+            to_value=float(spec.max) if spec.max is not None else INF, step=0.0)]
+    elif spec.type is int and (spec.min is not None or spec.max is not None):
+        d.integer_range = [IntegerRange(from_value=int(spec.min) if spec.min is not None else -INT64_MAX,
+                                        to_value=int(spec.max) if spec.max is not None else INT64_MAX, step=1)]
+    return d
+
+
+def parameter_overrides(node: Any) -> dict[str, Any]:
+    """The values given to the node from parameter files and ``-p`` (name -> Python value)."""
+    over = getattr(node, "_parameter_overrides", None) or {}
+    return {name: p.value for name, p in over.items()}
+
+
+def check_overrides(node: Any, specs: Sequence[Any], node_kind: str) -> None:
+    """Refuse unknown keys, wrong types and out-of-range values among the node's overrides.
+
+    Raises
+    ------
+    StartupError : naming the first bad parameter (or all unknown ones) and what is expected.
+    """
+    by_name = {s.name: s for s in specs}
+    over = parameter_overrides(node)
+    unknown = sorted(n for n in over if n not in by_name and not node.has_parameter(n))
+    if unknown:
+        raise StartupError(f"unknown {node_kind} parameter(s) {unknown} (from a parameter file or -p); "
+                           f"known: {sorted(by_name)}")
+    for name, value in over.items():
+        spec = by_name.get(name)
+        if spec is None:
+            continue
+        try:
+            coerce(spec, value)
+        except ValueError as exc:
+            raise StartupError(f"{exc} (allowed: {range_text(spec)})") from None
+
+
+def declare_parameters(node: Any, specs: Iterable[Any], node_kind: str) -> dict[str, Any]:
+    """Declare every spec on the node (after :func:`check_overrides`); returns name -> value in force."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    specs = list(specs)
+    check_overrides(node, specs, node_kind)
+    values = {}
+    for spec in specs:
+        try:
+            p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise StartupError(f"parameter '{spec.name}': {exc} (allowed: {range_text(spec)})") from None
+        values[spec.name] = p.value
+    return values
+
+
+def check_change(specs_by_name: Mapping[str, Any], name: str, value: Any) -> Optional[str]:
+    """Validate one run-time change: None if fine, else the reason (names the parameter and the bound)."""
+    spec = specs_by_name.get(name)
+    if spec is None:
+        return None  # not ours (e.g. use_sim_time): rclpy handles it
+    if getattr(spec, "read_only", False):
+        return f"parameter '{name}' is read-only: it can only be set at start-up"
+    try:
+        coerce(spec, value)
+    except ValueError as exc:
+        return str(exc)
+    return None
