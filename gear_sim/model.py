@@ -61,27 +61,6 @@ def gear_disturbance(x1, t, p):
     return p[2] * p[4] * p[4] * c - p[1] * c * backlash(x1)
 
 
-@nb.njit(cache=True)
-def gear_rk4_held(x1, x2, t, h, substeps, v, p):
-    """Advance the gear pair over [t, t+h) with v held constant, ``substeps`` RK4 steps.
-
-    Returns (x1, x2, t + h).  Forcing is evaluated exactly at each stage time.
-    """
-    dt = h / substeps
-    for k in range(substeps):
-        ts = t + k * dt
-        qa0, qa1 = gear_forcing(ts, p)
-        qb0, qb1 = gear_forcing(ts + 0.5 * dt, p)
-        qc0, qc1 = gear_forcing(ts + dt, p)
-        a1, a2 = gear_field(x1, x2, qa0, qa1, v, p)
-        b1, b2 = gear_field(x1 + 0.5 * dt * a1, x2 + 0.5 * dt * a2, qb0, qb1, v, p)
-        c1, c2 = gear_field(x1 + 0.5 * dt * b1, x2 + 0.5 * dt * b2, qb0, qb1, v, p)
-        d1, d2 = gear_field(x1 + dt * c1, x2 + dt * c2, qc0, qc1, v, p)
-        x1 = x1 + dt / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        x2 = x2 + dt / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-    return x1, x2, t + h
-
-
 def param_tuple(params: GearParams) -> tuple[float, float, float, float, float]:
     """The tuple p the compiled functions take."""
     return (params.xi, params.k1, params.fe, params.fav, params.omega)

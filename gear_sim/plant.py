@@ -2,8 +2,10 @@
 
 At sample k the plant is measured, y_k = u(t_k); the control v_k is then held
 constant over [t_k, t_k + h) while the plant integrates that interval with
-``substeps`` fixed RK4 steps.  The offline closed loop and the plant node both
-drive this class, so they compute the same numbers.
+``substeps`` fixed RK4 steps (the generated held-input step of
+:mod:`gear_sim.kernels`, from the one tableau in :mod:`gear_sim.integrate`).
+The offline closed loop and the plant node both drive this class, so they
+compute the same numbers.
 """
 from __future__ import annotations
 
@@ -12,7 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
-from gear_sim.model import gear_disturbance, gear_rk4_held, param_tuple
+from gear_sim.kernels import kernels_for
+from gear_sim.model import GEAR_PAIR, gear_disturbance, param_tuple
 from gear_sim.params import GearParams, ParameterError, check_finite, check_range
 
 
@@ -59,7 +62,9 @@ class GearPlant:
         self.t = self.t0
         self.k = 0
         self.v_applied = 0.0
+        self._held_step = kernels_for(GEAR_PAIR).rk4_held
         self._p = param_tuple(self.params)
+        self._p_row = self.params.as_array()
         self.noise_std = check_range("noise_std", noise_std, 0.0)
         self.noise_seed = int(noise_seed)
         self._rng = np.random.default_rng(self.noise_seed)
@@ -85,6 +90,7 @@ class GearPlant:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
         self.params = params
         self._p = param_tuple(params)
+        self._p_row = params.as_array()
 
     def measure(self) -> float:
         """The measured displacement y_k = u(t_k) + noise_k (the same value if asked twice in a sample)."""
@@ -120,7 +126,7 @@ class GearPlant:
         """Clamp v to the actuator limit, hold it over [t_k, t_k + h), integrate; then t = t_{k+1}."""
         v = self.clamp(float(v))
         self.v_applied = v
-        self.x1, self.x2, _ = gear_rk4_held(self.x1, self.x2, self.t, self.h, self.substeps, v, self._p)
+        self.x1, self.x2 = self._held_step(self._p_row, self.x1, self.x2, self.t, self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
 

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from gear_sim.integrate import RK4_A, RK4_B, RK4_C, integrate_held
+from gear_sim.integrate import RK4_A, RK4_B, RK4_C, RK4_DENOMINATOR, RK4_WEIGHTS, integrate_held, rk4_step_source
 from gear_sim.kernels import kernels_for
-from gear_sim.model import GEAR_PAIR, gear_field, gear_jacobian, gear_rk4_held, jacobian, rhs
+from gear_sim.model import GEAR_PAIR, gear_field, gear_forcing, jacobian, rhs
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 from gear_sim.systems import DUFFING, LINEAR_OSCILLATOR
@@ -64,7 +64,9 @@ def test_fourth_order_convergence_on_forced_linear_oscillator(impl):
 def test_held_input_enters_as_b0_v():
     # inside the backlash with no forcing terms that matter: u'' = fav + fe w^2 cos + v
     p = GearParams(xi=0.0, k1=0.0, fe=0.0, fav=0.0, omega=1.0)
-    x1, x2, t = gear_rk4_held(0.0, 0.0, 0.0, 0.5, 5, 0.8, (p.xi, p.k1, p.fe, p.fav, p.omega))
+    plant = GearPlant(p, h=0.5, substeps=5, x0=(0.0, 0.0))
+    plant.step(0.8)
+    x1, x2, t = plant.x1, plant.x2, plant.t
     assert x1 == pytest.approx(0.5 * 0.8 * 0.5 ** 2, rel=1e-12)  # free flight: x = v t^2 / 2
     assert x2 == pytest.approx(0.8 * 0.5, rel=1e-12)
     assert t == pytest.approx(0.5)
@@ -81,12 +83,41 @@ def test_compiled_plant_step_equals_reference_integrator():
     assert plant.t == pytest.approx(3.0, abs=1e-15)
 
 
-def test_generated_kernel_step_equals_model_step():
+def _textbook_rk4_held(x1, x2, t, h, substeps, v, p):
+    """The classical RK4 step written out by hand (the form the kernels had before they were generated)."""
+    dt = h / substeps
+    for k in range(substeps):
+        ts = t + k * dt
+        qa0, qa1 = gear_forcing(ts, p)
+        qb0, qb1 = gear_forcing(ts + 0.5 * dt, p)
+        qc0, qc1 = gear_forcing(ts + dt, p)
+        a1, a2 = gear_field(x1, x2, qa0, qa1, v, p)
+        b1, b2 = gear_field(x1 + 0.5 * dt * a1, x2 + 0.5 * dt * a2, qb0, qb1, v, p)
+        c1, c2 = gear_field(x1 + 0.5 * dt * b1, x2 + 0.5 * dt * b2, qb0, qb1, v, p)
+        d1, d2 = gear_field(x1 + dt * c1, x2 + dt * c2, qc0, qc1, v, p)
+        x1 = x1 + dt / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + dt / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    return x1, x2
+
+
+def test_generated_kernel_step_is_the_textbook_step_bit_for_bit():
     p = GearParams(omega=1.3).as_array()
     K = kernels_for(GEAR_PAIR)
     a = K.rk4_held(p, 0.7, -0.1, 1.234, 0.01, 10, 0.2)
-    b = gear_rk4_held(0.7, -0.1, 1.234, 0.01, 10, 0.2, tuple(p))[:2]
+    b = _textbook_rk4_held(0.7, -0.1, 1.234, 0.01, 10, 0.2, tuple(p))
     assert a == b
+
+
+def test_generated_step_source_follows_the_tableau():
+    lines = rk4_step_source(("y",), ("y_new",), "dt", lambda i, s: f"f({s[0]})", "")
+    assert lines == ["k0_0, = f(y)", "s1_0 = y + 0.5 * dt * k0_0", "k1_0, = f(s1_0)",
+                     "s2_0 = y + 0.5 * dt * k1_0", "k2_0, = f(s2_0)", "s3_0 = y + dt * k2_0", "k3_0, = f(s3_0)",
+                     "y_new = y + dt / 6.0 * (k0_0 + 2.0 * k1_0 + 2.0 * k2_0 + k3_0)"]
+    assert np.allclose(RK4_WEIGHTS / RK4_DENOMINATOR, RK4_B)
+    # executing the generated step on y' = y gives the degree-4 Taylor polynomial of exp(dt)
+    ns = {"f": lambda y: (y,), "y": 1.0, "dt": 0.1}
+    exec("\n".join(lines), ns)
+    assert ns["y_new"] == pytest.approx(1 + 0.1 + 0.1 ** 2 / 2 + 0.1 ** 3 / 6 + 0.1 ** 4 / 24, rel=1e-15)
 
 
 @pytest.mark.parametrize("x", [(1.7, 0.3), (0.4, -0.5), (-1.6, 0.1), (2.5, -1.0)])
