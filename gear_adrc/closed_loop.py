@@ -24,6 +24,7 @@ import numpy as np
 
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller
+from gear_sim.model import backlash_array
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 
@@ -97,7 +98,7 @@ class ClosedLoopResult:
         if self.config.observer != "plain":
             return self.x3
         p = self.plant_params
-        f = np.maximum(self.x1 - 1.0, 0.0) + np.minimum(self.x1 + 1.0, 0.0)
+        f = backlash_array(self.x1)
         return -2.0 * p.xi * self.x2 - f + p.fav + self.x3
 
     def errors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

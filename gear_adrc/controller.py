@@ -13,8 +13,7 @@ Control laws:
 * ``observer="plain"``: ``v = (kp (setpoint - z1) - kd z2 - z3) / b0``.
 
 The observer update is one explicit-Euler step, so after ``step(y_k)`` the
-estimates ``z`` refer to the next sample time t_{k+1} (= :attr:`Controller.t`,
-also :attr:`Controller.estimate_time`): ``v_k = -z3/b0`` uses the predicted
+estimates ``z`` refer to the next sample time t_{k+1} (= :attr:`Controller.t`): ``v_k = -z3/b0`` uses the predicted
 disturbance at the end of the hold interval.
 
 Then the optional rate limit ``|v_k - v_{k-1}| <= rate_limit*h`` and output
@@ -118,11 +117,6 @@ class Controller:
         return self._t0 + (self.k - self._k0) * self._h
 
     @property
-    def estimate_time(self) -> float:
-        """Time the current estimates z refer to: t_{k+1} after step(y_k), i.e. :attr:`t`."""
-        return self.t
-
-    @property
     def t_last(self) -> float:
         """Time of the sample processed last (t - h); meaningful after one step."""
         return self._t0 + (self.k - 1 - self._k0) * self._h
@@ -130,10 +124,6 @@ class Controller:
     @property
     def observer(self) -> ExtendedStateObserver:
         return self._observer
-
-    def active_at(self, t: float) -> bool:
-        """Whether the control is on at sample time t (enabled and t >= enable_time)."""
-        return self._enabled and t + self._enable_tol >= self._enable_time
 
     # -- the per-sample update --------------------------------------------------------------
     def step(self, y: float, v_applied: float | None = None) -> float:

@@ -1,4 +1,4 @@
-"""Han's nonlinear error function ``fal`` (SPEC §3)::
+"""Han's nonlinear error function ``fal`` (SPEC §3), defined once::
 
     fal(e, α, δ) = e / δ^(1-α)         (|e| <= δ)
                    |e|^α sign(e)       (|e| >  δ)
@@ -6,14 +6,15 @@
 Odd in e and continuous at |e| = δ (both branches give δ^α sign(e) there);
 linear with slope δ^(α-1) inside the zone.  α = 1 gives fal(e) = e.
 
-Three forms: :func:`fal` (Python floats, what the controller calls per
-sample), :func:`fal_array` (numpy, any shape) and :func:`fal_nb` (numba
-``njit``, for compiled kernels).
+One definition, :func:`fal`, in three forms: ``fal`` itself (pure Python
+floats: what the observers call once per sample, where a call into compiled
+code would cost more than the arithmetic), :data:`fal_nb` (the same function
+compiled with numba ``njit``, inlined into compiled kernels) and
+:data:`fal_array` (the same function compiled as a numpy ufunc, any shape).
 """
 from __future__ import annotations
 
 import numba as nb
-import numpy as np
 
 
 def fal(e: float, alpha: float, delta: float) -> float:
@@ -25,26 +26,9 @@ def fal(e: float, alpha: float, delta: float) -> float:
     return -((-e) ** alpha)
 
 
-def fal_array(e: np.ndarray, alpha: float, delta: float) -> np.ndarray:
-    """Element-wise fal of an array of errors (any shape), same shape back."""
-    e = np.asarray(e, dtype=float)
-    a = np.abs(e)
-    return np.where(a <= delta, e * delta ** (alpha - 1.0), np.sign(e) * a ** alpha)
+#: :func:`fal` compiled (numba njit, inlined where compiled code calls it)
+fal_nb = nb.njit(cache=True, inline="always")(fal)
+#: :func:`fal` as a numpy ufunc: fal_array(e, alpha, delta) element-wise, any shape
+fal_array = nb.vectorize(["float64(float64, float64, float64)"], cache=True)(fal)
 
-
-@nb.njit(cache=True, inline="always")
-def fal_nb(e, alpha, delta):
-    """Compiled scalar fal (numba), identical to :func:`fal`."""
-    if -delta <= e <= delta:
-        return e * delta ** (alpha - 1.0)
-    if e > 0.0:
-        return e ** alpha
-    return -((-e) ** alpha)
-
-
-def fal_slope(alpha: float, delta: float) -> float:
-    """Slope of fal inside the linear zone, δ^(α-1) (the small-error gain)."""
-    return delta ** (alpha - 1.0)
-
-
-__all__ = ["fal", "fal_array", "fal_nb", "fal_slope"]
+__all__ = ["fal", "fal_array", "fal_nb"]

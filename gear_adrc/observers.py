@@ -18,9 +18,11 @@ right-hand sides taken at the old estimates (paper eq. 10)::
   (``z2 <- z2 + h (z3 - β2 fal(e, α1, δ1) + b0 v)``): z3 then estimates the
   whole right-hand side ``-2ξ x2 - f(x1) + fav + x3``.
 
-They are written in plain float arithmetic so that one update costs about a
-microsecond from Python (see bench/bench_eso.py).  :func:`han_eso_update_nb`
-is the same update compiled with numba, :func:`han_eso_update_numpy` a
+They are written in plain float arithmetic with the one :func:`gear_adrc.fal.fal`
+and the one backlash :func:`gear_sim.model.unit_backlash` (pure Python: a call
+into compiled code would cost more than the update; see bench/bench_eso.py).
+:func:`han_eso_update_nb` is the same update compiled with numba (``fal_nb``,
+``backlash``: the same functions compiled), :func:`han_eso_update_numpy` a
 naive numpy-vector form (the benchmark's baseline).
 """
 from __future__ import annotations
@@ -29,6 +31,8 @@ import numba as nb
 import numpy as np
 
 from gear_adrc.config import ControllerConfig, observer_gains
+from gear_adrc.fal import fal, fal_nb
+from gear_sim.model import backlash, unit_backlash
 
 
 class ExtendedStateObserver:
@@ -89,7 +93,7 @@ class HanESO(ExtendedStateObserver):
     """
 
     kind = "han"
-    __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2", "g1", "g2", "xi2", "fav")
+    __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2", "xi2", "fav")
 
     def __init__(self, h: float = 0.01, beta1: float = 100.0, beta2: float = 1200.0, beta3: float = 5e4,
                  alpha1: float = 0.5, alpha2: float = 0.5, delta1: float = 0.05, delta2: float = 0.25,
@@ -98,8 +102,6 @@ class HanESO(ExtendedStateObserver):
         self.b1, self.b2, self.b3 = float(beta1), float(beta2), float(beta3)
         self.a1, self.a2 = float(alpha1), float(alpha2)
         self.d1, self.d2 = float(delta1), float(delta2)
-        self.g1 = self.d1 ** (self.a1 - 1.0)   # fal slope inside the linear zone
-        self.g2 = self.d2 ** (self.a2 - 1.0)
         self.xi2 = 2.0 * float(xi)
         self.fav = float(fav)
 
@@ -111,26 +113,9 @@ class HanESO(ExtendedStateObserver):
         z1 = self.z1
         z2 = self.z2
         e = z1 - y
-        # fal(e, α1, δ1) and fal(e, α2, δ2), inlined
-        if -self.d1 <= e <= self.d1:
-            fe1 = e * self.g1
-        elif e > 0.0:
-            fe1 = e ** self.a1
-        else:
-            fe1 = -((-e) ** self.a1)
-        if -self.d2 <= e <= self.d2:
-            fe2 = e * self.g2
-        elif e > 0.0:
-            fe2 = e ** self.a2
-        else:
-            fe2 = -((-e) ** self.a2)
-        # unit backlash f(z1)
-        if z1 > 1.0:
-            fz = z1 - 1.0
-        elif z1 < -1.0:
-            fz = z1 + 1.0
-        else:
-            fz = 0.0
+        fe1 = fal(e, self.a1, self.d1)
+        fe2 = fal(e, self.a2, self.d2)
+        fz = unit_backlash(z1)
         h = self.h
         self.z1 = z1 + h * (z2 - self.b1 * e)
         self.z2 = z2 + h * (self.z3 - self.b2 * fe1 - self.xi2 * z2 - fz + self.fav + self.b0 * v_applied)
@@ -164,12 +149,7 @@ class LinearESO(ExtendedStateObserver):
         z1 = self.z1
         z2 = self.z2
         e = z1 - y
-        if z1 > 1.0:
-            fz = z1 - 1.0
-        elif z1 < -1.0:
-            fz = z1 + 1.0
-        else:
-            fz = 0.0
+        fz = unit_backlash(z1)
         h = self.h
         self.z1 = z1 + h * (z2 - self.b1 * e)
         self.z2 = z2 + h * (self.z3 - self.b2 * e - self.xi2 * z2 - fz + self.fav + self.b0 * v_applied)
@@ -183,7 +163,7 @@ class PlainESO(ExtendedStateObserver):
     """
 
     kind = "plain"
-    __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2", "g1", "g2")
+    __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2")
 
     def __init__(self, h: float = 0.01, beta1: float = 100.0, beta2: float = 1200.0, beta3: float = 5e4,
                  alpha1: float = 0.5, alpha2: float = 0.5, delta1: float = 0.05, delta2: float = 0.25,
@@ -192,8 +172,6 @@ class PlainESO(ExtendedStateObserver):
         self.b1, self.b2, self.b3 = float(beta1), float(beta2), float(beta3)
         self.a1, self.a2 = float(alpha1), float(alpha2)
         self.d1, self.d2 = float(delta1), float(delta2)
-        self.g1 = self.d1 ** (self.a1 - 1.0)
-        self.g2 = self.d2 ** (self.a2 - 1.0)
 
     def update(self, y: float, v_applied: float) -> None:
         """One sample: measurement y_k, control v_{k-1}."""
@@ -203,18 +181,8 @@ class PlainESO(ExtendedStateObserver):
         z1 = self.z1
         z2 = self.z2
         e = z1 - y
-        if -self.d1 <= e <= self.d1:
-            fe1 = e * self.g1
-        elif e > 0.0:
-            fe1 = e ** self.a1
-        else:
-            fe1 = -((-e) ** self.a1)
-        if -self.d2 <= e <= self.d2:
-            fe2 = e * self.g2
-        elif e > 0.0:
-            fe2 = e ** self.a2
-        else:
-            fe2 = -((-e) ** self.a2)
+        fe1 = fal(e, self.a1, self.d1)
+        fe2 = fal(e, self.a2, self.d2)
         h = self.h
         self.z1 = z1 + h * (z2 - self.b1 * e)
         self.z2 = z2 + h * (self.z3 - self.b2 * fe1 + self.b0 * v_applied)
@@ -241,19 +209,9 @@ def make_observer(config: ControllerConfig) -> ExtendedStateObserver:
 def han_eso_update_nb(z1, z2, z3, y, v, h, b1, b2, b3, a1, a2, d1, d2, xi, fav, b0):
     """Compiled Han ESO update; returns the new (z1, z2, z3).  Same arithmetic as :meth:`HanESO.update`."""
     e = z1 - y
-    if -d1 <= e <= d1:
-        fe1 = e * d1 ** (a1 - 1.0)
-    elif e > 0.0:
-        fe1 = e ** a1
-    else:
-        fe1 = -((-e) ** a1)
-    if -d2 <= e <= d2:
-        fe2 = e * d2 ** (a2 - 1.0)
-    elif e > 0.0:
-        fe2 = e ** a2
-    else:
-        fe2 = -((-e) ** a2)
-    fz = max(z1 - 1.0, 0.0) + min(z1 + 1.0, 0.0)
+    fe1 = fal_nb(e, a1, d1)
+    fe2 = fal_nb(e, a2, d2)
+    fz = backlash(z1)
     n1 = z1 + h * (z2 - b1 * e)
     n2 = z2 + h * (z3 - b2 * fe1 - 2.0 * xi * z2 - fz + fav + b0 * v)
     n3 = z3 - h * b3 * fe2

@@ -22,10 +22,23 @@ from gear_sim.systems import ForcedSystem
 PARAM_NAMES = ("xi", "k1", "fe", "fav", "omega")
 
 
-@nb.njit(cache=True, inline="always")
-def backlash(u):
-    """Backlash function f(u): u-1 (u>1), 0 (|u|<=1), u+1 (u<-1). Branch-free."""
-    return max(u - 1.0, 0.0) + min(u + 1.0, 0.0)
+def unit_backlash(u: float) -> float:
+    """The backlash function f(u) of SPEC §1, defined once: u-1 (u>1), 0 (|u|<=1), u+1 (u<-1).
+
+    Pure Python floats (what a per-sample observer calls); :data:`backlash` is the
+    same function compiled for the kernels, :data:`backlash_array` as a numpy ufunc.
+    """
+    if u > 1.0:
+        return u - 1.0
+    if u < -1.0:
+        return u + 1.0
+    return 0.0
+
+
+#: :func:`unit_backlash` compiled (numba njit, inlined into the field and the kernels)
+backlash = nb.njit(cache=True, inline="always")(unit_backlash)
+#: :func:`unit_backlash` as a numpy ufunc (any shape)
+backlash_array = nb.vectorize(["float64(float64)"], cache=True)(unit_backlash)
 
 
 @nb.njit(cache=True, inline="always")

@@ -129,13 +129,3 @@ class GearPlant:
         self.x1, self.x2 = self._held_step(self._p_row, self.x1, self.x2, self.t, self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
-
-    def run_open_loop(self, n_samples: int) -> np.ndarray:
-        """Advance n_samples with v = 0; returns the truth rows (t, x1, x2, x3, v), shape (n+1, 5)."""
-        rows = np.empty((n_samples + 1, 5))
-        for i in range(n_samples + 1):
-            tr = self.truth()
-            rows[i] = (tr.t, tr.x1, tr.x2, tr.x3, 0.0)
-            if i < n_samples:
-                self.step(0.0)
-        return rows

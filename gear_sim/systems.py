@@ -19,7 +19,7 @@ so they must be importable by module and name.  The gear pair
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 import numba as nb
@@ -46,7 +46,6 @@ class ForcedSystem:
     state_names: tuple[str, str] = ("u", "u'")
     default_x0: tuple[float, float] = (0.0, 0.0)
     regime: Callable[[Sequence[float]], str] | None = None
-    extra: Mapping[str, Any] = dc_field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.param_names) != len(self.defaults):
