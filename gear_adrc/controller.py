@@ -126,6 +126,14 @@ class Controller:
         return self._observer
 
     # -- the per-sample update --------------------------------------------------------------
+    def skip(self) -> float:
+        """A sample without a usable measurement: its time passes, the estimates are not corrected.
+
+        Returns the control to hold (the last one returned).
+        """
+        self.k += 1
+        return self.v
+
     def step(self, y: float, v_applied: float | None = None) -> float:
         """One sample: observer update with y_k and the v applied over the last interval, then the law.
 

@@ -107,3 +107,15 @@ def test_v_applied_override_feeds_the_observer():
         a.step(y, v_applied=0.0)
         b.step(y)
     assert a.z != b.z
+
+
+def test_skip_lets_the_sample_time_pass_without_correcting_the_estimates():
+    ctl = Controller(ControllerConfig())
+    for y in (1.2, 1.21, 1.19):
+        v = ctl.step(y)
+    z, k, t = ctl.z, ctl.k, ctl.t
+    assert ctl.skip() == v          # the last control is held
+    assert ctl.z == z               # no correction without a measurement
+    assert ctl.k == k + 1 and ctl.t == pytest.approx(t + ctl.config.h)
+    ctl.step(1.2)                   # the next sample is at its own time
+    assert ctl.t_last == pytest.approx(t + ctl.config.h)

@@ -189,8 +189,7 @@ class ControllerNode(Node):
                     f"{self.p['max_abs_measurement']:g}); holding the last valid control {ctl.v:g} "
                     f"({st.measurements_rejected} rejected so far)")
             self._warned_rejected += 1
-            ctl.k += 1  # the sample's time passes; the estimates are not corrected
-            v = ctl.v
+            v = ctl.skip()
         else:
             try:
                 v = ctl.step(y)
