@@ -22,15 +22,16 @@ Exit status: 0 on success, 1 if the file cannot be created or written
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 from typing import Optional, Sequence
 
+from rclpy.node import Node
+
 from gear_sim import contract as C
-from gear_sim.ros.runtime import split_ros_args
+from gear_sim.ros.runtime import StopFlag, run_node, split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
@@ -246,12 +247,84 @@ class Recorder:
                 self.failure = exc
 
 
-def _make_executor(context):
+class RecorderNode(Node):
+    """The ``gear_record`` node, run by :func:`gear_sim.ros.runtime.run_node`: it wires a
+    :class:`Recorder` to rclpy; :meth:`run` is the recording loop, :meth:`finish` closes the file."""
+
     # rclpy.experimental.EventsExecutor fails on raw subscriptions with message info
     # ("SystemError: null argument to internal routine", rclpy 7.1.6 and 9.1.2)
-    from rclpy.executors import SingleThreadedExecutor
+    executor_kind = "single"
 
-    return SingleThreadedExecutor(context=context)
+    def __init__(self, args: argparse.Namespace, writer: McapSessionWriter, topics: Sequence[str],
+                 stop: StopFlag, context, log=print) -> None:
+        super().__init__("gear_record", context=context)
+        self.args, self.writer, self.stop, self.log = args, writer, stop, log
+        self.recorder = Recorder(self, writer, topics, args.queue_depth, log=log)
+        self.exit_status = 0
+        self.t_start = time.monotonic()
+        self.executor = None
+
+    def start(self, executor) -> None:
+        self.executor = executor
+        self.log(f"gear-record: writing {self.writer.part_path} (renamed to {Path(self.writer.path).name} when "
+                 f"stopped); waiting for {len(self.recorder.wanted)} topics: {' '.join(self.recorder.wanted)}")
+
+    def run(self) -> None:
+        """Discover, take and write messages until stopped, the duration is over or writing fails."""
+        args, recorder, writer = self.args, self.recorder, self.writer
+        next_discovery = self.t_start
+        next_status = self.t_start + args.status_interval
+        last_count = 0
+        while not self.stop.is_set() and recorder.failure is None:
+            now = time.monotonic()
+            if args.duration is not None and now - self.t_start >= args.duration:
+                break
+            if now >= next_discovery and recorder.pending_topics:
+                recorder.discover()
+                next_discovery = now + 0.1
+            self.executor.spin_once(timeout_sec=0.05)
+            recorder.flush_if_due()
+            if now >= next_status:
+                n = writer.stats.message_count
+                self.log(f"gear-record: {n} messages ({(n - last_count) / args.status_interval:.0f}/s), "
+                         f"{len(recorder.subscriptions)}/{len(recorder.wanted)} topics")
+                last_count = n
+                next_status = now + args.status_interval
+        if recorder.failure is None:
+            self._drain()
+        self.stop.set(self.stop.reason or "done")
+
+    def _drain(self) -> None:
+        """Take what is still queued: spin until nothing arrived for 0.2 s (at most 2 s)."""
+        t_drain = quiet_since = time.monotonic()
+        seen = self.recorder.callbacks
+        while time.monotonic() - quiet_since < 0.2 and time.monotonic() - t_drain < 2.0:
+            self.executor.spin_once(timeout_sec=0.02)
+            if self.recorder.callbacks != seen:
+                seen = self.recorder.callbacks
+                quiet_since = time.monotonic()
+
+    def finish(self, reason: str) -> None:
+        """Close the file (or leave the .part with a hint if writing failed) and print the summary."""
+        recorder, writer = self.recorder, self.writer
+        for sub in list(recorder.subscriptions.values()):
+            self.destroy_subscription(sub)
+        if recorder.failure is not None:
+            part = writer.abort()
+            print(f"gear-record: error: {recorder.failure}", file=sys.stderr)
+            print(f"gear-record: recording stopped after {writer.stats.message_count} messages; "
+                  f"the partial file {part} was NOT finished; "
+                  f"'gear-sim recover {part}' makes a valid file of what reached the disk", file=sys.stderr)
+            self.exit_status = 1
+            return
+        try:
+            final = writer.close()
+        except RecordingError as exc:
+            print(f"gear-record: error: {exc}", file=sys.stderr)
+            print(f"gear-record: the partial file {writer.part_path} was NOT finished", file=sys.stderr)
+            self.exit_status = 1
+        else:
+            _print_summary(recorder, writer, final, time.monotonic() - self.t_start)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -274,91 +347,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except RecordingError as exc:
         print(f"gear-record: error: {exc}", file=sys.stderr)
         return 1
+    built = []
 
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    def build(_args, stop, context):
+        built.append(RecorderNode(args, writer, topics, stop, context, log=log))
+        return built[0]
 
-    stop = {"signal": None}
-
-    def on_signal(signum, frame) -> None:
-        stop["signal"] = signum
-
-    context = rclpy.Context()
-    try:
-        rclpy.init(args=["gear_record"] + ros_args, context=context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:
+    status = run_node("gear-record", build, ros_args, init_error_status=1)
+    if not built:  # ROS refused to start: nothing was recorded, leave nothing behind
         writer.abort()
         Path(writer.part_path).unlink(missing_ok=True)
-        print(f"gear-record: error: cannot start ROS: {exc}", file=sys.stderr)
-        return 1
-    old_int = signal.signal(signal.SIGINT, on_signal)
-    old_term = signal.signal(signal.SIGTERM, on_signal)
-    node = rclpy.create_node("gear_record", context=context)
-    recorder = Recorder(node, writer, topics, args.queue_depth, log=log)
-    executor = _make_executor(context)
-    executor.add_node(node)
-    log(f"gear-record: writing {writer.part_path} (renamed to {output.name} when stopped); "
-        f"waiting for {len(recorder.wanted)} topics: {' '.join(recorder.wanted)}")
-
-    t_start = time.monotonic()
-    next_discovery = t_start
-    next_status = t_start + args.status_interval
-    last_count = 0
-    status = 0
-    try:
-        while stop["signal"] is None and recorder.failure is None:
-            now = time.monotonic()
-            if args.duration is not None and now - t_start >= args.duration:
-                break
-            if now >= next_discovery and recorder.pending_topics:
-                recorder.discover()
-                next_discovery = now + 0.1
-            executor.spin_once(timeout_sec=0.05)
-            recorder.flush_if_due()
-            if now >= next_status:
-                n = writer.stats.message_count
-                log(f"gear-record: {n} messages ({(n - last_count) / args.status_interval:.0f}/s), "
-                    f"{len(recorder.subscriptions)}/{len(recorder.wanted)} topics")
-                last_count = n
-                next_status = now + args.status_interval
-        # take what is still queued: spin until nothing arrived for 0.2 s (at most 2 s)
-        if recorder.failure is None:
-            t_drain = time.monotonic()
-            quiet_since = time.monotonic()
-            seen = recorder.callbacks
-            while time.monotonic() - quiet_since < 0.2 and time.monotonic() - t_drain < 2.0:
-                executor.spin_once(timeout_sec=0.02)
-                if recorder.callbacks != seen:
-                    seen = recorder.callbacks
-                    quiet_since = time.monotonic()
-        for sub in list(recorder.subscriptions.values()):
-            node.destroy_subscription(sub)
-        if recorder.failure is not None:
-            part = writer.abort()
-            print(f"gear-record: error: {recorder.failure}", file=sys.stderr)
-            print(f"gear-record: recording stopped after {writer.stats.message_count} messages; "
-                  f"the partial file {part} was NOT finished; "
-                  f"'gear-sim recover {part}' makes a valid file of what reached the disk", file=sys.stderr)
-            status = 1
-        else:
-            try:
-                final = writer.close()
-            except RecordingError as exc:
-                print(f"gear-record: error: {exc}", file=sys.stderr)
-                print(f"gear-record: the partial file {writer.part_path} was NOT finished", file=sys.stderr)
-                status = 1
-            else:
-                _print_summary(recorder, writer, final, time.monotonic() - t_start)
-    finally:
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
-        executor.shutdown(timeout_sec=0.5)
-        node.destroy_node()
-        try:
-            rclpy.shutdown(context=context)
-        except Exception:
-            pass
     return status
 
 

@@ -15,13 +15,15 @@ cannot be read, 2 for bad arguments.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from typing import Optional, Sequence
 
+from rclpy.node import Node
+
 from gear_sim import contract as C
-from gear_sim.ros.runtime import split_ros_args
+from gear_sim.ros.messages import qos_profile
+from gear_sim.ros.runtime import StopFlag, run_node, split_ros_args
 from gear_sim.recording.playback import PassResult, play_pass
 from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
 from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
@@ -118,29 +120,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if not args.quiet:
             print(line, flush=True)
 
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
+    return run_node("gear-replay", lambda _args, stop, context: ReplayNode(args, summary, topics, stop, context, log),
+                    ros_args, init_error_status=1)
 
-    stop = {"signal": None}
 
-    def on_signal(signum, frame) -> None:
-        stop["signal"] = signum
+class ReplayNode(Node):
+    """The ``gear_replay`` node, run by :func:`gear_sim.ros.runtime.run_node`: one publisher per
+    replayed topic (with the QoS its recorded publishers offered); :meth:`run` plays the file
+    (timing: :func:`gear_sim.recording.playback.play_pass`) and prints the summary."""
 
-    context = rclpy.Context()
-    try:
-        rclpy.init(args=["gear_replay"] + ros_args, context=context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:
-        print(f"gear-replay: error: cannot start ROS: {exc}", file=sys.stderr)
-        return 1
-    old_int = signal.signal(signal.SIGINT, on_signal)
-    old_term = signal.signal(signal.SIGTERM, on_signal)
-    node = rclpy.create_node("gear_replay", context=context)
-    status = 0
-    try:
-        publishers = {}
+    executor_kind = "single"
+
+    def __init__(self, args: argparse.Namespace, summary, topics: Sequence[str], stop: StopFlag, context,
+                 log=print) -> None:
+        super().__init__("gear_replay", context=context)
+        self.args, self.summary, self.stop, self.log = args, summary, stop, log
+        self.exit_status = 0
+        self.publishers_by_topic: dict[str, object] = {}
         for t in topics:
             ts = summary.topics[t]
             try:
@@ -149,45 +145,71 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 log(f"warning: not replaying {t}: {exc}")
                 continue
             qos = to_rclpy_profile(offer_for_replay(ts.offered_qos))
-            publishers[t] = node.create_publisher(cls, t, qos)
+            self.publishers_by_topic[t] = self.create_publisher(cls, t, qos)
             log(f"replaying {t} [{ts.type_name}] {ts.message_count} messages, "
                 f"{qos.reliability.name.lower()}/{qos.durability.name.lower()} depth {qos.depth}")
-        if not publishers:
-            print("gear-replay: error: no topic can be replayed", file=sys.stderr)
-            return 1
-        clock_cb = None
-        if args.clock is not None:
+        self.clock_pub = None
+        if args.clock is not None and self.publishers_by_topic:
             from rosgraph_msgs.msg import Clock
 
-            clock_pub = node.create_publisher(
-                Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-
-            def clock_cb(bag_ns: int) -> None:
-                msg = Clock()
-                msg.clock.sec = bag_ns // 1_000_000_000
-                msg.clock.nanosec = bag_ns % 1_000_000_000
-                clock_pub.publish(msg)
-
+            self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, qos_profile(C.CLOCK_TOPIC))
             log(f"publishing the recording time on {CLOCK_TOPIC} at {args.clock:g} Hz")
+
+    def start(self, executor) -> None:
+        pass
+
+    def finish(self, reason: str) -> None:
+        pass
+
+    def _fail(self, message: str) -> None:
+        print(f"gear-replay: error: {message}", file=sys.stderr)
+        self.exit_status = 1
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec = bag_ns // 1_000_000_000
+        msg.clock.nanosec = bag_ns % 1_000_000_000
+        self.clock_pub.publish(msg)
+
+    def _wait_for_subscribers(self) -> bool:
+        args = self.args
+        pubs = dict(self.publishers_by_topic)
+        if self.clock_pub is not None:
+            pubs[CLOCK_TOPIC] = self.clock_pub
+        give_up = time.monotonic() + args.wait_timeout
+        self.log(f"gear-replay: waiting for {args.wait_for_subscribers} subscriber(s) on each topic")
+        while not self.stop.is_set():
+            short = [t for t, p in pubs.items() if p.get_subscription_count() < args.wait_for_subscribers]
+            if not short:
+                break
+            if time.monotonic() > give_up:
+                self._fail(f"after {args.wait_timeout:g} s, fewer than {args.wait_for_subscribers} "
+                           f"subscriber(s) on {' '.join(short)}")
+                return False
+            time.sleep(0.02)
+        return True
+
+    def run(self) -> None:
+        try:
+            self._play()
+        finally:
+            self.stop.set(self.stop.reason or "done")
+
+    def _play(self) -> None:
+        from rclpy.duration import Duration
+
+        args, summary, publishers, log = self.args, self.summary, self.publishers_by_topic, self.log
+        if not publishers:
+            self._fail("no topic can be replayed")
+            return
         start_ns = summary.start_ns + int(round(args.start_offset * 1e9))
         total_s = summary.duration_s - args.start_offset
-        if args.wait_for_subscribers > 0:
-            all_pubs = dict(publishers)
-            if args.clock is not None:
-                all_pubs[CLOCK_TOPIC] = clock_pub
-            give_up = time.monotonic() + args.wait_timeout
-            log(f"gear-replay: waiting for {args.wait_for_subscribers} subscriber(s) on each topic")
-            while stop["signal"] is None:
-                short = [t for t, p in all_pubs.items() if p.get_subscription_count() < args.wait_for_subscribers]
-                if not short:
-                    break
-                if time.monotonic() > give_up:
-                    print(f"gear-replay: error: after {args.wait_timeout:g} s, fewer than "
-                          f"{args.wait_for_subscribers} subscriber(s) on {' '.join(short)}", file=sys.stderr)
-                    return 1
-                time.sleep(0.02)
+        if args.wait_for_subscribers > 0 and not self._wait_for_subscribers():
+            return
         deadline = time.monotonic() + args.delay
-        while time.monotonic() < deadline and stop["signal"] is None:
+        while time.monotonic() < deadline and not self.stop.is_set():
             time.sleep(0.01)
 
         def publish(m) -> None:
@@ -201,17 +223,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         totals: dict[str, int] = {t: 0 for t in publishers}
         passes = 0
         t0 = time.monotonic()
+        stopped_by_signal = lambda: self.stop.is_set()  # noqa: E731
         log(f"gear-replay: playing {summary.path.name} from {args.start_offset:g} s at x{args.rate:g}"
             f"{' in a loop' if args.loop else ''}")
-        while stop["signal"] is None:
+        while not self.stop.is_set():
             try:
                 res = play_pass(iter_messages(summary.path, list(publishers), start_ns=start_ns), publish,
-                                rate=args.rate, clock=clock_cb, clock_hz=args.clock or 40.0,
-                                stop=lambda: stop["signal"] is not None,
+                                rate=args.rate, clock=self._publish_clock if self.clock_pub else None,
+                                clock_hz=args.clock or 40.0, stop=stopped_by_signal,
                                 status=None if args.quiet else show, status_interval_s=args.status_interval)
             except BagReadError as exc:
-                print(f"gear-replay: error: {exc}", file=sys.stderr)
-                status = 1
+                self._fail(str(exc))
                 break
             passes += 1
             for t, n in res.published.items():
@@ -226,19 +248,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         n = sum(totals.values())
         print(f"gear-replay: published {n} messages on {sum(1 for v in totals.values() if v)} topics "
               f"in {passes} pass(es), {time.monotonic() - t0:.2f} s"
-              f"{' (stopped)' if stop['signal'] is not None else ''}", flush=True)
+              f"{' (stopped)' if self.stop.is_set() else ''}", flush=True)
         width = max(len(t) for t in totals)
         for t, c in totals.items():
             print(f"  {t:<{width}}  {c:>9}", flush=True)
-    finally:
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
-        node.destroy_node()
-        try:
-            rclpy.shutdown(context=context)
-        except Exception:
-            pass
-    return status
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""What the plant and controller nodes share: start-up, one executor for the node's life, clean stop.
+"""What every node shares (plant, controller, recorder, replay): start-up, one executor for the node's life, clean stop.
 
 :func:`run_node` initialises rclpy with the process arguments (``--ros-args``
 ...), builds the node, adds it to one executor (``EventsExecutor`` where
@@ -8,7 +8,9 @@ node finish (final statistics), destroys it and shuts rclpy down.
 
 Exit status: 0 after a clean stop (Ctrl-C, SIGTERM, or the node finished),
 2 when the node refused its parameters (:class:`StartupError`, message on
-stderr naming the parameter), 1 for a node failure.
+stderr naming the parameter) or rclpy refused the ROS arguments
+(``init_error_status``), 1 for a node failure; a node may set its own
+``exit_status``.
 
 Note: ``EventsExecutor.spin()`` of the wheels used here does not process
 callbacks; ``spin_once(timeout)`` in a loop does, so that is what is used
@@ -74,13 +76,15 @@ class StopFlag:
 
 
 def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
-             argv: Optional[Sequence[str]] = None) -> int:
+             argv: Optional[Sequence[str]] = None, *, init_error_status: int = 2) -> int:
     """Run a node built by ``build(args, stop, context)`` until stopped; returns the exit status.
 
     The built node must offer ``executor_kind`` (str), ``start(executor)``
     (called once it is in the executor), optionally ``run()`` (a loop that spins
-    the executor itself until the stop flag is set), ``finish(reason)`` (stop threads, print final
-    statistics; called before it is destroyed) and ``exit_status`` (int).
+    the executor itself until the stop flag is set, or that sets it when it is
+    done), ``finish(reason)`` (stop threads, print final statistics; called
+    before it is destroyed) and ``exit_status`` (int).  ``init_error_status`` is
+    returned when rclpy refuses the ROS arguments (``build`` is then never called).
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -95,8 +99,8 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
     try:
         rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # bad --ros-args, e.g. a missing params file
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"{prog}: error: cannot start ROS: {exc}", file=sys.stderr)
+        return init_error_status
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     executor = None
@@ -131,6 +135,7 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
         if node is not None:
             try:
                 node.finish(stop.reason or "stopped")
+                status = status or node.exit_status  # finishing may fail (e.g. a recording that cannot close)
             except Exception as exc:  # never lose the clean exit for a reporting problem
                 print(f"{prog}: error while finishing: {type(exc).__name__}: {exc}", file=sys.stderr)
                 status = status or 1
