@@ -1,6 +1,10 @@
 """Reading recorded sessions back: summary, raw messages, decoded messages.
 
-Built on ``mcap.reader`` (with CRC validation); decoding uses rclpy's
+Built on ``mcap.reader`` with CRC validation: the chunk CRCs (mcap checks
+them as it reads each chunk) and the summary CRC (mcap's reader does not check
+it: :func:`check_summary_crc` does, before the summary is believed).  Damage
+raises :class:`BagReadError` naming the record and its byte offset, with the
+command that keeps every intact chunk.  Decoding uses rclpy's
 ``deserialize_message`` with the Python class of the recorded type, so it
 needs the ROS 2 Python packages of the types (std_msgs, rosgraph_msgs, ...).
 Reading raw messages and summaries needs no ROS.
@@ -10,12 +14,18 @@ from __future__ import annotations
 import importlib
 import inspect
 import os
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Optional
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader, make_reader
+from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Chunk
 
 from gear_sim.recording.qos import QosRecord, parse_offered_qos
 from gear_sim.recording.writer import PART_SUFFIX
@@ -81,6 +91,64 @@ def _open(path: str | os.PathLike):
     return p, open(p, "rb")
 
 
+#: the footer record: opcode, length, summary_start, summary_offset_start, summary_crc
+_FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+
+
+def _recover_hint(p: Path) -> str:
+    return f"'gear-sim recover {p} -o FIXED.mcap' keeps every intact chunk"
+
+
+def check_summary_crc(p: Path, f) -> None:
+    """Check the footer's summary CRC (crc32 of the summary section and the footer up to the CRC).
+
+    Does nothing for a file without a footer, a summary or a summary CRC (the reader
+    reports those itself); leaves ``f`` at offset 0.
+
+    Raises
+    ------
+    BagReadError : the CRC does not match, naming the byte range of the summary.
+    """
+    size = os.fstat(f.fileno()).st_size
+    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
+    if footer_at < MAGIC_SIZE:
+        return
+    f.seek(footer_at)
+    footer = f.read(_FOOTER_SIZE)
+    f.seek(0)
+    if len(footer) != _FOOTER_SIZE or footer[0] != Opcode.FOOTER:
+        return
+    summary_start, _, stored = struct.unpack_from("<QQI", footer, 9)
+    if stored == 0 or summary_start == 0:
+        return
+    if not MAGIC_SIZE <= summary_start <= footer_at:
+        raise BagReadError(f"{p}: damaged footer at byte {footer_at}: summary start {summary_start} is outside "
+                           f"the file; {_recover_hint(p)}")
+    f.seek(summary_start)
+    crc = zlib.crc32(f.read(footer_at - summary_start))
+    f.seek(0)
+    crc = zlib.crc32(footer[:_FOOTER_SIZE - 4], crc)
+    if crc != stored:
+        raise BagReadError(f"{p}: damaged: the summary section (bytes {summary_start}-{footer_at + _FOOTER_SIZE}) "
+                           f"fails its CRC check (stored {stored:#010x}, computed {crc:#010x}); {_recover_hint(p)}")
+
+
+def _damaged_chunk(p: Path, f, summary) -> Optional[str]:
+    """Which indexed chunk fails to decompress or its CRC, as text with its byte offset (None if none)."""
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        f.seek(ci.chunk_start_offset)
+        try:
+            opcode = f.read(1)[0]
+            length = struct.unpack("<Q", f.read(8))[0]
+            if opcode != Opcode.CHUNK or length != ci.chunk_length - 9:
+                return f"the chunk record at byte {ci.chunk_start_offset} is not where the index says"
+            chunk = Chunk.read(ReadDataStream(f))
+            breakup_chunk(chunk, validate_crc=True)
+        except Exception as exc:
+            return f"the chunk at bytes {ci.chunk_start_offset}-{ci.chunk_start_offset + ci.chunk_length} ({exc})"
+    return None
+
+
 def read_summary(path: str | os.PathLike) -> BagSummary:
     """The summary of a finished recording.
 
@@ -92,6 +160,9 @@ def read_summary(path: str | os.PathLike) -> BagSummary:
     """
     p, f = _open(path)
     with f:
+        if os.fstat(f.fileno()).st_size == 0:
+            raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
+        check_summary_crc(p, f)
         try:
             reader = make_reader(f, validate_crcs=True)
             header = reader.get_header()
@@ -141,6 +212,9 @@ def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = Non
     """
     p, f = _open(path)
     with f:
+        if os.fstat(f.fileno()).st_size == 0:
+            raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
+        check_summary_crc(p, f)
         reader = make_reader(f, validate_crcs=True)
         wanted = None if topics is None else list(topics)
         bounds = {}
@@ -152,6 +226,14 @@ def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = Non
                 yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
                                       message.publish_time, message.sequence, message.data)
         except (McapError, ValueError, EOFError) as exc:
+            where = None
+            try:
+                summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
+                where = _damaged_chunk(p, f, summary) if summary is not None else None
+            except Exception:
+                pass
+            if where is not None:
+                raise BagReadError(f"{p}: damaged: {where}; {_recover_hint(p)}") from None
             raise BagReadError(f"{p}: cannot read messages: {exc}") from None
 
 
