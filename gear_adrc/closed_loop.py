@@ -25,6 +25,7 @@ import numpy as np
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller
 from gear_sim.params import GearParams, ParameterError
+from gear_sim.plant import PLANT_DEFAULTS as _PD
 from gear_sim.plant import GearPlant
 
 INF = float("inf")
@@ -141,8 +142,9 @@ def _json_safe(obj: Any) -> Any:
 
 
 def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int, *,
-             substeps: int = 10, x0: Sequence[float] = (1.2, 0.0), noise_std: float = 0.0,
-             noise_seed: int = 0, actuator_limit: float = INF, delay_samples: int = 0,
+             substeps: int = _PD["substeps"], x0: Sequence[float] = (_PD["initial_u"], _PD["initial_du"]),
+             noise_std: float = _PD["noise_std"], noise_seed: int = _PD["noise_seed"],
+             actuator_limit: float = _PD["actuator_limit"], delay_samples: int = 0,
              control_on_time: float | None = None, progress: Any = None) -> ClosedLoopResult:
     """Run plant + observer + control law for ``n_samples`` sample intervals.
 

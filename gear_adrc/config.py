@@ -17,21 +17,27 @@ defaults:
     ``v = (kp (r - z1) - kd z2 - z3) / b0``.
 
 :data:`PARAMETERS` describes each field (type, default, range or choices,
-description) so that the controller node can declare ROS parameters with
-descriptors.  Bad values raise :class:`ConfigError` naming the parameter,
-the bound and the value.
+description): the dataclass fields are generated from it
+(:func:`gear_sim.spec.spec_dataclass`) and the controller node declares its
+ROS parameters from it.  ``h`` is the plant's sample time
+(:data:`gear_sim.plant.PLANT_SETTINGS`), ``xi`` and ``fav`` default to the
+plant's (:data:`gear_sim.params.GEAR_PARAMETERS`): each default is written
+once.  Bad values raise :class:`ConfigError` naming the parameter, the bound
+and the value.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields, replace as dc_replace
+from dataclasses import fields, replace as dc_replace
 from typing import Any, Mapping
 
 import numpy as np
 
-from gear_sim.params import ParameterError
+from gear_sim.params import GEAR_PARAMETERS, ParameterError
+from gear_sim.plant import PLANT_SETTINGS
+from gear_sim.spec import INF, ParamSpec, by_name, spec_dataclass
 
-INF = float("inf")
+_GEAR = by_name(GEAR_PARAMETERS)
+_PLANT = by_name(PLANT_SETTINGS)
 
 OBSERVERS = ("han", "linear", "plain")
 
@@ -43,41 +49,14 @@ class ConfigError(ParameterError):
     """
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """Description of one :class:`ControllerConfig` field, for ROS parameter descriptors.
-
-    Attributes
-    ----------
-    name : field name (also the ROS parameter name).
-    type : ``float``, ``int``, ``bool`` or ``str``.
-    default : the default value (may be ``inf`` for the optional limits).
-    min, max : numeric bounds, ``None`` when unbounded on that side.
-    min_inclusive, max_inclusive : whether the bound itself is allowed.
-        ROS ranges are always inclusive; exclusive bounds are enforced by
-        :meth:`ControllerConfig.from_mapping`.
-    choices : allowed values of a ``str`` field, else ``None``.
-    description : one line, with units.
-    """
-
-    name: str
-    type: type
-    default: Any
-    min: float | None = None
-    max: float | None = None
-    min_inclusive: bool = True
-    max_inclusive: bool = True
-    choices: tuple[str, ...] | None = None
-    description: str = ""
-
-
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("observer", str, "han", choices=OBSERVERS,
               description="observer and law: 'han' (paper's model-assisted nonlinear ESO, v=-z3/b0), "
                           "'linear' (model-assisted linear ESO, bandwidth omega_o, v=-z3/b0), "
                           "'plain' (nonlinear ESO without plant model, PD law to setpoint)"),
-    ParamSpec("h", float, 0.01, 0.0, None, min_inclusive=False,
-              description="sample time of the observer (dimensionless time units); must equal the plant's sample time"),
+    _PLANT["h"].with_(max=None, read_only=False,
+                      description="sample time of the observer (dimensionless time units); must equal the plant's "
+                                  "sample time"),
     ParamSpec("b0", float, 1.0, 0.0, None, min_inclusive=False,
               description="input gain of the control v in the model (dimensionless); paper: 1"),
     ParamSpec("alpha1", float, 0.5, 0.0, 1.0, min_inclusive=False,
@@ -96,10 +75,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               description="observer gain on z3 (1/time^3)"),
     ParamSpec("omega_o", float, 50.0, 0.0, None, min_inclusive=False,
               description="bandwidth of the 'linear' observer (1/time): beta = 3w, 3w^2, w^3; omega_o*h must be < 2"),
-    ParamSpec("xi", float, 0.06, 0.0, None,
-              description="damping ratio of the observer's nominal model (may differ from the plant's)"),
-    ParamSpec("fav", float, 0.2, None, None,
-              description="mean load of the observer's nominal model (dimensionless; may differ from the plant's)"),
+    _GEAR["xi"].with_(description="damping ratio of the observer's nominal model (may differ from the plant's)"),
+    _GEAR["fav"].with_(description="mean load of the observer's nominal model (dimensionless; may differ from the "
+                                   "plant's)"),
     ParamSpec("kp", float, 25.0, 0.0, None,
               description="'plain' PD law: proportional gain (1/time^2) on setpoint - z1"),
     ParamSpec("kd", float, 10.0, 0.0, None,
@@ -116,51 +94,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               description="control switches on at the first sample with t_k = k*h >= enable_time (time units)"),
 )
 
-_SPECS: dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
-
-
-def _fmt(v: Any) -> str:
-    return f"{v:g}" if isinstance(v, float) else repr(v)
-
-
-def _coerce(spec: ParamSpec, value: Any) -> Any:
-    """Type-check one value against its spec; returns it converted (int -> float)."""
-    name = spec.name
-    if spec.type is bool:
-        if isinstance(value, (bool, np.bool_)):
-            return bool(value)
-        raise ConfigError(f"{name} must be a bool (true/false), got {value!r} ({type(value).__name__})")
-    if spec.type is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{name} must be a string, got {value!r} ({type(value).__name__})")
-        if spec.choices is not None and value not in spec.choices:
-            raise ConfigError(f"{name} must be one of {list(spec.choices)}, got {value!r}")
-        return value
-    if spec.type is int:
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-            raise ConfigError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-        v: Any = int(value)
-    else:
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ConfigError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-        v = float(value)
-        if math.isnan(v):
-            raise ConfigError(f"{name} must be a number, got nan")
-        allow_inf = spec.default == INF
-        if math.isinf(v) and not (allow_inf and v > 0):
-            extra = "" if not allow_inf else " (only +inf, meaning no limit)"
-            raise ConfigError(f"{name} must be finite{extra}, got {v:g}")
-    if spec.min is not None:
-        if spec.min_inclusive and v < spec.min:
-            raise ConfigError(f"{name} must be >= {spec.min:g}, got {_fmt(v)}")
-        if not spec.min_inclusive and v <= spec.min:
-            raise ConfigError(f"{name} must be > {spec.min:g}, got {_fmt(v)}")
-    if spec.max is not None:
-        if spec.max_inclusive and v > spec.max:
-            raise ConfigError(f"{name} must be <= {spec.max:g}, got {_fmt(v)}")
-        if not spec.max_inclusive and v >= spec.max:
-            raise ConfigError(f"{name} must be < {spec.max:g}, got {_fmt(v)}")
-    return v
+_SPECS = by_name(PARAMETERS)
 
 
 def observer_gains(config: "ControllerConfig") -> tuple[float, float, float]:
@@ -193,39 +127,16 @@ def linearised_spectral_radius(config: "ControllerConfig") -> float:
     return float(np.max(np.abs(np.linalg.eigvals(a))))
 
 
-@dataclass(frozen=True)
+@spec_dataclass(PARAMETERS, error=ConfigError)
 class ControllerConfig:
     """Every setting of the ADRC controller; defaults are the paper's (SPEC §3).
 
-    All times are dimensionless (τ = ω0 t).  See :data:`PARAMETERS` for the
-    range and meaning of each field.  Construction validates; invalid values
-    raise :class:`ConfigError`.
+    The fields, their defaults and ranges are :data:`PARAMETERS`.  All times
+    are dimensionless (τ = ω0 t).  Construction validates each field and the
+    observer's stability; invalid values raise :class:`ConfigError`.
     """
 
-    observer: str = "han"
-    h: float = 0.01
-    b0: float = 1.0
-    alpha1: float = 0.5
-    alpha2: float = 0.5
-    delta1: float = 0.05
-    delta2: float = 0.25
-    beta1: float = 100.0
-    beta2: float = 1200.0
-    beta3: float = 5e4
-    omega_o: float = 50.0
-    xi: float = 0.06
-    fav: float = 0.2
-    kp: float = 25.0
-    kd: float = 10.0
-    setpoint: float = 1.2
-    output_limit: float = INF
-    rate_limit: float = INF
-    enabled: bool = True
-    enable_time: float = 0.0
-
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, _coerce(_SPECS[f.name], getattr(self, f.name)))
         self._check_stability()
 
     def _check_stability(self) -> None:
@@ -258,8 +169,7 @@ class ControllerConfig:
         unknown = sorted(str(k) for k in m if k not in _SPECS)
         if unknown:
             raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
-        values = {k: _coerce(_SPECS[k], v) for k, v in m.items()}
-        return cls(**values)
+        return cls(**m)
 
     def replace(self, **changes: Any) -> "ControllerConfig":
         """A validated copy with some fields changed (unknown names raise ConfigError)."""
@@ -276,8 +186,3 @@ class ControllerConfig:
     def gains(self) -> tuple[float, float, float]:
         """The observer gains (β1, β2, β3) actually used by the selected observer."""
         return observer_gains(self)
-
-    @classmethod
-    def paper(cls, **changes: Any) -> "ControllerConfig":
-        """The paper's controller (Han ESO, h = 0.01, α = 0.5, δ = 0.05/0.25, β = 100/1200/5e4)."""
-        return cls(**changes)

@@ -4,16 +4,19 @@ Dimensionless model (paper eq. 4), time τ = ω0 t written t::
 
     u'' + 2ξ u' + (1 + k1 cos ωt) f(u) = fav + fe ω² cos ωt
 
-:class:`GearParams` holds (ξ, k1, fe, fav, ω); :func:`from_physical` builds it
+:class:`GearParams` holds (ξ, k1, fe, fav, ω), its fields generated from
+:data:`GEAR_PARAMETERS`; :func:`from_physical` builds it
 from the dimensional quantities and returns ω0 and the time scale too.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, astuple, dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
+
+from gear_sim.spec import ParamSpec, spec_dataclass
 
 
 class ParameterError(ValueError):
@@ -44,9 +47,21 @@ def check_range(name: str, value: Any, low: float | None = None, high: float | N
     return v
 
 
-@dataclass(frozen=True)
+#: the gear pair's dimensionless parameters (SPEC §1, paper defaults); also the plant node's ROS parameters
+GEAR_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("xi", float, 0.06, 0.0, None, description="damping ratio of the gear pair (>= 0)"),
+    ParamSpec("k1", float, 0.06, 0.0, 1.0, max_inclusive=False,
+              description="relative mesh stiffness fluctuation k1/k0, 0 <= k1 < 1"),
+    ParamSpec("fe", float, 0.25, 0.0, None, description="static transmission error amplitude em/b (>= 0)"),
+    ParamSpec("fav", float, 0.2, None, None, description="mean load Fav/(b k0) (dimensionless)"),
+    ParamSpec("omega", float, 1.0, 0.0, None, min_inclusive=False,
+              description="mesh frequency omega = omega_h/omega_0 (> 0); bands: 0.5, 0.8, 1.4, 1.6 (chaos), 2.0"),
+)
+
+
+@spec_dataclass(GEAR_PARAMETERS, error=ParameterError)
 class GearParams:
-    """Dimensionless gear pair parameters (paper defaults).
+    """Dimensionless gear pair parameters (paper defaults); fields and bounds from :data:`GEAR_PARAMETERS`.
 
     Attributes
     ----------
@@ -56,19 +71,6 @@ class GearParams:
     fav : mean load Fav/(b k0), finite.
     omega : mesh frequency ω = ωh/ω0, > 0.
     """
-
-    xi: float = 0.06
-    k1: float = 0.06
-    fe: float = 0.25
-    fav: float = 0.2
-    omega: float = 1.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "xi", check_range("xi", self.xi, 0.0))
-        object.__setattr__(self, "k1", check_range("k1", self.k1, 0.0, 1.0, high_open=True))
-        object.__setattr__(self, "fe", check_range("fe", self.fe, 0.0))
-        object.__setattr__(self, "fav", check_finite("fav", self.fav))
-        object.__setattr__(self, "omega", check_range("omega", self.omega, 0.0, low_open=True))
 
     @property
     def period(self) -> float:
@@ -81,7 +83,7 @@ class GearParams:
 
     def as_array(self) -> np.ndarray:
         """Parameter vector ``[xi, k1, fe, fav, omega]`` used by the compiled kernels, shape (5,)."""
-        return np.array([self.xi, self.k1, self.fe, self.fav, self.omega], dtype=np.float64)
+        return np.array(astuple(self), dtype=np.float64)
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -89,7 +91,7 @@ class GearParams:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> "GearParams":
         """Build from a mapping; unknown keys are an error that names them."""
-        known = {"xi", "k1", "fe", "fav", "omega"}
+        known = set(cls.SPECS)
         unknown = sorted(set(values) - known)
         if unknown:
             raise ParameterError(f"unknown gear parameter(s) {unknown}; known: {sorted(known)}")

@@ -8,12 +8,13 @@ drive this class, so they compute the same numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from gear_sim.model import gear_disturbance, gear_rk4_held, param_tuple
-from gear_sim.params import GearParams, ParameterError, check_finite, check_range
+from gear_sim.params import GearParams, ParameterError, check_finite
+from gear_sim.spec import INF, ParamSpec, by_name, coerce, defaults
 
 
 @dataclass(frozen=True)
@@ -27,13 +28,43 @@ class PlantTruth:
     v: float
 
 
+#: the sampled plant's settings (the plant node declares them as ROS parameters, docs/ros.md)
+PLANT_SETTINGS: tuple[ParamSpec, ...] = (
+    ParamSpec("h", float, 0.01, 0.0, 1.0, min_inclusive=False, read_only=True,
+              description="sample time (dimensionless time units); must equal the controller's h"),
+    ParamSpec("substeps", int, 10, 1, 10000, read_only=True, description="RK4 steps per sample"),
+    ParamSpec("initial_u", float, 1.2, None, None, read_only=True, description="initial displacement u(0)"),
+    ParamSpec("initial_du", float, 0.0, None, None, read_only=True, description="initial velocity u'(0)"),
+    ParamSpec("noise_std", float, 0.0, 0.0, None,
+              description="standard deviation of the Gaussian noise added to the measured displacement (units of u)"),
+    ParamSpec("noise_seed", int, 0, 0, 2 ** 31 - 1, read_only=True,
+              description="seed of the measurement noise (numpy default_rng); same seed, same noise"),
+    ParamSpec("actuator_limit", float, INF, 0.0, None, min_inclusive=False,
+              description="|v| is clamped to this before it is applied (inf: no limit); clamps are counted"),
+    ParamSpec("control_enable_time", float, 0.0, 0.0, None,
+              description="actuator interlock: before this simulation time the plant applies v = 0 whatever "
+                          "arrives (0: apply whatever arrives); the controller's observer cannot see this gate"),
+)
+
+_SPECS = by_name(PLANT_SETTINGS)
+#: name -> default of :data:`PLANT_SETTINGS`
+PLANT_DEFAULTS = defaults(PLANT_SETTINGS)
+_D = PLANT_DEFAULTS
+
+
+def _check(name: str, value: Any) -> Any:
+    return coerce(_SPECS[name], value, ros=False, error=ParameterError)
+
+
 class GearPlant:
     """Gear pair advanced one control sample at a time.
+
+    The settings and their defaults are :data:`PLANT_SETTINGS` (x0 = (initial_u, initial_du)).
 
     Parameters
     ----------
     params : the dimensionless gear parameters.
-    h : control sample time (dimensionless), > 0.
+    h : control sample time (dimensionless), in (0, 1].
     substeps : RK4 steps per sample, >= 1.
     x0 : initial state (u, u').
     t0 : initial time.
@@ -43,14 +74,13 @@ class GearPlant:
     actuator_limit : |v| is clamped to this before it is applied (inf: no limit), > 0.
     """
 
-    def __init__(self, params: GearParams | None = None, h: float = 0.01, substeps: int = 10,
-                 x0: Sequence[float] = (1.2, 0.0), t0: float = 0.0, noise_std: float = 0.0,
-                 noise_seed: int = 0, actuator_limit: float = float("inf")) -> None:
+    def __init__(self, params: GearParams | None = None, h: float = _D["h"], substeps: int = _D["substeps"],
+                 x0: Sequence[float] = (_D["initial_u"], _D["initial_du"]), t0: float = 0.0,
+                 noise_std: float = _D["noise_std"], noise_seed: int = _D["noise_seed"],
+                 actuator_limit: float = _D["actuator_limit"]) -> None:
         self.params = params if params is not None else GearParams()
-        self.h = check_range("h", h, 0.0, low_open=True)
-        if int(substeps) != substeps or substeps < 1:
-            raise ParameterError(f"substeps must be an integer >= 1, got {substeps!r}")
-        self.substeps = int(substeps)
+        self.h = _check("h", h)
+        self.substeps = _check("substeps", substeps)
         if len(x0) != 2:
             raise ParameterError(f"x0 must have 2 entries (u, u'), got {len(x0)}")
         self.x1 = check_finite("x0[0]", x0[0])
@@ -60,26 +90,23 @@ class GearPlant:
         self.k = 0
         self.v_applied = 0.0
         self._p = param_tuple(self.params)
-        self.noise_std = check_range("noise_std", noise_std, 0.0)
-        self.noise_seed = int(noise_seed)
+        self.noise_std = _check("noise_std", noise_std)
+        self.noise_seed = _check("noise_seed", noise_seed)
         self._rng = np.random.default_rng(self.noise_seed)
         self._noise_k = -1
         self._noise = 0.0
-        self.actuator_limit = self._check_limit(actuator_limit)
+        self.actuator_limit = _check("actuator_limit", actuator_limit)
         self.clamped_count = 0
 
-    @staticmethod
-    def _check_limit(limit: float) -> float:
-        try:
-            lim = float(limit)
-        except (TypeError, ValueError):
-            raise ParameterError(f"actuator_limit must be a number > 0 (inf for none), got {limit!r}") from None
-        if not lim > 0:
-            raise ParameterError(f"actuator_limit must be > 0 (inf for none), got {lim:g}")
-        return lim
+    @classmethod
+    def from_settings(cls, params: GearParams, settings: Mapping[str, Any]) -> "GearPlant":
+        """A plant from a mapping holding every :data:`PLANT_SETTINGS` name (other keys are ignored)."""
+        s = settings
+        return cls(params, h=s["h"], substeps=s["substeps"], x0=(s["initial_u"], s["initial_du"]),
+                   noise_std=s["noise_std"], noise_seed=s["noise_seed"], actuator_limit=s["actuator_limit"])
 
     def set_actuator_limit(self, limit: float) -> None:
-        self.actuator_limit = self._check_limit(limit)
+        self.actuator_limit = _check("actuator_limit", limit)
 
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""

@@ -56,7 +56,7 @@ from gear_adrc.config import PARAMETERS as CONTROLLER_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.metrics import RunMetrics, compute_metrics, format_table
 from gear_sim import contract as C
-from gear_sim.params import GearParams, ParameterError
+from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 
 #: role -> default topic name (SPEC §4); relative names resolve against ``namespace``
 LOOP_TOPICS: dict[str, str] = {t.role: t.name for t in C.TOPICS}
@@ -272,7 +272,7 @@ def find_scenario(mcap_path: str | os.PathLike) -> tuple[dict[str, Any], Optiona
     return {}, None
 
 
-_GEAR_KEYS = ("xi", "k1", "fe", "fav", "omega")
+_GEAR_KEYS = tuple(s.name for s in GEAR_PARAMETERS)
 _CONTROLLER_KEYS = {s.name for s in CONTROLLER_PARAMETERS}
 
 

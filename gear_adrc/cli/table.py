@@ -15,7 +15,9 @@ from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
 from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
-from gear_sim.params import GearParams, ParameterError
+from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
+from gear_sim.plant import PLANT_DEFAULTS
+from gear_sim.spec import defaults_text
 
 DESCRIPTION = ("Run the closed loop (plant + observer + control law, SPEC §3 sampling) at the five "
                "representative omega values 0.5 0.8 1.4 1.6 2.0 with one set of gains (the paper's by "
@@ -64,18 +66,22 @@ def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_o
     g.add_argument("--control-on", default=on_default, metavar="T",
                    help=f"time the control switches on, or 'never' (default {on_default})")
     g.add_argument("--settle", type=float, default=None, metavar="T", help=settle_help)
-    g.add_argument("--x0", type=float, nargs=2, default=(1.2, 0.0), metavar=("U", "DU"),
-                   help="initial plant state (default 1.2 0, the controlled rest point 1 + fav)")
-    g.add_argument("--substeps", type=positive_int("--substeps"), default=10,
-                   help="RK4 steps of the plant per sample (default 10)")
-    g.add_argument("--noise-std", type=float, default=0.0, help="measurement noise std, units of u (default 0)")
-    g.add_argument("--noise-seed", type=int, default=0, help="seed of the measurement noise (default 0)")
-    g.add_argument("--actuator-limit", type=float, default=math.inf, help="|v| clamp in the plant (default inf)")
+    x0 = (PLANT_DEFAULTS["initial_u"], PLANT_DEFAULTS["initial_du"])
+    g.add_argument("--x0", type=float, nargs=2, default=x0, metavar=("U", "DU"),
+                   help=f"initial plant state (default {x0[0]:g} {x0[1]:g}, the controlled rest point 1 + fav)")
+    g.add_argument("--substeps", type=positive_int("--substeps"), default=PLANT_DEFAULTS["substeps"],
+                   help="RK4 steps of the plant per sample (default %(default)s)")
+    g.add_argument("--noise-std", type=float, default=PLANT_DEFAULTS["noise_std"],
+                   help="measurement noise std, units of u (default %(default)g)")
+    g.add_argument("--noise-seed", type=int, default=PLANT_DEFAULTS["noise_seed"],
+                   help="seed of the measurement noise (default %(default)s)")
+    g.add_argument("--actuator-limit", type=float, default=PLANT_DEFAULTS["actuator_limit"],
+                   help="|v| clamp in the plant (default %(default)g)")
     g.add_argument("--delay", type=positive_int("--delay", 0), default=0,
                    help="extra transport delay of the control, in samples (default 0)")
     g.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],
                    metavar="NAME=VALUE", help="plant parameter other than omega, e.g. --plant fav=0.3 "
-                   "(defaults xi=0.06 k1=0.06 fe=0.25 fav=0.2); the observer's model keeps its own xi, fav")
+                   f"(defaults {defaults_text(GEAR_PARAMETERS, exclude=('omega',))}); the observer's model keeps its own xi, fav")
     c = p.add_argument_group("controller")
     c.add_argument("--observer", choices=("han", "linear", "plain"), default=None,
                    help="han: paper's model-assisted nonlinear ESO (default); linear: Gao bandwidth ESO; "

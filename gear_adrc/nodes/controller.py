@@ -40,34 +40,34 @@ from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
 from gear_sim.ros.loopstats import ControllerLoopStats
-from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
-from gear_sim.spec import NodeParam
+from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
+from gear_sim.spec import ParamSpec, join, names
 from gear_sim.ros.messages import labelled_array, qos_profile
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
 
 #: settings of the node itself (the ControllerConfig fields come from gear_adrc.config.PARAMETERS)
-NODE_PARAMETERS: tuple[NodeParam, ...] = (
-    NodeParam("measurement_timeout", float, 0.5, 0.0, 3600.0, min_inclusive=False,
+NODE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("measurement_timeout", float, 0.5, 0.0, 3600.0, min_inclusive=False,
               description="watchdog: wall seconds without a measurement before the plant counts as gone "
                           "(no control is published; the observer re-initialises when measurements return)"),
-    NodeParam("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
+    ParamSpec("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
               description="measurements with |y| above this (or not finite) are rejected before the observer"),
-    NodeParam("sync_time_to_clock", bool, False, read_only=True,
+    ParamSpec("sync_time_to_clock", bool, False, read_only=True,
               description="subscribe to /clock and at (re)initialisation take the observer's time t0 from it, so "
                           "that enable_time and observer_state t are the plant's simulation time even when the "
                           "controller starts late (costs one more message per sample; false: t0 = 0)"),
-    NodeParam("diagnostics_period", float, 1.0, 0.05, 3600.0, read_only=True,
-              description="wall seconds between loop statistics on gear/controller/diagnostics"),
-    NodeParam("busy_poll", bool, False, read_only=True,
+    DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.CONTROLLER_DIAGNOSTICS.name}"),
+    ParamSpec("busy_poll", bool, False, read_only=True,
               description="poll for measurements without sleeping: lower and steadier latency for one busy CPU "
                           "core"),
-    NodeParam("executor", str, "events", choices=("events", "single"), read_only=True,
-              description="rclpy executor: 'events' (EventsExecutor) or 'single' (SingleThreadedExecutor)"),
+    EXECUTOR,
 )
 
-CONFIG_FIELDS = tuple(s.name for s in CONFIG_PARAMETERS)
+#: the node's ROS parameters: every ControllerConfig field, then the node's own settings
+CONTROLLER_NODE_PARAMETERS: tuple[ParamSpec, ...] = join(CONFIG_PARAMETERS, NODE_PARAMETERS)
+CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
 
 
@@ -78,7 +78,7 @@ class ControllerNode(Node):
         super().__init__("controller", context=context)
         self._stop = stop
         self.exit_status = 0
-        specs = list(CONFIG_PARAMETERS) + list(NODE_PARAMETERS)
+        specs = CONTROLLER_NODE_PARAMETERS
         self._specs = {s.name: s for s in specs}
         values = declare_parameters(self, specs, "controller")
         try:

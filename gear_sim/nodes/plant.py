@@ -25,7 +25,8 @@ warning, back to closed loop when control returns.  Non-finite controls are
 rejected and counted (the last valid value is held); |v| beyond
 ``actuator_limit`` is clamped and counted.
 
-Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS`; docs/ros.md.  Topics: :mod:`gear_sim.contract`.
+Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS` (the gear pair's, the plant's
+settings, the node's own); docs/ros.md.  Topics: :mod:`gear_sim.contract`.
 """
 from __future__ import annotations
 
@@ -79,9 +80,7 @@ class PlantNode(Node):
         self.p = p
         try:
             gear = GearParams(**{k: p[k] for k in GEAR_FIELDS})
-            self.plant = GearPlant(gear, h=p["h"], substeps=p["substeps"], x0=(p["initial_u"], p["initial_du"]),
-                                   noise_std=p["noise_std"], noise_seed=p["noise_seed"],
-                                   actuator_limit=p["actuator_limit"])
+            self.plant = GearPlant.from_settings(gear, p)
         except ParameterError as exc:
             raise StartupError(str(exc)) from None
         self._warm_up()

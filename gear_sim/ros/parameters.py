@@ -1,5 +1,9 @@
 """Declared ROS parameters from :mod:`gear_sim.spec` specs (imports rclpy lazily).
 
+:func:`descriptor` turns a :class:`~gear_sim.spec.ParamSpec` into a ROS
+descriptor with its range; :data:`EXECUTOR` and :data:`DIAGNOSTICS_PERIOD` are
+the settings both nodes have.
+
 :func:`declare_parameters` checks the overrides a parameter file or ``-p``
 gave before declaring (unknown key, wrong type, out of range:
 :class:`StartupError` naming the parameter), then declares every spec with a
@@ -9,21 +13,28 @@ from __future__ import annotations
 
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
-from gear_sim.spec import INF, INT64_MAX, coerce, range_text
+from gear_sim.spec import INF, INT64_MAX, ParamSpec, coerce, range_text
+
+#: settings both nodes of the loop have (a node may name its own diagnostics topic in the description)
+EXECUTOR = ParamSpec("executor", str, "events", choices=("events", "single"), read_only=True,
+                     description="rclpy executor: 'events' (rclpy.experimental.EventsExecutor) or 'single' "
+                                 "(SingleThreadedExecutor)")
+DIAGNOSTICS_PERIOD = ParamSpec("diagnostics_period", float, 1.0, 0.05, 3600.0, read_only=True,
+                               description="wall seconds between loop statistics on the node's diagnostics topic")
 
 
 class StartupError(RuntimeError):
     """A node cannot start with the parameters it was given (the message names the parameter)."""
 
 
-def descriptor(spec: Any):
+def descriptor(spec: ParamSpec):
     """A ``rcl_interfaces/ParameterDescriptor`` for a spec, with its range and read-only flag."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
     ptype = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
              float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}[spec.type]
     d = ParameterDescriptor(name=spec.name, type=ptype, description=spec.description,
-                            read_only=bool(getattr(spec, "read_only", False)))
+                            read_only=spec.read_only)
     d.additional_constraints = range_text(spec)
     if spec.type is float and (spec.min is not None or spec.max is not None):
         d.floating_point_range = [FloatingPointRange(
@@ -85,7 +96,7 @@ def check_change(specs_by_name: Mapping[str, Any], name: str, value: Any) -> Opt
     spec = specs_by_name.get(name)
     if spec is None:
         return None  # not ours (e.g. use_sim_time): rclpy handles it
-    if getattr(spec, "read_only", False):
+    if spec.read_only:
         return f"parameter '{name}' is read-only: it can only be set at start-up"
     try:
         coerce(spec, value)
