@@ -16,10 +16,12 @@ import math
 import numba as nb
 import numpy as np
 
-from gear_sim.params import GearParams
+from gear_sim.params import GEAR_PARAMETERS, GearParams
+from gear_sim.spec import names
 from gear_sim.systems import ForcedSystem
 
-PARAM_NAMES = ("xi", "k1", "fe", "fav", "omega")
+#: the order of the parameter tuple p: that of :data:`gear_sim.params.GEAR_PARAMETERS`
+PARAM_NAMES = names(GEAR_PARAMETERS)
 
 
 @nb.njit(cache=True, inline="always")
@@ -83,8 +85,8 @@ def gear_rk4_held(x1, x2, t, h, substeps, v, p):
 
 
 def param_tuple(params: GearParams) -> tuple[float, float, float, float, float]:
-    """The tuple p the compiled functions take."""
-    return (params.xi, params.k1, params.fe, params.fav, params.omega)
+    """The tuple p the compiled functions take (in :data:`PARAM_NAMES` order)."""
+    return tuple(getattr(params, n) for n in PARAM_NAMES)
 
 
 def rhs(t: float, x: np.ndarray, params: GearParams, v: float = 0.0) -> np.ndarray:
@@ -121,7 +123,7 @@ GEAR_PAIR = ForcedSystem(
     jacobian=gear_jacobian,
     forcing=gear_forcing,
     param_names=PARAM_NAMES,
-    defaults=(0.06, 0.06, 0.25, 0.2, 1.0),
+    defaults=tuple(s.default for s in GEAR_PARAMETERS),
     frequency_param="omega",
     jacobian_trace=lambda p: -2.0 * p[0],
     description="gear pair with backlash, mesh stiffness and transmission error (SPEC §1)",

@@ -14,7 +14,8 @@ with ``p`` a tuple of floats named by ``param_names``, one of which
 analysis compiles its kernels against these functions (``gear_sim.kernels``),
 so they must be importable by module and name.  The gear pair
 (:data:`gear_sim.model.GEAR_PAIR`) and the forced Duffing oscillator
-(:data:`DUFFING`) are two instances.
+(:data:`DUFFING`) are two instances; :func:`gear_sim.analysis.catalog.get_system`
+finds the built-in ones by name.
 """
 from __future__ import annotations
 
@@ -156,14 +157,3 @@ LINEAR_OSCILLATOR = ForcedSystem(
     state_names=("x", "x'"),
 )
 """Forced damped linear oscillator: exponents are known in closed form (both -ζ when underdamped)."""
-
-
-def get_system(name: str) -> ForcedSystem:
-    """A built-in system by name: 'gear_pair', 'duffing' or 'linear_oscillator'."""
-    from gear_sim.model import GEAR_PAIR
-
-    systems = {s.name: s for s in (GEAR_PAIR, DUFFING, LINEAR_OSCILLATOR)}
-    try:
-        return systems[name]
-    except KeyError:
-        raise ParameterError(f"unknown system {name!r}; choose one of {sorted(systems)}") from None

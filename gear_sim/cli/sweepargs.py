@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, positive_int
-from gear_sim.params import GearParams, ParameterError
-from gear_sim.systems import get_system
+from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
+from gear_sim.spec import defaults_text
+from gear_sim.analysis.catalog import get_system
 
 
 def parse_assignment(text: str) -> tuple[str, float]:
@@ -26,7 +27,7 @@ def add_system_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--system", default="gear_pair", help="gear_pair (default), duffing or linear_oscillator")
     p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[],
                    metavar="NAME=VALUE", help="a parameter other than the swept one, e.g. --set xi=0.05 "
-                   "(gear pair defaults: xi=0.06 k1=0.06 fe=0.25 fav=0.2)")
+                   f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS, exclude=('omega',))})")
     p.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"), default=None,
                    help="initial state (default for the gear pair: 1.2 0)")
     p.add_argument("--steps-per-period", type=positive_int("--steps-per-period", 4), default=400,
