@@ -43,8 +43,7 @@ def bench_controller(ys: list[float], cfg: ControllerConfig) -> float:
 
 
 def bench_observer(ys: list[float], cfg: ControllerConfig) -> float:
-    obs = HanESO(h=cfg.h, beta1=cfg.beta1, beta2=cfg.beta2, beta3=cfg.beta3, alpha1=cfg.alpha1, alpha2=cfg.alpha2,
-                 delta1=cfg.delta1, delta2=cfg.delta2, xi=cfg.xi, fav=cfg.fav, b0=cfg.b0)
+    obs = HanESO(cfg)
     upd = obs.update
     v = 0.0
     t0 = time.perf_counter_ns()

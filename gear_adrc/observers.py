@@ -76,32 +76,33 @@ class ExtendedStateObserver:
         raise NotImplementedError
 
 
+def _set_fal_gains(obs: ExtendedStateObserver, c: ControllerConfig) -> None:
+    """The gains of the nonlinear observers (Han's, the plain one) from a config."""
+    obs.b1, obs.b2, obs.b3 = float(c.beta1), float(c.beta2), float(c.beta3)
+    obs.a1, obs.a2 = float(c.alpha1), float(c.alpha2)
+    obs.d1, obs.d2 = float(c.delta1), float(c.delta2)
+    obs.g1 = obs.d1 ** (obs.a1 - 1.0)   # fal slope inside the linear zone
+    obs.g2 = obs.d2 ** (obs.a2 - 1.0)
+
+
 class HanESO(ExtendedStateObserver):
     """The paper's model-assisted nonlinear ESO (eq. 10) with Han's fal.
 
     Parameters
     ----------
-    h : sample time (> 0).
-    beta1, beta2, beta3 : observer gains.
-    alpha1, delta1 : fal of the z2 correction.  alpha2, delta2 : of the z3 correction.
-    xi, fav : the observer's nominal model (damping, mean load); f is the unit backlash.
-    b0 : input gain.
+    config : the gains (h, beta1..3, alpha1/2, delta1/2, b0) and the nominal model
+        (xi, fav; f is the unit backlash); default: the paper's ``ControllerConfig()``.
     """
 
     kind = "han"
     __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2", "g1", "g2", "xi2", "fav")
 
-    def __init__(self, h: float = 0.01, beta1: float = 100.0, beta2: float = 1200.0, beta3: float = 5e4,
-                 alpha1: float = 0.5, alpha2: float = 0.5, delta1: float = 0.05, delta2: float = 0.25,
-                 xi: float = 0.06, fav: float = 0.2, b0: float = 1.0) -> None:
-        super().__init__(h, b0)
-        self.b1, self.b2, self.b3 = float(beta1), float(beta2), float(beta3)
-        self.a1, self.a2 = float(alpha1), float(alpha2)
-        self.d1, self.d2 = float(delta1), float(delta2)
-        self.g1 = self.d1 ** (self.a1 - 1.0)   # fal slope inside the linear zone
-        self.g2 = self.d2 ** (self.a2 - 1.0)
-        self.xi2 = 2.0 * float(xi)
-        self.fav = float(fav)
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        c = config if config is not None else ControllerConfig()
+        super().__init__(c.h, c.b0)
+        _set_fal_gains(self, c)
+        self.xi2 = 2.0 * float(c.xi)
+        self.fav = float(c.fav)
 
     def update(self, y: float, v_applied: float) -> None:
         """One sample: measurement y_k, control v_{k-1} held over the interval just ended."""
@@ -147,14 +148,15 @@ class LinearESO(ExtendedStateObserver):
     kind = "linear"
     __slots__ = ("b1", "b2", "b3", "omega_o", "xi2", "fav")
 
-    def __init__(self, h: float = 0.01, omega_o: float = 50.0, xi: float = 0.06, fav: float = 0.2,
-                 b0: float = 1.0) -> None:
-        super().__init__(h, b0)
-        w = float(omega_o)
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        """Gains from ``config`` (h, omega_o, b0) and its nominal model (xi, fav); default the paper's."""
+        c = config if config is not None else ControllerConfig()
+        super().__init__(c.h, c.b0)
+        w = float(c.omega_o)
         self.omega_o = w
         self.b1, self.b2, self.b3 = 3.0 * w, 3.0 * w * w, w * w * w
-        self.xi2 = 2.0 * float(xi)
-        self.fav = float(fav)
+        self.xi2 = 2.0 * float(c.xi)
+        self.fav = float(c.fav)
 
     def update(self, y: float, v_applied: float) -> None:
         """One sample: measurement y_k, control v_{k-1}."""
@@ -185,15 +187,11 @@ class PlainESO(ExtendedStateObserver):
     kind = "plain"
     __slots__ = ("b1", "b2", "b3", "a1", "a2", "d1", "d2", "g1", "g2")
 
-    def __init__(self, h: float = 0.01, beta1: float = 100.0, beta2: float = 1200.0, beta3: float = 5e4,
-                 alpha1: float = 0.5, alpha2: float = 0.5, delta1: float = 0.05, delta2: float = 0.25,
-                 b0: float = 1.0) -> None:
-        super().__init__(h, b0)
-        self.b1, self.b2, self.b3 = float(beta1), float(beta2), float(beta3)
-        self.a1, self.a2 = float(alpha1), float(alpha2)
-        self.d1, self.d2 = float(delta1), float(delta2)
-        self.g1 = self.d1 ** (self.a1 - 1.0)
-        self.g2 = self.d2 ** (self.a2 - 1.0)
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        """Gains from ``config`` (h, beta1..3, alpha1/2, delta1/2, b0); default the paper's."""
+        c = config if config is not None else ControllerConfig()
+        super().__init__(c.h, c.b0)
+        _set_fal_gains(self, c)
 
     def update(self, y: float, v_applied: float) -> None:
         """One sample: measurement y_k, control v_{k-1}."""
@@ -223,16 +221,13 @@ class PlainESO(ExtendedStateObserver):
 
 def make_observer(config: ControllerConfig) -> ExtendedStateObserver:
     """The observer selected by ``config.observer``, with the configured gains."""
-    c = config
-    if c.observer == "han":
-        return HanESO(h=c.h, beta1=c.beta1, beta2=c.beta2, beta3=c.beta3, alpha1=c.alpha1, alpha2=c.alpha2,
-                      delta1=c.delta1, delta2=c.delta2, xi=c.xi, fav=c.fav, b0=c.b0)
-    if c.observer == "linear":
-        return LinearESO(h=c.h, omega_o=c.omega_o, xi=c.xi, fav=c.fav, b0=c.b0)
-    if c.observer == "plain":
-        return PlainESO(h=c.h, beta1=c.beta1, beta2=c.beta2, beta3=c.beta3, alpha1=c.alpha1, alpha2=c.alpha2,
-                        delta1=c.delta1, delta2=c.delta2, b0=c.b0)
-    raise ValueError(f"observer must be one of 'han', 'linear', 'plain', got {c.observer!r}")
+    cls = _OBSERVER_CLASSES.get(config.observer)
+    if cls is None:
+        raise ValueError(f"observer must be one of 'han', 'linear', 'plain', got {config.observer!r}")
+    return cls(config)
+
+
+_OBSERVER_CLASSES: dict[str, type[ExtendedStateObserver]] = {c.kind: c for c in (HanESO, LinearESO, PlainESO)}
 
 
 # -- alternative implementations of the Han update (benchmark / cross-check) --------------
