@@ -4,7 +4,7 @@ At every sample k = 0 .. n_samples::
 
     y_k = plant.measure()              # u(t_k) + seeded noise
     v_k = controller.step(y_k)         # observer update with v_{k-1}, then the law
-    plant.step(v_k)                    # clamp, hold over [t_k, t_k + h), RK4 sub-steps   (k < n_samples)
+    plant.step(v_k)                    # interlock, clamp, hold over [t_k, t_k + h), RK4   (k < n_samples)
 
 With ``delay_samples = n > 0`` the plant receives v_{k-n} instead (zeros at
 first) while the controller still believes its own v_{k-1} was applied: an
@@ -43,7 +43,7 @@ class ClosedLoopResult:
     t : sample times t_k = k h.
     y : measured displacement y_k (truth + noise).
     x1, x2, x3 : true u, u' and lumped disturbance at t_k.
-    v : control applied to the plant over [t_k, t_k + h) (after delay and actuator clamp).
+    v : control applied to the plant over [t_k, t_k + h) (after delay, the actuator interlock and clamp).
     v_cmd : control the controller returned at sample k.
     z1, z2, z3 : the controller's estimates after its update with y_k.  Being an
         explicit-Euler prediction they refer to t_{k+1}; :meth:`estimates` aligns them.
@@ -144,8 +144,8 @@ def _json_safe(obj: Any) -> Any:
 def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int, *,
              substeps: int = _PD["substeps"], x0: Sequence[float] = (_PD["initial_u"], _PD["initial_du"]),
              noise_std: float = _PD["noise_std"], noise_seed: int = _PD["noise_seed"],
-             actuator_limit: float = _PD["actuator_limit"], delay_samples: int = 0,
-             control_on_time: float | None = None, progress: Any = None) -> ClosedLoopResult:
+             actuator_limit: float = _PD["actuator_limit"], control_enable_time: float = _PD["control_enable_time"],
+             delay_samples: int = 0, control_on_time: float | None = None, progress: Any = None) -> ClosedLoopResult:
     """Run plant + observer + control law for ``n_samples`` sample intervals.
 
     Parameters
@@ -158,6 +158,8 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
     x0 : initial plant state (u, u').
     noise_std, noise_seed : seeded Gaussian measurement noise (std in units of u).
     actuator_limit : |v| clamp in the plant (> 0, inf: none).
+    control_enable_time : the plant's actuator interlock: before this time it applies v = 0
+        whatever the controller commands (the observer does not know), as the plant node does.
     delay_samples : extra transport delay of the control, in samples (>= 0).
     control_on_time : if given, the control law switches on at the first t_k >= this
         (overrides ``config.enabled``/``enable_time``; inf: never); None keeps the config's.
@@ -183,11 +185,10 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
     on_time = config.enable_time if config.enabled else INF
 
     plant = GearPlant(plant_params, h=config.h, substeps=substeps, x0=x0, noise_std=noise_std,
-                      noise_seed=noise_seed, actuator_limit=actuator_limit)
+                      noise_seed=noise_seed, actuator_limit=actuator_limit, control_enable_time=control_enable_time)
     ctl = Controller(config)
     rows = np.empty((n + 1, len(COLUMNS)))
     pipe: deque[float] = deque([0.0] * delay)
-    lim = plant.actuator_limit
     for k in range(n + 1):
         y = plant.measure()
         x1, x2, t = plant.x1, plant.x2, plant.t
@@ -202,7 +203,7 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
             plant.step(v_out)
             v_app = plant.v_applied
         else:  # the last row: what would be applied next
-            v_app = min(max(v_out, -lim), lim)
+            v_app = plant.actuation(v_out)
         z1, z2, z3 = ctl.z
         rows[k] = (t, y, x1, x2, x3, v_app, v_cmd, z1, z2, z3)
         if progress is not None and k % 1000 == 999:
@@ -216,8 +217,9 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
         "controller": config.to_dict(),
         "n_samples": n, "h": config.h, "substeps": int(substeps), "x0": [float(x0[0]), float(x0[1])],
         "noise_std": float(noise_std), "noise_seed": int(noise_seed), "actuator_limit": float(actuator_limit),
-        "delay_samples": delay, "control_on_time": on_time,
-        "actuator_clamped_samples": plant.clamped_count, "controller_limited_samples": ctl.limited_count,
+        "control_enable_time": plant.control_enable_time, "delay_samples": delay, "control_on_time": on_time,
+        "actuator_clamped_samples": plant.clamped_count, "actuator_interlocked_samples": plant.interlocked_count,
+        "controller_limited_samples": ctl.limited_count,
     }
     return ClosedLoopResult(plant_params=plant_params, config=config, control_on_time=on_time, meta=meta, **cols)
 

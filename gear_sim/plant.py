@@ -2,7 +2,9 @@
 
 At sample k the plant is measured, y_k = u(t_k); the control v_k is then held
 constant over [t_k, t_k + h) while the plant integrates that interval with
-``substeps`` fixed RK4 steps.  The offline closed loop and the plant node both
+``substeps`` fixed RK4 steps.  Before ``control_enable_time`` (the actuator
+interlock) the plant applies v = 0 whatever it is given; otherwise |v| is
+clamped to ``actuator_limit``.  The offline closed loop and the plant node both
 drive this class, so they compute the same numbers.
 """
 from __future__ import annotations
@@ -72,12 +74,15 @@ class GearPlant:
     noise_seed : seed of that noise; sample k's noise is the k-th draw of
         ``numpy.random.default_rng(noise_seed).standard_normal()`` times noise_std.
     actuator_limit : |v| is clamped to this before it is applied (inf: no limit), > 0.
+    control_enable_time : actuator interlock: while t_k < control_enable_time the plant
+        applies v = 0 whatever it is given (counted in ``interlocked_count`` when v != 0).
     """
 
     def __init__(self, params: GearParams | None = None, h: float = _D["h"], substeps: int = _D["substeps"],
                  x0: Sequence[float] = (_D["initial_u"], _D["initial_du"]), t0: float = 0.0,
                  noise_std: float = _D["noise_std"], noise_seed: int = _D["noise_seed"],
-                 actuator_limit: float = _D["actuator_limit"]) -> None:
+                 actuator_limit: float = _D["actuator_limit"],
+                 control_enable_time: float = _D["control_enable_time"]) -> None:
         self.params = params if params is not None else GearParams()
         self.h = _check("h", h)
         self.substeps = _check("substeps", substeps)
@@ -96,17 +101,24 @@ class GearPlant:
         self._noise_k = -1
         self._noise = 0.0
         self.actuator_limit = _check("actuator_limit", actuator_limit)
+        self.control_enable_time = _check("control_enable_time", control_enable_time)
         self.clamped_count = 0
+        self.interlocked_count = 0
 
     @classmethod
     def from_settings(cls, params: GearParams, settings: Mapping[str, Any]) -> "GearPlant":
         """A plant from a mapping holding every :data:`PLANT_SETTINGS` name (other keys are ignored)."""
         s = settings
         return cls(params, h=s["h"], substeps=s["substeps"], x0=(s["initial_u"], s["initial_du"]),
-                   noise_std=s["noise_std"], noise_seed=s["noise_seed"], actuator_limit=s["actuator_limit"])
+                   noise_std=s["noise_std"], noise_seed=s["noise_seed"], actuator_limit=s["actuator_limit"],
+                   control_enable_time=s["control_enable_time"])
 
     def set_actuator_limit(self, limit: float) -> None:
         self.actuator_limit = _check("actuator_limit", limit)
+
+    def set_control_enable_time(self, t: float) -> None:
+        """Move the interlock; takes effect from the next :meth:`step`."""
+        self.control_enable_time = _check("control_enable_time", t)
 
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
@@ -122,14 +134,27 @@ class GearPlant:
             self._noise_k = self.k
         return self.x1 + self._noise
 
-    def clamp(self, v: float) -> float:
-        """v clamped to the actuator limit (counted in ``clamped_count`` when it bites)."""
-        if v > self.actuator_limit:
-            self.clamped_count += 1
-            return self.actuator_limit
-        if v < -self.actuator_limit:
-            self.clamped_count += 1
-            return -self.actuator_limit
+    def interlocked(self) -> bool:
+        """True while the actuator interlock holds v at 0 (t_k < control_enable_time, round-off tolerant)."""
+        return self.t < self.control_enable_time - 1e-9 * self.h
+
+    def actuation(self, v: float) -> float:
+        """The value the actuator applies for the command v at this sample: 0 under the interlock,
+        else v clamped to ±actuator_limit.  Counts nothing (:meth:`step` does)."""
+        return self._actuate(v, False)
+
+    def _actuate(self, v: float, count: bool) -> float:
+        if self.interlocked():
+            if count and v != 0.0:
+                self.interlocked_count += 1
+            return 0.0
+        lim = self.actuator_limit
+        if v > lim:
+            self.clamped_count += count
+            return lim
+        if v < -lim:
+            self.clamped_count += count
+            return -lim
         return v
 
     def disturbance(self) -> float:
@@ -144,8 +169,9 @@ class GearPlant:
         return np.array([self.x1, self.x2])
 
     def step(self, v: float = 0.0) -> None:
-        """Clamp v to the actuator limit, hold it over [t_k, t_k + h), integrate; then t = t_{k+1}."""
-        v = self.clamp(float(v))
+        """Apply the interlock and the actuator clamp to v (both counted), hold the result over
+        [t_k, t_k + h) (it is :attr:`v_applied`), integrate; then t = t_{k+1}."""
+        v = self._actuate(float(v), True)
         self.v_applied = v
         self.x1, self.x2, _ = gear_rk4_held(self.x1, self.x2, self.t, self.h, self.substeps, v, self._p)
         self.k += 1

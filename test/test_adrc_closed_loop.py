@@ -214,3 +214,20 @@ def test_metrics_table_and_json(paper_runs, tmp_path):
     u = b.x1[b.t >= SETTLE]
     assert mb.separations == int(np.sum((u[:-1] > 1) & (u[1:] <= 1))) > 0
     assert math.isclose(mb.mesh_fraction, float(np.mean(u > 1)))
+
+
+def test_control_enable_time_is_the_plants_interlock_offline():
+    """simulate(control_enable_time=T): the plant applies 0 before T whatever the controller commands."""
+    p, n, gate = GearParams(omega=1.6), 800, 3.0
+    res = simulate(p, PAPER, n, control_enable_time=gate)
+    before = res.t < gate - 1e-9
+    assert np.all(res.v[before] == 0.0) and np.any(res.v_cmd[before] != 0.0)
+    assert np.array_equal(res.v[~before], res.v_cmd[~before])
+    assert res.meta["actuator_interlocked_samples"] == int(np.count_nonzero(res.v_cmd[:n][before[:n]] != 0.0))
+    assert res.meta["control_enable_time"] == gate
+    # by hand: the same plant calls with the gate applied outside the plant
+    plant, ctl = GearPlant(p), Controller(PAPER)
+    for k in range(n):
+        v = ctl.step(plant.measure())
+        plant.step(0.0 if plant.t < gate - 1e-9 * plant.h else v)
+    assert (plant.x1, plant.x2) == (res.x1[-1], res.x2[-1])

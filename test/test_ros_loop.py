@@ -302,26 +302,33 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
     assert s["clamped"] == np.count_nonzero(v == -1.0) > 0
 
 
-def test_lockstep_actuator_clamp_matches_offline_count(ros_env, python_exe, tmp_path):
-    """Also: the loop runs in a namespace, with one topic remapped the usual ROS way."""
-    n = 1500
+def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe, tmp_path):
+    """The plant's clamp and interlock (control_enable_time) = the offline loop's, bit for bit and in count.
+
+    Also: the loop runs in a namespace, with one topic remapped the usual ROS way."""
+    n, gate = 1500, 2.0
     traj = tmp_path / "c.npz"
     ctl = plant = None
     remap = ["-r", "__ns:=/rig2", "-r", "gear/control:=/rig2/actuator/v"]
     try:
         ctl = NodeProcess("controller", controller_cmd(python_exe, {}, *remap), ros_env, tmp_path)
         plant = NodeProcess("plant", plant_cmd(python_exe, {"lockstep": True, "omega": 1.6, "max_samples": n,
-                                                           "actuator_limit": 0.3, "trajectory_file": str(traj)},
+                                                           "actuator_limit": 0.3, "control_enable_time": gate,
+                                                           "trajectory_file": str(traj)},
                                                *remap), ros_env, tmp_path)
         assert plant.wait(60) == 0, plant.text()
         assert ctl.stop() == 0
         text = plant.text()
     finally:
         _kill_all(plant, ctl)
-    ref = simulate(GearParams(omega=1.6), ControllerConfig(), n, actuator_limit=0.3)
+    ref = simulate(GearParams(omega=1.6), ControllerConfig(), n, actuator_limit=0.3, control_enable_time=gate)
     got = np.load(traj)
-    assert np.max(np.abs(got["x1"] - ref.x1[:n])) <= 1e-9
-    # the offline run clamps the same samples (its last row is not integrated)
-    offline_clamps = int(np.count_nonzero(np.abs(ref.v_cmd[:n]) > 0.3))
-    assert final_stats(text)["clamped"] == offline_clamps > 0
+    for c in ("x1", "x2", "v"):
+        np.testing.assert_array_equal(got[c], getattr(ref, c)[:n], err_msg=c)
+    assert np.all(got["v"][got["t"] < gate - 1e-9] == 0.0) and np.any(ref.v_cmd[ref.t < gate] != 0.0)
+    # the offline run clamps and gates the same samples (its last row is not integrated)
+    offline_clamps = int(np.count_nonzero((np.abs(ref.v_cmd[:n]) > 0.3) & (ref.t[:n] >= gate - 1e-9)))
+    assert final_stats(text)["clamped"] == ref.meta["actuator_clamped_samples"] == offline_clamps > 0
+    gated = int(np.count_nonzero(ref.v_cmd[:n][ref.t[:n] < gate - 1e-9] != 0.0))
+    assert f"interlock samples {gated}" in text and ref.meta["actuator_interlocked_samples"] == gated > 0
     assert "publishing /rig2/gear/displacement, subscribed to /rig2/actuator/v" in text

@@ -6,7 +6,7 @@ Per sample k (SPEC §3, the same calls in the same order as
 1. ``y_k = plant.measure()``; publish ``gear/displacement`` = y_k, then ``/clock`` = t_k;
 2. the control v_k answering y_k: lockstep waits for it; real time takes what
    has arrived by the next tick (else holds the last valid one: a deadline miss);
-3. ``plant.step(v_k)`` (actuator clamp, zero-order hold, RK4 sub-steps); then, right after
+3. ``plant.step(v_k)`` (actuator interlock and clamp, zero-order hold, RK4 sub-steps); then, right after
    y_{k+1} went out, ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)].
 
 Real time: the main thread runs the samples at ``rate_hz`` against absolute
@@ -171,6 +171,8 @@ class PlantNode(Node):
             self.plant.noise_std = float(changes["noise_std"])
         if "actuator_limit" in changes:
             self.plant.set_actuator_limit(changes["actuator_limit"])
+        if "control_enable_time" in changes:
+            self.plant.set_control_enable_time(changes["control_enable_time"])
         if "rate_hz" in changes:
             self.stats.rate_hz = changes["rate_hz"]
         self.p.update(changes)
@@ -259,20 +261,17 @@ class PlantNode(Node):
         self._pub_state.publish(self._msg_state)
 
     def _finish_sample(self, v: float) -> None:
-        """Apply v over [t_k, t_k + h): interlock, clamp, integrate; keep the truth row of sample k."""
+        """Apply v over [t_k, t_k + h) (the plant's interlock and clamp, integration); keep the truth row of sample k."""
         plant = self.plant
         st = self.stats
-        if plant.t < self.p["control_enable_time"] - 1e-9 * plant.h:
-            if v != 0.0:
-                st.interlock_samples += 1
-            v = 0.0
-        v = plant.clamp(v)
         t, x1, x2, x3 = plant.t, plant.x1, plant.x2, plant.disturbance()
         y = self._y
         plant.step(v)
+        v = plant.v_applied
         st.samples += 1
         st.sim_time = plant.t
         st.controls_clamped = plant.clamped_count
+        st.interlock_samples = plant.interlocked_count
         self._state_row = (t, x1, x2, x3, v)
         if self._rows is not None:
             r = self._rows

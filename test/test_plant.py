@@ -1,0 +1,62 @@
+"""GearPlant: its settings table, the actuator interlock and the clamp (applied once, in step)."""
+import inspect
+import math
+
+import numpy as np
+import pytest
+
+from gear_sim.params import GearParams, ParameterError
+from gear_sim.plant import PLANT_DEFAULTS, PLANT_SETTINGS, GearPlant
+
+
+def test_constructor_defaults_are_the_table_defaults():
+    sig = inspect.signature(GearPlant.__init__).parameters
+    for s in PLANT_SETTINGS:
+        if s.name in ("initial_u", "initial_du"):
+            continue
+        assert sig[s.name].default == s.default, s.name
+    assert sig["x0"].default == (PLANT_DEFAULTS["initial_u"], PLANT_DEFAULTS["initial_du"])
+    p = GearPlant()
+    assert (p.h, p.substeps, p.x1, p.x2, p.noise_std, p.noise_seed, p.control_enable_time) == \
+        (0.01, 10, 1.2, 0.0, 0.0, 0, 0.0) and math.isinf(p.actuator_limit)
+
+
+def test_interlock_applies_zero_before_control_enable_time_and_counts_it():
+    plant = GearPlant(GearParams(omega=1.6), control_enable_time=0.05)
+    free = GearPlant(GearParams(omega=1.6))
+    for k in range(10):
+        assert plant.interlocked() == (k < 5)
+        assert plant.actuation(0.7) == (0.0 if k < 5 else 0.7)
+        plant.step(0.7)
+        free.step(0.0 if k < 5 else 0.7)
+        assert plant.v_applied == (0.0 if k < 5 else 0.7)
+    assert plant.interlocked_count == 5 and plant.clamped_count == 0
+    assert (plant.x1, plant.x2) == (free.x1, free.x2)   # the same arithmetic as applying 0 by hand
+    plant2 = GearPlant(control_enable_time=0.05)
+    for _ in range(3):
+        plant2.step(0.0)                               # zero commands are not counted as gated
+    assert plant2.interlocked_count == 0
+
+
+def test_clamp_is_applied_once_in_step_and_counted():
+    plant = GearPlant(actuator_limit=0.3)
+    assert plant.actuation(0.5) == 0.3 and plant.actuation(-0.5) == -0.3 and plant.actuation(0.1) == 0.1
+    assert plant.clamped_count == 0                    # actuation() counts nothing
+    for v in (0.5, -0.5, 0.1, 0.3):
+        plant.step(v)
+    assert plant.clamped_count == 2 and plant.v_applied == 0.3
+
+
+def test_from_settings_and_setting_errors():
+    settings = {**PLANT_DEFAULTS, "substeps": 4, "initial_u": 0.5, "control_enable_time": 1.0, "lockstep": True}
+    p = GearPlant.from_settings(GearParams(), settings)
+    assert (p.substeps, p.x1, p.control_enable_time) == (4, 0.5, 1.0)
+    with pytest.raises(ParameterError, match="control_enable_time must be >= 0, got -1"):
+        GearPlant(control_enable_time=-1.0)
+    with pytest.raises(ParameterError, match="noise_seed must be an integer >= 0"):
+        GearPlant(noise_seed=-3)
+    with pytest.raises(ParameterError, match="h must be > 0"):
+        GearPlant(h=0.0)
+    p.set_control_enable_time(0.0)
+    assert not p.interlocked()
+    assert np.isfinite(p.state).all()
