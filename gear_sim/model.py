@@ -17,11 +17,17 @@ import numba as nb
 import numpy as np
 
 from gear_sim.params import GEAR_PARAMETERS, GearParams
-from gear_sim.spec import names
+from gear_sim.spec import ParamSpec, names
 from gear_sim.systems import ForcedSystem
 
 #: the order of the parameter tuple p: that of :data:`gear_sim.params.GEAR_PARAMETERS`
 PARAM_NAMES = names(GEAR_PARAMETERS)
+
+#: the gear pair's default initial state (u, u'): teeth in mesh, at rest (the plant's initial_u, initial_du)
+INITIAL_STATE: tuple[ParamSpec, ParamSpec] = (
+    ParamSpec("initial_u", float, 1.2, None, None, read_only=True, description="initial displacement u(0)"),
+    ParamSpec("initial_du", float, 0.0, None, None, read_only=True, description="initial velocity u'(0)"),
+)
 
 
 def unit_backlash(u: float) -> float:
@@ -120,7 +126,7 @@ GEAR_PAIR = ForcedSystem(
     jacobian_trace=lambda p: -2.0 * p[0],
     description="gear pair with backlash, mesh stiffness and transmission error (SPEC §1)",
     state_names=("u", "u'"),
-    default_x0=(1.2, 0.0),
+    default_x0=(INITIAL_STATE[0].default, INITIAL_STATE[1].default),
     regime=contact_regime,
 )
 """The gear pair as a :class:`ForcedSystem` for the analysis functions."""

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gear_sim.kernels import kernels_for
-from gear_sim.model import GEAR_PAIR, gear_disturbance, param_tuple
+from gear_sim.model import GEAR_PAIR, INITIAL_STATE, gear_disturbance, param_tuple
 from gear_sim.params import GearParams, ParameterError, check_finite
 from gear_sim.spec import INF, ParamSpec, by_name, coerce, defaults
 
@@ -38,8 +38,7 @@ PLANT_SETTINGS: tuple[ParamSpec, ...] = (
     ParamSpec("h", float, 0.01, 0.0, 1.0, min_inclusive=False, read_only=True,
               description="sample time (dimensionless time units); must equal the controller's h"),
     ParamSpec("substeps", int, 10, 1, 10000, read_only=True, description="RK4 steps per sample"),
-    ParamSpec("initial_u", float, 1.2, None, None, read_only=True, description="initial displacement u(0)"),
-    ParamSpec("initial_du", float, 0.0, None, None, read_only=True, description="initial velocity u'(0)"),
+    *INITIAL_STATE,
     ParamSpec("noise_std", float, 0.0, 0.0, None,
               description="standard deviation of the Gaussian noise added to the measured displacement (units of u)"),
     ParamSpec("noise_seed", int, 0, 0, 2 ** 31 - 1, read_only=True,
