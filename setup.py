@@ -1,5 +1,6 @@
 """One setup.py for two ROS 2 package names: gear_sim (plant, analysis,
-recording) and gear_adrc (observer, controller).
+recording) and gear_adrc (observer, controller), and a third Python package,
+gear_loop (session, reports, evaluation: what needs both), shipped with them.
 
 Works with ``pip install .`` into a virtual environment that has the ROS 2
 wheels, and with ``colcon build`` (ament_python) in a ROS 2 workspace.  The
@@ -26,7 +27,8 @@ data_files = [
 setup(
     name="gear_sim",
     version=VERSION,
-    packages=find_packages(include=["gear_sim", "gear_sim.*", "gear_adrc", "gear_adrc.*"]),
+    packages=find_packages(include=["gear_sim", "gear_sim.*", "gear_adrc", "gear_adrc.*",
+                                    "gear_loop", "gear_loop.*"]),
     data_files=data_files,
     python_requires=">=3.10",
     install_requires=[
@@ -47,14 +49,15 @@ setup(
     entry_points={
         "console_scripts": [
             # analysis and offline tools: one dispatcher, one module per verb
-            "gear-sim = gear_sim.cli:main",
-            "gear-adrc = gear_adrc.cli:main",
+            # (gear_loop's dispatchers: gear_sim's / gear_adrc's verbs plus report, session, evaluate)
+            "gear-sim = gear_loop.cli:sim_main",
+            "gear-adrc = gear_loop.cli:adrc_main",
             # the nodes and the recorder, for people without ros2 on PATH
             "gear-plant = gear_sim.nodes.plant:main",
             "gear-controller = gear_adrc.nodes.controller:main",
             "gear-record = gear_sim.nodes.record:main",
             "gear-replay = gear_sim.nodes.replay:main",
-            "gear-session = gear_sim.cli.session:main",
+            "gear-session = gear_loop.session.run:main",
         ],
     },
 )

@@ -18,9 +18,9 @@ import yaml
 
 from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
-from gear_adrc.evaluate import evaluate_recording, rerun_observer
+from gear_loop.evaluate import evaluate_recording, rerun_observer
 from gear_sim.params import GearParams
-from gear_sim.reporting import write_offline_session
+from gear_loop.report import write_offline_session
 
 ON = 30.0
 
@@ -109,7 +109,7 @@ def _cli(*argv):
     env = dict(os.environ)
     repo = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([repo] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_adrc.cli", "evaluate", *argv], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.cli.adrc", "evaluate", *argv], capture_output=True,
                           text=True, env=env, timeout=300)
 
 

@@ -28,7 +28,8 @@ from test_ros_peers import REPO, NodeProcess, final_stats
 
 pytestmark = pytest.mark.ros
 
-SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "gear_sim", "gear_adrc")
+SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "gear_sim", "gear_adrc",
+           "gear_loop")
 
 
 def _copy_source(dst: Path) -> None:

@@ -22,8 +22,8 @@ from gear_adrc.metrics import compute_metrics
 from gear_sim.params import GearParams
 from gear_sim.recording.reader import iter_messages, read_summary
 from gear_sim.recording.writer import McapSessionWriter
-from gear_sim import reporting
-from gear_sim.reporting import (ReportError, assemble_samples, load_session, make_report, poincare_section,
+from gear_loop import report as reporting
+from gear_loop.report import (ReportError, assemble_samples, load_session, make_report, poincare_section,
                                 write_offline_session)
 
 OMEGA = 1.6
@@ -205,7 +205,7 @@ def _run_cli(*argv, cwd=None):
     from pathlib import Path
     repo = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([repo] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli", *argv], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.cli", *argv], capture_output=True, text=True,
                           env=env, cwd=cwd, timeout=300)
 
 
@@ -293,7 +293,7 @@ def _write_missed_measurements_session(path, missed, n=4000, lat_ns=300_000, dt_
 
 
 def test_a_controller_that_missed_measurements_is_matched_by_time_stamps(tmp_path):
-    from gear_adrc.evaluate import evaluate_recording
+    from gear_loop.evaluate import evaluate_recording
 
     missed = {700, 701, 2300}
     path = tmp_path / "missed.mcap"

@@ -19,7 +19,7 @@ import yaml
 
 from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
-from gear_adrc.evaluate import evaluate_recording
+from gear_loop.evaluate import evaluate_recording
 from gear_sim.params import GearParams
 from gear_sim.recording.reader import read_summary
 
@@ -37,7 +37,7 @@ def _scenario(tmp_path: Path, omega: float = 1.6, rate_hz: float = 500.0) -> Pat
 
 
 def _session(ros_env, *argv, timeout=240):
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli.session", *argv], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.session.run", *argv], capture_output=True, text=True,
                           env=ros_env, timeout=timeout, cwd=REPO)
 
 
@@ -138,7 +138,7 @@ def _read_until_time(proc, t_min: float, timeout: float) -> str:
 
 
 def _start(ros_env, *argv) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "gear_sim.cli.session", *argv], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "gear_loop.session.run", *argv], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=ros_env, cwd=REPO, start_new_session=True)
 
 

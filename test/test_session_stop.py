@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gear_sim.cli import session as S
+from gear_loop.session import run as S
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -87,7 +87,7 @@ def scenario(tmp_path):
 def _session_cli(*argv, cwd):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli.session", *argv], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.session.run", *argv], capture_output=True, text=True,
                           env=env, cwd=cwd, timeout=60)
 
 
@@ -147,7 +147,7 @@ def test_a_cut_off_recording_is_recovered_and_reported(tmp_path, scenario):
     from gear_adrc.config import ControllerConfig
     from gear_sim.params import GearParams
     from gear_sim.recording.writer import McapSessionWriter
-    from gear_sim.reporting import write_offline_session
+    from gear_loop.report import write_offline_session
     from gear_sim.recording.reader import iter_messages, read_summary
 
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 2000, control_on_time=10.0)

@@ -1,4 +1,8 @@
-"""``gear-adrc VERB ...``: observer/controller figures, the five-band table, evaluation."""
+"""``gear-adrc VERB ...``: observer/controller figures, the five-band table.
+
+The installed ``gear-adrc`` command is :func:`gear_loop.cli.adrc_main`, which
+adds ``evaluate`` (it reads recorded sessions, so it lives in gear_loop).
+"""
 from __future__ import annotations
 
 import sys
@@ -10,12 +14,14 @@ VERBS: dict[str, str] = {
     "observer-figure": "gear_adrc.cli.observer_figure",
     "control-figure": "gear_adrc.cli.control_figure",
     "table": "gear_adrc.cli.table",
-    "evaluate": "gear_adrc.cli.evaluate",
 }
+#: what ``gear-adrc --help`` says first
+DESCRIPTION = "ADRC of the gear pair: offline closed loop, figures and metrics."
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return dispatch("gear-adrc", VERBS, "ADRC of the gear pair: offline closed loop, figures and metrics.", argv)
+    """gear_adrc's own verbs; the ``gear-adrc`` command adds ``evaluate`` (:mod:`gear_loop.cli`)."""
+    return dispatch("gear-adrc", VERBS, DESCRIPTION, argv)
 
 
 if __name__ == "__main__":

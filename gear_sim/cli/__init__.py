@@ -1,5 +1,10 @@
 """``gear-sim VERB ...``: one module per verb (as ros2cli's verbs).
 
+:data:`VERBS` are gear_sim's own verbs (analysis, recovery).  The installed
+``gear-sim`` command is :func:`gear_loop.cli.sim_main`, which adds the verbs
+that need the controller as well (``report``, ``session``); gear_sim itself
+never imports gear_adrc or gear_loop.
+
 Each verb module defines ``DESCRIPTION``, ``add_arguments(parser)`` and
 ``run(args) -> int``.  Errors of the user's making raise
 :class:`gear_sim.cli.common.UsageError` (exit status 2, message on stderr).
@@ -20,9 +25,9 @@ VERBS: dict[str, str] = {
     "response": "gear_sim.cli.response",
     "physical": "gear_sim.cli.physical",
     "recover": "gear_sim.cli.recover",
-    "report": "gear_sim.cli.report",
-    "session": "gear_sim.cli.session",
 }
+#: what ``gear-sim --help`` says first
+DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."
 
 
 def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequence[str] | None) -> int:
@@ -68,7 +73,8 @@ def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequen
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return dispatch("gear-sim", VERBS, "Gear pair simulation, nonlinear-dynamics analysis and session tools.", argv)
+    """gear_sim's own verbs; the ``gear-sim`` command adds the session verbs (:mod:`gear_loop.cli`)."""
+    return dispatch("gear-sim", VERBS, DESCRIPTION, argv)
 
 
 if __name__ == "__main__":

@@ -64,8 +64,8 @@ def _changes(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gear_adrc.evaluate import EvaluationError, evaluate_recording, plot_evaluation
-    from gear_sim.reporting import ReportError
+    from gear_loop.evaluate import EvaluationError, evaluate_recording, plot_evaluation
+    from gear_loop.report import ReportError
 
     if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
         raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")

@@ -1,6 +1,6 @@
 """``gear-sim report SESSION.mcap``: metrics, figures and a Markdown summary of one recorded session.
 
-See :mod:`gear_sim.reporting` for what is computed and how the topics are
+See :mod:`gear_loop.report` for what is computed and how the topics are
 aligned sample by sample.
 """
 from __future__ import annotations
@@ -56,7 +56,7 @@ def parse_control_on(text: str | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gear_sim.reporting import ReportError, make_report
+    from gear_loop.report import ReportError, make_report
 
     session = Path(args.session)
     if not session.is_file():

@@ -423,7 +423,7 @@ class SessionPlan:
         }
 
     def scenario_record(self) -> dict[str, Any]:
-        """What ``scenario.yaml`` holds (read back by :mod:`gear_sim.reporting`)."""
+        """What ``scenario.yaml`` holds (read back by :mod:`gear_loop.report`)."""
         plant = dict(self.scenario.plant)
         plant.update(self.plant_params())
         plant.setdefault("h", self.h)
@@ -668,7 +668,7 @@ def _keep_recording(plan: SessionPlan, say: Callable[[str], None], problems: lis
 
 
 def _report(plan: SessionPlan, mcap: Path, say: Callable[[str], None], problems: list[str]) -> list[str]:
-    from gear_sim.reporting import ReportError, make_report
+    from gear_loop.report import ReportError, make_report
 
     rdir = plan.out / "report"
     rdir.mkdir(exist_ok=True)

@@ -277,7 +277,7 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     Parameters
     ----------
     t, y, x1, x2, x3, v_applied : per-sample rows of the session (shape (n,)), see
-        :class:`gear_sim.reporting.SessionSamples`.
+        :class:`gear_loop.report.SessionSamples`.
     recorded_z : the recorded controller's estimates after its update with y_k.
     recorded_v : the control it published at sample k.
     recorded_config, candidate : configurations of the recorded controller and of the one to evaluate.
@@ -462,7 +462,7 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     omega : mesh frequency, if the scenario does not say.
     feed : see :func:`evaluate`.
     settle : time units skipped at the start of each segment (see
-        :func:`gear_sim.reporting.segment_windows`; default half of it).
+        :func:`gear_loop.report.segment_windows`; default half of it).
     recorded_config : the recorded controller's configuration (default: from the scenario).
 
     Windows of the statistics: ``all`` (every sample), and the metrics windows
@@ -470,9 +470,9 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
 
     Raises
     ------
-    gear_sim.reporting.ReportError, EvaluationError, ConfigError
+    gear_loop.report.ReportError, EvaluationError, ConfigError
     """
-    from gear_sim.reporting import (assemble_samples, load_session, scenario_controller_config,
+    from gear_loop.report import (assemble_samples, load_session, scenario_controller_config,
                                     scenario_plant_params, segment_windows)
 
     session = load_session(session_path, namespace=namespace, scenario_path=scenario_path)

@@ -1,0 +1,1 @@
+"""One recorded loop session: plant, controller and recorder as three processes."""
