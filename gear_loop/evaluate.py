@@ -34,6 +34,12 @@ import numpy as np
 from gear_adrc.closed_loop import ClosedLoopResult, _json_safe
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
+from gear_loop.report.figures import pyplot
+from gear_loop.report.metrics import segment_windows
+from gear_loop.report.recording import load_session
+from gear_loop.report.samples import assemble_samples
+from gear_loop.scenario import scenario_controller_config, scenario_plant_params
+from gear_sim import contract as C
 from gear_sim.params import GearParams
 
 FEEDS = ("applied", "commanded")
@@ -277,7 +283,7 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     Parameters
     ----------
     t, y, x1, x2, x3, v_applied : per-sample rows of the session (shape (n,)), see
-        :class:`gear_loop.report.SessionSamples`.
+        :class:`gear_loop.report.samples.SessionSamples`.
     recorded_z : the recorded controller's estimates after its update with y_k.
     recorded_v : the control it published at sample k.
     recorded_config, candidate : configurations of the recorded controller and of the one to evaluate.
@@ -313,7 +319,8 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     started = np.flatnonzero(np.isfinite(rz1))
     have_y = np.flatnonzero(np.isfinite(y))
     if not len(have_y):
-        raise EvaluationError("the recording holds no measurement (/gear/displacement) matched to a plant sample")
+        raise EvaluationError(f"the recording holds no measurement ({C.DISPLACEMENT.resolve()}) matched to a "
+                              "plant sample")
     # start where the recorded controller started, so that 'same gains' reproduces it
     start = int(started[0]) if len(started) else int(have_y[0])
     if feed == "applied":
@@ -400,11 +407,7 @@ def _block_max(t: np.ndarray, e: np.ndarray, block: int) -> tuple[np.ndarray, np
 def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, title: str = "") -> Path:
     """Estimates of the recorded and the re-tuned observer against the truth (last ``span`` time
     units, left) and |ẑ_i - x_i| over the whole session (right, log scale)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     t = ev.t
     rec, cand = ev.runs[0], ev.runs[-1]
     fig, axes = plt.subplots(3, 2, figsize=(12, 7.6), squeeze=False,
@@ -462,7 +465,7 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     omega : mesh frequency, if the scenario does not say.
     feed : see :func:`evaluate`.
     settle : time units skipped at the start of each segment (see
-        :func:`gear_loop.report.segment_windows`; default half of it).
+        :func:`gear_loop.report.metrics.segment_windows`; default half of it).
     recorded_config : the recorded controller's configuration (default: from the scenario).
 
     Windows of the statistics: ``all`` (every sample), and the metrics windows
@@ -470,11 +473,8 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
 
     Raises
     ------
-    gear_loop.report.ReportError, EvaluationError, ConfigError
+    gear_loop.errors.ReportError, EvaluationError, ConfigError
     """
-    from gear_loop.report import (assemble_samples, load_session, scenario_controller_config,
-                                    scenario_plant_params, segment_windows)
-
     session = load_session(session_path, namespace=namespace, scenario_path=scenario_path)
     plant = scenario_plant_params(session.scenario, omega)
     rec_cfg = recorded_config if recorded_config is not None else scenario_controller_config(session.scenario)

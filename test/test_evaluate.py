@@ -20,7 +20,7 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_loop.evaluate import evaluate_recording, rerun_observer
 from gear_sim.params import GearParams
-from gear_loop.report import write_offline_session
+from offline_session import write_offline_session
 
 ON = 30.0
 

@@ -147,7 +147,7 @@ def test_a_cut_off_recording_is_recovered_and_reported(tmp_path, scenario):
     from gear_adrc.config import ControllerConfig
     from gear_sim.params import GearParams
     from gear_sim.recording.writer import McapSessionWriter
-    from gear_loop.report import write_offline_session
+    from offline_session import write_offline_session
     from gear_sim.recording.reader import iter_messages, read_summary
 
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 2000, control_on_time=10.0)

@@ -18,12 +18,13 @@ from typing import Any
 
 from gear_adrc.cli.table import _assignment, _controller_value, _load_yaml
 from gear_adrc.config import ConfigError
+from gear_sim import contract as C
 from gear_sim.cli.common import UsageError, output_dir, positive_float
 
 DESCRIPTION = ("Re-run a differently tuned observer/controller offline on a recorded session's measurements "
-               "(/gear/displacement, with the applied control from /gear/plant_state) and compare its "
-               "estimates and those of the recorded controller with the recorded truth (/gear/plant_state "
-               "x1, x2, x3): table on stdout, evaluation.json/.npz/.png in --out.")
+               f"({C.DISPLACEMENT.resolve()}, with the applied control from {C.PLANT_STATE.resolve()}) and "
+               "compare its estimates and those of the recorded controller with the recorded truth "
+               f"({C.PLANT_STATE.resolve()} x1, x2, x3): table on stdout, evaluation.json/.npz/.png in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -64,8 +65,8 @@ def _changes(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gear_loop.errors import ReportError
     from gear_loop.evaluate import EvaluationError, evaluate_recording, plot_evaluation
-    from gear_loop.report import ReportError
 
     if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
         raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")

@@ -56,7 +56,8 @@ def parse_control_on(text: str | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gear_loop.report import ReportError, make_report
+    from gear_loop.errors import ReportError
+    from gear_loop.report.make import make_report
 
     session = Path(args.session)
     if not session.is_file():

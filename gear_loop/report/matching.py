@@ -1,0 +1,133 @@
+"""Which plant sample k each recorded message belongs to.
+
+The plant publishes one displacement and one plant_state per sample, the
+controller one control and one observer_state per measurement it processes;
+publisher sequence numbers, the t columns and the source time stamps tie
+them together (see :func:`controller_rows`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from gear_loop.errors import ReportError
+from gear_loop.report.recording import RecordedSession
+
+
+def sample_numbers(t: np.ndarray, h: float) -> np.ndarray:
+    return np.rint(t / h).astype(np.int64)
+
+
+def match_by_sequence(seq_a: np.ndarray, k_a: np.ndarray, seq_b: np.ndarray) -> tuple[np.ndarray, int]:
+    """Sample numbers of messages b from their sequence numbers, given messages a of the same
+    publisher-side cadence with known sample numbers: k_b = seq_b - median(seq_a - k_a)."""
+    if len(seq_a) == 0 or not np.any(seq_a) or not np.any(seq_b):
+        return np.full(len(seq_b), -1, dtype=np.int64), 0
+    offset = int(np.median(seq_a - k_a))
+    return seq_b - offset, offset
+
+
+def last_published_before(pub_ns: np.ndarray, ref_pub_ns: np.ndarray, ref_k: np.ndarray) -> np.ndarray:
+    """For each time in ``pub_ns``: the sample number of the last reference message published at or
+    before it (-1 if none).  ``ref_pub_ns`` / ``ref_k``: the plant's displacements."""
+    order = np.argsort(ref_pub_ns, kind="stable")
+    rp, rk = ref_pub_ns[order], ref_k[order]
+    idx = np.searchsorted(rp, pub_ns, side="right") - 1
+    out = np.full(len(pub_ns), -1, dtype=np.int64)
+    ok = idx >= 0
+    out[ok] = rk[idx[ok]]
+    return out
+
+
+def nondecreasing_fit(d: np.ndarray) -> np.ndarray:
+    """Least-squares non-decreasing fit of a series (pool-adjacent-violators), shape as ``d``."""
+    sums: list[float] = []
+    counts: list[int] = []
+    for x in d.tolist():
+        sums.append(float(x))
+        counts.append(1)
+        while len(sums) > 1 and sums[-2] * counts[-1] > sums[-1] * counts[-2]:
+            s2, c2 = sums.pop(), counts.pop()
+            sums[-1] += s2
+            counts[-1] += c2
+    return np.repeat(np.array(sums) / np.array(counts), counts)
+
+
+@dataclass
+class ControllerRows:
+    """Sample numbers of the controller's messages (``k_obs`` per observer_state, ``k_ctl`` per control;
+    -1: unknown), how they were found, and the plant samples the controller never processed."""
+
+    k_obs: Optional[np.ndarray]
+    k_ctl: Optional[np.ndarray]
+    method: str
+    unseen: np.ndarray  # sample numbers
+
+
+def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndarray]) -> ControllerRows:
+    """Match the controller's messages to plant samples.
+
+    The observer_state t column is the controller's own clock (its sample count times h).
+    It equals the plant's sample time unless the controller missed measurements (a
+    reader that falls more than the loop topics' history behind loses samples): its clock
+    then lags.  How many it missed is the plant's last displacement sequence number minus
+    the controller's last observer_state sequence number (each counts one message per
+    sample / per processed measurement from 1).  Only then are the rows corrected: an
+    observer_state belongs to the last displacement published before it (source time
+    stamps), so the lag (stamp-based minus t-based sample number) is a non-decreasing
+    step function from 0 to the number missed; its least-squares non-decreasing fit,
+    rounded and bounded, is added to the t-based numbers.  (A controller that merely
+    fell behind for a while and caught up again missed nothing: its t column is exact.)
+    A control belongs to the observer_state with the same publisher sequence number
+    (both are published once per processed measurement).
+    """
+    obs, ctl = session.get("observer_state"), session.get("control")
+    disp = session.get("displacement")
+    k_obs = None
+    method = "t column"
+    unseen = np.zeros(0, dtype=np.int64)
+    stamps = disp is not None and k_disp is not None and np.any(disp.pub_ns) and np.all(k_disp >= 0)
+    if obs is not None:
+        try:
+            k_t = sample_numbers(obs.column("t"), h)
+        except KeyError as exc:
+            raise ReportError(str(exc)) from None
+        k_obs = k_t
+        missed = 0
+        if stamps and np.any(obs.seq) and np.any(disp.seq):
+            # the displacement numbered like the controller's first update is the first it processed
+            first_k = int(k_t[np.argmin(obs.seq)]) - int(obs.seq.min()) + 1
+            plant_last = int(disp.seq.max()) - int(np.median(disp.seq - k_disp)) - first_k  # samples since
+            missed = max(0, plant_last + 1 - int(obs.seq.max()))
+        if missed and np.any(obs.pub_ns):
+            k_ts = last_published_before(obs.pub_ns, disp.pub_ns, k_disp)
+            order = np.argsort(obs.seq, kind="stable")
+            d = np.where(k_ts >= 0, k_ts - k_t, 0)[order]
+            lag_sorted = np.clip(np.rint(nondecreasing_fit(d)), 0, missed).astype(np.int64)
+            lag = np.empty_like(lag_sorted)
+            lag[order] = lag_sorted
+            if np.any(lag != 0):
+                k_obs = k_t + lag
+                method = (f"t column corrected by the time stamps (the controller missed {missed} "
+                          f"measurement(s); its clock lagged the plant's)")
+        # samples the controller skipped: between two of its consecutive updates (sequence +1)
+        order = np.argsort(obs.seq, kind="stable")
+        sq, kk = obs.seq[order], k_obs[order]
+        step = (np.diff(sq) == 1) & (np.diff(kk) > 1)
+        if np.any(step):
+            unseen = np.concatenate([np.arange(a + 1, b) for a, b in zip(kk[:-1][step], kk[1:][step])])
+    k_ctl = None
+    if ctl is not None:
+        if obs is not None and np.any(obs.seq) and np.any(ctl.seq):
+            by_seq = dict(zip(obs.seq.tolist(), k_obs.tolist()))
+            k_ctl = np.array([by_seq.get(q, -1) for q in ctl.seq.tolist()], dtype=np.int64)
+            miss = k_ctl < 0
+            if np.any(miss):  # observer_state of that step lost by the recorder: the median offset
+                off = int(np.median(obs.seq - k_obs))
+                k_ctl[miss] = ctl.seq[miss] - off
+        elif stamps and np.any(ctl.pub_ns):
+            k_ctl = last_published_before(ctl.pub_ns, disp.pub_ns, k_disp)
+            method = "time stamps"
+    return ControllerRows(k_obs, k_ctl, method, unseen)

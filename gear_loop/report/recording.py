@@ -1,0 +1,160 @@
+"""A recorded loop session (MCAP) read into arrays, one :class:`TopicData` per loop topic.
+
+Plain functions, no ROS node: decoding the CDR messages uses rclpy's
+serialization and the std_msgs / rosgraph_msgs Python classes.  Topic names,
+message types and array labels come from :mod:`gear_sim.contract`.  Times are
+ns since the Unix epoch (MCAP log and publish times).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from gear_loop.errors import ReportError
+from gear_loop.scenario import find_scenario, read_scenario_file
+from gear_sim import contract as C
+
+
+@dataclass
+class TopicData:
+    """All messages of one topic, in log-time order.
+
+    Attributes
+    ----------
+    topic, type_name : the recorded topic and ``pkg/msg/Type``.
+    log_ns : int64 (n,), receive times at the recorder, ns since the Unix epoch.
+    pub_ns : int64 (n,), source times (publisher side), ns since the Unix epoch.
+    seq : int64 (n,), publisher sequence numbers (0 when the middleware gave none).
+    values : float64 (n, m); Float64 -> m = 1, Clock -> seconds (m = 1),
+        Float64MultiArray -> its data (rows shorter than the longest are NaN-padded).
+    labels : the column names (from the array's first layout dimension label, comma-separated).
+    """
+
+    topic: str
+    type_name: str
+    log_ns: np.ndarray
+    pub_ns: np.ndarray
+    seq: np.ndarray
+    values: np.ndarray
+    labels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.log_ns)
+
+    def column(self, label: str) -> np.ndarray:
+        """The column called ``label``, shape (n,); KeyError naming the labels if absent."""
+        try:
+            return self.values[:, self.labels.index(label)]
+        except ValueError:
+            raise KeyError(f"{self.topic} has no column {label!r}; columns: {list(self.labels)}") from None
+
+
+@dataclass
+class RecordedSession:
+    """One recording: its summary, the arrays of every topic and the scenario it was run with."""
+
+    path: Path
+    summary: Any
+    topics: dict[str, TopicData]
+    scenario: dict[str, Any]
+    scenario_source: Optional[str]
+    namespace: str = ""
+
+    def topic_name(self, role: str) -> str:
+        """The full topic name of a loop role (key of :data:`gear_sim.contract.BY_ROLE`)."""
+        return C.BY_ROLE[role].resolve(self.namespace)
+
+    def get(self, role: str) -> Optional[TopicData]:
+        """The data of a loop role, None if the topic was not recorded (or holds no message)."""
+        d = self.topics.get(self.topic_name(role))
+        return d if d is not None and len(d) else None
+
+    def require(self, role: str) -> TopicData:
+        d = self.get(role)
+        if d is None:
+            raise ReportError(f"{self.path}: no messages on {self.topic_name(role)} (recorded topics: "
+                              f"{', '.join(sorted(self.topics)) or 'none'})")
+        return d
+
+
+def _decode_values(type_name: str, msg: Any) -> tuple[list[float], Optional[str]]:
+    if type_name == C.FLOAT64:
+        return [float(msg.data)], None
+    if type_name == C.CLOCK:
+        return [msg.clock.sec + msg.clock.nanosec * 1e-9], None
+    if type_name == C.FLOAT64_ARRAY:
+        label = msg.layout.dim[0].label if len(msg.layout.dim) else None
+        return [float(x) for x in msg.data], label
+    raise ReportError(f"type {type_name} is not a loop type")
+
+
+_LOOP_TYPES = (C.FLOAT64, C.FLOAT64_ARRAY, C.CLOCK)
+
+
+def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Optional[Mapping[str, Any]] = None,
+                 scenario_path: Optional[str | os.PathLike] = None) -> RecordedSession:
+    """Read every loop topic of a finished recording into :class:`TopicData` arrays.
+
+    Parameters
+    ----------
+    path : the ``.mcap`` file (a ``.part`` left by a killed recorder must first go
+        through ``gear-sim recover``).
+    namespace : the namespace the loop ran in (``""``: the default ``/gear/...`` names).
+    scenario : the scenario mapping, if known; else looked up with :func:`find_scenario`.
+    scenario_path : a scenario YAML to use instead of the lookup.
+
+    Raises
+    ------
+    ReportError : the file is missing, unreadable or has no summary.
+    """
+    from gear_sim.recording.reader import BagReadError, decode, iter_messages, read_summary
+
+    p = Path(path)
+    try:
+        summary = read_summary(p)
+    except BagReadError as exc:
+        raise ReportError(str(exc)) from None
+    except Exception as exc:  # e.g. struct.error from a file that is not MCAP at all
+        raise ReportError(f"{p}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    wanted = [t for t, s in summary.topics.items() if s.type_name in _LOOP_TYPES]
+    rows: dict[str, dict[str, list]] = {t: {"log": [], "pub": [], "seq": [], "val": [], "label": None}
+                                        for t in wanted}
+    try:
+        # file order (the order the recorder wrote them); sorted by log time per topic below
+        for m in iter_messages(p, wanted, log_time_order=False):
+            r = rows[m.topic]
+            vals, label = _decode_values(m.type_name, decode(m))
+            if r["label"] is None and label is not None:
+                r["label"] = label
+            r["log"].append(m.log_time_ns)
+            r["pub"].append(m.publish_time_ns)
+            r["seq"].append(m.sequence)
+            r["val"].append(vals)
+    except BagReadError as exc:
+        raise ReportError(str(exc)) from None
+    topics: dict[str, TopicData] = {}
+    for t, r in rows.items():
+        width = max((len(v) for v in r["val"]), default=1)
+        values = np.full((len(r["val"]), width), np.nan)
+        for i, v in enumerate(r["val"]):
+            values[i, :len(v)] = v
+        if r["label"]:
+            labels = tuple(s.strip() for s in r["label"].split(","))
+        else:
+            labels = ("data",) if width == 1 else tuple(f"c{i}" for i in range(width))
+        log_ns = np.asarray(r["log"], dtype=np.int64)
+        order = np.argsort(log_ns, kind="stable")
+        topics[t] = TopicData(t, summary.topics[t].type_name, log_ns[order],
+                              np.asarray(r["pub"], dtype=np.int64)[order],
+                              np.asarray(r["seq"], dtype=np.int64)[order], values[order], labels)
+    if scenario is not None:
+        scn, source = dict(scenario), "given"
+    elif scenario_path is not None:
+        scn, source = read_scenario_file(scenario_path), str(scenario_path)
+    else:
+        scn, source = find_scenario(p)
+    return RecordedSession(p, summary, topics, scn, source, namespace)
