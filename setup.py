@@ -57,7 +57,7 @@ setup(
             "gear-controller = gear_adrc.nodes.controller:main",
             "gear-record = gear_sim.nodes.record:main",
             "gear-replay = gear_sim.nodes.replay:main",
-            "gear-session = gear_loop.session.run:main",
+            "gear-session = gear_loop.cli.session:main",
         ],
     },
 )

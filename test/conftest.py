@@ -3,6 +3,9 @@
 ``ros_env``: an environment for child processes that start ROS 2 nodes, with
 DDS kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
 ROS_DOMAIN_ID of the test's own, so that tests never see each other's traffic.
+
+``scenario``: a session scenario file (a ROS parameter YAML, band 4 at 500
+samples/s) for the session's input checks and runs without ROS nodes.
 """
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -45,3 +49,12 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
 @pytest.fixture
 def python_exe() -> str:
     return sys.executable
+
+
+@pytest.fixture
+def scenario(tmp_path):
+    p = tmp_path / "mine.yaml"
+    p.write_text(yaml.safe_dump({
+        "gear_plant": {"ros__parameters": {"omega": 1.6, "h": 0.01, "rate_hz": 500.0}},
+        "gear_controller": {"ros__parameters": {"beta3": 5e4}}}))
+    return p

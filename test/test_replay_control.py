@@ -31,7 +31,7 @@ def _stop(proc, timeout=15.0):
 @pytest.mark.ros
 def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_control(ros_env, tmp_path):
     out = tmp_path / "session"
-    r = subprocess.run([sys.executable, "-m", "gear_loop.session.run", "--lockstep", "--duration", "20",
+    r = subprocess.run([sys.executable, "-m", "gear_loop.cli.session", "--lockstep", "--duration", "20",
                         "--control-on", "5", "--no-report", "--out", str(out),
                         "--domain-id", ros_env["ROS_DOMAIN_ID"]],
                        env=ros_env, capture_output=True, text=True, timeout=240)

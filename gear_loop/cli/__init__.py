@@ -14,7 +14,7 @@ from gear_sim import cli as sim_cli
 #: gear-sim's verbs: gear_sim's own, then the session's
 SIM_VERBS: dict[str, str] = {**sim_cli.VERBS,
                              "report": "gear_loop.cli.report",
-                             "session": "gear_loop.session.run"}
+                             "session": "gear_loop.cli.session"}
 #: gear-adrc's verbs: gear_adrc's own, then the evaluation of a recording
 ADRC_VERBS: dict[str, str] = {**adrc_cli.VERBS,
                               "evaluate": "gear_loop.cli.evaluate"}

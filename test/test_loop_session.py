@@ -1,4 +1,5 @@
-"""gear-sim session end to end: real plant, controller and recorder processes over DDS (localhost).
+"""gear-sim session end to end (gear_loop.session, gear_loop.cli.session): real plant, controller and
+recorder processes over DDS (localhost).
 
 Each test runs the session command as a separate process with its own
 ROS_DOMAIN_ID (fixture ros_env) and checks what it leaves behind.
@@ -37,7 +38,7 @@ def _scenario(tmp_path: Path, omega: float = 1.6, rate_hz: float = 500.0) -> Pat
 
 
 def _session(ros_env, *argv, timeout=240):
-    return subprocess.run([sys.executable, "-m", "gear_loop.session.run", *argv], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.cli.session", *argv], capture_output=True, text=True,
                           env=ros_env, timeout=timeout, cwd=REPO)
 
 
@@ -138,7 +139,7 @@ def _read_until_time(proc, t_min: float, timeout: float) -> str:
 
 
 def _start(ros_env, *argv) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "gear_loop.session.run", *argv], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "gear_loop.cli.session", *argv], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=ros_env, cwd=REPO, start_new_session=True)
 
 

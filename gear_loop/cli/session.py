@@ -1,0 +1,108 @@
+"""``gear-sim session`` / ``gear-session`` / ``ros2 run gear_sim session``: one recorded loop session.
+
+Starts the plant, the controller and the recorder as three separate
+processes (``python -m`` of the package's own modules: no ROS install beyond
+the package's requirements), for a scenario from ``msg_configs/`` (a band's
+ROS parameter file) or a YAML path, with the control switched on part-way.
+Shows the simulation time as it advances, stops everything cleanly when the
+duration is reached (SIGINT to each process group, wait, then SIGTERM and
+SIGKILL with a message), and leaves in the output folder::
+
+    session.mcap        the recording (rosbag2-compatible)
+    scenario.yaml       what was run (scenario, parameters, mode, commands), read by 'gear-sim report'
+    logs/*.log          each process's output
+    report/             'gear-sim report' of the recording (metrics, figures, report.md)
+
+Every child gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and one
+ROS_DOMAIN_ID (``--domain-id``; default: $ROS_DOMAIN_ID if set, else an id
+in 100..199 derived from the process id).
+
+Exit status: 0 on success; 1 if a process died early, did not stop on
+SIGINT, the loop stalled, or the report failed (the recording is kept in all
+these cases); 2 for bad input (nothing is started); 130 when interrupted.
+
+The verb only parses and prints: the plan is :mod:`gear_loop.session.plan`,
+the run :mod:`gear_loop.session.run`.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Optional, Sequence
+
+from gear_adrc.cli.table import _assignment
+from gear_loop.session.plan import plan_from_args
+from gear_loop.session.run import run_session
+from gear_sim.cli.common import UsageError
+
+DESCRIPTION = ("Run one recorded loop session: plant, controller and recorder as separate processes for a "
+               "scenario (a band's YAML from msg_configs/ or a path), the control switched on part-way, "
+               "progress while it runs, a clean stop, then the MCAP file, the scenario and the report in the "
+               "output folder.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="band4",
+                   help="a scenario name from msg_configs/ (e.g. band1 .. band5) or a path to a ROS parameter "
+                        "YAML (default band4)")
+    p.add_argument("--duration", type=float, default=None, metavar="T",
+                   help="simulation time to run, dimensionless (default: 300 in lockstep; 60 s of wall time in "
+                        "real time, i.e. 60 * rate_hz * h)")
+    p.add_argument("--control-on", default=None, metavar="T",
+                   help="simulation time the control switches on, or 'never' (default: a third of the duration)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true",
+                      help="the plant waits for the control of each sample: deterministic, as fast as the machine "
+                           "allows, reproduces the offline closed loop")
+    mode.add_argument("--realtime", action="store_true",
+                      help="real time at the scenario's rate_hz samples per wall second (the default)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="samples per wall second in real time (default: the scenario's rate_hz)")
+    p.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],
+                   metavar="NAME=VALUE", help="override a plant node parameter (repeatable)")
+    p.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[], metavar="NAME=VALUE",
+                   help="override a controller node parameter, e.g. --set beta3=7e4 (repeatable)")
+    p.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID for all processes (0..232; default: $ROS_DOMAIN_ID, else 100 + pid %% 100)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: results/session_<scenario>_<date>_<time>); must not hold a "
+                        "session.mcap already")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="give up after S seconds of wall time (default: 3x the expected time + 60 s in real time, "
+                        "600 s in lockstep)")
+    p.add_argument("--stop-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds each process gets to stop after SIGINT before SIGTERM (default 10)")
+    p.add_argument("--no-report", action="store_true", help="only record; run 'gear-sim report' later")
+
+
+
+def run(args: argparse.Namespace) -> int:
+    plan = plan_from_args(args)
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    outcome = run_session(plan, say=say)
+    for line in outcome.report_lines:
+        print(line, flush=True)
+    print(f"session folder: {plan.out}" + (f" (recording {outcome.mcap.name})" if outcome.mcap else
+                                            " (no recording)"), flush=True)
+    if outcome.problems:
+        print("session: problems: " + "; ".join(outcome.problems), file=sys.stderr, flush=True)
+    return outcome.status
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``gear-session`` and ``ros2 run gear_sim session``; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="gear-session", description=DESCRIPTION)
+    add_arguments(parser)
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        return int(run(args) or 0)
+    except UsageError as exc:
+        print(f"gear-session: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,71 @@
+"""gear-sim session's input checks (gear_loop.session.plan): bad options are refused before anything starts."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gear_loop.session import plan as S
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _session_cli(*argv, cwd):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return subprocess.run([sys.executable, "-m", "gear_loop.cli.session", *argv], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=60)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scenario", "no_such_band"], "--scenario no_such_band: unknown scenario"),
+    (["--duration", "-5"], "--duration must be a finite simulation time > 0, got -5"),
+    (["--duration", "10", "--control-on", "12"], "--control-on 12 is beyond --duration 10"),
+    (["--control-on", "later"], "--control-on must be a time >= 0 or 'never'"),
+    (["--domain-id", "999"], "--domain-id must be in 0..232"),
+    (["--rate", "0"], "--rate must be a finite number > 0"),
+    (["--set", "enable_time=3"], "use --control-on"),
+    (["--set", "beta9=2"], "--set beta9: unknown controller parameter"),
+    (["--set", "beta3=1e7"], "unstable discrete observer"),
+    (["--set", "observer=lin"], "must be one of ['han', 'linear', 'plain']"),
+    (["--plant", "rate_hz=5"], "--plant rate_hz: set by the session; use --rate"),
+    (["--plant", "noise_std=-1"], "--plant noise_std=-1: parameter 'noise_std' must be >= 0"),
+])
+def test_bad_input_names_the_option_and_starts_nothing(tmp_path, scenario, argv, message):
+    if argv[:2] != ["--scenario", "no_such_band"]:
+        argv = ["--scenario", str(scenario)] + argv
+    out = tmp_path / "out"
+    r = _session_cli(*argv, "--out", str(out), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr
+    assert not (out / "logs").exists()
+
+
+def test_unwritable_or_used_output_folder_is_refused(tmp_path, scenario):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "session.mcap").write_bytes(b"keep me")
+    r = _session_cli("--scenario", str(scenario), "--out", str(used), cwd=tmp_path)
+    assert r.returncode == 2 and "already holds session.mcap" in r.stderr
+    assert (used / "session.mcap").read_bytes() == b"keep me"
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    r = _session_cli("--scenario", str(scenario), "--out", str(afile / "sub"), cwd=tmp_path)
+    assert r.returncode == 2 and "--out" in r.stderr
+    if os.geteuid() != 0:  # root writes anywhere
+        ro.chmod(0o500)
+        r = _session_cli("--scenario", str(scenario), "--out", str(ro / "x"), cwd=tmp_path)
+        assert r.returncode == 2 and "--out" in r.stderr
+
+
+def test_default_domain_id_is_in_range(monkeypatch):
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    assert 100 <= S.default_domain_id() <= 199
+    monkeypatch.setenv("ROS_DOMAIN_ID", "42")
+    assert S.default_domain_id() == 42
+

@@ -1,0 +1,71 @@
+"""gear_loop.session.supervisor: stopping real processes with escalation.
+
+No ROS nodes here (test_loop_session.py runs real sessions): the processes are
+plain Python children that ignore signals the way a hung node would.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from gear_loop.session import supervisor as S
+
+
+def _child(tmp_path: Path, code: str, name: str = "hung") -> S.Child:
+    c = S.Child(name, [sys.executable, "-c", code], tmp_path / f"{name}.log")
+    c.start(dict(os.environ), tmp_path)
+    time.sleep(0.5)  # let it install its handlers
+    return c
+
+
+def test_sigint_is_enough_for_a_well_behaved_child(tmp_path):
+    c = _child(tmp_path, "import time\ntry:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n")
+    said = []
+    rc = S.stop_child(c, int_timeout=5, say=said.append)
+    c.close_log()
+    assert rc == 0 and c.stopped_by == "SIGINT" and said == []
+    assert "bye" in c.log_path.read_text()
+
+
+def test_a_child_ignoring_sigint_gets_sigterm_with_a_message(tmp_path):
+    c = _child(tmp_path, "import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\ntime.sleep(60)\n")
+    said = []
+    t0 = time.monotonic()
+    rc = S.stop_child(c, int_timeout=1.0, say=said.append)
+    c.close_log()
+    assert rc == -signal.SIGTERM and c.stopped_by == "SIGTERM"
+    assert len(said) == 1 and "did not stop within 1 s after SIGINT; sending SIGTERM" in said[0]
+    assert time.monotonic() - t0 < 4
+
+
+def test_a_child_ignoring_everything_is_killed(tmp_path):
+    code = ("import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\ntime.sleep(60)\n")
+    c = _child(tmp_path, code)
+    said = []
+    rc = S.stop_child(c, int_timeout=0.5, term_timeout=0.5, say=said.append)
+    c.close_log()
+    assert rc == -signal.SIGKILL and c.stopped_by == "SIGKILL"
+    assert "sending SIGKILL" in said[-1]
+
+
+def test_the_whole_process_group_is_signalled(tmp_path):
+    """A child that started a grandchild: both get the SIGINT (start_new_session=True, killpg)."""
+    code = ("import subprocess, sys, time\n"
+            "g = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
+            "print(g.pid, flush=True)\n"
+            "try:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    g.wait(5)\n")
+    c = _child(tmp_path, code)
+    time.sleep(0.5)
+    grandchild = int(c.log_path.read_text().split()[0])
+    rc = S.stop_child(c, int_timeout=5, say=lambda s: None)
+    c.close_log()
+    assert rc == 0
+    with pytest.raises(ProcessLookupError):
+        os.kill(grandchild, 0)
+
