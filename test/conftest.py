@@ -4,6 +4,9 @@
 DDS kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
 ROS_DOMAIN_ID of the test's own, so that tests never see each other's traffic.
 
+``offline``, ``small``, ``loaded``, ``report``: recorded sessions with known
+numbers and what the report makes of them (see report_sessions.py).
+
 ``scenario``: a session scenario file (a ROS parameter YAML, band 4 at 500
 samples/s) for the session's input checks and runs without ROS nodes.
 """
@@ -16,6 +19,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from report_sessions import loaded, offline, report, small  # noqa: F401 (fixtures of the report's tests)
 
 REPO = Path(__file__).resolve().parents[1]
 

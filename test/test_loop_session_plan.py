@@ -68,4 +68,3 @@ def test_default_domain_id_is_in_range(monkeypatch):
     assert 100 <= S.default_domain_id() <= 199
     monkeypatch.setenv("ROS_DOMAIN_ID", "42")
     assert S.default_domain_id() == 42
-

@@ -68,4 +68,3 @@ def test_the_whole_process_group_is_signalled(tmp_path):
     assert rc == 0
     with pytest.raises(ProcessLookupError):
         os.kill(grandchild, 0)
-

@@ -1,8 +1,9 @@
-"""gear-adrc evaluate: offline re-run of an observer on a recorded session (real MCAP files).
+"""gear_loop.evaluate and its verb gear-adrc evaluate (gear_loop.cli.evaluate): offline re-run of an
+observer on a recorded session (real MCAP files).
 
 Files here come from gear_adrc.closed_loop.simulate written with the
-recording writer (see test_report.py); the ROS session is covered in
-test_session.py.
+recording writer (offline_session.py); the ROS session is covered in
+test_loop_session.py.
 """
 from __future__ import annotations
 
