@@ -86,6 +86,16 @@ class RunMetrics:
     def always_in_mesh(self) -> bool:
         return self.mesh_fraction == 1.0
 
+    def compare_with(self, baseline: "RunMetrics") -> None:
+        """Fill the ``baseline_*`` fields and the ratios from the metrics of the uncontrolled run."""
+        self.baseline_u_ptp = baseline.u_ptp
+        self.baseline_u_rms_vib = baseline.u_rms_vib
+        self.baseline_mesh_fraction = baseline.mesh_fraction
+        self.baseline_separations = baseline.separations
+        self.baseline_backside_impacts = baseline.backside_impacts
+        self.ptp_ratio = self.u_ptp / baseline.u_ptp if baseline.u_ptp > 0 else math.inf
+        self.rms_vib_ratio = self.u_rms_vib / baseline.u_rms_vib if baseline.u_rms_vib > 0 else math.inf
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["err_max"] = list(self.err_max)
@@ -135,14 +145,7 @@ def compute_metrics(result: ClosedLoopResult, settle_time: float,
     if baseline is not None:
         if baseline.t.shape != result.t.shape or not np.allclose(baseline.t, result.t):
             raise ValueError("baseline run must have the same time grid as the controlled run")
-        b = compute_metrics(baseline, st)
-        m.baseline_u_ptp = b.u_ptp
-        m.baseline_u_rms_vib = b.u_rms_vib
-        m.baseline_mesh_fraction = b.mesh_fraction
-        m.baseline_separations = b.separations
-        m.baseline_backside_impacts = b.backside_impacts
-        m.ptp_ratio = m.u_ptp / b.u_ptp if b.u_ptp > 0 else math.inf
-        m.rms_vib_ratio = m.u_rms_vib / b.u_rms_vib if b.u_rms_vib > 0 else math.inf
+        m.compare_with(compute_metrics(baseline, st))
     return m
 
 

@@ -14,7 +14,7 @@ from typing import Any
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
-from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.common import Progress, UsageError, output_dir, parse_control_on, positive_float, positive_int
 from gear_sim.params import GearParams, ParameterError
 
 DESCRIPTION = ("Run the closed loop (plant + observer + control law, SPEC §3 sampling) at the five "
@@ -146,16 +146,7 @@ def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on
         plant = GearParams(**plant_values)
     except ParameterError as exc:
         raise UsageError(f"--plant: {exc}") from None
-    text = str(args.control_on).strip().lower()
-    if text in ("never", "off", "none", "inf"):
-        on = math.inf
-    else:
-        try:
-            on = float(text)
-        except ValueError:
-            raise UsageError(f"--control-on must be a time >= 0 or 'never', got {args.control_on!r}") from None
-        if not (on >= 0 and math.isfinite(on)):
-            raise UsageError(f"--control-on must be a time >= 0 or 'never', got {args.control_on!r}")
+    on = parse_control_on(args.control_on)
     n = int(round(args.duration / config.h))
     if n < 2:
         raise UsageError(f"--duration {args.duration:g} is shorter than two samples (h = {config.h:g})")

@@ -10,7 +10,7 @@ import math
 import sys
 from pathlib import Path
 
-from gear_sim.cli.common import UsageError, output_dir, positive_float
+from gear_sim.cli.common import UsageError, output_dir, parse_control_on, positive_float
 
 DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
                "(RMS, peak-to-peak and mean of u, time in mesh, separations, back-side impacts, control "
@@ -37,22 +37,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="time units shown in the zoomed figures (default 40)")
     p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-
-
-def parse_control_on(text: str | None) -> float | None:
-    """'never'/'inf' -> inf, a number >= 0 -> float, None -> None; UsageError otherwise."""
-    if text is None:
-        return None
-    low = str(text).strip().lower()
-    if low in ("never", "off", "inf", "none"):
-        return math.inf
-    try:
-        v = float(low)
-    except ValueError:
-        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}") from None
-    if not (v >= 0 and math.isfinite(v)):
-        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}")
-    return v
 
 
 def run(args: argparse.Namespace) -> int:

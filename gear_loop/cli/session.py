@@ -33,7 +33,7 @@ from typing import Optional, Sequence
 from gear_adrc.cli.table import _assignment
 from gear_loop.session.plan import plan_from_args
 from gear_loop.session.run import run_session
-from gear_sim.cli.common import UsageError
+from gear_sim.cli.common import run_standalone
 
 DESCRIPTION = ("Run one recorded loop session: plant, controller and recorder as separate processes for a "
                "scenario (a band's YAML from msg_configs/ or a path), the control switched on part-way, "
@@ -94,14 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-session`` and ``ros2 run gear_sim session``; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="gear-session", description=DESCRIPTION)
-    add_arguments(parser)
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
-    try:
-        return int(run(args) or 0)
-    except UsageError as exc:
-        print(f"gear-session: error: {exc}", file=sys.stderr)
-        return 2
+    return run_standalone("gear-session", sys.modules[__name__], argv)
 
 
 if __name__ == "__main__":

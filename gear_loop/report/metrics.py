@@ -108,13 +108,7 @@ def session_metrics(samples: SessionSamples, plant_params: GearParams, config: C
         ms[name] = compute_metrics(r, w.window_start)
     c, u = ms.get("controlled"), ms.get("uncontrolled")
     if c is not None and u is not None:
-        c.baseline_u_ptp = u.u_ptp
-        c.baseline_u_rms_vib = u.u_rms_vib
-        c.baseline_mesh_fraction = u.mesh_fraction
-        c.baseline_separations = u.separations
-        c.baseline_backside_impacts = u.backside_impacts
-        c.ptp_ratio = c.u_ptp / u.u_ptp if u.u_ptp > 0 else math.inf
-        c.rms_vib_ratio = c.u_rms_vib / u.u_rms_vib if u.u_rms_vib > 0 else math.inf
+        c.compare_with(u)
     return SessionMetrics(u, c, windows, plant_params, config)
 
 

@@ -18,7 +18,7 @@ from typing import Any, Optional, Sequence
 
 from gear_loop import REPO_ROOT
 from gear_loop.scenario import ScenarioFile, read_scenario, resolve_scenario
-from gear_sim.cli.common import UsageError
+from gear_sim.cli.common import UsageError, parse_control_on
 
 PLANT_MODULE = "gear_sim.nodes.plant"
 CONTROLLER_MODULE = "gear_adrc.nodes.controller"
@@ -269,19 +269,10 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
     if args.control_on is None:
         on = duration / 3
     else:
-        text = str(args.control_on).strip().lower()
-        if text in ("never", "off", "none", "inf"):
-            on = math.inf
-        else:
-            try:
-                on = float(text)
-            except ValueError:
-                raise UsageError(f"--control-on must be a time >= 0 or 'never', got {args.control_on!r}") from None
-            if not (on >= 0 and math.isfinite(on)):
-                raise UsageError(f"--control-on must be a time >= 0 or 'never', got {args.control_on!r}")
-            if on > duration:
-                raise UsageError(f"--control-on {on:g} is beyond --duration {duration:g}; the control would never "
-                                 f"switch on (use --control-on never for that)")
+        on = parse_control_on(args.control_on)
+        if math.isfinite(on) and on > duration:
+            raise UsageError(f"--control-on {on:g} is beyond --duration {duration:g}; the control would never "
+                             f"switch on (use --control-on never for that)")
     domain = default_domain_id() if args.domain_id is None else args.domain_id
     if not 0 <= domain <= 232:
         raise UsageError(f"--domain-id must be in 0..232, got {domain}")

@@ -2,16 +2,50 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
 from pathlib import Path
+from types import ModuleType
+from typing import Optional, Sequence
 
 from gear_sim.params import ParameterError
 
 
 class UsageError(Exception):
     """An error in what the user asked for; the verb exits with status 2."""
+
+
+def parse_control_on(text: Optional[str]) -> Optional[float]:
+    """``--control-on``: 'never'/'off'/'none'/'inf' -> inf, a number >= 0 -> float, None -> None;
+    UsageError otherwise."""
+    if text is None:
+        return None
+    low = str(text).strip().lower()
+    if low in ("never", "off", "inf", "none"):
+        return math.inf
+    try:
+        v = float(low)
+    except ValueError:
+        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}") from None
+    if not (v >= 0 and math.isfinite(v)):
+        raise UsageError(f"--control-on must be a time >= 0 or 'never', got {text!r}")
+    return v
+
+
+def run_standalone(prog: str, verb: ModuleType, argv: Optional[Sequence[str]] = None) -> int:
+    """A verb module (``DESCRIPTION``, ``add_arguments``, ``run``) as a command of its own, e.g. for
+    ``ros2 run``: parse ``argv`` (default: the process's), run, exit status 2 with ``prog: error: ...``
+    for a UsageError."""
+    parser = argparse.ArgumentParser(prog=prog, description=verb.DESCRIPTION)
+    verb.add_arguments(parser)
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        return int(verb.run(args) or 0)
+    except UsageError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def positive_float(name: str):

@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
-from gear_sim.cli.common import Progress, UsageError
+from gear_sim.cli.common import Progress, run_standalone
 
 #: files smaller than this recover in well under a second: no progress line
 PROGRESS_MIN_BYTES = 64 * 1024 * 1024
@@ -63,14 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run gear_sim recover``; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="recover", description=DESCRIPTION)
-    add_arguments(parser)
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
-    try:
-        return int(run(args) or 0)
-    except UsageError as exc:
-        print(f"recover: error: {exc}", file=sys.stderr)
-        return 2
+    return run_standalone("recover", sys.modules[__name__], argv)
 
 
 if __name__ == "__main__":
