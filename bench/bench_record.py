@@ -50,9 +50,9 @@ def message_mix(n_samples: int) -> list[list[bytes]]:
     for k in range(n_samples):
         y, v = 1.2 + 0.3 * ((k * 7919) % 1000) / 1000.0, -0.1 * ((k * 104729) % 997) / 997.0
         ps = Float64MultiArray(data=[k * 0.01, y, 0.1 * k, 0.5, v])
-        ps.layout.dim = [MultiArrayDimension(label="t,x1,x2,x3,v", size=5, stride=5)]
+        ps.layout.dim = [MultiArrayDimension(label=C.PLANT_STATE.label, size=5, stride=5)]
         os_ = Float64MultiArray(data=[k * 0.01, y + 1e-3, -0.1 * k, 0.2, v])
-        os_.layout.dim = [MultiArrayDimension(label="t,z1,z2,z3,v", size=5, stride=5)]
+        os_.layout.dim = [MultiArrayDimension(label=C.OBSERVER_STATE.label, size=5, stride=5)]
         c = Clock()
         c.clock.sec, c.clock.nanosec = divmod(k * 10_000_000, 1_000_000_000)
         out.append([serialize_message(Float64(data=y)), serialize_message(Float64(data=v)),

@@ -1,8 +1,9 @@
-"""gear-adrc evaluate: offline re-run of an observer on a recorded session (real MCAP files).
+"""gear_loop.evaluate and its verb gear-adrc evaluate (gear_loop.cli.evaluate): offline re-run of an
+observer on a recorded session (real MCAP files).
 
 Files here come from gear_adrc.closed_loop.simulate written with the
-recording writer (see test_report.py); the ROS session is covered in
-test_session.py.
+recording writer (offline_session.py); the ROS session is covered in
+test_loop_session.py.
 """
 from __future__ import annotations
 
@@ -18,9 +19,9 @@ import yaml
 
 from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
-from gear_adrc.evaluate import evaluate_recording, rerun_observer
+from gear_loop.evaluate import evaluate_recording, rerun_observer
 from gear_sim.params import GearParams
-from gear_sim.reporting import write_offline_session
+from offline_session import write_offline_session
 
 ON = 30.0
 
@@ -109,7 +110,7 @@ def _cli(*argv):
     env = dict(os.environ)
     repo = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([repo] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_adrc.cli", "evaluate", *argv], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "gear_loop.cli.adrc", "evaluate", *argv], capture_output=True,
                           text=True, env=env, timeout=300)
 
 
