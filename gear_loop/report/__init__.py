@@ -30,7 +30,8 @@ are seconds (latency) or ns since the Unix epoch (MCAP times).
 """
 from gear_loop.errors import ReportError
 from gear_loop.report.latency import LatencyStats, loop_latency
-from gear_loop.report.make import Report, make_report
+from gear_loop.report.make import make_report
+from gear_loop.report.result import Report
 from gear_loop.report.markdown import write_markdown
 from gear_loop.report.matching import ControllerRows, controller_rows
 from gear_loop.report.metrics import (SegmentWindow, SessionMetrics, format_session_table, segment_windows,

@@ -13,7 +13,7 @@ from gear_adrc.metrics import RunMetrics
 from gear_sim import contract as C
 
 if TYPE_CHECKING:
-    from gear_loop.report.make import Report
+    from gear_loop.report.result import Report
 
 
 def _fmt_pct(x: Optional[float]) -> str:
