@@ -1,10 +1,13 @@
-"""GearPlant: its settings table, the actuator interlock and the clamp (applied once, in step)."""
+"""GearPlant: its settings table, the actuator interlock and the clamp (applied once, in step), the held
+input of a step and the compiled plant step against the reference integrator."""
 import inspect
 import math
 
 import numpy as np
 import pytest
 
+from gear_sim.integrate import integrate_held
+from gear_sim.model import rhs
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS, PLANT_SETTINGS, GearPlant
 
@@ -60,3 +63,25 @@ def test_from_settings_and_setting_errors():
     p.set_control_enable_time(0.0)
     assert not p.interlocked()
     assert np.isfinite(p.state).all()
+
+
+def test_held_input_enters_as_b0_v():
+    # inside the backlash with no forcing terms that matter: u'' = fav + fe w^2 cos + v
+    p = GearParams(xi=0.0, k1=0.0, fe=0.0, fav=0.0, omega=1.0)
+    plant = GearPlant(p, h=0.5, substeps=5, x0=(0.0, 0.0))
+    plant.step(0.8)
+    x1, x2, t = plant.x1, plant.x2, plant.t
+    assert x1 == pytest.approx(0.5 * 0.8 * 0.5 ** 2, rel=1e-12)  # free flight: x = v t^2 / 2
+    assert x2 == pytest.approx(0.8 * 0.5, rel=1e-12)
+    assert t == pytest.approx(0.5)
+
+
+def test_compiled_plant_step_equals_reference_integrator():
+    params = GearParams(omega=1.6)
+    plant = GearPlant(params, h=0.01, substeps=10, x0=(1.2, 0.0))
+    vs = np.sin(np.arange(300) * 0.05)
+    for v in vs:
+        plant.step(v)
+    _, ys = integrate_held(lambda t, y, u: rhs(t, y, params, u), 0.0, [1.2, 0.0], 0.01, 300, 10, vs)
+    assert np.max(np.abs(ys[-1] - plant.state)) < 1e-12
+    assert plant.t == pytest.approx(3.0, abs=1e-15)
