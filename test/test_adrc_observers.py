@@ -1,4 +1,4 @@
-"""fal and the extended state observers on disturbances whose value is known."""
+"""gear_adrc.observers: the extended state observers on disturbances whose value is known."""
 from __future__ import annotations
 
 import math
@@ -7,32 +7,8 @@ import numpy as np
 import pytest
 
 from gear_adrc.config import ControllerConfig
-from gear_adrc.fal import fal, fal_array, fal_nb
 from gear_adrc.observers import (HanESO, LinearESO, PlainESO, han_eso_update_nb, han_eso_update_numpy,
                                  make_observer)
-
-
-@pytest.mark.parametrize("alpha, delta", [(0.5, 0.05), (0.5, 0.25), (0.25, 0.1), (0.75, 1.0), (1.0, 0.3)])
-def test_fal_is_continuous_at_delta_and_odd(alpha, delta):
-    for d in (delta, -delta):
-        inside = fal(d, alpha, delta)
-        outside = fal(d * (1 + 1e-12), alpha, delta)
-        assert inside == pytest.approx(math.copysign(delta ** alpha, d), rel=1e-12)
-        assert outside == pytest.approx(inside, rel=1e-10)
-    for e in np.linspace(-3.0, 3.0, 601):
-        assert fal(-e, alpha, delta) == -fal(e, alpha, delta)
-    # inside the zone it is linear with slope delta^(alpha-1), outside |e|^alpha sign(e)
-    assert fal(0.5 * delta, alpha, delta) == pytest.approx(0.5 * delta * delta ** (alpha - 1))
-    assert fal(2.0 * delta, alpha, delta) == pytest.approx((2.0 * delta) ** alpha)
-    assert fal(0.0, alpha, delta) == 0.0
-
-
-def test_fal_with_alpha_one_is_the_identity_and_the_three_forms_agree():
-    e = np.linspace(-2, 2, 401)
-    assert np.allclose([fal(x, 1.0, 0.1) for x in e], e)
-    ref = np.array([fal(x, 0.5, 0.05) for x in e])
-    assert np.array_equal(fal_array(e, 0.5, 0.05), ref)
-    assert np.array_equal(np.array([fal_nb(x, 0.5, 0.05) for x in e]), ref)
 
 
 def _simulate_observer(obs, disturbance, n, h=0.01, xi=0.06, fav=0.2, x0=(1.2, 0.0), fine=20,
