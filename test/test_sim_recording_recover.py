@@ -15,7 +15,7 @@ from mcap.stream_reader import breakup_chunk
 from gear_sim.recording.reader import iter_messages, read_summary
 from gear_sim.recording.recover import RecoveryError, default_output, recover
 
-from test_recording_format import check_file_crcs, write_session
+from recording_files import check_file_crcs, write_session
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -1,0 +1,64 @@
+"""gear_sim.recording.reader: refusing part files, CRC checks on read (summary, chunks), empty files."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from gear_sim.recording.reader import BagReadError, iter_messages, read_summary
+
+from recording_files import write_session
+
+
+def test_reader_refuses_a_part_file_with_a_hint(tmp_path):
+    out = tmp_path / "cut.mcap"
+    w = write_session(out, n=100)
+    w.flush()
+    with pytest.raises(BagReadError, match="recover"):
+        read_summary(w.part_path)
+    w.close()
+
+
+def _flip(path: Path, offset: int) -> None:
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_a_flipped_bit_in_the_statistics_record_is_refused_naming_the_summary(tmp_path):
+    out = tmp_path / "s.mcap"
+    write_session(out, n=300).close()
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    data = out.read_bytes()
+    footer_at = len(data) - 8 - (1 + 8 + 8 + 8 + 4)
+    at = int.from_bytes(data[footer_at + 9:footer_at + 17], "little")  # summary_start
+    while data[at] != 0x0B:  # walk the summary's records (opcode, uint64 length, body) to Statistics
+        at += 9 + int.from_bytes(data[at + 1:at + 9], "little")
+    _flip(out, at + 9)  # the lowest byte of its message_count
+    with pytest.raises(BagReadError, match=r"summary section \(bytes \d+-\d+\) fails its CRC check.*gear-sim recover"):
+        read_summary(out)
+    with pytest.raises(BagReadError, match="fails its CRC check"):
+        list(iter_messages(out))
+    assert summary.statistics.message_count == 900
+
+
+def test_a_flipped_byte_in_a_chunk_is_refused_naming_the_chunk(tmp_path):
+    out = tmp_path / "s.mcap"
+    write_session(out, n=3000).close()
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    ci = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[0]
+    _flip(out, ci.chunk_start_offset + ci.chunk_length - 10)  # inside the compressed records
+    assert read_summary(out).message_count == 9000  # the summary itself is intact
+    with pytest.raises(BagReadError, match=rf"damaged: the chunk at bytes {ci.chunk_start_offset}-"
+                                           rf"{ci.chunk_start_offset + ci.chunk_length}.*gear-sim recover"):
+        list(iter_messages(out))
+
+
+def test_an_empty_file_says_so(tmp_path):
+    out = tmp_path / "empty.mcap"
+    out.write_bytes(b"")
+    with pytest.raises(BagReadError, match=r"empty file \(0 bytes\)"):
+        read_summary(out)
