@@ -901,6 +901,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-session`` and ``ros2 run gear_sim session``; returns the exit status."""
+    from gear_sim.nodes.runtime import enable_stack_dumps
+
+    enable_stack_dumps()
     parser = argparse.ArgumentParser(prog="gear-session", description=DESCRIPTION)
     add_arguments(parser)
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))

@@ -29,7 +29,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Optional, Sequence
 
-from gear_sim.nodes.runtime import split_ros_args
+from gear_sim.nodes.runtime import enable_stack_dumps, split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
@@ -263,6 +263,7 @@ def _make_executor(context):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-record`` / ``ros2 run gear_sim record``; returns the exit status."""
+    enable_stack_dumps()
     # ROS arguments (--ros-args ... [--]) go to rclpy, the rest to argparse
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)

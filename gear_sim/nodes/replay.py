@@ -20,7 +20,7 @@ import sys
 import time
 from typing import Optional, Sequence
 
-from gear_sim.nodes.runtime import split_ros_args
+from gear_sim.nodes.runtime import enable_stack_dumps, split_ros_args
 from gear_sim.recording.playback import PassResult, play_pass
 from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
 from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
@@ -93,6 +93,7 @@ def plan_topics(summary, wanted: Optional[Sequence[str]], clock: bool) -> list[s
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-replay`` / ``ros2 run gear_sim replay``; returns the exit status."""
+    enable_stack_dumps()
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -13,9 +13,15 @@ stderr naming the parameter), 1 for a node failure.
 Note: ``EventsExecutor.spin()`` of the wheels used here does not process
 callbacks; ``spin_once(timeout)`` in a loop does, so that is what is used
 with either executor.
+
+Hung processes: :func:`enable_stack_dumps` (called first thing by
+:func:`run_node` and by the record / replay / session commands) makes
+SIGUSR1 write the Python stack of every thread to stderr (``faulthandler``);
+the process carries on.  ``kill -USR1 PID`` shows where a node is stuck.
 """
 from __future__ import annotations
 
+import faulthandler
 import gc
 import signal
 import sys
@@ -23,6 +29,18 @@ import threading
 from typing import Any, Callable, Optional, Sequence
 
 from gear_sim.nodes.params import StartupError
+
+
+#: the signal that makes a node or tool write all its threads' Python stacks to stderr
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+
+
+def enable_stack_dumps() -> None:
+    """SIGUSR1 -> every thread's Python stack on stderr, and the process goes on (see the module doc)."""
+    try:
+        faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True, chain=False)
+    except (AttributeError, ValueError, OSError, RuntimeError):  # no SIGUSR1 (Windows) or no usable stderr
+        pass
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -82,6 +100,7 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
     the executor itself until the stop flag is set), ``finish(reason)`` (stop threads, print final
     statistics; called before it is destroyed) and ``exit_status`` (int).
     """
+    enable_stack_dumps()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
