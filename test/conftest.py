@@ -37,6 +37,9 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(ros_domain_id)
     env.pop("ROS_STATIC_PEERS", None)
     env["PYTHONUNBUFFERED"] = "1"
+    # a child that dies of a fatal signal (or gets SIGABRT from a helper because it hung before it
+    # registered its SIGUSR1 stack dump) writes its Python stacks to stderr (test_ros_peers.py)
+    env["PYTHONFAULTHANDLER"] = "1"
     # the source tree first, so that tests run what is checked out
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     return env

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from test_ros_peers import REPO, NodeProcess, final_stats
+from test_ros_peers import REPO, NodeProcess, final_stats, run_or_dump
 
 pytestmark = pytest.mark.ros
 
@@ -118,7 +118,7 @@ def test_installed_executables_run_the_loop(installed, ros_env, tmp_path):
 
 def test_installed_console_script_refuses_bad_parameter(installed, ros_env, tmp_path):
     env = _env(ros_env, installed)
-    r = subprocess.run([str(installed / "bin" / "gear-plant"), "--ros-args", "-p", "omega:=-1.0"],
-                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
+    r = run_or_dump([str(installed / "bin" / "gear-plant"), "--ros-args", "-p", "omega:=-1.0"],
+                    env=env, cwd=tmp_path, timeout=60)
     assert r.returncode == 2
     assert "parameter 'omega' must be > 0, got -1" in r.stderr

@@ -15,6 +15,7 @@ until SIGINT/SIGTERM or ``--count`` messages, then writes ``--out``.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import math
 import signal
@@ -201,6 +202,7 @@ def subscribe(args: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # stacks on SIGUSR1 (test_ros_peers.collect_stacks)
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="cmd", required=True)
     pp = sub.add_parser("publish")

@@ -22,6 +22,7 @@ from gear_sim.recording.reader import BagReadError, iter_decoded, read_summary
 from gear_sim.recording.typehash import type_hash
 
 import test_recording_peers as peers
+from test_ros_peers import run_or_dump, wait_or_dump
 from test_recording_format import check_file_crcs
 
 HERE = Path(__file__).resolve().parent
@@ -34,11 +35,26 @@ TYPES = {"/gear/displacement": "std_msgs/msg/Float64", "/gear/control": "std_msg
          "/gear/controller/diagnostics": "std_msgs/msg/Float64MultiArray"}
 
 
+class Child(subprocess.Popen):
+    """A started peer or node: ``wait(timeout)`` on one still running puts its Python stacks into the
+    AssertionError raised, then kills it (test_ros_peers.wait_or_dump)."""
+
+    name = "child"
+    cwd = "."
+
+    def wait(self, timeout=None):
+        if timeout is None:
+            return super().wait()
+        return wait_or_dump(self, timeout, self.name, lambda: "\n".join(text_of(self.cwd, self.name)))
+
+
 def start(cmd, env, cwd, name, **kw) -> subprocess.Popen:
     out = open(Path(cwd) / f"{name}.out", "w")
     err = open(Path(cwd) / f"{name}.err", "w")
-    return subprocess.Popen(cmd, env=env, cwd=cwd, stdout=kw.pop("stdout", out), stderr=err,
-                            start_new_session=True, text=True, **kw)
+    p = Child(cmd, env=env, cwd=cwd, stdout=kw.pop("stdout", out), stderr=err,
+              start_new_session=True, text=True, **kw)
+    p.name, p.cwd = name, cwd
+    return p
 
 
 def text_of(cwd: Path, name: str) -> tuple[str, str]:
@@ -223,7 +239,7 @@ def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
              (afile / "x.mcap", "does not exist"),
              (existing, "already exists")]
     for path, why in cases:
-        p = subprocess.run(recorder_cmd(path, "--quiet"), capture_output=True, text=True, env=ros_env, timeout=60)
+        p = run_or_dump(recorder_cmd(path, "--quiet"), env=ros_env, timeout=60)
         assert p.returncode == 1, (path, p.stdout, p.stderr)
         assert str(path.parent) in p.stderr and why in p.stderr, p.stderr
     assert existing.read_bytes() == b"keep"

@@ -20,6 +20,7 @@ from gear_sim.recording.reader import RecordedMessage
 
 from test_recording_format import GRAPH_QOS
 from test_recording_ros import PEERS, signal_group, start, text_of
+from test_ros_peers import run_or_dump
 
 T0 = 1_700_000_000_000_000_000  # first log time, ns since the epoch
 N = 400                         # samples
@@ -156,8 +157,7 @@ def test_replay_loops_and_drives_clock(tmp_path, ros_env, recording):
 
 def test_replay_bad_input_exits_nonzero(tmp_path, ros_env, recording):
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "gear_sim.nodes.replay", *map(str, args)],
-                              capture_output=True, text=True, env=ros_env, timeout=60)
+        return run_or_dump([sys.executable, "-m", "gear_sim.nodes.replay", *map(str, args)], env=ros_env, timeout=60)
 
     p = run(recording, "--topics", "/nope")
     assert p.returncode == 2 and "/nope not in" in p.stderr and "/gear/displacement" in p.stderr

@@ -6,10 +6,18 @@ node through its real parameter service, publish values on a topic, record
 a topic.  It is a separate process, like any other ROS tool, so the nodes
 under test see a real peer over DDS.
 
+Hung children: every helper here that waits for a process with a timeout
+(:class:`NodeProcess`, :func:`wait_or_dump`, :func:`run_or_dump`) first asks a
+child that is still running for its Python stacks (SIGUSR1: the nodes and
+tools register ``faulthandler`` for it, see ``gear_sim.nodes.runtime``; a
+child that has not registered it yet gets SIGABRT, which ``PYTHONFAULTHANDLER``
+turns into a dump), puts them into the failure message and only then kills it.
+
 No tests in this file.
 """
 from __future__ import annotations
 
+import faulthandler
 import json
 import math
 import os
@@ -24,6 +32,108 @@ from typing import Any, Optional, Sequence
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 
+#: the signal on which the nodes and tools write every thread's Python stack to stderr
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+
+
+def _catches(pid: int, sig: int) -> bool:
+    """True if the process has a handler for ``sig`` (Linux ``SigCgt``; True where that cannot be read)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool((int(line.split()[1], 16) >> (sig - 1)) & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return True
+
+
+def request_stacks(proc: subprocess.Popen) -> str:
+    """Ask a running child to write its Python stacks to its stderr; returns the signal used ('' if it had ended).
+
+    SIGUSR1 if the child handles it (it keeps running); otherwise (e.g. stuck before its main
+    registered the handler) SIGABRT, which faulthandler's fatal-signal handler turns into a dump
+    when the child runs with PYTHONFAULTHANDLER=1 (conftest's ``ros_env``).
+    """
+    if proc.poll() is not None:
+        return ""
+    sig = STACK_DUMP_SIGNAL if _catches(proc.pid, STACK_DUMP_SIGNAL) else signal.SIGABRT
+    try:
+        os.kill(proc.pid, sig)
+    except ProcessLookupError:
+        return ""
+    return signal.Signals(sig).name
+
+
+def collect_stacks(proc: subprocess.Popen, read_output, wait_s: float = 3.0) -> str:
+    """:func:`request_stacks`, then wait (at most ``wait_s``) for the dump to appear in ``read_output()``."""
+    before = len(read_output())
+    how = request_stacks(proc)
+    if not how:
+        return "(no stacks: the process had already ended)"
+    end = time.monotonic() + wait_s
+    seen_at = None
+    while time.monotonic() < end:
+        new = read_output()[before:]
+        if "File " in new and ("Current thread" in new or "Thread 0x" in new):
+            seen_at = seen_at or time.monotonic()
+            if time.monotonic() - seen_at > 0.3 or proc.poll() is not None:  # the whole dump
+                return f"Python stacks ({how}):\n{new}"
+        elif proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    new = read_output()[before:]
+    return f"Python stacks ({how}; no complete dump within {wait_s:g} s):\n{new}"
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        try:
+            proc.kill()
+        except ProcessLookupError:
+            pass
+    try:
+        subprocess.Popen.wait(proc, 5)
+    except subprocess.TimeoutExpired:
+        pass
+
+
+def wait_or_dump(proc: subprocess.Popen, timeout: float, name: str, read_output) -> int:
+    """``proc.wait(timeout)``; if it is still running then: its stacks into an AssertionError, then SIGKILL.
+
+    ``read_output()`` returns what the child wrote so far (its stderr at least), e.g. from its log files.
+    """
+    try:
+        return subprocess.Popen.wait(proc, timeout)  # not an override (see test_recording_ros.Child)
+    except subprocess.TimeoutExpired:
+        stacks = collect_stacks(proc, read_output)
+        _kill_group(proc)
+        raise AssertionError(f"{name} (pid {proc.pid}) still running after {timeout} s; killed. {stacks}\n"
+                             f"--- its output (last 4000 characters):\n{read_output()[-4000:]}") from None
+
+
+def run_or_dump(cmd: Sequence[str], timeout: float, **kw: Any) -> subprocess.CompletedProcess:
+    """``subprocess.run(cmd, capture_output=True, text=True, timeout=...)``, but a child still running at the
+    timeout is asked for its Python stacks (they go into the AssertionError raised) before it is killed."""
+    kw.pop("capture_output", None)
+    kw.pop("text", None)
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          stdin=kw.pop("stdin", subprocess.DEVNULL), start_new_session=True, **kw) as p:
+        try:
+            out, err = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            how = request_stacks(p)
+            try:
+                out, err = p.communicate(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                _kill_group(p)
+                out, err = p.communicate()
+            raise AssertionError(f"{' '.join(map(str, cmd[:4]))} ... (pid {p.pid}) still running after {timeout} s; "
+                                 f"killed. Python stacks ({how}) and output:\n--- stdout:\n{out[-3000:]}\n"
+                                 f"--- stderr:\n{err[-6000:]}") from None
+        return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
 
 class NodeProcess:
     """A node (or any command) in its own process group, output to files in ``workdir``."""
@@ -35,6 +145,7 @@ class NodeProcess:
         self.err_path = Path(workdir) / f"{name}.err"
         self._out = open(self.out_path, "w")
         self._err = open(self.err_path, "w")
+        self.stacks = ""
         self.proc = subprocess.Popen(self.cmd, env=env, cwd=str(cwd or workdir), stdout=self._out, stderr=self._err,
                                      stdin=subprocess.DEVNULL, start_new_session=True, text=True)
 
@@ -62,7 +173,8 @@ class NodeProcess:
                     return t
                 raise AssertionError(f"{self.name} exited with {self.proc.returncode} before {pattern!r}:\n{t[-4000:]}")
             time.sleep(0.05)
-        raise AssertionError(f"{self.name}: no {pattern!r} within {timeout} s:\n{self.text()[-4000:]}")
+        stacks = collect_stacks(self.proc, self.text)  # it keeps running: the caller's finally kills it
+        raise AssertionError(f"{self.name}: no {pattern!r} within {timeout} s:\n{self.text()[-4000:]}\n{stacks}")
 
     def send(self, sig: int) -> None:
         try:
@@ -77,15 +189,14 @@ class NodeProcess:
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
+                self.stacks = collect_stacks(self.proc, self.text)  # also in its .err file, so in text()
                 self.send(signal.SIGKILL)
                 self.proc.wait(5)
         return self.proc.returncode
 
     def wait(self, timeout: float) -> int:
-        try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            raise AssertionError(f"{self.name} still running after {timeout} s:\n{self.text()[-4000:]}") from None
+        """The exit status; a process still running after ``timeout`` s: its stacks in the AssertionError, killed."""
+        return wait_or_dump(self.proc, timeout, self.name, self.text)
 
     def kill(self) -> None:
         """Make sure the whole group is gone (for finally blocks)."""
@@ -160,6 +271,7 @@ def probe_result(workdir: Path, name: str = "probe") -> dict:
 
 # =========================================================================== the probe process
 def _probe_main(script_path: str) -> int:
+    faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
     import rclpy
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter

@@ -23,6 +23,8 @@ from gear_adrc.evaluate import evaluate_recording
 from gear_sim.params import GearParams
 from gear_sim.recording.reader import read_summary
 
+from test_ros_peers import final_stats, request_stacks, run_or_dump
+
 pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,8 +39,7 @@ def _scenario(tmp_path: Path, omega: float = 1.6, rate_hz: float = 500.0) -> Pat
 
 
 def _session(ros_env, *argv, timeout=240):
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli.session", *argv], capture_output=True, text=True,
-                          env=ros_env, timeout=timeout, cwd=REPO)
+    return run_or_dump([sys.executable, "-m", "gear_sim.cli.session", *argv], env=ros_env, timeout=timeout, cwd=REPO)
 
 
 def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, tmp_path):
@@ -149,7 +150,14 @@ def _cleanup(p: subprocess.Popen) -> None:
         try:
             p.wait(60)
         except subprocess.TimeoutExpired:
-            p.kill()
+            how = request_stacks(p)  # its Python stacks go to its stderr: shown with the failure
+            try:
+                out, err = p.communicate(timeout=3)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, err = p.communicate()
+            print(f"session (pid {p.pid}) did not stop within 60 s after SIGINT; killed. Python stacks ({how}) "
+                  f"and output:\n{out[-3000:]}\n{err[-6000:]}")
 
 
 def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):

@@ -18,6 +18,8 @@ import yaml
 
 from gear_sim.cli import session as S
 
+from test_ros_peers import run_or_dump
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -87,8 +89,7 @@ def scenario(tmp_path):
 def _session_cli(*argv, cwd):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli.session", *argv], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=60)
+    return run_or_dump([sys.executable, "-m", "gear_sim.cli.session", *argv], env=env, cwd=cwd, timeout=60)
 
 
 @pytest.mark.parametrize("argv, message", [
