@@ -1,7 +1,15 @@
 """Parameter files for the nodes: the shipped ones load; bad ones are refused with a message naming the key.
 
 Every node here is a real process given ``--ros-args --params-file FILE``.
-The refusals are started together (they exit within a couple of seconds).
+The refusals are started together (they exit within a couple of seconds), each
+in a ROS domain of its own: they have nothing to say to each other, and ten
+participants of one domain starting and leaving within the same second are
+what trips Fast DDS 3.2's discovery deadlock (a node leaving while another's
+participant announces itself: the receiving thread holds the PDP mutex and
+waits for the event thread in ``ResourceEvent::unregister_timer``, the event
+thread waits for the PDP mutex in ``PDP::set_next_announcement_interval``; the
+node starting up then hangs for ever in ``Node.__init__``, before it has
+printed anything).
 """
 from __future__ import annotations
 
@@ -12,6 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from conftest import next_domain_id
 from test_ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd
 
 pytestmark = pytest.mark.ros
@@ -50,7 +59,8 @@ def test_bad_parameter_files_are_refused_naming_the_key(ros_env, python_exe, tmp
         for i, (node, values, _) in enumerate(BAD):
             f = _write(tmp_path / f"bad{i}.yaml", **{node: values})
             cmd = (plant_cmd if node == "plant" else controller_cmd)(python_exe, {}, "--params-file", str(f))
-            procs.append(NodeProcess(f"bad{i}", cmd, ros_env, tmp_path))
+            env = dict(ros_env, ROS_DOMAIN_ID=str(next_domain_id()))  # see the module docstring
+            procs.append(NodeProcess(f"bad{i}", cmd, env, tmp_path))
         for p in procs:
             p.wait(60)
         for p, (node, values, pattern) in zip(procs, BAD):
