@@ -51,6 +51,11 @@ NODE_PARAMETERS: tuple[NodeParam, ...] = (
     NodeParam("measurement_timeout", float, 0.5, 0.0, 3600.0, min_inclusive=False,
               description="watchdog: wall seconds without a measurement before the plant counts as gone "
                           "(no control is published; the observer re-initialises when measurements return)"),
+    NodeParam("measurement_queue_depth", int, 10, 0, 100000, read_only=True,
+              description="queue of the gear/displacement subscription: keep the last this many unprocessed "
+                          "measurements (10: an overloaded real-time controller answers at most 10 samples "
+                          "late, but loses older ones while it is descheduled); 0: keep all, nothing is ever "
+                          "dropped (use it when the measurements come from a replay, which sends bursts)"),
     NodeParam("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
               description="measurements with |y| above this (or not finite) are rejected before the observer"),
     NodeParam("sync_time_to_clock", bool, False, read_only=True,
@@ -101,7 +106,8 @@ class ControllerNode(Node):
         self._pub_obs = self.create_publisher(Float64MultiArray, Q.TOPIC_OBSERVER_STATE, Q.STATE_QOS)
         self._pub_diag = self.create_publisher(Float64MultiArray, Q.TOPIC_CONTROLLER_DIAGNOSTICS,
                                                Q.DIAGNOSTICS_QOS)
-        self._sub_y = self.create_subscription(Float64, Q.TOPIC_DISPLACEMENT, self._on_measurement, Q.LOOP_QOS)
+        self._sub_y = self.create_subscription(Float64, Q.TOPIC_DISPLACEMENT, self._on_measurement,
+                                               Q.measurement_qos(self.p["measurement_queue_depth"]))
         if self.p["sync_time_to_clock"]:
             self._sub_clock = self.create_subscription(ClockMsg, Q.TOPIC_CLOCK, self._on_clock, Q.CLOCK_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -14,7 +14,12 @@ KEEP_LAST depth 10.
   its sample by order; a reader that cannot keep up at all is at most 10
   samples behind (a deeper queue, tried with 100, left an overloaded
   controller answering 26 ms old measurements).  KEEP_LAST never blocks the
-  writer.
+  writer.  The price: a reader descheduled for longer than 10 samples' worth
+  of arrivals loses the oldest ones, silently (the middleware's receive thread
+  keeps filling the queue while the executor does not take).  A replay
+  delivers the recorded bursts (a recorder's receive times come in batches)
+  and must lose nothing, so the controller's ``measurement_queue_depth``
+  parameter can make its subscription KEEP_ALL (:func:`measurement_qos`).
 
 State topics (``gear/plant_state``, ``gear/observer_state``): RELIABLE,
 VOLATILE, KEEP_LAST 100, so that a recorder or a plotter that falls behind for
@@ -39,6 +44,16 @@ def _profile(depth: int) -> QoSProfile:
 
 #: gear/displacement and gear/control
 LOOP_QOS = _profile(10)
+
+
+def measurement_qos(depth: int) -> QoSProfile:
+    """The controller's gear/displacement subscription: :data:`LOOP_QOS` with this KEEP_LAST depth, or
+    KEEP_ALL for 0 (RELIABLE then holds every measurement until the executor takes it)."""
+    if depth == 0:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    return _profile(depth)
+
 #: gear/plant_state and gear/observer_state
 STATE_QOS = _profile(100)
 #: /clock
