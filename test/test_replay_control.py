@@ -42,8 +42,11 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
 
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
     # the very command line the session used; a replay at rate 0.2 stretches every pause of the
-    # recording five-fold, so the plant-silence watchdog must not mistake one for a lost plant
-    ctl_cmd = scn["commands"]["controller"] + ["-p", "measurement_timeout:=60.0"]
+    # recording five-fold, so the plant-silence watchdog must not mistake one for a lost plant; and
+    # the replay sends the recording's bursts (20 and more measurements within a few ms), which a
+    # KEEP_LAST 10 queue loses whenever the controller is descheduled meanwhile: keep them all
+    ctl_cmd = scn["commands"]["controller"] + ["-p", "measurement_timeout:=60.0",
+                                               "-p", "measurement_queue_depth:=0"]
     logs = tmp_path / "logs"
     logs.mkdir()
     ctl = rec = None
@@ -74,3 +77,93 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
     replayed = _controls(tmp_path / "replayed.mcap")
     assert len(replayed) == len(recorded)
     assert replayed == recorded          # bit for bit: same measurements, same observer, same order
+
+
+# --------------------------------------------------------------------------- readers stopped for a while
+N_BURST = 1500            # measurements replayed, 1 ms apart: 1.5 s
+STALL_S = 0.15            # each reader is stopped (SIGSTOP) this long while they arrive
+
+
+def _burst_recording(path):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from gear_sim.recording.qos import QosRecord, to_yaml
+    from gear_sim.recording.writer import McapSessionWriter
+
+    w = McapSessionWriter(path)
+    d = w.add_channel("/gear/displacement", "std_msgs/msg/Float64", offered_qos_profiles=to_yaml([QosRecord()]))
+    t0 = 1_700_000_000_000_000_000
+    for k in range(N_BURST):
+        t = t0 + k * 1_000_000
+        w.write(d, serialize_message(Float64(data=1.2 + 1e-4 * k)), t, t)
+    w.close()
+    return path
+
+
+def _stall(pid: int, seconds: float) -> None:
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("depth", [0, 10])
+def test_a_reader_stopped_for_150_ms_loses_no_replayed_measurement_or_control(ros_env, python_exe, tmp_path, depth):
+    """replay -> controller -> recorder while first the controller, then the recorder is stopped for
+    150 ms (SIGSTOP: what a descheduled process looks like, only longer and on purpose).
+
+    With ``measurement_queue_depth:=0`` (KEEP_ALL, what a replay into a controller needs) every
+    measurement is answered and every control recorded.  With the real-time loop's KEEP_LAST 10 the
+    controller's queue overflows while it is stopped (the middleware's receive thread keeps filling
+    it), and the oldest measurements are gone: the mechanism behind the missing controls.  The
+    recorder (queue depth 1000) loses nothing either way.
+    """
+    from test_ros_peers import NodeProcess, controller_cmd, final_stats, wait_or_dump
+
+    bag = _burst_recording(tmp_path / "burst.mcap")
+    out = tmp_path / "controls.mcap"
+    ctl = rec = rp = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_queue_depth": depth,
+                                                                    "measurement_timeout": 60.0}),
+                          ros_env, tmp_path)
+        rec = NodeProcess("recorder", [python_exe, "-m", "gear_sim.nodes.record", "-o", str(out), "/gear/control"],
+                          ros_env, tmp_path)
+        ctl.wait_for("controller ready", 60)
+        rec.wait_for("recording /gear/control", 60)
+        rp = subprocess.Popen([python_exe, "-m", "gear_sim.nodes.replay", str(bag), "--wait-for-subscribers", "1",
+                               "--delay", "1.0"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, start_new_session=True)
+        replay_log = ""
+        while "gear-replay: playing" not in replay_log:  # the first message goes out now
+            line = rp.stdout.readline()
+            assert line, replay_log
+            replay_log += line
+        time.sleep(0.3)
+        _stall(ctl.pid, STALL_S)
+        time.sleep(0.3)
+        _stall(rec.pid, STALL_S)
+        replay_log += rp.stdout.read()
+        assert wait_or_dump(rp, 60, "replay", lambda: replay_log) == 0, replay_log
+        assert f"published {N_BURST} messages" in replay_log, replay_log
+        time.sleep(1.0)
+        assert ctl.stop(signal.SIGINT) == 0, ctl.text()[-3000:]
+        assert rec.stop(signal.SIGINT) == 0, rec.text()[-3000:]
+    finally:
+        for p in (ctl, rec):
+            if p is not None:
+                p.kill()
+        if rp is not None and rp.poll() is None:
+            os.killpg(rp.pid, signal.SIGKILL)
+            rp.wait(5)
+    received = final_stats(ctl.text())["meas_received"]
+    recorded = _controls(out)
+    assert len(recorded) == final_stats(ctl.text())["controls_published"], "the recorder lost controls"
+    if depth == 0:
+        assert received == N_BURST
+        assert len(recorded) == N_BURST
+    else:
+        assert received < N_BURST, "KEEP_LAST 10 survived a 150 ms stop at 1000 measurements/s?"
