@@ -62,6 +62,10 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert f"{n_recorded} of 6001 plant samples recorded ({6001 - n_recorded} missing)" in r.stdout
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
     assert scn["mode"] == "lockstep" and scn["control_on_time"] == 30.0 and scn["plant"]["omega"] == 1.6
+    # a clean run trips no watchdog: the session stops the controller as soon as the plant has run its
+    # samples, before the silence after the last one (measurement_timeout) looks like a lost plant
+    ctl = final_stats((out / "logs" / "controller.log").read_text())
+    assert ctl["watchdog_trips"] == 0 and ctl["meas_received"] == 6001, (out / "logs" / "controller.log").read_text()
 
     # lockstep = the offline closed loop, number for number (SPEC §4), on every recorded row (at full
     # lockstep speed the recorder may lose a few messages: the loop topics keep 10 samples for a slow reader)
@@ -108,6 +112,7 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     wall = time.monotonic() - t0
     assert r.returncode == 0, r.stderr[-3000:]
     assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
+    assert final_stats((out / "logs" / "controller.log").read_text())["watchdog_trips"] == 0
     assert wall > 10.0  # 4001 samples at 400 per second cannot go faster
     assert "loop latency" in r.stdout
     doc = json.loads((out / "report" / "metrics.json").read_text())

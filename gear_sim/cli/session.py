@@ -549,11 +549,25 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
         next_progress = time.monotonic() + progress_every_s
         deadline = time.monotonic() + plan.timeout_s
         overdue: Optional[float] = None
+        controller_stopped = False
         while True:
             monitor.poll(0.05)
             sim_t = monitor.t
             now = time.monotonic()
             plant_rc = children["plant"].poll()
+            if not controller_stopped and (plant_rc == 0 or
+                                           monitor.diagnostics.get("samples", 0.0) >= plan.n_samples):
+                # the plant ran its max_samples (its final statistics say so, or it has exited): no
+                # measurement comes any more, so stop the controller now, before its watchdog
+                # (measurement_timeout, 0.5 s) takes the end of the run for a lost plant
+                controller_stopped = True
+                ctl = children["controller"]
+                rc = stop_child(ctl, int_timeout=plan.stop_timeout_s, say=say)
+                if ctl.stopped_by in ("SIGTERM", "SIGKILL"):
+                    problems.append(f"controller needed {ctl.stopped_by} to stop")
+                elif ctl.stopped_by == "SIGINT" and rc not in (0, None, -signal.SIGINT, 130):
+                    problems.append(f"controller exited with status {rc} after SIGINT (log: {ctl.log_path})")
+                continue
             if plant_rc == 0:  # it ran its max_samples and stopped by itself: the session is complete
                 t_end = time.monotonic() + 0.5
                 while time.monotonic() < t_end:  # its final diagnostics
@@ -561,7 +575,8 @@ def run_session(plan: SessionPlan, *, say: Callable[[str], None] = print,
                 sim_t = monitor.t
                 finished = True
                 break
-            dead = [c for c in children.values() if c.poll() is not None]
+            dead = [c for c in children.values() if c.poll() is not None
+                    and not (controller_stopped and c.name == "controller")]
             if dead:
                 for c in dead:
                     problems.append(f"{c.name} exited early with status {c.poll()} (log: {c.log_path})")

@@ -423,6 +423,12 @@ class PlantNode(Node):
             self._finish_sample(v)
             if max_samples and st.samples >= max_samples:
                 self._publish_state()
+                # the run is over: say so at once (gear-sim session then stops the controller, before
+                # the silence that follows looks like a lost plant to its watchdog), then give the
+                # subscribers time to acknowledge (wait_for_all_acked often takes its full timeout)
+                with self._lock:
+                    st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
+                self._publish_diagnostics()
                 self._wait_acked()
                 stop.set(f"finished max_samples = {max_samples}")
                 return
