@@ -17,7 +17,13 @@ QoS (docs/ros.md, "QoS"):
   a reader that stalls briefly (10 ms at 1 kHz) still gets every sample; one
   that cannot keep up at all is at most 10 samples behind (a deeper queue,
   tried with 100, left an overloaded controller answering 26 ms old
-  measurements).  KEEP_LAST never blocks the writer.
+  measurements).  KEEP_LAST never blocks the writer.  The price: a reader
+  descheduled for longer than 10 samples' worth of arrivals loses the oldest
+  ones, silently (the middleware's receive thread keeps filling the queue while
+  the executor does not take).  A replay delivers the recorded bursts (a
+  recorder's receive times come in batches) and must lose nothing, so the
+  controller's ``measurement_queue_depth`` parameter can make its subscription
+  KEEP_ALL (``gear_sim.ros.messages.measurement_qos``).
 * state topics (plant_state, observer_state): RELIABLE, VOLATILE, KEEP_LAST
   100, so that a recorder or a plotter that falls behind for up to 100 samples
   loses nothing, and one that falls further behind never slows the loop.

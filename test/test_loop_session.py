@@ -24,6 +24,8 @@ from gear_loop.evaluate import evaluate_recording
 from gear_sim.params import GearParams
 from gear_sim.recording.reader import read_summary
 
+from test_ros_peers import final_stats, request_stacks, run_or_dump
+
 pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,8 +40,8 @@ def _scenario(tmp_path: Path, omega: float = 1.6, rate_hz: float = 500.0) -> Pat
 
 
 def _session(ros_env, *argv, timeout=240):
-    return subprocess.run([sys.executable, "-m", "gear_loop.cli.session", *argv], capture_output=True, text=True,
-                          env=ros_env, timeout=timeout, cwd=REPO)
+    return run_or_dump([sys.executable, "-m", "gear_loop.cli.session", *argv], env=ros_env, timeout=timeout,
+                       cwd=REPO)
 
 
 def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, tmp_path):
@@ -62,6 +64,10 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert f"{n_recorded} of 6001 plant samples recorded ({6001 - n_recorded} missing)" in r.stdout
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
     assert scn["mode"] == "lockstep" and scn["control_on_time"] == 30.0 and scn["plant"]["omega"] == 1.6
+    # a clean run trips no watchdog: the session stops the controller as soon as the plant has run its
+    # samples, before the silence after the last one (measurement_timeout) looks like a lost plant
+    ctl = final_stats((out / "logs" / "controller.log").read_text())
+    assert ctl["watchdog_trips"] == 0 and ctl["meas_received"] == 6001, (out / "logs" / "controller.log").read_text()
 
     # lockstep = the offline closed loop, number for number (SPEC §4), on every recorded row (at full
     # lockstep speed the recorder may lose a few messages: the loop topics keep 10 samples for a slow reader)
@@ -108,6 +114,7 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     wall = time.monotonic() - t0
     assert r.returncode == 0, r.stderr[-3000:]
     assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
+    assert final_stats((out / "logs" / "controller.log").read_text())["watchdog_trips"] == 0
     assert wall > 10.0  # 4001 samples at 400 per second cannot go faster
     assert "loop latency" in r.stdout
     doc = json.loads((out / "report" / "metrics.json").read_text())
@@ -150,7 +157,14 @@ def _cleanup(p: subprocess.Popen) -> None:
         try:
             p.wait(60)
         except subprocess.TimeoutExpired:
-            p.kill()
+            how = request_stacks(p)  # its Python stacks go to its stderr: shown with the failure
+            try:
+                out, err = p.communicate(timeout=3)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, err = p.communicate()
+            print(f"session (pid {p.pid}) did not stop within 60 s after SIGINT; killed. Python stacks ({how}) "
+                  f"and output:\n{out[-3000:]}\n{err[-6000:]}")
 
 
 def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):

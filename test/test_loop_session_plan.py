@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -10,14 +9,15 @@ import pytest
 
 from gear_loop.session import plan as S
 
+from test_ros_peers import run_or_dump
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _session_cli(*argv, cwd):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_loop.cli.session", *argv], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=60)
+    return run_or_dump([sys.executable, "-m", "gear_loop.cli.session", *argv], env=env, cwd=cwd, timeout=60)
 
 
 @pytest.mark.parametrize("argv, message", [

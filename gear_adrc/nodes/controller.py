@@ -42,7 +42,7 @@ from gear_sim import contract as C
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
-from gear_sim.ros.messages import labelled_array, qos_profile
+from gear_sim.ros.messages import labelled_array, measurement_qos, qos_profile
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
@@ -52,6 +52,11 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("measurement_timeout", float, 0.5, 0.0, 3600.0, min_inclusive=False,
               description="watchdog: wall seconds without a measurement before the plant counts as gone "
                           "(no control is published; the observer re-initialises when measurements return)"),
+    ParamSpec("measurement_queue_depth", int, 10, 0, 100000, read_only=True,
+              description="queue of the gear/displacement subscription: keep the last this many unprocessed "
+                          "measurements (10: an overloaded real-time controller answers at most 10 samples "
+                          "late, but loses older ones while it is descheduled); 0: keep all, nothing is ever "
+                          "dropped (use it when the measurements come from a replay, which sends bursts)"),
     ParamSpec("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
               description="measurements with |y| above this (or not finite) are rejected before the observer"),
     ParamSpec("sync_time_to_clock", bool, False, read_only=True,
@@ -104,7 +109,7 @@ class ControllerNode(Node):
         self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
                                                qos_profile(C.CONTROLLER_DIAGNOSTICS))
         self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
-                                               qos_profile(C.DISPLACEMENT))
+                                               measurement_qos(self.p["measurement_queue_depth"]))
         if self.p["sync_time_to_clock"]:
             self._sub_clock = self.create_subscription(ClockMsg, C.CLOCK_TOPIC.name, self._on_clock,
                                                        qos_profile(C.CLOCK_SUBSCRIPTION_QOS))

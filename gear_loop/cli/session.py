@@ -34,6 +34,7 @@ from gear_adrc.cli.table import _assignment
 from gear_loop.session.plan import plan_from_args
 from gear_loop.session.run import run_session
 from gear_sim.cli.common import run_standalone
+from gear_sim.ros.runtime import enable_stack_dumps
 
 DESCRIPTION = ("Run one recorded loop session: plant, controller and recorder as separate processes for a "
                "scenario (a band's YAML from msg_configs/ or a path), the control switched on part-way, "
@@ -94,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-session`` and ``ros2 run gear_sim session``; returns the exit status."""
+    enable_stack_dumps()
     return run_standalone("gear-session", sys.modules[__name__], argv)
 
 

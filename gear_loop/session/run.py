@@ -24,7 +24,7 @@ from typing import Any, Callable, Optional
 from gear_loop.scenario import SCENARIO_FILE
 from gear_loop.session.monitor import ProgressMonitor
 from gear_loop.session.plan import SessionPlan
-from gear_loop.session.supervisor import LOCKSTEP_NICE, Child, lockstep_cpus, stop_all
+from gear_loop.session.supervisor import LOCKSTEP_NICE, Child, lockstep_cpus, stop_all, stop_child
 from gear_sim import contract as C
 
 #: the session's children, in the order its lines list them (they start in the order of
@@ -166,6 +166,14 @@ def _failure(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMon
     return None
 
 
+def _stop_controller(plan: SessionPlan, ctl: Child, say: Say, problems: list[str]) -> None:
+    rc = stop_child(ctl, int_timeout=plan.stop_timeout_s, say=say)
+    if ctl.stopped_by in ("SIGTERM", "SIGKILL"):
+        problems.append(f"controller needed {ctl.stopped_by} to stop")
+    elif ctl.stopped_by == "SIGINT" and rc not in (0, None, -signal.SIGINT, 130):
+        problems.append(f"controller exited with status {rc} after SIGINT (log: {ctl.log_path})")
+
+
 def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonitor, interrupts: _Interrupts,
           say: Say, problems: list[str], progress_every_s: float, t0: float) -> tuple[bool, Optional[float]]:
     """Follow the loop until it is done or must stop; returns (completed, the last simulation time).
@@ -179,16 +187,26 @@ def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonito
     next_progress = time.monotonic() + progress_every_s
     deadline = time.monotonic() + plan.timeout_s
     overdue: Optional[float] = None
+    controller_stopped = False
     while True:
         monitor.poll(0.05)
         sim_t = monitor.t
         now = time.monotonic()
-        if children["plant"].poll() == 0:  # it ran its max_samples and stopped by itself: the session is complete
+        plant_rc = children["plant"].poll()
+        if not controller_stopped and (plant_rc == 0 or monitor.diagnostics.get("samples", 0.0) >= plan.n_samples):
+            # the plant ran its max_samples (its final statistics say so, or it has exited): no
+            # measurement comes any more, so stop the controller now, before its watchdog
+            # (measurement_timeout, 0.5 s) takes the end of the run for a lost plant
+            controller_stopped = True
+            _stop_controller(plan, children["controller"], say, problems)
+            continue
+        if plant_rc == 0:  # it ran its max_samples and stopped by itself: the session is complete
             t_end = time.monotonic() + 0.5
             while time.monotonic() < t_end:  # its final diagnostics
                 monitor.poll(0.05)
             return True, monitor.t
-        dead = [c for c in children.values() if c.poll() is not None]
+        dead = [c for c in children.values() if c.poll() is not None
+                and not (controller_stopped and c.name == "controller")]
         if dead:
             for c in dead:
                 problems.append(f"{c.name} exited early with status {c.poll()} (log: {c.log_path})")

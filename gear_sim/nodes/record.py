@@ -31,7 +31,7 @@ from typing import Optional, Sequence
 from rclpy.node import Node
 
 from gear_sim import contract as C
-from gear_sim.ros.runtime import StopFlag, run_node, split_ros_args
+from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.recording.schemas import SchemaText, build_schema
@@ -329,6 +329,7 @@ class RecorderNode(Node):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-record`` / ``ros2 run gear_sim record``; returns the exit status."""
+    enable_stack_dumps()
     # ROS arguments (--ros-args ... [--]) go to rclpy, the rest to argparse
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)

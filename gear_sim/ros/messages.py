@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from builtin_interfaces.msg import Time
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from gear_sim import contract as C
 from gear_sim.contract import Topic
 from gear_sim.recording.qos import QosRecord, to_rclpy_profile
 
@@ -14,6 +16,14 @@ from gear_sim.recording.qos import QosRecord, to_rclpy_profile
 def qos_profile(what: Topic | QosRecord) -> Any:
     """The rclpy ``QoSProfile`` of a contract topic (or of a :class:`QosRecord`)."""
     return to_rclpy_profile(what.qos if isinstance(what, Topic) else what)
+
+
+def measurement_qos(depth: int) -> Any:
+    """The controller's subscription of the displacement: the contract's profile with this KEEP_LAST
+    depth, or KEEP_ALL for 0 (RELIABLE then holds every measurement until the executor takes it)."""
+    if depth == 0:
+        return to_rclpy_profile(replace(C.DISPLACEMENT.qos, history="keep_all"))
+    return to_rclpy_profile(replace(C.DISPLACEMENT.qos, depth=int(depth)))
 
 
 def labelled_array(label: str, n: int) -> Float64MultiArray:
