@@ -225,7 +225,7 @@ def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = Non
                     topics=wanted, log_time_order=log_time_order, **bounds):
                 yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
                                       message.publish_time, message.sequence, message.data)
-        except (McapError, ValueError, EOFError) as exc:
+        except Exception as exc:  # McapError, a decompressor's own error (zstandard.ZstdError), EOFError, ...
             where = None
             try:
                 summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
