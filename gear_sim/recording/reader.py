@@ -96,7 +96,7 @@ _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
 
 
 def _recover_hint(p: Path) -> str:
-    return f"'gear-sim recover {p} -o FIXED.mcap' keeps every intact chunk"
+    return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of the intact chunks before the damage"
 
 
 def check_summary_crc(p: Path, f) -> None:
