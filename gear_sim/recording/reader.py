@@ -4,7 +4,7 @@ Built on ``mcap.reader`` with CRC validation: the chunk CRCs (mcap checks
 them as it reads each chunk) and the summary CRC (mcap's reader does not check
 it: :func:`check_summary_crc` does, before the summary is believed).  Damage
 raises :class:`BagReadError` naming the record and its byte offset, with the
-command that keeps every intact chunk.  Decoding uses rclpy's
+command that rebuilds a valid file from the intact chunks.  Decoding uses rclpy's
 ``deserialize_message`` with the Python class of the recorded type, so it
 needs the ROS 2 Python packages of the types (std_msgs, rosgraph_msgs, ...).
 Reading raw messages and summaries needs no ROS.
