@@ -23,7 +23,7 @@ from gear_sim.recording.typehash import type_hash
 
 import test_recording_peers as peers
 from test_ros_peers import run_or_dump, wait_or_dump
-from test_recording_format import check_file_crcs
+from recording_files import check_file_crcs
 
 HERE = Path(__file__).resolve().parent
 PEERS = str(HERE / "test_recording_peers.py")

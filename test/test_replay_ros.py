@@ -18,7 +18,7 @@ import pytest
 from gear_sim.recording.playback import play_pass
 from gear_sim.recording.reader import RecordedMessage
 
-from test_recording_format import GRAPH_QOS
+from recording_files import GRAPH_QOS
 from test_recording_ros import PEERS, signal_group, start, text_of
 from test_ros_peers import run_or_dump
 
