@@ -11,6 +11,7 @@ statistics.
 from __future__ import annotations
 
 import math
+import re
 import signal
 import time
 
@@ -161,18 +162,25 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
     assert outcome[2][:3] == ("controller", "beta1", False) and "beta1*h must be <= 2" in outcome[2][3]
     assert outcome[3][:3] == ("controller", "observer", False) and "kalman" in outcome[3][3]
     assert outcome[4][2] and outcome[5][2], outcome
-    # enabled = false takes effect at the next sample: from then on v = 0, and the plant applies 0.
-    # (The probe counts messages when the reply arrives; a few already sent may still be queued: 20.)
+    # enabled = false takes effect at the next sample: the controller names it, and from that
+    # sample on v = 0 exactly, while every earlier sample of the controlled run had v != 0 somewhere.
+    # (The sample is the controller's word, not the probe's count of messages when the reply
+    # arrived: under load the reply and the observer states reach the probe in any order.)
     obs = res["records"]["gear/observer_state"]
     n_off = sets[4]["n_before"]["gear/observer_state"]
     v = [m["data"][4] for m in obs]
+    t = [m["data"][0] for m in obs]
     assert any(x != 0.0 for x in v[:n_off])
-    first_zero = next(i for i in range(n_off, len(v)) if v[i] == 0.0)
-    assert first_zero - n_off <= 20 and len(v) - first_zero > 50
-    assert all(x == 0.0 for x in v[first_zero:])
-    ps = [m["data"][4] for m in res["records"]["gear/plant_state"]]
-    n_ps = sets[4]["n_before"]["gear/plant_state"]
-    assert all(x == 0.0 for x in ps[n_ps + 20:]) and len(ps) - n_ps > 50
+    t_off = float(re.findall(r"configuration in force from the sample at t = (\S+)", c_text)[-1])
+    first_zero = next(i for i in range(len(v)) if t[i] >= t_off - 1e-9)
+    assert first_zero >= n_off - 20  # not before the probe asked for it
+    assert len(v) - first_zero > 50
+    assert v[first_zero - 1] != 0.0 and all(x == 0.0 for x in v[first_zero:])
+    # the plant applies what arrives: 0 from the controller's sample on, give or take the samples
+    # whose answer came late (the last valid control is held for at most control_timeout = 20 samples)
+    rows = [m["data"] for m in res["records"]["gear/plant_state"]]
+    after = [r[4] for r in rows if r[0] >= t_off + 20 * 0.01 - 1e-9]
+    assert all(x == 0.0 for x in after) and len(after) > 50
     assert "in force from sample" in p_text and "omega = 0.8" in p_text
     assert "accepted, in force from the next sample: enabled = False" in c_text
 

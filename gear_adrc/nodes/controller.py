@@ -178,13 +178,16 @@ class ControllerNode(Node):
             self._need_init = True
             st.observer_resets += 1
             self.get_logger().info("measurements are back: observer re-initialised (z1 = y, z2 = z3 = 0)")
-        if self._pending_config is not None:
+        applied = self._pending_config is not None
+        if applied:
             self.ctl.set_config(self._pending_config)
             self.config = self._pending_config
             self._pending_config = None
         if self._need_init:
             self._initialise()
         ctl = self.ctl
+        if applied:
+            self.get_logger().info(f"configuration in force from the sample at t = {ctl.t:.10g}")
         y = msg.data
         if not (abs(y) <= self.p["max_abs_measurement"]):  # also catches nan
             st.measurements_rejected += 1
