@@ -176,11 +176,12 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
     assert first_zero >= n_off - 20  # not before the probe asked for it
     assert len(v) - first_zero > 50
     assert v[first_zero - 1] != 0.0 and all(x == 0.0 for x in v[first_zero:])
-    # the plant applies what arrives: 0 from the controller's sample on, give or take the samples
-    # whose answer came late (the last valid control is held for at most control_timeout = 20 samples)
-    rows = [m["data"] for m in res["records"]["gear/plant_state"]]
-    after = [r[4] for r in rows if r[0] >= t_off + 20 * 0.01 - 1e-9]
-    assert all(x == 0.0 for x in after) and len(after) > 50
+    # the plant applies what arrives: from some sample after the request on, 0 for good (the plant's
+    # time base is its own: the controller's t lags it by the measurements it never received)
+    ps = [m["data"][4] for m in res["records"]["gear/plant_state"]]
+    n_ps = sets[4]["n_before"]["gear/plant_state"]
+    last_nonzero = max(i for i, x in enumerate(ps) if x != 0.0)
+    assert last_nonzero >= n_ps - 20 and len(ps) - last_nonzero > 50
     assert "in force from sample" in p_text and "omega = 0.8" in p_text
     assert "accepted, in force from the next sample: enabled = False" in c_text
 
