@@ -41,23 +41,57 @@ LOOP_TYPES = {t.resolve(): t.type for t in C.TOPICS if "diagnostics" not in t.ro
 
 
 def message_mix(n_samples: int) -> list[list[bytes]]:
-    """Per sample, the CDR bytes of the five loop messages (values change with k)."""
+    """Per sample, the CDR bytes of the five loop messages of a real closed loop (the offline
+    simulate in band 4, control on from a third of the way): the values a session records, so that
+    the compressed size per message is what a session file has."""
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
+    from gear_adrc.closed_loop import simulate
+    from gear_adrc.config import ControllerConfig
+    from gear_sim.params import GearParams
+
+    cfg = ControllerConfig()
+    r = simulate(GearParams(omega=1.6), cfg, n_samples - 1, control_on_time=(n_samples // 3) * cfg.h)
     out = []
     for k in range(n_samples):
-        y, v = 1.2 + 0.3 * ((k * 7919) % 1000) / 1000.0, -0.1 * ((k * 104729) % 997) / 997.0
-        ps = Float64MultiArray(data=[k * 0.01, y, 0.1 * k, 0.5, v])
+        t = float(r.t[k])
+        ps = Float64MultiArray(data=[t, float(r.x1[k]), float(r.x2[k]), float(r.x3[k]), float(r.v[k])])
         ps.layout.dim = [MultiArrayDimension(label=C.PLANT_STATE.label, size=5, stride=5)]
-        os_ = Float64MultiArray(data=[k * 0.01, y + 1e-3, -0.1 * k, 0.2, v])
+        os_ = Float64MultiArray(data=[t, float(r.z1[k]), float(r.z2[k]), float(r.z3[k]), float(r.v_cmd[k])])
         os_.layout.dim = [MultiArrayDimension(label=C.OBSERVER_STATE.label, size=5, stride=5)]
         c = Clock()
-        c.clock.sec, c.clock.nanosec = divmod(k * 10_000_000, 1_000_000_000)
-        out.append([serialize_message(Float64(data=y)), serialize_message(Float64(data=v)),
+        c.clock.sec, c.clock.nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        out.append([serialize_message(Float64(data=float(r.y[k]))), serialize_message(Float64(data=float(r.v_cmd[k]))),
                     serialize_message(ps), serialize_message(os_), serialize_message(c)])
     return out
+
+
+def _times(t0: int, k: int, j: int) -> tuple[int, int]:
+    """(log_time, publish_time) in ns of topic j at sample k, as a 1 kHz session has them: samples 1 ms
+    apart, published with some 10-100 us of jitter, received 100-300 us later (a fixed pseudo-random
+    pattern, so that every run writes the same bytes)."""
+    h = (k * 2654435761 + j * 40503) % 1_000_003
+    pub = t0 + k * 1_000_000 + 10_000 + h % 90_000
+    return pub + 100_000 + (h * 7) % 200_000, pub
+
+
+def size_breakdown(path: Path) -> dict[str, float]:
+    """Bytes per message of a file: chunk records (compressed messages) and message-index records."""
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    chunk = index = n = 0
+    for rec in StreamReader(str(path), emit_chunks=True).records:
+        if isinstance(rec, Chunk):  # opcode + length, 4 uint64/uint32 fields, compression string, data
+            chunk += 9 + 8 + 8 + 8 + 4 + 4 + len(rec.compression) + 8 + len(rec.data)
+        elif isinstance(rec, MessageIndex):  # opcode + length, channel id, array length, 16 B per entry
+            index += 9 + 2 + 4 + 16 * len(rec.records)
+            n += len(rec.records)
+    total = path.stat().st_size
+    return {"total": total / n, "chunks": chunk / n, "message_index": index / n,
+            "other": (total - chunk - index) / n}
 
 
 def bench_baseline(path: Path, mix, t0: int) -> float:
@@ -77,9 +111,9 @@ def bench_baseline(path: Path, mix, t0: int) -> float:
         add = w.add_message
         start = time.perf_counter()
         for k, msgs in enumerate(mix):
-            t = t0 + k * 1_000_000
-            for cid, data in zip(ids, msgs):
-                add(channel_id=cid, log_time=t, data=data, publish_time=t, sequence=k)
+            for j, (cid, data) in enumerate(zip(ids, msgs)):
+                log, pub = _times(t0, k, j)
+                add(channel_id=cid, log_time=log, data=data, publish_time=pub, sequence=k)
         w.finish()
         elapsed = time.perf_counter() - start
     return len(mix) * len(LOOP_TYPES) / elapsed
@@ -96,9 +130,9 @@ def bench_session(path: Path, mix, t0: int, flush_every: int | None) -> float:
     n = 0
     start = time.perf_counter()
     for k, msgs in enumerate(mix):
-        t = t0 + k * 1_000_000
-        for cid, data in zip(ids, msgs):
-            write(cid, data, t, t, k)
+        for j, (cid, data) in enumerate(zip(ids, msgs)):
+            log, pub = _times(t0, k, j)
+            write(cid, data, log, pub, k)
         if flush_every is not None:
             n += len(msgs)
             if n >= flush_every:
@@ -205,6 +239,10 @@ def main(argv=None) -> int:
         per_msg = {k: v / (n_samples * len(LOOP_TYPES)) for k, v in sizes.items()}
         print(f"  bytes per message on disk: baseline {per_msg['baseline']:.1f}, session {per_msg['session']:.1f}, "
               f"1 kHz chunks {per_msg['session_1khz_chunks']:.1f} (payload {nbytes / (n_samples * len(LOOP_TYPES)):.1f})")
+        parts = size_breakdown(work / "s1.mcap")
+        print(f"  session file (flush every 0.25 s) per message: {parts['total']:.1f} B = compressed chunk "
+              f"{parts['chunks']:.1f} B + message index {parts['message_index']:.1f} B + the rest {parts['other']:.2f} B")
+        results["bytes_per_message_breakdown"] = parts
         read_rate, n_read = bench_read(work / "s2.mcap")
         rec_rate, n_rec = bench_recover(work / "s2.mcap", work)
         print(f"  read back (CRC checked): {read_rate:10.0f} msg/s ({n_read} messages)")
