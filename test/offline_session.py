@@ -22,7 +22,7 @@ DIAGNOSTICS_LABEL = "samples,rate_hz,late_samples"
 
 def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, rate_hz: float = 100.0,
                           latency_s: float = 2e-4, start_ns: int = 1_700_000_000_000_000_000,
-                          diagnostics_every: int = 100) -> Path:
+                          diagnostics_every: int = 100, drop: dict[str, set[int]] | None = None) -> Path:
     """Write an offline closed-loop run as the ROS loop's topics into an MCAP file (real CDR messages).
 
     Per sample k, in this order, with source times ``start + k/rate_hz``
@@ -32,7 +32,9 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
     ``/gear/observer_state`` (t_k and the estimates after the update with
     y_k, v_k); every ``diagnostics_every`` samples a ``/gear/plant/diagnostics``
     row.  Sequence numbers count from 1 per topic.  Useful to compare an
-    offline run with a ROS session through the same report.
+    offline run with a ROS session through the same report.  ``drop``: role -> the samples k
+    whose message of that role is left out (its sequence number is used all the same, as for
+    a message the recorder missed).
     """
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
@@ -53,12 +55,17 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
     dt_ns = int(round(1e9 / rate_hz))
     lat_ns = int(round(latency_s * 1e9))
 
+    drop = drop or {}
+    sample = [0]
+
     def put(name: str, data: bytes, pub: int) -> None:
         seq[name] += 1
-        w.write(ids[name], data, pub + 50_000, pub, seq[name])
+        if sample[0] not in drop.get(name, ()):
+            w.write(ids[name], data, pub + 50_000, pub, seq[name])
 
     try:
         for k in range(len(result.t)):
+            sample[0] = k
             base = start_ns + k * dt_ns
             tk = float(result.t[k])
             c = Clock()

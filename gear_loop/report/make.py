@@ -14,6 +14,7 @@ from gear_adrc.metrics import save_csv
 from gear_loop.errors import ReportError
 from gear_loop.report.figures import (plot_latency, plot_observer, plot_phase, plot_poincare, plot_segments,
                                       plot_time_history)
+from gear_loop.report.completeness import topic_completeness
 from gear_loop.report.latency import loop_latency
 from gear_loop.report.markdown import write_markdown
 from gear_loop.report.result import Report
@@ -88,8 +89,11 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
                                                               span=min(span, 20.0), extended=extended)
     files["loop latency"] = plot_latency(lat, out / "latency.png")
     files["samples"] = samples.save_npz(out / "samples.npz")
+    completeness = topic_completeness(session)
     doc = metrics.to_dict()
     doc["session"] = str(session.path)
+    doc["completeness"] = {c.topic: {"recorded": c.recorded, "published": c.published, "missing": c.missing,
+                                     "gaps": [list(g) for g in c.gaps]} for c in completeness}
     doc["scenario"] = session.scenario
     doc["scenario_source"] = session.scenario_source
     doc["samples"] = {"n": len(samples), "h": samples.h, "gaps": samples.gaps, "matched": samples.matched,
@@ -114,6 +118,6 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
          np.concatenate([s.du for _, s in pc_rows]) if pc_rows else []))
     files["latency per sample"] = _write_csv(out / "latency.csv", ("k", "source_s", "receive_s"),
                                              (lat.k, lat.source_s, lat.receive_s))
-    rep = Report(session, samples, metrics, sections, lat, files)
+    rep = Report(session, samples, metrics, sections, lat, files, completeness)
     rep.files["summary"] = write_markdown(rep, out / "report.md")
     return rep

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Callable, Optional
 import numpy as np
 
 from gear_adrc.closed_loop import band_of
+from gear_loop.report.completeness import completeness_line
 from gear_adrc.metrics import RunMetrics
 from gear_sim import contract as C
 
@@ -38,6 +39,7 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     on = "never" if math.isinf(s.control_on_time) else f"t = {s.control_on_time:g}"
     lines.append(f"- {report.count_text()}, t = {s.t[0]:g} .. {s.t[-1]:g}; control on at {on} "
                  f"({s.control_on_source})")
+    lines.append(f"- {completeness_line(report.completeness)}")
     lines.append("- messages matched per sample: " + ", ".join(f"{k} {v}" for k, v in s.matched.items())
                  + f"; controller messages matched by the {s.controller_match}")
     if np.any(s.unseen):

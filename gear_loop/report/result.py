@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
 from gear_adrc.closed_loop import band_of
+from gear_loop.report.completeness import TopicCompleteness, completeness_line
 from gear_loop.report.latency import LatencyStats
 from gear_loop.report.metrics import SessionMetrics, format_session_table
 from gear_loop.report.recording import RecordedSession
@@ -27,6 +28,8 @@ class Report:
     sections: dict[str, PoincareSection]
     latency: LatencyStats
     files: dict[str, Path]
+    #: per recorded topic, whether every published message is in the file
+    completeness: list[TopicCompleteness] = field(default_factory=list)
 
     @property
     def expected_samples(self) -> Optional[int]:
@@ -54,6 +57,7 @@ class Report:
                  f"omega = {p.omega:g} (band {band_of(p.omega)}); control on at t = {on} "
                  f"({s.control_on_source})"
                  + (f"; the controller missed {missed} measurement(s)" if missed else ""),
+                 completeness_line(self.completeness),
                  f"controller: observer {c.observer}, beta = {c.gains[0]:g}/{c.gains[1]:g}/{c.gains[2]:g}; "
                  + ", ".join(f"{n} window t >= {w.window_start:g}" for n, w in m.windows.items()),
                  format_session_table(m)]
