@@ -206,3 +206,52 @@ def test_sigint_to_the_session_stops_everything_and_keeps_the_recording(ros_env,
     summ = read_summary(out / "session.mcap")
     assert summ.topics["/gear/displacement"].message_count > 100
     assert not (out / "report").exists()
+
+
+def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scenario, ros_domain_id, monkeypatch):
+    """The recorder frozen (SIGSTOP, 6 s) the moment the controller starts, so that it cannot discover the
+    controller's topics: the plant must not start before it has, and the recording holds every message
+    of every loop topic from sequence 1 (before, the first controls of a real-time session could be lost
+    while the session still said '0 missing')."""
+    import argparse
+    import os
+    import threading
+
+    from gear_loop.report import load_session
+    from gear_loop.report.completeness import topic_completeness
+    from gear_loop.session import supervisor
+    from gear_loop.session.plan import plan_from_args
+    from gear_loop.session.run import run_session
+    from gear_sim import contract as C
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    children = {}
+    real_start = supervisor.Child.start
+
+    def start(self, env, cwd, nice=0, cpus=None):
+        real_start(self, env, cwd, nice=nice, cpus=cpus)
+        children[self.name] = self
+        if self.name == "controller":
+            rec = children["recorder"]
+            os.killpg(rec.pid, signal.SIGSTOP)
+            threading.Timer(6.0, lambda: os.killpg(rec.pid, signal.SIGCONT)).start()
+
+    monkeypatch.setattr(supervisor.Child, "start", start)
+    args = argparse.Namespace(scenario=str(scenario), duration=6.0, control_on="3", lockstep=False, realtime=True,
+                              rate=None, plant_sets=[], ctl_sets=[], domain_id=ros_domain_id,
+                              out=str(tmp_path / "late"), timeout=None, stop_timeout=10.0, no_report=False)
+    said = []
+    outcome = run_session(plan_from_args(args), say=said.append)
+    assert outcome.status == 0, "\n".join(said)
+    items = {c.topic: c for c in topic_completeness(load_session(outcome.mcap))}
+    for t in (C.DISPLACEMENT, C.CONTROL, C.PLANT_STATE, C.OBSERVER_STATE, C.CLOCK_TOPIC):
+        c = items.get(t.resolve())
+        assert c is not None, (t.resolve(), said)
+        assert c.missing == 0 and c.gaps == () and c.recorded == c.published, (c, said)
+        # the plant published all 601 samples; the controller answers what reached it (in real time,
+        # a measurement or two may not have when the plant stopped)
+        assert c.published == 601 if t.publisher == "plant" else c.published >= 590, (c, said)
+    # whatever else was published before the recorder listened (the controller's diagnostics) is named
+    line = next(s for s in outcome.report_lines if s.startswith("recording "))
+    lacking = [c.topic for c in items.values() if c.missing]
+    assert all(t in line for t in lacking) and line.startswith("recording INCOMPLETE" if lacking else "recording complete")

@@ -91,7 +91,7 @@ class SessionPlan:
 
     def plant_params(self) -> dict[str, Any]:
         p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
-                             "wait_for_controller": True}
+                             "wait_for_controller": True, "wait_for_subscriptions": 2}
         if self.lockstep:
             # the recorder must keep up with every sample: cap the lockstep pace
             p["lockstep_max_rate_hz"] = LOCKSTEP_MAX_RATE_HZ

@@ -30,7 +30,9 @@ from gear_sim import contract as C
 #: the session's children, in the order its lines list them (they start in the order of
 #: :func:`start_processes` and stop in :data:`~gear_loop.session.supervisor.STOP_ORDER`)
 CHILDREN = ("recorder", "controller", "plant")
-#: the plant's topics the recorder must have subscribed before the controller starts
+#: the controller's topics the recorder must have subscribed before the plant starts
+CONTROLLER_TOPICS = C.topics_of("controller")
+#: the plant's topics the recorder subscribes before the plant's first sample
 PLANT_TOPICS = (C.DISPLACEMENT, C.PLANT_STATE, C.CLOCK_TOPIC)
 #: wall seconds the plant has to publish its first loop statistics
 FIRST_STATISTICS_S = 60.0
@@ -116,30 +118,35 @@ def _join_the_loop_domain(plan: SessionPlan) -> None:
 
 def start_processes(plan: SessionPlan, children: dict[str, Child], env: dict[str, str],
                     say: Say) -> ProgressMonitor:
-    """Start the plant, the recorder and the monitor; the controller once the recorder listens.
+    """Start the recorder, the controller and the monitor; the plant once the recorder listens to the controller.
 
-    The plant waits for a controller before its first sample; the controller only
-    starts once the recorder has subscribed to the plant's topics, so that the
-    recording holds every sample.  The controller's topics are subscribed by the
-    recorder while the plant lets the loop settle (0.5 s) after the controller
-    connected.  Lockstep runs as fast as the CPUs allow: the loop yields to the
-    recorder (niceness, CPU sets), which must keep up (the loop topics keep only
-    the last 10 samples for a slow reader).  Returns the monitor, which the
-    caller closes.
+    Every topic is subscribed by the recorder before its first message: the
+    controller publishes nothing before the plant's first measurement except
+    its diagnostics (once a second), so the plant starts only once the recorder
+    has subscribed to the controller's topics; the plant then waits (parameter
+    ``wait_for_subscriptions`` = 2) until both the controller and the recorder
+    have subscribed to its displacement, which the recorder does together with
+    the plant's other topics.  What is lost all the same is reported per topic
+    by the report (``gear_loop.report.completeness``).  Lockstep runs as fast
+    as the CPUs allow: the loop yields to the recorder (niceness, CPU sets),
+    which must keep up.  Returns the monitor, which the caller closes.
     """
     loop_nice = LOCKSTEP_NICE if plan.lockstep else 0
     loop_cpus, recorder_cpus = lockstep_cpus() if plan.lockstep else (None, None)
-    children["plant"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
     children["recorder"].start(env, plan.out, cpus=recorder_cpus)
+    children["controller"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
     monitor = ProgressMonitor(domain_id=plan.domain_id)
+    alive = lambda: all(children[n].poll() is None for n in ("recorder", "controller"))  # noqa: E731
     try:
-        missing = monitor.wait_for_subscribers(
-            [t.resolve() for t in PLANT_TOPICS], plan.startup_timeout_s,
-            alive=lambda: children["recorder"].poll() is None and children["plant"].poll() is None)
-        if missing and children["recorder"].poll() is None and children["plant"].poll() is None:
-            say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed to "
-                f"{', '.join(missing)}; starting the controller anyway (the recording may miss the first samples)")
-        children["controller"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
+        for what, topics, then in (("controller", CONTROLLER_TOPICS, "starting the plant anyway"),
+                                   ("plant", PLANT_TOPICS, "the plant waits for it")):
+            if what == "plant":
+                children["plant"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
+            missing = monitor.wait_for_subscribers([t.resolve() for t in topics], plan.startup_timeout_s,
+                                                   alive=alive)
+            if missing and alive():
+                say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed "
+                    f"to {', '.join(missing)}; {then} (the report names what the recording misses)")
     except BaseException:
         monitor.close()
         raise

@@ -32,6 +32,10 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
                   "a recorder keep up (0: as fast as the machine allows)"),
     P("wait_for_controller", bool, False, read_only=True,
       description="real time: do not start before a controller is connected (lockstep always waits)"),
+    P("wait_for_subscriptions", int, 1, 1, 1000, read_only=True,
+      description="while waiting for a controller, also wait until gear/displacement has at least this many "
+                  "matched subscriptions (1: the controller; a recording session sets 2, the controller and "
+                  "the recorder, so that the recording starts with sample 0)"),
     P("startup_timeout", float, 0.0, 0.0, 86400.0,
       read_only=True, description="give up (exit status 1) when no controller connected within this many wall "
                                   "seconds while waiting for one (0: wait for ever)"),

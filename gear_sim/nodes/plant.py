@@ -216,7 +216,8 @@ class PlantNode(Node):
             self._executor.spin_once(timeout_sec=min(left, 0.05))
 
     def _connected(self) -> bool:
-        return self._pub_y.get_subscription_count() > 0 and self._sub_v.get_publisher_count() > 0
+        return (self._pub_y.get_subscription_count() >= self.p["wait_for_subscriptions"]
+                and self._sub_v.get_publisher_count() > 0)
 
     def _wait_for_controller(self) -> bool:
         t0 = time.monotonic()
