@@ -5,6 +5,8 @@ and an independent structure check of a written file (not a test module).
 Jazzy rosbag2 writes for a publisher seen through the graph (``GRAPH_QOS``, whose YAML
 is ``ROSBAG2_QOS_TEXT``). ``check_file_crcs`` reads a file back with ``mcap``'s stream
 reader with CRC validation (chunks, data section) plus a summary CRC computed here.
+``check_bag_folder`` opens a recording's folder as a rosbag2 bag with rosbags and checks
+its ``metadata.yaml`` against the file.
 """
 from __future__ import annotations
 
@@ -98,3 +100,67 @@ def check_file_crcs(path: Path) -> dict:
     crc = zlib.crc32(data[footer.summary_start:footer_at + 1 + 8 + 8 + 8])
     assert crc == footer.summary_crc
     return counts
+
+
+#: rosbag2's key order (rosbag2_storage/yaml.hpp, convert<BagMetadata>::encode)
+ROSBAG2_KEYS = ["version", "storage_identifier", "duration", "starting_time", "message_count",
+                "topics_with_message_count", "compression_format", "compression_mode",
+                "relative_file_paths", "files", "custom_data", "ros_distro"]
+
+
+def check_bag_folder(folder, mcap_name: str, per_topic: dict[str, int], types: dict[str, str],
+                      first_ns: int, last_ns: int) -> dict:
+    """rosbags opens the folder (not the file) and reads every message; metadata.yaml says
+    what the recording holds, in rosbag2's version 9 layout. Returns the parsed metadata."""
+    import os
+
+    import yaml
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    from gear_sim.recording import typehash
+    from rosbags.rosbag2.metadata import parse_qos
+
+    doc = yaml.safe_load((folder / "metadata.yaml").read_text())
+    info = doc["rosbag2_bagfile_information"]
+    assert list(doc) == ["rosbag2_bagfile_information"] and list(info) == ROSBAG2_KEYS
+    n = sum(per_topic.values())
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["message_count"] == n
+    assert info["starting_time"] == {"nanoseconds_since_epoch": first_ns}
+    assert info["duration"] == {"nanoseconds": last_ns - first_ns}
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    assert info["relative_file_paths"] == [mcap_name]
+    assert info["files"] == [{"path": mcap_name, "starting_time": {"nanoseconds_since_epoch": first_ns},
+                              "duration": {"nanoseconds": last_ns - first_ns}, "message_count": n}]
+    assert info["custom_data"] is None and info["ros_distro"] == os.environ.get("ROS_DISTRO", "")
+    with open(folder / mcap_name, "rb") as f:
+        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert {k: t["message_count"] for k, t in topics.items()} == per_topic
+    for name, t in topics.items():
+        md = t["topic_metadata"]
+        assert list(md) == ["name", "type", "serialization_format", "offered_qos_profiles", "type_description_hash"]
+        assert md["type"] == types[name] and md["serialization_format"] == "cdr"
+        # version 9: a YAML sequence holding the same profiles as the channel's metadata string
+        assert isinstance(md["offered_qos_profiles"], list)
+        assert md["offered_qos_profiles"] == yaml.safe_load(channels[name].metadata["offered_qos_profiles"])
+        assert md["type_description_hash"] == channels[name].metadata["topic_type_hash"]
+        assert md["type_description_hash"] == typehash.type_hash(types[name])
+
+    with Reader(folder) as r:
+        assert r.message_count == n and r.start_time == first_ns and r.end_time == last_ns + 1
+        conns = {c.topic: c for c in r.connections}
+        assert {k: c.msgcount for k, c in conns.items()} == per_topic
+        assert {k: c.msgtype for k, c in conns.items()} == types
+        for name, c in conns.items():
+            assert c.ext.offered_qos_profiles == parse_qos(channels[name].metadata["offered_qos_profiles"])
+        got: dict[str, int] = {}
+        for conn, _, _ in r.messages():
+            got[conn.topic] = got.get(conn.topic, 0) + 1
+    assert got == {k: v for k, v in per_topic.items() if v}
+    return info
+
+
+SESSION_TYPES = {"/gear/displacement": "std_msgs/msg/Float64", "/gear/plant_state": "std_msgs/msg/Float64MultiArray",
+                 "/clock": "rosgraph_msgs/msg/Clock"}

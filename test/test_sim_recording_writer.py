@@ -15,7 +15,8 @@ from gear_sim.recording import typehash
 from gear_sim.recording.reader import decode, iter_messages, read_summary
 from gear_sim.recording.writer import McapSessionWriter, RecordingError
 
-from recording_files import ROSBAG2_QOS_TEXT, _samples, check_file_crcs, write_session
+from recording_files import (ROSBAG2_QOS_TEXT, SESSION_TYPES, _samples, _serialize, check_bag_folder,
+                             check_file_crcs, write_session)
 
 
 def test_written_file_is_valid_rosbag2_mcap(tmp_path):
@@ -135,3 +136,279 @@ def test_write_failure_raises_and_never_renames(tmp_path, monkeypatch):
         w.close()
     real.close()
     assert not out.exists() and w.part_path.exists()
+
+
+# -- log-time order in file order (issue 11, item 5) ---------------------------------------------
+
+class _Clock:
+    """A monotonic clock the test moves by hand."""
+
+    def __init__(self, t: float = 1000.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _file_order(path) -> list[tuple[int, int]]:
+    """(channel id, log time) of every message in the order the bytes hold them (a streaming
+    read, chunk by chunk, CRCs checked); a cut-off file is read up to its last complete record."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    try:
+        for rec in StreamReader(str(path), validate_crcs=True).records:
+            if isinstance(rec, Message):
+                out.append((rec.channel_id, rec.log_time))
+    except Exception:  # noqa: BLE001 - the end of a .part (no footer)
+        if not str(path).endswith(".part"):
+            raise
+    return out
+
+
+def _drained_in_blocks(w: McapSessionWriter, clock: _Clock, seconds: float, *, block: int, period_ns: int,
+                       t0: int = 1_700_000_000_000_000_000, observe=None) -> list[tuple[int, int]]:
+    """Two topics, one message each every ``period_ns``, taken the way the recorder's callbacks
+    take them: ``block`` queued messages of the first topic, then ``block`` of the second, so log
+    time steps back by up to ``block * period_ns`` at each switch. The clock runs with the log
+    times (arrival 1 ms after the log time). Returns (channel id, log time) in arrival order."""
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+
+    a = w.add_channel("/gear/displacement", "std_msgs/msg/Float64")
+    b = w.add_channel("/gear/control", "std_msgs/msg/Float64")
+    data = serialize_message(Float64(data=1.0))
+    arrivals = []
+    n = int(seconds * 1e9 / period_ns)
+    for start in range(0, n, block):
+        ks = range(start, min(start + block, n))
+        clock.t = 1000.0 + ks[-1] * period_ns * 1e-9 + 0.001
+        for cid in (a, b):
+            for k in ks:
+                w.write(cid, data, t0 + k * period_ns, t0 + k * period_ns - 100, k + 1)
+                arrivals.append((cid, t0 + k * period_ns))
+        w.flush_if_due()
+        if observe is not None:
+            observe(arrivals)
+    return arrivals
+
+
+def _backward_steps(order: list[tuple[int, int]]) -> int:
+    return sum(1 for (_, x), (_, y) in zip(order, order[1:]) if y < x)
+
+
+def test_file_order_is_log_time_order_when_the_recorder_drains_in_blocks(tmp_path):
+    """The recorder takes up to 256 messages of one subscription per callback, so log times come
+    in backwards between topics (8 ms steps here, the largest step seen in a real session). Read in
+    file order, the file never goes back in time, within a chunk or from one chunk to the next."""
+    clock = _Clock()
+    out = tmp_path / "blocks.mcap"
+    w = McapSessionWriter(out, flush_interval_s=0.25, clock=clock)
+    arrivals = _drained_in_blocks(w, clock, 3.0, block=16, period_ns=500_000)
+    assert _backward_steps(arrivals) > 100  # what the writer was given goes back in time a lot
+    w.close()
+    order = _file_order(out)
+    assert sorted(order) == sorted(arrivals)  # every message, once
+    assert _backward_steps(order) == 0
+    assert w.stats.late_messages == 0 and w.stats.max_lateness_ns == 0
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert len(summary.chunk_indexes) >= 10  # the order holds across many chunk boundaries
+    ends = [(ci.message_start_time, ci.message_end_time) for ci in summary.chunk_indexes]
+    assert all(e0[1] <= e1[0] for e0, e1 in zip(ends, ends[1:]))
+    # the streaming order is also what the mcap library's unordered read gives
+    with open(out, "rb") as f:
+        times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert times == sorted(times)
+
+
+def test_a_message_older_than_the_disk_is_written_and_counted(tmp_path):
+    """A message that arrives after newer ones are on disk cannot be sorted in: it is kept
+    (first in its chunk) and counted, and the file holds every message."""
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+
+    clock = _Clock()
+    out = tmp_path / "late.mcap"
+    w = McapSessionWriter(out, flush_interval_s=0.2, clock=clock)
+    cid = w.add_channel("/gear/displacement", "std_msgs/msg/Float64")
+    data = serialize_message(Float64(data=2.0))
+    t0 = 1_700_000_000_000_000_000
+    for k in range(1000):  # 1 s at 1 kHz
+        clock.t = 1000.0 + k * 1e-3
+        w.write(cid, data, t0 + k * 1_000_000, t0, k)
+        w.flush_if_due()
+    clock.t += 0.5
+    assert w.flush_if_due() and w.pending_count == 0
+    w.write(cid, data, t0 + 100_000_000, t0, 5000)   # 899 ms older than the newest on disk
+    w.write(cid, data, t0 + 1_500_000_000, t0, 5001)
+    w.close()
+    order = _file_order(out)
+    assert len(order) == 1002 and _backward_steps(order) == 1
+    assert w.stats.late_messages == 1 and w.stats.max_lateness_ns == 899_000_000
+    assert read_summary(out).message_count == 1002
+
+
+def test_ordering_keeps_the_flush_bound_on_what_a_kill_loses(tmp_path):
+    """Holding messages back to sort them must not hold them longer: after every periodic flush,
+    each message that arrived flush_interval_s or more ago is in the .part, read as a killed file is."""
+    clock = _Clock()
+    out = tmp_path / "kill.mcap"
+    flush_s = 0.25
+    notice_s = 16 * 0.0005  # the writer sees the clock once per block of 16 samples
+    w = McapSessionWriter(out, flush_interval_s=flush_s, clock=clock)
+    checked = []
+    arrival_time = {}
+
+    def observe(arrivals):
+        now = clock.t
+        for item in arrivals[len(arrival_time):]:
+            arrival_time[item] = now
+        if len(checked) < 40 and len(arrival_time) % (32 * 7) == 0:
+            on_disk = set(_file_order(w.part_path))
+            due = {m for m, t in arrival_time.items() if now - t >= flush_s + notice_s + 1e-9}
+            assert due <= on_disk, f"at {now:.3f}: {len(due - on_disk)} messages older than {flush_s} s not on disk"
+            checked.append(len(due))
+
+    _drained_in_blocks(w, clock, 4.0, block=16, period_ns=500_000, observe=observe)
+    assert len(checked) >= 10 and max(checked) > 0
+    w.abort()
+
+
+def test_reorder_window_is_checked(tmp_path):
+    with pytest.raises(ValueError, match="reorder_window_s"):
+        McapSessionWriter(tmp_path / "w.mcap", flush_interval_s=0.2, reorder_window_s=0.15)
+    with pytest.raises(ValueError, match="reorder_window_s"):
+        McapSessionWriter(tmp_path / "w.mcap", reorder_window_s=-1)
+    w = McapSessionWriter(tmp_path / "w.mcap", flush_interval_s=0.02)
+    assert w.reorder_window_s == 0.01  # the default shrinks with a short flush interval
+    w.abort()
+
+
+# -- the folder is a bag: rosbag2's metadata.yaml (issue 11, item 6) -----------------------------
+
+def test_close_makes_the_folder_a_bag(tmp_path):
+    folder = tmp_path / "run1"
+    folder.mkdir()
+    out = folder / "session.mcap"
+    t0 = 1_700_000_000_000_000_000
+    w = write_session(out, n=300, t0=t0)
+    assert not (folder / "metadata.yaml").exists()  # only a finished file is a bag
+    w.close()
+    assert w.bag_metadata_path == folder / "metadata.yaml" and w.notes == []
+    assert sorted(p.name for p in folder.iterdir()) == ["metadata.yaml", "session.mcap"]
+    check_bag_folder(folder, "session.mcap", {t: 300 for t in SESSION_TYPES}, SESSION_TYPES,
+                      t0, t0 + 299 * 1_000_000 + 2)
+
+
+def test_metadata_matches_what_rosbags_writes_for_rosbag2_version_9(tmp_path):
+    """rosbags' writer writes metadata.yaml as rosbag2 does (version 9); for the same topics,
+    QoS, hashes and times, ours reads back the same, apart from the file name and ros_distro."""
+    import yaml
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
+    from rosbags.typesys import Stores, get_typestore
+
+    t0 = 1_700_000_000_000_000_000
+    ours = tmp_path / "ours"
+    ours.mkdir()
+    write_session(ours / "s.mcap", n=20, t0=t0).close()
+    store = get_typestore(Stores.ROS2_JAZZY)
+    theirs = tmp_path / "theirs"
+    rw = Writer(theirs, version=9, storage_plugin=StoragePlugin.MCAP)
+    rw.open()
+    qos = parse_qos(ROSBAG2_QOS_TEXT)
+    conns = [rw.add_connection(t, ty, typestore=store, offered_qos_profiles=qos) for t, ty in SESSION_TYPES.items()]
+    samples = _samples(20)
+    for k in range(20):
+        for j, conn in enumerate(conns):
+            rw.write(conn, t0 + k * 1_000_000 + j, _serialize(samples[k][j]))
+    rw.close()
+    a = yaml.safe_load((ours / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    b = yaml.safe_load((theirs / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    name_b = b["relative_file_paths"][0]
+    assert b["ros_distro"] == "rosbags"
+    b["ros_distro"] = a["ros_distro"]
+    b["relative_file_paths"] = ["s.mcap"]
+    b["files"][0]["path"] = "s.mcap"
+    assert name_b.endswith(".mcap")
+    assert a == b
+
+
+def test_metadata_of_another_bag_is_never_replaced(tmp_path):
+    foreign = "rosbag2_bagfile_information:\n  version: 9\n  relative_file_paths:\n    - other.mcap\n"
+    (tmp_path / "metadata.yaml").write_text(foreign)
+    w = write_session(tmp_path / "mine.mcap", n=10)
+    w.close()
+    assert (tmp_path / "metadata.yaml").read_text() == foreign
+    assert w.bag_metadata_path is None and len(w.notes) == 1
+    assert "already exists" in w.notes[0] and "mine.mcap" in w.notes[0]
+    # its own metadata (the same file written again) is replaced
+    (tmp_path / "metadata.yaml").unlink()
+    write_session(tmp_path / "mine.mcap", n=10, overwrite=True).close()
+    before = (tmp_path / "metadata.yaml").read_text()
+    w = write_session(tmp_path / "mine.mcap", n=25, overwrite=True)
+    w.close()
+    assert w.notes == [] and (tmp_path / "metadata.yaml").read_text() != before
+    check_bag_folder(tmp_path, "mine.mcap", {t: 25 for t in SESSION_TYPES}, SESSION_TYPES,
+                      1_700_000_000_000_000_000, 1_700_000_000_000_000_000 + 24 * 1_000_000 + 2)
+    # no bag metadata when asked not to
+    sub = tmp_path / "plain"
+    sub.mkdir()
+    write_session(sub / "x.mcap", n=5, bag_metadata=False).close()
+    assert not (sub / "metadata.yaml").exists()
+
+
+def test_metadata_text_layout_is_yaml_cpp_block_style():
+    """The exact text for a small bag: rosbag2's key order and yaml-cpp's block layout."""
+    from gear_sim.recording.bag import BagInfo, BagTopic, metadata_text
+
+    info = BagInfo.from_times("b.mcap", [BagTopic("/a", "std_msgs/msg/Float64", "cdr", ROSBAG2_QOS_TEXT,
+                                                  "RIHS01_" + "0" * 64, 3),
+                                         BagTopic("/quiet", "std_msgs/msg/Float64", "cdr", "[]", "", 0)],
+                              100, 350, ros_distro="jazzy")
+    qos = "\n".join("          " + line for line in ROSBAG2_QOS_TEXT.split("\n"))
+    assert metadata_text(info) == f"""rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 250
+  starting_time:
+    nanoseconds_since_epoch: 100
+  message_count: 3
+  topics_with_message_count:
+    - topic_metadata:
+        name: /a
+        type: std_msgs/msg/Float64
+        serialization_format: cdr
+        offered_qos_profiles:
+{qos}
+        type_description_hash: RIHS01_{"0" * 64}
+      message_count: 3
+    - topic_metadata:
+        name: /quiet
+        type: std_msgs/msg/Float64
+        serialization_format: cdr
+        offered_qos_profiles: []
+        type_description_hash: ""
+      message_count: 0
+  compression_format: ""
+  compression_mode: ""
+  relative_file_paths:
+    - b.mcap
+  files:
+    - path: b.mcap
+      starting_time:
+        nanoseconds_since_epoch: 100
+      duration:
+        nanoseconds: 250
+      message_count: 3
+  custom_data: ~
+  ros_distro: jazzy
+"""
+    odd = BagInfo.from_times("2 runs: a.mcap", [], None, None, ros_distro="")
+    import yaml
+    doc = yaml.safe_load(metadata_text(odd))["rosbag2_bagfile_information"]
+    assert doc["relative_file_paths"] == ["2 runs: a.mcap"] and doc["ros_distro"] == ""
+    assert doc["message_count"] == 0 and doc["topics_with_message_count"] == []

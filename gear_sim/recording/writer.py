@@ -10,13 +10,30 @@
 - data goes to ``FILE.mcap.part``; :meth:`~McapSessionWriter.close` finishes
   the summary, fsyncs and renames it to ``FILE.mcap``.  A killed process
   leaves the ``.part`` (see :mod:`.recover`);
-- the open chunk is closed and written out (``Writer.flush()``) at least
-  every ``flush_interval_s`` (checked on every message and by
-  :meth:`~McapSessionWriter.flush_if_due`), so a SIGKILL loses at most that
+- messages are written in log-time order: :meth:`~McapSessionWriter.write`
+  only buffers a message; every flush sorts what it writes by ``log_time``
+  (stably, so equal times keep their arrival order) and puts it into closed
+  chunks (``Writer.flush()``).  So a file read in file order never goes back
+  in time within a chunk.  A periodic flush holds back the messages that
+  arrived less than ``reorder_window_s`` ago *and* are within that window of
+  the newest log time seen, because an older message of another topic may
+  still come (the recorder takes up to 256 messages of one subscription at a
+  time); the next flush writes them.  A message that arrives older than one
+  already on disk (later than the window) is still written, first in its
+  chunk, and counted (``stats.late_messages``, ``stats.max_lateness_ns``):
+  that is the only way chunk N+1 can start before chunk N ends;
+- periodic flushes come every ``flush_interval_s - reorder_window_s``
+  (checked on every message and by :meth:`~McapSessionWriter.flush_if_due`),
+  and a message is held back at most once, so every message is on disk at
+  most ``flush_interval_s`` after it arrived: a SIGKILL loses at most that
   much data plus the time the process took to notice;
 - every failing write (disk full, I/O error) raises :class:`RecordingError`
   naming the file and the cause; after that the writer refuses further
-  writes and never renames the ``.part`` to a final name.
+  writes and never renames the ``.part`` to a final name;
+- after the rename, :meth:`~McapSessionWriter.close` writes rosbag2's
+  ``metadata.yaml`` beside the file (see :mod:`.bag`), so the folder is a bag
+  that ``ros2 bag info DIR`` and rosbags' ``Reader(DIR)`` open; an existing
+  ``metadata.yaml`` of another bag is left alone (``notes`` says so).
 
 Not thread-safe: call it from one thread (the recorder node's executor).
 """
@@ -26,13 +43,15 @@ import errno
 import os
 import time
 from dataclasses import dataclass, field
+from operator import itemgetter
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import mcap
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from gear_sim import __version__
+from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
 from gear_sim.recording.schemas import SchemaText, build_schema
 from gear_sim.recording.typehash import type_hash_or_empty
 
@@ -47,6 +66,8 @@ MESSAGE_ENCODING = "cdr"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 #: default maximum time between flushes, s
 DEFAULT_FLUSH_INTERVAL_S = 0.25
+#: default hold-back window of a periodic flush, s (at most half the flush interval)
+DEFAULT_REORDER_WINDOW_S = 0.05
 
 
 class RecordingError(RuntimeError):
@@ -86,6 +107,10 @@ class WriterStats:
     first_log_time_ns: Optional[int] = None
     last_log_time_ns: Optional[int] = None
     per_topic: dict[str, int] = field(default_factory=dict)
+    #: messages written with a log time older than one already on disk (arrived too late to sort)
+    late_messages: int = 0
+    #: the largest such step back, ns
+    max_lateness_ns: int = 0
 
 
 class McapSessionWriter:
@@ -100,9 +125,18 @@ class McapSessionWriter:
     compression : {"zstd", "none"}
         Chunk compression.
     flush_interval_s : float
-        Longest time in seconds between flushes of the open chunk (> 0).
+        Longest time in seconds a message stays in memory before it is in a
+        chunk written to the OS (> 0): what a kill may lose.
     overwrite : bool
         Replace an existing ``path`` / ``path.part``; otherwise they are an error.
+    reorder_window_s : float, optional
+        Hold-back window of periodic flushes, s (0 <= w <= ``flush_interval_s / 2``;
+        default ``min(DEFAULT_REORDER_WINDOW_S, flush_interval_s / 2)``; 0 only
+        sorts what each flush writes).
+    bag_metadata : bool
+        Write rosbag2's ``metadata.yaml`` beside the file at :meth:`close`.
+    clock : callable, optional
+        Monotonic clock in seconds (default ``time.monotonic``; for tests).
 
     Raises
     ------
@@ -114,11 +148,18 @@ class McapSessionWriter:
 
     def __init__(self, path: str | os.PathLike, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  compression: str = "zstd", flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
-                 overwrite: bool = False) -> None:
+                 overwrite: bool = False, reorder_window_s: Optional[float] = None,
+                 bag_metadata: bool = True, clock: Optional[Callable[[], float]] = None) -> None:
         if not (isinstance(chunk_size, int) and chunk_size > 0):
             raise ValueError(f"chunk_size must be an integer > 0 bytes, got {chunk_size!r}")
         if not (flush_interval_s > 0 and flush_interval_s < float("inf")):
             raise ValueError(f"flush_interval_s must be a finite number > 0 s, got {flush_interval_s!r}")
+        if reorder_window_s is None:
+            reorder_window_s = min(DEFAULT_REORDER_WINDOW_S, flush_interval_s / 2)
+        if not (0 <= reorder_window_s <= flush_interval_s / 2):
+            # a window up to half the interval keeps each message held back at most once
+            raise ValueError(f"reorder_window_s must be >= 0 s and <= flush_interval_s / 2 "
+                             f"({flush_interval_s / 2} s), got {reorder_window_s!r}")
         kinds = {"zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
         if compression not in kinds:
             raise ValueError(f"compression must be one of {sorted(kinds)}, got {compression!r}")
@@ -127,7 +168,19 @@ class McapSessionWriter:
             raise ValueError(f"path must be the final file name, not a {PART_SUFFIX} file: {self.path}")
         self.part_path = part_path_for(self.path)
         self.flush_interval_s = float(flush_interval_s)
+        self.reorder_window_s = float(reorder_window_s)
+        self._flush_period_s = self.flush_interval_s - self.reorder_window_s
+        self._window_ns = int(self.reorder_window_s * 1e9)
+        self._clock = clock or time.monotonic
+        self.bag_metadata = bag_metadata
+        #: the ``metadata.yaml`` written at close (None if none was)
+        self.bag_metadata_path: Optional[Path] = None
+        #: one-line notes for the user (e.g. why no ``metadata.yaml`` was written)
+        self.notes: list[str] = []
         self.stats = WriterStats()
+        # buffered messages: (log_time, arrival, channel_id, data, publish_time, sequence)
+        self._pending: list[tuple] = []
+        self._disk_max_log_ns: Optional[int] = None
         self._channels: dict[int, ChannelRecord] = {}
         self._channel_by_topic: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
@@ -152,7 +205,7 @@ class McapSessionWriter:
         self._guard(lambda: (self._writer.start(profile=PROFILE,
                                                 library=f"gear_sim/{__version__}; {LIBRARY_IDENTIFIER}"),
                              self._stream.flush()), "write the file header")
-        self._last_flush = time.monotonic()
+        self._last_flush = self._clock()
 
     # -- error handling -------------------------------------------------
     def _guard(self, action, what: str):
@@ -226,7 +279,7 @@ class McapSessionWriter:
     # -- messages -------------------------------------------------------
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int,
               sequence: int = 0) -> None:
-        """Append one serialized (CDR) message.
+        """Take one serialized (CDR) message; it reaches the file at the next flush.
 
         Parameters
         ----------
@@ -242,7 +295,7 @@ class McapSessionWriter:
         Raises
         ------
         RecordingError
-            If the file cannot be written (disk full, I/O error) or the writer failed before.
+            If a flush that falls due fails (disk full, I/O error) or the writer failed before.
         KeyError
             For an unknown channel id.
         """
@@ -251,12 +304,8 @@ class McapSessionWriter:
             raise self._failed
         if self._closed:
             raise RecordingError(f"{self.part_path}: the writer is closed")
-        try:
-            self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
-                                     publish_time=publish_time_ns, sequence=sequence & 0xFFFFFFFF)
-        except OSError as exc:
-            self._failed = RecordingError(f"cannot write a message to {self.part_path}: {_describe(exc)}")
-            raise self._failed from None
+        now = self._clock()
+        self._pending.append((log_time_ns, now, channel_id, data, publish_time_ns, sequence & 0xFFFFFFFF))
         ch.message_count += 1
         st = self.stats
         st.message_count += 1
@@ -264,33 +313,87 @@ class McapSessionWriter:
             st.first_log_time_ns = log_time_ns
         if st.last_log_time_ns is None or log_time_ns > st.last_log_time_ns:
             st.last_log_time_ns = log_time_ns
-        if time.monotonic() - self._last_flush >= self.flush_interval_s:
-            self.flush()
+        if now - self._last_flush >= self._flush_period_s:
+            self._flush(hold_back=True, now=now)
+
+    @property
+    def pending_count(self) -> int:
+        """Messages taken but not yet written to the file."""
+        return len(self._pending)
+
+    def _write_out(self, batch: list) -> None:
+        """Sort ``batch`` by log time (stable) and add it to the MCAP writer (chunks close at chunk_size)."""
+        if not batch:
+            return
+        batch.sort(key=itemgetter(0))
+        st = self.stats
+        disk_max = self._disk_max_log_ns
+        if disk_max is not None and batch[0][0] < disk_max:
+            late = 0
+            for m in batch:
+                if m[0] >= disk_max:
+                    break
+                late += 1
+            st.late_messages += late
+            st.max_lateness_ns = max(st.max_lateness_ns, disk_max - batch[0][0])
+        add = self._writer.add_message
+        for log_time, _, channel_id, data, publish_time, sequence in batch:
+            add(channel_id=channel_id, log_time=log_time, data=data,
+                publish_time=publish_time, sequence=sequence)
+        last = batch[-1][0]
+        if disk_max is None or last > disk_max:
+            self._disk_max_log_ns = last
+
+    def _flush(self, *, hold_back: bool, now: Optional[float] = None) -> None:
+        if now is None:
+            now = self._clock()
+        pending = self._pending
+        if hold_back and self._window_ns > 0 and pending:
+            # keep what is both new in log time and recently arrived: an older message may follow
+            cutoff_log = self.stats.last_log_time_ns - self._window_ns
+            cutoff_arrival = now - self.reorder_window_s
+            batch, kept = [], []
+            for m in pending:
+                (kept if (m[0] > cutoff_log and m[1] > cutoff_arrival) else batch).append(m)
+        else:
+            batch, kept = pending, []
+        self._pending = kept
+
+        def action():
+            self._write_out(batch)
+            self._writer.flush()
+
+        self._guard(action, "flush data")
+        self._last_flush = now
+        self.stats.flush_count += 1
 
     def flush(self) -> None:
-        """Write the open chunk (if it holds messages) and everything buffered to the OS.
+        """Write every buffered message (sorted by log time) and close the open chunk.
 
         Raises
         ------
         RecordingError
             If the write fails.
         """
-        self._guard(self._writer.flush, "flush data")
-        self._last_flush = time.monotonic()
-        self.stats.flush_count += 1
+        self._flush(hold_back=False)
 
     def flush_if_due(self) -> bool:
-        """:meth:`flush` if ``flush_interval_s`` has passed since the last one; True if it flushed."""
+        """A periodic flush if one is due (see the module notes); True if it flushed.
+
+        A periodic flush holds back the newest messages of the reorder window.
+        """
         if self._closed or self._failed is not None:
             return False
-        if time.monotonic() - self._last_flush >= self.flush_interval_s:
-            self.flush()
+        now = self._clock()
+        if now - self._last_flush >= self._flush_period_s:
+            self._flush(hold_back=True, now=now)
             return True
         return False
 
     # -- closing --------------------------------------------------------
     def close(self) -> Path:
-        """Finish the file (summary, footer), fsync it and rename ``.part`` to the final name.
+        """Finish the file (summary, footer), fsync it, rename ``.part`` to the final name and
+        write the bag's ``metadata.yaml`` beside it.
 
         Returns
         -------
@@ -301,6 +404,7 @@ class McapSessionWriter:
         ------
         RecordingError
             If anything fails; the ``.part`` is then left as it is (never renamed).
+            (A ``metadata.yaml`` that cannot be written is only noted in :attr:`notes`.)
         """
         if self._closed:
             if self._failed is not None:
@@ -310,6 +414,8 @@ class McapSessionWriter:
             self.stats.per_topic[p.topic] = p.message_count
 
         def finish():
+            batch, self._pending = self._pending, []
+            self._write_out(batch)
             self._writer.finish()
             self._stream.flush()
             os.fsync(self._stream.fileno())
@@ -334,14 +440,31 @@ class McapSessionWriter:
                 os.close(fd)
         except OSError:
             pass
+        if self.bag_metadata:
+            self.bag_metadata_path, note = write_bag_metadata(self.path, self.bag_info())
+            if note:
+                self.notes.append(note)
         return self.path
 
+    def bag_info(self) -> BagInfo:
+        """What ``metadata.yaml`` says about this recording (counts of the messages taken so far)."""
+        topics = [BagTopic(name=c.topic, type=c.type_name, serialization_format=MESSAGE_ENCODING,
+                           offered_qos_profiles=c.metadata.get("offered_qos_profiles", "[]"),
+                           type_description_hash=c.metadata.get("topic_type_hash", ""),
+                           message_count=c.message_count)
+                  for c in self._channels.values()]
+        return BagInfo.from_times(self.path.name, topics, self.stats.first_log_time_ns,
+                                  self.stats.last_log_time_ns)
+
     def abort(self) -> Path:
-        """Stop without a summary: flush what can be flushed and leave the ``.part`` in place."""
+        """Stop without a summary: write what is buffered (if the writer has not failed) and
+        leave the ``.part`` in place."""
         if not self._closed:
             self._closed = True
+            batch, self._pending = self._pending, []
             if self._failed is None:
                 try:
+                    self._write_out(batch)
                     self._writer.flush()
                 except OSError:
                     pass
