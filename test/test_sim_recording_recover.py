@@ -15,7 +15,7 @@ from mcap.stream_reader import breakup_chunk
 from gear_sim.recording.reader import iter_messages, read_summary
 from gear_sim.recording.recover import RecoveryError, default_output, recover
 
-from recording_files import check_file_crcs, write_session
+from recording_files import SESSION_TYPES, check_bag_folder, check_file_crcs, write_session
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -147,3 +147,25 @@ def test_recover_command(finished, tmp_path, ros_env):
     usage = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover"],
                            capture_output=True, text=True, env=ros_env, timeout=60)
     assert usage.returncode == 2
+
+
+def test_recovered_folder_is_a_bag(finished, tmp_path):
+    """After recover, the output's folder is a rosbag2 bag again: metadata.yaml counts what was
+    recovered, and rosbags opens the folder and reads every recovered message."""
+    full, chunk_indexes = finished
+    folder = tmp_path / "killed"
+    folder.mkdir()
+    part = _cut(full, folder / "session.mcap.part", chunk_indexes[5].chunk_start_offset + 50)
+    res = recover(part)
+    assert res.output == folder / "session.mcap" and res.bag_metadata == folder / "metadata.yaml"
+    assert res.notes == []
+    assert 0 < res.message_count < read_summary(full).message_count
+    info = check_bag_folder(folder, "session.mcap", res.per_topic, SESSION_TYPES, res.start_ns, res.end_ns)
+    assert info["message_count"] == res.message_count
+    # a second recovery into the same folder under another name leaves the first bag's metadata alone
+    before = (folder / "metadata.yaml").read_text()
+    again = recover(part, folder / "other.mcap")
+    assert again.bag_metadata is None and "already exists" in again.notes[0]
+    assert (folder / "metadata.yaml").read_text() == before
+    # recovering the same output again (overwrite) rewrites its own metadata
+    assert recover(part, overwrite=True).bag_metadata == folder / "metadata.yaml"

@@ -301,6 +301,8 @@ def keep_recording(plan: SessionPlan, say: Callable[[str], None], problems: list
             say(f"session: error: {exc}; the partial file {part} is kept")
             return None
         say(f"session: recovered {res.message_count} messages ({res.stop_reason}); {part} is kept as well")
+        for note in res.notes:  # e.g. no metadata.yaml: the folder holds another bag's
+            say(f"session: note: {note}")
         return mcap
     problems.append(f"no recording was written ({mcap} does not exist; see {plan.out / 'logs' / 'recorder.log'})")
     say(f"session: error: no recording at {mcap}")

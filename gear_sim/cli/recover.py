@@ -52,7 +52,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"recovered {res.message_count} messages on {len(res.per_topic)} topics "
           f"({res.duration_s:.3f} s of recording, {res.chunk_count} chunks) from {res.source}")
     print(f"  reading stopped at: {res.stop_reason}; {dropped} trailing bytes not used")
-    print(f"wrote {res.output}")
+    print(f"wrote {res.output}" + (f" and {res.bag_metadata.name} (the folder is a rosbag2 bag)"
+                                   if res.bag_metadata is not None else ""))
+    for note in res.notes:
+        print(f"note: {note}")
     width = max((len(t) for t in res.per_topic), default=10)
     for topic, n in res.per_topic.items():
         print(f"  {topic:<{width}}  {n:>9}")

@@ -9,7 +9,10 @@ unchunked ones), stops at the first incomplete or corrupt record, and writes
 the messages into a new file with the same schemas, channel metadata, times,
 sequence numbers and chunk boundaries, plus message indexes and a summary
 with statistics.  The new file is written beside the output as ``.recovering``
-and renamed when finished; the ``.part`` is left untouched.
+and renamed when finished; the ``.part`` is left untouched.  Then rosbag2's
+``metadata.yaml`` is written beside the output (see :mod:`.bag`), so its
+folder is a bag again, unless that folder's ``metadata.yaml`` describes
+another file (the result's ``notes`` say so).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
 
 from gear_sim import __version__
+from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
 from gear_sim.recording.writer import PART_SUFFIX, _describe
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -58,6 +62,12 @@ class RecoveryResult:
         Why reading stopped (end of the data section, incomplete record, bad CRC, ...).
     complete : bool
         True if the input was in fact a finished file (footer reached).
+    topics : dict[str, BagTopic]
+        Per topic: type, serialization format, channel metadata and message count.
+    bag_metadata : Path or None
+        The ``metadata.yaml`` written beside the output (None if none was).
+    notes : list[str]
+        One-line notes for the user (e.g. why no ``metadata.yaml`` was written).
     """
 
     source: Path
@@ -71,6 +81,9 @@ class RecoveryResult:
     bytes_total: int = 0
     stop_reason: str = ""
     complete: bool = False
+    topics: dict[str, BagTopic] = field(default_factory=dict)
+    bag_metadata: Optional[Path] = None
+    notes: list[str] = field(default_factory=list)
 
     @property
     def duration_s(self) -> float:
@@ -94,7 +107,8 @@ def _opcode_name(opcode: int) -> str:
 
 def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = None, *,
             overwrite: bool = False,
-            progress: Optional[Callable[[int, int], None]] = None) -> RecoveryResult:
+            progress: Optional[Callable[[int, int], None]] = None,
+            bag_metadata: bool = True) -> RecoveryResult:
     """Recover every complete chunk of ``source`` into ``output`` (default :func:`default_output`).
 
     Parameters
@@ -107,6 +121,8 @@ def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = Non
         Replace an existing output.
     progress : callable(bytes_done, bytes_total), optional
         Called as the input is read.
+    bag_metadata : bool
+        Write rosbag2's ``metadata.yaml`` beside the output.
 
     Returns
     -------
@@ -158,6 +174,13 @@ def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = Non
         except BaseException:
             _discard(fout, tmp)
             raise
+    if bag_metadata:
+        for t in result.topics.values():
+            t.message_count = result.per_topic.get(t.name, 0)
+        info = BagInfo.from_times(out.name, list(result.topics.values()), result.start_ns, result.end_ns)
+        result.bag_metadata, note = write_bag_metadata(out, info)
+        if note:
+            result.notes.append(note)
     return result
 
 
@@ -207,6 +230,13 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
             topic=c.topic, message_encoding=c.message_encoding, schema_id=sid, metadata=dict(c.metadata))
         channel_topic[c.id] = c.topic
         result.per_topic.setdefault(c.topic, 0)
+        if c.topic not in result.topics:
+            schema = pending_schemas.get(c.schema_id)
+            result.topics[c.topic] = BagTopic(
+                name=c.topic, type=schema.name if schema is not None else "",
+                serialization_format=c.message_encoding,
+                offered_qos_profiles=c.metadata.get("offered_qos_profiles", "[]"),
+                type_description_hash=c.metadata.get("topic_type_hash", ""))
 
     def add_message(m: Message) -> None:
         cid = channel_map.get(m.channel_id)
