@@ -109,7 +109,7 @@ ROSBAG2_KEYS = ["version", "storage_identifier", "duration", "starting_time", "m
 
 
 def check_bag_folder(folder, mcap_name: str, per_topic: dict[str, int], types: dict[str, str],
-                      first_ns: int, last_ns: int) -> dict:
+                      first_ns: int, last_ns: int, ros_distro: str | None = None) -> dict:
     """rosbags opens the folder (not the file) and reads every message; metadata.yaml says
     what the recording holds, in rosbag2's version 9 layout. Returns the parsed metadata."""
     import os
@@ -133,7 +133,8 @@ def check_bag_folder(folder, mcap_name: str, per_topic: dict[str, int], types: d
     assert info["relative_file_paths"] == [mcap_name]
     assert info["files"] == [{"path": mcap_name, "starting_time": {"nanoseconds_since_epoch": first_ns},
                               "duration": {"nanoseconds": last_ns - first_ns}, "message_count": n}]
-    assert info["custom_data"] is None and info["ros_distro"] == os.environ.get("ROS_DISTRO", "")
+    distro = os.environ.get("ROS_DISTRO", "") if ros_distro is None else ros_distro
+    assert info["custom_data"] is None and info["ros_distro"] == distro
     with open(folder / mcap_name, "rb") as f:
         channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
     topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -23,7 +24,7 @@ from gear_sim.recording.typehash import type_hash
 
 import test_recording_peers as peers
 from test_ros_peers import run_or_dump, wait_or_dump
-from recording_files import check_file_crcs
+from recording_files import check_bag_folder, check_file_crcs
 
 HERE = Path(__file__).resolve().parent
 PEERS = str(HERE / "test_recording_peers.py")
@@ -169,6 +170,23 @@ def test_records_every_loop_topic_at_1000hz(tmp_path, ros_env):
             assert list(r.deserialize(raw, conn.msgtype).data) == peers.plant_state_of(k)
             k += 1
         assert k == 2000
+
+    # the folder is a rosbag2 bag (metadata.yaml written at the recorder's close) ...
+    from mcap.reader import make_reader
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    with open(output, "rb") as f:
+        st = make_reader(f).get_summary().statistics
+    assert "metadata.yaml written" in rec.stdout
+    check_bag_folder(tmp_path, output.name, pub["counts"], TYPES, st.message_start_time, st.message_end_time,
+                     ros_distro=ros_env.get("ROS_DISTRO", ""))
+    # ... and the file is in log-time order read as a stream (a step back only for a message
+    # that came later than the writer's reorder window, which the recorder then reports)
+    order = [r.log_time for r in StreamReader(str(output), validate_crcs=True).records if isinstance(r, Message)]
+    steps = sum(1 for a, b in zip(order, order[1:]) if b < a)
+    late = re.search(r"gear-record: (\d+) messages arrived after newer ones were on disk", rec.stdout)
+    assert steps <= (int(late.group(1)) if late else 0), f"{steps} steps back in file order"
 
 
 @pytest.mark.ros

@@ -13,8 +13,11 @@ so that ``--ros-args -r __ns:=/robot`` records ``/robot/gear/...``:
 ``gear/observer_state``, ``/clock``, ``gear/plant/diagnostics``,
 ``gear/controller/diagnostics``.
 
-SIGINT / SIGTERM: stop, take what is still queued, finish the file and
-rename ``FILE.mcap.part`` to ``FILE.mcap``; per-topic counts are printed.
+SIGINT / SIGTERM: stop, take what is still queued, finish the file,
+rename ``FILE.mcap.part`` to ``FILE.mcap`` and write rosbag2's
+``metadata.yaml`` beside it (unless the folder holds another bag's);
+per-topic counts are printed.  Messages are written in log-time order
+(see :mod:`gear_sim.recording.writer`).
 Exit status: 0 on success, 1 if the file cannot be created or written
 (disk full, I/O error: the ``.part`` is left for ``gear-sim recover``),
 2 for bad arguments.
@@ -85,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT / OUTPUT.part")
     p.add_argument("--flush-interval", type=_positive_float("--flush-interval", MAX_FLUSH_INTERVAL_S),
                    default=DEFAULT_FLUSH_INTERVAL_S, metavar="S",
-                   help=f"longest time between writes of the open chunk to disk, s "
+                   help=f"longest time a message waits in memory before it is written to disk, s "
                         f"(0 < S <= {MAX_FLUSH_INTERVAL_S}; default {DEFAULT_FLUSH_INTERVAL_S})")
     p.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=DEFAULT_CHUNK_SIZE,
                    metavar="BYTES", help=f"close a chunk early above this size (default {DEFAULT_CHUNK_SIZE})")
@@ -373,6 +376,14 @@ def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, e
     missing = recorder.pending_topics
     if missing:
         print(f"gear-record: never published (not in the file): {' '.join(missing)}", flush=True)
+    if st.late_messages:
+        print(f"gear-record: {st.late_messages} messages arrived after newer ones were on disk "
+              f"(up to {st.max_lateness_ns / 1e6:.1f} ms older): file order goes back in time there",
+              flush=True)
+    if writer.bag_metadata_path is not None:
+        print(f"gear-record: {writer.bag_metadata_path} written: {final.parent} is a rosbag2 bag", flush=True)
+    for note in writer.notes:
+        print(f"gear-record: warning: {note}", flush=True)
     sys.stdout.flush()
 
 
