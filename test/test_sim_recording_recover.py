@@ -1,4 +1,4 @@
-"""Recovery of cut-off recordings: every complete chunk comes back, nothing else (no ROS nodes)."""
+"""Recovery of cut-off and damaged recordings: every intact chunk comes back, nothing else (no ROS nodes)."""
 from __future__ import annotations
 
 import subprocess
@@ -114,17 +114,153 @@ def test_nothing_to_recover_and_bad_inputs(finished, tmp_path):
     assert recover(ok, overwrite=True).message_count > 0
 
 
-def test_corrupt_chunk_stops_recovery_before_it(finished, tmp_path):
-    full, chunk_indexes = finished
-    data = bytearray(full.read_bytes())
-    bad = chunk_indexes[5]
-    data[bad.chunk_start_offset + bad.chunk_length - 20] ^= 0xFF  # inside the compressed data
-    part = tmp_path / "bad.mcap.part"
-    part.write_bytes(bytes(data))
+def _chunk_messages(path: Path, chunk_indexes, keep) -> list[tuple]:
+    """(topic, log_time, publish_time, sequence, data) of the messages in the chunks ``keep(i, ci)`` picks."""
+    picked = [ci for i, ci in enumerate(chunk_indexes) if keep(i, ci)]
+    cut = max(ci.chunk_start_offset + ci.chunk_length for ci in chunk_indexes)
+    return [m for m in _expected_after_cut(path, picked, cut)]
+
+
+def _got(path: Path) -> list[tuple]:
+    return sorted(((m.topic, m.log_time_ns, m.publish_time_ns, m.sequence, m.data) for m in iter_messages(path)),
+                  key=lambda g: (g[1], g[0]))
+
+
+def _sorted(msgs: list[tuple]) -> list[tuple]:
+    return sorted(msgs, key=lambda g: (g[1], g[0]))
+
+
+@pytest.fixture(scope="module")
+def many(tmp_path_factory) -> tuple[Path, list]:
+    """A finished recording with many 4 KiB chunks, and its chunk indexes in file order."""
+    out = tmp_path_factory.mktemp("many") / "many.mcap"
+    write_session(out, n=1500, chunk_size=4096).close()
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) >= 20
+    return out, chunks
+
+
+def _damaged_copy(src: Path, dst: Path, edits: dict[int, int], cut: int | None = None) -> Path:
+    data = bytearray(src.read_bytes())
+    for at, value in edits.items():
+        data[at] = value
+    dst.write_bytes(bytes(data[:cut] if cut is not None else data))
+    return dst
+
+
+def test_damaged_first_chunk_of_a_finished_file_keeps_all_the_others(many, tmp_path, ros_env):
+    """A flipped byte in chunk 0 (which holds the schemas and channels): every other chunk comes back,
+    with the channel definitions from the summary section, and the skipped range is reported."""
+    full, chunks = many
+    c0 = chunks[0]
+    at = c0.chunk_start_offset + c0.chunk_length - 20  # inside the compressed data
+    bad = _damaged_copy(full, tmp_path / "flip0.mcap", {at: full.read_bytes()[at] ^ 0xFF})
+    res = recover(bad, tmp_path / "fixed.mcap")
+    check_file_crcs(res.output)
+    expected = _chunk_messages(full, chunks, lambda i, ci: i != 0)
+    lost = len(_chunk_messages(full, chunks, lambda i, ci: i == 0))
+    assert _got(res.output) == _sorted(expected)
+    assert res.message_count == len(expected) and res.chunk_count == len(chunks) - 1
+    assert [(r.start, r.end) for r in res.skipped] == [(c0.chunk_start_offset, c0.chunk_start_offset + c0.chunk_length)]
+    assert "damaged CHUNK" in res.skipped[0].reason
+    assert res.skipped[0].messages == lost > 0  # from the chunk's message indexes
+    assert res.expected_messages == read_summary(full).message_count and res.messages_lost == lost
+    assert res.complete and any("summary section" in n for n in res.notes)
+    s, orig = read_summary(res.output), read_summary(full)
+    for topic, t in s.topics.items():
+        assert (t.schema_text, t.offered_qos_text, t.type_hash) == (
+            orig.topics[topic].schema_text, orig.topics[topic].offered_qos_text, orig.topics[topic].type_hash)
+    p = subprocess.run([sys.executable, "-m", "gear_sim.cli", "recover", str(bad), "-o", str(tmp_path / "cli.mcap")],
+                       capture_output=True, text=True, env=ros_env, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert f"recovered {len(expected)} messages" in p.stdout
+    assert f"bytes {c0.chunk_start_offset}-{c0.chunk_start_offset + c0.chunk_length}" in p.stdout
+    assert f"messages lost: {lost}" in p.stdout
+
+
+def test_damaged_first_chunk_of_a_part_says_why_nothing_is_kept(many, tmp_path):
+    """Without a summary, messages whose channel was defined only in the damaged chunk cannot be kept:
+    the error says so instead of 'no complete message' alone."""
+    full, chunks = many
+    c0 = chunks[0]
+    at = c0.chunk_start_offset + c0.chunk_length - 20
+    part = _damaged_copy(full, tmp_path / "flip0.mcap.part", {at: full.read_bytes()[at] ^ 0xFF},
+                         cut=chunks[-1].chunk_start_offset + 10)
+    with pytest.raises(RecoveryError, match=r"no complete message.*skipped bytes .*channel was defined only "
+                                            r"in a damaged range"):
+        recover(part)
+
+
+def test_damage_in_the_middle_keeps_the_chunks_after_it(many, tmp_path):
+    """A .part with a bad chunk in the middle: the chunks before and after it are kept."""
+    full, chunks = many
+    bad = chunks[len(chunks) // 2]
+    cut = chunks[-2].chunk_start_offset + 30  # cut off inside the second last chunk
+    at = bad.chunk_start_offset + bad.chunk_length - 20
+    part = _damaged_copy(full, tmp_path / "mid.mcap.part", {at: full.read_bytes()[at] ^ 0x01}, cut=cut)
     res = recover(part)
-    assert "damaged CHUNK" in res.stop_reason
-    expected = _expected_after_cut(full, chunk_indexes, bad.chunk_start_offset)
-    assert res.message_count == len(expected)
+    check_file_crcs(res.output)
+    expected = _chunk_messages(full, chunks, lambda i, ci: ci is not bad and ci.chunk_start_offset + ci.chunk_length <= cut)
+    assert _got(res.output) == _sorted(expected)
+    assert [(r.start, r.end) for r in res.skipped] == [(bad.chunk_start_offset, bad.chunk_start_offset + bad.chunk_length)]
+    assert res.skipped[0].messages == len(_chunk_messages(full, chunks, lambda i, ci: ci is bad))
+    assert "incomplete CHUNK record" in res.stop_reason and not res.complete
+    assert res.expected_messages is None
+
+
+def test_damaged_record_lengths_resynchronise_on_the_next_chunk(many, tmp_path):
+    """A chunk whose length runs past the end of the file and a record with an invalid opcode:
+    recovery scans forward to the next chunk that checks; the loss is then known only from the statistics."""
+    full, chunks = many
+    a, b = chunks[3], chunks[9]
+    part = _damaged_copy(full, tmp_path / "len.mcap", {a.chunk_start_offset + 8: 0x40,  # length top byte
+                                                       b.chunk_start_offset: 0x00})      # opcode 0
+    res = recover(part, tmp_path / "len.fixed.mcap")
+    check_file_crcs(res.output)
+    expected = _chunk_messages(full, chunks, lambda i, ci: ci is not a and ci is not b)
+    assert _got(res.output) == _sorted(expected)
+    assert [(r.start, r.end) for r in res.skipped] == [(a.chunk_start_offset, chunks[4].chunk_start_offset),
+                                                       (b.chunk_start_offset, chunks[10].chunk_start_offset)]
+    assert [r.messages for r in res.skipped] == [None, None] and res.messages_skipped is None
+    assert res.messages_lost == len(_chunk_messages(full, chunks, lambda i, ci: ci is a or ci is b))
+    assert "incomplete CHUNK record" in res.skipped[0].reason and "not an MCAP record type" in res.skipped[1].reason
+    assert res.complete
+
+
+def _zero_crc(data: dict, ci) -> dict:
+    at = ci.chunk_start_offset + 9 + 8 + 8 + 8  # opcode, length, start/end time, uncompressed size
+    return {**data, **{at + k: 0 for k in range(4)}}
+
+
+def test_chunk_without_crc_is_kept_only_if_every_record_parses(tmp_path, ros_env):
+    """A CRC-less chunk that decompresses and parses is kept and reported as unverified; one with
+    a broken record inside is skipped."""
+    full = tmp_path / "plain.mcap"
+    write_session(full, n=600, chunk_size=4096, compression="none").close()
+    with open(full, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    good, broken = chunks[2], chunks[5]
+    edits = _zero_crc(_zero_crc({}, good), broken)
+    # the first record of the broken chunk's data gets a length that runs past the chunk
+    first = broken.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8
+    assert full.read_bytes()[first] == 0x05  # a message
+    edits[first + 1 + 6] = 0x10
+    bad = _damaged_copy(full, tmp_path / "nocrc.mcap", edits)
+    res = recover(bad, tmp_path / "nocrc.fixed.mcap")
+    check_file_crcs(res.output)
+    expected = _chunk_messages(full, chunks, lambda i, ci: ci is not broken)
+    assert _got(res.output) == _sorted(expected)
+    n_good = len(_chunk_messages(full, chunks, lambda i, ci: ci is good))
+    assert res.unverified_chunks == [(good.chunk_start_offset, good.chunk_start_offset + good.chunk_length, n_good)]
+    assert [(r.start, r.end) for r in res.skipped] == [(broken.chunk_start_offset,
+                                                        broken.chunk_start_offset + broken.chunk_length)]
+    assert "runs past its end" in res.skipped[0].reason
+    p = subprocess.run([sys.executable, "-m", "gear_sim.cli", "recover", str(bad), "-o", str(tmp_path / "cli.mcap")],
+                       capture_output=True, text=True, env=ros_env, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "kept a chunk without a CRC" in p.stdout and "skipped 1 damaged range" in p.stdout
 
 
 def test_default_output_names():

@@ -1,8 +1,9 @@
 """``gear-sim recover FILE.mcap.part`` / ``ros2 run gear_sim recover FILE.mcap.part``.
 
 Turns a recording cut off by a crash or a kill (no summary, no footer, a
-partly written last chunk) into a valid MCAP file holding every complete
-chunk: see :mod:`gear_sim.recording.recover`.
+partly written last chunk), or a file with damaged chunks, into a valid MCAP
+file holding every intact chunk, and says which byte ranges were skipped:
+see :mod:`gear_sim.recording.recover`.
 """
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from gear_sim.cli.common import Progress, run_standalone
 #: files smaller than this recover in well under a second: no progress line
 PROGRESS_MIN_BYTES = 64 * 1024 * 1024
 
-DESCRIPTION = "Make a valid MCAP file of what a killed recorder left in FILE.mcap.part."
+DESCRIPTION = ("Make a valid MCAP file of what a killed recorder left in FILE.mcap.part, "
+               "or of every intact chunk of a damaged file.")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,15 +50,30 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar:
             bar[0].close()
-    dropped = res.bytes_total - res.bytes_used
+    trailing = res.bytes_total - res.stop_offset
     print(f"recovered {res.message_count} messages on {len(res.per_topic)} topics "
           f"({res.duration_s:.3f} s of recording, {res.chunk_count} chunks) from {res.source}")
-    print(f"  reading stopped at: {res.stop_reason}; {dropped} trailing bytes not used")
+    print(f"  reading stopped at: {res.stop_reason}; {trailing} trailing bytes not used")
+    if res.skipped:
+        lost = res.messages_skipped
+        print(f"  skipped {len(res.skipped)} damaged range(s), "
+              f"{sum(r.end - r.start for r in res.skipped)} bytes, messages lost in them: "
+              f"{'unknown' if lost is None else lost}")
+        for r in res.skipped:
+            print(f"    bytes {r.start}-{r.end}: {r.reason}; messages lost: {r.messages_text}")
+    for start, end, n in res.unverified_chunks:
+        print(f"  kept a chunk without a CRC (bytes {start}-{end}, {n} messages): it decompresses and every "
+              "record in it parses, but its contents cannot be verified")
+    if res.expected_messages is not None and (res.skipped or res.dropped_no_channel):
+        print(f"  the input's statistics count {res.expected_messages} messages: "
+              f"{res.messages_lost} not recovered")
+    for note in res.notes:
+        print(f"  note: {note}")
     print(f"wrote {res.output}")
     width = max((len(t) for t in res.per_topic), default=10)
     for topic, n in res.per_topic.items():
         print(f"  {topic:<{width}}  {n:>9}")
-    if res.complete:
+    if res.complete and not res.skipped and not res.dropped_no_channel:
         print("note: the input was a complete file (it has a footer); the output holds the same messages")
     return 0
 
