@@ -62,3 +62,35 @@ def test_an_empty_file_says_so(tmp_path):
     out.write_bytes(b"")
     with pytest.raises(BagReadError, match=r"empty file \(0 bytes\)"):
         read_summary(out)
+
+
+def test_a_cut_off_finished_file_names_the_byte_and_the_command(tmp_path):
+    """A finished file cut in the middle of a record (not a .part): the error names the record and
+    byte where it is cut off and the recover command, instead of mcap's nonsense record length."""
+    out = tmp_path / "s.mcap"
+    write_session(out, n=3000, chunk_size=8 * 1024).close()
+    with open(out, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = out.read_bytes()
+    ci = chunks[len(chunks) // 2]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:ci.chunk_start_offset + 100])
+    pattern = (rf"cut off or damaged at byte {ci.chunk_start_offset}: the file ends inside a CHUNK record "
+               rf"\(91 of its \d+ bytes are there\); 'gear-sim recover {cut} -o FIXED.mcap' writes a valid "
+               "file of every intact chunk")
+    with pytest.raises(BagReadError, match=pattern):
+        read_summary(cut)
+    with pytest.raises(BagReadError, match=pattern):
+        list(iter_messages(cut))
+    # cut exactly after a complete record, and inside the closing magic
+    (tmp_path / "edge.mcap").write_bytes(data[:ci.chunk_start_offset])
+    with pytest.raises(BagReadError, match=rf"at byte {ci.chunk_start_offset}: the file ends after a complete "
+                                           "record but has no footer"):
+        read_summary(tmp_path / "edge.mcap")
+    (tmp_path / "magic.mcap").write_bytes(data[:-3])
+    with pytest.raises(BagReadError, match=r"cut off or damaged at byte \d+: the footer is not followed by the "
+                                           "closing MCAP magic"):
+        read_summary(tmp_path / "magic.mcap")
+    (tmp_path / "hello.mcap").write_bytes(b"hello, world, not mcap")
+    with pytest.raises(BagReadError, match="not an MCAP file"):
+        read_summary(tmp_path / "hello.mcap")

@@ -30,6 +30,8 @@ from mcap.records import Chunk
 from gear_sim.recording.qos import QosRecord, parse_offered_qos
 from gear_sim.recording.writer import PART_SUFFIX
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
 
 # mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
 _START_KEYWORD = ("starting_at" if "starting_at" in inspect.signature(SeekingReader.iter_messages).parameters
@@ -96,7 +98,73 @@ _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
 
 
 def _recover_hint(p: Path) -> str:
-    return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of the intact chunks before the damage"
+    return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of every intact chunk, skipping the damaged ones"
+
+
+def _opcode_name(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name
+    except ValueError:
+        return f"opcode 0x{opcode:02x}"
+
+
+def check_complete(p: Path, f) -> None:
+    """Check that ``f`` is an MCAP file that is all there: the magic at both ends and a footer.
+
+    A file cut off (a copy interrupted, a full disk, a kill) makes mcap's seeking reader read
+    the last bytes as a footer and report a nonsense record length; this names the byte where
+    the file is cut off or damaged instead. Leaves ``f`` at offset 0.
+
+    Raises
+    ------
+    BagReadError : empty, not MCAP, or cut off / damaged (with the record and byte offset and
+    the ``gear-sim recover`` command).
+    """
+    size = os.fstat(f.fileno()).st_size
+    if size == 0:
+        raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
+    f.seek(0)
+    head = f.read(MAGIC_SIZE)
+    f.seek(0)
+    if not MCAP_MAGIC.startswith(head):
+        raise BagReadError(f"{p}: not an MCAP file (it does not start with the MCAP magic)")
+    if size < MAGIC_SIZE:
+        raise BagReadError(f"{p}: cut off at byte {size}: the file ends inside the MCAP magic; "
+                           "not a usable recording")
+    f.seek(size - MAGIC_SIZE)
+    tail = f.read(MAGIC_SIZE)
+    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
+    footer = b""
+    if footer_at >= MAGIC_SIZE:
+        f.seek(footer_at)
+        footer = f.read(_FOOTER_SIZE)
+    if (tail == MCAP_MAGIC and len(footer) == _FOOTER_SIZE and footer[0] == Opcode.FOOTER
+            and struct.unpack_from("<Q", footer, 1)[0] == _FOOTER_SIZE - 9):
+        f.seek(0)
+        return
+    # find where: walk the record headers from the start
+    pos = MAGIC_SIZE
+    where = f"at byte {size}: the file ends after a complete record but has no footer"
+    while pos < size:
+        f.seek(pos)
+        rec = f.read(9)
+        if len(rec) < 9:
+            where = f"at byte {pos}: the file ends inside a record header ({len(rec)} of 9 bytes)"
+            break
+        opcode, length = struct.unpack("<BQ", rec)
+        if opcode == 0 or 0x10 <= opcode < 0x80:
+            where = f"at byte {pos}: no valid record there ({_opcode_name(opcode)})"
+            break
+        if pos + 9 + length > size:
+            where = (f"at byte {pos}: the file ends inside a {_opcode_name(opcode)} record "
+                     f"({size - pos - 9} of its {length} bytes are there)")
+            break
+        if opcode == Opcode.FOOTER:
+            where = f"at byte {pos + 9 + length}: the footer is not followed by the closing MCAP magic"
+            break
+        pos += 9 + length
+    f.seek(0)
+    raise BagReadError(f"{p}: cut off or damaged {where}; {_recover_hint(p)}")
 
 
 def check_summary_crc(p: Path, f) -> None:
@@ -160,8 +228,7 @@ def read_summary(path: str | os.PathLike) -> BagSummary:
     """
     p, f = _open(path)
     with f:
-        if os.fstat(f.fileno()).st_size == 0:
-            raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
+        check_complete(p, f)
         check_summary_crc(p, f)
         try:
             reader = make_reader(f, validate_crcs=True)
@@ -212,8 +279,7 @@ def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = Non
     """
     p, f = _open(path)
     with f:
-        if os.fstat(f.fileno()).st_size == 0:
-            raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
+        check_complete(p, f)
         check_summary_crc(p, f)
         reader = make_reader(f, validate_crcs=True)
         wanted = None if topics is None else list(topics)
