@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -39,6 +40,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
+def _missing_folders(target: Path) -> list[Path]:
+    """The folders ``output_dir(target)`` will create, outermost first (none if it exists)."""
+    missing = []
+    p = target
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    return missing[::-1]
+
+
+def _remove_what_this_run_made(out: Path, created: list[Path], before: set[Path]) -> None:
+    """After a failed report: remove the folders this run created, or else the entries of ``out``
+    that were not there before (a folder that existed before is never removed)."""
+    try:
+        if created:
+            shutil.rmtree(created[0], ignore_errors=True)
+            return
+        for entry in out.iterdir():
+            if entry not in before:
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry, ignore_errors=True)
+                else:
+                    entry.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def run(args: argparse.Namespace) -> int:
     from gear_loop.errors import ReportError
     from gear_loop.report.make import make_report
@@ -53,13 +81,19 @@ def run(args: argparse.Namespace) -> int:
     if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
         raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
     on = parse_control_on(args.control_on)
-    out = output_dir(args.out or session.parent / "report")
+    target = Path(args.out or session.parent / "report")
+    created = _missing_folders(target)
+    before = set(target.iterdir()) if not created and target.is_dir() else set()
+    out = output_dir(target)
     log = (lambda s: None) if args.quiet else (lambda s: print(f"report: {s}", file=sys.stderr, flush=True))
     try:
         rep = make_report(session, out, omega=args.omega, settle=args.settle, control_on_time=on,
                           namespace=args.namespace, scenario_path=args.scenario, span=args.span, log=log)
-    except ReportError as exc:
-        raise UsageError(str(exc)) from None
+    except BaseException as exc:
+        _remove_what_this_run_made(out, created, before)
+        if isinstance(exc, ReportError):
+            raise UsageError(str(exc)) from None
+        raise
     for line in rep.summary_lines():
         print(line)
     print(f"wrote {len(rep.files)} files to {out}: " + ", ".join(f.name for f in rep.files.values()))
