@@ -173,6 +173,20 @@ def test_replay_bad_input_exits_nonzero(tmp_path, ros_env, recording):
     assert p.returncode == 1 and "no such file" in p.stderr
 
 
+def test_replay_cut_off_file_says_where_and_what_to_run(tmp_path, ros_env, recording):
+    """A finished recording cut in the middle (not a .part): one line naming the byte and the recover command."""
+    import re
+    cut = tmp_path / "cut.mcap"
+    data = recording.read_bytes()
+    cut.write_bytes(data[:len(data) // 2])
+    p = run_or_dump([sys.executable, "-m", "gear_sim.nodes.replay", str(cut)], env=ros_env, timeout=60)
+    assert p.returncode == 1
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, p.stderr
+    assert re.search(r"cut off or damaged at byte \d+", lines[0]) and f"gear-sim recover {cut} -o FIXED.mcap" in lines[0]
+    assert "opcode" not in lines[0] and "exceeds limit" not in lines[0]
+
+
 def _msgs(times_ns):
     return [RecordedMessage("/t", "std_msgs/msg/Float64", t, t, 0, b"") for t in times_ns]
 
