@@ -583,10 +583,11 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
                         add_channel(c)
                         used_summary.add(c.id)
             copy_chunk(item)
-        for cid in sorted(used_summary):
+        if used_summary:
             how = "its CRC checks" if summary_ok else "it has no CRC to check"
-            result.notes.append(f"channel {summary_channels[cid].topic} (id {cid}) was defined only in a "
-                                f"damaged range; its definition was taken from the summary section ({how})")
+            names = ", ".join(summary_channels[cid].topic for cid in sorted(used_summary))
+            result.notes.append(f"the channel definitions of {names} were only in a damaged range; they were "
+                                f"taken from the summary section ({how})")
         if result.dropped_no_channel:
             why = (" (the summary section that repeats the channels fails its CRC)" if summary_ok is False
                    else "")
