@@ -212,7 +212,8 @@ def test_damage_in_the_middle_keeps_the_chunks_after_it(many, tmp_path):
 
 def test_damaged_record_lengths_resynchronise_on_the_next_chunk(many, tmp_path):
     """A chunk whose length runs past the end of the file and a record with an invalid opcode:
-    recovery scans forward to the next chunk that checks; the loss is then known only from the statistics."""
+    recovery scans forward to the next chunk that checks; the messages lost are counted from the
+    summary's chunk and message indexes (a finished file) or are unknown (a .part)."""
     full, chunks = many
     a, b = chunks[3], chunks[9]
     part = _damaged_copy(full, tmp_path / "len.mcap", {a.chunk_start_offset + 8: 0x40,  # length top byte
@@ -223,10 +224,19 @@ def test_damaged_record_lengths_resynchronise_on_the_next_chunk(many, tmp_path):
     assert _got(res.output) == _sorted(expected)
     assert [(r.start, r.end) for r in res.skipped] == [(a.chunk_start_offset, chunks[4].chunk_start_offset),
                                                        (b.chunk_start_offset, chunks[10].chunk_start_offset)]
-    assert [r.messages for r in res.skipped] == [None, None] and res.messages_skipped is None
-    assert res.messages_lost == len(_chunk_messages(full, chunks, lambda i, ci: ci is a or ci is b))
+    lost = [len(_chunk_messages(full, chunks, lambda i, ci: ci is c)) for c in (a, b)]
+    assert [r.messages for r in res.skipped] == lost and res.messages_skipped == sum(lost)
+    assert res.messages_lost == sum(lost) and res.expected_messages == read_summary(full).message_count
     assert "incomplete CHUNK record" in res.skipped[0].reason and "not an MCAP record type" in res.skipped[1].reason
     assert res.complete
+    # the same damage in a .part: no summary, so the counts are not known
+    part = _damaged_copy(part, tmp_path / "cutlen.mcap.part", {}, cut=chunks[-1].chunk_start_offset)
+    res = recover(part)
+    assert [(r.start, r.end) for r in res.skipped] == [(a.chunk_start_offset, chunks[4].chunk_start_offset),
+                                                       (b.chunk_start_offset, chunks[10].chunk_start_offset)]
+    assert [r.messages for r in res.skipped] == [None, None] and res.messages_lost is None
+    assert res.message_count == len(_chunk_messages(
+        full, chunks, lambda i, ci: ci is not a and ci is not b and ci is not chunks[-1]))
 
 
 def _zero_crc(data: dict, ci) -> dict:

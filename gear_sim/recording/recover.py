@@ -14,8 +14,9 @@ chunk that decompresses and validates its CRC, the data end or the footer);
 schema and channel records outside chunks after that point (the summary
 section's) are read as usual. A chunk without a CRC is kept
 only if it decompresses and every record in it parses, and the result says
-so. The byte ranges skipped, and the messages lost in them when their message
-indexes tell, are in :class:`RecoveryResult`. Channels defined only inside a
+so. The byte ranges skipped, and the messages lost in them when message
+indexes tell (those after a damaged chunk, or those the chunk indexes of a
+summary whose CRC checks point to), are in :class:`RecoveryResult`. Channels defined only inside a
 damaged chunk are taken from the summary section of a finished file.
 
 The messages are written into a new file with the same schemas, channel
@@ -38,8 +39,8 @@ from typing import Callable, Optional
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Schema,
-                          Statistics)
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex,
+                          Schema, Statistics)
 from mcap.stream_reader import MAGIC_SIZE, get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
@@ -291,7 +292,7 @@ def _read_exact(opcode: int, body: bytes):
     else:
         rec = {Opcode.HEADER: Header, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk,
                Opcode.MESSAGE_INDEX: MessageIndex, Opcode.STATISTICS: Statistics, Opcode.FOOTER: Footer,
-               Opcode.DATA_END: DataEnd}[opcode].read(stream)
+               Opcode.DATA_END: DataEnd, Opcode.CHUNK_INDEX: ChunkIndex}[opcode].read(stream)
     if stream.count != len(body):
         raise ValueError(f"its fields use {stream.count} of its {len(body)} bytes")
     return rec
@@ -353,7 +354,8 @@ def _parse_at(mm, pos: int, size: int) -> _Item:
                       f"({size - pos - _RECORD_HEADER.size} of {length} bytes on disk)")
     item = _Item(opcode, pos, end)
     if opcode not in (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK,
-                      Opcode.MESSAGE_INDEX, Opcode.STATISTICS, Opcode.FOOTER, Opcode.DATA_END):
+                      Opcode.MESSAGE_INDEX, Opcode.STATISTICS, Opcode.FOOTER, Opcode.DATA_END,
+                      Opcode.CHUNK_INDEX):
         return item  # indexes, attachments, metadata, user records: rebuilt or not needed
     try:
         item.record = _read_exact(opcode, mm[pos + _RECORD_HEADER.size:end])
@@ -407,6 +409,26 @@ def _summary_follows(mm, pos: int, size: int) -> bool:
     return item.opcode in _SUMMARY_KINDS
 
 
+def _indexed_messages(mm, size: int, chunk_indexes: list, start: int, end: int) -> Optional[int]:
+    """Messages of the chunks that start in ``start``-``end``, from their message index records
+    (found through the summary's chunk indexes); None if any of those cannot be read."""
+    n = 0
+    for ci in chunk_indexes:
+        if not start <= ci.chunk_start_offset < end:
+            continue
+        if ci.message_index_length == 0 and ci.message_index_offsets == {}:
+            return None  # a chunk without message indexes: its count is not known
+        for offset in ci.message_index_offsets.values():
+            try:
+                item = _parse_at(mm, offset, size)
+            except _Damage:
+                return None
+            if item.opcode != Opcode.MESSAGE_INDEX:
+                return None
+            n += len(item.record.records)
+    return n
+
+
 def _copy_records(fin, size: int, fout, result: RecoveryResult,
                   progress: Optional[Callable[[int, int], None]]) -> None:
     writer: Optional[Writer] = None
@@ -418,6 +440,7 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
     summary_schemas: dict[int, Schema] = {}   # from the summary section (used only when needed)
     summary_channels: dict[int, Channel] = {}
     statistics: Optional[Statistics] = None
+    chunk_indexes: list[ChunkIndex] = []
     summary_ok: Optional[bool] = None         # the footer's summary CRC: checked and right / wrong
     deferred: list[int] = []                  # intact chunks with messages of a channel not seen yet
     in_summary = False
@@ -552,6 +575,8 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
                     copy_chunk(item)
             elif op == Opcode.STATISTICS:
                 statistics = item.record
+            elif op == Opcode.CHUNK_INDEX and in_summary:
+                chunk_indexes.append(item.record)
             elif op == Opcode.DATA_END:
                 result.complete = True
                 in_summary = True
@@ -571,6 +596,10 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
         result.bytes_used = offset - skipped_bytes
         if statistics is not None and summary_ok:
             result.expected_messages = int(statistics.message_count)
+        if summary_ok:  # ranges skipped by scanning: count their chunks' messages from the summary's index
+            for skip in result.skipped:
+                if skip.messages is None:
+                    skip.messages = _indexed_messages(mm, size, chunk_indexes, skip.start, skip.end)
 
         # chunks whose messages belong to channels not defined in the data section before them
         used_summary: set[int] = set()
