@@ -49,6 +49,8 @@ from gear_sim.recording.writer import PART_SUFFIX, _describe
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
+#: a message record's fields before its data: channel id, sequence, log time, publish time
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
 
 
 class RecoveryError(RuntimeError):
@@ -328,12 +330,17 @@ def _chunk_records(chunk: Chunk) -> tuple[list, bool]:
         body_at = pos + _RECORD_HEADER.size
         if body_at + length > n:
             raise ValueError(f"{_opcode_name(opcode)} record at byte {pos} of its data runs past its end")
-        if opcode in _CHUNK_KINDS:
-            rec = _read_exact(opcode, data[body_at:body_at + length])
-            if (not verified and isinstance(rec, Message)
-                    and not chunk.message_start_time <= rec.log_time <= chunk.message_end_time):
+        if opcode == Opcode.MESSAGE:  # the bulk: parsed in place
+            if length < _MESSAGE_HEAD.size:
+                raise ValueError(f"MESSAGE record at byte {pos} of its data is too short ({length} bytes)")
+            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, body_at)
+            rec = Message(channel_id=channel_id, sequence=sequence, log_time=log_time, publish_time=publish_time,
+                          data=data[body_at + _MESSAGE_HEAD.size:body_at + length])
+            if not verified and not chunk.message_start_time <= log_time <= chunk.message_end_time:
                 raise ValueError(f"a message at byte {pos} of its data is outside the chunk's time range")
             records.append(rec)
+        elif opcode in _CHUNK_KINDS:  # schemas and channels
+            records.append(_read_exact(opcode, data[body_at:body_at + length]))
         elif not verified:
             raise ValueError(f"{_opcode_name(opcode)} record at byte {pos} of its data (not allowed in a chunk)")
         pos = body_at + length
