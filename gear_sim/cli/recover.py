@@ -21,9 +21,11 @@ DESCRIPTION = ("Make a valid MCAP file of what a killed recorder left in FILE.mc
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("part", metavar="FILE.part", help="the cut-off recording (e.g. session.mcap.part)")
+    parser.add_argument("part", metavar="FILE.part", help="the cut-off recording (e.g. session.mcap.part), or a "
+                        "finished file with damaged chunks")
     parser.add_argument("-o", "--output", default=None,
-                        help="file to write (default: the name without .part, e.g. session.mcap)")
+                        help="file to write (default: the name without .part, e.g. session.mcap; for another "
+                             "name, NAME.recovered.mcap)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     parser.add_argument("--quiet", action="store_true", help="only the final summary")
 
