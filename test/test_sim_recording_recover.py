@@ -293,3 +293,18 @@ def test_recover_command(finished, tmp_path, ros_env):
     usage = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover"],
                            capture_output=True, text=True, env=ros_env, timeout=60)
     assert usage.returncode == 2
+
+
+def test_a_huge_length_inside_a_chunk_header_is_damage_not_a_crash(many, tmp_path):
+    """The records length inside a chunk's header set to 2**63 (its own length field intact):
+    the chunk is skipped and counted from its message indexes, the rest kept."""
+    full, chunks = many
+    c = chunks[7]
+    data = full.read_bytes()
+    at = c.chunk_start_offset + 9 + 8 + 8 + 8 + 4
+    comp_len = int.from_bytes(data[at:at + 4], "little")
+    bad = _damaged_copy(full, tmp_path / "huge.mcap", {at + 4 + comp_len + 7: 0x80})
+    res = recover(bad, tmp_path / "huge.fixed.mcap")
+    assert [(r.start, r.end) for r in res.skipped] == [(c.chunk_start_offset, c.chunk_start_offset + c.chunk_length)]
+    assert res.skipped[0].messages == len(_chunk_messages(full, chunks, lambda i, ci: ci is c))
+    assert _got(res.output) == _sorted(_chunk_messages(full, chunks, lambda i, ci: ci is not c))

@@ -31,6 +31,7 @@ import mmap
 import os
 import re
 import struct
+import sys
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -254,7 +255,7 @@ class _StrictStream(ReadDataStream):
     """A ReadDataStream that refuses short reads (mcap's returns fewer bytes silently)."""
 
     def read(self, length: int) -> bytes:
-        if length < 0:
+        if length < 0 or length > sys.maxsize:
             raise EndOfFile()
         data = super().read(length)
         if len(data) != length:
@@ -368,7 +369,7 @@ def _parse_at(mm, pos: int, size: int) -> _Item:
         item.record = _read_exact(opcode, mm[pos + _RECORD_HEADER.size:end])
         if opcode == Opcode.CHUNK:
             item.records, item.verified = _chunk_records(item.record)
-    except (McapError, ValueError, struct.error, EOFError, KeyError, UnicodeDecodeError) as exc:
+    except (McapError, ValueError, struct.error, EOFError, KeyError, UnicodeDecodeError, OverflowError) as exc:
         raise _Damage(f"damaged {name} record at bytes {pos}-{end}: {exc or type(exc).__name__}", end) from None
     except Exception as exc:  # zstandard / lz4 raise their own error types for corrupt data
         if _is_decompressor_error(exc):
