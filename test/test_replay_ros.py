@@ -183,7 +183,8 @@ def test_replay_cut_off_file_says_where_and_what_to_run(tmp_path, ros_env, recor
     assert p.returncode == 1
     lines = [line for line in p.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, p.stderr
-    assert re.search(r"cut off or damaged at byte \d+", lines[0]) and f"gear-sim recover {cut} -o FIXED.mcap" in lines[0]
+    assert re.search(r"cut off or damaged at byte \d+", lines[0])
+    assert f"gear-sim recover {cut} -o FIXED.mcap" in lines[0]
     assert "opcode" not in lines[0] and "exceeds limit" not in lines[0]
 
 

@@ -202,9 +202,11 @@ def test_damage_in_the_middle_keeps_the_chunks_after_it(many, tmp_path):
     part = _damaged_copy(full, tmp_path / "mid.mcap.part", {at: full.read_bytes()[at] ^ 0x01}, cut=cut)
     res = recover(part)
     check_file_crcs(res.output)
-    expected = _chunk_messages(full, chunks, lambda i, ci: ci is not bad and ci.chunk_start_offset + ci.chunk_length <= cut)
+    expected = _chunk_messages(full, chunks,
+                               lambda i, ci: ci is not bad and ci.chunk_start_offset + ci.chunk_length <= cut)
     assert _got(res.output) == _sorted(expected)
-    assert [(r.start, r.end) for r in res.skipped] == [(bad.chunk_start_offset, bad.chunk_start_offset + bad.chunk_length)]
+    assert [(r.start, r.end) for r in res.skipped] == [(bad.chunk_start_offset,
+                                                        bad.chunk_start_offset + bad.chunk_length)]
     assert res.skipped[0].messages == len(_chunk_messages(full, chunks, lambda i, ci: ci is bad))
     assert "incomplete CHUNK record" in res.stop_reason and not res.complete
     assert res.expected_messages is None
