@@ -20,6 +20,18 @@ figures depend on it: 100 % = one core), and writes the figures to ``--out``
 
 Targets (2-core machine): achieved rate >= 999 Hz, p99 round trip <= 1 ms,
 deadline misses <= 0.1 %, lockstep >= 2000 samples/s.
+
+``--load N`` adds, in the same run, a recorded real-time session
+(``gear-session --realtime``, band 4, control on a third of the way) at
+``--load-rate`` Hz twice: on a quiet machine and with N busy processes
+competing for the CPUs for the whole session.  From each session's report:
+rate, round trip p50/p99/max, deadline misses, fail-safe samples, and of the
+controlled segment the time in mesh, the observer error e3_rel and the
+peak-to-peak reduction; then the loaded figures against the quiet ones (the
+targets of issue 13: 100 % in mesh, e3_rel <= 2x, reduction >= 90 % of the
+quiet run's).  ``--rate-sweep`` runs the plant and controller and the bare
+ping-pong at 200, 500, 1000 and 2000 Hz and reports misses and round trip
+against the ping-pong at each rate.
 """
 from __future__ import annotations
 
@@ -230,6 +242,83 @@ def run_baseline(python: str, env: dict, logdir: Path, rate: float, n: int) -> d
         echo.stop()
 
 
+def busy_processes(n: int) -> list[subprocess.Popen]:
+    """N processes that spin on a CPU each until killed (the competing load of ``--load``)."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
+def run_session_figures(python: str, env: dict, out: Path, rate: float, duration: float, tag: str) -> dict:
+    """One recorded real-time session (plant, controller, recorder, report); its figures from the report."""
+    folder = out / f"session_{tag}"
+    cmd = [python, "-m", "gear_loop.cli.session", "--realtime", "--rate", f"{rate:g}", "--scenario", "band4",
+           "--duration", f"{duration:g}", "--control-on", f"{duration / 3:g}", "--out", str(folder),
+           "--domain-id", env["ROS_DOMAIN_ID"]]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=duration / 0.01 / rate + 300)
+    (out / f"session_{tag}.log").write_text(r.stdout + r.stderr)
+    doc_path = folder / "report" / "metrics.json"
+    if not doc_path.is_file():
+        raise RuntimeError(f"session {tag} wrote no report (exit {r.returncode}); log {out / f'session_{tag}.log'}")
+    doc = json.loads(doc_path.read_text())
+    d, c = doc["latency"]["plant_diagnostics"], doc["controlled"]
+    return {"exit_status": r.returncode, "rate_hz": d.get("rate_hz_achieved"), "rtt_p50_us": d.get("rtt_p50_us"),
+            "rtt_p99_us": d.get("rtt_p99_us"), "rtt_max_us": d.get("rtt_max_us"),
+            "deadline_misses": d.get("deadline_misses"), "failsafe_samples": d.get("failsafe_samples"),
+            "samples": d.get("samples"), "mesh_fraction": c["mesh_fraction"], "e3_rel": c["x3_err_max_rel"],
+            "ptp_reduction": c["ptp_reduction"]}
+
+
+def load_comparison(python: str, env: dict, out: Path, n_load: int, rate: float, duration: float) -> dict:
+    """The same recorded session quiet, then with ``n_load`` busy processes; figures and targets."""
+    print(f"[load] quiet session at {rate:g} Hz, {duration:g} time units", flush=True)
+    quiet = run_session_figures(python, env, out, rate, duration, "quiet")
+    print(f"[load] the same session with {n_load} busy processes", flush=True)
+    burners = busy_processes(n_load)
+    try:
+        loaded = run_session_figures(python, env, out, rate, duration, f"load{n_load}")
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+    rows = [("samples per second", "rate_hz", "{:.0f}"), ("round trip p50 (us)", "rtt_p50_us", "{:.0f}"),
+            ("round trip p99 (us)", "rtt_p99_us", "{:.0f}"), ("round trip max (us)", "rtt_max_us", "{:.0f}"),
+            ("deadline misses", "deadline_misses", "{:.0f}"), ("fail-safe samples", "failsafe_samples", "{:.0f}"),
+            ("controlled: time in mesh", "mesh_fraction", "{:.1%}"), ("controlled: e3_rel", "e3_rel", "{:.1%}"),
+            ("controlled: peak-to-peak reduction", "ptp_reduction", "{:.1%}")]
+    print(f"\n{'figure (session at ' + format(rate, 'g') + ' Hz)':<40} {'quiet':>10} {'--load ' + str(n_load):>10}")
+    for name, key, fmt in rows:
+        q, l_ = quiet.get(key), loaded.get(key)
+        print(f"{name:<40} {fmt.format(q) if q is not None else '-':>10} {fmt.format(l_) if l_ is not None else '-':>10}")
+    checks = [("loaded: 100 % in mesh", loaded["mesh_fraction"] >= 1.0),
+              ("loaded: e3_rel <= 2x quiet", loaded["e3_rel"] <= 2.0 * quiet["e3_rel"]),
+              ("loaded: reduction >= 90 % of quiet", loaded["ptp_reduction"] >= 0.9 * quiet["ptp_reduction"])]
+    for name, ok in checks:
+        print(f"[{'ok' if ok else 'NO'}] {name}")
+    return {"quiet": quiet, "loaded": loaded, "n_load": n_load, "rate_hz": rate, "duration": duration,
+            "checks": {name: ok for name, ok in checks}}
+
+
+SWEEP_RATES = (200.0, 500.0, 1000.0, 2000.0)
+
+
+def rate_sweep(python: str, env: dict, out: Path, seconds: float) -> list[dict]:
+    """Plant + controller and the bare ping-pong at each of :data:`SWEEP_RATES`, ``seconds`` each."""
+    rows = []
+    for rate in SWEEP_RATES:
+        n = int(rate * seconds)
+        print(f"[sweep] {rate:g} Hz: ping-pong and loop, {n} samples each", flush=True)
+        base = run_baseline(python, env, out, rate, n)
+        loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                        f"sweep{rate:g}")
+        rows.append({"rate_hz": rate, "baseline": base, "loop": loop})
+    print(f"\n{'rate (Hz)':>9} {'loop rate':>10} {'misses loop / ping-pong (%)':>28} {'rtt p99 loop / ping-pong (us)':>30} "
+          f"{'ratio p99':>10}")
+    for r in rows:
+        b, lp = r["baseline"], r["loop"]
+        print(f"{r['rate_hz']:9.0f} {lp['rate_hz']:10.1f} {lp['miss_percent']:13.3f} / {b['miss_percent']:<12.3f} "
+              f"{lp['rtt_p99_us']:14.0f} / {b['rtt_p99_us']:<13.0f} {lp['rtt_p99_us'] / b['rtt_p99_us']:10.2f}")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "_pingpong":
@@ -242,7 +331,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain", type=int, default=57, help="ROS_DOMAIN_ID for the runs (default 57)")
     ap.add_argument("--out", type=Path, default=Path("bench_loop_results"), help="folder for logs and figures")
     ap.add_argument("--skip-baseline", action="store_true")
+    ap.add_argument("--load", type=int, default=0, metavar="N",
+                    help="also run a recorded real-time session quiet and with N busy processes (default 0: no)")
+    ap.add_argument("--load-rate", type=float, default=500.0, help="rate of the --load sessions (default 500)")
+    ap.add_argument("--load-duration", type=float, default=60.0,
+                    help="length of the --load sessions in time units (default 60: 6000 samples)")
+    ap.add_argument("--rate-sweep", action="store_true", help="also the loop and the ping-pong at 200..2000 Hz")
+    ap.add_argument("--sweep-seconds", type=float, default=5.0, help="wall seconds per rate of the sweep (default 5)")
     a = ap.parse_args(argv)
+    if a.load < 0:
+        ap.error(f"--load must be >= 0, got {a.load}")
     a.out.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(a.domain), PYTHONUNBUFFERED="1")
@@ -299,6 +397,13 @@ def main(argv: list[str] | None = None) -> int:
               ("lockstep >= 2000 samples/s", ls["rate_hz"] >= 2000.0)]
     for name, ok in checks:
         print(f"[{'ok' if ok else 'NO'}] {name}")
+    if a.rate_sweep:
+        print()
+        results["rate_sweep"] = rate_sweep(python, env, a.out, a.sweep_seconds)
+    if a.load:
+        print()
+        results["load"] = load_comparison(python, env, a.out, a.load, a.load_rate, a.load_duration)
+    (a.out / "bench_loop.json").write_text(json.dumps(results, indent=2))
     print(f"\nfigures: {a.out / 'bench_loop.json'}; logs in {a.out}")
     return 0
 
