@@ -334,8 +334,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--load", type=int, default=0, metavar="N",
                     help="also run a recorded real-time session quiet and with N busy processes (default 0: no)")
     ap.add_argument("--load-rate", type=float, default=500.0, help="rate of the --load sessions (default 500)")
-    ap.add_argument("--load-duration", type=float, default=60.0,
-                    help="length of the --load sessions in time units (default 60: 6000 samples)")
+    ap.add_argument("--load-duration", type=float, default=300.0,
+                    help="length of the --load sessions in time units (default 300, as the main job: control on "
+                         "at 100, the controlled window from 200, past the switch-on transient)")
     ap.add_argument("--rate-sweep", action="store_true", help="also the loop and the ping-pong at 200..2000 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="wall seconds per rate of the sweep (default 5)")
     a = ap.parse_args(argv)
