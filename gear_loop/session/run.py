@@ -24,7 +24,7 @@ from typing import Any, Callable, Optional
 from gear_loop.scenario import SCENARIO_FILE
 from gear_loop.session.monitor import ProgressMonitor
 from gear_loop.session.plan import SessionPlan
-from gear_loop.session.supervisor import LOCKSTEP_NICE, Child, lockstep_cpus, stop_all, stop_child
+from gear_loop.session.supervisor import LOCKSTEP_NICE, Child, lockstep_cpus, stop_all, stop_checked
 from gear_sim import contract as C
 
 #: the session's children, in the order its lines list them (they start in the order of
@@ -136,17 +136,20 @@ def start_processes(plan: SessionPlan, children: dict[str, Child], env: dict[str
     children["recorder"].start(env, plan.out, cpus=recorder_cpus)
     children["controller"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
     monitor = ProgressMonitor(domain_id=plan.domain_id)
-    alive = lambda: all(children[n].poll() is None for n in ("recorder", "controller"))  # noqa: E731
+
+    def alive() -> bool:  # every child started so far still runs
+        return all(c.poll() is None for c in children.values() if c.proc is not None)
+
+    def recorder_listens(topics, then: str) -> None:
+        missing = monitor.wait_for_subscribers([t.resolve() for t in topics], plan.startup_timeout_s, alive=alive)
+        if missing and alive():
+            say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed "
+                f"to {', '.join(missing)}; {then} (the report names what the recording misses)")
+
     try:
-        for what, topics, then in (("controller", CONTROLLER_TOPICS, "starting the plant anyway"),
-                                   ("plant", PLANT_TOPICS, "the plant waits for it")):
-            if what == "plant":
-                children["plant"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
-            missing = monitor.wait_for_subscribers([t.resolve() for t in topics], plan.startup_timeout_s,
-                                                   alive=alive)
-            if missing and alive():
-                say(f"session: warning: after {plan.startup_timeout_s:g} s the recorder is still not subscribed "
-                    f"to {', '.join(missing)}; {then} (the report names what the recording misses)")
+        recorder_listens(CONTROLLER_TOPICS, "starting the plant anyway")
+        children["plant"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
+        recorder_listens(PLANT_TOPICS, "the plant waits for it")
     except BaseException:
         monitor.close()
         raise
@@ -173,14 +176,6 @@ def _failure(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMon
     return None
 
 
-def _stop_controller(plan: SessionPlan, ctl: Child, say: Say, problems: list[str]) -> None:
-    rc = stop_child(ctl, int_timeout=plan.stop_timeout_s, say=say)
-    if ctl.stopped_by in ("SIGTERM", "SIGKILL"):
-        problems.append(f"controller needed {ctl.stopped_by} to stop")
-    elif ctl.stopped_by == "SIGINT" and rc not in (0, None, -signal.SIGINT, 130):
-        problems.append(f"controller exited with status {rc} after SIGINT (log: {ctl.log_path})")
-
-
 def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonitor, interrupts: _Interrupts,
           say: Say, problems: list[str], progress_every_s: float, t0: float) -> tuple[bool, Optional[float]]:
     """Follow the loop until it is done or must stop; returns (completed, the last simulation time).
@@ -205,7 +200,7 @@ def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonito
             # measurement comes any more, so stop the controller now, before its watchdog
             # (measurement_timeout, 0.5 s) takes the end of the run for a lost plant
             controller_stopped = True
-            _stop_controller(plan, children["controller"], say, problems)
+            stop_checked(children["controller"], plan.stop_timeout_s, say, problems)
             continue
         if plant_rc == 0:  # it ran its max_samples and stopped by itself: the session is complete
             t_end = time.monotonic() + 0.5

@@ -122,6 +122,18 @@ def lockstep_cpus() -> tuple[Optional[set[int]], Optional[set[int]]]:
 
 
 
+def stop_checked(c: Child, stop_timeout_s: float, say: Callable[[str], None], problems: list[str]) -> Optional[int]:
+    """Stop one running child (:func:`stop_child`), appending to ``problems`` if it did not stop
+    cleanly (it needed SIGTERM or SIGKILL, or exited with an error after SIGINT); its exit status."""
+    rc = stop_child(c, int_timeout=stop_timeout_s, say=say)
+    if c.stopped_by in ("SIGTERM", "SIGKILL"):
+        problems.append(f"{c.name} needed {c.stopped_by} to stop")
+    if rc not in (0, None, -signal.SIGINT, 130) and c.stopped_by == "SIGINT":
+        problems.append(f"{c.name} exited with status {rc} after SIGINT (log: {c.log_path})")
+        say(f"session: {c.name} exited with status {rc} after SIGINT; last lines of {c.log_path}:\n{c.tail()}")
+    return rc
+
+
 def stop_all(children: Mapping[str, Child], stop_timeout_s: float, say: Callable[[str], None],
              problems: list[str]) -> dict[str, Optional[int]]:
     """Stop every started child in :data:`STOP_ORDER` (``stop_timeout_s``: SIGINT's grace per child),
@@ -131,15 +143,10 @@ def stop_all(children: Mapping[str, Child], stop_timeout_s: float, say: Callable
         c = children[name]
         if c.proc is None:
             continue
-        already = c.poll()
+        running = c.poll() is None  # one that exited already (or was stopped early) has nothing to check
         if name == "recorder":
             time.sleep(0.3)  # the last samples reach the recorder
-        rc = stop_child(c, int_timeout=stop_timeout_s, say=say)
-        statuses[name] = rc
-        if already is None and c.stopped_by in ("SIGTERM", "SIGKILL"):
-            problems.append(f"{name} needed {c.stopped_by} to stop")
-        if already is None and rc not in (0, None, -signal.SIGINT, 130) and c.stopped_by == "SIGINT":
-            problems.append(f"{name} exited with status {rc} after SIGINT (log: {c.log_path})")
-            say(f"session: {name} exited with status {rc} after SIGINT; last lines of {c.log_path}:\n{c.tail()}")
+        statuses[name] = (stop_checked(c, stop_timeout_s, say, problems) if running
+                          else stop_child(c, int_timeout=stop_timeout_s, say=say))
     return statuses
 
