@@ -26,11 +26,10 @@ from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Chunk
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from gear_sim.recording.qos import QosRecord, parse_offered_qos
 from gear_sim.recording.writer import PART_SUFFIX
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 # mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
@@ -101,7 +100,8 @@ def _recover_hint(p: Path) -> str:
     return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of every intact chunk, skipping the damaged ones"
 
 
-def _opcode_name(opcode: int) -> str:
+def opcode_name(opcode: int) -> str:
+    """The record type's name (``CHUNK``), or ``opcode 0x..`` for a byte that is no record type."""
     try:
         return Opcode(opcode).name
     except ValueError:
@@ -153,10 +153,10 @@ def check_complete(p: Path, f) -> None:
             break
         opcode, length = struct.unpack("<BQ", rec)
         if opcode == 0 or 0x10 <= opcode < 0x80:
-            where = f"at byte {pos}: no valid record there ({_opcode_name(opcode)})"
+            where = f"at byte {pos}: no valid record there ({opcode_name(opcode)})"
             break
         if pos + 9 + length > size:
-            where = (f"at byte {pos}: the file ends inside a {_opcode_name(opcode)} record "
+            where = (f"at byte {pos}: the file ends inside a {opcode_name(opcode)} record "
                      f"({size - pos - 9} of its {length} bytes are there)")
             break
         if opcode == Opcode.FOOTER:

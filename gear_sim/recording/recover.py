@@ -46,13 +46,14 @@ from mcap.opcode import Opcode
 from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex,
                           Schema, Statistics)
 from mcap.stream_reader import MAGIC_SIZE, get_chunk_data_stream
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 from mcap.writer import CompressionType, IndexType, Writer
 
 from gear_sim import __version__
 from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
+from gear_sim.recording.reader import opcode_name
 from gear_sim.recording.writer import PART_SUFFIX, _describe
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
 #: a message record's fields before its data: channel id, sequence, log time, publish time
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
@@ -163,13 +164,6 @@ def default_output(source: str | os.PathLike) -> Path:
     if s.name.endswith(PART_SUFFIX) and len(s.name) > len(PART_SUFFIX):
         return s.with_name(s.name[: -len(PART_SUFFIX)])
     return s.with_name(s.stem + ".recovered.mcap")
-
-
-def _opcode_name(opcode: int) -> str:
-    try:
-        return Opcode(opcode).name
-    except ValueError:
-        return f"opcode 0x{opcode:02x}"
 
 
 def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = None, *,
@@ -351,7 +345,7 @@ def _chunk_records(chunk: Chunk) -> tuple[list, bool]:
         opcode, length = _RECORD_HEADER.unpack_from(data, pos)
         body_at = pos + _RECORD_HEADER.size
         if body_at + length > n:
-            raise ValueError(f"{_opcode_name(opcode)} record at byte {pos} of its data runs past its end")
+            raise ValueError(f"{opcode_name(opcode)} record at byte {pos} of its data runs past its end")
         if opcode == Opcode.MESSAGE:  # the bulk: parsed in place
             if length < _MESSAGE_HEAD.size:
                 raise ValueError(f"MESSAGE record at byte {pos} of its data is too short ({length} bytes)")
@@ -364,7 +358,7 @@ def _chunk_records(chunk: Chunk) -> tuple[list, bool]:
         elif opcode in _CHUNK_KINDS:  # schemas and channels
             records.append(_read_exact(opcode, data[body_at:body_at + length]))
         elif not verified:
-            raise ValueError(f"{_opcode_name(opcode)} record at byte {pos} of its data (not allowed in a chunk)")
+            raise ValueError(f"{opcode_name(opcode)} record at byte {pos} of its data (not allowed in a chunk)")
         pos = body_at + length
     return records, verified
 
@@ -374,7 +368,7 @@ def _parse_at(mm, pos: int, size: int) -> _Item:
     if pos + _RECORD_HEADER.size > size:
         raise _Damage(f"incomplete record header at byte {pos}")
     opcode, length = _RECORD_HEADER.unpack_from(mm, pos)
-    name = _opcode_name(opcode)
+    name = opcode_name(opcode)
     if opcode not in _OPCODES and opcode < 0x80:  # 0x80-0xff are user records, skipped
         raise _Damage(f"no valid record at byte {pos} ({name} is not an MCAP record type)")
     end = pos + _RECORD_HEADER.size + length
