@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gear_sim.kernels import kernels_for
-from gear_sim.model import GEAR_PAIR, INITIAL_STATE, gear_disturbance, param_tuple
+from gear_sim.model import GEAR_PAIR, INITIAL_STATE, gear_disturbance
 from gear_sim.params import GearParams, ParameterError, check_finite
 from gear_sim.spec import INF, ParamSpec, by_name, coerce, defaults
 
@@ -97,8 +97,7 @@ class GearPlant:
         self.k = 0
         self.v_applied = 0.0
         self._held_step = kernels_for(GEAR_PAIR).rk4_held
-        self._p = param_tuple(self.params)
-        self._p_row = self.params.as_array()
+        self._p = self.params.as_array()  # the parameter vector the compiled functions take
         self.noise_std = _check("noise_std", noise_std)
         self.noise_seed = _check("noise_seed", noise_seed)
         self._rng = np.random.default_rng(self.noise_seed)
@@ -127,8 +126,7 @@ class GearPlant:
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
         self.params = params
-        self._p = param_tuple(params)
-        self._p_row = params.as_array()
+        self._p = params.as_array()
 
     def measure(self) -> float:
         """The measured displacement y_k = u(t_k) + noise_k (the same value if asked twice in a sample)."""
@@ -178,6 +176,6 @@ class GearPlant:
         [t_k, t_k + h) (it is :attr:`v_applied`), integrate; then t = t_{k+1}."""
         v = self._actuate(float(v), True)
         self.v_applied = v
-        self.x1, self.x2 = self._held_step(self._p_row, self.x1, self.x2, self.t, self.h, self.substeps, v)
+        self.x1, self.x2 = self._held_step(self._p, self.x1, self.x2, self.t, self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
