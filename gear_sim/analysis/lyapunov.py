@@ -9,6 +9,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.orbit import OrbitDiagram, SweepSettings, orbit_diagram, sweep_params
+from gear_sim.execution import Backend
 
 
 @dataclass(frozen=True)
@@ -55,9 +56,9 @@ def max_lyapunov(system: Any, params: Mapping[str, float] | Any = None, **kwargs
 def lyapunov_sweep(system: Any, param_name: str, values: Sequence[float], *,
                    base: Mapping[str, float] | Any = None, x0: Sequence[float] | None = None,
                    steps_per_period: int = 400, n_transient: int = 300, n_periods: int = 300,
-                   n_record: int = 100, workers: int | None = None,
+                   n_record: int = 100, workers: int | None = None, backend: Backend | None = None,
                    progress: Callable[[int], None] | None = None) -> OrbitDiagram:
     """Exponents over a parameter sweep (with the section points, for classification)."""
     return orbit_diagram(system, param_name, values, base=base, x0=x0, steps_per_period=steps_per_period,
                          n_transient=n_transient, n_record=min(n_record, n_periods), lyapunov=True,
-                         n_lyap=n_periods, workers=workers, progress=progress)
+                         n_lyap=n_periods, workers=workers, backend=backend, progress=progress)

@@ -11,6 +11,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.sweep import run_sweep
+from gear_sim.execution import Backend
 from gear_sim.params import ParameterError
 
 
@@ -122,23 +123,23 @@ def _x0_rows(system: Any, x0: Sequence[float] | np.ndarray | None, n: int) -> np
 
 def sweep_params(system: Any, P: np.ndarray, *, x0: Sequence[float] | np.ndarray | None = None,
                  settings: SweepSettings = SweepSettings(), workers: int | None = None,
-                 progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, ...]:
+                 backend: Backend | None = None, progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, ...]:
     """Steady states for every parameter row of P: (points, extremes[, exponents])."""
     X0 = _x0_rows(system, x0, P.shape[0])
     s = settings
     if s.n_lyap:
         return run_sweep(system, "poincare_lyapunov", P, X0,
                          (s.steps_per_period, s.n_transient, s.n_record, s.n_lyap),
-                         workers=workers, progress=progress)
+                         workers=workers, backend=backend, progress=progress)
     return run_sweep(system, "poincare", P, X0, (s.steps_per_period, s.n_transient, s.n_record),
-                     workers=workers, progress=progress)
+                     workers=workers, backend=backend, progress=progress)
 
 
 def orbit_diagram(system: Any, param_name: str, values: Sequence[float], *,
                   base: Mapping[str, float] | Any = None, x0: Sequence[float] | None = None,
                   steps_per_period: int = 400, n_transient: int = 300, n_record: int = 100,
                   lyapunov: bool = False, n_lyap: int = 300, workers: int | None = None,
-                  progress: Callable[[int], None] | None = None) -> OrbitDiagram:
+                  backend: Backend | None = None, progress: Callable[[int], None] | None = None) -> OrbitDiagram:
     """Bifurcation (orbit) diagram: section points x(kT) after the transient, over a parameter.
 
     Parameters
@@ -150,6 +151,7 @@ def orbit_diagram(system: Any, param_name: str, values: Sequence[float], *,
     x0 : initial state, shape (2,) or (n, 2); the system's default otherwise.
     lyapunov : also compute the two Lyapunov exponents over ``n_lyap`` periods.
     workers : processes (default: all CPUs); results do not depend on it.
+    backend : where to run (:class:`gear_sim.execution.Backend`; default the process pool).
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 1 or values.size == 0:
@@ -157,7 +159,8 @@ def orbit_diagram(system: Any, param_name: str, values: Sequence[float], *,
     P = system.param_grid(param_name, values, base)
     settings = SweepSettings(steps_per_period, n_transient, n_record, n_lyap if lyapunov else 0)
     X0 = _x0_rows(system, x0, len(values))
-    out = sweep_params(system, P, x0=X0, settings=settings, workers=workers, progress=progress)
+    out = sweep_params(system, P, x0=X0, settings=settings, workers=workers, backend=backend,
+                       progress=progress)
     return OrbitDiagram(system=system.name, param_name=param_name, values=values, points=out[0],
                         extremes=out[1], params=P, param_names=system.param_names, settings=settings,
                         exponents=out[2] if lyapunov else None, x0=tuple(map(float, X0[0])))

@@ -1,28 +1,19 @@
 """Run a compiled kernel over many parameter sets, in batches, on all cores.
 
 Batches have a fixed number of lanes (:data:`LANES`, the last one padded), so
-every parameter set is computed in the same lane position whatever the number
-of worker processes: results are bit-identical for any ``workers``.
+every parameter set is computed in the same lane position whatever the backend
+(:mod:`gear_sim.execution`) and the number of workers: results are bit-identical.
 """
 from __future__ import annotations
 
-import os
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from gear_sim.execution import Backend, as_backend, default_workers, map_tasks
 from gear_sim.kernels import kernel_spec, load_kernels
 
 LANES = 16
-
-
-def default_workers() -> int:
-    """Worker processes to use by default: the CPUs this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def _run_batch(spec: dict[str, Any], kernel: str, P: np.ndarray, X0: np.ndarray, args: tuple) -> tuple:
@@ -47,11 +38,13 @@ def _batches(P: np.ndarray, X0: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
 
 
 def run_sweep(system: Any, kernel: str, P: np.ndarray, X0: np.ndarray, args: Sequence[Any], *,
-              workers: int | None = None, progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, ...]:
+              workers: int | None = None, backend: Backend | None = None,
+              progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, ...]:
     """Apply ``kernel`` of ``system`` to every row of P (initial states X0, same rows).
 
     Returns the kernel's outputs concatenated along the first axis, one row per
-    parameter set.  ``progress(n)`` is called as batches of n rows finish.
+    parameter set.  ``backend`` (default: the process pool of ``workers``) says where
+    the batches run.  ``progress(n)`` is called as batches of n rows finish.
     """
     P = np.asarray(P, dtype=np.float64)
     X0 = np.asarray(X0, dtype=np.float64)
@@ -61,29 +54,12 @@ def run_sweep(system: Any, kernel: str, P: np.ndarray, X0: np.ndarray, args: Seq
         raise ValueError(f"X0 must have shape ({P.shape[0]}, 2), got {X0.shape}")
     spec = kernel_spec(system)
     batches = _batches(P, X0)
-    workers = default_workers() if workers is None else int(workers)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    results: list[tuple] = [()] * len(batches)
+    backend = as_backend(backend, workers=workers)
+    if backend.kind == "pool" and backend.n_workers > 1:
+        load_kernels(spec)  # generate and compile once; forked workers inherit it
     args = tuple(args)
-    if workers == 1 or len(batches) == 1:
-        for i, (p, x, real) in enumerate(batches):
-            results[i] = tuple(r[:real] for r in _run_batch(spec, kernel, p, x, args))
-            if progress:
-                progress(real)
-    else:
-        load_kernels(spec)  # generate the module once before the workers import it
-        import multiprocessing as mp
-        # fork: workers inherit the loaded kernels (no re-import, no recompilation)
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=min(workers, len(batches)), mp_context=ctx) as pool:
-            futs = {pool.submit(_run_batch, spec, kernel, p, x, args): (i, real)
-                    for i, (p, x, real) in enumerate(batches)}
-            from concurrent.futures import as_completed
-            for fut in as_completed(futs):
-                i, real = futs[fut]
-                results[i] = tuple(r[:real] for r in fut.result())
-                if progress:
-                    progress(real)
+    outs = map_tasks(_run_batch, [(spec, kernel, p, x, args) for p, x, _ in batches], backend=backend,
+                     progress=progress, weights=[real for _, _, real in batches])
+    results = [tuple(r[:real] for r in out) for out, (_, _, real) in zip(outs, batches)]
     n_out = len(results[0])
     return tuple(np.concatenate([r[k] for r in results], axis=0) for k in range(n_out))

@@ -32,6 +32,7 @@ DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session too
 
 def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequence[str] | None) -> int:
     from gear_sim.cli.common import UsageError
+    from gear_sim.execution import BackendError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog=prog, description=description)
@@ -58,7 +59,7 @@ def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequen
         args = p.parse_args(argv[argv.index(args.verb) + 1:])
     try:
         return int(mod.run(args) or 0)
-    except UsageError as exc:
+    except (UsageError, BackendError) as exc:
         print(f"{prog} {args.verb}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

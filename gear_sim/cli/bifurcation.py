@@ -6,7 +6,7 @@ import time
 
 from gear_sim.analysis.orbit import orbit_diagram
 from gear_sim.cli.common import output_dir
-from gear_sim.cli.sweepargs import add_sweep_arguments, progress_for, resolve_system, sweep_values, write_json
+from gear_sim.cli.sweepargs import add_sweep_arguments, backend_of, progress_for, resolve_system, sweep_values, write_json
 from gear_sim.plotting import plot_orbit_diagram
 
 DESCRIPTION = ("Bifurcation diagram: stroboscopic section u(nT) after the transient over a parameter sweep "
@@ -23,12 +23,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_system(args)
     name, values = sweep_values(args, system)
+    backend = backend_of(args)
     out = output_dir(args.out)
     bar, cb = progress_for(args, len(values), f"bifurcation over {name}")
     t0 = time.monotonic()
     d = orbit_diagram(system, name, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
                       n_transient=args.transient, n_record=args.record, lyapunov=args.lyapunov,
-                      n_lyap=max(args.periods, args.record), workers=args.workers, progress=cb)
+                      n_lyap=max(args.periods, args.record), backend=backend, progress=cb)
     wall = time.monotonic() - t0
     png = plot_orbit_diagram(d, out / "bifurcation.png")
     d.save_npz(out / "bifurcation.npz")

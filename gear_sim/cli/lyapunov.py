@@ -9,7 +9,7 @@ import numpy as np
 
 from gear_sim.analysis.lyapunov import lyapunov_sweep
 from gear_sim.cli.common import output_dir, positive_int
-from gear_sim.cli.sweepargs import add_sweep_arguments, progress_for, resolve_system, sweep_values, write_json
+from gear_sim.cli.sweepargs import add_sweep_arguments, backend_of, progress_for, resolve_system, sweep_values, write_json
 from gear_sim.plotting import plot_lyapunov
 
 DESCRIPTION = ("Maximal Lyapunov exponent (and the second one) from the tangent dynamics over a sweep "
@@ -26,12 +26,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_system(args)
     name, values = sweep_values(args, system)
+    backend = backend_of(args)
     out = output_dir(args.out)
     bar, cb = progress_for(args, len(values), f"lyapunov over {name}")
     t0 = time.monotonic()
     d = lyapunov_sweep(system, name, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
                        n_transient=args.transient, n_periods=args.periods, n_record=min(args.record, args.periods),
-                       workers=args.workers, progress=cb)
+                       backend=backend, progress=cb)
     wall = time.monotonic() - t0
     plot_lyapunov(d, out / "lyapunov.png")
     d.save_npz(out / "lyapunov.npz")

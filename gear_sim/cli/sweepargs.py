@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, positive_int
+from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
 from gear_sim.analysis.catalog import get_system
@@ -45,10 +46,17 @@ def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) 
                    help=f"number of values (default {default_num})")
     p.add_argument("--record", type=positive_int("--record"), default=100,
                    help="periods recorded on the section (default 100)")
-    p.add_argument("--workers", type=positive_int("--workers"), default=None,
-                   help="worker processes (default: all CPUs; results do not depend on it)")
+    add_backend_arguments(p)
     p.add_argument("--out", default="results", help="output folder (default ./results)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def backend_of(args: argparse.Namespace) -> Backend:
+    """The execution backend of ``--workers/--scheduler/--dask`` (UsageError if inconsistent)."""
+    try:
+        return backend_from_args(args)
+    except BackendError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
