@@ -24,7 +24,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from gear_sim.analysis.orbit import orbit_diagram
-from gear_sim.analysis.sweep import default_workers
+from gear_sim.execution import default_workers
 from gear_sim.model import GEAR_PAIR, gear_field, gear_forcing
 from gear_sim.params import GearParams
 
