@@ -160,7 +160,9 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
     noise_std, noise_seed : seeded Gaussian measurement noise (std in units of u).
     actuator_limit : |v| clamp in the plant (> 0, inf: none).
     control_enable_time : the plant's actuator interlock: before this time it applies v = 0
-        whatever the controller commands (the observer does not know), as the plant node does.
+        whatever the controller commands, as the plant node does.  The observer integrates
+        the input the plant applied (after interlock, clamp and delay) with the config's
+        ``observer_input="applied"`` (default), the control it sent with ``"commanded"``.
     delay_samples : extra transport delay of the control, in samples (>= 0).
     control_on_time : if given, the control law switches on at the first t_k >= this
         (overrides ``config.enabled``/``enable_time``; inf: never); None keeps the config's.
@@ -190,11 +192,12 @@ def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int,
     ctl = Controller(config)
     rows = np.empty((n + 1, len(COLUMNS)))
     pipe: deque[float] = deque([0.0] * delay)
+    v_app = None  # applied over the interval before sample k (the observer integrates it, observer_input)
     for k in range(n + 1):
         y = plant.measure()
         x1, x2, t = plant.x1, plant.x2, plant.t
         x3 = plant.disturbance()
-        v_cmd = ctl.step(y)
+        v_cmd = ctl.step(y, v_app)
         if delay:
             pipe.append(v_cmd)
             v_out = pipe.popleft()

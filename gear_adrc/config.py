@@ -40,6 +40,7 @@ _GEAR = by_name(GEAR_PARAMETERS)
 _PLANT = by_name(PLANT_SETTINGS)
 
 OBSERVERS = ("han", "linear", "plain")
+OBSERVER_INPUTS = ("applied", "commanded")
 
 
 class ConfigError(ParameterError):
@@ -92,6 +93,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               description="control on (True) or off (False: v = 0, the observer keeps running)"),
     ParamSpec("enable_time", float, 0.0, 0.0, None,
               description="control switches on at the first sample with t_k = k*h >= enable_time (time units)"),
+    ParamSpec("observer_input", str, "applied", choices=OBSERVER_INPUTS,
+              description="the input the observer integrates: 'applied' (what the plant really applied over each "
+                          "interval, after its clamp, interlock, hold of a late control or fail-safe, when it is "
+                          "known: the plant's gear/plant_state; else the control sent) or 'commanded' (always the "
+                          "control this controller sent)"),
 )
 
 _SPECS = by_name(PARAMETERS)

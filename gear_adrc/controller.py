@@ -16,6 +16,23 @@ The observer update is one explicit-Euler step, so after ``step(y_k)`` the
 estimates ``z`` refer to the next sample time t_{k+1} (= :attr:`Controller.t`): ``v_k = -z3/b0`` uses the predicted
 disturbance at the end of the hold interval.
 
+The input the observer integrates (``observer_input``): with ``"applied"``
+(the default) it is the v the plant really applied over each interval when
+that is known (:meth:`Controller.correct_input`, fed from the plant's
+``gear/plant_state``; ``v_applied`` of :meth:`Controller.step`), else the
+control returned last; a correction that arrives after the interval was
+consumed rolls the observer back to that sample and replays the samples
+since (their measurements and inputs are kept for :data:`HISTORY` samples),
+so the estimates become exactly those the right input gives.  Controls
+already returned are not changed.  With ``"commanded"`` the observer always
+integrates the control it returned (the plant's clamp, hold or fail-safe
+are unknown to it).
+
+A sample without a usable measurement (lost, or rejected as garbage) is
+:meth:`Controller.predict`: the observer runs its model over the interval
+(the correction terms are zero), its time advances, and the last control is
+held.
+
 Then the optional rate limit ``|v_k - v_{k-1}| <= rate_limit*h`` and output
 limit ``|v_k| <= output_limit``.  Before ``enable_time`` or with
 ``enabled=False`` the output is 0 and the observer is told 0 was applied.
@@ -23,9 +40,14 @@ limit ``|v_k| <= output_limit``.  Before ``enable_time`` or with
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from gear_adrc.config import ControllerConfig
 from gear_adrc.observers import ExtendedStateObserver, make_observer
+
+
+#: samples whose measurement, input and observer state are kept for late input corrections
+HISTORY = 64
 
 
 class MeasurementError(ValueError):
@@ -49,6 +71,9 @@ class Controller:
     k : samples processed since reset; the next sample's time is ``t = t0 + k*h``.
     v : last control returned (0.0 before the first step).
     limited_count : samples where the output or rate limit changed v.
+    input_corrections : samples whose applied input differed from the one assumed
+        (each correction after the fact replays the samples since).
+    late_corrections : corrections too old to replay (beyond :data:`HISTORY` samples).
     """
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
@@ -71,6 +96,7 @@ class Controller:
         self._enable_time = c.enable_time
         # the first sample with t_k >= enable_time, tolerant to round-off of t_k = k*h
         self._enable_tol = 1e-9 * c.h
+        self._use_applied = c.observer_input == "applied"
 
     def set_config(self, config: ControllerConfig) -> None:
         """Use a new configuration from the next step on; the observer estimates are kept.
@@ -90,6 +116,8 @@ class Controller:
         self._observer = new_obs
         self.config = config
         self._apply_config(config)
+        self._history.clear()  # the samples before were integrated by another observer
+        self._known_input.clear()
 
     def reset(self, y0: float | None = None, *, t0: float = 0.0) -> None:
         """Re-initialise: z1 = y0 (None: from the next measurement), z2 = z3 = 0, k = 0, v = 0, t = t0."""
@@ -103,6 +131,13 @@ class Controller:
         self._t0 = float(t0)
         self.v = 0.0
         self.limited_count = 0
+        self.input_corrections = 0
+        self.late_corrections = 0
+        #: per sample processed: [k, y (None: predicted), input over the interval before, state before,
+        #: control returned]
+        self._history: deque[list] = deque(maxlen=HISTORY)
+        #: inputs known before their interval was consumed: sample index that consumes it -> v
+        self._known_input: dict[int, float] = {}
 
     # -- state --------------------------------------------------------------------------
     @property
@@ -126,13 +161,103 @@ class Controller:
         return self._observer
 
     # -- the per-sample update --------------------------------------------------------------
-    def skip(self) -> float:
-        """A sample without a usable measurement: its time passes, the estimates are not corrected.
+    def _state(self) -> tuple[float, float, float, bool]:
+        o = self._observer
+        return (o.z1, o.z2, o.z3, o.initialised)
 
-        Returns the control to hold (the last one returned).
+    def _restore(self, st: tuple[float, float, float, bool]) -> None:
+        o = self._observer
+        o.z1, o.z2, o.z3, o.initialised = st
+
+    def _input_for(self, k: int, v_applied: float | None) -> float:
+        """The input over [t_{k-1}, t_k) that sample k's update integrates."""
+        known = self._known_input.pop(k, None) if self._known_input else None
+        if not self._use_applied:
+            return self.v
+        if v_applied is not None:
+            v = float(v_applied)
+            if not (-1e300 < v < 1e300):
+                raise MeasurementError(f"v_applied must be a finite number, got {v!r}")
+            return v
+        return self.v if known is None else known
+
+    def predict(self, v_applied: float | None = None) -> float:
+        """A sample without a usable measurement (lost or rejected): the observer runs its model.
+
+        The estimates advance over the interval with the input (as :meth:`step`), without
+        correction; the time advances.  Returns the control to hold (the last one returned).
         """
+        k = self.k
+        v_in = self._input_for(k, v_applied)
+        obs = self._observer
+        self._history.append([k, None, v_in, self._state(), self.v])
+        if obs.initialised:
+            obs.update(obs.z1, v_in)  # e = 0: no correction
         self.k += 1
         return self.v
+
+    #: the former name of :meth:`predict`
+    skip = predict
+
+    def _entry(self, k: int) -> int:
+        """Position of sample k in the history, or -1."""
+        hist = self._history
+        if not hist:
+            return -1
+        i = k - hist[0][0]
+        if 0 <= i < len(hist) and hist[i][0] == k:
+            return i
+        return next((j for j, e in enumerate(hist) if e[0] == k), -1)  # not contiguous (after a reset)
+
+    def correct_input(self, k: int, v_applied: float) -> bool:
+        """The plant applied ``v_applied`` over [t_k, t_{k+1}) (sample index k of this controller).
+
+        Returns True when that differs from the control returned at sample k: the observer is
+        told (at the next update if the interval is not integrated yet, else by a replay of
+        the samples since).
+        """
+        v = float(v_applied)
+        if not self._use_applied or not (-1e300 < v < 1e300):
+            return False
+        hist = self._history
+        i = self._entry(k)
+        if i < 0 or len(hist[i]) < 5:
+            if k < self.k:
+                self.late_corrections += 1
+            return False
+        if hist[i][4] == v:
+            return False
+        consumer = k + 1
+        if consumer >= self.k:  # not integrated yet: the update of sample k+1 will use it
+            if self._known_input.get(consumer) == v:
+                return False  # already known
+            self.input_corrections += 1
+            self._known_input[consumer] = v
+            if len(self._known_input) > HISTORY:
+                for old in [j for j in self._known_input if j < self.k]:
+                    del self._known_input[old]
+            return True
+        i += 1
+        if i >= len(hist) or hist[i][0] != consumer:
+            self.late_corrections += 1
+            return False
+        entry = hist[i]
+        if entry[2] == v:
+            return False  # already integrated with this input
+        self.input_corrections += 1
+        entry[2] = v
+        self._restore(entry[3])
+        obs = self._observer
+        for j in range(i, len(hist)):
+            e = hist[j]
+            e[3] = self._state()
+            y = e[1]
+            if y is None:
+                if obs.initialised:
+                    obs.update(obs.z1, e[2])
+            else:
+                obs.update(y, e[2])
+        return True
 
     def step(self, y: float, v_applied: float | None = None) -> float:
         """One sample: observer update with y_k and the v applied over the last interval, then the law.
@@ -141,7 +266,9 @@ class Controller:
         ----------
         y : measured displacement y_k (dimensionless u).
         v_applied : the control actually applied over [t_{k-1}, t_k) if known
-            (e.g. after an actuator clamp); default: the v this controller returned last.
+            (e.g. after an actuator clamp); default: the one :meth:`correct_input` gave,
+            else the v this controller returned last.  Ignored with
+            ``observer_input="commanded"``.
 
         Returns
         -------
@@ -155,18 +282,17 @@ class Controller:
         y = float(y)
         if not (-1e300 < y < 1e300):
             raise MeasurementError(f"measurement y must be a finite number, got {y!r}")
-        if v_applied is None:
-            v_prev = self.v
-        else:
-            v_prev = float(v_applied)
-            if not (-1e300 < v_prev < 1e300):
-                raise MeasurementError(f"v_applied must be a finite number, got {v_prev!r}")
+        k = self.k
+        v_prev = self._input_for(k, v_applied)
         obs = self._observer
+        entry = [k, y, v_prev, (obs.z1, obs.z2, obs.z3, obs.initialised)]
+        self._history.append(entry)
         obs.update(y, v_prev)
-        t_k = self._t0 + (self.k - self._k0) * self._h
-        self.k += 1
+        t_k = self._t0 + (k - self._k0) * self._h
+        self.k = k + 1
         if not (self._enabled and t_k + self._enable_tol >= self._enable_time):
             self.v = 0.0
+            entry.append(0.0)
             if not (-1e300 < obs.z3 < 1e300 and -1e300 < obs.z2 < 1e300):
                 raise ObserverDivergedError(f"observer diverged at t={t_k:g}: z={self.z}")
             return 0.0
@@ -190,6 +316,7 @@ class Controller:
         if v != v0:
             self.limited_count += 1
         self.v = v
+        entry.append(v)
         return v
 
     def __repr__(self) -> str:

@@ -12,8 +12,10 @@ samples/s) for the session's input checks and runs without ROS nodes.
 """
 from __future__ import annotations
 
+import fcntl
 import itertools
 import os
+import tempfile
 import sys
 from pathlib import Path
 
@@ -24,19 +26,41 @@ from report_sessions import loaded, offline, report, small  # noqa: F401 (fixtur
 
 REPO = Path(__file__).resolve().parents[1]
 
-# Domain ids 1..200 are handed out in order, one per test that asks; a run
-# offsets them by its process id so that two runs at once rarely collide.
-_BASE = 1 + (os.getpid() % 4) * 50
+# Domain ids 1..200 are handed out one per test that asks.  Each id is claimed with an
+# exclusive lock on a file in the temporary folder, held until the test ends, so that
+# test runs at the same time on this machine (other checkouts, other users) never share
+# a domain; the search starts at an offset from the process id.
+_BASE = os.getpid() % 200
 _ids = itertools.count(0)
+_LOCK_DIR = Path(tempfile.gettempdir())
+
+
+def claim_domain_id() -> tuple[int, int]:
+    """A free domain id and the open lock file that holds it (close it to release the id)."""
+    for _ in range(400):
+        dom = 1 + (_BASE + next(_ids)) % 200
+        fd = os.open(_LOCK_DIR / f"gear-ros-domain-{dom}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        return dom, fd
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..200: too many test runs at once on this machine")
 
 
 def next_domain_id() -> int:
-    return 1 + (_BASE - 1 + next(_ids)) % 200
+    """A domain id claimed for the rest of this process (for helpers outside a test's fixture)."""
+    return claim_domain_id()[0]
 
 
 @pytest.fixture
-def ros_domain_id() -> int:
-    return next_domain_id()
+def ros_domain_id():
+    dom, fd = claim_domain_id()
+    try:
+        yield dom
+    finally:
+        os.close(fd)
 
 
 @pytest.fixture

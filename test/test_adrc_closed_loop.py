@@ -227,7 +227,9 @@ def test_control_enable_time_is_the_plants_interlock_offline():
     assert res.meta["control_enable_time"] == gate
     # by hand: the same plant calls with the gate applied outside the plant
     plant, ctl = GearPlant(p), Controller(PAPER)
+    applied = None  # the observer integrates what the plant applied (observer_input='applied')
     for k in range(n):
-        v = ctl.step(plant.measure())
-        plant.step(0.0 if plant.t < gate - 1e-9 * plant.h else v)
+        v = ctl.step(plant.measure(), applied)
+        applied = 0.0 if plant.t < gate - 1e-9 * plant.h else v
+        plant.step(applied)
     assert (plant.x1, plant.x2) == (res.x1[-1], res.x2[-1])

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError
-from gear_adrc.observers import HanESO
+from gear_adrc.observers import HanESO, make_observer
 
 
 def test_step_updates_with_previous_v_then_returns_minus_z3():
@@ -109,13 +110,65 @@ def test_v_applied_override_feeds_the_observer():
     assert a.z != b.z
 
 
-def test_skip_lets_the_sample_time_pass_without_correcting_the_estimates():
+def test_predict_lets_the_sample_time_pass_running_the_model_without_correction():
     ctl = Controller(ControllerConfig())
     for y in (1.2, 1.21, 1.19):
         v = ctl.step(y)
     z, k, t = ctl.z, ctl.k, ctl.t
-    assert ctl.skip() == v          # the last control is held
-    assert ctl.z == z               # no correction without a measurement
+    twin = make_observer(ctl.config)
+    twin.set_state(z)
+    twin.update(z[0], v)            # the model step: the measurement equals the estimate, e = 0
+    assert ctl.predict() == v       # the last control is held
+    assert ctl.z == twin.z          # the estimates ran the model over the interval
+    assert ctl.z[2] == z[2]         # no correction of the disturbance estimate without a measurement
     assert ctl.k == k + 1 and ctl.t == pytest.approx(t + ctl.config.h)
     ctl.step(1.2)                   # the next sample is at its own time
     assert ctl.t_last == pytest.approx(t + ctl.config.h)
+
+
+@pytest.mark.parametrize("observer", ["han", "linear", "plain"])
+def test_a_late_input_correction_replays_to_the_estimates_of_the_right_input(observer):
+    ys = 1.2 + 0.05 * np.sin(0.3 * np.arange(40))
+    cfg = ControllerConfig(observer=observer)
+    held = {9: 0.3, 20: -0.2}  # the plant held another input over [t_9, t_10) and [t_20, t_21)
+    late, sent = Controller(cfg), []
+    for k, y in enumerate(ys):
+        sent.append(late.step(y))
+        if k - 3 in held:  # the news arrives three samples after the interval was integrated
+            assert late.correct_input(k - 3, held[k - 3]) is True
+    truth = Controller(cfg)
+    for k, y in enumerate(ys):
+        truth.step(y, v_applied=None if k == 0 else held.get(k - 1, sent[k - 1]))
+    assert late.z == truth.z  # bit for bit: the replay is the same arithmetic
+    assert late.input_corrections == 2
+    assert late.correct_input(9, 0.3) is False  # the same news again changes nothing
+
+
+def test_an_input_known_before_its_interval_is_used_by_the_next_update():
+    a, b = Controller(), Controller()
+    a.step(1.2)
+    b.step(1.2)
+    assert a.correct_input(0, 0.7) is True        # not integrated yet: kept for sample 1
+    a.step(1.21)
+    b.step(1.21, v_applied=0.7)
+    assert a.z == b.z
+
+
+def test_commanded_input_ignores_corrections():
+    a = Controller(ControllerConfig(observer_input="commanded"))
+    b = Controller(ControllerConfig(observer_input="commanded"))
+    for y in (1.2, 1.21, 1.19):
+        a.step(y)
+        b.step(y, v_applied=5.0)
+    assert a.correct_input(0, 9.0) is False
+    assert a.z == b.z
+
+
+def test_corrections_older_than_the_history_are_counted_not_replayed():
+    from gear_adrc.controller import HISTORY
+    ctl = Controller()
+    for _ in range(HISTORY + 5):
+        ctl.step(1.2)
+    z = ctl.z
+    assert ctl.correct_input(0, 1.0) is False
+    assert ctl.late_corrections == 1 and ctl.z == z

@@ -84,17 +84,17 @@ def test_linear_observer_is_compared_on_the_same_stream(recorded):
 
 
 def test_applied_control_feed_differs_from_commanded_under_a_clamp(tmp_path):
-    """Actuator limit: the plant applies less than commanded. 'commanded' reproduces the recorded
-    observer (which assumed its own output); 'applied' tells the observer the truth."""
+    """Actuator limit: the plant applies less than commanded. The recorded observer integrated the
+    applied input (observer_input='applied'), so 'applied' reproduces it; 'commanded' (the observer
+    assuming its own output) does not, and estimates x3 worse."""
     path, res = _session(tmp_path, n=6000, actuator_limit=0.3)
     assert res.meta["actuator_clamped_samples"] > 100
-    commanded = evaluate_recording(path, {}, feed="commanded")
-    assert commanded.reproduction_max_abs == (0.0, 0.0, 0.0)
     applied = evaluate_recording(path, {}, feed="applied")
-    assert applied.reproduction_max_abs[2] > 1e-3
-    # knowing the applied control, the model-assisted observer estimates x3 better
+    assert applied.reproduction_max_abs == (0.0, 0.0, 0.0)
+    commanded = evaluate_recording(path, {}, feed="commanded")
+    assert commanded.reproduction_max_abs[2] > 1e-3
     assert (_stats(applied, "re-run, recorded gains", "controlled").err_rms[2]
-            < _stats(applied, "recorded controller", "controlled").err_rms[2])
+            < _stats(commanded, "re-run, recorded gains", "controlled").err_rms[2])
 
 
 def test_rerun_skips_missing_measurements():

@@ -272,12 +272,62 @@ def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, py
         if math.isfinite(y) and abs(y) <= 1000.0:
             expect.append(ref.step(y))
         else:
-            ref.k += 1
+            ref.predict()  # the sample passes: the observer runs its model, the last control is held
             expect.append(expect[-1])
     assert v == expect
     s = final_stats(text)
     assert s["meas_rejected"] == 4 and s["ctl_samples"] == 5
     assert "rejected measurement nan" in text
+
+
+def test_lost_measurements_do_not_shift_the_observer_time(ros_env, python_exe, tmp_path):
+    """Measurements lost while the controller is descheduled (SIGSTOP, KEEP_LAST 2): the observer's
+    time follows the publisher's sample numbers, predicting through the gap, and the loss is counted.
+
+    With executor 'single', every message comes with its info (the sequence number).  The
+    EventsExecutor of these rclpy wheels cannot pass message info (SystemError), so there the node
+    learns the numbers only when more measurements are queued (docs/ros.md)."""
+    ctl = probe = None
+    h = 0.01
+    first = [1.2, 1.21, 1.22]
+    burst = [1.2 + 0.001 * i for i in range(20)]
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_queue_depth": 2,
+                                                                    "executor": "single",
+                                                                    "measurement_timeout": 60.0}),
+                          ros_env, tmp_path)
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/control": "float", "gear/observer_state": "array"},
+            "publish_topics": ["gear/displacement"],
+            "actions": [{"do": "wait_subscribers", "topic": "gear/displacement"},
+                        {"do": "publish", "topic": "gear/displacement", "values": first, "gap": 0.1},
+                        {"do": "wait_messages", "topic": "gear/observer_state", "n": 3, "timeout": 10},
+                        {"do": "say", "text": "first answered"},
+                        {"do": "sleep", "s": 1.0},
+                        {"do": "publish", "topic": "gear/displacement", "values": burst, "gap": 0.002},
+                        {"do": "wait_messages", "topic": "gear/observer_state", "n": 5, "timeout": 15,
+                         "idle": 8.0}]}, tmp_path), ros_env, tmp_path)
+        probe.wait_for("first answered", 60)
+        ctl.proc.send_signal(signal.SIGSTOP)  # descheduled while the burst is published
+        time.sleep(2.5)
+        ctl.proc.send_signal(signal.SIGCONT)
+        assert probe.wait(60) == 0, probe.text()
+        assert ctl.stop(signal.SIGINT) == 0
+        text = ctl.text()
+    finally:
+        if ctl is not None and ctl.proc.poll() is None:
+            ctl.proc.send_signal(signal.SIGCONT)
+        _kill_all(probe, ctl)
+    obs = probe_result(tmp_path)["records"]["gear/observer_state"]
+    s = final_stats(text)
+    n_pub = len(first) + len(burst)
+    received = int(s["meas_received"])
+    assert 3 + 2 <= received < n_pub  # the queue kept only the newest of the burst
+    assert s["meas_lost"] == n_pub - received > 0
+    # the last answer is to the last sample published: its time is the publisher's sample index * h
+    assert obs[-1]["data"][0] == pytest.approx((n_pub - 1) * h, abs=1e-12)
+    assert len(obs) == received
+    assert "measurement(s) lost before plant sample" in text
 
 
 def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp_path):
@@ -327,10 +377,13 @@ def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe
                                                *remap), ros_env, tmp_path)
         assert plant.wait(60) == 0, plant.text()
         assert ctl.stop() == 0
-        text = plant.text()
+        text, c_text = plant.text(), ctl.text()
     finally:
         _kill_all(plant, ctl)
+    # the observer integrated what the plant applied (gear/plant_state), as the offline loop's does
     ref = simulate(GearParams(omega=1.6), ControllerConfig(), n, actuator_limit=0.3, control_enable_time=gate)
+    assert ref.config.observer_input == "applied"
+    assert final_stats(c_text)["input_corrections"] == np.count_nonzero(ref.v[:n - 1] != ref.v_cmd[:n - 1]) > 0
     got = np.load(traj)
     for c in ("x1", "x2", "v"):
         np.testing.assert_array_equal(got[c], getattr(ref, c)[:n], err_msg=c)

@@ -250,6 +250,9 @@ def final_stats(text: str) -> dict[str, float]:
         "controls_published": r"controls published (\d+)",
         "watchdog_trips": r"watchdog trips (\d+)",
         "resets": r"observer re-initialisations (\d+)",
+        "meas_lost": r"measurements lost (\d+)",
+        "input_corrections": r"inputs corrected (\d+)",
+        "late_corrections": r"too late to replay: (\d+)",
     }
     out = {}
     for k, p in pats.items():
@@ -320,6 +323,8 @@ def _probe_main(script_path: str) -> int:
             kind = act["do"]
             if kind == "sleep":
                 spin(act["s"])
+            elif kind == "say":  # a line the test waits for
+                print(act["text"], flush=True)
             elif kind == "wait_publishers":
                 # until each recorded topic in the list has a matched publisher
                 end = time.monotonic() + act.get("timeout", 30.0)

@@ -11,11 +11,26 @@ Every :class:`gear_adrc.config.ControllerConfig` field is a ROS parameter
 run-time changes are validated as a whole configuration (e.g. the observer's
 stability check) and take effect at the next sample.
 
+The observer's time follows the plant's sample index: each displacement's
+DDS publication sequence number says which plant sample it is, so a
+measurement lost on the way (a gap in the numbers) does not shift the
+controller's time: the observer predicts through the gap (its model, no
+correction; up to ``max_prediction_samples``, beyond that it re-initialises)
+and counts the lost samples.  With ``observer_input = 'applied'`` (default)
+the node also subscribes to ``gear/plant_state``, whose last column is the v
+the plant really applied over each interval (after its clamp and interlock,
+a hold of a late control, or its fail-safe): where that differs from the
+control sent, the observer is corrected (replayed from that sample,
+:meth:`gear_adrc.controller.Controller.correct_input`).  In lockstep the
+plant applies what was sent, so nothing changes and the loop stays
+bit-identical to :func:`gear_adrc.closed_loop.simulate`.
+
 Faults:
 
 * a measurement that is not finite or beyond ``max_abs_measurement`` never
-  reaches the observer: it is counted and the last valid control is sent
-  again (the sample's time still advances);
+  reaches the observer: it is counted, the observer predicts over that
+  sample and the last valid control is sent again (the sample's time still
+  advances);
 * no measurement for ``measurement_timeout`` wall seconds (the plant is gone):
   the watchdog reports it once; no control is published while there is no
   measurement; when measurements return the observer is re-initialised
@@ -25,8 +40,10 @@ Faults:
 from __future__ import annotations
 
 import array
+import math
 import sys
 import time
+from collections import deque
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
@@ -57,6 +74,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
                           "measurements (10: an overloaded real-time controller answers at most 10 samples "
                           "late, but loses older ones while it is descheduled); 0: keep all, nothing is ever "
                           "dropped (use it when the measurements come from a replay, which sends bursts)"),
+    ParamSpec("max_prediction_samples", int, 50, 0, 100000,
+              description="measurements lost in a row (gaps in the plant's sequence numbers) that the observer "
+                          "predicts through with its model; a longer gap re-initialises it (0: always re-initialise)"),
     ParamSpec("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
               description="measurements with |y| above this (or not finite) are rejected before the observer"),
     ParamSpec("sync_time_to_clock", bool, False, read_only=True,
@@ -74,6 +94,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 CONTROLLER_NODE_PARAMETERS: tuple[ParamSpec, ...] = join(CONFIG_PARAMETERS, NODE_PARAMETERS)
 CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
+_MAX_DRAIN = 256  # measurements taken per callback at most
 
 
 class ControllerNode(Node):
@@ -102,14 +123,24 @@ class ControllerNode(Node):
         self._last_meas = time.monotonic()
         self._clock_t: Optional[float] = None
         self._warned_rejected = 0
+        self._plant_offset: Optional[int] = None  # plant sample index minus this controller's sample index
+        self._sent: deque = deque(maxlen=64)  # (sample index, control sent): to check the offset
+        self._offset_from_order = False
+        self._last_plant_k = -1
+        self._warned_gap = 0
+        self._sub_state = None
 
         self._pub_v = self.create_publisher(Float64, C.CONTROL.name, qos_profile(C.CONTROL))
         self._pub_obs = self.create_publisher(Float64MultiArray, C.OBSERVER_STATE.name,
                                               qos_profile(C.OBSERVER_STATE))
         self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
                                                qos_profile(C.CONTROLLER_DIAGNOSTICS))
-        self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
+        # the EventsExecutor of these rclpy wheels cannot pass the message info (SystemError)
+        on_y = self._on_measurement_info if self.executor_kind == "single" else self._on_measurement
+        self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, on_y,
                                                measurement_qos(self.p["measurement_queue_depth"]))
+        self._take_y = getattr(getattr(self._sub_y, "handle", None), "take_message", None)
+        self._subscribe_applied_input(self.config)
         if self.p["sync_time_to_clock"]:
             self._sub_clock = self.create_subscription(ClockMsg, C.CLOCK_TOPIC.name, self._on_clock,
                                                        qos_profile(C.CLOCK_SUBSCRIPTION_QOS))
@@ -158,6 +189,43 @@ class ControllerNode(Node):
     def start(self, executor: Any) -> None:
         pass
 
+    def _subscribe_applied_input(self, config: ControllerConfig) -> None:
+        if config.observer_input == "applied" and self._sub_state is None:
+            self._sub_state = self.create_subscription(Float64MultiArray, C.PLANT_STATE.name, self._on_plant_state,
+                                                       qos_profile(C.PLANT_STATE))
+
+    def _on_plant_state(self, msg: Float64MultiArray) -> None:
+        """[t_j, x1, x2, x3, v applied over [t_j, t_j + h)]: tell the observer what was applied."""
+        if self._need_init or len(msg.data) < 5:
+            return
+        t_j, v = msg.data[0], msg.data[4]
+        if not (math.isfinite(t_j) and math.isfinite(v)):
+            return
+        ctl = self.ctl
+        j = int(round(t_j / ctl.config.h))
+        if self._plant_offset is None:
+            # no sample numbers yet (EventsExecutor, nothing queued): the plant publishes the state of
+            # sample j right after the measurement of sample j+1, so that is the one processed last
+            self._plant_offset = j + 1 - (ctl.k - 1)
+            self._last_plant_k = ctl.k - 1 + self._plant_offset
+            self._offset_from_order = True
+        elif self._offset_from_order and v != 0.0:
+            # check the assumption: the plant applies exactly the control sent, mostly
+            match = [c for c, sent in self._sent if sent == v]
+            if len(match) == 1 and j - match[0] != self._plant_offset:
+                self.get_logger().warning(f"the plant's sample numbers corrected from {C.PLANT_STATE.name}: this "
+                                          f"controller's sample {match[0]} is the plant's {j}")
+                self._last_plant_k += (j - match[0]) - self._plant_offset
+                self._plant_offset = j - match[0]
+            if len(match) == 1:
+                self._offset_from_order = False  # confirmed
+        k = j - self._plant_offset
+        if k < 0:
+            return
+        if ctl.correct_input(k, v):
+            self.stats.input_corrections = ctl.input_corrections
+        self.stats.late_corrections = ctl.late_corrections
+
     def _on_clock(self, msg: ClockMsg) -> None:
         self._clock_t = msg.clock.sec + msg.clock.nanosec * 1e-9
 
@@ -168,7 +236,68 @@ class ControllerNode(Node):
         self.ctl.reset(None, t0=t0)
         self._need_init = False
 
+    def _follow_plant_index(self, plant_k: int) -> None:
+        """Advance the observer to the plant's sample ``plant_k`` (prediction through lost ones)."""
+        st = self.stats
+        ctl = self.ctl
+        if self._plant_offset is None or self._offset_from_order:
+            self._plant_offset = plant_k - ctl.k
+            self._offset_from_order = False
+        gap = plant_k - self._plant_offset - ctl.k
+        if gap < 0:  # the numbers went back: a new publisher (restarted plant)
+            self.get_logger().info(f"the plant's sample numbers restarted (sample {plant_k} after "
+                                   f"{self._last_plant_k}): observer re-initialised")
+            self._need_init = True
+            st.observer_resets += 1
+            self._initialise()
+            self._plant_offset = plant_k
+            return
+        if gap == 0:
+            return
+        st.measurements_lost += gap
+        if gap > self.p["max_prediction_samples"]:
+            self.get_logger().warning(f"{gap} measurements lost (plant samples {plant_k - gap}..{plant_k - 1}), more "
+                                      f"than max_prediction_samples = {self.p['max_prediction_samples']}: observer "
+                                      f"re-initialised at t = {ctl.t + gap * ctl.config.h:.10g}")
+            t_next = ctl.t + gap * ctl.config.h
+            ctl.reset(None, t0=t_next)
+            self._plant_offset = plant_k
+            st.observer_resets += 1
+            return
+        for _ in range(gap):
+            ctl.predict()
+        if self._warned_gap == 0 or st.measurements_lost >= 2 * self._warned_gap:
+            self._warned_gap = st.measurements_lost
+            self.get_logger().warning(f"{gap} measurement(s) lost before plant sample {plant_k}: the observer "
+                                      f"predicted through them ({st.measurements_lost} lost so far)")
+
     def _on_measurement(self, msg: Float64) -> None:
+        """EventsExecutor: it passes no message info, so take what else is queued, with its info.
+
+        Measurements are lost only when the queue overflowed, and then more are queued: the first
+        one taken here says which plant sample the executor's message was (its number minus one).
+        """
+        take = self._take_y
+        more = []
+        if take is not None:
+            while len(more) < _MAX_DRAIN:
+                got = take(Float64, False)
+                if got is None:
+                    break
+                more.append(got)
+        if more:
+            first = more[0][1].get("publication_sequence_number")
+            self._measure(msg, first - 1 if first else None)
+            for m, info in more:
+                self._measure(m, info.get("publication_sequence_number"))
+        else:
+            self._measure(msg, None)
+
+    def _on_measurement_info(self, msg: Float64, info: Any) -> None:  # two parameters: rclpy passes the info
+        self._measure(msg, info.get("publication_sequence_number"))
+
+    def _measure(self, msg: Float64, seq: Optional[int]) -> None:
+        """One measurement; ``seq``: its publisher's sequence number (None: the one after the last)."""
         t_in = time.perf_counter_ns()
         st = self.stats
         st.measurements_received += 1
@@ -185,8 +314,18 @@ class ControllerNode(Node):
             self._pending_config = None
         if self._need_init:
             self._initialise()
+            self._plant_offset = None
+            self._last_plant_k = -1
+            self._sent.clear()
+        if not seq and self._last_plant_k >= 0:
+            seq = self._last_plant_k + 2
+        if seq:  # the plant publishes sample k's measurement as its (k+1)-th
+            plant_k = int(seq) - 1
+            self._follow_plant_index(plant_k)
+            self._last_plant_k = plant_k
         ctl = self.ctl
         if applied:
+            self._subscribe_applied_input(self.config)
             self.get_logger().info(f"configuration in force from the sample at t = {ctl.t:.10g}")
         y = msg.data
         if not (abs(y) <= self.p["max_abs_measurement"]):  # also catches nan
@@ -197,7 +336,7 @@ class ControllerNode(Node):
                     f"{self.p['max_abs_measurement']:g}); holding the last valid control {ctl.v:g} "
                     f"({st.measurements_rejected} rejected so far)")
             self._warned_rejected += 1
-            v = ctl.skip()
+            v = ctl.predict()
         else:
             try:
                 v = ctl.step(y)
@@ -209,6 +348,7 @@ class ControllerNode(Node):
             st.samples += 1
         self._msg_v.data = v
         self._pub_v.publish(self._msg_v)
+        self._sent.append((ctl.k - 1, v))
         st.controls_published += 1
         st.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
         z1, z2, z3 = ctl.z

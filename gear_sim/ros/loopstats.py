@@ -306,6 +306,11 @@ class ControllerLoopStats:
     watchdog_trips : how often the measurements stopped for longer than ``measurement_timeout``.
     observer_resets : re-initialisations (after a watchdog trip or a diverged observer).
     limited : samples where the controller's own output/rate limit changed v.
+    measurements_lost : plant samples whose measurement never arrived (gaps in the publisher's
+        sequence numbers); the observer predicted through each gap.
+    input_corrections : samples where the plant applied another input than the controller sent
+        (from gear/plant_state); the observer was told (``observer_input='applied'``).
+    late_corrections : such news that came too late to replay.
     compute : time from the measurement's arrival in the callback to the control's publish, µs.
     """
 
@@ -316,19 +321,24 @@ class ControllerLoopStats:
     watchdog_trips: int = 0
     observer_resets: int = 0
     limited: int = 0
+    measurements_lost: int = 0
+    input_corrections: int = 0
+    late_corrections: int = 0
     t: float = 0.0
     v: float = 0.0
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
 
     LABELS = ("samples", "t", "v", "measurements_received", "measurements_rejected", "controls_published",
               "watchdog_trips", "observer_resets", "limited",
-              "compute_p50_us", "compute_p99_us", "compute_max_us")
+              "compute_p50_us", "compute_p99_us", "compute_max_us",
+              "measurements_lost", "input_corrections", "late_corrections")
 
     def fields(self) -> dict[str, float]:
         c = self.compute
         vals = (self.samples, self.t, self.v, self.measurements_received, self.measurements_rejected,
                 self.controls_published, self.watchdog_trips, self.observer_resets, self.limited,
-                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max)
+                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max,
+                self.measurements_lost, self.input_corrections, self.late_corrections)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self) -> str:
@@ -340,4 +350,6 @@ class ControllerLoopStats:
             f"  compute (measurement in -> control out) p50 {_r(f['compute_p50_us'])} us, "
             f"p99 {_r(f['compute_p99_us'])} us, max {_r(f['compute_max_us'])} us",
             f"  watchdog trips {self.watchdog_trips}, observer re-initialisations {self.observer_resets}",
+            f"  measurements lost {self.measurements_lost} (predicted through); inputs corrected "
+            f"{self.input_corrections} (too late to replay: {self.late_corrections})",
         ])
