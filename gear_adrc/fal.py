@@ -26,9 +26,27 @@ def fal(e: float, alpha: float, delta: float) -> float:
     return -((-e) ** alpha)
 
 
+def fal_zoned(e: float, alpha: float, delta: float, slope: float) -> float:
+    """:func:`fal` with the linear zone's slope ``slope = delta ** (alpha - 1.0)`` computed once by the
+    caller (:func:`fal_slope`): bit for bit the value of ``fal(e, alpha, delta)``, without a power
+    inside the zone (the batched closed loop, :mod:`gear_adrc.batch`, calls it for every sample)."""
+    if -delta <= e <= delta:
+        return e * slope
+    if e > 0.0:
+        return e ** alpha
+    return -((-e) ** alpha)
+
+
+def fal_slope(alpha: float, delta: float) -> float:
+    """The slope δ^(α-1) of :func:`fal` inside its linear zone."""
+    return delta ** (alpha - 1.0)
+
+
+#: :func:`fal_zoned` compiled (numba njit, inlined)
+fal_zoned_nb = nb.njit(cache=True, inline="always")(fal_zoned)
 #: :func:`fal` compiled (numba njit, inlined where compiled code calls it)
 fal_nb = nb.njit(cache=True, inline="always")(fal)
 #: :func:`fal` as a numpy ufunc: fal_array(e, alpha, delta) element-wise, any shape
 fal_array = nb.vectorize(["float64(float64, float64, float64)"], cache=True)(fal)
 
-__all__ = ["fal", "fal_array", "fal_nb"]
+__all__ = ["fal", "fal_array", "fal_nb", "fal_slope", "fal_zoned", "fal_zoned_nb"]

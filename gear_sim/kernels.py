@@ -208,7 +208,7 @@ def rk4_held(p_row, x1, x2, t, h, substeps, v):
 '''
 
 
-def _node_name(i: int) -> str:
+def node_name(i: int) -> str:
     """Name of the forcing values at stage i's node: one per distinct node of the tableau (a, b, c)."""
     return "abcdefgh"[sorted(set(RK4_C)).index(RK4_C[i])]
 
@@ -218,16 +218,16 @@ def _node_time(i: int, t: str, dt: str) -> str:
     return t if c == 0.0 else f"{t} + {dt}" if c == 1.0 else f"{t} + {c!r} * {dt}"
 
 
-def _forcing_at_nodes(t: str, dt: str, indent: str) -> list[str]:
+def forcing_at_nodes(t: str, dt: str, indent: str) -> list[str]:
     """``a0, a1 = _forcing(t, p)`` ... once per distinct node of the tableau."""
     seen = {}
     for i in range(len(RK4_C)):
-        seen.setdefault(_node_name(i), _node_time(i, t, dt))
+        seen.setdefault(node_name(i), _node_time(i, t, dt))
     return [f"{indent}{n}0, {n}1 = _forcing({when}, p)" for n, when in seen.items()]
 
 
 def _field_rate(v: str):
-    return lambda i, s: f"_field({s[0]}, {s[1]}, {_node_name(i)}0, {_node_name(i)}1, {v}, p)"
+    return lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, {node_name(i)}1, {v}, p)"
 
 
 def _kernel_steps() -> dict[str, str]:
@@ -235,7 +235,7 @@ def _kernel_steps() -> dict[str, str]:
     ind = " " * 8
     tab = []
     for i in range(len(RK4_C)):
-        n, off = _node_name(i), int(round(2 * RK4_C[i]))
+        n, off = node_name(i), int(round(2 * RK4_C[i]))
         row = "2 * k" + (f" + {off}" if off else "")
         line = f"{ind}{n}0 = q0[{row}, j]; {n}1 = q1[{row}, j]"
         if line not in tab:
@@ -244,16 +244,16 @@ def _kernel_steps() -> dict[str, str]:
     tangent = rk4_step_source(state, ("x1[j]", "x2[j]"), "hj", _field_rate("0.0"), "", ind)
     tangent.append(f"{ind}# variational equation w' = J(x(t), t) w with the same RK4 stages")
     for i, s in enumerate(rk4_stage_states(state, "")):
-        n = _node_name(i)
+        n = node_name(i)
         tangent.append(f"{ind}j{i}_11, j{i}_12, j{i}_21, j{i}_22 = _jac({s[0]}, {s[1]}, {n}0, {n}1, 0.0, p)")
     jrate = lambda i, s: f"_tangent_rhs(j{i}_11, j{i}_12, j{i}_21, j{i}_22, {s[0]}, {s[1]})"  # noqa: E731
     for col, (wa, wb) in enumerate((("wa", "wb"), ("wc", "wd"))):
         tangent.append(f"{ind}# column {col + 1}")
         tangent.append(f"{ind}u1 = {wa}[j]; u2 = {wb}[j]")
         tangent += rk4_step_source(("u1", "u2"), (f"{wa}[j]", f"{wb}[j]"), "hj", jrate, "l", ind)
-    traj = _forcing_at_nodes("t", "h", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "h", _field_rate("0.0"),
+    traj = forcing_at_nodes("t", "h", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "h", _field_rate("0.0"),
                                                               "", ind)
-    held = _forcing_at_nodes("ts", "dt", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", _field_rate("v"),
+    held = forcing_at_nodes("ts", "dt", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", _field_rate("v"),
                                                                 "", ind)
     return dict(tabulated_forcing="\n".join(tab),
                 advance_step="\n".join(rk4_step_source(state, ("x1[j]", "x2[j]"), "hj", _field_rate("0.0"), "", ind)),
@@ -307,8 +307,14 @@ def load_kernels(spec: dict[str, Any]) -> ModuleType:
         ptuple_j=", ".join(f"PT[{i}, j]" for i in range(n)) + ("," if n == 1 else ""),
         ptuple_row=", ".join(f"p_row[{i}]" for i in range(n)) + ("," if n == 1 else ""),
         **_STEPS, **spec)
+    return load_generated(f"gear_sim_kernels_{spec['name']}", source)
+
+
+def load_generated(prefix: str, source: str) -> ModuleType:
+    """Import generated Python ``source`` as a module named ``{prefix}_{digest}`` kept in :func:`cache_dir`
+    (so that numba's ``cache=True`` works for it and every process reuses its machine code)."""
     digest = hashlib.sha1(source.encode()).hexdigest()[:12]
-    modname = f"gear_sim_kernels_{spec['name']}_{digest}"
+    modname = f"{prefix}_{digest}"
     if modname in _loaded:
         return _loaded[modname]
     path = cache_dir() / f"{modname}.py"

@@ -76,10 +76,15 @@ def gear_jacobian(x1, x2, q0, q1, v, p):
 
 
 @nb.njit(cache=True, inline="always")
+def gear_disturbance_cos(x1, c, p):
+    """The lumped disturbance x3 given c = cos ωt (a caller that already has the forcing channel)."""
+    return p[2] * p[4] * p[4] * c - p[1] * c * backlash(x1)
+
+
+@nb.njit(cache=True, inline="always")
 def gear_disturbance(x1, t, p):
     """The lumped disturbance x3 = fe ω² cos ωt - k1 cos(ωt) f(x1) (SPEC §3)."""
-    c = math.cos(p[4] * t)
-    return p[2] * p[4] * p[4] * c - p[1] * c * backlash(x1)
+    return gear_disturbance_cos(x1, math.cos(p[4] * t), p)
 
 
 def param_tuple(params: GearParams) -> tuple[float, float, float, float, float]:

@@ -30,3 +30,14 @@ def test_fal_with_alpha_one_is_the_identity_and_the_three_forms_agree():
     ref = np.array([fal(x, 0.5, 0.05) for x in e])
     assert np.array_equal(fal_array(e, 0.5, 0.05), ref)
     assert np.array_equal(np.array([fal_nb(x, 0.5, 0.05) for x in e]), ref)
+
+
+def test_fal_zoned_with_the_precomputed_slope_is_fal_bit_for_bit():
+    from gear_adrc.fal import fal_slope, fal_zoned, fal_zoned_nb
+    rng = np.random.default_rng(1)
+    for alpha, delta in [(0.5, 0.05), (0.5, 0.25), (0.3, 0.1), (1.0, 0.2)]:
+        g = fal_slope(alpha, delta)
+        for e in np.concatenate([rng.normal(0, delta, 300), rng.normal(0, 5 * delta, 300), [delta, -delta, 0.0]]):
+            ref = fal(float(e), alpha, delta)
+            assert fal_zoned(float(e), alpha, delta, g) == ref
+            assert fal_zoned_nb(float(e), alpha, delta, g) == ref

@@ -1,0 +1,132 @@
+"""gear_adrc.batch: the batched compiled closed loop equals simulate, its metrics compute_metrics."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_adrc.batch import BatchResult, lane_settings, noise_array, run_lane_settings, simulate_batch
+from gear_adrc.closed_loop import simulate
+from gear_adrc.config import ControllerConfig
+from gear_adrc.metrics import compute_metrics
+from gear_sim.execution import Backend
+from gear_sim.params import GearParams, ParameterError
+from gear_sim.plant import GearPlant
+
+N = 4000
+SETTLE = 15.0
+
+#: (plant, controller, simulate options): every observer with noise, delay, clamp, model mismatch and a
+#: switch-on part-way, plus the controller's own limits and the plant's interlock
+CASES = {
+    "han": (GearParams(omega=1.6, xi=0.075, fav=0.23, k1=0.07),
+            ControllerConfig(beta3=6e4),
+            dict(noise_std=1e-3, noise_seed=3, delay_samples=2, actuator_limit=1.2, control_on_time=5.0)),
+    "linear": (GearParams(omega=0.8, xi=0.05, fav=0.18, fe=0.27),
+               ControllerConfig(observer="linear", omega_o=40.0, rate_limit=80.0),
+               dict(noise_std=2e-3, noise_seed=4, delay_samples=1, actuator_limit=0.5, control_on_time=7.3,
+                    control_enable_time=8.0)),
+    "plain": (GearParams(omega=2.0, k1=0.08, xi=0.07),
+              ControllerConfig(observer="plain", output_limit=3.0, alpha1=0.6, delta2=0.2),
+              dict(noise_std=1e-3, noise_seed=5, delay_samples=3, actuator_limit=2.5, control_on_time=2.0)),
+    "han_no_options": (GearParams(omega=1.4), ControllerConfig(), dict()),
+}
+
+
+@pytest.fixture(scope="module")
+def batched():
+    names = list(CASES)
+    opts = [CASES[n][2] for n in names]
+
+    def col(key, default):
+        return np.array([o.get(key, default) for o in opts])
+
+    res = simulate_batch([CASES[n][0] for n in names], [CASES[n][1] for n in names], N, settle_time=SETTLE,
+                         record=True, noise_std=col("noise_std", 0.0), noise_seed=col("noise_seed", 0),
+                         delay_samples=col("delay_samples", 0), actuator_limit=col("actuator_limit", math.inf),
+                         control_on_time=col("control_on_time", 0.0),
+                         control_enable_time=col("control_enable_time", 0.0))
+    return names, res
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_every_run_equals_simulate_sample_for_sample(batched, name):
+    names, res = batched
+    i = names.index(name)
+    plant, config, opts = CASES[name]
+    ref = simulate(plant, config, N, **opts)
+    table = ref.table()
+    assert res.traces.shape == (len(names), N + 1, 10)
+    err = np.max(np.abs(res.traces[i] - table))
+    assert err <= 1e-12, f"{name}: max |batch - simulate| = {err:g}"
+    # the options acted: the control was off before the switch-on, the clamp and noise were used
+    on = opts.get("control_on_time", 0.0)
+    assert np.all(table[table[:, 0] < on - 1e-9, 6] == 0.0)
+    if "actuator_limit" in opts:
+        assert np.max(np.abs(table[:, 5])) == pytest.approx(opts["actuator_limit"])
+    if opts.get("noise_std"):
+        assert np.std(table[:, 1] - table[:, 2]) == pytest.approx(opts["noise_std"], rel=0.1)
+    assert not res.diverged[i]
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_streamed_metrics_equal_compute_metrics(batched, name):
+    names, res = batched
+    i = names.index(name)
+    plant, config, opts = CASES[name]
+    m = compute_metrics(simulate(plant, config, N, **opts), SETTLE)
+    assert res.n_window[i] == m.n_window
+    for key in ("u_mean", "u_rms", "u_rms_vib", "u_min", "u_max", "u_ptp", "mesh_fraction", "backside_fraction",
+                "v_rms", "v_max_abs", "x3_max_abs"):
+        assert res.metric(key)[i] == pytest.approx(getattr(m, key), rel=1e-10, abs=1e-13), key
+    assert res.separations[i] == m.separations and res.backside_impacts[i] == m.backside_impacts
+    np.testing.assert_allclose(res.err_max[i], m.err_max, rtol=1e-10)
+    np.testing.assert_allclose(res.err_rms[i], m.err_rms, rtol=1e-10)
+
+
+def test_the_pre_generated_noise_is_the_plants():
+    plant = GearPlant(GearParams(), noise_std=0.01, noise_seed=42)
+    seq = []
+    for _ in range(50):
+        seq.append(plant.measure() - plant.x1)
+        plant.step(0.0)
+    arr = noise_array(np.array([0.01]), np.array([42]), 49)
+    np.testing.assert_allclose(arr[0], seq, rtol=0, atol=1e-15)
+
+
+def test_a_lane_does_not_depend_on_its_batch_chunk_or_backend():
+    cfgs = [ControllerConfig(beta1=b1, beta2=1000.0 + 50 * i) for i, b1 in enumerate(np.linspace(80, 110, 7))]
+    plants = [GearParams(omega=w) for w in (1.4, 1.4, 2.0, 1.4, 0.8, 2.0, 1.4)]
+    lanes = lane_settings(plants, cfgs, noise_std=1e-3, noise_seed=np.arange(7))
+    whole = run_lane_settings(lanes, 1500, settle_time=5.0)
+    chunked = run_lane_settings(lanes, 1500, settle_time=5.0, chunk=2, backend=Backend("pool", workers=2))
+    single = run_lane_settings(lanes.take(np.array([3])), 1500, settle_time=5.0)
+    for f in ("u_min", "u_max", "v_rms", "err_rms", "mesh_fraction"):
+        assert np.array_equal(getattr(whole, f), getattr(chunked, f)), f
+        assert np.array_equal(getattr(whole, f)[3], getattr(single, f)[0]), f
+    assert len(BatchResult.concatenate([whole, single])) == 8
+
+
+def test_a_diverging_loop_is_flagged_at_the_sample_it_blows_up():
+    # 20 samples of unmodelled delay: the compensation arrives far too late and the loop blows up
+    res = simulate_batch(GearParams(omega=1.4), ControllerConfig(), 3000, settle_time=1.0,
+                         delay_samples=np.array([20, 0]))
+    assert res.diverged.tolist() == [True, False]
+    assert 0.0 < res.diverged_time[0] < 30.0 and math.isnan(res.diverged_time[1])
+    assert not res.stable[0] and res.stable[1]
+    k = int(round(res.diverged_time[0] / 0.01))
+    ref = simulate(GearParams(omega=1.4), ControllerConfig(), k, delay_samples=20)
+    assert np.max(np.abs(ref.x1[:-1])) < 1e6 <= abs(ref.x1[-1])       # the first sample beyond |u| = 1e6
+    assert np.all(np.isfinite([res.u_min[0], res.u_max[0]])) and res.u_max[0] < 1e6
+
+
+def test_bad_options_name_the_setting():
+    with pytest.raises(ParameterError, match="noise_std must be finite and >= 0"):
+        simulate_batch(GearParams(), ControllerConfig(), 10, noise_std=-1.0)
+    with pytest.raises(ParameterError, match="delay_samples"):
+        simulate_batch(GearParams(), ControllerConfig(), 10, delay_samples=1.5)
+    with pytest.raises(ParameterError, match="n_samples"):
+        simulate_batch(GearParams(), ControllerConfig(), 0)
+    with pytest.raises(ParameterError, match="same length"):
+        simulate_batch([GearParams()] * 2, [ControllerConfig()] * 3, 10)
