@@ -1,0 +1,136 @@
+"""Benchmark of the batched compiled closed loop (gear_adrc.batch) against the Python ``simulate``.
+
+Measured in the same run:
+
+1. baseline: :func:`gear_adrc.closed_loop.simulate` (the Python step per sample) at band 4, the
+   paper's gains, ``--py-samples`` samples: ns per closed-loop sample;
+2. the batched loop in this process (one core): ``--lanes`` runs of ``--samples`` samples at the
+   same settings: ns per closed-loop sample per run (10 RK4 substeps), and the ratio to 1;
+   the first run is checked against ``simulate`` over the baseline's samples;
+3. ``--loops`` closed loops (default 10 000, the five bands' omega in turn) of ``--samples``
+   samples (default 30 000) on the process pool (``--workers``, default all CPUs): wall time;
+4. with ``--tune``: ``gear-adrc tune`` over the five bands (its default settings): wall time.
+
+The machine may be shared: the CPU that other processes used meanwhile is reported beside each
+figure (from /proc/stat, 100 % = one core).  Targets (issue 10): ratio >= 300, 10 000 loops of
+30 000 samples <= 15 s, tune <= 120 s.  Writes the figures as JSON to ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from gear_adrc.batch import simulate_batch  # noqa: E402
+from gear_adrc.closed_loop import BAND_OMEGAS, simulate  # noqa: E402
+from gear_adrc.config import ControllerConfig  # noqa: E402
+from gear_sim.execution import Backend, default_workers  # noqa: E402
+from gear_sim.params import GearParams  # noqa: E402
+
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def busy_seconds() -> float:
+    """CPU seconds (all cores) the machine spent busy since boot."""
+    f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    idle = f[3] + f[4]
+    return (sum(f[:8]) - idle) / TICK
+
+
+def own_seconds() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+class Meter:
+    """Wall time of a block and the CPU the rest of the machine used meanwhile (in cores)."""
+
+    def __enter__(self):
+        self.w0, self.b0, self.o0 = time.perf_counter(), busy_seconds(), own_seconds()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.w0
+        own = own_seconds() - self.o0
+        self.others = max(0.0, (busy_seconds() - self.b0 - own) / self.wall)
+        return False
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--py-samples", type=int, default=3000)
+    ap.add_argument("--lanes", type=int, default=256)
+    ap.add_argument("--samples", type=int, default=30000)
+    ap.add_argument("--loops", type=int, default=10000)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--tune", action="store_true", help="also time gear-adrc tune (five bands)")
+    ap.add_argument("--out", default="results/bench_batch.json")
+    a = ap.parse_args(argv)
+
+    plant = GearParams(omega=1.6)
+    cfg = ControllerConfig()
+    simulate(plant, cfg, 50)                                  # warm-up
+    simulate_batch(plant, cfg, 50)                            # compile / load the cached kernel
+    with Meter() as m_py:
+        ref = simulate(plant, cfg, a.py_samples)
+    ns_py = m_py.wall / (a.py_samples + 1) * 1e9
+
+    with Meter() as m_b:
+        res = simulate_batch(plant, [cfg] * a.lanes, a.samples, settle_time=100.0)
+    ns_b = m_b.wall / (a.lanes * (a.samples + 1)) * 1e9
+    check = simulate_batch(plant, cfg, a.py_samples, record=True)
+    dev = float(np.max(np.abs(check.traces[0] - ref.table())))
+
+    workers = a.workers or default_workers()
+    omegas = np.array([BAND_OMEGAS[i % 5] for i in range(a.loops)])
+    plants = [GearParams(omega=float(w)) for w in omegas]
+    with Meter() as m_l:
+        big = simulate_batch(plants, cfg, a.samples, settle_time=100.0, backend=Backend("pool", workers=workers))
+    assert len(big) == a.loops
+
+    fig = dict(python_ns_per_sample=ns_py, python_others_cores=m_py.others,
+               batch_ns_per_sample_per_run=ns_b, batch_lanes=a.lanes, batch_samples=a.samples,
+               batch_others_cores=m_b.others, ratio=ns_py / ns_b, batch_vs_simulate_max_abs=dev,
+               loops=a.loops, loop_samples=a.samples, workers=workers, loops_wall_s=m_l.wall,
+               loops_others_cores=m_l.others, loops_ns_per_sample_per_run_per_worker=
+               m_l.wall * workers / (a.loops * (a.samples + 1)) * 1e9,
+               loops_in_mesh=int(np.count_nonzero(big.in_mesh)))
+    if a.tune:
+        out_dir = Path(a.out).parent / "bench_tune"
+        with Meter() as m_t:
+            rc = subprocess.run([sys.executable, "-m", "gear_loop.cli.adrc", "tune", "--out", str(out_dir),
+                                 "--quiet"], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
+                                capture_output=True, text=True)
+        fig.update(tune_wall_s=m_t.wall, tune_exit=rc.returncode, tune_others_cores=m_t.others)
+        print(rc.stdout[-3000:])
+
+    print(f"python simulate        : {ns_py:10.0f} ns per sample            (others used {m_py.others:.2f} cores)")
+    print(f"batched, 1 process     : {ns_b:10.1f} ns per sample per run    ({a.lanes} runs x {a.samples} samples, "
+          f"others used {m_b.others:.2f} cores)")
+    print(f"  ratio                : {ns_py / ns_b:10.0f} x   [{'ok' if ns_py / ns_b >= 300 else 'NO'}] target >= 300 x")
+    print(f"  max |batch - simulate| over {a.py_samples} samples: {dev:.3g}")
+    print(f"{a.loops} loops x {a.samples} samples on {workers} workers: {m_l.wall:.2f} s wall "
+          f"[{'ok' if m_l.wall <= 15 else 'NO'}] target <= 15 s  (others used {m_l.others:.2f} cores; "
+          f"{fig['loops_ns_per_sample_per_run_per_worker']:.1f} ns per sample per run per worker; "
+          f"{fig['loops_in_mesh']} in mesh)")
+    if a.tune:
+        print(f"gear-adrc tune (5 bands): {fig['tune_wall_s']:.1f} s wall, exit {fig['tune_exit']} "
+              f"[{'ok' if fig['tune_wall_s'] <= 120 else 'NO'}] target <= 120 s (others used {m_t.others:.2f} cores)")
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(fig, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
