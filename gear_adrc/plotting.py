@@ -134,3 +134,101 @@ def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: f
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_map(gm: Any, metric: str, label: str, path: str | Path, *, log_x: bool = False, log_y: bool = False,
+             title: str | None = None) -> Path:
+    """A gain map (:class:`gear_adrc.gainmap.GainMap`) of one metric, the stable region outlined in black
+    (neither diverged nor out of mesh); invalid cells (no valid controller) grey, hatched."""
+    z = np.ma.masked_invalid(gm.metrics[metric])
+    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    x, y = gm.x, gm.y
+    mesh = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label=label)
+    if (~gm.valid).any():
+        ax.pcolor(x, y, np.ma.masked_where(gm.valid, np.ones(gm.valid.shape)), shading="nearest",
+                  cmap="Greys", vmin=0, vmax=3, hatch="//", alpha=0.6)
+    if len(x) > 1 and len(y) > 1 and gm.stable.any() and not gm.stable.all():
+        ax.contour(x, y, gm.stable.astype(float), levels=[0.5], colors="k", linewidths=1.6)
+    ax.set_xscale("log" if log_x else "linear")
+    ax.set_yscale("log" if log_y else "linear")
+    ax.set_xlabel(gm.x_name)
+    ax.set_ylabel(gm.y_name)
+    frac = gm.stable.mean()
+    ax.set_title(title or f"{label}\nblack line: edge of the stable region ({100 * frac:.0f} % of cells stable)",
+                 fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_histograms(samples: dict[str, np.ndarray], path: str | Path, *, title: str = "",
+                    labels: dict[str, str] | None = None, bands: Sequence[int] | None = None,
+                    band_index: np.ndarray | None = None) -> Path:
+    """Histograms of Monte Carlo metrics, one panel per metric, one colour per band."""
+    names = list(samples)
+    ncol = min(3, len(names))
+    nrow = (len(names) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        vals = np.asarray(samples[name], dtype=float)
+        fin = np.isfinite(vals)
+        groups = [(f"band {b}", band_index == b) for b in bands] if bands is not None else [("", np.ones_like(fin))]
+        lo, hi = (np.min(vals[fin]), np.max(vals[fin])) if fin.any() else (0.0, 1.0)
+        edges = np.linspace(lo, hi if hi > lo else lo + 1e-12, 31)
+        for lab, sel in groups:
+            v = vals[sel & fin]
+            if v.size:
+                ax.hist(v, bins=edges, histtype="step", lw=1.3, label=lab)
+        ax.set_xlabel((labels or {}).get(name, name), fontsize=8)
+        ax.set_ylabel("runs", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    if bands is not None:
+        axes.flat[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_tradeoff(noise_amp: np.ndarray, reduction: np.ndarray, path: str | Path, *, feasible: np.ndarray,
+                  best: tuple[float, float] | None, noise_bound: float, reduction_target: float,
+                  title: str = "") -> Path:
+    """The tuner's trade-off: worst-band peak-to-peak reduction against noise amplification of every
+    evaluated gain set, the non-dominated front joined, the targets dashed, the winner starred."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    na = np.asarray(noise_amp, dtype=float)
+    rd = np.asarray(reduction, dtype=float)
+    ok = np.isfinite(na) & np.isfinite(rd)
+    ax.scatter(na[ok & ~feasible], 100 * rd[ok & ~feasible], s=6, c="0.7", label="evaluated")
+    ax.scatter(na[ok & feasible], 100 * rd[ok & feasible], s=8, c="tab:green", label="meets the other targets")
+    order = np.argsort(na[ok])
+    xs, ys = na[ok][order], rd[ok][order]
+    front_x, front_y, top = [], [], -np.inf
+    for a, b in zip(xs, ys):
+        if b > top:
+            top = b
+            front_x.append(a)
+            front_y.append(b)
+    ax.plot(front_x, 100 * np.array(front_y), "k-", lw=1.2, label="trade-off (non-dominated)")
+    ax.axhline(100 * reduction_target, color="tab:red", ls="--", lw=0.8)
+    ax.axvline(noise_bound, color="tab:red", ls="--", lw=0.8)
+    if best is not None:
+        ax.plot([best[0]], [100 * best[1]], "*", ms=14, color="tab:orange", label="tuned")
+    ax.set_xlabel("noise amplification: v RMS per unit noise std (worst band)")
+    ax.set_ylabel("peak-to-peak reduction, worst band (%)")
+    lo = np.nanmin(100 * rd[ok]) if ok.any() else 0
+    ax.set_ylim(max(lo, 50.0) - 2, 100.5)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -14,6 +14,9 @@ VERBS: dict[str, str] = {
     "observer-figure": "gear_adrc.cli.observer_figure",
     "control-figure": "gear_adrc.cli.control_figure",
     "table": "gear_adrc.cli.table",
+    "map": "gear_adrc.cli.map",
+    "robustness": "gear_adrc.cli.robustness",
+    "tune": "gear_adrc.cli.tune",
 }
 #: what ``gear-adrc --help`` says first
 DESCRIPTION = "ADRC of the gear pair: offline closed loop, figures and metrics."

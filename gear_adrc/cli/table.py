@@ -55,11 +55,12 @@ def _controller_value(name: str, text: str) -> Any:
 
 
 def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_on: float | None,
-                       settle_help: str) -> None:
+                       settle_help: str, omegas: tuple[float, ...] = BAND_OMEGAS) -> None:
     """The options of the closed-loop verbs (plant, controller, run length, outputs)."""
     g = p.add_argument_group("run")
-    g.add_argument("--omega", type=positive_float("--omega"), nargs="+", default=list(BAND_OMEGAS),
-                   help="mesh frequencies, one run each (default: 0.5 0.8 1.4 1.6 2.0, bands 1-5)")
+    g.add_argument("--omega", type=positive_float("--omega"), nargs="+", default=list(omegas),
+                   help=f"mesh frequencies, one run each (default: {' '.join(f'{w:g}' for w in omegas)}"
+                        f"{', bands 1-5' if tuple(omegas) == BAND_OMEGAS else ''})")
     g.add_argument("--duration", type=positive_float("--duration"), default=duration,
                    help=f"simulated time per run, dimensionless (default {duration:g}; h = 0.01 -> 100 samples per unit)")
     on_default = "never" if control_on is None else f"{control_on:g}"
