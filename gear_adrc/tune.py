@@ -219,7 +219,14 @@ def tune(targets: Targets, *, observer: str = "han", tune_fal: bool = False, bas
 
     res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=1e-6,
                                  polish=False, vectorized=True, updating="deferred", init="sobol")
-    best_cfg = _config_from(res.x, space, base)
+    try:
+        best_cfg = _config_from(res.x, space, base)
+    except (ConfigError, ParameterError):  # the optimiser's point makes no valid observer: the best valid one
+        valid = np.asarray(hist["valid"])
+        if not valid.any():
+            raise ParameterError("no gain set in the search space gives a valid (stable) observer") from None
+        best = int(np.argmin(np.where(valid, np.asarray(hist["score"]), np.inf)))
+        best_cfg = _config_from(hist_x[best], space, base)
     bands = evaluate_gains([best_cfg], targets, omegas=omegas, plant=plant, duration=duration,
                            settle_time=settle_time, backend=None, baselines=baselines)[0]
     score, feasible = _checks(targets, *_arrays(bands))

@@ -115,3 +115,30 @@ def test_shipped_parameter_file_runs_the_loop(ros_env, python_exe, tmp_path, nam
     assert f"omega = {omega:g}" in text
     s = final_stats(text)
     assert s["samples"] == 300 and s["controls_received"] == 300 and s["misses"] == 0
+
+
+def test_tuned_gains_file_loads_into_the_real_controller_node(ros_env, python_exe, tmp_path):
+    """``gear-adrc tune`` writes a parameter file the controller node loads as it is, next to a band file."""
+    from gear_adrc.cli import main as adrc_main
+    out = tmp_path / "tune"
+    assert adrc_main(["tune", "--popsize", "4", "--maxiter", "2", "--duration", "120", "--settle", "60",
+                      "--out", str(out), "--quiet", "--workers", "1"]) in (0, 1)
+    tuned = out / "tuned.yaml"
+    gains = yaml.safe_load(tuned.read_text())["controller"]["ros__parameters"]
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, "--params-file", str(tuned)), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {}, "--params-file", str(CONFIGS / "band5.yaml"),
+                                               "-p", "lockstep:=true", "-p", "max_samples:=300"), ros_env, tmp_path)
+        assert plant.wait(60) == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGINT) == 0
+        text = ctl.text()
+    finally:
+        for p in (plant, ctl):
+            if p is not None:
+                p.kill()
+    m = re.search(r"controller ready: observer han, h = 0\.01, gains \(([^)]*)\)", text)
+    assert m, text[-3000:]
+    b = [float(v) for v in m.group(1).split(",")]
+    assert b == pytest.approx([gains["beta1"], gains["beta2"], gains["beta3"]], rel=1e-12)
+    assert final_stats(plant.text())["controls_received"] == 300
