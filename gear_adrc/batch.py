@@ -66,8 +66,8 @@ NM = {nm}
 
 @nb.njit(cache=True)
 def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
-    """Lanes sharing h and omega; PL (L, 5) plant parameters, G (L, NG) settings, K (L, 2) (observer
-    code, delay), noise (L, n + 1) or (L, 0); fills M (L, NM) and, if R.shape[1] > 0, R (L, n + 1, 10)."""
+    """Lanes sharing h and omega; PL (L, 5) plant parameters, G (L, NG) settings, K (L, 3) (observer
+    code, delay, applied input), noise (L, n + 1) or (L, 0); fills M (L, NM) and, if R.shape[1] > 0, R (L, n + 1, 10)."""
     L = PL.shape[0]
     PT = np.ascontiguousarray(PL.T)
     X1 = np.empty(L); X2 = np.empty(L); VA = np.zeros(L)
@@ -117,7 +117,8 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
                 fe1 = e; fe2 = e
             else:
                 fe1 = _fal(e, G[j, 3], G[j, 5], G[j, 21]); fe2 = _fal(e, G[j, 4], G[j, 6], G[j, 22])
-            hb0v = G[j, 9] * VC[j]
+            # the input over the last interval: what the plant applied, or the control sent (observer_input)
+            hb0v = G[j, 9] * (VA[j] if K[j, 2] == 1 else VC[j])
             Z1[j] = z1 + h * (z2 - G[j, 0] * e)
             if code == 2:
                 Z2[j] = z2 + h * (z3 - G[j, 1] * fe1 + hb0v)
@@ -351,7 +352,7 @@ class LaneSettings:
 
     PL: np.ndarray          # (R, 5) plant parameters
     G: np.ndarray           # (R, len(G_COLUMNS))
-    K: np.ndarray           # (R, 2) int64: observer code, delay
+    K: np.ndarray           # (R, 3) int64: observer code, delay, 1 if the observer integrates the applied input
     h: np.ndarray           # (R,)
     noise_std: np.ndarray   # (R,)
     noise_seed: np.ndarray  # (R,) int64
@@ -430,7 +431,7 @@ def lane_settings(plants: GearParams | Sequence[GearParams], configs: Controller
         raise ParameterError(f"control_on_time must be >= 0 (inf: never), got {on[~(on >= 0)][0]!r}")
     PL = np.array([p.as_array() for p in ps]).reshape(n, 5)
     G = np.empty((n, len(G_COLUMNS)))
-    K = np.empty((n, 2), dtype=np.int64)
+    K = np.empty((n, 3), dtype=np.int64)
     h = np.empty(n)
     for i, c in enumerate(cs):
         b1, b2, b3 = c.gains
@@ -445,7 +446,7 @@ def lane_settings(plants: GearParams | Sequence[GearParams], configs: Controller
         G[i] = (b1, b2, b3, a1, a2, c.delta1, c.delta2, 2.0 * float(c.xi), c.fav, c.b0, 1.0 / c.b0, c.kp, c.kd,
                 c.setpoint, c.output_limit, c.rate_limit * c.h, t_on, lim[i], cet[i], float(x0[0]), float(x0[1]),
                 fal_slope(a1, c.delta1), fal_slope(a2, c.delta2))
-        K[i] = (OBSERVER_CODES[c.observer], delay[i])
+        K[i] = (OBSERVER_CODES[c.observer], delay[i], 1 if c.observer_input == "applied" else 0)
         h[i] = c.h
     return LaneSettings(PL, G, K, h, std, seed)
 

@@ -18,7 +18,8 @@ N = 4000
 SETTLE = 15.0
 
 #: (plant, controller, simulate options): every observer with noise, delay, clamp, model mismatch and a
-#: switch-on part-way, plus the controller's own limits and the plant's interlock
+#: switch-on part-way, plus the controller's own limits and the plant's interlock; the observer
+#: integrating the applied input (default) or the commanded one
 CASES = {
     "han": (GearParams(omega=1.6, xi=0.075, fav=0.23, k1=0.07),
             ControllerConfig(beta3=6e4),
@@ -31,6 +32,8 @@ CASES = {
               ControllerConfig(observer="plain", output_limit=3.0, alpha1=0.6, delta2=0.2),
               dict(noise_std=1e-3, noise_seed=5, delay_samples=3, actuator_limit=2.5, control_on_time=2.0)),
     "han_no_options": (GearParams(omega=1.4), ControllerConfig(), dict()),
+    "han_commanded": (GearParams(omega=1.8), ControllerConfig(observer_input="commanded"),
+                      dict(delay_samples=2, actuator_limit=0.6, control_on_time=3.0)),
 }
 
 
@@ -109,14 +112,16 @@ def test_a_lane_does_not_depend_on_its_batch_chunk_or_backend():
 
 
 def test_a_diverging_loop_is_flagged_at_the_sample_it_blows_up():
-    # 20 samples of unmodelled delay: the compensation arrives far too late and the loop blows up
-    res = simulate_batch(GearParams(omega=1.4), ControllerConfig(), 3000, settle_time=1.0,
+    # 20 samples of unmodelled delay, the observer unaware of it (integrating the commanded input):
+    # the compensation arrives far too late and the loop blows up
+    cfg = ControllerConfig(observer_input="commanded")
+    res = simulate_batch(GearParams(omega=1.4), cfg, 3000, settle_time=1.0,
                          delay_samples=np.array([20, 0]))
     assert res.diverged.tolist() == [True, False]
     assert 0.0 < res.diverged_time[0] < 30.0 and math.isnan(res.diverged_time[1])
     assert not res.stable[0] and res.stable[1]
     k = int(round(res.diverged_time[0] / 0.01))
-    ref = simulate(GearParams(omega=1.4), ControllerConfig(), k, delay_samples=20)
+    ref = simulate(GearParams(omega=1.4), cfg, k, delay_samples=20)
     assert np.max(np.abs(ref.x1[:-1])) < 1e6 <= abs(ref.x1[-1])       # the first sample beyond |u| = 1e6
     assert np.all(np.isfinite([res.u_min[0], res.u_max[0]])) and res.u_max[0] < 1e6
 
