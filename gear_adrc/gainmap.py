@@ -16,6 +16,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from gear_sim.plant import PLANT_DEFAULTS as _PD
+
 from gear_adrc.design import DesignPoint, SettingError, evaluate, setting, try_points
 from gear_sim.execution import Backend
 
@@ -97,7 +99,7 @@ def axis_values(name: str, start: float, stop: float, count: int, log: bool = Fa
 
 
 def gain_map(base: DesignPoint, x_name: str, x: Sequence[float], y_name: str, y: Sequence[float], *,
-             duration: float, settle_time: float, control_on_time: float = 0.0, substeps: int = 10,
+             duration: float, settle_time: float, control_on_time: float = 0.0, substeps: int = _PD["substeps"],
              x0: Sequence[float] | None = None, backend: Backend | None = None,
              progress: Callable[[int], None] | None = None) -> GainMap:
     """Evaluate the grid ``x`` (columns) by ``y`` (rows) of two settings around ``base``."""

@@ -19,6 +19,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from gear_sim.plant import PLANT_DEFAULTS as _PD
+
 from gear_adrc.closed_loop import BAND_OMEGAS, band_of
 from gear_adrc.design import DesignPoint, SettingError, evaluate
 from gear_sim.execution import Backend
@@ -114,7 +116,7 @@ def draw_points(base: DesignPoint, omegas: Sequence[float], runs: int, seed: int
 
 def monte_carlo(base: DesignPoint, runs: int, seed: int, *, mismatch: dict[str, float], delay_max: int = 0,
                 omegas: Sequence[float] = BAND_OMEGAS, duration: float, settle_time: float,
-                control_on_time: float = 0.0, substeps: int = 10, x0: Sequence[float] | None = None,
+                control_on_time: float = 0.0, substeps: int = _PD["substeps"], x0: Sequence[float] | None = None,
                 backend: Backend | None = None, chunk: int = 64,
                 progress: Callable[[int], None] | None = None) -> Robustness:
     """``runs`` seeded random closed loops per band around ``base`` (see the module docstring)."""

@@ -35,15 +35,16 @@ class Targets:
     """What every band must meet (see the module docstring)."""
 
     reduction: float = 0.9
-    noise_std: float = 1e-3
+    probe_noise_std: float = 1e-3
     noise_bound: float = 2500.0
     delay: int = 2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.reduction < 1.0:
             raise ParameterError(f"reduction target must be > 0 and < 1, got {self.reduction:g}")
-        if not (self.noise_std > 0 and math.isfinite(self.noise_std)):
-            raise ParameterError(f"noise_std must be > 0 (the noise amplification needs noise), got {self.noise_std:g}")
+        if not (self.probe_noise_std > 0 and math.isfinite(self.probe_noise_std)):
+            raise ParameterError(f"probe_noise_std must be > 0 (the noise amplification needs noise), got "
+                                 f"{self.probe_noise_std:g}")
         if not self.noise_bound > 0:
             raise ParameterError(f"noise bound must be > 0, got {self.noise_bound:g}")
         if int(self.delay) != self.delay or self.delay < 0:
@@ -120,7 +121,7 @@ def evaluate_gains(configs: Sequence[ControllerConfig], targets: Targets, *, ome
     for c in configs:
         for om in omegas:
             p = plant.with_(omega=float(om))
-            pts += [DesignPoint(p, c), DesignPoint(p, c, noise_std=targets.noise_std, noise_seed=7),
+            pts += [DesignPoint(p, c), DesignPoint(p, c, noise_std=targets.probe_noise_std, noise_seed=7),
                     DesignPoint(p, c, delay=int(targets.delay))]
     ev = evaluate(pts, duration, settle_time=settle_time, backend=backend, baselines=baselines, chunk=128,
                   progress=progress)
@@ -132,7 +133,7 @@ def evaluate_gains(configs: Sequence[ControllerConfig], targets: Targets, *, ome
         for om in omegas:
             clean, noisy, late = k, k + 1, k + 2
             amp2 = r.v_rms[noisy] ** 2 - r.v_rms[clean] ** 2
-            amp = math.sqrt(max(amp2, 0.0)) / targets.noise_std if np.isfinite(amp2) else math.inf
+            amp = math.sqrt(max(amp2, 0.0)) / targets.probe_noise_std if np.isfinite(amp2) else math.inf
             if r.diverged[noisy]:
                 amp = math.inf
             bands.append(BandCheck(float(om), bool(r.in_mesh[clean]), float(ev.ptp_reduction[clean]), amp,
@@ -159,23 +160,25 @@ def recheck(config: ControllerConfig, targets: Targets, *, omegas: Sequence[floa
         clean = simulate(p, config, n, control_on_time=0.0)
         base = simulate(p, config, n, control_on_time=math.inf)
         m = compute_metrics(clean, settle_time, base)
-        noisy = compute_metrics(simulate(p, config, n, control_on_time=0.0, noise_std=targets.noise_std,
+        noisy = compute_metrics(simulate(p, config, n, control_on_time=0.0, noise_std=targets.probe_noise_std,
                                          noise_seed=7), settle_time)
         late = compute_metrics(simulate(p, config, n, control_on_time=0.0, delay_samples=int(targets.delay)),
                                settle_time)
-        amp = math.sqrt(max(noisy.v_rms ** 2 - m.v_rms ** 2, 0.0)) / targets.noise_std
+        amp = math.sqrt(max(noisy.v_rms ** 2 - m.v_rms ** 2, 0.0)) / targets.probe_noise_std
         out.append(BandCheck(float(om), m.always_in_mesh, float(m.ptp_reduction), amp, late.always_in_mesh,
                              m.v_rms, m.u_min))
     return out
 
 
-def tune(targets: Targets, *, observer: str = "han", tune_fal: bool = False, base: ControllerConfig | None = None,
+def tune(targets: Targets, *, observer: str | None = None, tune_fal: bool = False, base: ControllerConfig | None = None,
          plant: GearParams | None = None, omegas: Sequence[float] = BAND_OMEGAS, duration: float = 200.0,
          settle_time: float = 100.0, seed: int = 0, popsize: int = 10, maxiter: int = 25,
          backend: Backend | None = None, progress: Callable[[int], None] | None = None) -> TuneResult:
     """Search the gains (see the module docstring); the best set found is returned even if infeasible."""
     from scipy.optimize import differential_evolution
 
+    if observer is None:  # the observer of the base configuration (default: the paper's)
+        observer = (base or ControllerConfig()).observer
     if observer not in ("han", "linear"):
         raise ParameterError(f"observer to tune must be 'han' or 'linear', got {observer!r}")
     key = "han+fal" if (observer == "han" and tune_fal) else observer

@@ -166,7 +166,7 @@ def test_tune_writes_gains_the_controller_config_loads_and_says_when_targets_are
     (["map", "--x", "delay", "0", "3", "2", "--y", "alpha", "0.5", "1.5", "2"], "--y alpha: must be <= 1, got 1.5"),
     (["robustness", "--noise-std", "-0.01", "--runs", "2"], "--noise-std must be a finite number >= 0, got -0.01"),
     (["robustness", "--mismatch", "omega=0.1", "--runs", "2"], "mismatch omega: unknown plant parameter"),
-    (["tune", "--noise-std", "-0.001"], "--noise-std must be > 0"),
+    (["tune", "--probe-noise-std", "-0.001"], "--probe-noise-std must be > 0"),
     (["tune", "--reduction", "1.5"], "--reduction must be > 0 and < 1, got 1.5"),
 ])
 def test_design_verbs_refuse_bad_input_naming_the_setting_and_bound(tmp_path, capsys, argv, message):

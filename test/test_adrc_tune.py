@@ -52,7 +52,7 @@ def test_targets_no_gain_set_meets_are_reported_as_infeasible_with_the_best_set(
 
 def test_bad_targets_name_the_bound():
     from gear_sim.params import ParameterError
-    with pytest.raises(ParameterError, match="noise_std must be > 0"):
-        Targets(noise_std=-1e-3)
+    with pytest.raises(ParameterError, match="probe_noise_std must be > 0"):
+        Targets(probe_noise_std=-1e-3)
     with pytest.raises(ParameterError, match="delay margin must be an integer >= 0"):
         Targets(delay=-1)

@@ -337,7 +337,7 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
     bad = [0.5, float("nan"), float("inf"), 0.2, -3.0]
     try:
         plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 100.0, "actuator_limit": 1.0,
-                                                           "control_timeout": 5.0,
+                                                           "control_timeout": 5.0, "hold_samples": 1e6,
                                                            "trajectory_file": str(traj)}), ros_env, tmp_path)
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "publish_topics": ["gear/control"],
@@ -359,6 +359,37 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
     applied = set(np.unique(v).tolist())
     assert {0.5, 0.2, -1.0} <= applied and applied <= {0.0, 0.5, 0.2, -1.0}  # -3 clamped to -1, nan/inf held
     assert s["clamped"] == np.count_nonzero(v == -1.0) > 0
+
+
+def test_a_stale_control_is_held_then_decays_then_the_failsafe(ros_env, python_exe, tmp_path):
+    """Missing controls (bench/bench_gaps.py): hold for hold_samples periods, then decay with
+    decay_samples, then zero after control_timeout."""
+    traj = tmp_path / "p.npz"
+    plant = probe = None
+    hold, decay = 20.0, 5.0
+    try:
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 100.0, "control_timeout": 1.5,
+                                                           "hold_samples": hold, "decay_samples": decay,
+                                                           "trajectory_file": str(traj)}), ros_env, tmp_path)
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "publish_topics": ["gear/control"],
+            "actions": [{"do": "wait_subscribers", "topic": "gear/control"},
+                        {"do": "publish", "topic": "gear/control", "values": [0.8], "gap": 2.5}]},
+            tmp_path), ros_env, tmp_path)
+        assert probe.wait(60) == 0, probe.text()
+        assert plant.stop(signal.SIGINT) == 0
+        text = plant.text()
+    finally:
+        _kill_all(probe, plant)
+    v = np.load(traj)["v"]
+    k0 = int(np.argmax(v == 0.8))  # the first sample with the control
+    held = v[k0:k0 + int(hold) - 2]
+    assert np.all(held == 0.8)  # held while fresh
+    tail = v[k0 + int(hold) + 2:k0 + int(hold) + 30]
+    assert np.all(np.diff(tail) < 0) and np.all(tail > 0) and tail[-1] < 0.8 * math.exp(-20 / decay) * 1.5
+    assert np.all(v[k0 + 160:] == 0.0)  # after control_timeout = 1.5 s (150 samples): fail-safe, zero
+    s = final_stats(text)
+    assert s["decayed_samples"] > 20 and s["failsafe_events"] >= 1
 
 
 def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe, tmp_path):

@@ -243,6 +243,7 @@ def final_stats(text: str) -> dict[str, float]:
         "clamped": r"clamped (\d+);",
         "failsafe_samples": r"fail-safe samples (\d+)",
         "failsafe_events": r"in (\d+) episode",
+        "decayed_samples": r"decayed \(stale control\) samples (\d+)",
         "rtt_p50": r"round trip displacement -> control p50 ([\d.]+) us",
         "ctl_samples": r"controller loop statistics: (\d+) samples",
         "meas_received": r"measurements received (\d+)",

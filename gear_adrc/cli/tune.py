@@ -8,14 +8,18 @@ import numpy as np
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.plotting import plot_tradeoff
+from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.tune import Targets, tune, tuned_yaml
+from gear_sim.spec import by_name
+
+CONFIG_SPECS = by_name(CONFIG_PARAMETERS)
 from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Find observer gains (han: beta1 beta2 beta3, with --tune-fal also alpha delta1 delta2; linear: "
                "omega_o) that meet in all five bands at once: teeth in mesh, peak-to-peak reduction >= "
-               "--reduction, noise amplification (RMS of the noise-driven v per unit noise std at --noise-std) "
+               "--reduction, noise amplification (RMS of the noise-driven v per unit noise std at --probe-noise-std) "
                "<= --noise-bound, and in mesh with --delay samples of delay. scipy differential_evolution, the "
                "population evaluated as one batch of compiled closed loops; deterministic for --seed. The winner "
                "is re-checked with the Python simulate. Writes tuned.yaml (a controller parameter file), "
@@ -25,12 +29,14 @@ DESCRIPTION = ("Find observer gains (han: beta1 beta2 beta3, with --tune-fal als
 def add_arguments(p: argparse.ArgumentParser) -> None:
     t = p.add_argument_group("targets")
     t.add_argument("--reduction", type=float, default=0.9, help="peak-to-peak reduction in every band (default 0.9)")
-    t.add_argument("--noise-std", type=float, default=1e-3, help="noise std of the amplification test (default 1e-3)")
+    t.add_argument("--probe-noise-std", type=float, default=Targets.probe_noise_std,
+                   help=f"noise std of the amplification test (default {Targets.probe_noise_std:g})")
     t.add_argument("--noise-bound", type=float, default=2500.0,
                    help="bound on the noise amplification (default 2500; the paper's gains: about 1540)")
     t.add_argument("--delay", type=int, default=2, help="delay margin: samples of delay that keep the mesh (default 2)")
     s = p.add_argument_group("search")
-    s.add_argument("--observer", choices=("han", "linear"), default="han")
+    s.add_argument("--observer", choices=("han", "linear"), default=None,
+                   help=f"the observer whose gains are tuned (default {CONFIG_SPECS['observer'].default})")
     s.add_argument("--tune-fal", action="store_true", help="han: also tune alpha (alpha1 = alpha2), delta1, delta2")
     s.add_argument("--seed", type=positive_int("--seed", 0), default=0)
     s.add_argument("--popsize", type=positive_int("--popsize", 2), default=10, help="DE population per parameter")
@@ -54,8 +60,8 @@ def _table(bands, title: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.noise_std > 0:
-        raise UsageError(f"--noise-std must be > 0 (the noise amplification needs noise), got {args.noise_std:g}")
+    if not args.probe_noise_std > 0:
+        raise UsageError(f"--probe-noise-std must be > 0 (the noise amplification needs noise), got {args.probe_noise_std:g}")
     if not 0 < args.reduction < 1:
         raise UsageError(f"--reduction must be > 0 and < 1, got {args.reduction:g}")
     if not args.noise_bound > 0:
@@ -66,14 +72,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--settle must be >= 0 and < --duration = {args.duration:g}, got {args.settle:g}")
     if args.tune_fal and args.observer != "han":
         raise UsageError("--tune-fal is for --observer han (the linear observer has no fal)")
-    targets = Targets(args.reduction, args.noise_std, args.noise_bound, args.delay)
+    targets = Targets(args.reduction, args.probe_noise_std, args.noise_bound, args.delay)
     backend = backend_from_args(args)
     out = output_dir(args.out)
     n_par = 3 if args.observer == "han" else 1
     n_par = 6 if args.tune_fal else n_par
     total = args.popsize * n_par * (args.maxiter + 1)
     print(f"tune {args.observer} gains for the five bands: in mesh, reduction >= {100 * args.reduction:g} %, noise "
-          f"amplification <= {args.noise_bound:g} at noise std {args.noise_std:g}, in mesh with {args.delay} "
+          f"amplification <= {args.noise_bound:g} at noise std {args.probe_noise_std:g}, in mesh with {args.delay} "
           f"samples of delay; DE seed {args.seed}, population {args.popsize * n_par}, up to {args.maxiter} "
           f"generations; on {backend.describe()}")
     bar = None if args.quiet else Progress(total, "tune (gain sets)")
@@ -112,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
                                  str(int(h["all_mesh"][i])), str(int(h["delay_ok"][i])), str(int(h["feasible"][i])),
                                  repr(float(h["score"][i]))]) + "\n")
     doc = dict(feasible=r.feasible, recheck_feasible=r.recheck_feasible, controller=c.to_dict(),
-               targets=dict(reduction=args.reduction, noise_std=args.noise_std, noise_bound=args.noise_bound,
+               targets=dict(reduction=args.reduction, probe_noise_std=args.probe_noise_std, noise_bound=args.noise_bound,
                             delay=args.delay),
                bands=[b.__dict__ for b in r.bands], recheck=[b.__dict__ for b in r.recheck],
                evaluations=r.evaluations, message=r.message, **r.meta)

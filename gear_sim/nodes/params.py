@@ -25,6 +25,13 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
     P("control_timeout", float, 0.1, 0.0, 3600.0, min_inclusive=False,
       description="real time: wall seconds without a valid control before the plant applies zero control "
                   "(fail-safe)"),
+    P("hold_samples", float, 30.0, 0.0, 1.0e9,
+      description="real time: a control older than this many sample periods (none arrived since) is no longer "
+                  "held as it is but decays to zero (bench/bench_gaps.py: holding is best up to about 30 "
+                  "samples, beyond that a stale value does more harm than none)"),
+    P("decay_samples", float, 10.0, 0.0, 1.0e9, min_inclusive=False,
+      description="real time: time constant, in sample periods, of that decay: v * exp(-(age - hold_samples) / "
+                  "decay_samples)"),
     P("lockstep_timeout", float, 2.0, 0.0, 3600.0, min_inclusive=False,
       description="lockstep: wall seconds to wait for the control of one sample before fail-safe"),
     P("lockstep_max_rate_hz", float, 0.0, 0.0, 1.0e6,

@@ -19,6 +19,11 @@ Lockstep: it publishes y_k and spins until the control answering it arrives
 (at most ``lockstep_timeout``).  Controls are matched to samples by order (the
 controller answers every displacement once; :class:`AnswerMatcher`).
 
+Missing controls (real time), measured by ``bench/bench_gaps.py``: a late or lost control
+is replaced by the last valid one (hold) while that is at most ``hold_samples`` sample
+periods old; older, it decays to zero with the time constant ``decay_samples``; after
+``control_timeout`` wall seconds without any, zero (fail-safe).
+
 Faults: no valid control for ``control_timeout`` (lockstep: one sample not
 answered within ``lockstep_timeout``) -> zero control (fail-safe), one
 warning, back to closed loop when control returns.  Non-finite controls are
@@ -315,7 +320,13 @@ class PlantNode(Node):
             return 0.0
         if self._failsafe:
             self._leave_failsafe()
-        return v if have else 0.0
+        if not have:
+            return 0.0
+        over = silent_ns / period_ns - self.p["hold_samples"]
+        if over > 0.0:  # stale: decay instead of holding (bench/bench_gaps.py)
+            st.decayed_samples += 1
+            return v * math.exp(-over / self.p["decay_samples"])
+        return v
 
     def _decide_lockstep(self, k: int) -> float:
         st = self.stats

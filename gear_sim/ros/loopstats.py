@@ -203,6 +203,7 @@ class PlantLoopStats:
         are rejected (the last valid value is held); beyond the actuator limit: clamped.
     failsafe_samples : samples integrated with the fail-safe zero control (controller silent).
     failsafe_events : how often the fail-safe engaged.
+    decayed_samples : samples where the last control was older than ``hold_samples`` and decayed.
     interlock_samples : samples before ``control_enable_time`` (v forced to 0 by the interlock).
     lost_answers, surplus_answers : see :class:`AnswerMatcher`.
     work : per sample, the time from the tick to the end of its publishing, µs.
@@ -217,6 +218,7 @@ class PlantLoopStats:
     controls_clamped: int = 0
     failsafe_samples: int = 0
     failsafe_events: int = 0
+    decayed_samples: int = 0
     interlock_samples: int = 0
     lost_answers: int = 0
     surplus_answers: int = 0
@@ -253,7 +255,8 @@ class PlantLoopStats:
               "rtt_p50_us", "rtt_p99_us", "rtt_max_us",
               "deadline_misses", "controls_received", "controls_rejected", "controls_clamped",
               "failsafe_samples", "failsafe_events", "interlock_samples",
-              "lost_answers", "surplus_answers", "overruns", "work_p50_us", "work_p99_us", "work_max_us")
+              "lost_answers", "surplus_answers", "overruns", "work_p50_us", "work_p99_us", "work_max_us",
+              "decayed_samples")
 
     def fields(self) -> dict[str, float]:
         """The diagnostics row, in :attr:`LABELS` order."""
@@ -265,7 +268,8 @@ class PlantLoopStats:
                 self.failsafe_samples, self.failsafe_events, self.interlock_samples,
                 self.lost_answers, self.surplus_answers, self.overruns,
                 self.work.percentile(50) if self.work.count else float("nan"),
-                self.work.percentile(99) if self.work.count else float("nan"), self.work.max)
+                self.work.percentile(99) if self.work.count else float("nan"), self.work.max,
+                self.decayed_samples)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self, mode: str) -> str:
@@ -289,6 +293,7 @@ class PlantLoopStats:
                      f"clamped {self.controls_clamped}; lost answers {self.lost_answers}, "
                      f"surplus {self.surplus_answers}")
         lines.append(f"  fail-safe samples {self.failsafe_samples} in {self.failsafe_events} episode(s), "
+                     f"decayed (stale control) samples {self.decayed_samples}, "
                      f"interlock samples {self.interlock_samples}")
         return "\n".join(lines)
 
