@@ -280,21 +280,21 @@ def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, py
     assert "rejected measurement nan" in text
 
 
-def test_lost_measurements_do_not_shift_the_observer_time(ros_env, python_exe, tmp_path):
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_lost_measurements_do_not_shift_the_observer_time(ros_env, python_exe, tmp_path, executor):
     """Measurements lost while the controller is descheduled (SIGSTOP, KEEP_LAST 2): the observer's
     time follows the publisher's sample numbers, predicting through the gap, and the loss is counted.
 
-    With executor 'single', every message comes with its info (the sequence number).  The
-    EventsExecutor of these rclpy wheels cannot pass message info (SystemError), so there the node
-    learns the numbers only when more measurements are queued (docs/ros.md)."""
+    Run with the default EventsExecutor and with the 'single' one: both hand the controller each
+    measurement's info (the publisher's sequence number)."""
     ctl = probe = None
     h = 0.01
     first = [1.2, 1.21, 1.22]
     burst = [1.2 + 0.001 * i for i in range(20)]
     try:
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_queue_depth": 2,
-                                                                    "executor": "single",
-                                                                    "measurement_timeout": 60.0}),
+                                                                    "measurement_timeout": 60.0,
+                                                                    "executor": executor}),
                           ros_env, tmp_path)
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "record": {"gear/control": "float", "gear/observer_state": "array"},

@@ -48,6 +48,7 @@ from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
@@ -94,7 +95,6 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 CONTROLLER_NODE_PARAMETERS: tuple[ParamSpec, ...] = join(CONFIG_PARAMETERS, NODE_PARAMETERS)
 CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
-_MAX_DRAIN = 256  # measurements taken per callback at most
 
 
 class ControllerNode(Node):
@@ -135,11 +135,10 @@ class ControllerNode(Node):
                                               qos_profile(C.OBSERVER_STATE))
         self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
                                                qos_profile(C.CONTROLLER_DIAGNOSTICS))
-        # the EventsExecutor of these rclpy wheels cannot pass the message info (SystemError)
-        on_y = self._on_measurement_info if self.executor_kind == "single" else self._on_measurement
-        self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, on_y,
+        self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
                                                measurement_qos(self.p["measurement_queue_depth"]))
-        self._take_y = getattr(getattr(self._sub_y, "handle", None), "take_message", None)
+        # with the message info (see _on_measurement): its signature alone would make it message-only
+        self._sub_y._callback_type = Subscription.CallbackType.WithMessageInfo
         self._subscribe_applied_input(self.config)
         if self.p["sync_time_to_clock"]:
             self._sub_clock = self.create_subscription(ClockMsg, C.CLOCK_TOPIC.name, self._on_clock,
@@ -204,8 +203,8 @@ class ControllerNode(Node):
         ctl = self.ctl
         j = int(round(t_j / ctl.config.h))
         if self._plant_offset is None:
-            # no sample numbers yet (EventsExecutor, nothing queued): the plant publishes the state of
-            # sample j right after the measurement of sample j+1, so that is the one processed last
+            # no sample numbers (a middleware without publication sequence numbers): the plant publishes
+            # the state of sample j right after the measurement of sample j+1, the one processed last
             self._plant_offset = j + 1 - (ctl.k - 1)
             self._last_plant_k = ctl.k - 1 + self._plant_offset
             self._offset_from_order = True
@@ -271,30 +270,16 @@ class ControllerNode(Node):
             self.get_logger().warning(f"{gap} measurement(s) lost before plant sample {plant_k}: the observer "
                                       f"predicted through them ({st.measurements_lost} lost so far)")
 
-    def _on_measurement(self, msg: Float64) -> None:
-        """EventsExecutor: it passes no message info, so take what else is queued, with its info.
+    def _on_measurement(self, msg: Any, info: Any = None) -> None:
+        """A measurement with its message info (the publisher's sequence number).
 
-        Measurements are lost only when the queue overflowed, and then more are queued: the first
-        one taken here says which plant sample the executor's message was (its number minus one).
+        rclpy's executors pass (msg, info) as two arguments; the EventsExecutor of these wheels
+        passes the (msg, info) tuple as one (an upstream bug; asking for two raises SystemError
+        there), so the subscription is marked as wanting the info and both forms are taken here.
         """
-        take = self._take_y
-        more = []
-        if take is not None:
-            while len(more) < _MAX_DRAIN:
-                got = take(Float64, False)
-                if got is None:
-                    break
-                more.append(got)
-        if more:
-            first = more[0][1].get("publication_sequence_number")
-            self._measure(msg, first - 1 if first else None)
-            for m, info in more:
-                self._measure(m, info.get("publication_sequence_number"))
-        else:
-            self._measure(msg, None)
-
-    def _on_measurement_info(self, msg: Float64, info: Any) -> None:  # two parameters: rclpy passes the info
-        self._measure(msg, info.get("publication_sequence_number"))
+        if info is None and isinstance(msg, tuple):
+            msg, info = msg
+        self._measure(msg, info.get("publication_sequence_number") if info else None)
 
     def _measure(self, msg: Float64, seq: Optional[int]) -> None:
         """One measurement; ``seq``: its publisher's sequence number (None: the one after the last)."""
