@@ -82,8 +82,9 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
 
     Parameters
     ----------
-    y : measured y_k per sample, shape (n,); NaN rows (missing messages) are skipped
-        and leave NaN estimates.
+    y : measured y_k per sample, shape (n,); NaN rows (missing messages) leave NaN
+        estimates; the observer predicts over them (:meth:`Controller.predict`), as the
+        controller node does over measurements it never received.
     v_applied : control applied over [t_k, t_k + h) per sample, shape (n,); row k-1 is
         passed as ``v_applied`` at sample k (0 for the first processed sample, as a fresh
         controller assumes).
@@ -126,12 +127,16 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
     diverged = None
     for k in range(first, n):
         yk = y[k]
-        if not math.isfinite(yk) or (skip is not None and skip[k]):
-            skipped += 1
-            continue
         vk = prev_v if k == first else v_applied[k - 1]
         if not math.isfinite(vk):
             vk = ctl.v
+        if not math.isfinite(yk) or (skip is not None and skip[k]):
+            # as the controller node does for a measurement it never got: the sample's time
+            # passes and the observer runs its model over it (Controller.predict)
+            skipped += 1
+            if k > first:
+                ctl.predict(v_applied=vk)
+            continue
         try:
             v = ctl.step(yk, v_applied=vk)
         except (MeasurementError, ObserverDivergedError):

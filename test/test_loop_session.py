@@ -126,9 +126,13 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     assert abs(doc["samples"]["control_on_time"] - 40 / 3) < 1e-12
     assert doc["plant"]["omega"] == 0.8
     assert doc["uncontrolled"]["separations"] > 0
-    # the observer saw the commanded controls: re-running it that way reproduces it exactly
-    ev = evaluate_recording(out / "session.mcap", {}, feed="commanded")
-    assert ev.reproduction_max_abs == (0.0, 0.0, 0.0)
+    # the observer integrated what the plant applied (observer_input = applied, from gear/plant_state):
+    # re-running it on the recorded applied controls reproduces z1 and z3 exactly.  z2 of a row may
+    # differ by one correction, h*b0*(v applied - v sent): the row was published with the control,
+    # before the plant said it had held another one (z1, z3 of that row do not depend on it)
+    ev = evaluate_recording(out / "session.mcap", {}, feed="applied")
+    r = ev.reproduction_max_abs
+    assert r[0] == 0.0 and r[2] == 0.0 and r[1] < 0.01 * 2.0, r
 
 
 def _read_until_time(proc, t_min: float, timeout: float) -> str:
