@@ -11,7 +11,14 @@ displacement and control Float64, plant and observer state Float64MultiArray of
    recorder writes at 1000 Hz with five loop topics and a 0.25 s flush, so the
    cost of many small zstd chunks is included;
 4. reading the file back (``gear_sim.recording.reader.iter_messages``, CRCs
-   checked) and recovering it from a cut-off copy (``recover``).
+   checked) and recovering it from a cut-off copy (``recover``);
+5. the reader against rosbags (``rosbags.highlevel.AnyReader``, baseline) on one
+   session folder of --read-messages messages (1 kHz chunks, ``metadata.yaml``),
+   both in log-time order: raw (topic, times, CDR bytes per message; ours:
+   ``iter_messages``) and decoded (CDR to values; rosbags: ``deserialize`` per
+   message; ours: ``read_columns``, per topic arrays, vectorised), best of --repeat,
+   with the ratio rosbags time / our time (> 1: ours is faster).  rclpy's
+   per-message ``iter_decoded`` is shown beside them for reference.
 
 Prints messages per second (best of --repeat), bytes per message on disk and
 the ratio to the baseline.  With ``--ros`` it also runs the real recorder
@@ -151,6 +158,70 @@ def bench_read(path: Path) -> tuple[float, int]:
     return n / (time.perf_counter() - start), n
 
 
+def write_read_bag(folder: Path, mix, t0: int) -> Path:
+    """A session bag folder (file + metadata.yaml) of the mix, chunks of 1250 messages (the 1 kHz recorder's)."""
+    from gear_sim.recording.writer import McapSessionWriter
+
+    folder.mkdir(parents=True, exist_ok=True)
+    w = McapSessionWriter(folder / "session.mcap")
+    ids = [w.add_channel(t, ty) for t, ty in LOOP_TYPES.items()]
+    for k, msgs in enumerate(mix):
+        for j, (cid, data) in enumerate(zip(ids, msgs)):
+            log, pub = _times(t0, k, j)
+            w.write(cid, data, log, pub, k)
+        if (k + 1) % (1250 // len(ids)) == 0:
+            w.flush()
+    return w.close()
+
+
+def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
+    """Best time (s) of each way of reading every message of the folder's bag in log-time order."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from gear_sim.recording.reader import iter_decoded, iter_messages, read_columns
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    path = folder / "session.mcap"
+
+    def rosbags_raw():
+        with AnyReader([folder], default_typestore=store) as r:
+            return sum(1 for _conn, _t, _raw in r.messages())
+
+    def rosbags_decoded():
+        n = 0
+        with AnyReader([folder], default_typestore=store) as r:
+            for conn, _t, raw in r.messages():
+                r.deserialize(raw, conn.msgtype)
+                n += 1
+        return n
+
+    def ours_raw():
+        return sum(1 for _ in iter_messages(path))
+
+    def ours_decoded():
+        cols = read_columns(path)
+        return sum(len(c) for c in cols.values())
+
+    def ours_rclpy():
+        return sum(1 for _ in iter_decoded(path))
+
+    cases = {"rosbags raw": rosbags_raw, "ours raw": ours_raw, "rosbags decoded": rosbags_decoded,
+             "ours decoded": ours_decoded, "ours rclpy objects": ours_rclpy}
+    best, counts = {}, {}
+    for name, fn in cases.items():
+        times = []
+        for _ in range(repeat if name != "ours rclpy objects" else 1):
+            start = time.perf_counter()
+            counts[name] = fn()
+            times.append(time.perf_counter() - start)
+        best[name] = min(times)
+    if len(set(counts.values())) != 1:
+        raise RuntimeError(f"the readers read different numbers of messages: {counts}")
+    best["messages"] = counts["ours raw"]
+    return best
+
+
 def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
     from gear_sim.recording.recover import recover
 
@@ -205,6 +276,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ros", action="store_true", help="also run the real recorder against a real publisher")
     ap.add_argument("--ros-rates", type=float, nargs="+", default=[1000, 2000, 3000], metavar="HZ")
     ap.add_argument("--ros-seconds", type=float, default=3.0)
+    ap.add_argument("--read-messages", type=int, default=150_000,
+                    help="messages of the file read by ours and rosbags (default 150000)")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = ap.parse_args(argv)
     if args.messages < 1000 or args.repeat < 1:
@@ -247,6 +320,23 @@ def main(argv=None) -> int:
         rec_rate, n_rec = bench_recover(work / "s2.mcap", work)
         print(f"  read back (CRC checked): {read_rate:10.0f} msg/s ({n_read} messages)")
         print(f"  recover a cut-off copy:  {rec_rate:10.0f} msg/s ({n_rec} messages recovered)")
+        n_read_samples = max(1, args.read_messages // len(LOOP_TYPES))
+        folder = work / "read_bag"
+        write_read_bag(folder, mix[:n_read_samples] if n_read_samples <= len(mix) else message_mix(n_read_samples),
+                       t0)
+        rt = bench_read_vs_rosbags(folder, args.repeat)
+        print(f"reader vs rosbags, same file ({int(rt['messages'])} messages, {len(LOOP_TYPES)} topics, "
+              f"log-time order, CRCs checked by ours; best of {args.repeat}):")
+        print(f"  {'':<10} {'rosbags s':>10} {'ours s':>10} {'rosbags/ours':>13}  ours msg/s")
+        read_ok = True
+        for kind in ("raw", "decoded"):
+            rb, us = rt[f"rosbags {kind}"], rt[f"ours {kind}"]
+            read_ok &= us <= rb
+            print(f"  {kind:<10} {rb:10.3f} {us:10.3f} {rb / us:12.2f}x  {rt['messages'] / us:10.0f}")
+        print(f"  (ours decoded = read_columns, per-topic arrays; rclpy message objects per message, "
+              f"iter_decoded: {rt['ours rclpy objects']:.3f} s)")
+        print(f"read target (ours <= rosbags, raw and decoded): {'PASS' if read_ok else 'FAIL'}")
+        results["read_vs_rosbags_s"] = rt
         session = best[cases[2][0]]
         verdict = "PASS" if session >= TARGET_MSGS_PER_S else "FAIL"
         print(f"target >= {TARGET_MSGS_PER_S} msg/s with 1 kHz chunks: {session:.0f} msg/s "
@@ -255,7 +345,8 @@ def main(argv=None) -> int:
         results.update({"msgs_per_s": {k: v for k, v in best.items()}, "ratio_to_baseline":
                         {k: v / base for k, v in best.items()}, "bytes_per_message": per_msg,
                         "read_msgs_per_s": read_rate, "recover_msgs_per_s": rec_rate,
-                        "target_msgs_per_s": TARGET_MSGS_PER_S, "pass": session >= TARGET_MSGS_PER_S})
+                        "target_msgs_per_s": TARGET_MSGS_PER_S,
+                        "pass": session >= TARGET_MSGS_PER_S and read_ok})
         if args.ros:
             print("real recorder vs real publisher (5 loop topics + 2 diagnostics):", flush=True)
             results["ros"] = bench_ros(args.ros_rates, args.ros_seconds, work)

@@ -1,7 +1,7 @@
 """A recorded loop session (MCAP) read into arrays, one :class:`TopicData` per loop topic.
 
-Plain functions, no ROS node: decoding the CDR messages uses rclpy's
-serialization and the std_msgs / rosgraph_msgs Python classes.  Topic names,
+Plain functions, no ROS node: the CDR messages are decoded without ROS, vectorised
+(:func:`gear_sim.recording.reader.read_columns`).  Topic names,
 message types and array labels come from :mod:`gear_sim.contract`.  Times are
 ns since the Unix epoch (MCAP log and publish times).
 """
@@ -81,17 +81,6 @@ class RecordedSession:
         return d
 
 
-def _decode_values(type_name: str, msg: Any) -> tuple[list[float], Optional[str]]:
-    if type_name == C.FLOAT64:
-        return [float(msg.data)], None
-    if type_name == C.CLOCK:
-        return [msg.clock.sec + msg.clock.nanosec * 1e-9], None
-    if type_name == C.FLOAT64_ARRAY:
-        label = msg.layout.dim[0].label if len(msg.layout.dim) else None
-        return [float(x) for x in msg.data], label
-    raise ReportError(f"type {type_name} is not a loop type")
-
-
 _LOOP_TYPES = (C.FLOAT64, C.FLOAT64_ARRAY, C.CLOCK)
 
 
@@ -111,7 +100,7 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
     ------
     ReportError : the file is missing, unreadable or has no summary.
     """
-    from gear_sim.recording.reader import BagReadError, decode, iter_messages, read_summary
+    from gear_sim.recording.reader import BagReadError, read_columns, read_summary
 
     p = Path(path)
     try:
@@ -121,36 +110,18 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
     except Exception as exc:  # e.g. struct.error from a file that is not MCAP at all
         raise ReportError(f"{p}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
     wanted = [t for t, s in summary.topics.items() if s.type_name in _LOOP_TYPES]
-    rows: dict[str, dict[str, list]] = {t: {"log": [], "pub": [], "seq": [], "val": [], "label": None}
-                                        for t in wanted}
     try:
-        # file order (the order the recorder wrote them); sorted by log time per topic below
-        for m in iter_messages(p, wanted, log_time_order=False):
-            r = rows[m.topic]
-            vals, label = _decode_values(m.type_name, decode(m))
-            if r["label"] is None and label is not None:
-                r["label"] = label
-            r["log"].append(m.log_time_ns)
-            r["pub"].append(m.publish_time_ns)
-            r["seq"].append(m.sequence)
-            r["val"].append(vals)
+        columns = read_columns(p, wanted)  # CDR decoded vectorised, per topic in log-time order
     except BagReadError as exc:
         raise ReportError(str(exc)) from None
     topics: dict[str, TopicData] = {}
-    for t, r in rows.items():
-        width = max((len(v) for v in r["val"]), default=1)
-        values = np.full((len(r["val"]), width), np.nan)
-        for i, v in enumerate(r["val"]):
-            values[i, :len(v)] = v
-        if r["label"]:
-            labels = tuple(s.strip() for s in r["label"].split(","))
+    for t, c in columns.items():
+        width = c.values.shape[1]
+        if c.label:
+            labels = tuple(s.strip() for s in c.label.split(","))
         else:
             labels = ("data",) if width == 1 else tuple(f"c{i}" for i in range(width))
-        log_ns = np.asarray(r["log"], dtype=np.int64)
-        order = np.argsort(log_ns, kind="stable")
-        topics[t] = TopicData(t, summary.topics[t].type_name, log_ns[order],
-                              np.asarray(r["pub"], dtype=np.int64)[order],
-                              np.asarray(r["seq"], dtype=np.int64)[order], values[order], labels)
+        topics[t] = TopicData(t, c.type_name, c.log_ns, c.pub_ns, c.seq, c.values, labels)
     if scenario is not None:
         scn, source = dict(scenario), "given"
     elif scenario_path is not None:

@@ -18,7 +18,9 @@ import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Optional
+from typing import Any, Iterable, Iterator, NamedTuple, Optional
+
+import numpy as np
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader, make_reader
@@ -28,6 +30,7 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
+from gear_sim.recording.chunks import Block, ChunkDamage, iter_blocks
 from gear_sim.recording.qos import QosRecord, parse_offered_qos
 from gear_sim.recording.writer import PART_SUFFIX
 
@@ -73,8 +76,7 @@ class BagSummary:
         return (self.end_ns - self.start_ns) * 1e-9 if self.message_count else 0.0
 
 
-@dataclass(frozen=True)
-class RecordedMessage:
+class RecordedMessage(NamedTuple):
     """One message as stored: topic, type, times (ns), publisher sequence, CDR bytes."""
 
     topic: str
@@ -268,39 +270,179 @@ def read_summary(path: str | os.PathLike) -> BagSummary:
                           topics=topics)
 
 
+def _legacy_iter(p: Path, f, wanted, start_ns, log_time_order) -> Iterator[RecordedMessage]:
+    """mcap's own reader, for a file whose summary has no chunk index (messages outside chunks)."""
+    reader = make_reader(f, validate_crcs=True)
+    bounds = {} if start_ns is None else {_START_KEYWORD: int(start_ns)}
+    try:
+        for schema, channel, message in reader.iter_messages(
+                topics=wanted, log_time_order=log_time_order, **bounds):
+            yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
+                                  message.publish_time, message.sequence, message.data)
+    except Exception as exc:  # McapError, a decompressor's own error (zstandard.ZstdError), EOFError, ...
+        where = None
+        try:
+            summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
+            where = _damaged_chunk(p, f, summary) if summary is not None else None
+        except Exception:
+            pass
+        if where is not None:
+            raise BagReadError(f"{p}: damaged: {where}; {_recover_hint(p)}") from None
+        raise BagReadError(f"{p}: cannot read messages: {exc}") from None
+
+
+def _blocks(p: Path, f, summary, channels, *, start_ns=None, log_time_order=True):
+    """:func:`gear_sim.recording.chunks.iter_blocks`, damage as :class:`BagReadError` with the recover hint."""
+    try:
+        yield from iter_blocks(f, summary, channels, start_ns=start_ns, log_time_order=log_time_order)
+    except ChunkDamage as exc:
+        raise BagReadError(f"{p}: damaged: {exc}; {_recover_hint(p)}") from None
+    except OSError as exc:
+        raise BagReadError(f"{p}: cannot read messages: {exc}") from None
+
+
+def _summary_of(p: Path, f):
+    """The checked (complete, summary CRC) mcap summary of an open file."""
+    check_complete(p, f)
+    check_summary_crc(p, f)
+    try:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    except (McapError, ValueError, EOFError, struct.error) as exc:
+        raise BagReadError(f"{p}: cannot read the MCAP summary: {exc}; {_recover_hint(p)}") from None
+    if summary is None:
+        raise BagReadError(f"{p}: the file has no summary section; {_recover_hint(p)}")
+    return summary
+
+
+def _wanted_channels(summary, topics: Optional[Iterable[str]]) -> dict[int, tuple[str, str]]:
+    """channel id -> (topic, type name) of the channels to read."""
+    wanted = None if topics is None else set(topics)
+    out = {}
+    for cid, ch in summary.channels.items():
+        if wanted is None or ch.topic in wanted:
+            schema = summary.schemas.get(ch.schema_id)
+            out[cid] = (ch.topic, schema.name if schema else "")
+    return out
+
+
+def _iter_selected(p: Path, f, summary, wanted: Optional[Iterable[str]], start_ns: Optional[int],
+                   log_time_order: bool) -> Iterator[RecordedMessage]:
+    if not summary.chunk_indexes and (summary.statistics is None or summary.statistics.message_count):
+        yield from _legacy_iter(p, f, None if wanted is None else list(wanted), start_ns, log_time_order)
+        return
+    channels = _wanted_channels(summary, wanted)
+    names = {cid: t for cid, (t, _) in channels.items()}
+    types = {cid: ty for cid, (_, ty) in channels.items()}
+    for b in _blocks(p, f, summary, channels, start_ns=start_ns, log_time_order=log_time_order):
+        buf = b.buf
+        cids = b.channel_id.tolist()
+        datas = [buf[a:e] for a, e in zip(b.data_start.tolist(), b.data_end.tolist())]
+        yield from map(RecordedMessage, map(names.__getitem__, cids), map(types.__getitem__, cids),
+                       b.log_ns.tolist(), b.pub_ns.tolist(), b.seq.tolist(), datas)
+
+
 def iter_messages(path: str | os.PathLike, topics: Optional[Iterable[str]] = None, *,
                   start_ns: Optional[int] = None, log_time_order: bool = True) -> Iterator[RecordedMessage]:
     """Yield the stored messages (optionally of some topics, from ``start_ns`` on), CRCs checked.
 
+    ``log_time_order`` False yields them in file order (chunk by chunk, as written).
+
     Raises
     ------
     BagReadError
-        If the file cannot be read.
+        If the file cannot be read, or a chunk is damaged (naming its byte range).
     """
     p, f = _open(path)
     with f:
-        check_complete(p, f)
-        check_summary_crc(p, f)
-        reader = make_reader(f, validate_crcs=True)
-        wanted = None if topics is None else list(topics)
-        bounds = {}
-        if start_ns is not None:
-            bounds = {_START_KEYWORD: int(start_ns)}
-        try:
-            for schema, channel, message in reader.iter_messages(
-                    topics=wanted, log_time_order=log_time_order, **bounds):
-                yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
-                                      message.publish_time, message.sequence, message.data)
-        except Exception as exc:  # McapError, a decompressor's own error (zstandard.ZstdError), EOFError, ...
-            where = None
-            try:
-                summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
-                where = _damaged_chunk(p, f, summary) if summary is not None else None
-            except Exception:
-                pass
-            if where is not None:
-                raise BagReadError(f"{p}: damaged: {where}; {_recover_hint(p)}") from None
-            raise BagReadError(f"{p}: cannot read messages: {exc}") from None
+        summary = _summary_of(p, f)
+        yield from _iter_selected(p, f, summary, topics, start_ns, log_time_order)
+
+
+@dataclass
+class TopicColumns:
+    """The decoded messages of one numeric topic, in log-time order.
+
+    Attributes
+    ----------
+    topic, type_name : the recorded topic and ``pkg/msg/Type``.
+    log_ns, pub_ns : int64 (n,), log and publish times, ns since the Unix epoch.
+    seq : int64 (n,), publisher sequence numbers.
+    values : float64 (n, m), see :mod:`gear_sim.recording.cdr` (NaN-padded to the longest row).
+    label : the layout label of the first Float64MultiArray message that has one, else None.
+    """
+
+    topic: str
+    type_name: str
+    log_ns: np.ndarray
+    pub_ns: np.ndarray
+    seq: np.ndarray
+    values: np.ndarray
+    label: Optional[str]
+
+    def __len__(self) -> int:
+        return len(self.log_ns)
+
+
+def read_columns(path: str | os.PathLike, topics: Optional[Iterable[str]] = None) -> dict[str, TopicColumns]:
+    """Decode every message of the numeric topics (``Float64``, ``Float64MultiArray``, ``Clock``) into arrays.
+
+    CRCs are checked as by :func:`iter_messages`; decoding is vectorised per chunk
+    (:func:`gear_sim.recording.cdr.decode_values`).  ``topics`` None reads every topic
+    of a numeric type; a named topic of another type is refused.
+
+    Raises
+    ------
+    BagReadError : unreadable or damaged file, a message that is not valid CDR of its type,
+        or a named topic that is not numeric.
+    """
+    from gear_sim.recording.cdr import NUMERIC_TYPES, CdrError, decode_values
+
+    p, f = _open(path)
+    with f:
+        summary = _summary_of(p, f)
+        channels = _wanted_channels(summary, topics)
+        if topics is None:
+            channels = {c: v for c, v in channels.items() if v[1] in NUMERIC_TYPES}
+        else:
+            bad = sorted(t for t, ty in channels.values() if ty not in NUMERIC_TYPES)
+            if bad:
+                raise BagReadError(f"{p}: topics {', '.join(bad)} are not of a numeric type "
+                                   f"({', '.join(NUMERIC_TYPES)})")
+        parts: dict[int, list] = {c: [] for c in channels}
+        if summary.chunk_indexes:
+            blocks = _blocks(p, f, summary, channels)
+        else:  # messages outside chunks (not what the recorder writes): one block of them all
+            blocks = [_block_of(list(_iter_selected(p, f, summary, [t for t, _ in channels.values()], None, True)),
+                                {t: c for c, (t, _) in channels.items()})]
+        for b in blocks:
+            raw = np.frombuffer(b.buf, np.uint8)
+            for cid in np.unique(b.channel_id).tolist():
+                rows = np.flatnonzero(b.channel_id == cid)
+                topic, type_name = channels[cid]
+                try:
+                    v = decode_values(type_name, raw, b.data_start[rows], b.data_end[rows])
+                except CdrError as exc:
+                    raise BagReadError(f"{p}: a message on {topic} is not valid CDR: {exc}") from None
+                parts[cid].append((b.log_ns[rows], b.pub_ns[rows], b.seq[rows], v))
+    out: dict[str, TopicColumns] = {}
+    for cid, (topic, type_name) in channels.items():
+        ps = parts[cid]
+        width = max([v.values.shape[1] for *_, v in ps] + [1])
+        vals = [v.values if v.values.shape[1] == width else
+                np.pad(v.values, ((0, 0), (0, width - v.values.shape[1])), constant_values=np.nan) for *_, v in ps]
+        label = next((v.label for *_, v in ps if v.label is not None), None)
+        cat = (lambda i: np.concatenate([x[i] for x in ps]).astype(np.int64) if ps else np.empty(0, np.int64))
+        out[topic] = TopicColumns(topic, type_name, cat(0), cat(1), cat(2),
+                                  np.concatenate(vals) if vals else np.empty((0, 1)), label)
+    return out
+
+
+def _block_of(messages: list[RecordedMessage], channel_of: dict[str, int]) -> Block:
+    ends = np.cumsum([len(m.data) for m in messages], dtype=np.int64)
+    ints = (lambda xs: np.asarray(xs, dtype=np.int64))
+    return Block(b"".join(m.data for m in messages), ints([channel_of[m.topic] for m in messages]),
+                 ints([m.sequence for m in messages]), ints([m.log_time_ns for m in messages]),
+                 ints([m.publish_time_ns for m in messages]), ends - ints([len(m.data) for m in messages]), ends)
 
 
 _classes: dict[str, Any] = {}
