@@ -60,10 +60,10 @@ def diag_of(j: int) -> list[float]:
     return [float(j), 1e-3, 2e-3 + j * 1e-6, 0.0]
 
 
-def loop_qos():
+def loop_qos(depth: int = 1):
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def publish(args: argparse.Namespace) -> int:
@@ -73,7 +73,7 @@ def publish(args: argparse.Namespace) -> int:
 
     rclpy.init()
     node = rclpy.create_node("test_loop_publisher")
-    qos = loop_qos()
+    qos = loop_qos(args.depth)
     pubs = {
         "/gear/displacement": node.create_publisher(Float64, "/gear/displacement", qos),
         "/gear/control": node.create_publisher(Float64, "/gear/control", qos),
@@ -211,6 +211,7 @@ def main(argv=None) -> int:
     pp = sub.add_parser("publish")
     pp.add_argument("--rate", type=float, default=1000.0)
     pp.add_argument("--samples", type=int, default=1000)
+    pp.add_argument("--depth", type=int, default=1, help="keep-last depth of the loop topics' publishers")
     pp.add_argument("--subscribers", type=int, default=1)
     pp.add_argument("--wait-timeout", type=float, default=30.0)
     pp.add_argument("--settle", type=float, default=0.3)

@@ -126,7 +126,7 @@ def test_write_failure_raises_and_never_renames(tmp_path, monkeypatch):
         def write(self, b):
             raise OSError(errno.ENOSPC, "No space left on device")
 
-    w._stream = w._writer._Writer__stream = FullDisk()
+    w._stream = w._writer.stream = FullDisk()
     with pytest.raises(RecordingError, match=r"No space left on device \(ENOSPC\)"):
         w.flush()
     assert w.failed is not None

@@ -1,6 +1,7 @@
 """A crash-safe MCAP writer for ROS 2 sessions, in the format rosbag2 writes.
 
-:class:`McapSessionWriter` wraps ``mcap.writer.Writer``:
+:class:`McapSessionWriter` writes through :class:`.mcapfile.McapBatchWriter` (the bytes
+``mcap.writer.Writer`` writes, built a batch at a time):
 
 - profile ``ros2``; one ``ros2msg`` schema per type (see :mod:`.schemas`);
   channels with ``message_encoding`` ``cdr`` and metadata
@@ -13,7 +14,7 @@
 - messages are written in log-time order: :meth:`~McapSessionWriter.write`
   only buffers a message; every flush sorts what it writes by ``log_time``
   (stably, so equal times keep their arrival order) and puts it into closed
-  chunks (``Writer.flush()``).  So a file read in file order never goes back
+  chunks.  So a file read in file order never goes back
   in time within a chunk.  A periodic flush holds back the messages that
   arrived less than ``reorder_window_s`` ago *and* are within that window of
   the newest log time seen, because an older message of another topic may
@@ -47,17 +48,13 @@ from operator import itemgetter
 from pathlib import Path
 from typing import Callable, Optional
 
-import mcap
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER
 
 from gear_sim import __version__
 from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
+from gear_sim.recording.mcapfile import McapBatchWriter
 from gear_sim.recording.schemas import SchemaText, build_schema
 from gear_sim.recording.typehash import type_hash_or_empty
-
-if not hasattr(Writer, "flush"):  # pragma: no cover - depends on the installed mcap
-    raise ImportError("gear_sim.recording needs mcap >= 1.5 (Writer.flush); "
-                      f"installed: {getattr(mcap, '__version__', 'unknown')}")
 
 PART_SUFFIX = ".part"
 PROFILE = "ros2"
@@ -160,7 +157,7 @@ class McapSessionWriter:
             # a window up to half the interval keeps each message held back at most once
             raise ValueError(f"reorder_window_s must be >= 0 s and <= flush_interval_s / 2 "
                              f"({flush_interval_s / 2} s), got {reorder_window_s!r}")
-        kinds = {"zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
+        kinds = {"zstd": "zstd", "none": ""}
         if compression not in kinds:
             raise ValueError(f"compression must be one of {sorted(kinds)}, got {compression!r}")
         self.path = Path(path)
@@ -198,10 +195,7 @@ class McapSessionWriter:
             self._stream = open(self.part_path, "wb")
         except OSError as exc:
             raise RecordingError(f"cannot create {self.part_path}: {_describe(exc)}") from None
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=kinds[compression],
-                              index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
-                              use_chunking=True, use_statistics=True, use_summary_offsets=True,
-                              enable_crcs=True, enable_data_crcs=True)
+        self._writer = McapBatchWriter(self._stream, chunk_size=chunk_size, compression=kinds[compression])
         self._guard(lambda: (self._writer.start(profile=PROFILE,
                                                 library=f"gear_sim/{__version__}; {LIBRARY_IDENTIFIER}"),
                              self._stream.flush()), "write the file header")
@@ -260,9 +254,8 @@ class McapSessionWriter:
         if type_hash is None:
             type_hash = type_hash_or_empty(type_name)
         metadata = {"offered_qos_profiles": offered_qos_profiles, "topic_type_hash": type_hash}
-        channel_id = self._guard(lambda: self._writer.register_channel(
-            topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id, metadata=metadata),
-            "write a channel")
+        channel_id = self._guard(lambda: self._writer.register_channel(topic, MESSAGE_ENCODING, schema_id, metadata),
+                                 "write a channel")
         self._channels[channel_id] = ChannelRecord(channel_id, topic, type_name, schema_id, metadata)
         self._channel_by_topic[topic] = channel_id
         self.stats.per_topic[topic] = 0
@@ -336,10 +329,8 @@ class McapSessionWriter:
                 late += 1
             st.late_messages += late
             st.max_lateness_ns = max(st.max_lateness_ns, disk_max - batch[0][0])
-        add = self._writer.add_message
-        for log_time, _, channel_id, data, publish_time, sequence in batch:
-            add(channel_id=channel_id, log_time=log_time, data=data,
-                publish_time=publish_time, sequence=sequence)
+        log_times, _, channel_ids, datas, publish_times, sequences = zip(*batch)
+        self._writer.add_messages(channel_ids, log_times, publish_times, sequences, datas)
         last = batch[-1][0]
         if disk_max is None or last > disk_max:
             self._disk_max_log_ns = last
