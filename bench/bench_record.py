@@ -23,7 +23,12 @@ displacement and control Float64, plant and observer state Float64MultiArray of
 Prints messages per second (best of --repeat), bytes per message on disk and
 the ratio to the baseline.  With ``--ros`` it also runs the real recorder
 process against a real publisher process at several loop rates and prints
-recorded / published (needs rclpy; DDS stays on this machine).
+recorded / published (needs rclpy; DDS stays on this machine), the highest
+rate recorded with zero loss, and then runs two real uncapped lockstep sessions
+(``gear-sim session --lockstep``): with the plant waiting for the recorder's
+progress (the default, ``lockstep_recorder_lag`` 200) and without (lag 0),
+printing the loop's samples/s, the messages/s the recorder took, and how many
+messages the publishers numbered that the file lacks.
 
     PYTHONPATH=. python bench/bench_record.py [--messages 200000] [--repeat 3] [--ros] [--json out.json]
 """
@@ -269,6 +274,43 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
     return rows
 
 
+def bench_lockstep_sessions(duration: float, workdir: Path) -> list[dict]:
+    """Real lockstep sessions (plant, controller, recorder processes), uncapped: the loop's own pace with the
+    plant waiting for the recorder's progress (the default), and without that flow control (lag 0).
+    Per run: samples/s, messages/s into the recorder, and the messages missing per the publishers' numbers."""
+    import re
+
+    from gear_loop.report.completeness import topic_completeness
+    from gear_loop.report.recording import load_session
+
+    repo = Path(__file__).resolve().parents[1]
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=os.pathsep.join([str(repo), env.get("PYTHONPATH", "")]))
+    rows = []
+    for name, extra in (("flow control (lag 200)", []), ("no flow control (lag 0)", ["--plant", "lockstep_recorder_lag=0"])):
+        out = workdir / f"session_{len(rows)}"
+        r = subprocess.run([sys.executable, "-m", "gear_loop.cli.session", "--lockstep", "--duration", str(duration),
+                            "--no-report", "--out", str(out), "--domain-id", env.get("BENCH_ROS_DOMAIN_ID", "97"),
+                            *extra], env=env, capture_output=True, text=True, timeout=600, cwd=repo)
+        m = re.search(r"completed after (\d+) samples \(([\d.]+) s wall\)", r.stderr)
+        if r.returncode != 0 or m is None:
+            raise RuntimeError(f"session failed ({r.returncode}): {r.stderr[-2000:]}")
+        session = load_session(out / "session.mcap", scenario={})
+        items = topic_completeness(session)
+        n = sum(c.recorded for c in items)
+        missing = sum(c.missing for c in items)
+        # the loop's own pace: samples per second between the first and last recorded sample
+        y = session.topics[C.DISPLACEMENT.resolve()]
+        span = (y.pub_ns[-1] - y.pub_ns[0]) * 1e-9
+        rows.append({"case": name, "samples": int(m.group(1)), "samples_per_s": (len(y) - 1) / span,
+                     "messages_per_s": n / span, "recorded": n, "missing": missing})
+        print(f"  lockstep session, {name:<24}: {rows[-1]['samples_per_s']:6.0f} samples/s = "
+              f"{rows[-1]['messages_per_s']:6.0f} msg/s into the recorder, {n} recorded, {missing} missing",
+              flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=200_000, help="messages per measurement (default 200000)")
@@ -276,6 +318,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ros", action="store_true", help="also run the real recorder against a real publisher")
     ap.add_argument("--ros-rates", type=float, nargs="+", default=[1000, 2000, 3000], metavar="HZ")
     ap.add_argument("--ros-seconds", type=float, default=3.0)
+    ap.add_argument("--session-duration", type=float, default=200.0, metavar="T",
+                    help="with --ros: time units of each lockstep session (h = 0.01; default 200)")
     ap.add_argument("--read-messages", type=int, default=150_000,
                     help="messages of the file read by ours and rosbags (default 150000)")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
@@ -350,6 +394,10 @@ def main(argv=None) -> int:
         if args.ros:
             print("real recorder vs real publisher (5 loop topics + 2 diagnostics):", flush=True)
             results["ros"] = bench_ros(args.ros_rates, args.ros_seconds, work)
+            zero = [r["messages_per_s"] for r in results["ros"] if r["recorded"] == r["published"]]
+            print(f"  recorder, highest rate with zero loss: {max(zero) if zero else 0:.0f} msg/s", flush=True)
+            print("real lockstep sessions, uncapped (plant, controller, recorder):", flush=True)
+            results["lockstep_sessions"] = bench_lockstep_sessions(args.session_duration, work)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if args.json:

@@ -55,8 +55,9 @@ LOOP_QOS = _reliable(10)
 STATE_QOS = _reliable(100)
 #: /clock
 CLOCK_QOS = _reliable(1)
-#: the two diagnostics topics
-DIAGNOSTICS_QOS = _reliable(10)
+#: the two diagnostics topics: transient local, so that a recorder that subscribes after a node started
+#: still gets the diagnostics published before (the last 10)
+DIAGNOSTICS_QOS = QosRecord(history="keep_last", depth=10, reliability="reliable", durability="transient_local")
 #: a subscription of /clock that matches any publisher
 CLOCK_SUBSCRIPTION_QOS = QosRecord(history="keep_last", depth=1, reliability="best_effort",
                                    durability="volatile")
@@ -121,6 +122,10 @@ CONTROLLER_DIAGNOSTICS = Topic("controller_diagnostics", "gear/controller/diagno
                                DIAGNOSTICS_QOS, "controller",
                                description="labelled loop statistics of the controller, about 1 Hz")
 
+#: the recorder's progress for lockstep flow control (:mod:`gear_sim.recording.progress`); not a loop topic
+RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",
+                          description="per recorded topic, the highest publisher sequence number the recorder took")
+
 #: every topic of the loop, in the order recorders list them
 TOPICS: tuple[Topic, ...] = (DISPLACEMENT, CONTROL, PLANT_STATE, OBSERVER_STATE, CLOCK_TOPIC,
                              PLANT_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
@@ -134,6 +139,6 @@ def topics_of(publisher: str) -> tuple[Topic, ...]:
 
 
 __all__ = ["Topic", "TOPICS", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
-           "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
+           "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
            "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "FLOAT64", "FLOAT64_ARRAY", "CLOCK", "resolve_name",
            "topics_of"]

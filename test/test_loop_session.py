@@ -22,7 +22,8 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_loop.evaluate import evaluate_recording
 from gear_sim.params import GearParams
-from gear_sim.recording.reader import read_summary
+from gear_loop.session.plan import LOCKSTEP_RECORDER_LAG
+from gear_sim.recording.reader import read_columns, read_summary
 
 from test_ros_peers import final_stats, request_stacks, run_or_dump
 
@@ -57,28 +58,36 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
                  "report/observer.png", "report/latency.png", "report/segments.png", "report/phase.png"):
         assert (out / name).is_file(), name
     summ = read_summary(out / "session.mcap")
-    # lockstep runs as fast as the machine allows and the recorder may fall behind (and lose what it has
-    # not received when the plant exits); the session reports that as missing samples
+    # lockstep runs as fast as the machine allows, with no fixed cap: the plant waits whenever it is more
+    # than lockstep_recorder_lag messages ahead of what the recorder reports it took, so nothing is lost
     n_recorded = summ.topics["/gear/plant_state"].message_count
-    assert n_recorded > 3000
-    assert f"{n_recorded} of 6001 plant samples recorded ({6001 - n_recorded} missing)" in r.stdout
+    assert n_recorded == 6001
+    assert "6001 of 6001 plant samples recorded (0 missing)" in r.stdout
+    assert "recording complete: every message the publishers numbered is in the file (7 topics)" in r.stdout
     scn = yaml.safe_load((out / "scenario.yaml").read_text())
     assert scn["mode"] == "lockstep" and scn["control_on_time"] == 30.0 and scn["plant"]["omega"] == 1.6
+    lag = scn["plant"]["lockstep_recorder_lag"]
+    assert lag == LOCKSTEP_RECORDER_LAG and scn["plant"].get("lockstep_max_rate_hz", 0.0) == 0.0
+    # the flow control seen in the file: the plant published sample s only after the recorder had
+    # received sample s - lag - 1 (receive and source times are both this machine's clock)
+    y = read_columns(out / "session.mcap", ["/gear/displacement"])["/gear/displacement"]
+    assert np.array_equal(y.seq, np.arange(1, 6002))
+    assert np.all(y.log_ns[:-(lag + 1)] < y.pub_ns[lag + 1:])
+    assert "no longer waiting" not in (out / "logs" / "plant.log").read_text()
     # a clean run trips no watchdog: the session stops the controller as soon as the plant has run its
     # samples, before the silence after the last one (measurement_timeout) looks like a lost plant
     ctl = final_stats((out / "logs" / "controller.log").read_text())
     assert ctl["watchdog_trips"] == 0 and ctl["meas_received"] == 6001, (out / "logs" / "controller.log").read_text()
 
-    # lockstep = the offline closed loop, number for number (SPEC §4), on every recorded row (at full
-    # lockstep speed the recorder may lose a few messages: the loop topics keep 10 samples for a slow reader)
+    # lockstep = the offline closed loop, number for number (SPEC §4), on every row
     z = np.load(out / "report" / "samples.npz")
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 6000, control_on_time=30.0)
     k = z["k"]                                       # sample numbers of the recorded rows
-    assert k[0] == 0
+    assert np.array_equal(k, np.arange(6001))
     for c in ("x1", "x2", "x3", "v", "y", "v_cmd", "z1", "z2", "z3"):
         ok = np.isfinite(z[c])
-        assert ok.mean() > 0.5, c
-        np.testing.assert_array_equal(z[c][ok], getattr(res, c)[k][ok], err_msg=c)
+        assert ok.all(), c
+        np.testing.assert_array_equal(z[c], getattr(res, c)[k], err_msg=c)
 
     # the report's metrics are those of the recorded arrays, computed here independently
     doc = json.loads((out / "report" / "metrics.json").read_text())

@@ -204,6 +204,58 @@ def subscribe(args: argparse.Namespace) -> int:
     return 0
 
 
+def slow_recorder(args: argparse.Namespace) -> int:
+    """A recorder that reports progress on gear/recorder/progress but stops taking at --hold-seq for --hold-s.
+
+    It counts gear/displacement messages (sequence numbers 1, 2, ...) and reports min(count, hold) while
+    holding (from its first message on), then the true count; writes the highest count seen while holding
+    and the final count to --out.
+    """
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("test_slow_recorder")
+    topic = node.resolve_topic_name("gear/displacement")
+    state = {"count": 0, "first": None, "held_max": 0}
+
+    def cb(msg) -> None:
+        state["count"] += 1
+        if state["first"] is None:
+            state["first"] = time.monotonic()
+
+    sub = node.create_subscription(Float64, "gear/displacement", cb, QoSProfile(depth=1000,
+                                                                                reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(Float64MultiArray, "gear/recorder/progress",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=topic, size=1, stride=1)]
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda s, f: stop.update(flag=True))
+    signal.signal(signal.SIGINT, lambda s, f: stop.update(flag=True))
+    print("slow recorder ready", flush=True)
+    t_end = time.monotonic() + args.timeout
+    next_pub = 0.0
+    while not stop["flag"] and time.monotonic() < t_end and state["count"] < args.samples:
+        rclpy.spin_once(node, timeout_sec=0.002)
+        now = time.monotonic()
+        holding = state["first"] is None or now - state["first"] < args.hold_s
+        if holding:
+            state["held_max"] = state["count"]
+        if now >= next_pub:
+            msg.data = [float(min(state["count"], args.hold_seq) if holding else state["count"])]
+            pub.publish(msg)
+            next_pub = now + 0.002
+    with open(args.out, "w") as f:
+        json.dump({"held_max": state["held_max"], "count": state["count"]}, f)
+    del sub
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
 def main(argv=None) -> int:
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # stacks on SIGUSR1 (test_ros_peers.collect_stacks)
     p = argparse.ArgumentParser()
@@ -224,8 +276,14 @@ def main(argv=None) -> int:
     ps.add_argument("--count", type=int, default=0)
     ps.add_argument("--timeout", type=float, default=60.0)
     ps.add_argument("--out", required=True)
+    pr = sub.add_parser("slow-recorder")
+    pr.add_argument("--hold-seq", type=int, required=True)
+    pr.add_argument("--hold-s", type=float, required=True)
+    pr.add_argument("--samples", type=int, required=True)
+    pr.add_argument("--timeout", type=float, default=60.0)
+    pr.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    return publish(args) if args.cmd == "publish" else subscribe(args)
+    return {"publish": publish, "subscribe": subscribe, "slow-recorder": slow_recorder}[args.cmd](args)
 
 
 if __name__ == "__main__":

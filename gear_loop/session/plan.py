@@ -25,8 +25,9 @@ CONTROLLER_MODULE = "gear_adrc.nodes.controller"
 RECORDER_MODULE = "gear_sim.nodes.record"
 
 MCAP_NAME = "session.mcap"
-#: lockstep: samples per wall second at most, so that the recorder records every message
-LOCKSTEP_MAX_RATE_HZ = 2000.0
+#: lockstep: messages a plant topic may be ahead of the recorder's reported progress (the plant then
+#: waits; see gear_sim.recording.progress); well below the recorder's 1000-message queues
+LOCKSTEP_RECORDER_LAG = 200
 #: default length of a real-time session, wall seconds
 DEFAULT_REALTIME_WALL_S = 60.0
 
@@ -93,8 +94,8 @@ class SessionPlan:
         p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
                              "wait_for_controller": True, "wait_for_subscriptions": 2}
         if self.lockstep:
-            # the recorder must keep up with every sample: cap the lockstep pace
-            p["lockstep_max_rate_hz"] = LOCKSTEP_MAX_RATE_HZ
+            # as fast as the machine allows, but never further ahead of the recorder than it can queue
+            p["lockstep_recorder_lag"] = LOCKSTEP_RECORDER_LAG
         if self.rate_hz is not None:
             p["rate_hz"] = float(self.rate_hz)
         p.update(self.plant_overrides)

@@ -28,8 +28,14 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
     P("lockstep_timeout", float, 2.0, 0.0, 3600.0, min_inclusive=False,
       description="lockstep: wall seconds to wait for the control of one sample before fail-safe"),
     P("lockstep_max_rate_hz", float, 0.0, 0.0, 1.0e6,
-      description="lockstep: at most this many samples per wall second, so that slow subscribers such as "
-                  "a recorder keep up (0: as fast as the machine allows)"),
+      description="lockstep: at most this many samples per wall second (0: as fast as the machine allows)"),
+    P("lockstep_recorder_lag", int, 0, 0, 1_000_000, read_only=True,
+      description="lockstep: wait before a sample while one of the plant's topics (or the controls it received) "
+                  "is more than this many messages ahead of what a recorder reports it took on "
+                  "gear/recorder/progress (0: do not wait for a recorder)"),
+    P("lockstep_recorder_timeout", float, 5.0, 0.0, 3600.0, min_inclusive=False, read_only=True,
+      description="lockstep: wall seconds a wait for the recorder may last without progress before the plant "
+                  "stops waiting for it (and says so)"),
     P("wait_for_controller", bool, False, read_only=True,
       description="real time: do not start before a controller is connected (lockstep always waits)"),
     P("wait_for_subscriptions", int, 1, 1, 1000, read_only=True,

@@ -52,6 +52,7 @@ from gear_sim.ros.messages import labelled_array, qos_profile, time_msg
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
+from gear_sim.recording.progress import Progress, RecorderLag
 from gear_sim.plant import GearPlant
 
 PROG = "plant"
@@ -110,6 +111,16 @@ class PlantNode(Node):
         self._pub_diag = self.create_publisher(Float64MultiArray, C.PLANT_DIAGNOSTICS.name,
                                                qos_profile(C.PLANT_DIAGNOSTICS))
         self._sub_v = self.create_subscription(Float64, C.CONTROL.name, self._on_control, qos_profile(C.CONTROL))
+        # lockstep flow control: wait while the recorder's reported progress lags too far behind
+        self._recorder_lag: Optional[RecorderLag] = None
+        self._published = {self.resolve_topic_name(t.name): 0 for t in (C.DISPLACEMENT, C.PLANT_STATE, C.CLOCK_TOPIC)}
+        self._topic_y, self._topic_state, self._topic_clock = self._published
+        self._topic_control = self.resolve_topic_name(C.CONTROL.name)
+        self._warned_progress = False
+        if self.lockstep and p["lockstep_recorder_lag"] > 0:
+            self._recorder_lag = RecorderLag(int(p["lockstep_recorder_lag"]), float(p["lockstep_recorder_timeout"]))
+            self._sub_progress = self.create_subscription(Float64MultiArray, C.RECORDER_PROGRESS.name,
+                                                          self._on_progress, qos_profile(C.RECORDER_PROGRESS))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=self._steady)
         self._msg_y = Float64()
@@ -202,6 +213,37 @@ class PlantNode(Node):
             self.get_logger().warning(f"rejected a non-finite control ({v!r}); holding the last valid control "
                                       f"{self._v_valid:g} (further rejections are counted, not logged)")
 
+    def _on_progress(self, msg: Float64MultiArray) -> None:
+        label = msg.layout.dim[0].label if len(msg.layout.dim) else ""
+        try:
+            progress = Progress.from_array(label, msg.data)
+        except ValueError as exc:
+            if not self._warned_progress:
+                self._warned_progress = True
+                self.get_logger().warning(f"ignoring a bad message on {C.RECORDER_PROGRESS.name}: {exc} "
+                                          "(further ones are ignored silently)")
+            return
+        self._recorder_lag.update(progress, time.monotonic())
+
+    def _wait_for_recorder(self) -> None:
+        """Lockstep: before the next sample, wait while the recorder lags more than lockstep_recorder_lag."""
+        lag = self._recorder_lag
+        published = self._published
+        with self._lock:
+            published[self._topic_control] = self.stats.controls_received
+        if not lag.must_wait(published, time.monotonic()):
+            return
+        spin_once = self._executor.spin_once
+        while not self._stop.is_set() and lag.must_wait(published, time.monotonic()):
+            spin_once(timeout_sec=0.01)
+            with self._lock:
+                published[self._topic_control] = self.stats.controls_received
+        if lag.gave_up:
+            self.get_logger().warning(
+                f"the recorder reported no progress on {C.RECORDER_PROGRESS.name} for "
+                f"lockstep_recorder_timeout = {lag.timeout_s:g} s while the loop was "
+                f"{lag.ahead(published)} messages ahead; no longer waiting for it (the recording may miss messages)")
+
     # ------------------------------------------------------------------ the loop
     def start(self, executor: Any) -> None:
         self._executor = executor
@@ -252,14 +294,17 @@ class PlantNode(Node):
             self._awaiting = plant.k
             self._matcher.sent(plant.k, time.perf_counter_ns())
         self._pub_y.publish(self._msg_y)
+        self._published[self._topic_y] += 1
         if self.p["publish_clock"]:
             self._msg_clock.clock = time_msg(plant.t)
             self._pub_clock.publish(self._msg_clock)
+            self._published[self._topic_clock] += 1
 
     def _publish_state(self) -> None:
         """gear/plant_state for the sample just integrated (after y_{k+1} went out: that one is urgent)."""
         self._msg_state.data = array.array("d", self._state_row)
         self._pub_state.publish(self._msg_state)
+        self._published[self._topic_state] += 1
 
     def _finish_sample(self, v: float) -> None:
         """Apply v over [t_k, t_k + h) (the plant's interlock and clamp, integration); keep the truth row of sample k."""
@@ -425,6 +470,8 @@ class PlantNode(Node):
                 while target > now and not stop.is_set():
                     spin_once(timeout_sec=min((target - now) * 1e-9, 0.05))
                     now = perf_ns()
+            if self._recorder_lag is not None and not self._recorder_lag.gave_up:
+                self._wait_for_recorder()
             if not self.lockstep:
                 new_period = int(round(1e9 / self.p["rate_hz"]))
                 if new_period != period:

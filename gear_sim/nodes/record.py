@@ -25,6 +25,7 @@ Exit status: 0 on success, 1 if the file cannot be created or written
 from __future__ import annotations
 
 import argparse
+import array
 import sys
 import time
 from datetime import datetime
@@ -32,8 +33,10 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
 
 from gear_sim import contract as C
+from gear_sim.ros.messages import labelled_array, qos_profile
 from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
 from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
@@ -47,6 +50,8 @@ DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in C.TOPICS)
 
 #: a flush at least this often, s (half of the 0.5 s a SIGKILL may lose)
 MAX_FLUSH_INTERVAL_S = 0.25
+#: the progress report (gear/recorder/progress) at most this often, s
+PROGRESS_PERIOD_S = 0.002
 
 
 def _positive_float(name: str, upper: Optional[float] = None):
@@ -139,6 +144,9 @@ class Recorder:
         self.types: dict[str, str] = {}
         self.failure: Optional[RecordingError] = None
         self.callbacks = 0  # messages received (for draining at shutdown)
+        #: per channel id, the highest publisher sequence number taken (the progress report)
+        self.last_seq: dict[int, int] = {}
+        self.topic_of: dict[int, str] = {}
         self.batching = True
         self._warned: set[str] = set()
 
@@ -191,6 +199,8 @@ class Recorder:
         type_hash = local_hash or (graph_hash if graph_hash.startswith("RIHS01_") else "")
         channel_id = self.writer.add_channel(topic, type_name, offered_qos_profiles=to_yaml(offers),
                                              type_hash=type_hash, schema=schema)
+        self.topic_of[channel_id] = topic
+        self.last_seq[channel_id] = 0
         request = to_rclpy_profile(request_for_offers(offers, self.queue_depth))
         holder: list = []
         callback = self._make_callback(channel_id, msg_class, holder)
@@ -212,12 +222,15 @@ class Recorder:
         write = self.writer.write
         now_ns = time.time_ns
         batch = self.BATCH
+        last_seq = self.last_seq
 
         def record(data, info) -> None:
             recv = info.get("received_timestamp") or now_ns()
             src = info.get("source_timestamp") or recv
             seq = info.get("publication_sequence_number") or 0
             write(channel_id, data, recv, src, seq)
+            if seq > last_seq[channel_id]:
+                last_seq[channel_id] = seq
 
         def on_message(data, info) -> None:  # two parameters: rclpy passes the message info
             self.callbacks += 1
@@ -241,6 +254,13 @@ class Recorder:
                 self.batching = False
 
         return on_message
+
+    def progress(self):
+        """What this recorder has taken, as :class:`gear_sim.recording.progress.Progress`."""
+        from gear_sim.recording.progress import Progress
+
+        ids = list(self.topic_of)
+        return Progress(tuple(self.topic_of[c] for c in ids), tuple(self.last_seq[c] for c in ids))
 
     def flush_if_due(self) -> None:
         if self.failure is None:
@@ -266,6 +286,28 @@ class RecorderNode(Node):
         self.exit_status = 0
         self.t_start = time.monotonic()
         self.executor = None
+        # lockstep flow control: what has been taken, for a plant that waits for the recorder
+        self._pub_progress = self.create_publisher(Float64MultiArray, C.RECORDER_PROGRESS.name,
+                                                   qos_profile(C.RECORDER_PROGRESS))
+        self._msg_progress = labelled_array("", 0)
+        self._sent_progress = None
+        self._next_progress = 0.0
+
+    def publish_progress(self, now: float) -> None:
+        """Publish the recorder's progress if it changed, at most every PROGRESS_PERIOD_S."""
+        if now < self._next_progress:
+            return
+        progress = self.recorder.progress()
+        if progress == self._sent_progress:
+            return
+        msg = self._msg_progress
+        if self._sent_progress is None or progress.topics != self._sent_progress.topics:
+            msg.layout.dim[0].label = progress.label
+            msg.layout.dim[0].size = msg.layout.dim[0].stride = len(progress.topics)
+        msg.data = array.array("d", progress.taken)
+        self._pub_progress.publish(msg)
+        self._sent_progress = progress
+        self._next_progress = now + PROGRESS_PERIOD_S
 
     def start(self, executor) -> None:
         self.executor = executor
@@ -285,7 +327,8 @@ class RecorderNode(Node):
             if now >= next_discovery and recorder.pending_topics:
                 recorder.discover()
                 next_discovery = now + 0.1
-            self.executor.spin_once(timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=0.01)
+            self.publish_progress(time.monotonic())
             recorder.flush_if_due()
             if now >= next_status:
                 n = writer.stats.message_count
