@@ -11,12 +11,24 @@ displacement and control Float64, plant and observer state Float64MultiArray of
    recorder writes at 1000 Hz with five loop topics and a 0.25 s flush, so the
    cost of many small zstd chunks is included;
 4. reading the file back (``gear_sim.recording.reader.iter_messages``, CRCs
-   checked) and recovering it from a cut-off copy (``recover``).
+   checked) and recovering it from a cut-off copy (``recover``);
+5. the reader against rosbags (``rosbags.highlevel.AnyReader``, baseline) on one
+   session folder of --read-messages messages (1 kHz chunks, ``metadata.yaml``),
+   both in log-time order: raw (topic, times, CDR bytes per message; ours:
+   ``iter_messages``) and decoded (CDR to values; rosbags: ``deserialize`` per
+   message; ours: ``read_columns``, per topic arrays, vectorised), best of --repeat,
+   with the ratio rosbags time / our time (> 1: ours is faster).  rclpy's
+   per-message ``iter_decoded`` is shown beside them for reference.
 
 Prints messages per second (best of --repeat), bytes per message on disk and
 the ratio to the baseline.  With ``--ros`` it also runs the real recorder
 process against a real publisher process at several loop rates and prints
-recorded / published (needs rclpy; DDS stays on this machine).
+recorded / published (needs rclpy; DDS stays on this machine), the highest
+rate recorded with zero loss, and then runs two real uncapped lockstep sessions
+(``gear-sim session --lockstep``): with the plant waiting for the recorder's
+progress (the default, ``lockstep_recorder_lag`` 200) and without (lag 0),
+printing the loop's samples/s, the messages/s the recorder took, and how many
+messages the publishers numbered that the file lacks.
 
     PYTHONPATH=. python bench/bench_record.py [--messages 200000] [--repeat 3] [--ros] [--json out.json]
 """
@@ -151,6 +163,70 @@ def bench_read(path: Path) -> tuple[float, int]:
     return n / (time.perf_counter() - start), n
 
 
+def write_read_bag(folder: Path, mix, t0: int) -> Path:
+    """A session bag folder (file + metadata.yaml) of the mix, chunks of 1250 messages (the 1 kHz recorder's)."""
+    from gear_sim.recording.writer import McapSessionWriter
+
+    folder.mkdir(parents=True, exist_ok=True)
+    w = McapSessionWriter(folder / "session.mcap")
+    ids = [w.add_channel(t, ty) for t, ty in LOOP_TYPES.items()]
+    for k, msgs in enumerate(mix):
+        for j, (cid, data) in enumerate(zip(ids, msgs)):
+            log, pub = _times(t0, k, j)
+            w.write(cid, data, log, pub, k)
+        if (k + 1) % (1250 // len(ids)) == 0:
+            w.flush()
+    return w.close()
+
+
+def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
+    """Best time (s) of each way of reading every message of the folder's bag in log-time order."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from gear_sim.recording.reader import iter_decoded, iter_messages, read_columns
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    path = folder / "session.mcap"
+
+    def rosbags_raw():
+        with AnyReader([folder], default_typestore=store) as r:
+            return sum(1 for _conn, _t, _raw in r.messages())
+
+    def rosbags_decoded():
+        n = 0
+        with AnyReader([folder], default_typestore=store) as r:
+            for conn, _t, raw in r.messages():
+                r.deserialize(raw, conn.msgtype)
+                n += 1
+        return n
+
+    def ours_raw():
+        return sum(1 for _ in iter_messages(path))
+
+    def ours_decoded():
+        cols = read_columns(path)
+        return sum(len(c) for c in cols.values())
+
+    def ours_rclpy():
+        return sum(1 for _ in iter_decoded(path))
+
+    cases = {"rosbags raw": rosbags_raw, "ours raw": ours_raw, "rosbags decoded": rosbags_decoded,
+             "ours decoded": ours_decoded, "ours rclpy objects": ours_rclpy}
+    best, counts = {}, {}
+    for name, fn in cases.items():
+        times = []
+        for _ in range(repeat if name != "ours rclpy objects" else 1):
+            start = time.perf_counter()
+            counts[name] = fn()
+            times.append(time.perf_counter() - start)
+        best[name] = min(times)
+    if len(set(counts.values())) != 1:
+        raise RuntimeError(f"the readers read different numbers of messages: {counts}")
+    best["messages"] = counts["ours raw"]
+    return best
+
+
 def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
     from gear_sim.recording.recover import recover
 
@@ -198,6 +274,43 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
     return rows
 
 
+def bench_lockstep_sessions(duration: float, workdir: Path) -> list[dict]:
+    """Real lockstep sessions (plant, controller, recorder processes), uncapped: the loop's own pace with the
+    plant waiting for the recorder's progress (the default), and without that flow control (lag 0).
+    Per run: samples/s, messages/s into the recorder, and the messages missing per the publishers' numbers."""
+    import re
+
+    from gear_loop.report.completeness import topic_completeness
+    from gear_loop.report.recording import load_session
+
+    repo = Path(__file__).resolve().parents[1]
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=os.pathsep.join([str(repo), env.get("PYTHONPATH", "")]))
+    rows = []
+    for name, extra in (("flow control (lag 200)", []), ("no flow control (lag 0)", ["--plant", "lockstep_recorder_lag=0"])):
+        out = workdir / f"session_{len(rows)}"
+        r = subprocess.run([sys.executable, "-m", "gear_loop.cli.session", "--lockstep", "--duration", str(duration),
+                            "--no-report", "--out", str(out), "--domain-id", env.get("BENCH_ROS_DOMAIN_ID", "97"),
+                            *extra], env=env, capture_output=True, text=True, timeout=600, cwd=repo)
+        m = re.search(r"completed after (\d+) samples \(([\d.]+) s wall\)", r.stderr)
+        if r.returncode != 0 or m is None:
+            raise RuntimeError(f"session failed ({r.returncode}): {r.stderr[-2000:]}")
+        session = load_session(out / "session.mcap", scenario={})
+        items = topic_completeness(session)
+        n = sum(c.recorded for c in items)
+        missing = sum(c.missing for c in items)
+        # the loop's own pace: samples per second between the first and last recorded sample
+        y = session.topics[C.DISPLACEMENT.resolve()]
+        span = (y.pub_ns[-1] - y.pub_ns[0]) * 1e-9
+        rows.append({"case": name, "samples": int(m.group(1)), "samples_per_s": (len(y) - 1) / span,
+                     "messages_per_s": n / span, "recorded": n, "missing": missing})
+        print(f"  lockstep session, {name:<24}: {rows[-1]['samples_per_s']:6.0f} samples/s = "
+              f"{rows[-1]['messages_per_s']:6.0f} msg/s into the recorder, {n} recorded, {missing} missing",
+              flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=200_000, help="messages per measurement (default 200000)")
@@ -205,6 +318,10 @@ def main(argv=None) -> int:
     ap.add_argument("--ros", action="store_true", help="also run the real recorder against a real publisher")
     ap.add_argument("--ros-rates", type=float, nargs="+", default=[1000, 2000, 3000], metavar="HZ")
     ap.add_argument("--ros-seconds", type=float, default=3.0)
+    ap.add_argument("--session-duration", type=float, default=200.0, metavar="T",
+                    help="with --ros: time units of each lockstep session (h = 0.01; default 200)")
+    ap.add_argument("--read-messages", type=int, default=150_000,
+                    help="messages of the file read by ours and rosbags (default 150000)")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = ap.parse_args(argv)
     if args.messages < 1000 or args.repeat < 1:
@@ -247,6 +364,23 @@ def main(argv=None) -> int:
         rec_rate, n_rec = bench_recover(work / "s2.mcap", work)
         print(f"  read back (CRC checked): {read_rate:10.0f} msg/s ({n_read} messages)")
         print(f"  recover a cut-off copy:  {rec_rate:10.0f} msg/s ({n_rec} messages recovered)")
+        n_read_samples = max(1, args.read_messages // len(LOOP_TYPES))
+        folder = work / "read_bag"
+        write_read_bag(folder, mix[:n_read_samples] if n_read_samples <= len(mix) else message_mix(n_read_samples),
+                       t0)
+        rt = bench_read_vs_rosbags(folder, args.repeat)
+        print(f"reader vs rosbags, same file ({int(rt['messages'])} messages, {len(LOOP_TYPES)} topics, "
+              f"log-time order, CRCs checked by ours; best of {args.repeat}):")
+        print(f"  {'':<10} {'rosbags s':>10} {'ours s':>10} {'rosbags/ours':>13}  ours msg/s")
+        read_ok = True
+        for kind in ("raw", "decoded"):
+            rb, us = rt[f"rosbags {kind}"], rt[f"ours {kind}"]
+            read_ok &= us <= rb
+            print(f"  {kind:<10} {rb:10.3f} {us:10.3f} {rb / us:12.2f}x  {rt['messages'] / us:10.0f}")
+        print(f"  (ours decoded = read_columns, per-topic arrays; rclpy message objects per message, "
+              f"iter_decoded: {rt['ours rclpy objects']:.3f} s)")
+        print(f"read target (ours <= rosbags, raw and decoded): {'PASS' if read_ok else 'FAIL'}")
+        results["read_vs_rosbags_s"] = rt
         session = best[cases[2][0]]
         verdict = "PASS" if session >= TARGET_MSGS_PER_S else "FAIL"
         print(f"target >= {TARGET_MSGS_PER_S} msg/s with 1 kHz chunks: {session:.0f} msg/s "
@@ -255,10 +389,15 @@ def main(argv=None) -> int:
         results.update({"msgs_per_s": {k: v for k, v in best.items()}, "ratio_to_baseline":
                         {k: v / base for k, v in best.items()}, "bytes_per_message": per_msg,
                         "read_msgs_per_s": read_rate, "recover_msgs_per_s": rec_rate,
-                        "target_msgs_per_s": TARGET_MSGS_PER_S, "pass": session >= TARGET_MSGS_PER_S})
+                        "target_msgs_per_s": TARGET_MSGS_PER_S,
+                        "pass": session >= TARGET_MSGS_PER_S and read_ok})
         if args.ros:
             print("real recorder vs real publisher (5 loop topics + 2 diagnostics):", flush=True)
             results["ros"] = bench_ros(args.ros_rates, args.ros_seconds, work)
+            zero = [r["messages_per_s"] for r in results["ros"] if r["recorded"] == r["published"]]
+            print(f"  recorder, highest rate with zero loss: {max(zero) if zero else 0:.0f} msg/s", flush=True)
+            print("real lockstep sessions, uncapped (plant, controller, recorder):", flush=True)
+            results["lockstep_sessions"] = bench_lockstep_sessions(args.session_duration, work)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if args.json:
