@@ -11,9 +11,11 @@ from gear_sim.recording.writer import McapSessionWriter
 from report_sessions import OMEGA
 
 
-def _write_missed_measurements_session(path, missed, n=4000, lat_ns=300_000, dt_ns=2_500_000):
+def _write_missed_measurements_session(path, missed, n=4000, lat_ns=300_000, dt_ns=2_500_000, lagging=True):
     """A real-time-like session in which the controller never received the measurements of the
-    samples in ``missed`` (its own clock then lags the plant's), written message by message."""
+    samples in ``missed``, written message by message.  ``lagging``: as controllers before the
+    observer's time followed the plant's sample numbers did (they skipped the sample: their clock
+    then lags the plant's); else as the node does now (it predicts over the sample)."""
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
@@ -43,7 +45,10 @@ def _write_missed_measurements_session(path, missed, n=4000, lat_ns=300_000, dt_
         base = 1_700_000_000_000_000_000 + k * dt_ns
         y = plant.measure()
         put("d", serialize_message(Float64(data=y)), base)
-        if k not in missed:
+        if k in missed:
+            if not lagging:
+                ctl.predict()
+        else:
             v = ctl.step(y)
             put("c", serialize_message(Float64(data=v)), base + lat_ns)
             put("o", arr("t,z1,z2,z3,v", (ctl.t_last, *ctl.z, v)), base + lat_ns + 5_000)
@@ -76,7 +81,24 @@ def test_a_controller_that_missed_measurements_is_matched_by_time_stamps(tmp_pat
     lat = loop_latency(session, s)
     np.testing.assert_allclose(lat.source_s, 3e-4, atol=1e-9)
     assert len(lat.k) == len(s) - len(missed)
-    # the re-run skips what the recorded controller never saw, and then reproduces it exactly
+    # the re-run predicts over what the recorded controller never saw (as today's node does); that
+    # lagging controller skipped those samples instead, so only the estimates before them agree
+    ev = evaluate_recording(path, {}, feed="commanded")
+    assert ev.meta["controller_missed"] == 3
+
+
+def test_a_controller_that_predicted_over_missed_measurements_is_reproduced_exactly(tmp_path):
+    from gear_loop.evaluate import evaluate_recording
+
+    missed = {700, 701, 2300}
+    path = tmp_path / "missed.mcap"
+    _write_missed_measurements_session(path, missed, lagging=False)
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump({"plant": {"omega": OMEGA, "h": 0.01},
+                                                            "controller": {"enable_time": 10.0},
+                                                            "control_on_time": 10.0}))
+    s = assemble_samples(load_session(path))
+    assert s.controller_match == "t column"  # its times are the plant's: nothing to correct
+    assert sorted(np.flatnonzero(s.unseen)) == sorted(missed)
     ev = evaluate_recording(path, {}, feed="commanded")
     assert ev.meta["controller_missed"] == 3
     assert ev.reproduction_max_abs == (0.0, 0.0, 0.0)
