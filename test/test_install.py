@@ -14,50 +14,22 @@ without PYTHONPATH: the code that runs is the installed one.
 from __future__ import annotations
 
 import os
-import shutil
 import signal
-import site
 import stat
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from test_ros_peers import REPO, NodeProcess, final_stats, run_or_dump
+from installed_package import install_package
+from test_ros_peers import NodeProcess, final_stats, run_or_dump
 
 pytestmark = pytest.mark.ros
-
-SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "gear_sim", "gear_adrc",
-           "gear_loop")
-
-
-def _copy_source(dst: Path) -> None:
-    dst.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc", "*.egg-info", "build")
-    for name in SOURCES:
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, dst / name, ignore=ignore)
-        else:
-            shutil.copy2(src, dst / name)
 
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
-    base = tmp_path_factory.mktemp("install")
-    _copy_source(base / "src")
-    venv = base / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
-    pyver = f"python{sys.version_info.major}.{sys.version_info.minor}"
-    parent_site = [p for p in site.getsitepackages() if p.endswith("site-packages")][0]
-    (venv / "lib" / pyver / "site-packages" / "_parent_venv.pth").write_text(
-        f"import site; site.addsitedir({parent_site!r})\n")
-    r = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-                        "--no-deps", "--force-reinstall", str(base / "src")],
-                       capture_output=True, text=True, timeout=300, cwd=base)
-    assert r.returncode == 0, r.stderr[-3000:]
-    return venv
+    return install_package(tmp_path_factory.mktemp("install"))
 
 
 def _env(ros_env: dict, prefix: Path) -> dict:

@@ -1,9 +1,9 @@
-"""launch/gear_loop.launch.py: `launch` is not on the package index, so the file cannot run here.
+"""launch/gear_loop.launch.py, read as source (test_ros_tools.py runs it with the real ``ros2 launch``).
 
-Checked instead: it compiles, defines generate_launch_description, and every
-Node it starts names an executable this package installs for `ros2 run`
-(launchers/<package>/<executable>, executable bit set) with parameters the
-node declares; the scenario files it points at exist.
+Checked here without ROS: it compiles, defines generate_launch_description,
+and every Node it starts names an executable this package installs for
+`ros2 run` (launchers/<package>/<executable>, executable bit set) with
+parameters the node declares; the scenarios it offers are the shipped files.
 """
 from __future__ import annotations
 
@@ -88,3 +88,10 @@ def test_launch_arguments_and_scenario_files():
                    if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "DeclareLaunchArgument"
                    and ast.literal_eval(n.args[0]) == "scenario")
     assert (REPO / "msg_configs" / f"{default}.yaml").is_file()
+
+
+def test_scenario_choices_are_the_shipped_files():
+    tree = _tree()
+    choices = next(ast.literal_eval(n.value) for n in tree.body
+                   if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", None) == "SCENARIOS")
+    assert sorted(choices) == sorted(f.stem for f in (REPO / "msg_configs").glob("*.yaml"))
