@@ -3,9 +3,10 @@
 #   gear-plant --ros-args --params-file msg_configs/paper_default.yaml
 #   gear-controller --ros-args --params-file msg_configs/paper_default.yaml
 #   ros2 run gear_sim plant --ros-args --params-file $(ros2 pkg prefix gear_sim)/share/gear_sim/msg_configs/paper_default.yaml
-# Each node reads its own section; a key a node does not know makes it refuse to start.
+# Each node reads its own section, in any namespace (/**/plant: matches /robot1/plant too);
+# a key a node does not know makes it refuse to start.
 # Floating-point values need a decimal point (1.0, not 1): ROS parameters are strictly typed.
-plant:
+/**/plant:
   ros__parameters:
     lockstep: false          # true: wait for the control of each sample (deterministic, as fast as possible)
     rate_hz: 100.0           # real time: samples per wall second (100 x h = 1 time unit per second)
@@ -22,7 +23,7 @@ plant:
     noise_seed: 0
     actuator_limit: .inf     # no clamp
     control_enable_time: 0.0 # actuator interlock off: apply whatever control arrives
-controller:
+/**/controller:
   ros__parameters:
     observer: han            # the paper's model-assisted nonlinear ESO
     h: 0.01

@@ -88,10 +88,11 @@ def test_shipped_parameter_files_cover_both_nodes_and_the_five_bands():
     omegas = {}
     for name in ("paper_default", "band1", "band2", "band3", "band4", "band5"):
         doc = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
-        assert set(doc) == {"plant", "controller"}, name
-        omegas[name] = doc["plant"]["ros__parameters"]["omega"]
+        # keys that match the node in any namespace (a plain 'plant:' would not match /robot1/plant)
+        assert set(doc) == {"/**/plant", "/**/controller"}, name
+        omegas[name] = doc["/**/plant"]["ros__parameters"]["omega"]
         # the same sample time in both sections
-        assert doc["plant"]["ros__parameters"]["h"] == doc["controller"]["ros__parameters"]["h"]
+        assert doc["/**/plant"]["ros__parameters"]["h"] == doc["/**/controller"]["ros__parameters"]["h"]
     assert [omegas[f"band{i}"] for i in range(1, 6)] == [0.5, 0.8, 1.4, 1.6, 2.0]
 
 
@@ -111,7 +112,7 @@ def test_shipped_parameter_file_runs_the_loop(ros_env, python_exe, tmp_path, nam
         for p in (plant, ctl):
             if p is not None:
                 p.kill()
-    omega = yaml.safe_load(Path(f).read_text())["plant"]["ros__parameters"]["omega"]
+    omega = yaml.safe_load(Path(f).read_text())["/**/plant"]["ros__parameters"]["omega"]
     assert f"omega = {omega:g}" in text
     s = final_stats(text)
     assert s["samples"] == 300 and s["controls_received"] == 300 and s["misses"] == 0

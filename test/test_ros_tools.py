@@ -115,3 +115,42 @@ def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
     assert 'Argument "scenario" provided value "band9" is not valid' in text and "'band5'" in text, text
     assert not STARTED.findall(text)
     assert not list(tmp_path.glob("x.mcap*"))
+
+
+def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
+    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "5", "--timeout", "20", node, name],
+                    env=env, cwd=tmp_path, timeout=90)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r.stdout.strip()
+
+
+# =========================================================================== 2: namespaces
+def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
+    """The shipped files' ``/**/plant:`` sections reach /robot1/plant and /robot2/plant (a ``plant:`` key did not)."""
+    from gear_sim import contract as C
+
+    loops = {"robot1": ("band2", "0.8", "true"), "robot2": ("band4", "1.6", "false")}
+    launches = {}
+    try:
+        for ns, (scenario, _, clock) in loops.items():
+            (tmp_path / ns).mkdir()
+            launches[ns] = launch_loop(ros2, env, tmp_path, f"namespace:={ns}", f"scenario:={scenario}",
+                                       f"publish_clock:={clock}", f"output:={tmp_path / ns / 'session.mcap'}",
+                                       name=ns)
+        for ns, (_, omega, _) in loops.items():
+            launches[ns].wait_for(r"gear-record: \d+ messages \([\d.]+/s\), \d+/\d+ topics", 90)
+            assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/plant", "omega") == f"Double value is: {omega}"
+            assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/controller", "beta3") == "Double value is: 50000.0"
+        results = {ns: stop_launch(lp) for ns, lp in launches.items()}
+    finally:
+        for lp in launches.values():
+            lp.kill()
+    for ns, (rc, text) in results.items():
+        assert rc == 0, text[-3000:]
+        assert f"omega = {loops[ns][1]}" in text and f"/{ns}/gear/displacement" in text
+        s = final_stats(text[text.index("plant: stopped"):])
+        assert s["samples"] > 100 and s["controls_received"] > 0.9 * s["samples"], text[-3000:]
+        msgs = _mcap_messages(tmp_path / ns / "session.mcap")
+        loop_topics = {C.resolve_name(t.name, ns) for t in C.TOPICS if t is not C.CLOCK_TOPIC}
+        assert loop_topics <= set(msgs), set(msgs)
+        assert all(t.startswith(f"/{ns}/") or t == C.CLOCK_TOPIC.name for t in msgs), set(msgs)

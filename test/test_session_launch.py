@@ -74,7 +74,7 @@ def test_node_names_match_the_scenario_sections():
     for call in _nodes(_tree()):
         exe = ast.literal_eval(_kw(call, "executable"))
         if exe in ("plant", "controller"):
-            assert ast.literal_eval(_kw(call, "name")) == exe and exe in sections
+            assert ast.literal_eval(_kw(call, "name")) == exe and f"/**/{exe}" in sections
 
 
 def test_launch_arguments_and_scenario_files():
