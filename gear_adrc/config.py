@@ -54,9 +54,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               description="observer and law: 'han' (paper's model-assisted nonlinear ESO, v=-z3/b0), "
                           "'linear' (model-assisted linear ESO, bandwidth omega_o, v=-z3/b0), "
                           "'plain' (nonlinear ESO without plant model, PD law to setpoint)"),
-    _PLANT["h"].with_(max=None, read_only=False,
+    _PLANT["h"].with_(max=None,
                       description="sample time of the observer (dimensionless time units); must equal the plant's "
-                                  "sample time"),
+                                  "sample time; read-only while running, as the plant's (one sample time per loop)"),
     ParamSpec("b0", float, 1.0, 0.0, None, min_inclusive=False,
               description="input gain of the control v in the model (dimensionless); paper: 1"),
     ParamSpec("alpha1", float, 0.5, 0.0, 1.0, min_inclusive=False,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import next_domain_id
 from installed_package import install_package, installed_env, ros2_command
 from test_ros_peers import NodeProcess, final_stats, run_or_dump
 
@@ -118,7 +119,7 @@ def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
 
 
 def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
-    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "5", "--timeout", "20", node, name],
+    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "3", "--timeout", "20", node, name],
                     env=env, cwd=tmp_path, timeout=90)
     assert r.returncode == 0, r.stdout + r.stderr
     return r.stdout.strip()
@@ -154,3 +155,72 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
         loop_topics = {C.resolve_name(t.name, ns) for t in C.TOPICS if t is not C.CLOCK_TOPIC}
         assert loop_topics <= set(msgs), set(msgs)
         assert all(t.startswith(f"/{ns}/") or t == C.CLOCK_TOPIC.name for t in msgs), set(msgs)
+
+
+def ros2_param(ros2, env, tmp_path, *args: str) -> str:
+    """``ros2 param VERB --no-daemon ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit."""
+    verb, rest = args[0], args[1:]
+    r = run_or_dump([*ros2, "param", verb, "--no-daemon", "--spin-time", "3", "--timeout", "20", *rest],
+                    env=env, cwd=tmp_path, timeout=90)
+    assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
+    return r.stdout + r.stderr
+
+
+def _ros2_run(ros2, pkg: str, exe: str, *args: str) -> list[str]:
+    return [*ros2, "run", pkg, exe, "--ros-args", *args]
+
+
+@pytest.fixture
+def running_loop(ros2, env, tmp_path, installed):
+    """``ros2 run`` controller and plant (band4, real time) from the installed package."""
+    params = str(installed / "share" / "gear_sim" / "msg_configs" / "band4.yaml")
+    ctl = NodeProcess("controller", _ros2_run(ros2, "gear_adrc", "controller", "--params-file", params), env, tmp_path)
+    plant = NodeProcess("plant", _ros2_run(ros2, "gear_sim", "plant", "--params-file", params,
+                                           "-p", "wait_for_controller:=true"), env, tmp_path)
+    try:
+        plant.wait_for(r"controller connected", 60)
+        yield plant, ctl
+    finally:
+        plant.kill()
+        ctl.kill()
+
+
+# =========================================================================== 3 and 6: the sample time, read-only
+def test_the_sample_time_is_read_only_in_both_nodes_with_rclpys_message(ros2, env, tmp_path, running_loop):
+    plant, ctl = running_loop
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    quoted = re.search(r"`ros2 param set /controller h 0\.02`\s+prints `([^`]+)`", docs)
+    assert quoted, "docs/ros.md must quote what ros2 param set prints for a read-only parameter"
+    for node in ("/plant", "/controller"):
+        out = ros2_param(ros2, env, tmp_path, "set", node, "h", "0.02")
+        assert "Setting parameter failed: Trying to set a read-only parameter: h." in out, out
+        assert quoted.group(1) in out, (quoted.group(1), out)
+        assert "Read only: true" in ros2_param(ros2, env, tmp_path, "describe", node, "h")
+        assert ros2_param(ros2, env, tmp_path, "get", node, "h").strip() == "Double value is: 0.01"
+    # a writable gain still changes at run time
+    assert "Set parameter successful" in ros2_param(ros2, env, tmp_path, "set", "/controller", "beta3", "40000.0")
+    assert plant.proc.poll() is None and ctl.proc.poll() is None
+
+
+# =========================================================================== 5: dump -> load
+def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, env, tmp_path, running_loop):
+    plant, ctl = running_loop
+    for node, infinite in (("/controller", ("output_limit", "rate_limit")), ("/plant", ("actuator_limit",))):
+        dump = ros2_param(ros2, env, tmp_path, "dump", node)
+        f = tmp_path / f"{node.strip('/')}.yaml"
+        f.write_text(dump)
+        for name in infinite:
+            assert f"{name}: .inf" in dump, dump
+        out = ros2_param(ros2, env, tmp_path, "load", node, str(f))
+        failed = [ln for ln in out.splitlines() if "failed" in ln]
+        # every parameter loads, except the read-only ones (set at start-up only: rclpy's refusal)
+        assert all("Trying to set a read-only parameter" in ln for ln in failed), failed
+        for name in infinite:
+            assert f"Set parameter {name} successful" in out, out
+            assert ros2_param(ros2, env, tmp_path, "get", node, name).strip() == "Double value is: inf"
+    assert plant.proc.poll() is None and ctl.proc.poll() is None
+    # and the dump starts a fresh /plant (in a domain of its own) as its parameter file
+    fresh = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "--params-file", str(tmp_path / "plant.yaml"),
+                                  "-p", "max_samples:=50", "-p", "wait_for_controller:=false"),
+                        env={**env, "ROS_DOMAIN_ID": str(next_domain_id())}, cwd=tmp_path, timeout=90)
+    assert fresh.returncode == 0 and "omega = 1.6" in fresh.stdout + fresh.stderr, fresh.stderr[-3000:]

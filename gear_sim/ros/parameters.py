@@ -8,6 +8,16 @@ the settings both nodes have.
 gave before declaring (unknown key, wrong type, out of range:
 :class:`StartupError` naming the parameter), then declares every spec with a
 descriptor and its range; :func:`check_change` validates a run-time change.
+
+``ros2 param dump`` writes an infinite default (``output_limit``,
+``rate_limit``, ``actuator_limit``: no limit) as ``.inf``, and ``ros2 param
+load`` sends it back as the *string* ``'inf'`` (ros2param turns each value into
+``str`` and then parses it as YAML, where only ``.inf`` is infinite), which
+rclpy refuses for a double ("Wrong parameter type, expected '3' got '4'").
+:func:`declare_parameters` therefore registers :func:`infinity_text_as_double`
+as the node's pre-set callback: such a string (and only ``inf``/``-inf``
+spelled so) for a floating-point parameter becomes the double it was, so a dump
+loads back into the same node.
 """
 from __future__ import annotations
 
@@ -75,12 +85,41 @@ def check_overrides(node: Any, specs: Sequence[Any], node_kind: str) -> None:
             raise StartupError(f"{exc} (allowed: {range_text(spec)})") from None
 
 
+#: how ros2param's ``load`` spells an infinite double it read from a dump (``str(float("inf"))``)
+INFINITY_TEXT = {"inf": INF, "+inf": INF, "-inf": -INF, ".inf": INF, "-.inf": -INF}
+
+
+def infinity_text_as_double(specs: Iterable[Any]):
+    """A pre-set parameters callback: ``'inf'`` / ``'-inf'`` given for a float parameter becomes the double.
+
+    Anything else passes unchanged (and a string for a double is then refused by rclpy as usual).
+    """
+    from rclpy.parameter import Parameter
+
+    floats = {s.name for s in specs if s.type is float}
+
+    def callback(params: list) -> list:
+        out = []
+        for prm in params:
+            if (prm.name in floats and prm.type_ == Parameter.Type.STRING
+                    and str(prm.value).strip().lower() in INFINITY_TEXT):
+                prm = Parameter(prm.name, Parameter.Type.DOUBLE, INFINITY_TEXT[str(prm.value).strip().lower()])
+            out.append(prm)
+        return out
+
+    return callback
+
+
 def declare_parameters(node: Any, specs: Iterable[Any], node_kind: str) -> dict[str, Any]:
-    """Declare every spec on the node (after :func:`check_overrides`); returns name -> value in force."""
+    """Declare every spec on the node (after :func:`check_overrides`); returns name -> value in force.
+
+    Also registers :func:`infinity_text_as_double`, so that ``ros2 param load`` of a dump works.
+    """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     specs = list(specs)
     check_overrides(node, specs, node_kind)
+    node.add_pre_set_parameters_callback(infinity_text_as_double(specs))
     values = {}
     for spec in specs:
         try:
