@@ -224,3 +224,21 @@ def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, en
                                   "-p", "max_samples:=50", "-p", "wait_for_controller:=false"),
                         env={**env, "ROS_DOMAIN_ID": str(next_domain_id())}, cwd=tmp_path, timeout=90)
     assert fresh.returncode == 0 and "omega = 1.6" in fresh.stdout + fresh.stderr, fresh.stderr[-3000:]
+
+
+# =========================================================================== 4: one /clock per domain
+def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp_path, running_loop):
+    """A second loop (namespace robot2) with publish_clock true refuses to start; with false it runs; one publisher."""
+    second = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=50"),
+                         env=env, cwd=tmp_path, timeout=90)
+    text = second.stdout + second.stderr
+    assert second.returncode == 2, text[-3000:]
+    assert "refusing to start: /plant already publish(es) /clock, and publish_clock is true" in text, text
+    assert "publish_clock:=false" in text
+    quiet = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=200",
+                                  "-p", "publish_clock:=false"), env=env, cwd=tmp_path, timeout=90)
+    assert quiet.returncode == 0 and "200 samples" in quiet.stdout, quiet.stderr[-3000:]
+    r = run_or_dump([*ros2, "topic", "info", "--no-daemon", "--spin-time", "3", "-v", "/clock"],
+                    env=env, cwd=tmp_path, timeout=60)
+    assert r.returncode == 0 and "Publisher count: 1" in r.stdout, r.stdout + r.stderr
+    assert re.search(r"Node name: plant\s+Node namespace: /\s", r.stdout), r.stdout

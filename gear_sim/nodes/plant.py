@@ -49,6 +49,7 @@ from gear_sim import contract as C
 from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.messages import labelled_array, qos_profile, time_msg
+from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
@@ -56,6 +57,7 @@ from gear_sim.plant import GearPlant
 
 PROG = "plant"
 _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
+_CLOCK_DISCOVERY_S = 0.5  # real time without waiting: discovery time before the one-/clock check
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
 
 
@@ -242,6 +244,18 @@ class PlantNode(Node):
             self._spin_for(0.02)
         return False
 
+    def _clock_is_free(self) -> bool:
+        """False (and exit status 2) if another node publishes /clock: one clock per domain (gear_sim.ros.clock)."""
+        others = other_publishers(self, C.CLOCK_TOPIC.name)
+        if others:
+            self.get_logger().error(
+                f"refusing to start: {', '.join(others)} already publish(es) {C.CLOCK_TOPIC.name}, and "
+                f"publish_clock is true; one clock per ROS domain: run this plant with -p publish_clock:=false "
+                f"(launch: publish_clock:=false)")
+            self.exit_status = 2
+            self._stop.set("another /clock publisher")
+        return not others
+
     def _emit_measurement(self) -> None:
         """Measure y_k and publish it (after /clock = t_k); the sample is then outstanding."""
         plant = self.plant
@@ -363,6 +377,10 @@ class PlantNode(Node):
             if self.lockstep or self.p["wait_for_controller"]:
                 if not self._wait_for_controller():
                     return
+            elif self.p["publish_clock"]:
+                self._spin_for(_CLOCK_DISCOVERY_S)  # see another /clock publisher before the check
+            if self.p["publish_clock"] and not self._clock_is_free():
+                return
             self._loop()
         except Exception as exc:  # the node reports and stops instead of dying silently
             self.get_logger().error(f"plant loop failed: {type(exc).__name__}: {exc}")
