@@ -119,7 +119,8 @@ def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
 
 
 def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
-    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "3", "--timeout", "20", node, name],
+    # six nodes of two loops on two shared cores: give discovery its time
+    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "8", "--timeout", "30", node, name],
                     env=env, cwd=tmp_path, timeout=90)
     assert r.returncode == 0, r.stdout + r.stderr
     return r.stdout.strip()
@@ -238,7 +239,7 @@ def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp
     quiet = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=200",
                                   "-p", "publish_clock:=false"), env=env, cwd=tmp_path, timeout=90)
     assert quiet.returncode == 0 and "200 samples" in quiet.stdout, quiet.stderr[-3000:]
-    r = run_or_dump([*ros2, "topic", "info", "--no-daemon", "--spin-time", "3", "-v", "/clock"],
+    r = run_or_dump([*ros2, "topic", "info", "--no-daemon", "--spin-time", "6", "-v", "/clock"],
                     env=env, cwd=tmp_path, timeout=60)
     assert r.returncode == 0 and "Publisher count: 1" in r.stdout, r.stdout + r.stderr
     assert re.search(r"Node name: plant\s+Node namespace: /\s", r.stdout), r.stdout

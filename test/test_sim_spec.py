@@ -140,7 +140,7 @@ def test_tables_share_their_common_settings():
     plant = {s.name: s for s in GEAR_PARAMETERS + PLANT_SETTINGS}
     for name in ("h", "xi", "fav"):
         assert by[name].default == plant[name].default and by[name].min == plant[name].min
-    assert by["h"].max is None and not by["h"].read_only   # the controller accepts any h > 0 and changes it live
+    assert by["h"].max is None and by["h"].read_only   # the controller accepts any h > 0, read-only as the plant's
     assert PARAM_NAMES == tuple(s.name for s in GEAR_PARAMETERS) == GEAR_PAIR.param_names
     assert GEAR_PAIR.defaults == tuple(s.default for s in GEAR_PARAMETERS) == tuple(GearParams().as_array())
     with pytest.raises(ValueError, match="'xi' is in two"):

@@ -41,7 +41,9 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
                                   "seconds while waiting for one (0: wait for ever)"),
     P("max_samples", int, 0, 0, INT64_MAX, read_only=True,
       description="stop cleanly after this many samples (0: run until stopped)"),
-    P("publish_clock", bool, True, description="publish the simulation time on /clock (one message per sample)"),
+    P("publish_clock", bool, True, read_only=True,
+      description="publish the simulation time on /clock (one message per sample); false: no /clock publisher, "
+                  "for every loop in a ROS domain but one (a plant that should publish refuses while another does)"),
     DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.PLANT_DIAGNOSTICS.name}"),
     P("trajectory_file", str, "", read_only=True,
       description="if set, write every sample (t, y, x1, x2, x3, v) to this .npz file at shutdown"),

@@ -57,7 +57,7 @@ from gear_sim.plant import GearPlant
 
 PROG = "plant"
 _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
-_CLOCK_DISCOVERY_S = 0.5  # real time without waiting: discovery time before the one-/clock check
+_CLOCK_DISCOVERY_S = 2.0  # real time without waiting: discovery time before the one-/clock check
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
 
 
@@ -108,7 +108,9 @@ class PlantNode(Node):
 
         self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, qos_profile(C.DISPLACEMENT))
         self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, qos_profile(C.PLANT_STATE))
-        self._pub_clock = self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, qos_profile(C.CLOCK_TOPIC))
+        # no /clock publisher at all without publish_clock: another loop's plant may then be the clock
+        self._pub_clock = (self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, qos_profile(C.CLOCK_TOPIC))
+                           if p["publish_clock"] else None)
         self._pub_diag = self.create_publisher(Float64MultiArray, C.PLANT_DIAGNOSTICS.name,
                                                qos_profile(C.PLANT_DIAGNOSTICS))
         self._sub_v = self.create_subscription(Float64, C.CONTROL.name, self._on_control, qos_profile(C.CONTROL))
@@ -459,7 +461,7 @@ class PlantNode(Node):
         """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""
         from rclpy.duration import Duration
 
-        for pub in (self._pub_y, self._pub_state, self._pub_clock):
+        for pub in (x for x in (self._pub_y, self._pub_state, self._pub_clock) if x is not None):
             try:
                 pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
             except Exception:  # not every middleware supports it; the exit still goes on
