@@ -1,0 +1,245 @@
+"""The real upstream ROS 2 tools against the installed package: ros2 launch, param, lifecycle, topic.
+
+Every test here starts the installed executables (``pip install .`` into a
+fresh venv, :mod:`installed_package`) through the real ``ros2`` command line
+(the system's, or the ros2cli/launch wheels scripts/setup_env.sh installs),
+as a ROS user would, and checks the result with independent readers (the
+``mcap`` library for recordings).  ``ros2`` verbs run with ``--no-daemon``, so
+that no daemon outlives a test.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+from pathlib import Path
+
+import pytest
+
+from conftest import next_domain_id
+from installed_package import install_package, installed_env, ros2_command
+from test_ros_peers import NodeProcess, final_stats, run_or_dump
+
+pytestmark = pytest.mark.ros
+
+#: what launch prints for each process it starts / that ends
+STARTED = re.compile(r"\[INFO\] \[(\w+)-\d+\]: process started with pid \[(\d+)\]")
+CLEAN = re.compile(r"\[INFO\] \[(\w+)-\d+\]: process has finished cleanly")
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    return install_package(tmp_path_factory.mktemp("install"))
+
+
+@pytest.fixture
+def ros2() -> list[str]:
+    return ros2_command()
+
+
+@pytest.fixture
+def env(ros_env, installed) -> dict:
+    return installed_env(ros_env, installed)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is gone for our purposes
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _mcap_messages(path: Path) -> dict[str, list]:
+    """topic -> [(sequence, log_time), ...], read by the mcap library (not the project's reader)."""
+    from mcap.reader import make_reader
+
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            out.setdefault(channel.topic, []).append((message.sequence, message.log_time))
+    return out
+
+
+def launch_loop(ros2, env, tmp_path, *args: str, name: str = "launch") -> NodeProcess:
+    return NodeProcess(name, [*ros2, "launch", "gear_sim", "gear_loop.launch.py", *args], env, tmp_path)
+
+
+def stop_launch(launch: NodeProcess, timeout: float = 60.0) -> tuple[int, str]:
+    """SIGINT to ``ros2 launch`` alone (not its process group): launch must stop its children."""
+    os.kill(launch.pid, signal.SIGINT)
+    rc = launch.wait(timeout)
+    return rc, launch.text()
+
+
+# =========================================================================== 1: ros2 launch
+def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env, tmp_path):
+    from gear_sim import contract as C
+
+    out = tmp_path / "bag" / "session.mcap"
+    out.parent.mkdir()
+    launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={out}")
+    try:
+        # the recorder's status line names every topic of the contract as flowing: the loop runs
+        launch.wait_for(rf"gear-record: \d+ messages \([\d.]+/s\), {len(C.TOPICS)}/{len(C.TOPICS)} topics", 90, count=2)
+        rc, text = stop_launch(launch)
+    finally:
+        launch.kill()
+    started = dict(STARTED.findall(text))
+    assert set(started) == {"plant", "controller", "record"}, text[-3000:]
+    assert rc == 0, text[-4000:]
+    assert sorted(CLEAN.findall(text)) == ["controller", "plant", "record"], text[-4000:]
+    assert "process has died" not in text
+    assert not [n for n, pid in started.items() if _alive(int(pid))]
+    plant = final_stats(text[text.index("plant: stopped"):])
+    assert plant["samples"] > 300 and plant["controls_received"] > 0.9 * plant["samples"], text[-3000:]
+    assert "omega = 1.6" in text  # band4's parameters reached the plant
+    # the recording: finished (not .part), every topic there, and every numbered loop message from the first
+    assert out.is_file() and not out.with_name(out.name + ".part").exists()
+    msgs = _mcap_messages(out)
+    assert set(msgs) == {t.resolve() for t in C.TOPICS}, set(msgs)
+    for topic in (C.DISPLACEMENT, C.CONTROL, C.PLANT_STATE, C.OBSERVER_STATE, C.CLOCK_TOPIC):
+        # as gear_loop.report.completeness: every number 1 .. the highest recorded is there
+        seq = {s for s, _ in msgs[topic.resolve()]}
+        assert seq == set(range(1, max(seq) + 1)), (topic.name, sorted(set(range(1, max(seq) + 1)) - seq)[:5])
+    assert len(msgs[C.DISPLACEMENT.resolve()]) >= plant["samples"]
+
+
+def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
+    r = run_or_dump([*ros2, "launch", "gear_sim", "gear_loop.launch.py", "scenario:=band9",
+                     f"output:={tmp_path / 'x.mcap'}"], env=env, cwd=tmp_path, timeout=60)
+    text = r.stdout + r.stderr
+    assert r.returncode != 0, text
+    assert 'Argument "scenario" provided value "band9" is not valid' in text and "'band5'" in text, text
+    assert not STARTED.findall(text)
+    assert not list(tmp_path.glob("x.mcap*"))
+
+
+def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
+    # six nodes of two loops on two shared cores: give discovery its time
+    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "8", "--timeout", "30", node, name],
+                    env=env, cwd=tmp_path, timeout=90)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r.stdout.strip()
+
+
+# =========================================================================== 2: namespaces
+def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
+    """The shipped files' ``/**/plant:`` sections reach /robot1/plant and /robot2/plant (a ``plant:`` key did not)."""
+    from gear_sim import contract as C
+
+    loops = {"robot1": ("band2", "0.8", "true"), "robot2": ("band4", "1.6", "false")}
+    launches = {}
+    try:
+        for ns, (scenario, _, clock) in loops.items():
+            (tmp_path / ns).mkdir()
+            launches[ns] = launch_loop(ros2, env, tmp_path, f"namespace:={ns}", f"scenario:={scenario}",
+                                       f"publish_clock:={clock}", f"output:={tmp_path / ns / 'session.mcap'}",
+                                       name=ns)
+        for ns, (_, omega, _) in loops.items():
+            launches[ns].wait_for(r"gear-record: \d+ messages \([\d.]+/s\), \d+/\d+ topics", 90)
+            assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/plant", "omega") == f"Double value is: {omega}"
+            assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/controller", "beta3") == "Double value is: 50000.0"
+        results = {ns: stop_launch(lp) for ns, lp in launches.items()}
+    finally:
+        for lp in launches.values():
+            lp.kill()
+    for ns, (rc, text) in results.items():
+        assert rc == 0, text[-3000:]
+        assert f"omega = {loops[ns][1]}" in text and f"/{ns}/gear/displacement" in text
+        s = final_stats(text[text.index("plant: stopped"):])
+        assert s["samples"] > 100 and s["controls_received"] > 0.9 * s["samples"], text[-3000:]
+        msgs = _mcap_messages(tmp_path / ns / "session.mcap")
+        loop_topics = {C.resolve_name(t.name, ns) for t in C.TOPICS if t is not C.CLOCK_TOPIC}
+        assert loop_topics <= set(msgs), set(msgs)
+        assert all(t.startswith(f"/{ns}/") or t == C.CLOCK_TOPIC.name for t in msgs), set(msgs)
+
+
+def ros2_param(ros2, env, tmp_path, *args: str) -> str:
+    """``ros2 param VERB --no-daemon ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit."""
+    verb, rest = args[0], args[1:]
+    r = run_or_dump([*ros2, "param", verb, "--no-daemon", "--spin-time", "3", "--timeout", "20", *rest],
+                    env=env, cwd=tmp_path, timeout=90)
+    assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
+    return r.stdout + r.stderr
+
+
+def _ros2_run(ros2, pkg: str, exe: str, *args: str) -> list[str]:
+    return [*ros2, "run", pkg, exe, "--ros-args", *args]
+
+
+@pytest.fixture
+def running_loop(ros2, env, tmp_path, installed):
+    """``ros2 run`` controller and plant (band4, real time) from the installed package."""
+    params = str(installed / "share" / "gear_sim" / "msg_configs" / "band4.yaml")
+    ctl = NodeProcess("controller", _ros2_run(ros2, "gear_adrc", "controller", "--params-file", params), env, tmp_path)
+    plant = NodeProcess("plant", _ros2_run(ros2, "gear_sim", "plant", "--params-file", params,
+                                           "-p", "wait_for_controller:=true"), env, tmp_path)
+    try:
+        plant.wait_for(r"controller connected", 60)
+        yield plant, ctl
+    finally:
+        plant.kill()
+        ctl.kill()
+
+
+# =========================================================================== 3 and 6: the sample time, read-only
+def test_the_sample_time_is_read_only_in_both_nodes_with_rclpys_message(ros2, env, tmp_path, running_loop):
+    plant, ctl = running_loop
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    quoted = re.search(r"`ros2 param set /controller h 0\.02`\s+prints `([^`]+)`", docs)
+    assert quoted, "docs/ros.md must quote what ros2 param set prints for a read-only parameter"
+    for node in ("/plant", "/controller"):
+        out = ros2_param(ros2, env, tmp_path, "set", node, "h", "0.02")
+        assert "Setting parameter failed: Trying to set a read-only parameter: h." in out, out
+        assert quoted.group(1) in out, (quoted.group(1), out)
+        assert "Read only: true" in ros2_param(ros2, env, tmp_path, "describe", node, "h")
+        assert ros2_param(ros2, env, tmp_path, "get", node, "h").strip() == "Double value is: 0.01"
+    # a writable gain still changes at run time
+    assert "Set parameter successful" in ros2_param(ros2, env, tmp_path, "set", "/controller", "beta3", "40000.0")
+    assert plant.proc.poll() is None and ctl.proc.poll() is None
+
+
+# =========================================================================== 5: dump -> load
+def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, env, tmp_path, running_loop):
+    plant, ctl = running_loop
+    for node, infinite in (("/controller", ("output_limit", "rate_limit")), ("/plant", ("actuator_limit",))):
+        dump = ros2_param(ros2, env, tmp_path, "dump", node)
+        f = tmp_path / f"{node.strip('/')}.yaml"
+        f.write_text(dump)
+        for name in infinite:
+            assert f"{name}: .inf" in dump, dump
+        out = ros2_param(ros2, env, tmp_path, "load", node, str(f))
+        failed = [ln for ln in out.splitlines() if "failed" in ln]
+        # every parameter loads, except the read-only ones (set at start-up only: rclpy's refusal)
+        assert all("Trying to set a read-only parameter" in ln for ln in failed), failed
+        for name in infinite:
+            assert f"Set parameter {name} successful" in out, out
+            assert ros2_param(ros2, env, tmp_path, "get", node, name).strip() == "Double value is: inf"
+    assert plant.proc.poll() is None and ctl.proc.poll() is None
+    # and the dump starts a fresh /plant (in a domain of its own) as its parameter file
+    fresh = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "--params-file", str(tmp_path / "plant.yaml"),
+                                  "-p", "max_samples:=50", "-p", "wait_for_controller:=false"),
+                        env={**env, "ROS_DOMAIN_ID": str(next_domain_id())}, cwd=tmp_path, timeout=90)
+    assert fresh.returncode == 0 and "omega = 1.6" in fresh.stdout + fresh.stderr, fresh.stderr[-3000:]
+
+
+# =========================================================================== 4: one /clock per domain
+def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp_path, running_loop):
+    """A second loop (namespace robot2) with publish_clock true refuses to start; with false it runs; one publisher."""
+    second = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=50"),
+                         env=env, cwd=tmp_path, timeout=90)
+    text = second.stdout + second.stderr
+    assert second.returncode == 2, text[-3000:]
+    assert "refusing to start: /plant already publish(es) /clock, and publish_clock is true" in text, text
+    assert "publish_clock:=false" in text
+    quiet = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=200",
+                                  "-p", "publish_clock:=false"), env=env, cwd=tmp_path, timeout=90)
+    assert quiet.returncode == 0 and "200 samples" in quiet.stdout, quiet.stderr[-3000:]
+    r = run_or_dump([*ros2, "topic", "info", "--no-daemon", "--spin-time", "6", "-v", "/clock"],
+                    env=env, cwd=tmp_path, timeout=60)
+    assert r.returncode == 0 and "Publisher count: 1" in r.stdout, r.stdout + r.stderr
+    assert re.search(r"Node name: plant\s+Node namespace: /\s", r.stdout), r.stdout
