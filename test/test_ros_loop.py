@@ -372,8 +372,11 @@ def test_a_stale_control_is_held_then_decays_then_the_failsafe(ros_env, python_e
                                                            "hold_samples": hold, "decay_samples": decay,
                                                            "trajectory_file": str(traj)}), ros_env, tmp_path)
         probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/displacement": "float"},
             "publish_topics": ["gear/control"],
             "actions": [{"do": "wait_subscribers", "topic": "gear/control"},
+                        # the loop is running (the plant checks for another /clock first)
+                        {"do": "wait_messages", "topic": "gear/displacement", "n": 5, "timeout": 30},
                         {"do": "publish", "topic": "gear/control", "values": [0.8], "gap": 2.5}]},
             tmp_path), ros_env, tmp_path)
         assert probe.wait(60) == 0, probe.text()
