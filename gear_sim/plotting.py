@@ -121,3 +121,54 @@ def plot_responses(responses: Sequence[Any], path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+#: one colour per attractor id (cycled); diverged black, unresolved grey
+ATTRACTOR_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+                     "#bcbd22", "#7f7f7f")
+DIVERGED_COLOUR = "#000000"
+UNRESOLVED_COLOUR = "#bbbbbb"
+
+
+def attractor_colour(k: int) -> str:
+    """Colour of attractor id k (>= 0), of the diverged (-1) and of the unresolved (-2)."""
+    if k == -1:
+        return DIVERGED_COLOUR
+    if k < 0:
+        return UNRESOLVED_COLOUR
+    return ATTRACTOR_COLOURS[k % len(ATTRACTOR_COLOURS)]
+
+
+def plot_basins(b: Any, path: str | Path) -> Path:
+    """Basin image over (x1(0), x2(0)) with each attractor's section points drawn on it; fractions in the legend."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    n = len(b.attractors)
+    codes = np.asarray(b.labels) + 2  # -2 -> 0 (unresolved), -1 -> 1 (diverged), k -> k + 2
+    cmap = ListedColormap([attractor_colour(-2), attractor_colour(-1)] + [attractor_colour(k) for k in range(n)])
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    ext = (b.box.lo[0], b.box.hi[0], b.box.lo[1], b.box.hi[1])
+    ax.imshow(codes, origin="lower", extent=ext, aspect="auto", cmap=cmap, vmin=-0.5, vmax=n + 1.5,
+              interpolation="nearest")
+    handles = []
+    for a in b.attractors:
+        ax.plot(a.points[:, 0], a.points[:, 1], "o" if a.periodic else ".", ms=7 if a.periodic else 1.5,
+                mfc=attractor_colour(a.id), mec="k", mew=1.0 if a.periodic else 0.0)
+        f, se = b.fractions.fraction[a.id], b.fractions.stderr[a.id]
+        handles.append(Patch(color=attractor_colour(a.id), label=f"{a.id}: {a.label} ({100 * f:.1f} ± {100 * se:.1f} %)"))
+    if b.fractions.diverged:
+        handles.append(Patch(color=attractor_colour(-1), label=f"diverged ({100 * b.fractions.diverged:.1f} %)"))
+    if b.fractions.unresolved:
+        handles.append(Patch(color=attractor_colour(-2), label=f"unresolved ({100 * b.fractions.unresolved:.1f} %)"))
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.set_xlabel(f"{b.state_names[0]}(0)")
+    ax.set_ylabel(f"{b.state_names[1]}(0)")
+    pars = ", ".join(f"{k}={v:g}" for k, v in zip(b.param_names, b.params))
+    ax.set_title(f"Basins of attraction of {b.system} ({pars})", fontsize=9)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)

@@ -24,6 +24,9 @@ VERBS: dict[str, str] = {
     "bands": "gear_sim.cli.bands",
     "response": "gear_sim.cli.response",
     "physical": "gear_sim.cli.physical",
+    "basins": "gear_sim.cli.basins",
+    "continuation": "gear_sim.cli.continuation",
+    "map": "gear_sim.cli.map",
     "recover": "gear_sim.cli.recover",
 }
 #: what ``gear-sim --help`` says first
