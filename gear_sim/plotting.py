@@ -172,3 +172,40 @@ def plot_basins(b: Any, path: str | Path) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return Path(path)
+
+
+def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> Path:
+    """Per direction: the attractors' section points over the parameter, one colour per attractor id,
+    above the basin fractions (stacked, with ±1 standard error bars)."""
+    dirs = list(result.runs)
+    fig, axes = plt.subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5), sharex=True, squeeze=False,
+                             gridspec_kw=dict(height_ratios=(3, 2)))
+    v = result.values
+    for col, d in enumerate(dirs):
+        c = result.runs[d]
+        top, bottom = axes[0, col], axes[1, col]
+        base = np.zeros(len(v))
+        for b in c.branches:
+            colour = attractor_colour(b.id)
+            xs, ys = [], []
+            for i, a in b.members.items():
+                pts = a.points[:, coordinate] if a.periodic else a.points[-200:, coordinate]
+                xs.append(np.full(len(pts), v[i]))
+                ys.append(pts)
+            if xs:
+                top.scatter(np.concatenate(xs), np.concatenate(ys), s=2, color=colour, lw=0,
+                            label=f"#{b.id}: {' -> '.join(b.labels()[:3])}{' ...' if len(b.labels()) > 3 else ''}")
+            f = np.nan_to_num(b.fraction)
+            bottom.fill_between(v, base, base + f, color=colour, alpha=0.8, step="mid", lw=0)
+            base = base + f
+        top.set_title(f"{result.system}: attractors sweeping {result.param_name} {d} "
+                      f"({result.n_ics} fresh initial conditions per value)", fontsize=9)
+        top.set_ylabel(("x1", "x2")[coordinate] + "(nT)")
+        top.legend(fontsize=6, markerscale=4, loc="upper left", ncol=2)
+        bottom.set_ylim(0, 1)
+        bottom.set_ylabel("basin fraction")
+        bottom.set_xlabel(result.param_name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)

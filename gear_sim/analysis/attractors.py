@@ -134,7 +134,7 @@ class SearchSettings:
     capture_periods: int = 3
     set_capture_periods: int = 30
     match_tol: float = 1e-3
-    set_periods: int = 2000
+    set_periods: int = 500
     n_lyap: int = 200
     phase: float = 0.0
 
@@ -446,28 +446,39 @@ def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ..
 
 
 def characterise(system: Any, p: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings,
-                 start: int = 0) -> list[Attractor]:
+                 start: int = 0, *, backend: Backend | None = None) -> list[Attractor]:
     """Motion class, regime and Lyapunov exponents of attractors[start:] from a point on each."""
-    s = settings
     todo = list(attractors[start:])
+    done = characterise_many(system, np.tile(p, (len(todo), 1)), todo, settings, backend=backend)
+    return list(attractors[:start]) + done
+
+
+def characterise_many(system: Any, P: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings, *,
+                      backend: Backend | None = None) -> list[Attractor]:
+    """:func:`characterise` for attractors at parameter rows P (one row each, shape (m, n_params)).
+
+    The tangent dynamics run from the last point of each for ``n_lyap`` periods (batches of
+    LANES on ``backend``, serial by default); the motion is classified from the recorded section
+    points, the exponents and the extremes (the system's regime)."""
+    s = settings
+    todo = list(attractors)
     if not todo:
-        return list(attractors)
+        return []
     X0 = np.stack([a.points[-1] for a in todo])
-    P = np.tile(p, (len(todo), 1))
     n_lyap = max(s.n_lyap, 1)
     n_rec = min(64, n_lyap)
-    pts, ext, exps = run_sweep(system, "poincare_lyapunov", P, X0, (s.steps_per_period, 0, n_rec, n_lyap),
-                               backend=Backend("serial"))
-    out = list(attractors[:start])
+    pts, ext, exps = run_sweep(system, "poincare_lyapunov", np.asarray(P, dtype=np.float64), X0,
+                               (s.steps_per_period, 0, n_rec, n_lyap), backend=backend or Backend("serial"))
+    out = []
     for k, a in enumerate(todo):
         lam = float(exps[k, 0]) if s.n_lyap else float("nan")
         regime = system.regime(ext[k]) if system.regime is not None else ""
         if a.periodic:
             motion = MotionClass(PERIODIC, a.period, regime, lam)
         else:
-            m = classify_motion(pts[k], exps[k] if s.n_lyap else None, ext[k], system.regime,
-                                max_period=s.max_period)
-            motion = MotionClass(m.kind, 0, regime, lam) if m.kind == PERIODIC else m
+            # a slowly converging cycle, first taken for a set, is periodic here
+            motion = classify_motion(pts[k], exps[k] if s.n_lyap else None, ext[k], system.regime,
+                                     max_period=s.max_period)
         out.append(replace(a, motion=motion))
     return out
 
