@@ -139,7 +139,8 @@ def iter_results(fn: Callable[..., Any], tasks: Sequence[tuple], *,
                                  mp_context=_pool_context()) as pool:
             futures = {pool.submit(fn, *task): i for i, task in enumerate(tasks)}
             for fut in as_completed(futures):
-                yield futures[fut], fut.result()
+                # drop our reference once handed over, so that finished results are not all kept
+                yield futures.pop(fut), fut.result()
         return
     from distributed import as_completed as dask_completed
     client, cluster = _dask_client(backend)
@@ -147,8 +148,13 @@ def iter_results(fn: Callable[..., Any], tasks: Sequence[tuple], *,
         # pure=False: every task is submitted, even equal ones (each has its own index)
         futures = [client.submit(fn, *task, pure=False, retries=2) for task in tasks]
         index = {f.key: i for i, f in enumerate(futures)}
-        for fut in dask_completed(futures):
-            yield index[fut.key], fut.result()
+        done = dask_completed(futures)
+        del futures  # as_completed holds them; each is released once its result is handed over
+        for fut in done:
+            result = fut.result()
+            i = index.pop(fut.key)
+            fut.release()
+            yield i, result
     finally:
         client.close()
         if cluster is not None:

@@ -209,3 +209,55 @@ def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> 
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return Path(path)
+
+
+def _motion_colour(label: str, k: int) -> str:
+    if label.startswith("chaotic"):
+        return ("#d62728", "#ff9896", "#8b0000")[k % 3]
+    if label.startswith("quasi"):
+        return ("#9467bd", "#c5b0d5")[k % 2]
+    if label.startswith(("unresolved", "aperiodic")):
+        return ("#7f7f7f", "#c7c7c7")[k % 2]
+    cmap = plt.get_cmap("tab20")
+    periodic = [i for i in range(20) if i not in (6, 7, 8, 9, 14, 15)]  # reds, purples, greys: the aperiodic
+    return matplotlib.colors.to_hex(cmap(periodic[k % len(periodic)]))
+
+
+def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
+    """Motion class (legend), maximal Lyapunov exponent and number of coexisting attractors over
+    the two parameters; arrays are read with a stride so that at most max_pixels per axis are drawn."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    n2, n1 = len(m.values2), len(m.values1)
+    s1, s2 = max(1, -(-n1 // max_pixels)), max(1, -(-n2 // max_pixels))
+    motion = np.array(m.motion[::s2, ::s1])
+    lam = np.array(m.max_exponent[::s2, ::s1])
+    att = np.array(m.attractors[::s2, ::s1])
+    ext = (m.values1[0], m.values1[-1], m.values2[0], m.values2[-1])
+    fig, axes = plt.subplots(1, 3, figsize=(19, 6.2))
+    colours = [_motion_colour(lab, k) for k, lab in enumerate(m.labels)]
+    axes[0].imshow(motion, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
+                   cmap=ListedColormap(colours or ["#ffffff"]), vmin=-0.5, vmax=max(len(colours), 1) - 0.5)
+    axes[0].set_title("motion class", fontsize=10)
+    present = sorted(set(np.unique(motion).tolist()) - {-1})
+    axes[0].legend(handles=[Patch(color=colours[k], label=m.labels[k]) for k in present], fontsize=6,
+                   loc="upper left", bbox_to_anchor=(0.0, -0.1), ncol=2)
+    vmax = max(float(np.nanmax(np.abs(lam))) if lam.size else 0.1, 1e-3)
+    im = axes[1].imshow(lam, origin="lower", extent=ext, aspect="auto", interpolation="nearest", cmap="coolwarm",
+                        vmin=-vmax, vmax=vmax)
+    fig.colorbar(im, ax=axes[1], label="maximal Lyapunov exponent λ1")
+    axes[1].set_title("maximal Lyapunov exponent", fontsize=10)
+    top = max(int(att.max()) if att.size else 1, 1)
+    im = axes[2].imshow(att, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
+                        cmap=plt.get_cmap("viridis", top + 1), vmin=-0.5, vmax=top + 0.5)
+    fig.colorbar(im, ax=axes[2], label="coexisting attractors", ticks=range(top + 1))
+    axes[2].set_title("number of coexisting attractors (from a few initial conditions)", fontsize=10)
+    for ax in axes:
+        ax.set_xlabel(m.names[0])
+        ax.set_ylabel(m.names[1])
+    fig.suptitle(f"{m.system}: {n1} x {n2} map over ({m.names[0]}, {m.names[1]})", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

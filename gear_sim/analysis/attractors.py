@@ -445,6 +445,35 @@ def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ..
     return labels, attractors
 
 
+def count_distinct(verdict: tuple[np.ndarray, ...], settings: SearchSettings) -> int:
+    """Number of distinct bounded attractors among trajectories at one parameter set (no tracing).
+
+    Cycles are told apart as in :func:`group_trajectories`; aperiodic sets by their recorded points'
+    bounding boxes (overlapping boxes are one set).  Diverged and unresolved trajectories do not count.
+    """
+    status, period, _, _, count, sample = verdict
+    cycles: list[np.ndarray] = []
+    boxes: list[np.ndarray] = []
+    for i in range(status.size):
+        if status[i] == STATUS_PERIODIC:
+            pts = _minimal_cycle(sample[i, :int(period[i])], settings.match_tol)
+        elif status[i] == STATUS_RECURRENT:
+            pts = sample[i, :count[i]]
+            n = detect_period(pts, max_period=settings.max_period, rtol=1e-4)
+            if not n:
+                bb = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
+                if not any(np.all(bb[:2] <= o[2:]) and np.all(o[:2] <= bb[2:]) for o in boxes):
+                    boxes.append(bb)
+                continue
+            pts = _minimal_cycle(pts[-n:], settings.match_tol)
+        else:
+            continue
+        tol = settings.match_tol * (1.0 + np.abs(pts).max())
+        if not any(len(c) == len(pts) and cycle_distance(pts[None], c)[0] <= tol for c in cycles):
+            cycles.append(pts)
+    return len(cycles) + len(boxes)
+
+
 def characterise(system: Any, p: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings,
                  start: int = 0, *, backend: Backend | None = None) -> list[Attractor]:
     """Motion class, regime and Lyapunov exponents of attractors[start:] from a point on each."""

@@ -1,0 +1,95 @@
+"""``gear-sim map``: a two-parameter map of motion class, maximal exponent and coexisting attractors."""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, parameter_map, write_csv
+from gear_sim.analysis.orbit import SweepSettings
+from gear_sim.cli.attractorargs import (add_search_arguments, add_system_arguments, box_of, finite_float,
+                                        resolve_params, settings_of)
+from gear_sim.cli.common import UsageError, output_dir, positive_int
+from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
+from gear_sim.execution import add_backend_arguments
+from gear_sim.params import ParameterError
+from gear_sim.plotting import plot_parameter_map
+
+DESCRIPTION = ("Two-parameter map (e.g. omega x fe): per cell the motion class (period-n, quasi-periodic, "
+               "chaotic; contact regime for the gear pair), the maximal Lyapunov exponent and the number of "
+               "coexisting attractors from a few initial conditions. Computed in tiles written to --out as "
+               "they finish: run the same command again to resume. Writes map.png, map.npz, map.csv, "
+               "map.json and the arrays as .npy in --out.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_system_arguments(p)
+    for k, (name, lo, hi, num) in enumerate((("omega", 0.1, 2.0, 64), ("fe", 0.0, 0.5, 64)), start=1):
+        p.add_argument(f"--p{k}", default=name, help=f"parameter along {'x' if k == 1 else 'y'} (default {name})")
+        p.add_argument(f"--range{k}", type=finite_float(f"--range{k}"), nargs=2, default=[lo, hi],
+                       metavar=("LOW", "HIGH"), help=f"its range (default {lo:g} {hi:g})")
+        p.add_argument(f"--num{k}", type=positive_int(f"--num{k}", 2), default=num,
+                       help=f"its number of values (default {num}; >= 2)")
+    p.add_argument("--transient", type=positive_int("--transient", 0), default=300,
+                   help="periods discarded per cell (default 300)")
+    p.add_argument("--record", type=positive_int("--record"), default=100, help="periods recorded (default 100)")
+    p.add_argument("--periods", type=positive_int("--periods"), default=300,
+                   help="periods of the maximal exponent (default 300)")
+    p.add_argument("--ics", type=positive_int("--ics", 0), default=4,
+                   help="initial conditions per cell for counting coexisting attractors (default 4; 0: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of those initial conditions (default 0)")
+    p.add_argument("--tile", type=positive_int("--tile"), default=DEFAULT_TILE,
+                   help=f"cells per tile side (default {DEFAULT_TILE})")
+    p.add_argument("--restart", action="store_true", help="replace a different map found in --out")
+    add_search_arguments(p, box_help="initial conditions counting attractors")
+    add_backend_arguments(p)
+    p.add_argument("--out", default="results/map", help="output folder (default ./results/map)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def run(args: argparse.Namespace) -> int:
+    system, base = resolve_params(args)
+    for k in (1, 2):
+        name = getattr(args, f"p{k}")
+        if name not in system.param_names:
+            raise UsageError(f"--p{k} {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        lo, hi = getattr(args, f"range{k}")
+        if not hi > lo:
+            raise UsageError(f"--range{k}: HIGH must be > LOW, got {lo:g} {hi:g} (the range is empty)")
+    if args.p1 == args.p2:
+        raise UsageError(f"--p1 and --p2 must differ, got {args.p1!r} twice")
+    v1 = np.linspace(*args.range1, args.num1)
+    v2 = np.linspace(*args.range2, args.num2)
+    try:
+        settings = MapSettings(sweep=SweepSettings(args.steps_per_period, args.transient, min(args.record, args.periods),
+                                                   args.periods),
+                               n_ics=args.ics, box=box_of(args), seed=args.seed, search=settings_of(args), tile=args.tile)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    backend = backend_of(args)
+    out = output_dir(args.out)
+    bar, cb = progress_for(args, len(v1) * len(v2), f"map {args.p1} x {args.p2}")
+    t0 = time.monotonic()
+    try:
+        m = parameter_map(system, args.p1, v1, args.p2, v2, folder=out, base=base, settings=settings,
+                          backend=backend, restart=args.restart, progress=cb)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    wall = time.monotonic() - t0
+    plot_parameter_map(m, out / "map.png")
+    write_csv(m, out / "map.csv")
+    motion = np.asarray(m.motion)
+    print(f"{len(v1)} x {len(v2)} map of {system.name} over ({args.p1}, {args.p2}) in {wall:.2f} s: "
+          f"{m.tiles_computed} tiles computed, {m.tiles_reused} reused, {m.rk4_steps:,} RK4 steps "
+          f"on {backend.describe()}")
+    for k, lab in enumerate(m.labels):
+        share = float(np.mean(motion == k))
+        if share:
+            print(f"  {lab:<40s} {100 * share:5.1f} % of the cells")
+    print(f"  at most {int(np.max(m.attractors))} coexisting attractors in a cell")
+    write_json(out / "map_run.json", dict(wall_s=wall, backend=backend.describe(), tiles=m.tiles_total,
+                                          tiles_computed=m.tiles_computed, tiles_reused=m.tiles_reused,
+                                          rk4_steps=m.rk4_steps))
+    print(f"wrote {out / 'map.png'}, {out / 'map.npz'}, {out / 'map.csv'}")
+    return 0
