@@ -76,3 +76,68 @@ def test_unwritable_output_folder(tmp_path):
     blocker.write_text("x")
     r = run_cli("bifurcation", "--num", "2", "--out", str(blocker / "sub"))
     assert r.returncode == 2 and "cannot create output folder" in r.stderr
+
+
+def test_basins_writes_image_numbers_and_fractions(tmp_path):
+    r = run_cli("basins", "--system", "duffing", "--set", "gamma=0.05", "--box", "-2", "2", "-2", "2",
+                "--grid", "40", "30", "--workers", "2", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("period-1") == 2 and "basin fraction" in r.stdout
+    assert "basins: 1456/1456" in r.stderr          # progress: pilot (256) + grid (1200)
+    with np.load(tmp_path / "basins.npz") as z:
+        assert z["labels"].shape == (30, 40) and set(np.unique(z["labels"])) == {0, 1}
+    assert len((tmp_path / "basins.csv").read_text().splitlines()) == 1 + 1200
+    assert (tmp_path / "attractors.csv").read_text().count("period-1") == 2
+    assert (tmp_path / "basins.png").stat().st_size > 10_000
+
+
+def test_continuation_prints_coexistence_and_writes_files(tmp_path):
+    r = run_cli("continuation", "--start", "0.5", "--stop", "0.8", "--num", "16", "--ics", "16",
+                "--out", str(tmp_path), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "sweeping omega up:" in r.stdout and "sweeping omega down:" in r.stdout
+    assert "period-1, in mesh and period-1, single-sided impact coexist from omega" in r.stdout
+    data = json.loads((tmp_path / "continuation.json").read_text())
+    assert set(data["events"]) == {"up", "down"}
+    assert (tmp_path / "continuation.png").stat().st_size > 10_000
+    with np.load(tmp_path / "continuation.npz") as z:
+        assert z["up_present"].shape[1] == 16
+
+
+def test_map_writes_png_npz_csv_and_resumes(tmp_path):
+    args = ["map", "--num1", "8", "--num2", "6", "--steps-per-period", "100", "--transient", "50", "--record", "16",
+            "--periods", "50", "--ics", "2", "--tile", "4", "--out", str(tmp_path)]
+    r = run_cli(*args)
+    assert r.returncode == 0, r.stderr
+    assert "4 tiles computed, 0 reused" in r.stdout and "map omega x fe: 48/48" in r.stderr
+    with np.load(tmp_path / "map.npz") as z:
+        assert z["max_exponent"].shape == (6, 8)
+    assert len((tmp_path / "map.csv").read_text().splitlines()) == 1 + 48
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+    again = run_cli(*args, "--quiet")
+    assert again.returncode == 0 and "0 tiles computed, 4 reused" in again.stdout
+    other = run_cli(*args[:-2], "--p2", "xi", "--out", str(tmp_path), "--quiet")
+    assert other.returncode == 2 and "holds a different map" in other.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["basins", "--box", "1", "1", "0", "1"], "--box is empty: the x1 upper bound must be > the lower one"),
+    (["basins", "--box", "0", "1", "0", "inf"], "--box: the x2 bounds must be finite"),
+    (["basins", "--grid", "1", "40"], "--grid must be >= 2, got 1"),
+    (["basins", "--set", "zeta=1"], "--set zeta: unknown parameter of gear_pair"),
+    (["basins", "--set", "omega=0"], "omega must be > 0"),
+    (["basins", "--scheduler", "tcp://127.0.0.1:9", "--grid", "4", "4"], "cannot reach the Dask scheduler"),
+    (["continuation", "--param", "zeta"], "--param zeta: unknown parameter of gear_pair"),
+    (["continuation", "--start", "1", "--stop", "1"], "--stop must be > --start"),
+    (["continuation", "--start", "nan"], "--start and --stop must be finite"),
+    (["continuation", "--box", "0", "1", "2", "2"], "--box is empty: the x2 upper bound"),
+    (["map", "--p2", "zeta"], "--p2 zeta: unknown parameter of gear_pair"),
+    (["map", "--num1", "1"], "--num1 must be >= 2, got 1"),
+    (["map", "--range1", "1", "0.5"], "--range1: HIGH must be > LOW"),
+    (["map", "--range2", "0", "inf"], "--range2 must be finite"),
+    (["map", "--p1", "fe", "--p2", "fe"], "--p1 and --p2 must differ"),
+])
+def test_attractor_verbs_refuse_bad_input_naming_it(tmp_path, args, message):
+    r = run_cli(*args, "--out", str(tmp_path / "out"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert message in r.stderr
