@@ -218,6 +218,17 @@ def _lane_tables(PT, j, N, phase, h, q0, q1):
         q1[k, j] = b
 
 
+@nb.njit(cache=True, inline="always")
+def _load_lane(i, j, P, X0, PT, N, phase, h, q0, q1, x1, x2, ic):
+    """Put initial condition i (parameters P[i], state X0[i]) into lane j."""
+    for q in range(NP):
+        PT[q, j] = P[i, q]
+    _lane_tables(PT, j, N, phase, h, q0, q1)
+    x1[j] = X0[i, 0]
+    x2[j] = X0[i, 1]
+    ic[j] = i
+
+
 @nb.njit(cache=True)
 def find_attractors(P, X0, N, phase, L, max_periods, max_period, tol, n_recur, n_sample, box, G,
                     KA, KR, KL, KG, KC):
@@ -274,14 +285,9 @@ def find_attractors(P, X0, N, phase, L, max_periods, max_period, tol, n_recur, n
     nxt = 0
     active = 0
     for j in range(L):
-        i = nxt
+        _load_lane(nxt, j, P, X0, PT, N, phase, h, q0, q1, x1, x2, ic)
         nxt += 1
         active += 1
-        for q in range(NP):
-            PT[q, j] = P[i, q]
-        _lane_tables(PT, j, N, phase, h, q0, q1)
-        x1[j] = X0[i, 0]; x2[j] = X0[i, 1]
-        ic[j] = i
     while active > 0:
         for k in range(N):
             _advance(x1, x2, h, q0, q1, PT, k, L)
@@ -369,13 +375,8 @@ def find_attractors(P, X0, N, phase, L, max_periods, max_period, tol, n_recur, n
                     sample[i, 0, 1] = b
                     count[i] = 1
                 if nxt < M:
-                    i = nxt
+                    _load_lane(nxt, j, P, X0, PT, N, phase, h, q0, q1, x1, x2, ic)
                     nxt += 1
-                    for q in range(NP):
-                        PT[q, j] = P[i, q]
-                    _lane_tables(PT, j, N, phase, h, q0, q1)
-                    x1[j] = X0[i, 0]; x2[j] = X0[i, 1]
-                    ic[j] = i
                     it[j] = 0; rec[j] = 0; col[j] = -1; caplab[j] = -1; capn[j] = 0
                 else:
                     ic[j] = -1

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from test_ros_peers import NodeProcess, run_or_dump
 

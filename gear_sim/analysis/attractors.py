@@ -25,7 +25,7 @@ backend and for every number of workers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -33,8 +33,8 @@ import numpy as np
 from gear_sim.analysis.classify import PERIODIC, MotionClass, classify_motion, detect_period
 from gear_sim.analysis.sweep import LANES, run_sweep
 from gear_sim.execution import Backend, as_backend, map_tasks
-from gear_sim.kernels import (STATUS_CAPTURED, STATUS_DIVERGED, STATUS_PERIODIC, STATUS_RECURRENT,
-                              STATUS_UNRESOLVED, kernel_spec, load_kernels)
+from gear_sim.kernels import (STATUS_CAPTURED, STATUS_DIVERGED, STATUS_PERIODIC, STATUS_RECURRENT, kernel_spec,
+                              load_kernels)
 from gear_sim.params import ParameterError
 
 #: label of an initial condition whose trajectory diverged

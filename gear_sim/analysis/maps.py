@@ -35,7 +35,7 @@ import numpy as np
 
 from gear_sim.analysis.attractors import Box, SearchSettings, count_distinct, run_identification
 from gear_sim.analysis.catalog import resolve_system, system_ref
-from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED, MotionClass,
+from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED,
                                         classify_motion)
 from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.analysis.sweep import run_sweep

@@ -8,6 +8,7 @@ from typing import Any
 from gear_sim.analysis.attractors import Box, SearchSettings
 from gear_sim.cli.common import UsageError, positive_float, positive_int
 from gear_sim.cli.sweepargs import parse_assignment
+from gear_sim.execution import add_backend_arguments
 from gear_sim.params import GEAR_PARAMETERS, ParameterError
 from gear_sim.spec import defaults_text
 
@@ -56,6 +57,13 @@ def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial
                    help="section phase: points at t = (n + phase) T, 0 <= phase < 1 (default 0)")
     p.add_argument("--lyap-periods", type=positive_int("--lyap-periods", 0), default=d.n_lyap,
                    help=f"periods for each attractor's Lyapunov exponent (default {d.n_lyap}; 0: none)")
+
+
+def add_output_arguments(p: argparse.ArgumentParser, default_out: str = "results") -> None:
+    """Execution backend, --out and --quiet."""
+    add_backend_arguments(p)
+    p.add_argument("--out", default=default_out, help=f"output folder (default ./{default_out})")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def box_of(args: argparse.Namespace, attr: str = "box", flag: str = "--box") -> Box:

@@ -6,10 +6,10 @@ import csv
 import time
 
 from gear_sim.analysis.basins import DEFAULT_PILOT, attractor_row, basins_of_attraction
-from gear_sim.cli.attractorargs import add_search_arguments, add_system_arguments, box_of, resolve_params, settings_of
+from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
+                                        resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
-from gear_sim.execution import add_backend_arguments
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_basins
 
@@ -28,9 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-early-stopping", action="store_true",
                    help="no pilot and no captures: every trajectory runs until its own cycle or set is identified")
     add_search_arguments(p)
-    add_backend_arguments(p)
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,10 +8,10 @@ import time
 import numpy as np
 
 from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
-from gear_sim.cli.attractorargs import add_search_arguments, add_system_arguments, box_of, resolve_params, settings_of
+from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
+                                        resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
-from gear_sim.execution import add_backend_arguments
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_continuation
 
@@ -34,9 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--direction", choices=("both",) + DIRECTIONS, default="both",
                    help="sweep up, down or both (default both)")
     add_search_arguments(p)
-    add_backend_arguments(p)
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,11 +8,10 @@ import numpy as np
 
 from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, parameter_map, write_csv
 from gear_sim.analysis.orbit import SweepSettings
-from gear_sim.cli.attractorargs import (add_search_arguments, add_system_arguments, box_of, finite_float,
-                                        resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
+                                        finite_float, resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
-from gear_sim.execution import add_backend_arguments
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_parameter_map
 
@@ -43,9 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"cells per tile side (default {DEFAULT_TILE})")
     p.add_argument("--restart", action="store_true", help="replace a different map found in --out")
     add_search_arguments(p, box_help="initial conditions counting attractors")
-    add_backend_arguments(p)
-    p.add_argument("--out", default="results/map", help="output folder (default ./results/map)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p, "results/map")
 
 
 def run(args: argparse.Namespace) -> int:
