@@ -1,0 +1,177 @@
+"""Benchmark of the attractor tools (issue 9): maps, Dask overhead, memory, basins, continuation.
+
+Reports, in one run (ratios against baselines measured in the same run):
+  * 2-D map of the gear pair, N x N over omega in [0.1, 2] x fe in [0, 0.5], 400 steps per period,
+    300 transient + 100 recorded periods, maximal exponent over 300 periods (default N = 256):
+    wall time and RK4 steps per second per core, against the 1-D Lyapunov sweep (the same kernel,
+    same settings, same workers); target: the map's per-core rate >= 90 % of the sweep's;
+  * the same map on a Dask LocalCluster of as many workers: throughput >= 0.9x the pool's;
+  * peak memory (RSS of the coordinating process and of the largest worker) of a small and a
+    1024 x 1024 map at reduced steps: must not grow with the map's size;
+  * basins of attraction, 200 x 200 initial conditions at omega = 0.65 (<= 5 s), against the same
+    without early stopping and against fixed-length runs (300 + 100 periods, timed on a subset);
+  * global continuation, 200 values of omega x 64 initial conditions, up and down (<= 10 s).
+
+Usage: python bench/bench_attractors.py [--size 256] [--memory-sizes 128 1024] [--skip-dask] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gear_sim.analysis.attractors import Box
+from gear_sim.analysis.basins import basins_of_attraction
+from gear_sim.analysis.continuation import global_continuation
+from gear_sim.analysis.maps import MapSettings, parameter_map
+from gear_sim.analysis.orbit import SweepSettings
+from gear_sim.analysis.sweep import run_sweep
+from gear_sim.execution import Backend, default_workers
+from gear_sim.model import GEAR_PAIR
+
+N, TRANS, REC, LYAP = 400, 300, 100, 300
+BOX = Box((-3.0, -3.0), (3.0, 3.0))
+
+_MEMORY_PROBE = r'''
+import json, resource, sys, tempfile, time
+import numpy as np
+from gear_sim.analysis.maps import MapSettings, parameter_map
+from gear_sim.analysis.orbit import SweepSettings
+from gear_sim.execution import Backend
+from gear_sim.model import GEAR_PAIR
+n, workers = int(sys.argv[1]), int(sys.argv[2])
+st = MapSettings(sweep=SweepSettings(8, 2, 1, 2), n_ics=0)
+t0 = time.perf_counter()
+with tempfile.TemporaryDirectory() as d:
+    m = parameter_map(GEAR_PAIR, "omega", np.linspace(0.1, 2.0, n), "fe", np.linspace(0.0, 0.5, n), folder=d,
+                      settings=st, backend=Backend("pool", workers=workers))
+    assert np.asarray(m.max_exponent).shape == (n, n)
+print(json.dumps(dict(n=n, wall=time.perf_counter() - t0,
+                      main_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                      worker_mb=resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)))
+'''
+
+
+def map_run(size: int, backend: Backend, ics: int, folder: str) -> tuple[float, int]:
+    st = MapSettings(sweep=SweepSettings(N, TRANS, REC, LYAP), n_ics=ics)
+    t0 = time.perf_counter()
+    m = parameter_map(GEAR_PAIR, "omega", np.linspace(0.1, 2.0, size), "fe", np.linspace(0.0, 0.5, size),
+                      folder=folder, settings=st, backend=backend, restart=True)
+    return time.perf_counter() - t0, m.rk4_steps
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", type=int, default=256, help="map side (default 256)")
+    ap.add_argument("--memory-sizes", type=int, nargs=2, default=[128, 1024])
+    ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    workers = default_workers()
+    res: dict = dict(workers=workers)
+    print(f"machine: {os.cpu_count()} CPUs, workers {workers}, load average {os.getloadavg()[0]:.2f} "
+          f"(shared with other users: rates vary with their load)")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        map_run(4, Backend("serial"), 2, d)
+    basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(4, 4), backend=Backend("serial"))
+    print(f"kernel load/compile: {time.perf_counter() - t0:.2f} s")
+
+    # 1-D baseline: the Lyapunov sweep kernel, same settings, on the same workers
+    omegas = np.linspace(0.1, 2.0, 1024)
+    P = GEAR_PAIR.param_grid("omega", omegas)
+    X0 = np.tile(GEAR_PAIR.default_x0, (len(P), 1))
+    t0 = time.perf_counter()
+    run_sweep(GEAR_PAIR, "poincare_lyapunov", P, X0, (N, TRANS, REC, LYAP), workers=workers)
+    sweep_wall = time.perf_counter() - t0
+    sweep_rate = len(P) * N * (TRANS + LYAP) / sweep_wall / workers
+    print(f"1-D Lyapunov sweep ({len(P)} values, {N} steps/period, {TRANS} + {LYAP} periods) on {workers} workers: "
+          f"{sweep_wall:.2f} s, {sweep_rate:,.0f} RK4 steps/s per core")
+    res.update(sweep_wall_s=sweep_wall, sweep_steps_per_s_per_core=sweep_rate)
+
+    n = args.size
+    with tempfile.TemporaryDirectory() as d0, tempfile.TemporaryDirectory() as d, \
+            tempfile.TemporaryDirectory() as dd:
+        wall0, steps0 = map_run(n, Backend("pool", workers=workers), 0, d0)
+        rate0 = steps0 / wall0 / workers
+        print(f"2-D map {n} x {n} (omega x fe), class + exponent only: {wall0:.2f} s wall, {steps0:,} RK4 steps, "
+              f"{rate0:,.0f} steps/s per core = {100 * rate0 / sweep_rate:.1f} % of the 1-D sweep's (target >= 90 %)")
+        wall, steps = map_run(n, Backend("pool", workers=workers), 4, d)
+        rate = steps / wall / workers
+        print(f"2-D map {n} x {n} with 4 initial conditions per cell counting attractors: {wall:.2f} s wall, "
+              f"{steps:,} RK4 steps, {rate:,.0f} steps/s per core = {100 * rate / sweep_rate:.1f} % of the sweep's")
+        res.update(map_size=n, map_wall_s=wall0, map_steps=steps0, map_rate_ratio=rate0 / sweep_rate,
+                   map_ics_wall_s=wall, map_ics_steps=steps, map_ics_rate_ratio=rate / sweep_rate)
+        if not args.skip_dask:
+            dwall, dsteps = map_run(n, Backend("dask", workers=workers, scheduler="local"), 4, dd)
+            assert dsteps == steps, (dsteps, steps)
+            print(f"same map on a Dask LocalCluster of {workers} workers (start-up included): {dwall:.2f} s wall "
+                  f"-> {wall / dwall:.2f}x the pool's throughput (target >= 0.9x)")
+            res.update(dask_wall_s=dwall, dask_vs_pool=wall / dwall)
+
+    mem = []
+    for size in args.memory_sizes:
+        out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(size), str(workers)], capture_output=True,
+                             text=True, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+        if out.returncode:
+            print(out.stderr[-3000:])
+            return 1
+        mem.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        m = mem[-1]
+        print(f"memory: {size} x {size} map (8 steps/period, 2 + 2 periods, reduced steps): {m['wall']:.1f} s, "
+              f"peak RSS coordinator {m['main_mb']:.0f} MB, largest worker {m['worker_mb']:.0f} MB")
+    grow = mem[-1]["main_mb"] - mem[0]["main_mb"]
+    cells = args.memory_sizes[1] ** 2 / args.memory_sizes[0] ** 2
+    print(f"memory: {cells:.0f}x the cells -> coordinator peak +{grow:.0f} MB, worker peak "
+          f"{mem[-1]['worker_mb'] - mem[0]['worker_mb']:+.0f} MB")
+    res.update(memory=mem)
+
+    t0 = time.perf_counter()
+    b = basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200),
+                             backend=Backend("pool", workers=workers))
+    bw = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    b2 = basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200), early_stopping=False,
+                              backend=Backend("pool", workers=workers))
+    bw2 = time.perf_counter() - t0
+    g1, g2 = BOX.grid((200, 200))
+    X = np.column_stack([np.tile(g1, 200), np.repeat(g2, 200)])[::20]
+    t0 = time.perf_counter()
+    run_sweep(GEAR_PAIR, "poincare", np.tile(GEAR_PAIR.param_vector(dict(omega=0.65)), (len(X), 1)), X,
+              (N, TRANS, REC), workers=workers)
+    fixed = (time.perf_counter() - t0) * 20
+    agree = float(np.mean(b.labels == b2.labels))
+    print(f"basins 200 x 200 at omega = 0.65: {bw:.2f} s with early stopping (target <= 5 s; "
+          f"{b.periods_used.mean():.1f} periods per trajectory, {len(b.attractors)} attractors); "
+          f"{bw2:.2f} s without the pilot's captures ({b2.periods_used.mean():.1f} periods; labels agree on "
+          f"{100 * agree:.2f} %); fixed-length {TRANS}+{REC} periods: ~{fixed:.1f} s (timed on 1/20 of the grid) "
+          f"-> {fixed / bw:.0f}x")
+    res.update(basins_wall_s=bw, basins_no_capture_wall_s=bw2, basins_fixed_length_est_s=fixed, basins_agree=agree)
+
+    t0 = time.perf_counter()
+    r = global_continuation(GEAR_PAIR, "omega", np.linspace(0.1, 2.0, 200), box=BOX, n_ics=64,
+                            backend=Backend("pool", workers=workers))
+    cw = time.perf_counter() - t0
+    print(f"continuation 200 values of omega x 64 initial conditions, up and down: {cw:.2f} s (target <= 10 s)")
+    for d, t in r.tables().items():
+        for e in t.events:
+            if e.kind == "motions coexist" and "in mesh" in e.text:
+                print(f"  {d}: {e.text}")
+    res.update(continuation_wall_s=cw)
+    ok = (res["map_rate_ratio"] >= 0.9 and bw <= 5 and cw <= 10
+          and (args.skip_dask or res["dask_vs_pool"] >= 0.9))
+    print("targets met" if ok else "TARGETS NOT MET")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
