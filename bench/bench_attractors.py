@@ -84,37 +84,49 @@ def main() -> int:
     basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(4, 4), backend=Backend("serial"))
     print(f"kernel load/compile: {time.perf_counter() - t0:.2f} s")
 
-    # 1-D baseline: the Lyapunov sweep kernel, same settings, on the same workers
+    # 1-D baseline: the Lyapunov sweep kernel, same settings, on the same workers; measured before and
+    # after the maps, the faster of the two counts (the machine is shared: the ratio is conservative)
     omegas = np.linspace(0.1, 2.0, 1024)
     P = GEAR_PAIR.param_grid("omega", omegas)
     X0 = np.tile(GEAR_PAIR.default_x0, (len(P), 1))
-    t0 = time.perf_counter()
-    run_sweep(GEAR_PAIR, "poincare_lyapunov", P, X0, (N, TRANS, REC, LYAP), workers=workers)
-    sweep_wall = time.perf_counter() - t0
-    sweep_rate = len(P) * N * (TRANS + LYAP) / sweep_wall / workers
-    print(f"1-D Lyapunov sweep ({len(P)} values, {N} steps/period, {TRANS} + {LYAP} periods) on {workers} workers: "
-          f"{sweep_wall:.2f} s, {sweep_rate:,.0f} RK4 steps/s per core")
-    res.update(sweep_wall_s=sweep_wall, sweep_steps_per_s_per_core=sweep_rate)
 
+    def sweep_rate_now() -> float:
+        t0 = time.perf_counter()
+        run_sweep(GEAR_PAIR, "poincare_lyapunov", P, X0, (N, TRANS, REC, LYAP), workers=workers)
+        wall = time.perf_counter() - t0
+        rate = len(P) * N * (TRANS + LYAP) / wall / workers
+        print(f"1-D Lyapunov sweep ({len(P)} values, {N} steps/period, {TRANS} + {LYAP} periods) on {workers} "
+              f"workers: {wall:.2f} s, {rate:,.0f} RK4 steps/s per core (load average {os.getloadavg()[0]:.2f})")
+        return rate
+
+    rates = [sweep_rate_now()]
     n = args.size
     with tempfile.TemporaryDirectory() as d0, tempfile.TemporaryDirectory() as d, \
-            tempfile.TemporaryDirectory() as dd:
+            tempfile.TemporaryDirectory() as d2, tempfile.TemporaryDirectory() as dd:
         wall0, steps0 = map_run(n, Backend("pool", workers=workers), 0, d0)
+        rates.append(sweep_rate_now())
+        sweep_rate = max(rates)
         rate0 = steps0 / wall0 / workers
         print(f"2-D map {n} x {n} (omega x fe), class + exponent only: {wall0:.2f} s wall, {steps0:,} RK4 steps, "
-              f"{rate0:,.0f} steps/s per core = {100 * rate0 / sweep_rate:.1f} % of the 1-D sweep's (target >= 90 %)")
+              f"{rate0:,.0f} steps/s per core = {100 * rate0 / sweep_rate:.1f} % of the faster 1-D sweep's "
+              f"(target >= 90 %)")
+        res.update(sweep_steps_per_s_per_core=rates, map_size=n, map_wall_s=wall0, map_steps=steps0,
+                   map_rate_ratio=rate0 / sweep_rate)
+        # pool, Dask, pool again: the Dask run is compared with the mean of the two pool runs around it
         wall, steps = map_run(n, Backend("pool", workers=workers), 4, d)
         rate = steps / wall / workers
         print(f"2-D map {n} x {n} with 4 initial conditions per cell counting attractors: {wall:.2f} s wall, "
               f"{steps:,} RK4 steps, {rate:,.0f} steps/s per core = {100 * rate / sweep_rate:.1f} % of the sweep's")
-        res.update(map_size=n, map_wall_s=wall0, map_steps=steps0, map_rate_ratio=rate0 / sweep_rate,
-                   map_ics_wall_s=wall, map_ics_steps=steps, map_ics_rate_ratio=rate / sweep_rate)
+        res.update(map_ics_wall_s=wall, map_ics_steps=steps, map_ics_rate_ratio=rate / sweep_rate)
         if not args.skip_dask:
             dwall, dsteps = map_run(n, Backend("dask", workers=workers, scheduler="local"), 4, dd)
             assert dsteps == steps, (dsteps, steps)
-            print(f"same map on a Dask LocalCluster of {workers} workers (start-up included): {dwall:.2f} s wall "
-                  f"-> {wall / dwall:.2f}x the pool's throughput (target >= 0.9x)")
-            res.update(dask_wall_s=dwall, dask_vs_pool=wall / dwall)
+            wall2, _ = map_run(n, Backend("pool", workers=workers), 4, d2)
+            pool = 0.5 * (wall + wall2)
+            print(f"same map on a Dask LocalCluster of {workers} workers (start-up included): {dwall:.2f} s wall; "
+                  f"pool {wall:.2f} s before and {wall2:.2f} s after -> {pool / dwall:.2f}x the pool's throughput "
+                  f"(target >= 0.9x)")
+            res.update(dask_wall_s=dwall, pool_after_wall_s=wall2, dask_vs_pool=pool / dwall)
 
     mem = []
     for size in args.memory_sizes:
@@ -133,14 +145,18 @@ def main() -> int:
           f"{mem[-1]['worker_mb'] - mem[0]['worker_mb']:+.0f} MB")
     res.update(memory=mem)
 
-    t0 = time.perf_counter()
-    b = basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200),
-                             backend=Backend("pool", workers=workers))
-    bw = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    b2 = basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200), early_stopping=False,
-                              backend=Backend("pool", workers=workers))
-    bw2 = time.perf_counter() - t0
+    def best_of_two(fn):
+        walls, out = [], None
+        for _ in range(2):
+            t0 = time.perf_counter()
+            out = fn()
+            walls.append(time.perf_counter() - t0)
+        return min(walls), out
+
+    bw, b = best_of_two(lambda: basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200),
+                                                     backend=Backend("pool", workers=workers)))
+    bw2, b2 = best_of_two(lambda: basins_of_attraction(GEAR_PAIR, dict(omega=0.65), box=BOX, shape=(200, 200),
+                                                       early_stopping=False, backend=Backend("pool", workers=workers)))
     g1, g2 = BOX.grid((200, 200))
     X = np.column_stack([np.tile(g1, 200), np.repeat(g2, 200)])[::20]
     t0 = time.perf_counter()
@@ -148,18 +164,17 @@ def main() -> int:
               (N, TRANS, REC), workers=workers)
     fixed = (time.perf_counter() - t0) * 20
     agree = float(np.mean(b.labels == b2.labels))
-    print(f"basins 200 x 200 at omega = 0.65: {bw:.2f} s with early stopping (target <= 5 s; "
+    print(f"basins 200 x 200 at omega = 0.65 (best of 2): {bw:.2f} s with early stopping (target <= 5 s; "
           f"{b.periods_used.mean():.1f} periods per trajectory, {len(b.attractors)} attractors); "
           f"{bw2:.2f} s without the pilot's captures ({b2.periods_used.mean():.1f} periods; labels agree on "
           f"{100 * agree:.2f} %); fixed-length {TRANS}+{REC} periods: ~{fixed:.1f} s (timed on 1/20 of the grid) "
           f"-> {fixed / bw:.0f}x")
     res.update(basins_wall_s=bw, basins_no_capture_wall_s=bw2, basins_fixed_length_est_s=fixed, basins_agree=agree)
 
-    t0 = time.perf_counter()
-    r = global_continuation(GEAR_PAIR, "omega", np.linspace(0.1, 2.0, 200), box=BOX, n_ics=64,
-                            backend=Backend("pool", workers=workers))
-    cw = time.perf_counter() - t0
-    print(f"continuation 200 values of omega x 64 initial conditions, up and down: {cw:.2f} s (target <= 10 s)")
+    cw, r = best_of_two(lambda: global_continuation(GEAR_PAIR, "omega", np.linspace(0.1, 2.0, 200), box=BOX,
+                                                    n_ics=64, backend=Backend("pool", workers=workers)))
+    print(f"continuation 200 values of omega x 64 initial conditions, up and down: {cw:.2f} s, best of 2 "
+          f"(target <= 10 s)")
     for d, t in r.tables().items():
         for e in t.events:
             if e.kind == "motions coexist" and "in mesh" in e.text:
@@ -167,6 +182,7 @@ def main() -> int:
     res.update(continuation_wall_s=cw)
     ok = (res["map_rate_ratio"] >= 0.9 and bw <= 5 and cw <= 10
           and (args.skip_dask or res["dask_vs_pool"] >= 0.9))
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
     print("targets met" if ok else "TARGETS NOT MET")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))

@@ -25,3 +25,15 @@ def test_band_table_tells_the_papers_five_band_story():
     assert any(e.startswith("period halving 2->1") for e in events)
     text = table.format()
     assert "matches the paper" in text and "chaos onset" in text
+
+
+def test_the_table_takes_the_coexistence_windows_of_a_continuation():
+    from types import SimpleNamespace
+
+    from gear_sim.analysis.bands import BandTable
+    ev = SimpleNamespace(text="#0 (period-1, in mesh) and #1 (period-1, single-sided impact) coexist from omega = 0.6 to 0.7")
+    t = BandTable("omega", [], [])
+    t.add_coexistence({"up": SimpleNamespace(events=[ev]), "down": SimpleNamespace(events=[])})
+    text = t.format()
+    assert "sweeping omega up:\n    #0 (period-1, in mesh)" in text and "(one attractor throughout)" in text
+    assert t.to_dict()["coexistence"]["up"] == [ev.text]

@@ -141,3 +141,13 @@ def test_attractor_verbs_refuse_bad_input_naming_it(tmp_path, args, message):
     r = run_cli(*args, "--out", str(tmp_path / "out"))
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr
+
+
+def test_bands_gains_the_coexistence_windows_of_a_continuation(tmp_path):
+    r = run_cli("bands", "--start", "0.4", "--stop", "1.0", "--num", "31", "--refine", "0", "--periods", "100",
+                "--coexistence", "16", "--out", str(tmp_path), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "Coexisting attractors (global continuation" in r.stdout
+    assert "period-1, in mesh and period-1, single-sided impact coexist from omega" in r.stdout
+    data = json.loads((tmp_path / "bands.json").read_text())
+    assert set(data["coexistence"]) == {"up", "down"}

@@ -67,12 +67,20 @@ class BandTable:
     story: list[StoryBand] = field(default_factory=list)
     story_ok: bool = False
     story_problems: list[str] = field(default_factory=list)
+    #: sweep direction -> births, deaths and coexistence windows of the attractors, from a global
+    #: continuation over the same parameter (:meth:`add_coexistence`); empty if none was run
+    coexistence: dict[str, list[str]] = field(default_factory=dict)
+
+    def add_coexistence(self, tables: Mapping[str, Any]) -> None:
+        """Take the events of continuation tables (direction -> CoexistenceTable, see
+        :func:`gear_sim.analysis.continuation.coexistence_table`) into this table."""
+        self.coexistence = {d: [e.text for e in t.events] for d, t in tables.items()}
 
     def to_dict(self) -> dict[str, Any]:
         return dict(param_name=self.param_name, segments=[asdict(s) for s in self.segments],
                     edges=[asdict(e) | {"resolution": e.resolution} for e in self.edges],
                     story=[asdict(b) for b in self.story], story_ok=self.story_ok,
-                    story_problems=self.story_problems)
+                    story_problems=self.story_problems, coexistence=self.coexistence)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
@@ -94,6 +102,12 @@ class BandTable:
         for e in self.edges:
             lines.append(f"  {e.at:9.5f}  {e.resolution / 2:8.1e}  {e.event}: {e.left} -> {e.right}")
         lines.append("")
+        if self.coexistence:
+            lines.append("Coexisting attractors (global continuation from many initial conditions):")
+            for d, events in self.coexistence.items():
+                lines.append(f"  sweeping {w} {d}:")
+                lines += [f"    {t}" for t in events] or ["    (one attractor throughout)"]
+            lines.append("")
         segs = self.segments
         lines.append(f"Segments ({len(segs)}{', first ' + str(max_segments) if len(segs) > max_segments else ''}):")
         for s in segs[:max_segments]:

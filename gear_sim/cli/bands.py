@@ -24,6 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="forcing periods for the exponents (default 300)")
     p.add_argument("--refine", type=positive_int("--refine", 0), default=6,
                    help="bisection steps per edge (default 6: grid step / 64)")
+    p.add_argument("--coexistence", type=positive_int("--coexistence", 0), default=0, metavar="ICS",
+                   help="also run a global continuation with ICS initial conditions per value in (u0, u0') in "
+                        "[-3, 3]^2 and add its births, deaths and coexistence windows to the table (default 0: no)")
     p.add_argument("--check", action="store_true",
                    help="exit with status 1 if the gear pair sweep does not tell the paper's five-band story")
 
@@ -41,6 +44,12 @@ def run(args: argparse.Namespace) -> int:
     t1 = time.monotonic()
     table = band_table(d, system, refine=args.refine, workers=args.workers,
                        progress=None if args.quiet else (lambda msg: print(msg, flush=True)))
+    if args.coexistence:
+        from gear_sim.analysis.attractors import Box
+        from gear_sim.analysis.continuation import global_continuation
+        cont = global_continuation(system, name, values, base=base, box=Box((-3.0, -3.0), (3.0, 3.0)),
+                                   n_ics=args.coexistence, backend=backend)
+        table.add_coexistence(cont.tables())
     t2 = time.monotonic()
     text = table.format()
     print(text)
