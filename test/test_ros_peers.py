@@ -243,6 +243,7 @@ def final_stats(text: str) -> dict[str, float]:
         "clamped": r"clamped (\d+);",
         "failsafe_samples": r"fail-safe samples (\d+)",
         "failsafe_events": r"in (\d+) episode",
+        "decayed_samples": r"decayed \(stale control\) samples (\d+)",
         "rtt_p50": r"round trip displacement -> control p50 ([\d.]+) us",
         "ctl_samples": r"controller loop statistics: (\d+) samples",
         "meas_received": r"measurements received (\d+)",
@@ -250,6 +251,9 @@ def final_stats(text: str) -> dict[str, float]:
         "controls_published": r"controls published (\d+)",
         "watchdog_trips": r"watchdog trips (\d+)",
         "resets": r"observer re-initialisations (\d+)",
+        "meas_lost": r"measurements lost (\d+)",
+        "input_corrections": r"inputs corrected (\d+)",
+        "late_corrections": r"too late to replay: (\d+)",
     }
     out = {}
     for k, p in pats.items():
@@ -320,6 +324,8 @@ def _probe_main(script_path: str) -> int:
             kind = act["do"]
             if kind == "sleep":
                 spin(act["s"])
+            elif kind == "say":  # a line the test waits for
+                print(act["text"], flush=True)
             elif kind == "wait_publishers":
                 # until each recorded topic in the list has a matched publisher
                 end = time.monotonic() + act.get("timeout", 30.0)

@@ -203,6 +203,7 @@ class PlantLoopStats:
         are rejected (the last valid value is held); beyond the actuator limit: clamped.
     failsafe_samples : samples integrated with the fail-safe zero control (controller silent).
     failsafe_events : how often the fail-safe engaged.
+    decayed_samples : samples where the last control was older than ``hold_samples`` and decayed.
     interlock_samples : samples before ``control_enable_time`` (v forced to 0 by the interlock).
     lost_answers, surplus_answers : see :class:`AnswerMatcher`.
     work : per sample, the time from the tick to the end of its publishing, µs.
@@ -217,6 +218,7 @@ class PlantLoopStats:
     controls_clamped: int = 0
     failsafe_samples: int = 0
     failsafe_events: int = 0
+    decayed_samples: int = 0
     interlock_samples: int = 0
     lost_answers: int = 0
     surplus_answers: int = 0
@@ -253,7 +255,8 @@ class PlantLoopStats:
               "rtt_p50_us", "rtt_p99_us", "rtt_max_us",
               "deadline_misses", "controls_received", "controls_rejected", "controls_clamped",
               "failsafe_samples", "failsafe_events", "interlock_samples",
-              "lost_answers", "surplus_answers", "overruns", "work_p50_us", "work_p99_us", "work_max_us")
+              "lost_answers", "surplus_answers", "overruns", "work_p50_us", "work_p99_us", "work_max_us",
+              "decayed_samples")
 
     def fields(self) -> dict[str, float]:
         """The diagnostics row, in :attr:`LABELS` order."""
@@ -265,7 +268,8 @@ class PlantLoopStats:
                 self.failsafe_samples, self.failsafe_events, self.interlock_samples,
                 self.lost_answers, self.surplus_answers, self.overruns,
                 self.work.percentile(50) if self.work.count else float("nan"),
-                self.work.percentile(99) if self.work.count else float("nan"), self.work.max)
+                self.work.percentile(99) if self.work.count else float("nan"), self.work.max,
+                self.decayed_samples)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self, mode: str) -> str:
@@ -289,6 +293,7 @@ class PlantLoopStats:
                      f"clamped {self.controls_clamped}; lost answers {self.lost_answers}, "
                      f"surplus {self.surplus_answers}")
         lines.append(f"  fail-safe samples {self.failsafe_samples} in {self.failsafe_events} episode(s), "
+                     f"decayed (stale control) samples {self.decayed_samples}, "
                      f"interlock samples {self.interlock_samples}")
         return "\n".join(lines)
 
@@ -306,6 +311,11 @@ class ControllerLoopStats:
     watchdog_trips : how often the measurements stopped for longer than ``measurement_timeout``.
     observer_resets : re-initialisations (after a watchdog trip or a diverged observer).
     limited : samples where the controller's own output/rate limit changed v.
+    measurements_lost : plant samples whose measurement never arrived (gaps in the publisher's
+        sequence numbers); the observer predicted through each gap.
+    input_corrections : samples where the plant applied another input than the controller sent
+        (from gear/plant_state); the observer was told (``observer_input='applied'``).
+    late_corrections : such news that came too late to replay.
     compute : time from the measurement's arrival in the callback to the control's publish, µs.
     """
 
@@ -316,19 +326,24 @@ class ControllerLoopStats:
     watchdog_trips: int = 0
     observer_resets: int = 0
     limited: int = 0
+    measurements_lost: int = 0
+    input_corrections: int = 0
+    late_corrections: int = 0
     t: float = 0.0
     v: float = 0.0
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
 
     LABELS = ("samples", "t", "v", "measurements_received", "measurements_rejected", "controls_published",
               "watchdog_trips", "observer_resets", "limited",
-              "compute_p50_us", "compute_p99_us", "compute_max_us")
+              "compute_p50_us", "compute_p99_us", "compute_max_us",
+              "measurements_lost", "input_corrections", "late_corrections")
 
     def fields(self) -> dict[str, float]:
         c = self.compute
         vals = (self.samples, self.t, self.v, self.measurements_received, self.measurements_rejected,
                 self.controls_published, self.watchdog_trips, self.observer_resets, self.limited,
-                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max)
+                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max,
+                self.measurements_lost, self.input_corrections, self.late_corrections)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self) -> str:
@@ -340,4 +355,6 @@ class ControllerLoopStats:
             f"  compute (measurement in -> control out) p50 {_r(f['compute_p50_us'])} us, "
             f"p99 {_r(f['compute_p99_us'])} us, max {_r(f['compute_max_us'])} us",
             f"  watchdog trips {self.watchdog_trips}, observer re-initialisations {self.observer_resets}",
+            f"  measurements lost {self.measurements_lost} (predicted through); inputs corrected "
+            f"{self.input_corrections} (too late to replay: {self.late_corrections})",
         ])
