@@ -27,7 +27,7 @@ import hashlib
 import json
 import os
 import zipfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -79,7 +79,7 @@ class MapSettings:
         if int(self.tile) != self.tile or self.tile < 1:
             raise ParameterError(f"tile must be an integer >= 1, got {self.tile!r}")
         if self.search.steps_per_period != self.sweep.steps_per_period:
-            object.__setattr__(self, "search", _replace(self.search, steps_per_period=self.sweep.steps_per_period))
+            object.__setattr__(self, "search", replace(self.search, steps_per_period=self.sweep.steps_per_period))
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -88,11 +88,6 @@ class MapSettings:
         g = self.search.grid_box
         d["search"]["grid_box"] = None if g is None else dict(lo=list(g.lo), hi=list(g.hi))
         return d
-
-
-def _replace(obj: Any, **kw: Any) -> Any:
-    from dataclasses import replace
-    return replace(obj, **kw)
 
 
 @dataclass(frozen=True)
@@ -264,10 +259,9 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
     v1, v2 = vecs
     basev = system.param_vector(base)
     i1, i2 = system.param_names.index(name1), system.param_names.index(name2)
-    for a in (v1[0], v1[-1], v1.min(), v1.max()):
-        system.param_vector(dict(zip(system.param_names, basev)), **{name1: float(a)})
-    for a in (v2.min(), v2.max()):
-        system.param_vector(dict(zip(system.param_names, basev)), **{name2: float(a)})
+    for nm, v in ((name1, v1), (name2, v2)):  # the extreme values must be valid parameters
+        for a in (v.min(), v.max()):
+            system.param_vector(dict(zip(system.param_names, basev)), **{nm: float(a)})
     ref = system_ref(system)
     folder = Path(folder)
     (folder / "tiles").mkdir(parents=True, exist_ok=True)
