@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 from typing import Any
 
 from gear_sim.analysis.attractors import Box, SearchSettings
-from gear_sim.cli.common import UsageError, positive_float, positive_int
+from gear_sim.cli.common import UsageError, finite_float, positive_float, positive_int
 from gear_sim.cli.sweepargs import parse_assignment
 from gear_sim.execution import add_backend_arguments
 from gear_sim.params import GEAR_PARAMETERS, ParameterError
@@ -14,18 +13,6 @@ from gear_sim.spec import defaults_text
 
 #: the initial-condition box every verb starts from unless told: (u0, u0') in [-3, 3] x [-3, 3]
 DEFAULT_BOX = (-3.0, 3.0, -3.0, 3.0)
-
-
-def finite_float(name: str):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text}")
-        return v
-    return conv
 
 
 def add_system_arguments(p: argparse.ArgumentParser) -> None:

@@ -48,14 +48,27 @@ def run_standalone(prog: str, verb: ModuleType, argv: Optional[Sequence[str]] = 
         return 2
 
 
+def _number(name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+
+
 def positive_float(name: str):
     def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        v = _number(name, text)
         if not v > 0 or v != v or v == float("inf"):
             raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        return v
+    return conv
+
+
+def finite_float(name: str):
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text}")
         return v
     return conv
 
