@@ -124,8 +124,10 @@ def plot_responses(responses: Sequence[Any], path: str | Path) -> Path:
 
 
 #: one colour per attractor id (cycled); diverged black, unresolved grey
+#: tab10, then tab20's light shades: 20 attractors before a colour repeats
 ATTRACTOR_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
-                     "#bcbd22", "#7f7f7f")
+                     "#bcbd22", "#7f7f7f", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94",
+                     "#f7b6d2", "#9edae5", "#dbdb8d", "#393b79")
 DIVERGED_COLOUR = "#000000"
 UNRESOLVED_COLOUR = "#bbbbbb"
 
@@ -178,8 +180,10 @@ def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> 
     """Per direction: the attractors' section points over the parameter, one colour per attractor id,
     above the basin fractions (stacked, with ±1 standard error bars)."""
     dirs = list(result.runs)
-    fig, axes = plt.subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5), sharex=True, squeeze=False,
-                             gridspec_kw=dict(height_ratios=(3, 2)))
+    n_br = max((len(result.runs[d].branches) for d in dirs), default=1)
+    legend_rows = -(-n_br // 2)
+    fig, axes = plt.subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5 + 0.16 * legend_rows), sharex=True,
+                             squeeze=False, gridspec_kw=dict(height_ratios=(3, 2)), layout="constrained")
     v = result.values
     for col, d in enumerate(dirs):
         c = result.runs[d]
@@ -193,19 +197,25 @@ def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> 
                 xs.append(np.full(len(pts), v[i]))
                 ys.append(pts)
             if xs:
+                labels = b.labels()
+                text = labels[0] if len(labels) == 1 else f"{labels[0]} -> {labels[-1]}" + (
+                    f" ({len(labels) - 2} more)" if len(labels) > 2 else "")
                 top.scatter(np.concatenate(xs), np.concatenate(ys), s=2, color=colour, lw=0,
-                            label=f"#{b.id}: {' -> '.join(b.labels()[:3])}{' ...' if len(b.labels()) > 3 else ''}")
+                            label=f"#{b.id}: {text}")
             f = np.nan_to_num(b.fraction)
             bottom.fill_between(v, base, base + f, color=colour, alpha=0.8, step="mid", lw=0)
             base = base + f
         top.set_title(f"{result.system}: attractors sweeping {result.param_name} {d} "
                       f"({result.n_ics} fresh initial conditions per value)", fontsize=9)
         top.set_ylabel(("x1", "x2")[coordinate] + "(nT)")
-        top.legend(fontsize=6, markerscale=4, loc="upper left", ncol=2)
         bottom.set_ylim(0, 1)
         bottom.set_ylabel("basin fraction")
         bottom.set_xlabel(result.param_name)
-    fig.tight_layout()
+        # below the panels, so that it hides no attractor
+        handles, names = top.get_legend_handles_labels()
+        if handles:
+            bottom.legend(handles, names, fontsize=6, markerscale=4, ncol=2, loc="upper center",
+                          bbox_to_anchor=(0.5, -0.18), frameon=False)
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return Path(path)
