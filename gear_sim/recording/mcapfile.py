@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import OrderedDict
-from typing import BinaryIO, Dict, List, Sequence
+from typing import BinaryIO, Dict, Sequence
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -60,7 +60,10 @@ class McapBatchWriter:
         self._rb = RecordBuilder()
         self._schemas: "OrderedDict[int, Schema]" = OrderedDict()
         self._channels: "OrderedDict[int, Channel]" = OrderedDict()
-        self._chunk_indexes: List[ChunkIndex] = []
+        # the chunk index records of the summary, serialised as each chunk closes: some 100 bytes a chunk
+        # instead of a ChunkIndex object with its dict (about 1.4 kB), so that a recorder's memory does
+        # not grow with the length of the session (bench/bench_soak.py)
+        self._chunk_index_records = bytearray()
         self._stats = Statistics(attachment_count=0, channel_count=0, channel_message_counts={}, chunk_count=0,
                                  message_count=0, message_end_time=0, message_start_time=0, metadata_count=0,
                                  schema_count=0)
@@ -191,10 +194,12 @@ class McapBatchWriter:
             pieces.append(rec)
             pos += len(rec)
         self._out(b"".join(pieces))
-        self._chunk_indexes.append(ChunkIndex(
+        rb = RecordBuilder()
+        ChunkIndex(
             message_start_time=self._t0, message_end_time=self._t1, chunk_start_offset=start, chunk_length=length,
             message_index_offsets=offsets, message_index_length=pos, compression=self.compression,
-            compressed_size=len(compressed), uncompressed_size=len(data)))
+            compressed_size=len(compressed), uncompressed_size=len(data)).write(rb)
+        self._chunk_index_records += rb.end()
         self._parts, self._size, self._n, self._index = [], 0, 0, {}
         self._t0 = self._t1 = 0
 
@@ -216,15 +221,18 @@ class McapBatchWriter:
 
         def group(opcode, records) -> None:
             g0 = sb.count
-            for r in records:
-                r.write(sb)
+            if isinstance(records, (bytes, bytearray)):  # already serialised
+                sb.write(bytes(records))
+            else:
+                for r in records:
+                    r.write(sb)
             groups.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + g0,
                                         group_length=sb.count - g0))
 
         group(Opcode.SCHEMA, self._schemas.values())
         group(Opcode.CHANNEL, self._channels.values())
         group(Opcode.STATISTICS, [self._stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.CHUNK_INDEX, self._chunk_index_records)
         group(Opcode.ATTACHMENT_INDEX, [])
         group(Opcode.METADATA_INDEX, [])
         offset_start = summary_start + sb.count
