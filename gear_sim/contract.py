@@ -31,7 +31,16 @@ QoS (docs/ros.md, "QoS"):
   reliable writers also match the BEST_EFFORT subscription rclpy's time source
   uses for ``use_sim_time``).  The controller subscribes with
   :data:`CLOCK_SUBSCRIPTION_QOS` (BEST_EFFORT: matches any publisher).
-* diagnostics: RELIABLE, VOLATILE, KEEP_LAST 10, about 1 Hz.
+* diagnostics (the labelled arrays and ``/diagnostics``): RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10, about
+  1 Hz.  TRANSIENT_LOCAL so that a late recorder still gets the first ones; such a writer also matches the
+  VOLATILE and BEST_EFFORT readers of the standard tools (rqt_robot_monitor, the aggregator, Foxglove).
+
+``/diagnostics`` is the standard topic (``diagnostic_msgs/DiagnosticArray``), absolute as ROS
+tools expect it, so it does not move with a namespace: both nodes of every loop in the domain
+publish on it (:data:`ANY_NODE`) and tell themselves apart by their status names
+(``"robot1/plant: loop"``, :mod:`gear_sim.ros.diagnostics`).  The recorder records it by default, as
+rosbag users expect; a topic of several writers has no single sequence of numbers, so the
+completeness check skips it (:attr:`Topic.shared`).
 """
 from __future__ import annotations
 
@@ -43,6 +52,9 @@ from gear_sim.recording.qos import QosRecord
 FLOAT64 = "std_msgs/msg/Float64"
 FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
 CLOCK = "rosgraph_msgs/msg/Clock"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+#: the publisher of a topic that every node of the loop publishes
+ANY_NODE = "any"
 
 
 def _reliable(depth: int) -> QosRecord:
@@ -73,7 +85,7 @@ class Topic:
     name : default name; relative names resolve against the node's namespace.
     type : ROS message type, ``pkg/msg/Type``.
     qos : the profile the publisher offers.
-    publisher : ``"plant"`` or ``"controller"``.
+    publisher : ``"plant"``, ``"controller"`` or :data:`ANY_NODE` (every node of every loop).
     labels : column labels of a Float64MultiArray row (its ``layout.dim[0].label``), else None.
     description : one line.
     """
@@ -90,6 +102,11 @@ class Topic:
     def label(self) -> str:
         """The labels joined by commas, as the array's ``layout.dim[0].label`` carries them."""
         return ",".join(self.labels or ())
+
+    @property
+    def shared(self) -> bool:
+        """Published by several nodes (of several loops): no one sequence of publication numbers."""
+        return self.publisher == ANY_NODE
 
     def resolve(self, namespace: str = "") -> str:
         """The absolute name in ``namespace`` (``""`` or ``"/"``: the root)."""
@@ -121,6 +138,9 @@ PLANT_DIAGNOSTICS = Topic("plant_diagnostics", "gear/plant/diagnostics", FLOAT64
 CONTROLLER_DIAGNOSTICS = Topic("controller_diagnostics", "gear/controller/diagnostics", FLOAT64_ARRAY,
                                DIAGNOSTICS_QOS, "controller",
                                description="labelled loop statistics of the controller, about 1 Hz")
+DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS_QOS, ANY_NODE,
+                    description="standard diagnostics: per node one status (OK/WARN/ERROR, the loop "
+                                "statistics as key-value pairs), about 1 Hz")
 
 #: the recorder's progress for lockstep flow control (:mod:`gear_sim.recording.progress`); not a loop topic
 RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",
@@ -128,17 +148,18 @@ RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64
 
 #: every topic of the loop, in the order recorders list them
 TOPICS: tuple[Topic, ...] = (DISPLACEMENT, CONTROL, PLANT_STATE, OBSERVER_STATE, CLOCK_TOPIC,
-                             PLANT_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
+                             PLANT_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS, DIAGNOSTICS)
 #: role -> topic
 BY_ROLE: dict[str, Topic] = {t.role: t for t in TOPICS}
 
 
 def topics_of(publisher: str) -> tuple[Topic, ...]:
-    """The topics one node (``"plant"`` or ``"controller"``) publishes."""
+    """The topics one node (``"plant"`` or ``"controller"``) publishes (without the shared ``/diagnostics``)."""
     return tuple(t for t in TOPICS if t.publisher == publisher)
 
 
 __all__ = ["Topic", "TOPICS", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
-           "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
+           "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "DIAGNOSTICS", "ANY_NODE",
+           "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
            "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "FLOAT64", "FLOAT64_ARRAY", "CLOCK", "resolve_name",
            "topics_of"]

@@ -102,7 +102,7 @@ def test_the_contract_is_what_spec_section_4_says():
 
     assert [t.resolve() for t in C.TOPICS] == [
         "/gear/displacement", "/gear/control", "/gear/plant_state", "/gear/observer_state", "/clock",
-        "/gear/plant/diagnostics", "/gear/controller/diagnostics"]
+        "/gear/plant/diagnostics", "/gear/controller/diagnostics", "/diagnostics"]
     assert C.DISPLACEMENT.type == C.CONTROL.type == "std_msgs/msg/Float64"
     assert C.PLANT_STATE.labels == ("t", "x1", "x2", "x3", "v")
     assert C.OBSERVER_STATE.labels == ("t", "z1", "z2", "z3", "v")
@@ -111,7 +111,9 @@ def test_the_contract_is_what_spec_section_4_says():
     assert C.STATE_QOS.depth == 100 and C.CLOCK_QOS.depth == 1
     assert C.DISPLACEMENT.resolve("/robot1/") == "/robot1/gear/displacement"
     assert C.CLOCK_TOPIC.resolve("robot1") == "/clock"
-    assert {t.publisher for t in C.TOPICS} == {"plant", "controller"}
+    assert {t.publisher for t in C.TOPICS} == {"plant", "controller", C.ANY_NODE}
+    assert [t.role for t in C.TOPICS if t.shared] == ["diagnostics"]
+    assert C.DIAGNOSTICS.resolve("/robot1") == "/diagnostics" and C.DIAGNOSTICS.type == "diagnostic_msgs/msg/DiagnosticArray"
     assert [t.role for t in C.topics_of("controller")] == ["control", "observer_state", "controller_diagnostics"]
 
 

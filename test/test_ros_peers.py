@@ -3,7 +3,8 @@
 The probe (``python test_ros_peers.py probe SCRIPT.json``) runs a list of
 actions given as JSON and writes its findings as JSON: set parameters on a
 node through its real parameter service, publish values on a topic, record
-a topic.  It is a separate process, like any other ROS tool, so the nodes
+a topic (Float64, Float64MultiArray or diagnostic_msgs/DiagnosticArray), wait
+for a diagnostic status.  It is a separate process, like any other ROS tool, so the nodes
 under test see a real peer over DDS.
 
 Hung children: every helper here that waits for a process with a timeout
@@ -296,6 +297,17 @@ def _probe_main(script_path: str) -> int:
     subs = []
     for topic, kind in script.get("record", {}).items():
         records[topic] = []
+        if kind == "diagnostics":  # diagnostic_msgs/DiagnosticArray: one record per status
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            def dcb(msg, topic=topic):
+                for st in msg.status:
+                    records[topic].append({"level": st.level[0] if isinstance(st.level, bytes) else int(st.level),
+                                           "name": st.name, "message": st.message, "hardware_id": st.hardware_id,
+                                           "values": {kv.key: kv.value for kv in st.values}})
+
+            subs.append(node.create_subscription(DiagnosticArray, topic, dcb, qos_profile(C.DIAGNOSTICS)))
+            continue
         mtype = Float64 if kind == "float" else Float64MultiArray
 
         def cb(msg, topic=topic, kind=kind):
@@ -351,6 +363,17 @@ def _probe_main(script_path: str) -> int:
                     elif idle and n_now and time.monotonic() - last_change > idle:
                         break
                 result["actions"].append({"do": kind, "topic": act["topic"], "n": len(records[act["topic"]])})
+            elif kind == "wait_status":
+                # until a diagnostic status named "name" with level "level" arrives (recorded as "diagnostics")
+                end = time.monotonic() + act.get("timeout", 30.0)
+                start = len(records[act["topic"]])
+
+                def seen() -> bool:
+                    return any(r["name"] == act["name"] and r["level"] == act["level"]
+                               for r in records[act["topic"]][start:])
+                while not seen() and time.monotonic() < end:
+                    spin(0.02)
+                print(f"probe status {act['name']} {act['level']} {'seen' if seen() else 'not seen'}", flush=True)
             elif kind == "publish":
                 for v in act["values"]:
                     pubs[act["topic"]].publish(Float64(data=float(v)))

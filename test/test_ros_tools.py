@@ -155,7 +155,7 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
         msgs = _mcap_messages(tmp_path / ns / "session.mcap")
         loop_topics = {C.resolve_name(t.name, ns) for t in C.TOPICS if t is not C.CLOCK_TOPIC}
         assert loop_topics <= set(msgs), set(msgs)
-        assert all(t.startswith(f"/{ns}/") or t == C.CLOCK_TOPIC.name for t in msgs), set(msgs)
+        assert all(t.startswith(f"/{ns}/") or t in (C.CLOCK_TOPIC.name, C.DIAGNOSTICS.name) for t in msgs), set(msgs)
 
 
 def ros2_param(ros2, env, tmp_path, *args: str) -> str:

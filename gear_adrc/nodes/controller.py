@@ -52,6 +52,7 @@ from rclpy.subscription import Subscription
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
+from diagnostic_msgs.msg import DiagnosticArray
 
 from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
@@ -60,7 +61,8 @@ from gear_sim import contract as C
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
-from gear_sim.ros.messages import labelled_array, measurement_qos, qos_profile
+from gear_sim.ros.diagnostics import LoopDiagnostics
+from gear_sim.ros.messages import diagnostic_array, labelled_array, measurement_qos, qos_profile
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
@@ -135,6 +137,9 @@ class ControllerNode(Node):
                                               qos_profile(C.OBSERVER_STATE))
         self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
                                                qos_profile(C.CONTROLLER_DIAGNOSTICS))
+        # the standard /diagnostics: one status per period, its level from the loop statistics
+        self._pub_std_diag = self.create_publisher(DiagnosticArray, C.DIAGNOSTICS.name, qos_profile(C.DIAGNOSTICS))
+        self._std_diag = LoopDiagnostics("controller", self.get_fully_qualified_name())
         self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
                                                measurement_qos(self.p["measurement_queue_depth"]))
         # with the message info (see _on_measurement): its signature alone would make it message-only
@@ -359,9 +364,12 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
-        self._msg_diag.data = array.array("d", self.stats.fields().values())
+        fields = self.stats.fields()
+        self._msg_diag.data = array.array("d", fields.values())
         try:
             self._pub_diag.publish(self._msg_diag)
+            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields)],
+                                                        self.get_clock().now().to_msg()))
         except Exception:
             pass
 

@@ -60,6 +60,8 @@ def topic_completeness(session: RecordedSession) -> list[TopicCompleteness]:
     """Completeness of every recorded topic of the contract, in the contract's order."""
     out = []
     for topic in C.TOPICS:
+        if topic.shared:  # several writers (every node's /diagnostics): no one sequence to check
+            continue
         d = session.topics.get(topic.resolve(session.namespace))
         if d is None or not len(d):
             continue

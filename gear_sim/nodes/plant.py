@@ -49,11 +49,13 @@ from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
+from diagnostic_msgs.msg import DiagnosticArray
 
 from gear_sim import contract as C
 from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
-from gear_sim.ros.messages import labelled_array, qos_profile, time_msg
+from gear_sim.ros.diagnostics import LoopDiagnostics
+from gear_sim.ros.messages import diagnostic_array, labelled_array, qos_profile, time_msg
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
@@ -119,6 +121,9 @@ class PlantNode(Node):
                            if p["publish_clock"] else None)
         self._pub_diag = self.create_publisher(Float64MultiArray, C.PLANT_DIAGNOSTICS.name,
                                                qos_profile(C.PLANT_DIAGNOSTICS))
+        # the standard /diagnostics: one status per period, its level from the loop statistics
+        self._pub_std_diag = self.create_publisher(DiagnosticArray, C.DIAGNOSTICS.name, qos_profile(C.DIAGNOSTICS))
+        self._std_diag = LoopDiagnostics("plant", self.get_fully_qualified_name())
         self._sub_v = self.create_subscription(Float64, C.CONTROL.name, self._on_control, qos_profile(C.CONTROL))
         # lockstep flow control: wait while the recorder's reported progress lags too far behind
         self._recorder_lag: Optional[RecorderLag] = None
@@ -527,9 +532,12 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
-        self._msg_diag.data = array.array("d", self.stats.fields().values())
+        fields = self.stats.fields()
+        self._msg_diag.data = array.array("d", fields.values())
         try:
             self._pub_diag.publish(self._msg_diag)
+            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields)],
+                                                        self.get_clock().now().to_msg()))
         except Exception:
             pass
 

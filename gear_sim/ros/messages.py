@@ -6,10 +6,12 @@ from dataclasses import replace
 from typing import Any
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from gear_sim import contract as C
 from gear_sim.contract import Topic
+from gear_sim.ros.diagnostics import Status
 from gear_sim.recording.qos import QosRecord, to_rclpy_profile
 
 
@@ -42,3 +44,13 @@ def time_msg(t: float) -> Time:
         sec += 1
         nsec -= 1_000_000_000
     return Time(sec=int(sec), nanosec=nsec)
+
+
+def diagnostic_array(statuses: "list[Status] | tuple[Status, ...]", stamp: Any) -> DiagnosticArray:
+    """``diagnostic_msgs/DiagnosticArray`` of :class:`gear_sim.ros.diagnostics.Status` objects, stamped ``stamp``
+    (a ``builtin_interfaces/Time``)."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp
+    msg.status = [DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message, hardware_id=s.hardware_id,
+                                   values=[KeyValue(key=k, value=v) for k, v in s.values]) for s in statuses]
+    return msg
