@@ -25,6 +25,7 @@ VERBS: dict[str, str] = {
     "response": "gear_sim.cli.response",
     "physical": "gear_sim.cli.physical",
     "recover": "gear_sim.cli.recover",
+    "live": "gear_sim.cli.live",
 }
 #: what ``gear-sim --help`` says first
 DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."

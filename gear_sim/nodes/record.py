@@ -129,6 +129,8 @@ class Recorder:
 
     #: most messages one callback takes from its subscription's queue after the first
     BATCH = 256
+    #: the word of the line that announces a subscribed topic
+    ACTION = "recording"
 
     def __init__(self, node, writer: McapSessionWriter, topics: Sequence[str], queue_depth: int,
                  log=print) -> None:
@@ -208,7 +210,7 @@ class Recorder:
         holder.append(sub)
         self.subscriptions[topic] = sub
         self.types[topic] = type_name
-        self.log(f"recording {topic} [{type_name}], {len(infos)} publisher(s), "
+        self.log(f"{self.ACTION} {topic} [{type_name}], {len(infos)} publisher(s), "
                  f"{offers[0].reliability}/{offers[0].durability}")
 
     def _make_callback(self, channel_id: int, msg_class, holder: list):
