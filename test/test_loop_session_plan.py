@@ -33,6 +33,7 @@ def _session_cli(*argv, cwd):
     (["--set", "observer=lin"], "must be one of ['han', 'linear', 'plain']"),
     (["--plant", "rate_hz=5"], "--plant rate_hz: set by the session; use --rate"),
     (["--plant", "noise_std=-1"], "--plant noise_std=-1: parameter 'noise_std' must be >= 0"),
+    (["--live", "70000"], "--live must be a TCP port in 0..65535"),
 ])
 def test_bad_input_names_the_option_and_starts_nothing(tmp_path, scenario, argv, message):
     if argv[:2] != ["--scenario", "no_such_band"]:
@@ -68,3 +69,20 @@ def test_default_domain_id_is_in_range(monkeypatch):
     assert 100 <= S.default_domain_id() <= 199
     monkeypatch.setenv("ROS_DOMAIN_ID", "42")
     assert S.default_domain_id() == 42
+
+
+def test_live_is_one_more_child_serving_the_loop(tmp_path, scenario):
+    import argparse
+
+    from gear_loop.cli import session as cli
+
+    p = argparse.ArgumentParser()
+    cli.add_arguments(p)
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a")]))
+    assert plan.live_port is None and "live" not in plan.commands()
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "b"), "--live"]))
+    assert plan.live_port == 8765
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "c"), "--live", "0"]))
+    cmd = plan.commands()["live"]
+    assert cmd[1:5] == ["-m", "gear_sim.cli", "live", "--port"] and cmd[5] == "0"
+    assert set(plan.commands()) == {"recorder", "controller", "plant", "live"}

@@ -124,3 +124,36 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
     # the frame time stamps are receive times (ns since the epoch), increasing
     stamps = [s for t, s, _ in got["messages"] if t == state]
     assert stamps == sorted(stamps) and stamps[0] > 1.6e18
+
+
+def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
+    """``gear-sim session --live 0``: the live view is one more child; what a client gets is what the MCAP holds."""
+    import sys
+
+    from mcap.reader import make_reader
+
+    from test_ros_peers import REPO
+
+    out, state = tmp_path / "s", C.PLANT_STATE.resolve()
+    session = None
+    try:
+        session = NodeProcess("session", [sys.executable, "-m", "gear_loop.cli.session", "--scenario", "band4",
+                                          "--realtime", "--rate", "200", "--duration", "8", "--control-on", "4",
+                                          "--no-report", "--live", "0", "--out", str(out)], ros_env, tmp_path,
+                              cwd=REPO)
+        text = session.wait_for(r"session: live view on ws://127\.0\.0\.1:(\d+)", 90)
+        port = int(re.search(r"live view on ws://127\.0\.0\.1:(\d+)", text).group(1))
+        got = asyncio.run(_client(port, [state], lambda g: len(g["messages"]) >= 200, timeout=90.0))
+        assert session.wait(120) == 0, session.text()[-3000:]
+        text = session.text()
+    finally:
+        if session is not None:
+            session.kill()
+    assert "live (pid" in text and (out / "logs" / "live.log").is_file()
+    payloads = [p for t, _, p in got["messages"] if t == state]
+    assert len(payloads) >= 200, len(payloads)
+    with open(out / "session.mcap", "rb") as f:
+        recorded = [m.data for _, ch, m in make_reader(f).iter_messages(topics=[state])]
+    # the CDR bytes over the WebSocket are the bytes the recorder wrote, in the same order
+    i0 = recorded.index(payloads[0])
+    assert payloads == recorded[i0:i0 + len(payloads)]

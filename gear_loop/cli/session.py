@@ -74,6 +74,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stop-timeout", type=float, default=10.0, metavar="S",
                    help="seconds each process gets to stop after SIGINT before SIGTERM (default 10)")
     p.add_argument("--no-report", action="store_true", help="only record; run 'gear-sim report' later")
+    p.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                   help="also serve the loop live to Foxglove (gear-sim live) on ws://127.0.0.1:PORT "
+                        "(default port 8765; 0: a free port, printed)")
 
 
 

@@ -23,6 +23,8 @@ from gear_sim.cli.common import UsageError, parse_control_on
 PLANT_MODULE = "gear_sim.nodes.plant"
 CONTROLLER_MODULE = "gear_adrc.nodes.controller"
 RECORDER_MODULE = "gear_sim.nodes.record"
+#: ``python -m gear_sim.cli live``: the live view (``--live``)
+LIVE_VERB = ("gear_sim.cli", "live")
 
 MCAP_NAME = "session.mcap"
 #: lockstep: messages a plant topic may be ahead of the recorder's reported progress (the plant then
@@ -53,6 +55,8 @@ class SessionPlan:
     startup_timeout_s: float = 30.0
     report: bool = True
     python: str = sys.executable
+    #: ``--live [PORT]``: serve the loop to Foxglove on 127.0.0.1:PORT (0: a free port), None: no live view
+    live_port: Optional[int] = None
 
     @property
     def mcap(self) -> Path:
@@ -120,6 +124,8 @@ class SessionPlan:
             "recorder": [self.python, "-m", RECORDER_MODULE, "-o", str(self.mcap), "--status-interval", "5"],
             "controller": node(CONTROLLER_MODULE, self.controller_params()),
             "plant": node(PLANT_MODULE, self.plant_params()),
+            **({"live": [self.python, "-m", *LIVE_VERB, "--port", str(self.live_port), "--status-interval", "5"]}
+               if self.live_port is not None else {}),
         }
 
     def scenario_record(self) -> dict[str, Any]:
@@ -288,10 +294,13 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
             raise UsageError(f"--timeout must be a finite number of seconds > 0, got {timeout:g}")
     out = Path(args.out) if args.out else Path("results") / datetime.now().strftime(f"session_{name}_%Y%m%d_%H%M%S")
     _check_writable(out)
+    live = getattr(args, "live", None)
+    if live is not None and not 0 <= live <= 65535:
+        raise UsageError(f"--live must be a TCP port in 0..65535 (0: a free one), got {live}")
     plant_over, ctl_over = check_overrides(args.plant_sets, args.ctl_sets, scn)
     return SessionPlan(scenario_name=name, scenario=scn, duration=float(duration), control_on=float(on),
                        lockstep=lockstep, rate_hz=rate, h=h, out=out.resolve(), domain_id=domain,
                        plant_overrides=plant_over, controller_overrides=ctl_over, timeout_s=float(timeout),
-                       stop_timeout_s=float(args.stop_timeout), report=not args.no_report)
+                       stop_timeout_s=float(args.stop_timeout), report=not args.no_report, live_port=live)
 
 

@@ -30,6 +30,10 @@ from gear_sim import contract as C
 #: the session's children, in the order its lines list them (they start in the order of
 #: :func:`start_processes` and stop in :data:`~gear_loop.session.supervisor.STOP_ORDER`)
 CHILDREN = ("recorder", "controller", "plant")
+#: the optional child (``--live``): the Foxglove live view, started first, stopped last
+LIVE = "live"
+#: wall seconds the live view has to say where it serves
+LIVE_START_S = 30.0
 #: the controller's topics the recorder must have subscribed before the plant starts
 CONTROLLER_TOPICS = C.topics_of("controller")
 #: the plant's topics the recorder subscribes before the plant's first sample
@@ -133,6 +137,9 @@ def start_processes(plan: SessionPlan, children: dict[str, Child], env: dict[str
     """
     loop_nice = LOCKSTEP_NICE if plan.lockstep else 0
     loop_cpus, recorder_cpus = lockstep_cpus() if plan.lockstep else (None, None)
+    if LIVE in children:
+        children[LIVE].start(env, plan.out)
+        _announce_live(children[LIVE], say)
     children["recorder"].start(env, plan.out, cpus=recorder_cpus)
     children["controller"].start(env, plan.out, nice=loop_nice, cpus=loop_cpus)
     monitor = ProgressMonitor(domain_id=plan.domain_id)
@@ -155,6 +162,25 @@ def start_processes(plan: SessionPlan, children: dict[str, Child], env: dict[str
         raise
     say("session: started " + ", ".join(f"{c.name} (pid {c.pid})" for c in children.values()))
     return monitor
+
+
+def _announce_live(child: Child, say: Say) -> None:
+    """Wait for the live view's address (its first line) and say it."""
+    import re
+
+    end = time.monotonic() + LIVE_START_S
+    while time.monotonic() < end and child.poll() is None:
+        try:
+            m = re.search(r"serving (ws://\S+)", child.log_path.read_text(errors="replace"))
+        except OSError:
+            m = None
+        if m:
+            say(f"session: live view on {m.group(1)} (Foxglove: Open connection -> Foxglove WebSocket; "
+                f"layout share/gear_sim/foxglove/gear_loop.json)")
+            return
+        time.sleep(0.05)
+    say(f"session: warning: the live view did not say where it serves within {LIVE_START_S:g} s; "
+        f"see {child.log_path}")
 
 
 def _failure(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonitor, now: float,
@@ -251,7 +277,7 @@ def run_session(plan: SessionPlan, *, say: Say = print, progress_every_s: Option
     (plan.out / SCENARIO_FILE).write_text(yaml.safe_dump(plan.scenario_record(), sort_keys=False))
     env = plan.env()
     cmds = plan.commands()
-    children = {name: Child(name, cmds[name], logs / f"{name}.log") for name in CHILDREN}
+    children = {name: Child(name, cmds[name], logs / f"{name}.log") for name in CHILDREN + (LIVE,) if name in cmds}
     problems: list[str] = []
     monitor: Optional[ProgressMonitor] = None
     t0 = time.monotonic()

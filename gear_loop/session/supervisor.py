@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
 #: the order the processes stop in: the plant first (no new samples), the recorder last (it drains)
-STOP_ORDER = ("plant", "controller", "recorder")
+STOP_ORDER = ("plant", "controller", "recorder", "live")
 #: lockstep: niceness added to the plant and the controller, so that the recorder keeps up with them
 LOCKSTEP_NICE = 5
 
@@ -140,8 +140,8 @@ def stop_all(children: Mapping[str, Child], stop_timeout_s: float, say: Callable
     appending to ``problems`` what did not stop cleanly; returns the exit statuses."""
     statuses: dict[str, Optional[int]] = {}
     for name in STOP_ORDER:
-        c = children[name]
-        if c.proc is None:
+        c = children.get(name)  # "live" only with --live
+        if c is None or c.proc is None:
             continue
         running = c.poll() is None  # one that exited already (or was stopped early) has nothing to check
         if name == "recorder":
