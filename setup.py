@@ -20,6 +20,7 @@ data_files = [
     ("share/gear_adrc", ["resource/gear_adrc/package.xml"]),
     ("share/gear_sim/msg_configs", sorted(glob("msg_configs/*.yaml"))),
     ("share/gear_sim/launch", sorted(glob("launch/*.py"))),
+    ("share/gear_sim/foxglove", sorted(glob("layouts/*.json"))),
     ("lib/gear_sim", sorted(glob("launchers/gear_sim/*"))),
     ("lib/gear_adrc", sorted(glob("launchers/gear_adrc/*"))),
 ]

@@ -48,6 +48,8 @@ def test_install_layout_ament_index_and_launchers(installed):
     assert "<name>gear_adrc</name>" in (prefix / "share" / "gear_adrc" / "package.xml").read_text()
     for f in ("paper_default", "band1", "band2", "band3", "band4", "band5"):
         assert (prefix / "share" / "gear_sim" / "msg_configs" / f"{f}.yaml").is_file()
+    layout = prefix / "share" / "gear_sim" / "foxglove" / "gear_loop.json"
+    assert layout.read_text() == (Path(__file__).resolve().parents[1] / "layouts" / "gear_loop.json").read_text()
     for exe in (prefix / "lib" / "gear_sim" / "plant", prefix / "lib" / "gear_adrc" / "controller"):
         assert exe.is_file() and exe.stat().st_mode & stat.S_IXUSR, exe
     for script in ("gear-plant", "gear-controller"):

@@ -154,6 +154,13 @@ def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
     assert len(payloads) >= 200, len(payloads)
     with open(out / "session.mcap", "rb") as f:
         recorded = [m.data for _, ch, m in make_reader(f).iter_messages(topics=[state])]
+    # the shipped layout opens the recording: every topic it reads is a channel of session.mcap
+    from test_sim_ros_foxglove_layout import layout_topics
+    from gear_sim.ros.foxglove_layout import LAYOUT_FILE, MESH_TOPIC
+
+    with open(out / "session.mcap", "rb") as f:
+        channels = {ch.topic for ch in make_reader(f).get_summary().channels.values()}
+    assert layout_topics(json.loads(LAYOUT_FILE.read_text())) - {MESH_TOPIC} <= channels, channels
     # the CDR bytes over the WebSocket are the bytes the recorder wrote, in the same order
     i0 = recorded.index(payloads[0])
     assert payloads == recorded[i0:i0 + len(payloads)]
