@@ -29,7 +29,7 @@ import pytest
 
 from test_ros_peers import REPO
 
-SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "gear_sim", "gear_adrc",
+SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "layouts", "gear_sim", "gear_adrc",
            "gear_loop")
 
 
