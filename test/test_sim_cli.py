@@ -151,3 +151,26 @@ def test_bands_gains_the_coexistence_windows_of_a_continuation(tmp_path):
     assert "period-1, in mesh and period-1, single-sided impact coexist from omega" in r.stdout
     data = json.loads((tmp_path / "bands.json").read_text())
     assert set(data["coexistence"]) == {"up", "down"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["live", "--port", "70000"], "--port must be in 0..65535, got 70000"),
+    (["live", "--queue-depth", "0"], "--queue-depth must be >= 1"),
+    (["live", "--status-interval", "0"], "--status-interval must be > 0"),
+])
+def test_live_refuses_bad_input_naming_it(args, message):
+    r = run_cli(*args)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
+def test_live_refuses_a_taken_port_naming_it(ros_env):
+    import socket
+
+    with socket.socket() as s:  # a port that is taken (on localhost only)
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = subprocess.run([sys.executable, "-m", "gear_sim.cli", "live", "--port", str(port)], capture_output=True,
+                           text=True, timeout=120, env=ros_env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"--port {port}: cannot serve on 127.0.0.1:{port}" in r.stderr and "--port 0" in r.stderr

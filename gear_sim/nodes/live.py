@@ -21,6 +21,7 @@ from rclpy.node import Node
 
 from gear_sim.nodes.record import DEFAULT_TOPICS, Recorder
 from gear_sim.recording.schemas import SchemaText
+from gear_sim.ros.parameters import StartupError
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "gear-sim live"
@@ -84,7 +85,11 @@ class LiveNode(Node):
         self.exit_status = 0
         self.sink = FoxgloveSink()
         self.forwarder = _Forwarder(self, self.sink, topics, queue_depth, log=log)
-        self.server = foxglove.start_server(name="gear_loop", host=HOST, port=port)
+        try:
+            self.server = foxglove.start_server(name="gear_loop", host=HOST, port=port)
+        except Exception as exc:  # the port is taken, or not ours to bind
+            raise StartupError(f"--port {port}: cannot serve on {HOST}:{port} ({exc}); "
+                               f"choose another port, or --port 0 for a free one") from None
         self.port = self.server.port
         self.executor = None
 
