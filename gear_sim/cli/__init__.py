@@ -28,6 +28,7 @@ VERBS: dict[str, str] = {
     "continuation": "gear_sim.cli.continuation",
     "map": "gear_sim.cli.map",
     "recover": "gear_sim.cli.recover",
+    "live": "gear_sim.cli.live",
 }
 #: what ``gear-sim --help`` says first
 DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."
