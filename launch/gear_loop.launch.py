@@ -8,8 +8,9 @@ the parameters of ``share/gear_sim/msg_configs/<scenario>.yaml``, whose sections
 ``/**/plant:`` and ``/**/controller:`` match the nodes in any namespace) and
 ``ros2 run gear_sim record -o <output>``, all in ``namespace`` (default: the
 root).  The plant starts its first sample once the controller and the recorder
-have subscribed to its displacement (``wait_for_subscriptions`` 2), so that
-the recording starts with sample 0.  Stop with Ctrl-C: every process stops,
+have subscribed to its displacement (``wait_for_subscriptions`` 2) and the
+recorder to the controller's topics (``wait_for_recorder``), so that the
+recording starts with sample 0 on every topic.  Stop with Ctrl-C: every process stops,
 the recorder finishes the MCAP file, ``ros2 launch`` exits with 0.  Without a
 ROS install use ``gear-session`` instead (same three processes, plus progress,
 a clean stop and the report).
@@ -59,5 +60,6 @@ def generate_launch_description() -> LaunchDescription:
              parameters=[params_file, {"enable_time": enable_time}]),
         Node(package="gear_sim", executable="plant", name="plant", namespace=namespace, output="screen",
              parameters=[params_file, {"lockstep": lockstep, "publish_clock": publish_clock,
-                                       "wait_for_controller": True, "wait_for_subscriptions": 2}]),
+                                       "wait_for_controller": True, "wait_for_subscriptions": 2,
+                                       "wait_for_recorder": True}]),
     ])

@@ -49,6 +49,10 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
       description="while waiting for a controller, also wait until gear/displacement has at least this many "
                   "matched subscriptions (1: the controller; a recording session sets 2, the controller and "
                   "the recorder, so that the recording starts with sample 0)"),
+    P("wait_for_recorder", bool, False, read_only=True,
+      description="while waiting for a controller, also wait until the controller's topics (gear/control, "
+                  "gear/observer_state) are subscribed by a node other than this plant (a recorder), so that a "
+                  "recording started beside the loop (ros2 launch) holds the controller's first answers too"),
     P("startup_timeout", float, 0.0, 0.0, 86400.0,
       read_only=True, description="give up (exit status 1) when no controller connected within this many wall "
                                   "seconds while waiting for one (0: wait for ever)"),

@@ -272,8 +272,16 @@ class PlantNode(Node):
             self._executor.spin_once(timeout_sec=min(left, 0.05))
 
     def _connected(self) -> bool:
-        return (self._pub_y.get_subscription_count() >= self.p["wait_for_subscriptions"]
-                and self._sub_v.get_publisher_count() > 0)
+        if not (self._pub_y.get_subscription_count() >= self.p["wait_for_subscriptions"]
+                and self._sub_v.get_publisher_count() > 0):
+            return False
+        if self.p["wait_for_recorder"]:
+            # the graph: subscriptions of the controller's topics (this plant's own one to gear/control
+            # does not count), so that a recorder has subscribed to them before the first sample
+            own = 1
+            return (self.count_subscribers(self.resolve_topic_name(C.CONTROL.name)) > own
+                    and self.count_subscribers(self.resolve_topic_name(C.OBSERVER_STATE.name)) > 0)
+        return True
 
     def _wait_for_controller(self) -> bool:
         t0 = time.monotonic()
