@@ -34,8 +34,14 @@ A sample without a usable measurement (lost, or rejected as garbage) is
 held.
 
 Then the optional rate limit ``|v_k - v_{k-1}| <= rate_limit*h`` and output
-limit ``|v_k| <= output_limit``.  Before ``enable_time`` or with
-``enabled=False`` the output is 0 and the observer is told 0 was applied.
+limit ``|v_k| <= output_limit``.  Before ``enable_time``, with
+``enabled=False`` or while :attr:`Controller.engaged` is False the output is 0
+and the observer is told 0 was applied.  ``engaged`` is the run-time switch
+of whoever drives the controller (the ROS node's lifecycle: active or not),
+apart from the configuration: disengaged, the observer keeps tracking, so
+engaging again starts the compensation from converged estimates (a
+controller disengaged for samples 0..K-1 computes what one with
+``enable_time = K*h`` computes).
 """
 from __future__ import annotations
 
@@ -71,6 +77,8 @@ class Controller:
     k : samples processed since reset; the next sample's time is ``t = t0 + k*h``.
     v : last control returned (0.0 before the first step).
     limited_count : samples where the output or rate limit changed v.
+    engaged : True (default): the law's output; False: output 0, the observer keeps running
+        (takes effect at the next :meth:`step`; the configuration is not touched).
     input_corrections : samples whose applied input differed from the one assumed
         (each correction after the fact replays the samples since).
     late_corrections : corrections too old to replay (beyond :data:`HISTORY` samples).
@@ -81,6 +89,7 @@ class Controller:
         if not isinstance(self.config, ControllerConfig):
             raise TypeError(f"config must be a ControllerConfig, got {type(self.config).__name__}")
         self._observer: ExtendedStateObserver = make_observer(self.config)
+        self.engaged = True
         self._apply_config(self.config)
         self.reset()
 
@@ -290,7 +299,7 @@ class Controller:
         obs.update(y, v_prev)
         t_k = self._t0 + (k - self._k0) * self._h
         self.k = k + 1
-        if not (self._enabled and t_k + self._enable_tol >= self._enable_time):
+        if not (self._enabled and self.engaged and t_k + self._enable_tol >= self._enable_time):
             self.v = 0.0
             entry.append(0.0)
             if not (-1e300 < obs.z3 < 1e300 and -1e300 < obs.z2 < 1e300):

@@ -46,6 +46,25 @@ def test_disabled_controller_outputs_zero_but_observes():
     assert ctl.z[2] != 0.0
 
 
+def test_disengaged_controller_outputs_zero_and_engaging_equals_an_enable_time():
+    """engaged False for samples 0..K-1, then True: bit for bit the controller with enable_time = K*h."""
+    ys = [1.2 + 0.3 * math.sin(0.37 * k) for k in range(400)]
+    ref = Controller(ControllerConfig(enable_time=1.5))  # h = 0.01: sample 150 is the first controlled one
+    switched = Controller(ControllerConfig())
+    switched.engaged = False
+    got = []
+    for k, y in enumerate(ys):
+        if k == 150:
+            switched.engaged = True
+        got.append(switched.step(y))
+    want = [ref.step(y) for y in ys]
+    assert got == want and switched.z == ref.z
+    assert got[:150] == [0.0] * 150 and all(v != 0.0 for v in got[150:])
+    # and disengaging again: zero from the next step, the configuration untouched
+    switched.engaged = False
+    assert switched.step(1.3) == 0.0 and switched.config == ControllerConfig()
+
+
 def test_output_and_rate_limits():
     ctl = Controller(ControllerConfig(output_limit=0.05))
     vs = [ctl.step(1.2 + 0.3 * math.sin(0.5 * k)) for k in range(300)]
