@@ -35,7 +35,22 @@ Faults:
   the watchdog reports it once; no control is published while there is no
   measurement; when measurements return the observer is re-initialised
   (z1 = y, z2 = z3 = 0) and its time restarts at 0 (a restarted plant starts
-  at t = 0), or, with ``sync_time_to_clock``, at the plant's ``/clock``.
+  at t = 0), or, with ``sync_time_to_clock``, at the plant's ``/clock``;
+  unless they continue the plant's sample numbers where they stopped (a
+  paused plant, e.g. lifecycle inactive: nothing lost, nothing moved), then
+  the observer carries on.
+
+Managed node (:mod:`gear_sim.ros.lifecycle`; ``autostart`` true: configured
+and activated at start-up).  Every measurement is answered in every state,
+so a lockstep plant never waits for a controller that is not active:
+
+* unconfigured: v = 0, no observer (no ``gear/observer_state``);
+* inactive (configure, deactivate): v = 0, the observer tracks (observer_state
+  with v = 0; :attr:`gear_adrc.controller.Controller.engaged` False);
+* active (activate): the compensation, from the next sample; the observer has
+  converged meanwhile, so ``ros2 lifecycle set /controller deactivate`` /
+  ``activate`` switch the compensation off and on live (an A/B of the loop);
+* shutdown: the node stops (exit status 0).
 """
 from __future__ import annotations
 
@@ -47,7 +62,7 @@ from collections import deque
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.subscription import Subscription
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -57,6 +72,7 @@ from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
+from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
@@ -89,6 +105,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               description="poll for measurements without sleeping: lower and steadier latency for one busy CPU "
                           "core"),
     EXECUTOR,
+    AUTOSTART,
 )
 
 #: the node's ROS parameters: every ControllerConfig field, then the node's own settings
@@ -97,7 +114,7 @@ CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
 
 
-class ControllerNode(Node):
+class ControllerNode(LifecycleNode):
     """The controller node; see the module docstring."""
 
     def __init__(self, stop: StopFlag, context: Any) -> None:
@@ -115,6 +132,8 @@ class ControllerNode(Node):
         self.executor_kind = self.p["executor"]
         self.busy_poll = bool(self.p["busy_poll"])
         self.ctl = Controller(self.config)
+        self.ctl.engaged = False  # until activated (lifecycle)
+        self._configured = False
         self.stats = ControllerLoopStats()
         self._pending_config: Optional[ControllerConfig] = None
         self._candidate = self.config
@@ -151,6 +170,7 @@ class ControllerNode(Node):
         self._msg_diag = labelled_array(",".join(ControllerLoopStats.LABELS), len(ControllerLoopStats.LABELS))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
+        guard_change_state(self)
         c = self.config
         self.get_logger().info(
             f"controller ready: observer {c.observer}, h = {c.h:g}, gains {c.gains}, control "
@@ -184,9 +204,41 @@ class ControllerNode(Node):
         self.get_logger().info("accepted, in force from the next sample: "
                                + ", ".join(f"{p.name} = {p.value!r}" for p in params))
 
+    # ------------------------------------------------------------------ lifecycle (docs/ros.md, "Managed nodes")
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._configured = True
+        self._need_init = True  # a fresh observer from the next measurement
+        self.get_logger().info("configured (inactive): the observer tracks from the next measurement, v = 0 "
+                               "until activated")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.ctl.engaged = True
+        self.get_logger().info(f"active: compensation on from the next sample (t = {self.ctl.t:.10g})")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.ctl.engaged = False
+        self.get_logger().info(f"inactive: v = 0 from the next sample (t = {self.ctl.t:.10g}); the observer keeps "
+                               f"tracking")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._configured = False
+        self._need_init = True
+        self.ctl.engaged = False
+        self.get_logger().info("unconfigured: every measurement is answered with v = 0, no observer")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.ctl.engaged = False
+        self._configured = False
+        self._stop.set("lifecycle shutdown")
+        return TransitionCallbackReturn.SUCCESS
+
     # ------------------------------------------------------------------ loop
     def start(self, executor: Any) -> None:
-        pass
+        start_up(self, self.p["autostart"])
 
     def _subscribe_applied_input(self, config: ControllerConfig) -> None:
         if config.observer_input == "applied" and self._sub_state is None:
@@ -287,11 +339,21 @@ class ControllerNode(Node):
         st = self.stats
         st.measurements_received += 1
         self._last_meas = time.monotonic()
+        if not self._configured:  # lifecycle unconfigured: no observer, an explicit zero for the plant's lockstep
+            self._stale = False
+            self._answer_zero(t_in)
+            return
         if self._stale:
             self._stale = False
-            self._need_init = True
-            st.observer_resets += 1
-            self.get_logger().info("measurements are back: observer re-initialised (z1 = y, z2 = z3 = 0)")
+            if seq and self._last_plant_k >= 0 and int(seq) - 1 == self._last_plant_k + 1 and not self._need_init:
+                # the plant's samples go on where they stopped: it paused (lifecycle inactive, or stalled), none
+                # was lost and its state did not move, so the observer's estimates still hold
+                self.get_logger().info("measurements are back, the plant's samples continuing where they "
+                                       "stopped (it paused): the observer carries on")
+            else:
+                self._need_init = True
+                st.observer_resets += 1
+                self.get_logger().info("measurements are back: observer re-initialised (z1 = y, z2 = z3 = 0)")
         applied = self._pending_config is not None
         if applied:
             self.ctl.set_config(self._pending_config)
@@ -343,6 +405,15 @@ class ControllerNode(Node):
         st.t = t_k
         st.v = v
         st.limited = ctl.limited_count
+
+    def _answer_zero(self, t_in: int) -> None:
+        """Unconfigured: answer the measurement with v = 0 (no observer, no observer_state)."""
+        self._msg_v.data = 0.0
+        self._pub_v.publish(self._msg_v)
+        st = self.stats
+        st.controls_published += 1
+        st.v = 0.0
+        st.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
 
     def _check_watchdog(self) -> None:
         if self._stale or self.stats.measurements_received == 0:

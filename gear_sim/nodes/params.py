@@ -9,6 +9,7 @@ from __future__ import annotations
 from gear_sim import contract as C
 from gear_sim.params import GEAR_PARAMETERS
 from gear_sim.plant import PLANT_SETTINGS
+from gear_sim.ros.lifecycle import AUTOSTART
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR
 from gear_sim.spec import INT64_MAX, ParamSpec, join, names
 
@@ -66,6 +67,7 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
     P("realtime_priority", int, 0, 0, 99, read_only=True,
       description="SCHED_FIFO priority of the tick thread (0: normal scheduling; needs the privilege)"),
     EXECUTOR,
+    AUTOSTART,
 )
 
 #: the plant node's parameters (docs/ros.md has the same table)

@@ -30,6 +30,16 @@ warning, back to closed loop when control returns.  Non-finite controls are
 rejected and counted (the last valid value is held); |v| beyond
 ``actuator_limit`` is clamped and counted.
 
+Managed node (:mod:`gear_sim.ros.lifecycle`; ``autostart`` true: configured and
+activated at start-up): the sample loop runs only while the node is active.
+``deactivate`` pauses it at the next sample boundary (y_k is out, v_k not yet
+applied): the simulation time stands still, nothing but the diagnostics is
+published; ``activate`` resumes it where it stopped, and the pause counts as
+neither the controller's silence (no fail-safe for it) nor loop time.
+Unconfigured (``cleanup``) is the same pause; the simulation state is kept
+(the controller and the recorder number the samples by the plant's
+publications: a fresh start is a new process).  ``shutdown`` stops the node.
+
 Parameters: :data:`gear_sim.nodes.params.PLANT_PARAMETERS` (the gear pair's, the plant's
 settings, the node's own); docs/ros.md.  Topics: :mod:`gear_sim.contract`.
 """
@@ -45,7 +55,7 @@ import time
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
@@ -55,6 +65,7 @@ from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.messages import labelled_array, qos_profile, time_msg
 from gear_sim.ros.clock import other_publishers
+from gear_sim.ros.lifecycle import guard_change_state, start_up
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
@@ -76,7 +87,7 @@ def _set_timer_slack_ns(ns: int) -> None:
         pass
 
 
-class PlantNode(Node):
+class PlantNode(LifecycleNode):
     """The plant node; see the module docstring."""
 
     def __init__(self, stop: StopFlag, context: Any) -> None:
@@ -111,6 +122,9 @@ class PlantNode(Node):
         self._rows = {c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v")} if self._record else None
         self._executor: Any = None
         self._finished = False
+        self._active = False  # lifecycle: the sample loop runs only while active
+        self._started = False  # the first sample went out (the start-up checks are done)
+        self._paused_ns: Optional[int] = None  # when the running loop paused (deactivate)
 
         self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, qos_profile(C.DISPLACEMENT))
         self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, qos_profile(C.PLANT_STATE))
@@ -138,6 +152,7 @@ class PlantNode(Node):
         self._msg_clock = ClockMsg()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
+        guard_change_state(self)
         self.get_logger().info(
             f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
@@ -253,9 +268,37 @@ class PlantNode(Node):
                 f"lockstep_recorder_timeout = {lag.timeout_s:g} s while the loop was "
                 f"{lag.ahead(published)} messages ahead; no longer waiting for it (the recording may miss messages)")
 
+    # ------------------------------------------------------------------ lifecycle (docs/ros.md, "Managed nodes")
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().info(f"configured (inactive): the simulation stands at t = {self.plant.t:.10g} until "
+                               f"activated")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        self.get_logger().info(f"active: the simulation runs from t = {self.plant.t:.10g}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self.get_logger().info("inactive: the simulation pauses at the next sample boundary (nothing is published "
+                               "but the diagnostics; activate resumes it where it stopped)")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().info(f"unconfigured: the simulation stands at t = {self.plant.t:.10g} (its state is kept: "
+                               f"the controller and the recorder number the samples; a fresh start is a new process)")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._stop.set("lifecycle shutdown")
+        return TransitionCallbackReturn.SUCCESS
+
     # ------------------------------------------------------------------ the loop
     def start(self, executor: Any) -> None:
         self._executor = executor
+        start_up(self, self.p["autostart"])
 
     def _spin_for(self, seconds: float) -> None:
         """Process callbacks for about this long (or until stopped)."""
@@ -432,32 +475,46 @@ class PlantNode(Node):
                 except (OSError, AttributeError) as exc:
                     self.get_logger().warning(f"realtime_priority = {prio}: cannot set SCHED_FIFO ({exc}); "
                                               f"running with normal scheduling")
-            if self.lockstep or self.p["wait_for_controller"]:
-                if not self._wait_for_controller():
-                    return
-            elif self.p["publish_clock"]:
-                self._spin_for(_CLOCK_DISCOVERY_S)  # see another /clock publisher before the check
-            if self.p["publish_clock"] and not self._clock_is_free():
-                return
-            self._loop()
+            while not self._stop.is_set():
+                if not self._active:  # lifecycle unconfigured or inactive: the simulation stands still
+                    self._spin_for(0.02)
+                    continue
+                if not self._started:
+                    if self.lockstep or self.p["wait_for_controller"]:
+                        if not self._wait_for_controller():
+                            return
+                    elif self.p["publish_clock"]:
+                        self._spin_for(_CLOCK_DISCOVERY_S)  # see another /clock publisher before the check
+                    if self.p["publish_clock"] and not self._clock_is_free():
+                        return
+                self._loop()  # until stopped, finished or deactivated
         except Exception as exc:  # the node reports and stops instead of dying silently
             self.get_logger().error(f"plant loop failed: {type(exc).__name__}: {exc}")
             self.exit_status = 1
             self._stop.set("error")
 
     def _loop(self) -> None:
+        """Run samples until stopped, finished (max_samples) or deactivated; a second call resumes a pause."""
         st = self.stats
         max_samples = self.p["max_samples"]
         busy_ns = self.p["busy_wait_us"] * 1000
-        self._t_start_ns = time.perf_counter_ns()
-        st.tick(self._t_start_ns, None if self.lockstep else 0)
-        self._emit_measurement()
         period = int(round(1e9 / self.p["rate_hz"]))
-        deadline = self._t_start_ns + period
+        if not self._started:
+            self._started = True
+            self._t_start_ns = time.perf_counter_ns()
+            st.tick(self._t_start_ns, None if self.lockstep else 0)
+            self._emit_measurement()
+            deadline = self._t_start_ns + period
+        else:
+            deadline = self._resume(period)
         stop = self._stop
         spin_once = self._executor.spin_once
         perf_ns = time.perf_counter_ns
         while not stop.is_set():
+            if not self._active:  # deactivated: pause here, y_k out, v_k not yet applied
+                self._paused_ns = perf_ns()
+                self.get_logger().info(f"paused at t = {self.plant.t:.10g} (sample {self.plant.k})")
+                return
             k = self.plant.k
             if self.lockstep:
                 v = self._decide_lockstep(k)
@@ -514,6 +571,24 @@ class PlantNode(Node):
                 if time.perf_counter_ns() - deadline > max(_MAX_CATCH_UP_S * 1e9, 3 * period):
                     st.overruns += 1
                     deadline = time.perf_counter_ns() + period
+
+    def _resume(self, period_ns: int) -> int:
+        """After a pause: the pause counts as neither silence of the controller nor loop time; the next deadline.
+
+        The measurement y_k went out before the pause and the plant did not move since, so a control
+        answering it is still the right one (real time holds it as if no time had passed).
+        """
+        now = time.perf_counter_ns()
+        paused = now - (self._paused_ns if self._paused_ns is not None else now)
+        self._paused_ns = None
+        self._t_start_ns += paused
+        with self._lock:
+            if self._have_control:
+                self._last_valid_ns += paused
+        if self.stats.first_tick_ns is not None:
+            self.stats.first_tick_ns += paused  # the achieved rate is the rate while running
+        self.get_logger().info(f"resumed at t = {self.plant.t:.10g} after a pause of {paused * 1e-9:.3g} s")
+        return now + period_ns
 
     def _wait_acked(self, timeout_s: float = 1.0) -> None:
         """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""

@@ -1,0 +1,227 @@
+"""Managed (lifecycle) plant and controller, driven by the real ``ros2 lifecycle`` (issue 12, item 7).
+
+Real plant and controller processes (from the checkout), the real upstream
+``ros2 lifecycle get/set`` (the system's, or the venv's ros2cli wheels;
+``--no-daemon``), and what the plant applied read from its own
+``trajectory_file``:
+
+* the controller's ``deactivate`` switches the compensation off (v = 0 exactly)
+  and ``activate`` on again, live, in a real-time loop;
+* an unconfigured controller (``autostart:=false``) answers every measurement
+  of a lockstep plant with 0 (no fail-safe, no sample lost), inactive too, and
+  compensates once activated;
+* the plant's ``deactivate`` pauses the simulation (no time jump, no fail-safe,
+  the controller's observer carries on) and ``activate`` resumes it;
+* a ``change_state`` request for a transition that does not exist is refused,
+  and the node keeps running.
+"""
+from __future__ import annotations
+
+import re
+import signal
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from installed_package import ros2_command
+from test_ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump
+
+pytestmark = pytest.mark.ros
+
+H = 0.01
+
+
+@pytest.fixture
+def ros2() -> list[str]:
+    return ros2_command()
+
+
+@pytest.fixture
+def env(ros_env) -> dict:
+    env = dict(ros_env)
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the ROS 2 wheels' packages (lifecycle_msgs, ...)
+    return env
+
+
+def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
+    """``ros2 lifecycle VERB --no-daemon NODE ARGS``; retried while discovery has not seen the node yet."""
+    for _ in range(4):
+        r = run_or_dump([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "3", node, *args],
+                        env=env, cwd=cwd, timeout=90)
+        out = (r.stdout + r.stderr).strip()
+        if "Node not found" not in out:
+            assert r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {out}"
+            return out
+    raise AssertionError(f"ros2 lifecycle {verb} {node}: {out}")
+
+
+#: a plain rclpy client of NODE/change_state sending a transition by id (as a raw client may)
+CHANGE_STATE_BY_ID = """
+import sys, rclpy
+from lifecycle_msgs.srv import ChangeState
+rclpy.init()
+node = rclpy.create_node("gear_test_change_state")
+cli = node.create_client(ChangeState, sys.argv[1] + "/change_state")
+assert cli.wait_for_service(timeout_sec=30.0), "no change_state service"
+req = ChangeState.Request()
+req.transition.id = int(sys.argv[2])
+fut = cli.call_async(req)
+rclpy.spin_until_future_complete(node, fut, timeout_sec=30.0)
+print("success:", fut.result().success if fut.done() else "no answer")
+"""
+
+
+def change_state_by_id(env, cwd, node: str, transition_id: int) -> str:
+    r = run_or_dump([sys.executable, "-c", CHANGE_STATE_BY_ID, node, str(transition_id)], env=env, cwd=cwd,
+                    timeout=90)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r.stdout.strip()
+
+
+def switch_time(text: str, what: str, count: int = 1) -> float:
+    """The controller time of its ``count``-th 'active: ...' / 'inactive: ...' log line (the next sample's t)."""
+    pat = {"active": r"\]: active: compensation on from the next sample \(t = ([\d.e+-]+)\)",
+           "inactive": r"\]: inactive: v = 0 from the next sample \(t = ([\d.e+-]+)\)"}[what]
+    found = re.findall(pat, text)
+    assert len(found) >= count, (what, text[-3000:])
+    return float(found[count - 1])
+
+
+def _stop_all(*procs) -> None:
+    for p in procs:
+        if p is not None:
+            p.kill()
+
+
+def test_controller_deactivate_switches_the_compensation_off_and_activate_on_again_live(ros2, env, python_exe,
+                                                                                    tmp_path):
+    traj = tmp_path / "run.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"omega_o": 50.0}), env, tmp_path)
+        ctl.wait_for(r"active: compensation on", 30)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "rate_hz": 200.0, "wait_for_controller": True,
+                                                            "trajectory_file": str(traj)}), env, tmp_path)
+        plant.wait_for(r"controller connected", 60)
+        assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "active [3]"
+        assert lifecycle(ros2, env, tmp_path, "get", "/plant") == "active [3]"
+        time.sleep(2.0)
+        assert lifecycle(ros2, env, tmp_path, "set", "/controller", "deactivate") == "Transitioning successful"
+        assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "inactive [2]"
+        time.sleep(2.0)
+        # a raw client asking for a transition that does not exist from 'inactive' (deactivate, id 4): refused
+        assert change_state_by_id(env, tmp_path, "/controller", 4) == "success: False"
+        assert lifecycle(ros2, env, tmp_path, "set", "/controller", "activate") == "Transitioning successful"
+        time.sleep(2.0)
+        assert plant.stop() == 0 and ctl.proc.poll() is None
+        assert ctl.stop(signal.SIGTERM) == 0
+        ptext, ctext = plant.text(), ctl.text()
+    finally:
+        _stop_all(plant, ctl)
+    off, on = switch_time(ctext, "inactive"), switch_time(ctext, "active", count=2)
+    assert on - off > 1.5, (off, on)
+    d = np.load(traj)
+    t, v = d["t"], d["v"]
+    assert np.allclose(np.diff(t), H)  # one row per sample, no gap
+    margin = 10 * H  # real time: a late answer is held for a few samples around a switch
+    inactive = (t >= off + margin) & (t < on)
+    before, after = t < off, t >= on + margin
+    assert inactive.sum() > 200 and before.sum() > 200 and after.sum() > 200, (off, on, t[-1])
+    assert np.all(v[inactive] == 0.0), v[inactive][v[inactive] != 0.0][:10]
+    # compensation before and after (the fail-safe may zero a few samples on a loaded machine)
+    assert np.mean(v[before] != 0.0) > 0.9 and np.mean(v[after] != 0.0) > 0.9
+    assert np.abs(v[after]).max() > 0.05
+    assert "refused lifecycle transition" in ctext or "Unable to start transition" in ctext, ctext[-3000:]
+    s = final_stats(ptext)
+    assert s["controls_received"] > 0.95 * s["samples"]
+
+
+def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_going(ros2, env, python_exe, tmp_path):
+    traj = tmp_path / "run.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"autostart": False}), env, tmp_path)
+        ctl.wait_for(r"autostart false: unconfigured", 30)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True,
+                                                            "lockstep_max_rate_hz": 200.0,
+                                                            "trajectory_file": str(traj)}), env, tmp_path)
+        plant.wait_for(r"controller connected", 60)
+        assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "unconfigured [1]"
+        time.sleep(1.5)
+        assert lifecycle(ros2, env, tmp_path, "set", "/controller", "configure") == "Transitioning successful"
+        assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "inactive [2]"
+        time.sleep(1.5)
+        assert lifecycle(ros2, env, tmp_path, "set", "/controller", "activate") == "Transitioning successful"
+        time.sleep(2.0)
+        assert plant.stop() == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGTERM) == 0
+        ptext, ctext = plant.text(), ctl.text()
+    finally:
+        _stop_all(plant, ctl)
+    d = np.load(traj)
+    t, v = d["t"], d["v"]
+    n = len(t)
+    # lockstep: every sample answered in every state, none by the plant's fail-safe
+    s = final_stats(ptext)
+    assert s["samples"] == n and s["failsafe_samples"] == 0 and s["misses"] == 0, ptext[-2000:]
+    assert s["controls_received"] >= n  # (the answer to the last measurement may arrive after the stop too)
+    c = final_stats(ctext)
+    assert c["controls_published"] == c["meas_received"] >= n
+    on = switch_time(ctext, "active")  # the controller's time, counted from its configuration
+    first = int(np.argmax(v != 0.0))
+    assert v[first] != 0.0 and first > 300, first  # unconfigured and inactive: zero for more than 3 s
+    assert np.all(v[:first] == 0.0) and np.mean(v[first:] != 0.0) > 0.99
+    # configured (the observer starts) before it was activated: it then ran for `on` time units
+    assert on > 1.0 and first * H > on, (first, on)
+    assert "configured (inactive)" in ctext
+
+
+def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, env, python_exe, tmp_path):
+    traj = tmp_path / "run.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_timeout": 0.3}), env, tmp_path)
+        ctl.wait_for(r"active: compensation on", 30)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "rate_hz": 200.0, "autostart": False,
+                                                            "wait_for_controller": True,
+                                                            "trajectory_file": str(traj)}), env, tmp_path)
+        plant.wait_for(r"autostart false: unconfigured", 30)
+        assert lifecycle(ros2, env, tmp_path, "get", "/plant") == "unconfigured [1]"
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "configure") == "Transitioning successful"
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "activate") == "Transitioning successful"
+        plant.wait_for(r"controller connected", 60)
+        time.sleep(1.5)
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "deactivate") == "Transitioning successful"
+        plant.wait_for(r"paused at t = ", 10)
+        paused_at = time.monotonic()
+        ctl.wait_for(r"no measurement for", 10)  # the controller's watchdog sees the pause
+        time.sleep(1.5)
+        assert lifecycle(ros2, env, tmp_path, "get", "/plant") == "inactive [2]"
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "activate") == "Transitioning successful"
+        pause = time.monotonic() - paused_at
+        plant.wait_for(r"resumed at t = ", 10)
+        ctl.wait_for(r"measurements are back, the plant's samples continuing where they stopped", 10)
+        time.sleep(1.5)
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "shutdown") == "Transitioning successful"
+        assert plant.wait(30) == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGTERM) == 0
+        ptext, ctext = plant.text(), ctl.text()
+    finally:
+        _stop_all(plant, ctl)
+    assert "stopped (lifecycle shutdown)" in ptext
+    paused = float(re.search(r"paused at t = ([\d.e+-]+)", ptext).group(1))
+    resumed = re.search(r"resumed at t = ([\d.e+-]+) after a pause of ([\d.e+-]+) s", ptext)
+    assert float(resumed.group(1)) == paused and 1.5 < float(resumed.group(2)) <= pause + 1.0, resumed.group(0)
+    d = np.load(traj)
+    t, v = d["t"], d["v"]
+    assert np.allclose(np.diff(t), H)  # the simulation time stood still: no jump over the pause
+    s = final_stats(ptext)
+    assert s["failsafe_samples"] == 0, ptext[-2000:]  # the pause is not the controller's silence
+    # 200 samples per wall second while running: the achieved rate leaves the pause out (with it: about half)
+    assert 180.0 < s["rate"] < 220.0, ptext[-2000:]
+    c = final_stats(ctext)
+    assert c["resets"] == 0 and c["watchdog_trips"] >= 1, ctext[-2000:]  # the observer carried on over the pause
+    k = int(round(paused / H))
+    assert np.all(v[k - 5:k + 5] != 0.0), v[k - 5:k + 5]  # compensating right through the pause
