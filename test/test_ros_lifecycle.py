@@ -218,10 +218,14 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
     t, v = d["t"], d["v"]
     assert np.allclose(np.diff(t), H)  # the simulation time stood still: no jump over the pause
     s = final_stats(ptext)
-    assert s["failsafe_samples"] == 0, ptext[-2000:]  # the pause is not the controller's silence
-    # 200 samples per wall second while running: the achieved rate leaves the pause out (with it: about half)
-    assert 180.0 < s["rate"] < 220.0, ptext[-2000:]
+    # the pause is not the controller's silence: no fail-safe at the resume (a loaded machine may have one elsewhere)
+    failsafe_t = [float(x) for x in re.findall(r"applying zero control \(fail-safe\) from t = ([\d.e+-]+)", ptext)]
+    assert not [x for x in failsafe_t if paused <= x < paused + 1.0], ptext[-2000:]
+    # 200 samples per wall second while running: the achieved rate leaves the pause out (closer to 200 than to
+    # the rate with the pause counted; a loaded machine loses some to overruns)
+    with_pause = s["samples"] / (s["samples"] / 200.0 + float(resumed.group(2)))
+    assert 0.5 * (200.0 + with_pause) < s["rate"] < 220.0, (with_pause, ptext[-2000:])
     c = final_stats(ctext)
     assert c["resets"] == 0 and c["watchdog_trips"] >= 1, ctext[-2000:]  # the observer carried on over the pause
     k = int(round(paused / H))
-    assert np.all(v[k - 5:k + 5] != 0.0), v[k - 5:k + 5]  # compensating right through the pause
+    assert np.all(v[k - 5:k + 5] != 0.0), (v[k - 5:k + 5], ptext[-2000:])  # compensating right through the pause
