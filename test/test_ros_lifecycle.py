@@ -12,6 +12,8 @@ Real plant and controller processes (from the checkout), the real upstream
   compensates once activated;
 * the plant's ``deactivate`` pauses the simulation (no time jump, no fail-safe,
   the controller's observer carries on) and ``activate`` resumes it;
+* a lockstep plant paused and resumed mid-run gives the offline loop's
+  trajectory bit for bit;
 * a ``change_state`` request for a transition that does not exist is refused,
   and the node keeps running.
 """
@@ -229,3 +231,42 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
     assert c["resets"] == 0 and c["watchdog_trips"] >= 1, ctext[-2000:]  # the observer carried on over the pause
     k = int(round(paused / H))
     assert np.all(v[k - 5:k + 5] != 0.0), (v[k - 5:k + 5], ptext[-2000:])  # compensating right through the pause
+
+
+def test_a_paused_lockstep_loop_equals_the_offline_loop_bit_for_bit(ros2, env, python_exe, tmp_path):
+    """Deactivate / activate of a lockstep plant mid-run changes nothing: the trajectory is simulate()'s."""
+    from gear_adrc.closed_loop import simulate
+    from gear_adrc.config import ControllerConfig
+    from gear_sim.params import GearParams
+
+    n, on = 6000, 5.0
+    traj = tmp_path / "run.npz"
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on, "measurement_timeout": 0.3}),
+                          env, tmp_path)
+        ctl.wait_for(r"active: compensation on", 30)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True, "max_samples": n,
+                                                            "lockstep_max_rate_hz": 300.0,
+                                                            "trajectory_file": str(traj)}), env, tmp_path)
+        plant.wait_for(r"controller connected", 60)
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "deactivate") == "Transitioning successful"
+        plant.wait_for(r"paused at t = ", 10)
+        ctl.wait_for(r"no measurement for", 10)
+        assert lifecycle(ros2, env, tmp_path, "set", "/plant", "activate") == "Transitioning successful"
+        assert plant.wait(90) == 0, plant.text()[-3000:]
+        assert ctl.stop(signal.SIGTERM) == 0
+        ptext, ctext = plant.text(), ctl.text()
+    finally:
+        _stop_all(plant, ctl)
+    paused = float(re.search(r"paused at t = ([\d.e+-]+)", ptext).group(1))
+    assert 0.0 < paused < n * H - 1.0, paused  # paused mid-run
+    assert "the observer carries on" in ctext
+    ref = simulate(GearParams(omega=1.6), ControllerConfig(enable_time=on), n)
+    got = np.load(traj)
+    assert len(got["t"]) == n
+    for c in ("t", "y", "x1", "x2", "x3", "v"):
+        diff = np.max(np.abs(got[c] - getattr(ref, c)[:n]))
+        assert diff <= 1e-9, (c, diff)
+    s = final_stats(ptext)
+    assert s["samples"] == n and s["misses"] == 0 and s["failsafe_samples"] == 0 and s["controls_received"] == n
