@@ -144,9 +144,11 @@ def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_goin
     traj = tmp_path / "run.npz"
     ctl = plant = None
     try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"autostart": False}), env, tmp_path)
+        # both with the single-threaded executor here (the others use the default, the EventsExecutor)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"autostart": False, "executor": "single"}),
+                          env, tmp_path)
         ctl.wait_for(r"autostart false: unconfigured", 30)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True,
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True, "executor": "single",
                                                             "lockstep_max_rate_hz": 200.0,
                                                             "trajectory_file": str(traj)}), env, tmp_path)
         plant.wait_for(r"controller connected", 60)
