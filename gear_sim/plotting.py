@@ -121,3 +121,153 @@ def plot_responses(responses: Sequence[Any], path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+#: one colour per attractor id (cycled); diverged black, unresolved grey
+#: tab10, then tab20's light shades: 20 attractors before a colour repeats
+ATTRACTOR_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+                     "#bcbd22", "#7f7f7f", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94",
+                     "#f7b6d2", "#9edae5", "#dbdb8d", "#393b79")
+DIVERGED_COLOUR = "#000000"
+UNRESOLVED_COLOUR = "#bbbbbb"
+
+
+def attractor_colour(k: int) -> str:
+    """Colour of attractor id k (>= 0), of the diverged (-1) and of the unresolved (-2)."""
+    if k == -1:
+        return DIVERGED_COLOUR
+    if k < 0:
+        return UNRESOLVED_COLOUR
+    return ATTRACTOR_COLOURS[k % len(ATTRACTOR_COLOURS)]
+
+
+def plot_basins(b: Any, path: str | Path) -> Path:
+    """Basin image over (x1(0), x2(0)) with each attractor's section points drawn on it; fractions in the legend."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    n = len(b.attractors)
+    codes = np.asarray(b.labels) + 2  # -2 -> 0 (unresolved), -1 -> 1 (diverged), k -> k + 2
+    cmap = ListedColormap([attractor_colour(-2), attractor_colour(-1)] + [attractor_colour(k) for k in range(n)])
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    ext = (b.box.lo[0], b.box.hi[0], b.box.lo[1], b.box.hi[1])
+    ax.imshow(codes, origin="lower", extent=ext, aspect="auto", cmap=cmap, vmin=-0.5, vmax=n + 1.5,
+              interpolation="nearest")
+    handles = []
+    for a in b.attractors:
+        ax.plot(a.points[:, 0], a.points[:, 1], "o" if a.periodic else ".", ms=7 if a.periodic else 1.5,
+                mfc=attractor_colour(a.id), mec="k", mew=1.0 if a.periodic else 0.0)
+        f, se = b.fractions.fraction[a.id], b.fractions.stderr[a.id]
+        handles.append(Patch(color=attractor_colour(a.id), label=f"{a.id}: {a.label} ({100 * f:.1f} ± {100 * se:.1f} %)"))
+    if b.fractions.diverged:
+        handles.append(Patch(color=attractor_colour(-1), label=f"diverged ({100 * b.fractions.diverged:.1f} %)"))
+    if b.fractions.unresolved:
+        handles.append(Patch(color=attractor_colour(-2), label=f"unresolved ({100 * b.fractions.unresolved:.1f} %)"))
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.set_xlabel(f"{b.state_names[0]}(0)")
+    ax.set_ylabel(f"{b.state_names[1]}(0)")
+    pars = ", ".join(f"{k}={v:g}" for k, v in zip(b.param_names, b.params))
+    ax.set_title(f"Basins of attraction of {b.system} ({pars})", fontsize=9)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> Path:
+    """Per direction: the attractors' section points over the parameter, one colour per attractor id,
+    above the basin fractions (stacked, with ±1 standard error bars)."""
+    dirs = list(result.runs)
+    n_br = max((len(result.runs[d].branches) for d in dirs), default=1)
+    legend_rows = -(-n_br // 2)
+    fig, axes = plt.subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5 + 0.16 * legend_rows), sharex=True,
+                             squeeze=False, gridspec_kw=dict(height_ratios=(3, 2)), layout="constrained")
+    v = result.values
+    for col, d in enumerate(dirs):
+        c = result.runs[d]
+        top, bottom = axes[0, col], axes[1, col]
+        base = np.zeros(len(v))
+        for b in c.branches:
+            colour = attractor_colour(b.id)
+            xs, ys = [], []
+            for i, a in b.members.items():
+                pts = a.points[:, coordinate] if a.periodic else a.points[-200:, coordinate]
+                xs.append(np.full(len(pts), v[i]))
+                ys.append(pts)
+            if xs:
+                labels = b.labels()
+                text = labels[0] if len(labels) == 1 else f"{labels[0]} -> {labels[-1]}" + (
+                    f" ({len(labels) - 2} more)" if len(labels) > 2 else "")
+                top.scatter(np.concatenate(xs), np.concatenate(ys), s=2, color=colour, lw=0,
+                            label=f"#{b.id}: {text}")
+            f = np.nan_to_num(b.fraction)
+            bottom.fill_between(v, base, base + f, color=colour, alpha=0.8, step="mid", lw=0)
+            base = base + f
+        top.set_title(f"{result.system}: attractors sweeping {result.param_name} {d} "
+                      f"({result.n_ics} fresh initial conditions per value)", fontsize=9)
+        top.set_ylabel(("x1", "x2")[coordinate] + "(nT)")
+        bottom.set_ylim(0, 1)
+        bottom.set_ylabel("basin fraction")
+        bottom.set_xlabel(result.param_name)
+        # below the panels, so that it hides no attractor
+        handles, names = top.get_legend_handles_labels()
+        if handles:
+            bottom.legend(handles, names, fontsize=6, markerscale=4, ncol=2, loc="upper center",
+                          bbox_to_anchor=(0.5, -0.18), frameon=False)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def _motion_colour(label: str, k: int) -> str:
+    if label.startswith("chaotic"):
+        return ("#d62728", "#ff9896", "#8b0000")[k % 3]
+    if label.startswith("quasi"):
+        return ("#9467bd", "#c5b0d5")[k % 2]
+    if label.startswith(("unresolved", "aperiodic")):
+        return ("#7f7f7f", "#c7c7c7")[k % 2]
+    cmap = plt.get_cmap("tab20")
+    periodic = [i for i in range(20) if i not in (6, 7, 8, 9, 14, 15)]  # reds, purples, greys: the aperiodic
+    return matplotlib.colors.to_hex(cmap(periodic[k % len(periodic)]))
+
+
+def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
+    """Motion class (legend), maximal Lyapunov exponent and number of coexisting attractors over
+    the two parameters; arrays are read with a stride so that at most max_pixels per axis are drawn."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    n2, n1 = len(m.values2), len(m.values1)
+    s1, s2 = max(1, -(-n1 // max_pixels)), max(1, -(-n2 // max_pixels))
+    motion = np.array(m.motion[::s2, ::s1])
+    lam = np.array(m.max_exponent[::s2, ::s1])
+    att = np.array(m.attractors[::s2, ::s1])
+    ext = (m.values1[0], m.values1[-1], m.values2[0], m.values2[-1])
+    fig, axes = plt.subplots(1, 3, figsize=(19, 6.2))
+    colours = [_motion_colour(lab, k) for k, lab in enumerate(m.labels)]
+    axes[0].imshow(motion, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
+                   cmap=ListedColormap(colours or ["#ffffff"]), vmin=-0.5, vmax=max(len(colours), 1) - 0.5)
+    axes[0].set_title("motion class", fontsize=10)
+    present = sorted(set(np.unique(motion).tolist()) - {-1})
+    axes[0].legend(handles=[Patch(color=colours[k], label=m.labels[k]) for k in present], fontsize=6,
+                   loc="upper left", bbox_to_anchor=(0.0, -0.1), ncol=2)
+    vmax = max(float(np.nanmax(np.abs(lam))) if lam.size else 0.1, 1e-3)
+    im = axes[1].imshow(lam, origin="lower", extent=ext, aspect="auto", interpolation="nearest", cmap="coolwarm",
+                        vmin=-vmax, vmax=vmax)
+    fig.colorbar(im, ax=axes[1], label="maximal Lyapunov exponent λ1")
+    axes[1].set_title("maximal Lyapunov exponent", fontsize=10)
+    top = max(int(att.max()) if att.size else 1, 1)
+    im = axes[2].imshow(att, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
+                        cmap=plt.get_cmap("viridis", top + 1), vmin=-0.5, vmax=top + 0.5)
+    fig.colorbar(im, ax=axes[2], label="coexisting attractors", ticks=range(top + 1))
+    axes[2].set_title("number of coexisting attractors (from a few initial conditions)", fontsize=10)
+    for ax in axes:
+        ax.set_xlabel(m.names[0])
+        ax.set_ylabel(m.names[1])
+    fig.suptitle(f"{m.system}: {n1} x {n2} map over ({m.names[0]}, {m.names[1]})", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

@@ -24,7 +24,11 @@ VERBS: dict[str, str] = {
     "bands": "gear_sim.cli.bands",
     "response": "gear_sim.cli.response",
     "physical": "gear_sim.cli.physical",
+    "basins": "gear_sim.cli.basins",
+    "continuation": "gear_sim.cli.continuation",
+    "map": "gear_sim.cli.map",
     "recover": "gear_sim.cli.recover",
+    "live": "gear_sim.cli.live",
 }
 #: what ``gear-sim --help`` says first
 DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."
