@@ -77,6 +77,29 @@ def test_controller_levels():
     assert "period_measurements_lost" in dict(s.values)
 
 
+def test_a_managed_node_that_is_not_active_says_so_and_its_silence_is_no_warning():
+    st, d = PlantLoopStats(rate_hz=100.0), LoopDiagnostics("plant", "/plant")
+    st.samples, st.sim_time = 500, 5.0
+    assert d.update(st.fields()).level == OK
+    s = d.update(st.fields(), "inactive")  # paused: no sample in the period, by design
+    assert (s.level, s.message) == (OK, "inactive (lifecycle): the simulation is paused at t = 5")
+    assert dict(s.values)["lifecycle_state"] == "inactive"
+    st.controls_rejected = 1  # what happens while paused is still judged
+    assert d.update(st.fields(), "inactive").level == WARN
+    assert d.update(st.fields(), "active").level == WARN  # active without samples: the usual warning
+    assert dict(d.update(st.fields()).values)["lifecycle_state"] == "active"
+
+    st, d = ControllerLoopStats(), LoopDiagnostics("controller", "/controller")
+    st.measurements_received = st.controls_published = 100  # unconfigured: answered with 0, no sample processed
+    s = d.update(st.fields(), "unconfigured")
+    assert s.level == OK and s.message.startswith("unconfigured (lifecycle): every measurement answered with v = 0")
+    st.measurements_received = st.samples = 200
+    s = d.update(st.fields(), "inactive")
+    assert s.level == OK and s.message.startswith("inactive (lifecycle): v = 0 (compensation off)")
+    s = d.update(st.fields(), "unconfigured")  # and no measurement at all: still a warning
+    assert s.level == WARN and s.message == "no measurement in the last period"
+
+
 def test_thresholds_are_checked():
     with pytest.raises(ValueError, match="miss_warn"):
         Thresholds(miss_warn=0.1, miss_error=0.01)

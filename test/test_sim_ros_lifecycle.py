@@ -8,7 +8,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up  # noqa: E402
+from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label  # noqa: E402
 from gear_sim.ros.parameters import StartupError  # noqa: E402
 
 
@@ -44,9 +44,9 @@ def test_start_up_configures_and_activates_or_leaves_the_node_unconfigured(conte
     node = _node(context)
     try:
         start_up(node, autostart=False)
-        assert _state(node) == "unconfigured"
+        assert _state(node) == "unconfigured" == state_label(node)
         start_up(node, autostart=True)
-        assert _state(node) == "active"
+        assert _state(node) == "active" == state_label(node)
     finally:
         node.destroy_node()
 

@@ -73,7 +73,7 @@ from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
-from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up
+from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
@@ -439,7 +439,7 @@ class ControllerNode(LifecycleNode):
         self._msg_diag.data = array.array("d", fields.values())
         try:
             self._pub_diag.publish(self._msg_diag)
-            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields)],
+            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields, state_label(self))],
                                                         self.get_clock().now().to_msg()))
         except Exception:
             pass

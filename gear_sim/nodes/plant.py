@@ -67,7 +67,7 @@ from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.diagnostics import LoopDiagnostics
 from gear_sim.ros.messages import diagnostic_array, labelled_array, qos_profile, time_msg
 from gear_sim.ros.clock import other_publishers
-from gear_sim.ros.lifecycle import guard_change_state, start_up
+from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
@@ -611,7 +611,7 @@ class PlantNode(LifecycleNode):
         self._msg_diag.data = array.array("d", fields.values())
         try:
             self._pub_diag.publish(self._msg_diag)
-            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields)],
+            self._pub_std_diag.publish(diagnostic_array([self._std_diag.update(fields, state_label(self))],
                                                         self.get_clock().now().to_msg()))
         except Exception:
             pass

@@ -20,6 +20,10 @@ controller
     WARN: rejected measurements; lost measurements (predicted through); corrections too late to replay;
     observer re-initialisations; no measurement at all in the period.
 
+A managed node that is not active (its lifecycle state, the key ``lifecycle_state``) says so in the
+OK message, and its silence by design is no WARN: a plant that is not active runs no sample; an
+unconfigured controller answers with v = 0 without processing samples.
+
 :data:`OK`, :data:`WARN`, :data:`ERROR`, :data:`STALE` are the byte values of
 ``diagnostic_msgs/msg/DiagnosticStatus`` (0, 1, 2, 3).
 """
@@ -136,15 +140,16 @@ class LoopDiagnostics:
         if self.node not in ("plant", "controller"):
             raise ValueError(f"node must be 'plant' or 'controller', got {self.node!r}")
 
-    def update(self, fields: Mapping[str, float]) -> Status:
+    def update(self, fields: Mapping[str, float], lifecycle: str = "active") -> Status:
         """The status for the statistics now (``fields()`` of the node's loop statistics); the period is
-        the time since the previous call (the first: since the start)."""
+        the time since the previous call (the first: since the start).  ``lifecycle``: the node's
+        lifecycle state label (``unconfigured``, ``inactive``, ``active``)."""
         now = {k: float(v) for k, v in fields.items()}
         last = self._last or {}
         delta = {k: now[k] - last.get(k, 0.0) for k in now}
         self._last = now
-        level, message = (self._plant if self.node == "plant" else self._controller)(now, delta)
-        values = tuple((k, format_value(v)) for k, v in now.items())
+        level, message = (self._plant if self.node == "plant" else self._controller)(now, delta, lifecycle)
+        values = tuple((k, format_value(v)) for k, v in now.items()) + (("lifecycle_state", lifecycle),)
         period = tuple((f"period_{k}", format_value(delta[k])) for k in self._period_keys() if k in delta)
         return Status(level, status_name(self.fully_qualified_name), message,
                       hardware_id(self.fully_qualified_name), values + period)
@@ -156,7 +161,7 @@ class LoopDiagnostics:
         return ("samples", "measurements_rejected", "measurements_lost", "watchdog_trips", "observer_resets",
                 "late_corrections")
 
-    def _plant(self, now: dict[str, float], d: dict[str, float]) -> tuple[int, str]:
+    def _plant(self, now: dict[str, float], d: dict[str, float], lifecycle: str) -> tuple[int, str]:
         th, j = self.thresholds, _Judge()
         n = d.get("samples", 0.0)
         if d.get("failsafe_samples", 0.0) > 0:
@@ -177,14 +182,16 @@ class LoopDiagnostics:
             j.add(WARN, f"{format_value(d['lost_answers'])} controls lost")
         if d.get("overruns", 0.0) > 0:
             j.add(WARN, f"{format_value(d['overruns'])} schedule overruns (the loop stalled)")
-        if n <= 0:
+        if n <= 0 and lifecycle == "active":
             j.add(WARN, "no sample in the last period")
         rate = now.get("rate_hz_achieved", float("nan"))
+        if lifecycle != "active":
+            return j.result(f"{lifecycle} (lifecycle): the simulation is paused at t = {now.get('sim_time', 0.0):.4g}")
         ok = f"closed loop: {format_value(now.get('samples', 0.0))} samples, t = {now.get('sim_time', 0.0):.4g}" + (
             f", {rate:.1f} samples/s" if rate == rate else "")
         return j.result(ok)
 
-    def _controller(self, now: dict[str, float], d: dict[str, float]) -> tuple[int, str]:
+    def _controller(self, now: dict[str, float], d: dict[str, float], lifecycle: str) -> tuple[int, str]:
         th, j = self.thresholds, _Judge()
         if d.get("watchdog_trips", 0.0) > 0:
             j.add(ERROR, "watchdog: measurements stopped (plant gone?); no control published")
@@ -199,8 +206,14 @@ class LoopDiagnostics:
             j.add(WARN, f"{format_value(d['late_corrections'])} applied-input corrections too late to replay")
         if d.get("observer_resets", 0.0) > 0:
             j.add(WARN, f"observer re-initialised {format_value(d['observer_resets'])} times")
-        if d.get("samples", 0.0) <= 0 and not d.get("watchdog_trips", 0.0) > 0:
+        answered = d.get("measurements_received" if lifecycle == "unconfigured" else "samples", 0.0)
+        if answered <= 0 and not d.get("watchdog_trips", 0.0) > 0:
             j.add(WARN, "no measurement in the last period")
+        if lifecycle == "unconfigured":
+            return j.result("unconfigured (lifecycle): every measurement answered with v = 0, no observer")
+        if lifecycle == "inactive":
+            return j.result("inactive (lifecycle): v = 0 (compensation off), the observer tracking: "
+                            f"{format_value(now.get('samples', 0.0))} samples, t = {now.get('t', 0.0):.4g}")
         ok = f"closed loop: {format_value(now.get('samples', 0.0))} samples, t = {now.get('t', 0.0):.4g}"
         return j.result(ok)
 

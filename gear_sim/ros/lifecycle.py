@@ -11,7 +11,7 @@ nodes"); in short, the controller answers every measurement in every state
 so that ``gear-sim session``, ``ros2 launch`` and a plain ``ros2 run`` run the
 loop at once, as managed drivers usually do; false: the node starts
 unconfigured and waits for ``ros2 lifecycle set NODE configure`` and
-``activate``.  :func:`start_up` does that; :func:`guard_change_state` keeps a
+``activate``.  :func:`start_up` does that; :func:`state_label` is the state now; :func:`guard_change_state` keeps a
 bad request to ``change_state`` (a transition that does not exist from the
 current state, sent by id) from raising inside the executor (rclpy 7 does:
 the node would stop) and answers it with ``success = False`` instead.
@@ -49,6 +49,14 @@ def start_up(node: Any, autostart: bool) -> None:
         ret = trigger()
         if ret != TransitionCallbackReturn.SUCCESS:
             raise StartupError(f"autostart: the lifecycle transition '{label}' of {name} did not succeed ({ret})")
+
+
+def state_label(node: Any) -> str:
+    """The node's lifecycle state: ``unconfigured``, ``inactive``, ``active``, ``finalized`` (or a transition's).
+
+    rclpy (7.1 and 9.1) has no public getter; this is what its ``get_state`` service answers.
+    """
+    return str(node._state_machine.current_state[1])
 
 
 def guard_change_state(node: Any) -> None:
