@@ -341,7 +341,10 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
                                                            "trajectory_file": str(traj)}), ros_env, tmp_path)
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "publish_topics": ["gear/control"],
+            "record": {"gear/displacement": "float"},
             "actions": [{"do": "wait_subscribers", "topic": "gear/control"},
+                        # the loop is running (the plant checks for another /clock first)
+                        {"do": "wait_messages", "topic": "gear/displacement", "n": 5, "timeout": 30},
                         {"do": "publish", "topic": "gear/control", "values": bad, "gap": 0.2}]},
             tmp_path), ros_env, tmp_path)
         assert probe.wait(60) == 0, probe.text()
