@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import array
 import math
+import struct
 import sys
 import time
 from collections import deque
@@ -73,6 +74,7 @@ from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
+from gear_sim.recording.cdr import CdrError, parse_one
 from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
@@ -150,6 +152,7 @@ class ControllerNode(LifecycleNode):
         self._last_plant_k = -1
         self._warned_gap = 0
         self._sub_state = None
+        self._state_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
 
         self._pub_v = self.create_publisher(Float64, C.CONTROL.name, qos_profile(C.CONTROL))
         self._pub_obs = self.create_publisher(Float64MultiArray, C.OBSERVER_STATE.name,
@@ -247,14 +250,34 @@ class ControllerNode(LifecycleNode):
 
     def _subscribe_applied_input(self, config: ControllerConfig) -> None:
         if config.observer_input == "applied" and self._sub_state is None:
+            # raw: the two numbers it needs are read from the CDR bytes (rclpy's deserialisation of a
+            # labelled array costs more than the observer update itself)
             self._sub_state = self.create_subscription(Float64MultiArray, C.PLANT_STATE.name, self._on_plant_state,
-                                                       qos_profile(C.PLANT_STATE))
+                                                       qos_profile(C.PLANT_STATE), raw=True)
 
-    def _on_plant_state(self, msg: Float64MultiArray) -> None:
+    def _state_row(self, data: bytes) -> Optional[tuple[float, float]]:
+        """(t_j, v applied) of a gear/plant_state message's CDR bytes; None if it is not such a row."""
+        layout = self._state_layout
+        if layout is None or len(data) != layout[0] or data[:4] != layout[1]:
+            try:
+                parsed = parse_one(C.PLANT_STATE.type, data)
+            except CdrError:
+                return None
+            if parsed.count < 5:
+                return None
+            layout = self._state_layout = (len(data), bytes(data[:4]), parsed.offset,
+                                           struct.Struct(("<" if parsed.little else ">") + "d"))
+        _, _, off, d = layout
+        return d.unpack_from(data, off)[0], d.unpack_from(data, off + 32)[0]
+
+    def _on_plant_state(self, data: bytes) -> None:
         """[t_j, x1, x2, x3, v applied over [t_j, t_j + h)]: tell the observer what was applied."""
-        if self._need_init or len(msg.data) < 5:
+        if self._need_init:
             return
-        t_j, v = msg.data[0], msg.data[4]
+        row = self._state_row(data)
+        if row is None:
+            return
+        t_j, v = row
         if not (math.isfinite(t_j) and math.isfinite(v)):
             return
         ctl = self.ctl
