@@ -54,6 +54,8 @@ from gear_adrc.observers import ExtendedStateObserver, make_observer
 
 #: samples whose measurement, input and observer state are kept for late input corrections
 HISTORY = 64
+#: measurements lost in a row that a controller predicts through; a longer gap re-initialises it
+MAX_PREDICTION_SAMPLES = 50
 
 
 class MeasurementError(ValueError):

@@ -33,7 +33,7 @@ import numpy as np
 
 from gear_adrc.closed_loop import ClosedLoopResult, _json_safe
 from gear_adrc.config import ControllerConfig
-from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
+from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
 from gear_loop.report.figures import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
@@ -77,7 +77,8 @@ class ObserverRun:
 def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: ControllerConfig, *,
                    start_index: int = 0, name: str = "re-run",
                    initial: Optional[tuple[float, float, float, float]] = None,
-                   skip: Optional[np.ndarray] = None) -> ObserverRun:
+                   skip: Optional[np.ndarray] = None,
+                   max_prediction_samples: int = MAX_PREDICTION_SAMPLES) -> ObserverRun:
     """Run a fresh :class:`Controller` over a recorded measurement stream.
 
     Parameters
@@ -98,6 +99,8 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         (z1 = y, z2 = z3 = 0) at ``start_index``.
     skip : rows not to process, shape (n,) bool (e.g. measurements the recorded controller
         never received), handled like missing measurements.
+    max_prediction_samples : a gap of more missing rows in a row re-initialises the observer at the
+        next measurement, as the controller node does (its parameter of that name).
 
     Returns
     -------
@@ -125,18 +128,26 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         ctl.reset(t0=float(t[start_index]))
     skipped = 0
     diverged = None
+    gap: list[tuple[int, float]] = []  # rows the controller never got since its last measurement
     for k in range(first, n):
         yk = y[k]
         vk = prev_v if k == first else v_applied[k - 1]
         if not math.isfinite(vk):
             vk = ctl.v
         if not math.isfinite(yk) or (skip is not None and skip[k]):
-            # as the controller node does for a measurement it never got: the sample's time
-            # passes and the observer runs its model over it (Controller.predict)
             skipped += 1
             if k > first:
-                ctl.predict(v_applied=vk)
+                gap.append((k, vk))
             continue
+        if gap:
+            # as the controller node does when the next measurement shows the gap: predict through
+            # it (its model, Controller.predict), or re-initialise after more than max_prediction_samples
+            if len(gap) > max_prediction_samples:
+                ctl.reset(None, t0=float(t[k]))
+            else:
+                for _, v_gap in gap:
+                    ctl.predict(v_applied=v_gap)
+            gap = []
         try:
             v = ctl.step(yk, v_applied=vk)
         except (MeasurementError, ObserverDivergedError):

@@ -72,7 +72,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
-from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
+from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
 from gear_sim.recording.cdr import CdrError, parse_one
 from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
@@ -80,7 +80,8 @@ from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
 from gear_sim.ros.diagnostics import LoopDiagnostics
-from gear_sim.ros.messages import diagnostic_array, labelled_array, measurement_qos, qos_profile
+from gear_sim.ros.messages import (diagnostic_array, labelled_array, measurement_qos, qos_profile,
+                                   warm_up_messages)
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
@@ -95,7 +96,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
                           "measurements (10: an overloaded real-time controller answers at most 10 samples "
                           "late, but loses older ones while it is descheduled); 0: keep all, nothing is ever "
                           "dropped (use it when the measurements come from a replay, which sends bursts)"),
-    ParamSpec("max_prediction_samples", int, 50, 0, 100000,
+    ParamSpec("max_prediction_samples", int, MAX_PREDICTION_SAMPLES, 0, 100000,
               description="measurements lost in a row (gaps in the plant's sequence numbers) that the observer "
                           "predicts through with its model; a longer gap re-initialises it (0: always re-initialise)"),
     ParamSpec("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
@@ -176,6 +177,7 @@ class ControllerNode(LifecycleNode):
         self._msg_v = Float64()
         self._msg_obs = labelled_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
         self._msg_diag = labelled_array(",".join(ControllerLoopStats.LABELS), len(ControllerLoopStats.LABELS))
+        warm_up_messages()  # type support loaded now, not at the first diagnostics period
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         guard_change_state(self)

@@ -65,7 +65,7 @@ from gear_sim import contract as C
 from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.diagnostics import LoopDiagnostics
-from gear_sim.ros.messages import diagnostic_array, labelled_array, qos_profile, time_msg
+from gear_sim.ros.messages import diagnostic_array, labelled_array, qos_profile, time_msg, warm_up_messages
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
@@ -172,6 +172,7 @@ class PlantNode(LifecycleNode):
         twin.disturbance()
         twin.step(0.5)
         time_msg(0.5)
+        warm_up_messages()
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list) -> SetParametersResult:

@@ -7,7 +7,7 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from gear_sim import contract as C
 from gear_sim.contract import Topic
@@ -54,3 +54,20 @@ def diagnostic_array(statuses: "list[Status] | tuple[Status, ...]", stamp: Any) 
     msg.status = [DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message, hardware_id=s.hardware_id,
                                    values=[KeyValue(key=k, value=v) for k, v in s.values]) for s in statuses]
     return msg
+
+
+def warm_up_messages() -> None:
+    """Serialise one message of each type the nodes publish, now, at start-up.
+
+    The first serialisation of a type loads its type support (about 40 ms for
+    ``DiagnosticArray`` with its nested types on an idle machine, far more under load):
+    done at the first diagnostics period, that stalled a real-time controller long
+    enough to lose a hundred measurements.
+    """
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    status = DiagnosticStatus(level=bytes([0]), name="warm-up", values=[KeyValue(key="k", value="v")])
+    for msg in (DiagnosticArray(status=[status]), labelled_array("a,b", 2), ClockMsg(), Float64()):
+        serialize_message(msg)
+
