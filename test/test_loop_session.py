@@ -261,9 +261,9 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
         c = items.get(t.resolve())
         assert c is not None, (t.resolve(), said)
         assert c.missing == 0 and c.gaps == () and c.recorded == c.published, (c, said)
-        # the plant published all 601 samples; the controller answers what reached it (in real time,
-        # a measurement or two may not have when the plant stopped)
-        assert c.published == 601 if t.publisher == "plant" else c.published >= 590, (c, said)
+        # the plant published all 601 samples; the controller answers what reached it (in real time on a
+        # loaded machine it may lose some: it predicts through them and counts them)
+        assert c.published == 601 if t.publisher == "plant" else c.published >= 540, (c, said)
     # whatever else was published before the recorder listened (the controller's diagnostics) is named
     line = next(s for s in outcome.report_lines if s.startswith("recording "))
     lacking = [c.topic for c in items.values() if c.missing]

@@ -173,12 +173,12 @@ def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_goin
     assert s["controls_received"] >= n  # (the answer to the last measurement may arrive after the stop too)
     c = final_stats(ctext)
     assert c["controls_published"] == c["meas_received"] >= n
-    on = switch_time(ctext, "active")  # the controller's time, counted from its configuration
+    on = switch_time(ctext, "active")  # the controller's time: the plant's (it follows the sample index)
     first = int(np.argmax(v != 0.0))
     assert v[first] != 0.0 and first > 300, first  # unconfigured and inactive: zero for more than 3 s
     assert np.all(v[:first] == 0.0) and np.mean(v[first:] != 0.0) > 0.99
-    # configured (the observer starts) before it was activated: it then ran for `on` time units
-    assert on > 1.0 and first * H > on, (first, on)
+    # activated at the controller's time `on`, which is the plant's: the first compensated sample is there
+    assert on > 3.0 and abs(first * H - on) <= H + 1e-9, (first, on)
     assert "configured (inactive)" in ctext
 
 
