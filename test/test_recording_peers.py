@@ -19,6 +19,7 @@ import faulthandler
 import json
 import math
 import signal
+import os
 import sys
 import time
 
@@ -197,11 +198,10 @@ def subscribe(args: argparse.Namespace) -> int:
             break
     with open(args.out, "w") as f:
         json.dump(received, f)
-    del subs
-    ex.shutdown()
-    node.destroy_node()
-    rclpy.shutdown()
-    return 0
+    # the results are written: leave without rclpy's teardown, which on Jazzy's Fast DDS can
+    # deadlock in destroy_node (CI: "sub still running after 30 s", its stack in destroy_node)
+    sys.stdout.flush()
+    os._exit(0)
 
 
 def slow_recorder(args: argparse.Namespace) -> int:
