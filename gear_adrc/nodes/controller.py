@@ -34,8 +34,9 @@ Faults:
 * no measurement for ``measurement_timeout`` wall seconds (the plant is gone):
   the watchdog reports it once; no control is published while there is no
   measurement; when measurements return the observer is re-initialised
-  (z1 = y, z2 = z3 = 0) and its time restarts at 0 (a restarted plant starts
-  at t = 0), or, with ``sync_time_to_clock``, at the plant's ``/clock``;
+  (z1 = y, z2 = z3 = 0) and its time is the plant's time of that sample, k h
+  from the sequence number (0 for a restarted plant), or, with
+  ``sync_time_to_clock``, the plant's ``/clock``;
   unless they continue the plant's sample numbers where they stopped (a
   paused plant, e.g. lifecycle inactive: nothing lost, nothing moved), then
   the observer carries on.
