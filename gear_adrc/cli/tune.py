@@ -28,12 +28,14 @@ DESCRIPTION = ("Find observer gains (han: beta1 beta2 beta3, with --tune-fal als
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     t = p.add_argument_group("targets")
-    t.add_argument("--reduction", type=float, default=0.9, help="peak-to-peak reduction in every band (default 0.9)")
+    t.add_argument("--reduction", type=float, default=Targets.reduction,
+                   help=f"peak-to-peak reduction in every band (default {Targets.reduction:g})")
     t.add_argument("--probe-noise-std", type=float, default=Targets.probe_noise_std,
                    help=f"noise std of the amplification test (default {Targets.probe_noise_std:g})")
-    t.add_argument("--noise-bound", type=float, default=2500.0,
+    t.add_argument("--noise-bound", type=float, default=Targets.noise_bound,
                    help="bound on the noise amplification (default 2500; the paper's gains: about 1540)")
-    t.add_argument("--delay", type=int, default=2, help="delay margin: samples of delay that keep the mesh (default 2)")
+    t.add_argument("--delay", type=int, default=Targets.delay,
+                   help=f"delay margin: samples of delay that keep the mesh (default {Targets.delay})")
     s = p.add_argument_group("search")
     s.add_argument("--observer", choices=("han", "linear"), default=None,
                    help=f"the observer whose gains are tuned (default {CONFIG_SPECS['observer'].default})")
