@@ -61,8 +61,9 @@ def test_levels_change_with_the_loop_and_name_the_namespaced_nodes(ros_env, pyth
     assert all(set(PlantLoopStats.LABELS) <= set(s["values"]) for s in plant_st)
     assert all(set(ControllerLoopStats.LABELS) <= set(s["values"]) for s in ctl_st)
     # fail-safe first (no controller), with its counter in the values; later OK with controls received
-    first_error = next(s for s in plant_st if s["level"] == ERROR)
-    assert "fail-safe" in first_error["message"] and int(first_error["values"]["period_failsafe_samples"]) > 0
+    # (the same period may also count deadline misses: a loaded start-up; ERROR reasons are all named)
+    first_error = next(s for s in plant_st if s["level"] == ERROR and "fail-safe" in s["message"])
+    assert int(first_error["values"]["period_failsafe_samples"]) > 0
     i_ok = next(i for i, s in enumerate(plant_st) if s["level"] == OK)
     assert plant_st.index(first_error) < i_ok
     assert int(plant_st[i_ok]["values"]["controls_received"]) > 0

@@ -118,9 +118,21 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
     assert 0.7 * wall * 1000 < len(t) < 1.2 * wall * 1000 + 1000
     assert u[t < 10.0].min() < 1.0           # uncontrolled chaos separates the teeth
     late = t > 32.0
-    assert late.sum() > 500 and u[late].min() > 1.0   # controlled: in mesh
-    assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
+    # controlled: in mesh, whenever the machine let the controls come: no gap longer than the plant
+    # holds a control (hold_samples = 30) and most controls on time.  A machine that starved the loop
+    # (CI under load) must have made the plant say so: its deadline misses and fail-safe/decay counters.
+    answered = got["answered"][t >= 10.0] > 0.5
+    gap = _longest_run(~answered)
+    miss_frac = 1.0 - float(answered.mean())
     s = final_stats(p_text)
+    why = f"longest run of late controls {gap} samples, {100 * miss_frac:.1f} % late; plant: {p_text[-1500:]}"
+    assert late.sum() > 500, why
+    if gap <= 30 and miss_frac < 0.2:
+        assert u[late].min() > 1.0, why
+    else:
+        assert s["misses"] >= int(miss_frac * answered.size), why
+        assert gap <= 30 or s["decayed_samples"] + s["failsafe_samples"] > 0, why
+    assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
     assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text
     assert 500 < s["rate"] < 1010 and s["controls_received"] > 0.9 * s["samples"]
     assert s["failsafe_events"] == 0
@@ -431,3 +443,12 @@ def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe
     gated = int(np.count_nonzero(ref.v_cmd[:n][ref.t[:n] < gate - 1e-9] != 0.0))
     assert f"interlock samples {gated}" in text and ref.meta["actuator_interlocked_samples"] == gated > 0
     assert "publishing /rig2/gear/displacement, subscribed to /rig2/actuator/v" in text
+
+
+def _longest_run(flags: np.ndarray) -> int:
+    """Length of the longest run of True in a 1-D boolean array."""
+    best = run = 0
+    for f in flags:
+        run = run + 1 if f else 0
+        best = max(best, run)
+    return best

@@ -121,7 +121,9 @@ class PlantNode(LifecycleNode):
         self._warned_rejected = False
         self._record = bool(p["trajectory_file"])
         self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
-        self._rows = {c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v")} if self._record else None
+        self._rows = ({c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v", "answered")}
+                      if self._record else None)
+        self._answered = True  # the control of the sample being integrated came in time
         self._executor: Any = None
         self._finished = False
         self._active = False  # lifecycle: the sample loop runs only while active
@@ -405,6 +407,7 @@ class PlantNode(LifecycleNode):
             r["x2"].append(x2)
             r["x3"].append(x3)
             r["v"].append(v)
+            r["answered"].append(1.0 if self._answered else 0.0)
 
     def _enter_failsafe(self, why: str) -> None:
         if not self._failsafe:
@@ -428,6 +431,7 @@ class PlantNode(LifecycleNode):
             answered = self._matcher.answered(k)
             v, have, last = self._v_valid, self._have_control, self._last_valid_ns
             st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
+        self._answered = answered
         if not answered:
             st.deadline_misses += 1
         silent_ns = now - (last if have else self._t_start_ns)
@@ -467,6 +471,7 @@ class PlantNode(LifecycleNode):
             if not answered:
                 self._matcher.resync()
             st.lost_answers, st.surplus_answers = self._matcher.lost, self._matcher.surplus
+        self._answered = answered
         if not answered:
             st.deadline_misses += 1
             st.failsafe_samples += 1
