@@ -1,18 +1,37 @@
 #!/usr/bin/env bash
-# Set up and run the whole test suite on a fresh machine:
-#   the full suite against ROS 2 Kilted (rclpy 9.1.2), then the ROS
-#   integration tests (marker 'ros') against ROS 2 Jazzy (rclpy 7.1.6).
-# Extra arguments go to pytest (both runs).
+# Set up and run the whole test suite on a fresh machine, against ROS 2 Kilted
+# (rclpy 9.1.2) and ROS 2 Jazzy (rclpy 7.1.6):
+#   1. Kilted, everything but the real-time loops, on GEAR_TEST_WORKERS pytest-xdist
+#      workers (default 4: most of these tests wait on processes and discovery);
+#   2. Kilted, the real-time loops (marker 'realtime'), one at a time on a quiet machine:
+#      their assertions depend on the loop getting the CPU when it asks;
+#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel;
+#   4. Jazzy, the real-time loops of test_ros_loop.py, one at a time.
+# Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$root"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export PYTHONDONTWRITEBYTECODE=1
+workers="${GEAR_TEST_WORKERS:-4}"
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
 jazzy="$(scripts/setup_env.sh jazzy | tail -n 1)"
 status=0
-echo "=== ROS 2 Kilted: full suite ==="
-"$kilted/bin/python" -m pytest -p no:cacheprovider test "$@" || status=$?
-echo "=== ROS 2 Jazzy: ROS integration tests ==="
-"$jazzy/bin/python" -m pytest -p no:cacheprovider -m ros test "$@" || { s=$?; [ $s -eq 5 ] || status=$s; }
+run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, treats 5 (no test selected) as fine
+  local title="$1" py="$2"
+  shift 2
+  echo "=== $title ==="
+  local t0=$SECONDS s=0
+  "$py" -m pytest -p no:cacheprovider "$@" || s=$?
+  echo "=== $title: exit $s after $((SECONDS - t0)) s ==="
+  if [ $s -ne 0 ] && [ $s -ne 5 ] && [ $status -eq 0 ]; then status=$s; fi
+}
+run "ROS 2 Kilted: the suite without the real-time loops ($workers workers)" \
+  "$kilted/bin/python" -n "$workers" -m "not realtime" test "$@"
+run "ROS 2 Kilted: the real-time loops, one at a time" \
+  "$kilted/bin/python" -m realtime test "$@"
+run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
+  "$jazzy/bin/python" -n "$workers" -m "ros and not realtime" test "$@"
+run "ROS 2 Jazzy: the real-time loops of test_ros_loop.py, one at a time" \
+  "$jazzy/bin/python" -m realtime test/test_ros_loop.py "$@"
 exit $status

@@ -116,6 +116,7 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert b.err_rms[2] < 0.9 * a.err_rms[2] and b.err_max[0] < 1e-4
 
 
+@pytest.mark.realtime
 def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     out = tmp_path / "rt"
     t0 = time.monotonic()
@@ -230,6 +231,7 @@ def test_sigint_to_the_session_stops_everything_and_keeps_the_recording(ros_env,
     assert not (out / "report").exists()
 
 
+@pytest.mark.realtime
 def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scenario, ros_domain_id, monkeypatch):
     """The recorder frozen (SIGSTOP, 6 s) the moment the controller starts, so that it cannot discover the
     controller's topics: the plant must not start before it has, and the recording holds every message

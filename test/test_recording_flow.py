@@ -4,7 +4,9 @@ stopped reporting.  The recorder here is a peer process that holds its progress 
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -16,7 +18,7 @@ pytestmark = pytest.mark.ros
 PEERS = str(Path(__file__).resolve().parent / "test_recording_peers.py")
 
 
-def _run(ros_env, python_exe, tmp_path, *, n, lag, hold_seq, hold_s, timeout_s):
+def _run(ros_env, python_exe, tmp_path, *, n, lag, hold_seq, hold_s, timeout_s, lossless=True):
     out = tmp_path / "slow.json"
     rec = plant = ctl = None
     try:
@@ -29,7 +31,11 @@ def _run(ros_env, python_exe, tmp_path, *, n, lag, hold_seq, hold_s, timeout_s):
             "lockstep_recorder_lag": lag, "lockstep_recorder_timeout": timeout_s}), ros_env, tmp_path)
         ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
         assert plant.wait(120) == 0, plant.text()[-3000:]
-        assert rec.wait(60) == 0, rec.text()[-3000:]
+        if lossless:
+            assert rec.wait(60) == 0, rec.text()[-3000:]  # it leaves once it has all n
+        else:
+            time.sleep(1.0)  # what is still queued
+            assert rec.stop(signal.SIGTERM) == 0, rec.text()[-3000:]
         assert ctl.stop() == 0
         return json.loads(out.read_text()), plant.text()
     finally:
@@ -51,7 +57,11 @@ def test_the_lockstep_plant_waits_for_the_recorder_instead_of_losing_its_message
 
 def test_a_recorder_that_stops_reporting_does_not_stall_the_loop_for_ever(ros_env, python_exe, tmp_path):
     n, lag, hold = 2000, 40, 100
-    got, text = _run(ros_env, python_exe, tmp_path, n=n, lag=lag, hold_seq=hold, hold_s=30.0, timeout_s=1.0)
-    assert got["count"] == n and got["held_max"] == n  # it gave up waiting after 1 s and ran to the end
+    got, text = _run(ros_env, python_exe, tmp_path, n=n, lag=lag, hold_seq=hold, hold_s=30.0, timeout_s=1.0,
+                     lossless=False)
+    # it gave up waiting after 1 s and ran to the end (uncapped from then on: a Python subscriber that
+    # cannot keep up may then lose some, which is why a recorder reports its progress at all)
+    assert final_stats(text)["samples"] == n
+    assert got["count"] > hold + lag and got["count"] > 0.5 * n, got
     assert "reported no progress on gear/recorder/progress for lockstep_recorder_timeout = 1 s" in text
     assert "no longer waiting for it" in text

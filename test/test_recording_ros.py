@@ -123,6 +123,7 @@ def run_session(tmp_path: Path, env: dict, rate: float, samples: int, stop_signa
     return subprocess.CompletedProcess(rec.args, rc, out, err), json.loads((tmp_path / "pub.json").read_text()), output
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_records_every_loop_topic_at_1000hz(tmp_path, ros_env):
     """At 1000 Hz with every loop topic: recorded == published, values and metadata right."""
@@ -201,6 +202,7 @@ def test_sigterm_stops_cleanly_with_chosen_topics(tmp_path, ros_env):
     assert "/gear/displacement" in rec.stdout and "300" in rec.stdout
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_sigkill_loses_at_most_the_last_flush_interval(tmp_path, ros_env):
     output = tmp_path / "killed.mcap"

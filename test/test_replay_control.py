@@ -109,6 +109,7 @@ def _stall(pid: int, seconds: float) -> None:
         os.kill(pid, signal.SIGCONT)
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 @pytest.mark.parametrize("depth", [0, 10])
 def test_a_reader_stopped_for_150_ms_loses_no_replayed_measurement_or_control(ros_env, python_exe, tmp_path, depth):

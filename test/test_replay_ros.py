@@ -77,6 +77,7 @@ def finish(procs) -> None:
             p.wait()
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_replay_keeps_original_timing_and_values(tmp_path, ros_env, recording):
     topics = ["/gear/displacement", "/gear/plant_state", "/clock"]
@@ -100,6 +101,7 @@ def test_replay_keeps_original_timing_and_values(tmp_path, ros_env, recording):
     assert "published 1200 messages on 3 topics" in out
 
 
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_replay_rate_start_offset_and_topic_filter(tmp_path, ros_env, recording):
     sub = subscriber(tmp_path, ros_env, ["/gear/displacement", "/gear/plant_state"], count=N // 2)

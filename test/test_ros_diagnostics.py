@@ -23,6 +23,7 @@ NS = "/robot1"
 PLANT, CONTROLLER = "robot1/plant: loop", "robot1/controller: loop"
 
 
+@pytest.mark.realtime
 def test_levels_change_with_the_loop_and_name_the_namespaced_nodes(ros_env, python_exe, tmp_path):
     topic = C.DIAGNOSTICS.name
     wait = lambda name, level, timeout=40.0: {"do": "wait_status", "topic": topic, "name": name, "level": level,

@@ -49,8 +49,8 @@ def env(ros_env) -> dict:
 
 def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
     """``ros2 lifecycle VERB --no-daemon NODE ARGS``; retried while discovery has not seen the node yet."""
-    for _ in range(4):
-        r = run_or_dump([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "3", node, *args],
+    for _ in range(10):  # a short discovery spin, again while the node is not seen: faster than one long spin
+        r = run_or_dump([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args],
                         env=env, cwd=cwd, timeout=90)
         out = (r.stdout + r.stderr).strip()
         if "Node not found" not in out:
@@ -97,6 +97,7 @@ def _stop_all(*procs) -> None:
             p.kill()
 
 
+@pytest.mark.realtime
 def test_controller_deactivate_switches_the_compensation_off_and_activate_on_again_live(ros2, env, python_exe,
                                                                                     tmp_path):
     traj = tmp_path / "run.npz"
@@ -182,6 +183,7 @@ def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_goin
     assert "configured (inactive)" in ctext
 
 
+@pytest.mark.realtime
 def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, env, python_exe, tmp_path):
     traj = tmp_path / "run.npz"
     ctl = plant = None

@@ -45,6 +45,9 @@ async def _client(port: int, topics: list[str], until, timeout: float) -> dict:
                 frame = await asyncio.wait_for(ws.recv(), timeout=max(0.05, end - loop.time()))
             except asyncio.TimeoutError:
                 break
+            except websockets.exceptions.ConnectionClosedOK:
+                got["closed"] = True  # the server left cleanly (its loop ended): what came is what there is
+                break
             if isinstance(frame, bytes):
                 assert frame[0] == OP_MESSAGE_DATA, frame[:1]
                 sub_id, ts = struct.unpack_from("<IQ", frame, 1)
@@ -138,7 +141,7 @@ def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
     session = None
     try:
         session = NodeProcess("session", [sys.executable, "-m", "gear_loop.cli.session", "--scenario", "band4",
-                                          "--realtime", "--rate", "200", "--duration", "8", "--control-on", "4",
+                                          "--realtime", "--rate", "200", "--duration", "16", "--control-on", "4",
                                           "--no-report", "--live", "0", "--out", str(out)], ros_env, tmp_path,
                               cwd=REPO)
         text = session.wait_for(r"session: live view on ws://127\.0\.0\.1:(\d+)", 90)

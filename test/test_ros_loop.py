@@ -94,6 +94,7 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
     np.testing.assert_array_equal(orows[:, 4], ref.v_cmd[ko])
 
 
+@pytest.mark.realtime
 def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path):
     """Real time at 1000 Hz, control on at t = 10: in mesh after it; SIGTERM/SIGINT exit 0 with statistics."""
     traj = tmp_path / "rt.npz"
@@ -198,6 +199,7 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
     assert "accepted, in force from the next sample: enabled = False" in c_text
 
 
+@pytest.mark.realtime
 def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_path):
     ctl = ctl2 = plant = None
     try:
@@ -227,6 +229,7 @@ def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_
     assert c2["ctl_samples"] > 100
 
 
+@pytest.mark.realtime
 def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, tmp_path):
     ctl = p1 = p2 = None
     try:
@@ -376,6 +379,7 @@ def test_garbage_controls_rejected_and_clamping_counted(ros_env, python_exe, tmp
     assert s["clamped"] == np.count_nonzero(v == -1.0) > 0
 
 
+@pytest.mark.realtime
 def test_a_stale_control_is_held_then_decays_then_the_failsafe(ros_env, python_exe, tmp_path):
     """Missing controls (bench/bench_gaps.py): hold for hold_samples periods, then decay with
     decay_samples, then zero after control_timeout."""

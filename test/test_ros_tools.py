@@ -119,11 +119,7 @@ def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
 
 
 def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
-    # six nodes of two loops on two shared cores: give discovery its time
-    r = run_or_dump([*ros2, "param", "get", "--no-daemon", "--spin-time", "8", "--timeout", "30", node, name],
-                    env=env, cwd=tmp_path, timeout=90)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return r.stdout.strip()
+    return ros2_param(ros2, env, tmp_path, "get", node, name, stdout_only=True).strip()
 
 
 # =========================================================================== 2: namespaces
@@ -158,13 +154,19 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
         assert all(t.startswith(f"/{ns}/") or t in (C.CLOCK_TOPIC.name, C.DIAGNOSTICS.name) for t in msgs), set(msgs)
 
 
-def ros2_param(ros2, env, tmp_path, *args: str) -> str:
-    """``ros2 param VERB --no-daemon ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit."""
+def ros2_param(ros2, env, tmp_path, *args: str, stdout_only: bool = False) -> str:
+    """``ros2 param VERB --no-daemon ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit.
+
+    A short discovery spin (1 s), again while the node is not seen yet (loaded machine, many nodes):
+    faster than one long spin every time."""
     verb, rest = args[0], args[1:]
-    r = run_or_dump([*ros2, "param", verb, "--no-daemon", "--spin-time", "3", "--timeout", "20", *rest],
-                    env=env, cwd=tmp_path, timeout=90)
+    for _ in range(10):
+        r = run_or_dump([*ros2, "param", verb, "--no-daemon", "--spin-time", "1", "--timeout", "20", *rest],
+                        env=env, cwd=tmp_path, timeout=90)
+        if "Node not found" not in r.stdout + r.stderr:
+            break
     assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
-    return r.stdout + r.stderr
+    return r.stdout if stdout_only else r.stdout + r.stderr
 
 
 def _ros2_run(ros2, pkg: str, exe: str, *args: str) -> list[str]:
