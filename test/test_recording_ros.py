@@ -321,7 +321,10 @@ def test_full_disk_stops_with_error_and_never_a_valid_looking_file(tmp_path, ros
                             "-o", str(recovered)], capture_output=True, text=True, env=ros_env, timeout=60)
         assert p.returncode == 0, p.stderr
         values = [value_of(m.topic, msg) for m, msg in iter_decoded(recovered, ["/gear/displacement"])]
-        assert len(values) > 100 and values == [peers.y_of(k) for k in range(len(values))]
+        # every recovered message is one the publisher sent, in its order (under load the recorder may
+        # have missed some of the 1000 Hz stream before the disk filled: that is not this test's point)
+        sent = iter(peers.y_of(k) for k in range(6000))
+        assert len(values) > 100 and all(any(v == w for w in sent) for v in values), values[:20]
     finally:
         if how == "tmpfs":
             subprocess.run(["umount", str(folder)], capture_output=True)

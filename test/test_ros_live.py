@@ -88,7 +88,7 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
             "noise_std": 0.002, "noise_seed": 3, "trajectory_file": str(traj)}), ros_env, tmp_path)
 
         def enough(got) -> bool:
-            return sum(1 for m in got["messages"] if m[0] == state) >= 300
+            return all(sum(1 for m in got["messages"] if m[0] == t) >= 300 for t in (state, disp))
         got = asyncio.run(_client(port, [state, disp], enough, timeout=90.0))
         assert plant.wait(90) == 0, plant.text()[-3000:]
         assert ctl.stop(signal.SIGINT) == 0

@@ -40,16 +40,18 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
     probe = ctl = plant = None
     try:
         probe = NodeProcess("probe", probe_cmd(python_exe, {
-            "record": {"gear/plant_state": "array", "gear/observer_state": "array"},
+            "record": {"gear/plant_state": "array", "gear/observer_state": "array", "gear/control": "float"},
             "actions": [{"do": "wait_publishers", "topics": ["gear/plant_state"]},
                         {"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0, "idle": 1.0},
                         {"do": "sleep", "s": 0.3}]}, tmp_path), ros_env, tmp_path)
         probe.wait_for("probe ready", 30)
         # the plant waits for a controller; start that once the probe hears the plant (as gear-sim session
-        # does with its recorder), so that the probe is subscribed before the first sample
+        # does with its recorder), so that the probe is subscribed before the first sample; and, as the
+        # session's plant does, for the probe's subscriptions to the controller's topics (a loaded machine
+        # discovers the controller's publisher late: the probe then got none of its observer_state)
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "noise_std": 0.002, "noise_seed": 11,
-            "trajectory_file": str(traj)}), ros_env, tmp_path)
+            "wait_for_recorder": True, "trajectory_file": str(traj)}), ros_env, tmp_path)
         probe.wait_for("probe matched", 30)
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
         assert plant.wait(90) == 0, plant.text()[-3000:]
@@ -239,6 +241,11 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
                                                           "wait_for_controller": True}), ros_env, tmp_path)
         assert p1.wait(30) == 0, p1.text()
         ctl.wait_for(r"no measurement for", 5)
+        # a plant started within a fraction of a second of the last one leaving is, now and then, matched
+        # in one direction only: it hears the controller's publisher and the controller gets its
+        # measurements, but the controller's writer does not deliver to it (Fast DDS here: 3 of 8 runs
+        # got no control at all, fail-safe throughout; 0 of 8 with 2 s between; docs/ros.md)
+        time.sleep(2.0)
         p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 300,
                                                           "wait_for_controller": True}), ros_env, tmp_path)
         assert p2.wait(30) == 0, p2.text()
@@ -252,7 +259,7 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
     assert s["watchdog_trips"] == 2 and s["resets"] == 1
     # one control per measurement; (nearly) every sample of both plants arrived
     assert s["controls_published"] == s["meas_received"] and 0.95 * 700 <= s["meas_received"] <= 700
-    assert final_stats(p2.text())["controls_received"] >= 0.95 * 300
+    assert final_stats(p2.text())["controls_received"] >= 0.95 * 300, p2.text()[-3000:] + "\n" + text[-3000:]
 
 
 def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, python_exe, tmp_path):
@@ -263,7 +270,8 @@ def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, py
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "record": {"gear/control": "float", "gear/observer_state": "array"},
             "publish_topics": ["gear/displacement"],
-            "actions": [{"do": "wait_subscribers", "topic": "gear/displacement"},
+            "actions": [{"do": "wait_publishers", "topics": ["gear/control", "gear/observer_state"]},
+                        {"do": "wait_subscribers", "topic": "gear/displacement"},
                         {"do": "publish", "topic": "gear/displacement", "values": values, "gap": 0.05},
                         {"do": "wait_messages", "topic": "gear/control", "n": len(values), "timeout": 10}]},
             tmp_path), ros_env, tmp_path)
@@ -314,7 +322,8 @@ def test_lost_measurements_do_not_shift_the_observer_time(ros_env, python_exe, t
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "record": {"gear/control": "float", "gear/observer_state": "array"},
             "publish_topics": ["gear/displacement"],
-            "actions": [{"do": "wait_subscribers", "topic": "gear/displacement"},
+            "actions": [{"do": "wait_publishers", "topics": ["gear/control", "gear/observer_state"]},
+                        {"do": "wait_subscribers", "topic": "gear/displacement"},
                         {"do": "publish", "topic": "gear/displacement", "values": first, "gap": 0.1},
                         {"do": "wait_messages", "topic": "gear/observer_state", "n": 3, "timeout": 10},
                         {"do": "say", "text": "first answered"},
