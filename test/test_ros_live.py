@@ -129,6 +129,9 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
     assert stamps == sorted(stamps) and stamps[0] > 1.6e18
 
 
+# under four parallel workers this session's live view twice gave a client fewer plant_state messages
+# than it recorded (none at all once, on Jazzy); quiet, it passes on both: it runs with the real-time tests
+@pytest.mark.realtime
 def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
     """``gear-sim session --live 0``: the live view is one more child; what a client gets is what the MCAP holds."""
     import sys
