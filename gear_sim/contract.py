@@ -61,6 +61,13 @@ def _reliable(depth: int) -> QosRecord:
     return QosRecord(history="keep_last", depth=depth, reliability="reliable", durability="volatile")
 
 
+#: the history a node's RELIABLE KEEP_LAST *writer* of a loop or state topic or /clock keeps (the
+#: readers keep their own depth, above): what it retransmits to a reader that fell behind, a
+#: recorder descheduled for a while.  A writer depth of 10 (or 1 for /clock) silently dropped
+#: 75 of 2001 samples from a lockstep recording on a loaded machine while the recorder, 1000
+#: deep, was stalled; this covers the lockstep flow control's lag (200) with room to spare
+PUBLISHER_HISTORY_DEPTH = 1000
+
 #: gear/displacement and gear/control
 LOOP_QOS = _reliable(10)
 #: gear/plant_state and gear/observer_state

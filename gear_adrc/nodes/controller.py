@@ -81,7 +81,7 @@ from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.spec import ParamSpec, join, names
 from gear_sim.ros.diagnostics import LoopDiagnostics
-from gear_sim.ros.messages import (diagnostic_array, labelled_array, measurement_qos, qos_profile,
+from gear_sim.ros.messages import (diagnostic_array, labelled_array, measurement_qos, publisher_qos, qos_profile,
                                    warm_up_messages)
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -156,9 +156,9 @@ class ControllerNode(LifecycleNode):
         self._sub_state = None
         self._state_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
 
-        self._pub_v = self.create_publisher(Float64, C.CONTROL.name, qos_profile(C.CONTROL))
+        self._pub_v = self.create_publisher(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
         self._pub_obs = self.create_publisher(Float64MultiArray, C.OBSERVER_STATE.name,
-                                              qos_profile(C.OBSERVER_STATE))
+                                              publisher_qos(C.OBSERVER_STATE))
         self._pub_diag = self.create_publisher(Float64MultiArray, C.CONTROLLER_DIAGNOSTICS.name,
                                                qos_profile(C.CONTROLLER_DIAGNOSTICS))
         # the standard /diagnostics: one status per period, its level from the loop statistics

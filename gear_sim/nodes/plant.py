@@ -65,7 +65,8 @@ from gear_sim import contract as C
 from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.diagnostics import LoopDiagnostics
-from gear_sim.ros.messages import diagnostic_array, labelled_array, qos_profile, time_msg, warm_up_messages
+from gear_sim.ros.messages import (diagnostic_array, labelled_array, publisher_qos, qos_profile, time_msg,
+                                   warm_up_messages)
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
@@ -130,10 +131,10 @@ class PlantNode(LifecycleNode):
         self._started = False  # the first sample went out (the start-up checks are done)
         self._paused_ns: Optional[int] = None  # when the running loop paused (deactivate)
 
-        self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, qos_profile(C.DISPLACEMENT))
-        self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, qos_profile(C.PLANT_STATE))
+        self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, publisher_qos(C.DISPLACEMENT))
+        self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, publisher_qos(C.PLANT_STATE))
         # no /clock publisher at all without publish_clock: another loop's plant may then be the clock
-        self._pub_clock = (self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, qos_profile(C.CLOCK_TOPIC))
+        self._pub_clock = (self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, publisher_qos(C.CLOCK_TOPIC))
                            if p["publish_clock"] else None)
         self._pub_diag = self.create_publisher(Float64MultiArray, C.PLANT_DIAGNOSTICS.name,
                                                qos_profile(C.PLANT_DIAGNOSTICS))

@@ -20,6 +20,13 @@ def qos_profile(what: Topic | QosRecord) -> Any:
     return to_rclpy_profile(what.qos if isinstance(what, Topic) else what)
 
 
+def publisher_qos(topic: Topic) -> Any:
+    """A node's publisher of a contract topic: its profile with a writer history of at least
+    :data:`gear_sim.contract.PUBLISHER_HISTORY_DEPTH` (what a reliable writer keeps for a reader
+    that is behind; the readers' queues keep the contract's depth)."""
+    return to_rclpy_profile(replace(topic.qos, depth=max(topic.qos.depth, C.PUBLISHER_HISTORY_DEPTH)))
+
+
 def measurement_qos(depth: int) -> Any:
     """The controller's subscription of the displacement: the contract's profile with this KEEP_LAST
     depth, or KEEP_ALL for 0 (RELIABLE then holds every measurement until the executor takes it)."""
