@@ -6,7 +6,7 @@
 #   2. Kilted, the real-time loops (marker 'realtime'), one at a time on a quiet machine:
 #      their assertions depend on the loop getting the CPU when it asks;
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel;
-#   4. Jazzy, the real-time loops of test_ros_loop.py, one at a time.
+#   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -32,6 +32,6 @@ run "ROS 2 Kilted: the real-time loops, one at a time" \
   "$kilted/bin/python" -m realtime test "$@"
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
   "$jazzy/bin/python" -n "$workers" -m "ros and not realtime" test "$@"
-run "ROS 2 Jazzy: the real-time loops of test_ros_loop.py, one at a time" \
-  "$jazzy/bin/python" -m realtime test/test_ros_loop.py "$@"
+run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
+  "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 exit $status
