@@ -121,6 +121,9 @@ def test_replay_rate_start_offset_and_topic_filter(tmp_path, ros_env, recording)
     assert abs(span - (N // 2 - 1) * PERIOD_NS * 1e-9 / 2) < 0.1  # twice as fast: ~0.5 s, not ~1 s
 
 
+# the /clock it publishes at 50 Hz must stay within each pass's recorded times: a loaded machine
+# (four parallel workers, CI) once made one tick land past the end of a pass; it runs alone
+@pytest.mark.realtime
 @pytest.mark.ros
 def test_replay_loops_and_drives_clock(tmp_path, ros_env, recording):
     sub = subscriber(tmp_path, ros_env, ["/gear/displacement", "/clock"], timeout=60)
