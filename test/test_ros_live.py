@@ -69,6 +69,9 @@ async def _client(port: int, topics: list[str], until, timeout: float) -> dict:
     return got
 
 
+# under four parallel workers the live view once forwarded no gear/plant_state to the client (CI, Jazzy;
+# cause not found, see the other live test); quiet it passes on both: it runs with the real-time tests
+@pytest.mark.realtime
 def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, python_exe, tmp_path):
     from rosbags.typesys import Stores, get_typestore
 
