@@ -71,8 +71,12 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     # the flow control seen in the file: the plant published sample s only after the recorder had
     # received sample s - lag - 1 (receive and source times are both this machine's clock)
     y = read_columns(out / "session.mcap", ["/gear/displacement"])["/gear/displacement"]
-    assert np.array_equal(y.seq, np.arange(1, 6002))
-    assert np.all(y.log_ns[:-(lag + 1)] < y.pub_ns[lag + 1:])
+    # every sample is there; in file (receive-time) order a message the writer re-sent after a stalled
+    # recorder comes later than its neighbours, so compare in sequence order
+    order = np.argsort(y.seq, kind="stable")
+    seq, log_ns, pub_ns = y.seq[order], y.log_ns[order], y.pub_ns[order]
+    assert np.array_equal(seq, np.arange(1, 6002))
+    assert np.all(log_ns[:-(lag + 1)] < pub_ns[lag + 1:])
     assert "no longer waiting" not in (out / "logs" / "plant.log").read_text()
     # a clean run trips no watchdog: the session stops the controller as soon as the plant has run its
     # samples, before the silence after the last one (measurement_timeout) looks like a lost plant
