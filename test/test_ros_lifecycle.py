@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from installed_package import ros2_command
-from test_ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump
+from test_ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump, run_ros2_until_seen
 
 pytestmark = pytest.mark.ros
 
@@ -49,14 +49,11 @@ def env(ros_env) -> dict:
 
 def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
     """``ros2 lifecycle VERB --no-daemon NODE ARGS``; retried while discovery has not seen the node yet."""
-    for _ in range(10):  # a short discovery spin, again while the node is not seen: faster than one long spin
-        r = run_or_dump([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args],
-                        env=env, cwd=cwd, timeout=90)
-        out = (r.stdout + r.stderr).strip()
-        if "Node not found" not in out:
-            assert r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {out}"
-            return out
-    raise AssertionError(f"ros2 lifecycle {verb} {node}: {out}")
+    r = run_ros2_until_seen([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args],
+                            env=env, cwd=cwd)
+    out = (r.stdout + r.stderr).strip()
+    assert "Node not found" not in out and r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {out}"
+    return out
 
 
 #: a plain rclpy client of NODE/change_state sending a transition by id (as a raw client may)

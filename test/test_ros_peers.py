@@ -136,6 +136,17 @@ def run_or_dump(cmd: Sequence[str], timeout: float, **kw: Any) -> subprocess.Com
         return subprocess.CompletedProcess(p.args, p.returncode, out, err)
 
 
+def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10, **kw: Any) -> subprocess.CompletedProcess:
+    """A ``ros2 VERB --no-daemon --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it says
+    "Node not found" (discovery had not seen the node yet): short spins, retried, are faster than one
+    long spin every time.  Returns the last run."""
+    for _ in range(tries):
+        r = run_or_dump(cmd, timeout=timeout, **kw)
+        if "Node not found" not in r.stdout + r.stderr:
+            break
+    return r
+
+
 class NodeProcess:
     """A node (or any command) in its own process group, output to files in ``workdir``."""
 

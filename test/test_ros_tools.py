@@ -18,7 +18,7 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import install_package, installed_env, ros2_command
-from test_ros_peers import NodeProcess, final_stats, run_or_dump
+from test_ros_peers import NodeProcess, final_stats, run_or_dump, run_ros2_until_seen
 
 pytestmark = pytest.mark.ros
 
@@ -160,11 +160,8 @@ def ros2_param(ros2, env, tmp_path, *args: str, stdout_only: bool = False) -> st
     A short discovery spin (1 s), again while the node is not seen yet (loaded machine, many nodes):
     faster than one long spin every time."""
     verb, rest = args[0], args[1:]
-    for _ in range(10):
-        r = run_or_dump([*ros2, "param", verb, "--no-daemon", "--spin-time", "1", "--timeout", "20", *rest],
-                        env=env, cwd=tmp_path, timeout=90)
-        if "Node not found" not in r.stdout + r.stderr:
-            break
+    r = run_ros2_until_seen([*ros2, "param", verb, "--no-daemon", "--spin-time", "1", "--timeout", "20", *rest],
+                            env=env, cwd=tmp_path)
     assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
     return r.stdout if stdout_only else r.stdout + r.stderr
 
