@@ -86,3 +86,30 @@ def test_live_is_one_more_child_serving_the_loop(tmp_path, scenario):
     cmd = plan.commands()["live"]
     assert cmd[1:5] == ["-m", "gear_sim.cli", "live", "--port"] and cmd[5] == "0"
     assert set(plan.commands()) == {"recorder", "controller", "plant", "live"}
+
+
+def test_lockstep_watchdog_outlasts_the_plants_designed_pauses(tmp_path, scenario):
+    """A lockstep plant is silent while it waits for the recorder (lockstep_recorder_timeout) or for
+    a control (lockstep_timeout): the controller must not take that flow control for a lost plant."""
+    import argparse
+
+    from gear_loop.cli import session as cli
+    from gear_sim.nodes.params import PLANT_PARAMETERS
+
+    p = argparse.ArgumentParser()
+    cli.add_arguments(p)
+    default = {sp.name: sp.default for sp in PLANT_PARAMETERS}
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a"), "--lockstep"]))
+    timeout = plan.controller_params()["measurement_timeout"]
+    assert timeout > default["lockstep_recorder_timeout"] + default["lockstep_timeout"]
+    assert f"measurement_timeout:={timeout!r}" in " ".join(plan.commands()["controller"])
+    # a longer recorder wait asked for lengthens the watchdog with it; the user's own value wins
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "b"), "--lockstep",
+                                          "--plant", "lockstep_recorder_timeout=30"]))
+    assert plan.controller_params()["measurement_timeout"] > 30 + default["lockstep_timeout"]
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "c"), "--lockstep",
+                                          "--set", "measurement_timeout=0.25"]))
+    assert plan.controller_params()["measurement_timeout"] == 0.25
+    # real time keeps the node's default: there a silent plant is a fault to report at once
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "d"), "--realtime"]))
+    assert "measurement_timeout" not in plan.controller_params()

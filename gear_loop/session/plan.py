@@ -108,8 +108,25 @@ class SessionPlan:
     def controller_params(self) -> dict[str, Any]:
         on = self.control_on
         p: dict[str, Any] = {"enabled": True, "enable_time": float(on)} if math.isfinite(on) else {"enabled": False}
+        if self.lockstep:
+            p["measurement_timeout"] = self.lockstep_measurement_timeout()
         p.update(self.controller_overrides)
         return p
+
+    def lockstep_measurement_timeout(self) -> float:
+        """Lockstep: the controller's watchdog, wall s, longer than any pause the plant takes by design.
+
+        A lockstep plant stops publishing while it waits for the recorder (up to
+        ``lockstep_recorder_timeout`` without progress) and for a control (up to
+        ``lockstep_timeout``); on a loaded machine such a wait outlasts the real-time default
+        of 0.5 s, and the silence is flow control, not a lost plant (CI: two trips in a clean run).
+        """
+        from gear_sim.nodes.params import PLANT_PARAMETERS
+
+        plant = {sp.name: sp.default for sp in PLANT_PARAMETERS}
+        plant.update(self.scenario.plant)
+        plant.update(self.plant_params())
+        return float(plant["lockstep_recorder_timeout"]) + float(plant["lockstep_timeout"]) + 1.0
 
     def commands(self) -> dict[str, list[str]]:
         params_file = str(self.scenario.path)
