@@ -85,9 +85,13 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
         port = int(re.search(r"serving ws://127\.0\.0\.1:(\d+)", text).group(1))
         assert port > 0
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": 2.0}), ros_env, tmp_path)
-        # the plant starts once the client is connected: it sees the loop's topics advertised as they appear
+        # the client connects while the plant waits for its readers: it sees the loop's topics advertised
+        # as they appear
+        # and once the live view's readers of both topics are matched (with the controller's): a reader
+        # that DDS discovers late (seconds, on a loaded machine) would otherwise miss the short run
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "lockstep_max_rate_hz": 150.0,
+            "wait_for_subscriptions": 2, "wait_for_state_subscriptions": 2,
             "noise_std": 0.002, "noise_seed": 3, "trajectory_file": str(traj)}), ros_env, tmp_path)
 
         def enough(got) -> bool:
@@ -118,7 +122,7 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
     h = float(np.diff(ref["t"][:2])[0])
     rows = [ts.deserialize_cdr(p, C.PLANT_STATE.type) for t, _, p in got["messages"] if t == state]
     ys = [ts.deserialize_cdr(p, C.DISPLACEMENT.type).data for t, _, p in got["messages"] if t == disp]
-    assert len(rows) >= 300 and len(ys) >= 300, (len(rows), len(ys))
+    assert len(rows) >= 300 and len(ys) >= 300, (len(rows), len(ys), live_text[-3000:])
     assert all(r.layout.dim[0].label == C.PLANT_STATE.label for r in rows)
     for r in rows:  # [t, x1, x2, x3, v] of sample k = the trajectory file's row k, exactly
         k = int(round(r.data[0] / h))
@@ -160,7 +164,7 @@ def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
             session.kill()
     assert "live (pid" in text and (out / "logs" / "live.log").is_file()
     payloads = [p for t, _, p in got["messages"] if t == state]
-    assert len(payloads) >= 200, len(payloads)
+    assert len(payloads) >= 200, (len(payloads), (out / "logs" / "live.log").read_text()[-3000:])
     with open(out / "session.mcap", "rb") as f:
         recorded = [m.data for _, ch, m in make_reader(f).iter_messages(topics=[state])]
     # the shipped layout opens the recording: every topic it reads is a channel of session.mcap

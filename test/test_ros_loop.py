@@ -51,7 +51,8 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
         # discovers the controller's publisher late: the probe then got none of its observer_state)
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "noise_std": 0.002, "noise_seed": 11,
-            "wait_for_recorder": True, "trajectory_file": str(traj)}), ros_env, tmp_path)
+            "wait_for_recorder": True, "wait_for_state_subscriptions": 2, "trajectory_file": str(traj)}),
+            ros_env, tmp_path)
         probe.wait_for("probe matched", 30)
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
         assert plant.wait(90) == 0, plant.text()[-3000:]
@@ -94,6 +95,35 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
     ko = np.rint(orows[:, 0] / 0.01).astype(int)
     np.testing.assert_array_equal(orows[:, 3], ref.z3[ko])
     np.testing.assert_array_equal(orows[:, 4], ref.v_cmd[ko])
+
+
+def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, python_exe, tmp_path):
+    """wait_for_state_subscriptions: sample 0 waits until gear/plant_state has that many matched readers,
+    so a reader that DDS discovers late still gets the state from the first sample."""
+    n = 200
+    ctl = plant = probe = None
+    try:
+        # a controller that integrates the commanded input does not subscribe to gear/plant_state
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"observer_input": "commanded"}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {
+            "lockstep": True, "omega": 1.6, "max_samples": n, "lockstep_max_rate_hz": 200.0,
+            "wait_for_state_subscriptions": 1}), ros_env, tmp_path)
+        # the controller is there, the state has no reader: the plant waits and says for what
+        text = plant.wait_for(r"1 publisher\(s\) of gear/control; matched subscriptions of gear/displacement 1 of 1, "
+                              r"of gear/plant_state 0 of 1", 60)
+        assert "controller connected" not in text and plant.proc.poll() is None
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/plant_state": "array"},
+            "actions": [{"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0,
+                         "idle": 3.0}]}, tmp_path), ros_env, tmp_path)
+        assert plant.wait(90) == 0, plant.text()[-3000:]
+        assert probe.wait(90) == 0, probe.text()[-3000:]
+        assert ctl.stop(signal.SIGINT) == 0
+    finally:
+        _kill_all(plant, ctl, probe)
+    rows = probe_result(tmp_path)["records"]["gear/plant_state"]
+    # every state from sample 0 on: the probe's reader was matched before the first sample
+    assert [int(round(r["data"][0] / 0.01)) for r in rows] == list(range(n))
 
 
 @pytest.mark.realtime

@@ -320,6 +320,7 @@ class PlantNode(LifecycleNode):
 
     def _connected(self) -> bool:
         if not (self._pub_y.get_subscription_count() >= self.p["wait_for_subscriptions"]
+                and self._pub_state.get_subscription_count() >= self.p["wait_for_state_subscriptions"]
                 and self._sub_v.get_publisher_count() > 0):
             return False
         if self.p["wait_for_recorder"]:
@@ -348,7 +349,12 @@ class PlantNode(LifecycleNode):
                 self._stop.set("startup_timeout")
                 return False
             if now >= next_note:
-                self.get_logger().info(f"still waiting for a controller ({now - t0:.0f} s)")
+                self.get_logger().info(
+                    f"still waiting for a controller ({now - t0:.0f} s): {self._sub_v.get_publisher_count()} "
+                    f"publisher(s) of gear/control; matched subscriptions of gear/displacement "
+                    f"{self._pub_y.get_subscription_count()} of {self.p['wait_for_subscriptions']}, of "
+                    f"gear/plant_state {self._pub_state.get_subscription_count()} of "
+                    f"{self.p['wait_for_state_subscriptions']}")
                 next_note = now + 5.0
             self._spin_for(0.02)
         return False
