@@ -28,7 +28,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -173,20 +173,25 @@ class NodeProcess:
 
     def wait_for(self, pattern: str, timeout: float, count: int = 1) -> str:
         """Wait until the output matches pattern (regex) ``count`` times; returns the output."""
-        end = time.monotonic() + timeout
         rx = re.compile(pattern)
+        return self.wait_until(lambda t: len(rx.findall(t)) >= count, timeout, repr(pattern))
+
+    def wait_until(self, done: Callable[[str], bool], timeout: float, what: str) -> str:
+        """Wait until ``done(output)``; returns the output.  Exited first, or a timeout (its stacks
+        dumped, see :func:`collect_stacks`): AssertionError naming ``what``, with the output."""
+        end = time.monotonic() + timeout
         while time.monotonic() < end:
             t = self.text()
-            if len(rx.findall(t)) >= count:
+            if done(t):
                 return t
             if self.proc.poll() is not None:
                 t = self.text()
-                if len(rx.findall(t)) >= count:
+                if done(t):
                     return t
-                raise AssertionError(f"{self.name} exited with {self.proc.returncode} before {pattern!r}:\n{t[-4000:]}")
+                raise AssertionError(f"{self.name} exited with {self.proc.returncode} before {what}:\n{t[-4000:]}")
             time.sleep(0.05)
         stacks = collect_stacks(self.proc, self.text)  # it keeps running: the caller's finally kills it
-        raise AssertionError(f"{self.name}: no {pattern!r} within {timeout} s:\n{self.text()[-4000:]}\n{stacks}")
+        raise AssertionError(f"{self.name}: no {what} within {timeout} s:\n{self.text()[-4000:]}\n{stacks}")
 
     def send(self, sig: int) -> None:
         try:

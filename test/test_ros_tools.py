@@ -83,8 +83,13 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     out.parent.mkdir()
     launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={out}")
     try:
-        # the recorder's status line names every topic of the contract as flowing: the loop runs
-        launch.wait_for(rf"gear-record: \d+ messages \([\d.]+/s\), {len(C.TOPICS)}/{len(C.TOPICS)} topics", 90, count=2)
+        # the recorder's status line names every topic of the contract as flowing, and it has taken
+        # the messages of more than 300 samples (5 loop messages each): the loop runs. (Two status
+        # lines were not enough: on a loaded machine the first came before the plant's 4 s wait for
+        # its controller ended, and the second after only 239 samples: CI.)
+        status = re.compile(rf"gear-record: (\d+) messages \([\d.]+/s\), {len(C.TOPICS)}/{len(C.TOPICS)} topics")
+        launch.wait_until(lambda t: any(int(n) >= 5 * 340 for n in status.findall(t)), 120,
+                          "a recorder status line with every topic and more than 300 samples")
         rc, text = stop_launch(launch)
     finally:
         launch.kill()
@@ -136,7 +141,10 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
                                        f"publish_clock:={clock}", f"output:={tmp_path / ns / 'session.mcap'}",
                                        name=ns)
         for ns, (_, omega, _) in loops.items():
-            launches[ns].wait_for(r"gear-record: \d+ messages \([\d.]+/s\), \d+/\d+ topics", 90)
+            # running: the recorder has the messages of more than 100 samples (4 or 5 each)
+            launches[ns].wait_until(lambda t: any(int(n) >= 600 for n in re.findall(
+                r"gear-record: (\d+) messages \([\d.]+/s\), \d+/\d+ topics", t)), 120,
+                "a recorder status line with more than 100 samples")
             assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/plant", "omega") == f"Double value is: {omega}"
             assert ros2_param_get(ros2, env, tmp_path, f"/{ns}/controller", "beta3") == "Double value is: 50000.0"
         results = {ns: stop_launch(lp) for ns, lp in launches.items()}
