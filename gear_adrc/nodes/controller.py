@@ -82,7 +82,7 @@ from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, 
 from gear_sim.spec import ParamSpec, join, names
 from gear_sim.ros.diagnostics import LoopDiagnostics
 from gear_sim.ros.messages import (diagnostic_array, labelled_array, measurement_qos, publisher_qos, qos_profile,
-                                   warm_up_messages)
+                                   wait_for_acks, warm_up_messages)
 from gear_sim.ros.runtime import StopFlag, run_node
 
 PROG = "controller"
@@ -478,6 +478,9 @@ class ControllerNode(LifecycleNode):
     def finish(self, reason: str) -> None:
         if self.context.ok():
             self._publish_diagnostics()
+            # the last controls and estimates reach a recorder that is behind before this writer is gone
+            # (CI, a loaded lockstep session: the recorder lacked the last 7 controls without it)
+            wait_for_acks((self._pub_v, self._pub_obs, self._pub_diag, self._pub_std_diag))
         print(f"controller: stopped ({reason}); final statistics:\n{self.stats.report()}", flush=True)
 
 

@@ -68,7 +68,7 @@ from gear_sim.ros.loopstats import AnswerMatcher, PlantLoopStats
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.ros.diagnostics import LoopDiagnostics
 from gear_sim.ros.messages import (diagnostic_array, labelled_array, publisher_qos, qos_profile, time_msg,
-                                   warm_up_messages)
+                                   wait_for_acks, warm_up_messages)
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
@@ -626,13 +626,7 @@ class PlantNode(LifecycleNode):
 
     def _wait_acked(self, timeout_s: float = 1.0) -> None:
         """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""
-        from rclpy.duration import Duration
-
-        for pub in (x for x in (self._pub_y, self._pub_state, self._pub_clock) if x is not None):
-            try:
-                pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
-            except Exception:  # not every middleware supports it; the exit still goes on
-                pass
+        wait_for_acks((self._pub_y, self._pub_state, self._pub_clock), timeout_s)
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:

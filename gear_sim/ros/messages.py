@@ -27,6 +27,19 @@ def publisher_qos(topic: Topic) -> Any:
     return to_rclpy_profile(replace(topic.qos, depth=max(topic.qos.depth, C.PUBLISHER_HISTORY_DEPTH)))
 
 
+def wait_for_acks(publishers: "list[Any] | tuple[Any, ...]", timeout_s: float = 1.0) -> None:
+    """Before a node leaves: give reliable subscribers (a recorder) up to ``timeout_s`` wall s per
+    publisher to acknowledge what was sent (a writer that is gone cannot re-send; ``None`` entries
+    are skipped; a middleware without ``wait_for_all_acked`` is not waited for)."""
+    from rclpy.duration import Duration
+
+    for pub in (p for p in publishers if p is not None):
+        try:
+            pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
+        except Exception:  # not every middleware supports it; the exit still goes on
+            pass
+
+
 def measurement_qos(depth: int) -> Any:
     """The controller's subscription of the displacement: the contract's profile with this KEEP_LAST
     depth, or KEEP_ALL for 0 (RELIABLE then holds every measurement until the executor takes it)."""
