@@ -183,6 +183,8 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
             "record": {"gear/observer_state": "array", "gear/plant_state": "array"},
             "actions": [
                 {"do": "wait_messages", "topic": "gear/observer_state", "n": 50},
+                # and the plant's states (a loaded machine may match this reader seconds late: CI)
+                {"do": "wait_messages", "topic": "gear/plant_state", "n": 50},
                 {"do": "set", "node": "plant", "values": {"omega": -1.0}},
                 {"do": "set", "node": "plant", "values": {"h": 0.02}},
                 {"do": "set", "node": "controller", "values": {"beta1": 500.0}},
@@ -225,6 +227,7 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
     # time base is its own: the controller's t lags it by the measurements it never received)
     ps = [m["data"][4] for m in res["records"]["gear/plant_state"]]
     n_ps = sets[4]["n_before"]["gear/plant_state"]
+    assert any(x != 0.0 for x in ps[:n_ps]), (len(ps), n_ps, res["actions"][:2])
     last_nonzero = max(i for i, x in enumerate(ps) if x != 0.0)
     assert last_nonzero >= n_ps - 20 and len(ps) - last_nonzero > 50
     assert "in force from sample" in p_text and "omega = 0.8" in p_text
