@@ -139,8 +139,13 @@ def run_or_dump(cmd: Sequence[str], timeout: float, **kw: Any) -> subprocess.Com
 def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10, **kw: Any) -> subprocess.CompletedProcess:
     """A ``ros2 VERB --no-daemon --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it says
     "Node not found" (discovery had not seen the node yet): short spins, retried, are faster than one
-    long spin every time.  Returns the last run."""
-    for _ in range(tries):
+    long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh participant sometimes
+    discovers the others only after about 3 s, and then every 1 s try failed: CI).  Returns the last run."""
+    cmd = list(cmd)
+    at = cmd.index("--spin-time") + 1 if "--spin-time" in cmd else None
+    for i in range(tries):
+        if at is not None:
+            cmd[at] = str((1, 2, 3)[i] if i < 3 else 5)
         r = run_or_dump(cmd, timeout=timeout, **kw)
         if "Node not found" not in r.stdout + r.stderr:
             break
