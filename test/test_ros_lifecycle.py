@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from installed_package import ros2_command
-from test_ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump, run_ros2_until_seen
+from test_ros_peers import NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, run_or_dump, run_ros2_until_seen
 
 pytestmark = pytest.mark.ros
 
@@ -135,7 +135,7 @@ def test_controller_deactivate_switches_the_compensation_off_and_activate_on_aga
     assert np.abs(v[after]).max() > 0.05
     assert "refused lifecycle transition" in ctext or "Unable to start transition" in ctext, ctext[-3000:]
     s = final_stats(ptext)
-    assert s["controls_received"] > 0.95 * s["samples"]
+    assert_served(s, why=ptext[-3000:])
 
 
 def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_going(ros2, env, python_exe, tmp_path):

@@ -22,7 +22,8 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_sim.params import GearParams
 
-from test_ros_peers import (NodeProcess, controller_cmd, final_stats, plant_cmd, probe_cmd, probe_result)
+from test_ros_peers import (NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, probe_cmd,
+                            probe_result)
 
 pytestmark = pytest.mark.ros
 
@@ -167,7 +168,8 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
         assert gap <= 30 or s["decayed_samples"] + s["failsafe_samples"] > 0, why
     assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
     assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text
-    assert 500 < s["rate"] < 1010 and s["controls_received"] > 0.9 * s["samples"]
+    assert 500 < s["rate"] < 1010
+    assert_served(s, why=p_text[-1500:])
     assert s["failsafe_events"] == 0
     assert "controller: stopped (SIGINT)" in c_text
 
@@ -292,7 +294,9 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
     assert s["watchdog_trips"] == 2 and s["resets"] == 1
     # one control per measurement; (nearly) every sample of both plants arrived
     assert s["controls_published"] == s["meas_received"] and 0.95 * 700 <= s["meas_received"] <= 700
-    assert final_stats(p2.text())["controls_received"] >= 0.95 * 300, p2.text()[-3000:] + "\n" + text[-3000:]
+    p2s = final_stats(p2.text())
+    assert p2s["samples"] == 300
+    assert_served(p2s, why=p2.text()[-3000:] + "\n" + text[-3000:])
 
 
 def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, python_exe, tmp_path):

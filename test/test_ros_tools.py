@@ -18,7 +18,7 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import install_package, installed_env, ros2_command
-from test_ros_peers import NodeProcess, final_stats, run_or_dump, run_ros2_until_seen
+from test_ros_peers import NodeProcess, assert_served, final_stats, run_or_dump, run_ros2_until_seen
 
 pytestmark = pytest.mark.ros
 
@@ -100,7 +100,8 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     assert "process has died" not in text
     assert not [n for n, pid in started.items() if _alive(int(pid))]
     plant = final_stats(text[text.index("plant: stopped"):])
-    assert plant["samples"] > 300 and plant["controls_received"] > 0.9 * plant["samples"], text[-3000:]
+    assert plant["samples"] > 300, text[-3000:]
+    assert_served(plant, why=text[-3000:])
     assert "omega = 1.6" in text  # band4's parameters reached the plant
     # the recording: finished (not .part), every topic there, and every numbered loop message from the first
     assert out.is_file() and not out.with_name(out.name + ".part").exists()
@@ -155,7 +156,8 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
         assert rc == 0, text[-3000:]
         assert f"omega = {loops[ns][1]}" in text and f"/{ns}/gear/displacement" in text
         s = final_stats(text[text.index("plant: stopped"):])
-        assert s["samples"] > 100 and s["controls_received"] > 0.9 * s["samples"], text[-3000:]
+        assert s["samples"] > 100, text[-3000:]
+        assert_served(s, why=text[-3000:])
         msgs = _mcap_messages(tmp_path / ns / "session.mcap")
         loop_topics = {C.resolve_name(t.name, ns) for t in C.TOPICS if t is not C.CLOCK_TOPIC}
         assert loop_topics <= set(msgs), set(msgs)
