@@ -123,12 +123,19 @@ def parse_plant(text: str) -> dict[str, float]:
     }
 
 
-def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str) -> dict:
-    """One plant + controller run until the plant's max_samples; returns its figures and CPU use."""
+def _param_args(params: dict) -> list[str]:
     args = []
-    for k, v in plant_params.items():
+    for k, v in params.items():
         args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
-    ctl = Proc(f"{tag}_controller", [python, "-m", "gear_adrc.nodes.controller"], env, logdir)
+    return args
+
+
+def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str,
+             controller_params: dict | None = None) -> dict:
+    """One plant + controller run until the plant's max_samples; returns its figures and CPU use."""
+    args = _param_args(plant_params)
+    ctl_args = ["--ros-args", *_param_args(controller_params)] if controller_params else []
+    ctl = Proc(f"{tag}_controller", [python, "-m", "gear_adrc.nodes.controller", *ctl_args], env, logdir)
     plant = Proc(f"{tag}_plant", [python, "-m", "gear_sim.nodes.plant", "--ros-args", "-p", "omega:=1.6", *args],
                  env, logdir)
     try:
