@@ -96,7 +96,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("observer_input", str, "applied", choices=OBSERVER_INPUTS,
               description="the input the observer integrates: 'applied' (what the plant really applied over each "
                           "interval, after its clamp, interlock, hold of a late control or fail-safe, when it is "
-                          "known: the plant's gear/plant_state; else the control sent) or 'commanded' (always the "
+                          "known: the plant's gear/plant/applied_input; else the control sent) or 'commanded' (always the "
                           "control this controller sent)"),
 )
 

@@ -19,7 +19,7 @@ disturbance at the end of the hold interval.
 The input the observer integrates (``observer_input``): with ``"applied"``
 (the default) it is the v the plant really applied over each interval when
 that is known (:meth:`Controller.correct_input`, fed from the plant's
-``gear/plant_state``; ``v_applied`` of :meth:`Controller.step`), else the
+``gear/plant/applied_input``; ``v_applied`` of :meth:`Controller.step`), else the
 control returned last; a correction that arrives after the interval was
 consumed rolls the observer back to that sample and replays the samples
 since (their measurements and inputs are kept for :data:`HISTORY` samples),

@@ -27,6 +27,9 @@ QoS (docs/ros.md, "QoS"):
 * state topics (plant_state, observer_state): RELIABLE, VOLATILE, KEEP_LAST
   100, so that a recorder or a plotter that falls behind for up to 100 samples
   loses nothing, and one that falls further behind never slows the loop.
+* ``gear/plant/applied_input`` (not recorded; :data:`APPLIED_INPUT`): RELIABLE, TRANSIENT_LOCAL,
+  KEEP_LAST 64, the controller's replay window, so that a controller matched late still gets
+  the recent news.
 * ``/clock``: RELIABLE, VOLATILE, KEEP_LAST 1 (only the newest time matters;
   reliable writers also match the BEST_EFFORT subscription rclpy's time source
   uses for ``use_sim_time``).  The controller subscribes with
@@ -149,6 +152,18 @@ DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS
                     description="standard diagnostics: per node one status (OK/WARN/ERROR, the loop "
                                 "statistics as key-value pairs), about 1 Hz")
 
+#: the plant's news for an observer that integrates the applied input (``observer_input = applied``):
+#: a row only for a sample where the plant applied another v than the control that answered it (a
+#: late or lost control held or decayed, the fail-safe, the clamp, the interlock), so that on time
+#: and unclamped nothing crosses; a row per sample would cost the round trip its tail
+#: (bench/bench_loop.py).  Not a recorded topic: gear/plant_state carries the applied v of every
+#: sample, and the control what was sent.
+APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=64, reliability="reliable", durability="transient_local")
+APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY, APPLIED_INPUT_QOS, "plant",
+                      labels=("t", "v"),
+                      description="t_k and the v applied over [t_k, t_k + h), only where that is not the "
+                                  "control that answered y_k")
+
 #: the recorder's progress for lockstep flow control (:mod:`gear_sim.recording.progress`); not a loop topic
 RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",
                           description="per recorded topic, the highest publisher sequence number the recorder took")
@@ -168,5 +183,6 @@ def topics_of(publisher: str) -> tuple[Topic, ...]:
 __all__ = ["Topic", "TOPICS", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
            "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "DIAGNOSTICS", "ANY_NODE",
            "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
-           "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "FLOAT64", "FLOAT64_ARRAY", "CLOCK", "resolve_name",
+           "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "APPLIED_INPUT", "APPLIED_INPUT_QOS", "FLOAT64",
+           "FLOAT64_ARRAY", "CLOCK", "resolve_name",
            "topics_of"]

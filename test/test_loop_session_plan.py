@@ -81,15 +81,12 @@ def test_live_is_one_more_child_serving_the_loop(tmp_path, scenario):
     plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a")]))
     assert plan.live_port is None and "live" not in plan.commands()
     # sample 0 waits for the readers of the plant's topics: displacement (controller, recorder), state
-    # (recorder, and the controller, which takes the applied input by default)
+    # (recorder; the controller takes the applied input from gear/plant/applied_input, transient-local)
     pp = plan.plant_params()
-    assert (pp["wait_for_subscriptions"], pp["wait_for_state_subscriptions"]) == (2, 2)
-    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a2"),
-                                          "--set", "observer_input=commanded"]))
-    assert plan.plant_params()["wait_for_state_subscriptions"] == 1
+    assert (pp["wait_for_subscriptions"], pp["wait_for_state_subscriptions"]) == (2, 1)
     plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a3"), "--live"]))
     pp = plan.plant_params()
-    assert (pp["wait_for_subscriptions"], pp["wait_for_state_subscriptions"]) == (3, 3)
+    assert (pp["wait_for_subscriptions"], pp["wait_for_state_subscriptions"]) == (3, 2)
     plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "b"), "--live"]))
     assert plan.live_port == 8765
     plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "c"), "--live", "0"]))

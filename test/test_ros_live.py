@@ -87,11 +87,11 @@ def test_a_websocket_client_gets_what_the_lockstep_loop_published(ros_env, pytho
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": 2.0}), ros_env, tmp_path)
         # the client connects while the plant waits for its readers: it sees the loop's topics advertised
         # as they appear
-        # and once the live view's readers of both topics are matched (with the controller's): a reader
+        # and once the live view's readers of both topics are matched (and the controller's of the displacement): a reader
         # that DDS discovers late (seconds, on a loaded machine) would otherwise miss the short run
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "lockstep_max_rate_hz": 150.0,
-            "wait_for_subscriptions": 2, "wait_for_state_subscriptions": 2,
+            "wait_for_subscriptions": 2, "wait_for_state_subscriptions": 1,
             "noise_std": 0.002, "noise_seed": 3, "trajectory_file": str(traj)}), ros_env, tmp_path)
 
         def enough(got) -> bool:

@@ -52,7 +52,10 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
         # discovers the controller's publisher late: the probe then got none of its observer_state)
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "noise_std": 0.002, "noise_seed": 11,
-            "wait_for_recorder": True, "wait_for_state_subscriptions": 2, "trajectory_file": str(traj)}),
+            "wait_for_recorder": True, "wait_for_state_subscriptions": 1, "trajectory_file": str(traj),
+            # paced, so that the Python probe keeps up with both state topics (unpaced, a lockstep loop
+            # outruns it and it keeps only what its KEEP_LAST 100 queues hold)
+            "lockstep_max_rate_hz": 1000.0}),
             ros_env, tmp_path)
         probe.wait_for("probe matched", 30)
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on}), ros_env, tmp_path)
@@ -104,8 +107,8 @@ def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, pytho
     n = 200
     ctl = plant = probe = None
     try:
-        # a controller that integrates the commanded input does not subscribe to gear/plant_state
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"observer_input": "commanded"}), ros_env, tmp_path)
+        # the controller does not subscribe to gear/plant_state (its applied input comes on gear/plant/applied_input)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "lockstep": True, "omega": 1.6, "max_samples": n, "lockstep_max_rate_hz": 200.0,
             "wait_for_state_subscriptions": 1}), ros_env, tmp_path)
@@ -479,13 +482,17 @@ def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe
         text, c_text = plant.text(), ctl.text()
     finally:
         _kill_all(plant, ctl)
-    # the observer integrated what the plant applied (gear/plant_state), as the offline loop's does
+    # the observer integrated what the plant applied (told on gear/plant/applied_input for exactly the
+    # samples it clamped or gated), as the offline loop's does
     ref = simulate(GearParams(omega=1.6), ControllerConfig(), n, actuator_limit=0.3, control_enable_time=gate)
     assert ref.config.observer_input == "applied"
     assert final_stats(c_text)["input_corrections"] == np.count_nonzero(ref.v[:n - 1] != ref.v_cmd[:n - 1]) > 0
     got = np.load(traj)
     for c in ("x1", "x2", "v"):
         np.testing.assert_array_equal(got[c], getattr(ref, c)[:n], err_msg=c)
+    news = int(re.search(r"applied input other than the control received: (\d+) sample", text).group(1))
+    assert news == np.count_nonzero(got["v"] != ref.v_cmd[:n]) > 0
+    assert "sent on /rig2/gear/plant/applied_input" in text
     assert np.all(got["v"][got["t"] < gate - 1e-9] == 0.0) and np.any(ref.v_cmd[ref.t < gate] != 0.0)
     # the offline run clamps and gates the same samples (its last row is not integrated)
     offline_clamps = int(np.count_nonzero((np.abs(ref.v_cmd[:n]) > 0.3) & (ref.t[:n] >= gate - 1e-9)))

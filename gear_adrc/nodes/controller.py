@@ -17,9 +17,10 @@ measurement lost on the way (a gap in the numbers) does not shift the
 controller's time: the observer predicts through the gap (its model, no
 correction; up to ``max_prediction_samples``, beyond that it re-initialises)
 and counts the lost samples.  With ``observer_input = 'applied'`` (default)
-the node also subscribes to ``gear/plant_state``, whose last column is the v
-the plant really applied over each interval (after its clamp and interlock,
-a hold of a late control, or its fail-safe): where that differs from the
+the node also subscribes to ``gear/plant/applied_input``, on which the plant
+sends [t_j, v applied over [t_j, t_j + h)] for each sample where that is not the
+control that answered it (its clamp and interlock, a hold or decay of a late
+control, its fail-safe; on time and unclamped it sends nothing): where that differs from the
 control sent, the observer is corrected (replayed from that sample,
 :meth:`gear_adrc.controller.Controller.correct_input`).  In lockstep the
 plant applies what was sent, so nothing changes and the loop stays
@@ -60,7 +61,6 @@ import math
 import struct
 import sys
 import time
-from collections import deque
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
@@ -149,12 +149,10 @@ class ControllerNode(LifecycleNode):
         self._clock_t: Optional[float] = None
         self._warned_rejected = 0
         self._plant_offset: Optional[int] = None  # plant sample index minus this controller's sample index
-        self._sent: deque = deque(maxlen=64)  # (sample index, control sent): to check the offset
-        self._offset_from_order = False
         self._last_plant_k = -1
         self._warned_gap = 0
-        self._sub_state = None
-        self._state_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
+        self._sub_applied = None
+        self._applied_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
 
         self._pub_v = self.create_publisher(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
         self._pub_obs = self.create_publisher(Float64MultiArray, C.OBSERVER_STATE.name,
@@ -252,56 +250,46 @@ class ControllerNode(LifecycleNode):
         start_up(self, self.p["autostart"])
 
     def _subscribe_applied_input(self, config: ControllerConfig) -> None:
-        if config.observer_input == "applied" and self._sub_state is None:
-            # raw: the two numbers it needs are read from the CDR bytes (rclpy's deserialisation of a
-            # labelled array costs more than the observer update itself)
-            self._sub_state = self.create_subscription(Float64MultiArray, C.PLANT_STATE.name, self._on_plant_state,
-                                                       qos_profile(C.PLANT_STATE), raw=True)
+        if config.observer_input == "applied" and self._sub_applied is None:
+            # raw: the two numbers are read from the CDR bytes (rclpy's deserialisation of a labelled
+            # array costs more than the observer update itself)
+            self._sub_applied = self.create_subscription(Float64MultiArray, C.APPLIED_INPUT.name,
+                                                         self._on_applied_input, qos_profile(C.APPLIED_INPUT),
+                                                         raw=True)
 
-    def _state_row(self, data: bytes) -> Optional[tuple[float, float]]:
-        """(t_j, v applied) of a gear/plant_state message's CDR bytes; None if it is not such a row."""
-        layout = self._state_layout
+    def _applied_row(self, data: bytes) -> Optional[tuple[float, float]]:
+        """(t_j, v applied) of a gear/plant/applied_input message's CDR bytes; None if it is not such a row."""
+        layout = self._applied_layout
         if layout is None or len(data) != layout[0] or data[:4] != layout[1]:
             try:
-                parsed = parse_one(C.PLANT_STATE.type, data)
+                parsed = parse_one(C.APPLIED_INPUT.type, data)
             except CdrError:
                 return None
-            if parsed.count < 5:
+            if parsed.count < 2:
                 return None
-            layout = self._state_layout = (len(data), bytes(data[:4]), parsed.offset,
-                                           struct.Struct(("<" if parsed.little else ">") + "d"))
-        _, _, off, d = layout
-        return d.unpack_from(data, off)[0], d.unpack_from(data, off + 32)[0]
+            layout = self._applied_layout = (len(data), bytes(data[:4]), parsed.offset,
+                                             struct.Struct(("<" if parsed.little else ">") + "dd"))
+        _, _, off, dd = layout
+        return dd.unpack_from(data, off)
 
-    def _on_plant_state(self, data: bytes) -> None:
-        """[t_j, x1, x2, x3, v applied over [t_j, t_j + h)]: tell the observer what was applied."""
+    def _on_applied_input(self, data: bytes) -> None:
+        """[t_j, v applied over [t_j, t_j + h)] where that was not the control that answered y_j: tell the observer."""
         if self._need_init:
             return
-        row = self._state_row(data)
+        row = self._applied_row(data)
         if row is None:
             return
         t_j, v = row
         if not (math.isfinite(t_j) and math.isfinite(v)):
             return
         ctl = self.ctl
-        j = int(round(t_j / ctl.config.h))
         if self._plant_offset is None:
-            # no sample numbers (a middleware without publication sequence numbers): the plant publishes
-            # the state of sample j right after the measurement of sample j+1, the one processed last
-            self._plant_offset = j + 1 - (ctl.k - 1)
-            self._last_plant_k = ctl.k - 1 + self._plant_offset
-            self._offset_from_order = True
-        elif self._offset_from_order and v != 0.0:
-            # check the assumption: the plant applies exactly the control sent, mostly
-            match = [c for c, sent in self._sent if sent == v]
-            if len(match) == 1 and j - match[0] != self._plant_offset:
-                self.get_logger().warning(f"the plant's sample numbers corrected from {C.PLANT_STATE.name}: this "
-                                          f"controller's sample {match[0]} is the plant's {j}")
-                self._last_plant_k += (j - match[0]) - self._plant_offset
-                self._plant_offset = j - match[0]
-            if len(match) == 1:
-                self._offset_from_order = False  # confirmed
-        k = j - self._plant_offset
+            # no sample numbers yet (or a middleware without publication sequence numbers): the row
+            # cannot be placed; counted as news that came too late
+            ctl.late_corrections += 1
+            self.stats.late_corrections = ctl.late_corrections
+            return
+        k = int(round(t_j / ctl.config.h)) - self._plant_offset
         if k < 0:
             return
         if ctl.correct_input(k, v):
@@ -322,14 +310,13 @@ class ControllerNode(LifecycleNode):
         """Advance the observer to the plant's sample ``plant_k`` (prediction through lost ones)."""
         st = self.stats
         ctl = self.ctl
-        if self._plant_offset is None or self._offset_from_order:
+        if self._plant_offset is None:
             if self._plant_offset is None and ctl.k == 0 and not self.p["sync_time_to_clock"]:
                 # the first measurement since (re)initialisation: the observer's time is the plant's,
                 # t = k h of its sample (0 for a plant that starts, or restarts, with this controller;
                 # a controller that missed y_0 or started late must not call sample k "t = 0")
                 ctl.reset(None, t0=plant_k * ctl.config.h)
             self._plant_offset = plant_k - ctl.k
-            self._offset_from_order = False
         gap = plant_k - self._plant_offset - ctl.k
         if gap < 0:  # the numbers went back: a new publisher (restarted plant)
             self.get_logger().info(f"the plant's sample numbers restarted (sample {plant_k} after "
@@ -399,7 +386,6 @@ class ControllerNode(LifecycleNode):
             self._initialise()
             self._plant_offset = None
             self._last_plant_k = -1
-            self._sent.clear()
         if not seq and self._last_plant_k >= 0:
             seq = self._last_plant_k + 2
         if seq:  # the plant publishes sample k's measurement as its (k+1)-th
@@ -431,7 +417,6 @@ class ControllerNode(LifecycleNode):
             st.samples += 1
         self._msg_v.data = v
         self._pub_v.publish(self._msg_v)
-        self._sent.append((ctl.k - 1, v))
         st.controls_published += 1
         st.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
         z1, z2, z3 = ctl.z

@@ -96,11 +96,11 @@ class SessionPlan:
 
     def plant_params(self) -> dict[str, Any]:
         # sample 0 waits until every reader of the plant's topics is matched by its writers: the
-        # displacement's controller and recorder, the state's recorder and (when it takes the applied
-        # input) controller, and the live view's of both when there is one (a reader that DDS
-        # discovers late would otherwise miss the start: CI, the live view under load)
+        # displacement's controller and recorder, the state's recorder, and the live view's of both
+        # when there is one (a reader that DDS discovers late would otherwise miss the start: CI, the
+        # live view under load); the controller's news of the applied input is transient-local
         live = 1 if self.live_port is not None else 0
-        state_readers = 1 + (1 if self.controller_takes_applied_input() else 0) + live
+        state_readers = 1 + live
         p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
                              "wait_for_controller": True, "wait_for_subscriptions": 2 + live,
                              "wait_for_state_subscriptions": state_readers}
@@ -119,14 +119,6 @@ class SessionPlan:
             p["measurement_timeout"] = self.lockstep_measurement_timeout()
         p.update(self.controller_overrides)
         return p
-
-    def controller_takes_applied_input(self) -> bool:
-        """Whether the controller subscribes to gear/plant_state (``observer_input`` = ``applied``)."""
-        from gear_adrc.config import PARAMETERS
-
-        default = next(sp.default for sp in PARAMETERS if sp.name == "observer_input")
-        chosen = {**self.scenario.controller, **self.controller_overrides}.get("observer_input", default)
-        return chosen == "applied"
 
     def lockstep_measurement_timeout(self) -> float:
         """Lockstep: the controller's watchdog, wall s, longer than any pause the plant takes by design.

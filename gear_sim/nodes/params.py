@@ -52,8 +52,8 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
                   "the recorder, so that the recording starts with sample 0)"),
     P("wait_for_state_subscriptions", int, 0, 0, 1000, read_only=True,
       description="while waiting for a controller, also wait until gear/plant_state has at least this many "
-                  "matched subscriptions (0: do not wait; a recording session counts the recorder, the "
-                  "controller when it takes the applied input, and a live view), so that every reader of the "
+                  "matched subscriptions (0: do not wait; a recording session counts the recorder and a "
+                  "live view), so that every reader of the "
                   "plant's state has been matched by its writer before sample 0"),
     P("wait_for_recorder", bool, False, read_only=True,
       description="while waiting for a controller, also wait until the controller's topics (gear/control, "

@@ -10,6 +10,9 @@ Per sample k (SPEC §3, the same calls in the same order as
    goes out, and ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)] as soon as
    the control answering y_{k+1} has arrived (or, without one, before sample k+1 is integrated):
    outside the round trip, which it would otherwise slow (bench/bench_loop.py: p99 1244 -> 851 us).
+   Where the v applied is not the control that answered y_k (late or lost, clamped, interlocked),
+   ``gear/plant/applied_input`` = [t_k, v applied] tells the controller's observer; on time and
+   unclamped nothing is sent there.
 
 Real time: the main thread runs the samples at ``rate_hz`` against absolute
 deadlines; while it waits it spins the node's one executor (callbacks: the
@@ -128,6 +131,8 @@ class PlantNode(LifecycleNode):
         self._rows = ({c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v", "answered")}
                       if self._record else None)
         self._answered = True  # the control of the sample being integrated came in time
+        self._v_received = math.nan  # the value of the last control received (finite or not)
+        self._applied_published = 0  # rows on gear/plant/applied_input
         self._executor: Any = None
         self._finished = False
         self._active = False  # lifecycle: the sample loop runs only while active
@@ -136,6 +141,8 @@ class PlantNode(LifecycleNode):
 
         self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, publisher_qos(C.DISPLACEMENT))
         self._pub_state = self.create_publisher(Float64MultiArray, C.PLANT_STATE.name, publisher_qos(C.PLANT_STATE))
+        self._pub_applied = self.create_publisher(Float64MultiArray, C.APPLIED_INPUT.name,
+                                                  qos_profile(C.APPLIED_INPUT))
         # no /clock publisher at all without publish_clock: another loop's plant may then be the clock
         self._pub_clock = (self.create_publisher(ClockMsg, C.CLOCK_TOPIC.name, publisher_qos(C.CLOCK_TOPIC))
                            if p["publish_clock"] else None)
@@ -159,6 +166,7 @@ class PlantNode(LifecycleNode):
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=self._steady)
         self._msg_y = Float64()
         self._msg_state = labelled_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
+        self._msg_applied = labelled_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
         self._msg_diag = labelled_array(",".join(PlantLoopStats.LABELS), len(PlantLoopStats.LABELS))
         self._msg_clock = ClockMsg()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -236,6 +244,7 @@ class PlantNode(LifecycleNode):
         with self._lock:
             st = self.stats
             st.controls_received += 1
+            self._v_received = v
             m = self._matcher.received(now)
             if m is not None:
                 st.round_trip.add((m[1]) * 1e-3)
@@ -407,6 +416,12 @@ class PlantNode(LifecycleNode):
         y = self._y
         plant.step(v)
         v = plant.v_applied
+        if not self._answered or v != self._v_received:
+            # not the control that answered y_k (late or lost: held, decayed or fail-safe; clamped;
+            # interlocked): tell an observer that integrates the applied input
+            self._msg_applied.data = array.array("d", (t, v))
+            self._pub_applied.publish(self._msg_applied)
+            self._applied_published += 1
         st.samples += 1
         st.sim_time = plant.t
         st.controls_clamped = plant.clamped_count
@@ -626,7 +641,7 @@ class PlantNode(LifecycleNode):
 
     def _wait_acked(self, timeout_s: float = 1.0) -> None:
         """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""
-        wait_for_acks((self._pub_y, self._pub_state, self._pub_clock), timeout_s)
+        wait_for_acks((self._pub_y, self._pub_state, self._pub_applied, self._pub_clock), timeout_s)
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
@@ -654,6 +669,8 @@ class PlantNode(LifecycleNode):
                     pass
             self._publish_diagnostics()
         report = self.stats.report(self.mode)
+        report += (f"\n  applied input other than the control received: {self._applied_published} sample(s), "
+                   f"sent on {self.resolve_topic_name(C.APPLIED_INPUT.name)}")
         print(f"plant: stopped ({reason}); final statistics:\n{report}", flush=True)
         if self._rows is not None:
             self._write_trajectory()
