@@ -93,6 +93,11 @@ class Controller:
         self._observer: ExtendedStateObserver = make_observer(self.config)
         self.engaged = True
         self._apply_config(self.config)
+        #: counters over the controller's life (a reset does not clear them): samples whose control
+        #: was limited, inputs corrected from the plant's news, news too late to replay
+        self.limited_count = 0
+        self.input_corrections = 0
+        self.late_corrections = 0
         self.reset()
 
     # -- configuration ----------------------------------------------------------------
@@ -131,7 +136,11 @@ class Controller:
         self._known_input.clear()
 
     def reset(self, y0: float | None = None, *, t0: float = 0.0) -> None:
-        """Re-initialise: z1 = y0 (None: from the next measurement), z2 = z3 = 0, k = 0, v = 0, t = t0."""
+        """Re-initialise: z1 = y0 (None: from the next measurement), z2 = z3 = 0, k = 0, v = 0, t = t0.
+
+        The counters (``limited_count``, ``input_corrections``, ``late_corrections``) keep counting:
+        a node's final statistics are the whole run's (a soak's re-initialisation once zeroed them).
+        """
         if y0 is not None:
             y0 = float(y0)
             if not math.isfinite(y0):
@@ -141,14 +150,13 @@ class Controller:
         self._k0 = 0
         self._t0 = float(t0)
         self.v = 0.0
-        self.limited_count = 0
-        self.input_corrections = 0
-        self.late_corrections = 0
         #: per sample processed: [k, y (None: predicted), input over the interval before, state before,
         #: control returned]
         self._history: deque[list] = deque(maxlen=HISTORY)
         #: inputs known before their interval was consumed: sample index that consumes it -> v
         self._known_input: dict[int, float] = {}
+        #: news of samples not processed yet (the plant's news overtook the measurement): k -> v applied
+        self._future_news: dict[int, float] = {}
 
     # -- state --------------------------------------------------------------------------
     @property
@@ -205,6 +213,8 @@ class Controller:
         if obs.initialised:
             obs.update(obs.z1, v_in)  # e = 0: no correction
         self.k += 1
+        if self._future_news:
+            self._take_news(k)
         return self.v
 
     #: the former name of :meth:`predict`
@@ -232,6 +242,14 @@ class Controller:
             return False
         hist = self._history
         i = self._entry(k)
+        if i < 0 and k >= self.k:
+            # sample k is not processed yet (this controller is behind the plant, which is why its
+            # answer came late): kept, and applied once sample k's control is known
+            news = self._future_news
+            news[k] = v
+            if len(news) > HISTORY:
+                del news[min(news)]
+            return False
         if i < 0 or len(hist[i]) < 5:
             if k < self.k:
                 self.late_corrections += 1
@@ -306,6 +324,8 @@ class Controller:
             entry.append(0.0)
             if not (-1e300 < obs.z3 < 1e300 and -1e300 < obs.z2 < 1e300):
                 raise ObserverDivergedError(f"observer diverged at t={t_k:g}: z={self.z}")
+            if self._future_news:
+                self._take_news(k)
             return 0.0
         if self._law_plain:
             v = (self._kp * (self._r - obs.z1) - self._kd * obs.z2 - obs.z3) * self._inv_b0
@@ -328,7 +348,18 @@ class Controller:
             self.limited_count += 1
         self.v = v
         entry.append(v)
+        if self._future_news:
+            self._take_news(k)
         return v
+
+    def _take_news(self, k: int) -> None:
+        """Sample k's control is known now: apply news of it that came before its measurement."""
+        news = self._future_news
+        v = news.pop(k, None)
+        for old in [j for j in news if j < k]:  # samples passed without a control (reset, lost)
+            del news[old]
+        if v is not None:
+            self.correct_input(k, v)
 
     def __repr__(self) -> str:
         return f"Controller(observer={self.config.observer!r}, k={self.k}, z={self.z}, v={self.v:g})"

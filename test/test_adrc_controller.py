@@ -173,6 +173,52 @@ def test_an_input_known_before_its_interval_is_used_by_the_next_update():
     assert a.z == b.z
 
 
+@pytest.mark.parametrize("lost", [False, True])
+def test_news_that_overtakes_its_measurement_is_applied_once_the_sample_is_processed(lost):
+    """A controller behind the plant (why its answer was late) gets the plant's news of sample k
+    before the measurement y_k: it is kept and applied when sample k's control is known, so the
+    estimates are those of the input the plant applied (lost: sample k's measurement never comes and
+    the observer predicts through it)."""
+    ys = 1.2 + 0.05 * np.sin(0.3 * np.arange(30))
+    held = {12: -0.25}
+    early, truth, sent = Controller(), Controller(), []
+    for k, y in enumerate(ys):
+        if k == 12:
+            assert early.correct_input(12, held[12]) is False  # not processed yet: kept
+            assert early.input_corrections == 0
+        sent.append(early.predict() if (lost and k == 12) else early.step(y))
+    assert early.input_corrections == 1
+    for k, y in enumerate(ys):
+        v_app = None if k == 0 else held.get(k - 1, sent[k - 1])
+        if lost and k == 12:
+            truth.predict(v_applied=v_app)
+        else:
+            truth.step(y, v_applied=v_app)
+    assert early.z == truth.z  # bit for bit
+    ignored = Controller()
+    ignored.step(1.2)
+    assert ignored.correct_input(5, 0.4) is False
+    ignored.reset(None)  # a re-initialisation forgets it
+    for y in ys[:8]:
+        ignored.step(y)
+    assert ignored.input_corrections == 0
+
+
+def test_a_reset_keeps_the_counters():
+    """The node's final statistics are the whole run's: a re-initialisation (after lost measurements)
+    must not zero them (a soak reported 6444 corrections of 46342 news, those after its one reset)."""
+    ctl = Controller(ControllerConfig(output_limit=0.01))
+    for y in (1.2, 1.3, 1.1, 1.25):
+        ctl.step(y)
+    assert ctl.correct_input(1, 0.5) is True
+    ctl.correct_input(-5, 0.5)  # not in the history: too late
+    counts = (ctl.limited_count, ctl.input_corrections, ctl.late_corrections)
+    assert counts[0] > 0 and counts[1:] == (1, 1)
+    ctl.reset(None, t0=1.0)
+    assert (ctl.limited_count, ctl.input_corrections, ctl.late_corrections) == counts
+    assert ctl.k == 0 and ctl.v == 0.0 and ctl.t == 1.0
+
+
 def test_commanded_input_ignores_corrections():
     a = Controller(ControllerConfig(observer_input="commanded"))
     b = Controller(ControllerConfig(observer_input="commanded"))

@@ -426,6 +426,7 @@ class ControllerNode(LifecycleNode):
         st.t = t_k
         st.v = v
         st.limited = ctl.limited_count
+        st.input_corrections = ctl.input_corrections  # news that came before its measurement counts now
 
     def _answer_zero(self, t_in: int) -> None:
         """Unconfigured: answer the measurement with v = 0 (no observer, no observer_state)."""
