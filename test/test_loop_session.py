@@ -154,7 +154,19 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     r = ev.reproduction_max_abs
     c_stats = final_stats((out / "logs" / "controller.log").read_text())
     why = (r, int(np.count_nonzero(~exact)), int(m.sum()), c_stats)
-    assert exact.mean() > 0.95, why
+    # every row that differs follows, within the observer's replay window (64 samples), a sample whose
+    # applied input was not the commanded one: its news was on its way (a lost news would leave every
+    # later row off; a loaded CI run had 12.5 % of the rows in flight, so no fixed fraction)
+    from gear_loop.report import load_session
+    from gear_loop.report.samples import assemble_samples
+    smp = assemble_samples(load_session(out / "session.mcap"))
+    assert len(smp.v) == len(rec.z1), (len(smp.v), len(rec.z1))
+    held = np.flatnonzero(np.isfinite(smp.v) & np.isfinite(smp.v_cmd) & (smp.v != smp.v_cmd))
+    bad = np.flatnonzero(m & ~((rec.z1 == same.z1) & (rec.z3 == same.z3)))
+    i = np.searchsorted(held, bad)  # held samples before each differing row
+    assert np.all(i > 0), (bad[i == 0][:10], why)
+    assert np.all(bad - held[i - 1] <= 64), (bad[(bad - held[i - 1]) > 64][:10], why)
+    assert exact.mean() > 0.5, why
     assert max(r) < 0.01 * 2.0, why
 
 
