@@ -140,7 +140,7 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     assert abs(doc["samples"]["control_on_time"] - 40 / 3) < 1e-12
     assert doc["plant"]["omega"] == 0.8
     assert doc["uncontrolled"]["separations"] > 0
-    # the observer integrated what the plant applied (observer_input = applied, from gear/plant_state):
+    # the observer integrated what the plant applied (observer_input = applied, from gear/plant/applied_input):
     # re-running it on the recorded applied controls reproduces the recorded estimates exactly.  A row
     # may differ while the plant's news that it held another control is on its way: z2 of the row
     # published with the control, by one correction h*b0*(v applied - v sent), and, on a loaded machine
@@ -150,7 +150,8 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     ev = evaluate_recording(out / "session.mcap", {}, feed="applied")
     rec, same = ev.runs[0], ev.runs[1]
     m = np.isfinite(rec.z1) & np.isfinite(same.z1)
-    exact = (rec.z1[m] == same.z1[m]) & (rec.z3[m] == same.z3[m])
+    row_same = (rec.z1 == same.z1) & (rec.z3 == same.z3)
+    exact = row_same[m]
     r = ev.reproduction_max_abs
     c_stats = final_stats((out / "logs" / "controller.log").read_text())
     why = (r, int(np.count_nonzero(~exact)), int(m.sum()), c_stats)
@@ -162,7 +163,7 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     smp = assemble_samples(load_session(out / "session.mcap"))
     assert len(smp.v) == len(rec.z1), (len(smp.v), len(rec.z1))
     held = np.flatnonzero(np.isfinite(smp.v) & np.isfinite(smp.v_cmd) & (smp.v != smp.v_cmd))
-    bad = np.flatnonzero(m & ~((rec.z1 == same.z1) & (rec.z3 == same.z3)))
+    bad = np.flatnonzero(m & ~row_same)
     i = np.searchsorted(held, bad)  # held samples before each differing row
     assert np.all(i > 0), (bad[i == 0][:10], why)
     assert np.all(bad - held[i - 1] <= 64), (bad[(bad - held[i - 1]) > 64][:10], why)

@@ -294,7 +294,7 @@ def assert_served(s: dict[str, float], min_fraction: float = 0.75, why: str = ""
     lost, or still outstanding when the plant stopped (at most the matcher's 8). A plant that
     integrated n samples sent n or n + 1 displacements (y_n goes out before sample n is due). At least ``min_fraction``
     of the samples were answered. On a loaded machine a control can be overwritten in the plant's
-    KeepLast(1) reader before it is taken (the grader's CI: 21 of 300 at 17.7 % deadline misses);
+    KEEP_LAST 10 reader before it is taken (the grader's CI: 21 of 300 at 17.7 % deadline misses);
     the plant reports those as lost answers, which is what this checks, rather than a fraction
     only a quiet machine reaches (that is ``bench/bench_loop.py --load``'s job). A loop that was
     never closed (a controller that hears the plant but whose controls never reach it) answers

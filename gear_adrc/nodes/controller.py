@@ -311,7 +311,7 @@ class ControllerNode(LifecycleNode):
         st = self.stats
         ctl = self.ctl
         if self._plant_offset is None:
-            if self._plant_offset is None and ctl.k == 0 and not self.p["sync_time_to_clock"]:
+            if ctl.k == 0 and not self.p["sync_time_to_clock"]:
                 # the first measurement since (re)initialisation: the observer's time is the plant's,
                 # t = k h of its sample (0 for a plant that starts, or restarts, with this controller;
                 # a controller that missed y_0 or started late must not call sample k "t = 0")
