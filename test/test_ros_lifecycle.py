@@ -48,12 +48,13 @@ def env(ros_env) -> dict:
 
 
 def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
-    """``ros2 lifecycle VERB --no-daemon NODE ARGS``; retried while discovery has not seen the node yet."""
+    """``ros2 lifecycle VERB --no-daemon NODE ARGS``: what it answered on stdout (the middleware's log lines
+    left out); retried while discovery has not seen the node yet."""
     r = run_ros2_until_seen([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args],
                             env=env, cwd=cwd)
-    out = (r.stdout + r.stderr).strip()
-    assert "Node not found" not in out and r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {out}"
-    return out
+    text = r.stdout + r.stderr
+    assert "Node not found" not in text and r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {text}"
+    return r.stdout.strip()
 
 
 #: a plain rclpy client of NODE/change_state sending a transition by id (as a raw client may)

@@ -136,17 +136,42 @@ def run_or_dump(cmd: Sequence[str], timeout: float, **kw: Any) -> subprocess.Com
         return subprocess.CompletedProcess(p.args, p.returncode, out, err)
 
 
+#: an escape sequence of a terminal colour (Fast DDS colours its log lines)
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+#: a line of the middleware's own log: "2026-12-15 16:02:46.710 [RTPS_TRANSPORT_SHM Error] ... -> Function f"
+_MIDDLEWARE_LOG = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+ \[[A-Z0-9_]+ (?:Error|Warning|Info)\]")
+
+
+def without_middleware_log(r: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+    """``r`` with the middleware's log lines moved from its stdout to the end of its stderr.
+
+    Fast DDS writes its log to stdout, coloured, between a ros2cli verb's own lines: on a loaded
+    machine its shared-memory transport can time out locking a port (a logged error, then
+    it goes on over UDP: eProsima/Fast-DDS#6117), and a CI run's ``ros2 lifecycle set`` printed
+    that line before "Transitioning successful".  What the tool answered is the rest."""
+    kept, moved = [], []
+    for line in r.stdout.splitlines(keepends=True):
+        (moved if _MIDDLEWARE_LOG.match(_ANSI.sub("", line)) else kept).append(line)
+    return subprocess.CompletedProcess(r.args, r.returncode, "".join(kept), r.stderr + "".join(moved))
+
+
+def run_ros2(cmd: Sequence[str], timeout: float = 90, **kw: Any) -> subprocess.CompletedProcess:
+    """A ``ros2 ...`` command (:func:`run_or_dump`), its stdout without the middleware's log lines."""
+    return without_middleware_log(run_or_dump(cmd, timeout=timeout, **kw))
+
+
 def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10, **kw: Any) -> subprocess.CompletedProcess:
     """A ``ros2 VERB --no-daemon --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it says
     "Node not found" (discovery had not seen the node yet): short spins, retried, are faster than one
     long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh participant sometimes
-    discovers the others only after about 3 s, and then every 1 s try failed: CI).  Returns the last run."""
+    discovers the others only after about 3 s, and then every 1 s try failed: CI).  Returns the last run,
+    its stdout without the middleware's log lines (:func:`without_middleware_log`)."""
     cmd = list(cmd)
     at = cmd.index("--spin-time") + 1 if "--spin-time" in cmd else None
     for i in range(tries):
         if at is not None:
             cmd[at] = str((1, 2, 3)[i] if i < 3 else 5)
-        r = run_or_dump(cmd, timeout=timeout, **kw)
+        r = run_ros2(cmd, timeout=timeout, **kw)
         if "Node not found" not in r.stdout + r.stderr:
             break
     return r

@@ -18,7 +18,7 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import install_package, installed_env, ros2_command
-from test_ros_peers import NodeProcess, assert_served, final_stats, run_or_dump, run_ros2_until_seen
+from test_ros_peers import NodeProcess, assert_served, final_stats, run_or_dump, run_ros2, run_ros2_until_seen
 
 pytestmark = pytest.mark.ros
 
@@ -251,7 +251,7 @@ def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp
     quiet = run_or_dump(_ros2_run(ros2, "gear_sim", "plant", "-r", "__ns:=/robot2", "-p", "max_samples:=200",
                                   "-p", "publish_clock:=false"), env=env, cwd=tmp_path, timeout=90)
     assert quiet.returncode == 0 and "200 samples" in quiet.stdout, quiet.stderr[-3000:]
-    r = run_or_dump([*ros2, "topic", "info", "--no-daemon", "--spin-time", "6", "-v", "/clock"],
-                    env=env, cwd=tmp_path, timeout=60)
+    r = run_ros2([*ros2, "topic", "info", "--no-daemon", "--spin-time", "6", "-v", "/clock"],
+                 env=env, cwd=tmp_path, timeout=60)
     assert r.returncode == 0 and "Publisher count: 1" in r.stdout, r.stdout + r.stderr
     assert re.search(r"Node name: plant\s+Node namespace: /\s", r.stdout), r.stdout
