@@ -31,7 +31,13 @@ peak-to-peak reduction; then the loaded figures against the quiet ones (the
 targets of issue 13: 100 % in mesh, e3_rel <= 2x, reduction >= 90 % of the
 quiet run's).  ``--rate-sweep`` runs the plant and controller and the bare
 ping-pong at 200, 500, 1000 and 2000 Hz and reports misses and round trip
-against the ping-pong at each rate.
+against the ping-pong at each rate.  ``--rounds R`` runs R rounds at ``--rate``
+(``--round-seconds`` each) of the bare ping-pong, the loop, and a work-matched
+ping-pong (it spends per sample, busy, the CPU the loop's two nodes used beyond
+the bare ping and echo), and reports each round's ratios and their medians:
+the machine's background noise drifts over minutes, and ping-pongs next to each
+loop run compare them under the same noise (the target of issue 13: p99 <= 1.2x,
+misses <= 1.0x the bare ping-pong's at 1000 Hz).
 """
 from __future__ import annotations
 
@@ -163,6 +169,8 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str,
         # everything else the machine did meanwhile (other processes, kernel): the background load
         out["cpu_others_percent"] = 100.0 * max(m_last - m0 - ours, 0.0) / wall
         out["wall_s"] = wall
+        for side in ("plant", "controller"):
+            out[f"cpu_{side}_us_per_sample"] = (last[side] - c0[side]) / out["samples"] * 1e6
     finally:
         plant.stop()
         ctl.stop()
@@ -170,8 +178,17 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str,
 
 
 # --------------------------------------------------------------------------- baseline ping-pong
-def _pingpong(role: str, rate: float, n: int, out: str) -> int:
+def _spin_for(ns: int) -> None:
+    """Keep the CPU busy for ``ns`` nanoseconds (the stand-in for a sample's work)."""
+    t = time.perf_counter_ns()
+    while time.perf_counter_ns() - t < ns:
+        pass
+
+
+def _pingpong(role: str, rate: float, n: int, out: str, work_us: float = 0.0) -> int:
+    """One side of the ping-pong; ``work_us``: CPU spent per sample before each publication."""
     sys.path.insert(0, str(REPO))
+    work_ns = int(work_us * 1000)
     import rclpy
     from std_msgs.msg import Float64
 
@@ -185,7 +202,14 @@ def _pingpong(role: str, rate: float, n: int, out: str) -> int:
     loop_qos = qos_profile(C.LOOP_QOS)
     if role == "echo":
         pub = node.create_publisher(Float64, "bench/b", loop_qos)
-        node.create_subscription(Float64, "bench/a", lambda m: pub.publish(m), loop_qos)
+        if work_ns:
+            def answer(m: Float64) -> None:
+                _spin_for(work_ns)
+                pub.publish(m)
+        else:
+            def answer(m: Float64) -> None:
+                pub.publish(m)
+        node.create_subscription(Float64, "bench/a", answer, loop_qos)
         ex = make_executor("events", rclpy.get_default_context())
         ex.add_node(node)
         stop = []
@@ -209,10 +233,13 @@ def _pingpong(role: str, rate: float, n: int, out: str) -> int:
     rtt = LatencyHistogram()
     misses = 0
     msg = Float64()
+    cpu0 = time.process_time()
     t0 = time.perf_counter_ns()
     deadline = t0
     for k in range(n):
         before = len(got)
+        if work_ns:
+            _spin_for(work_ns)
         sent = time.perf_counter_ns()
         msg.data = float(k)
         pub.publish(msg)
@@ -231,20 +258,29 @@ def _pingpong(role: str, rate: float, n: int, out: str) -> int:
             misses += 1
     Path(out).write_text(json.dumps({"rtt_p50_us": rtt.percentile(50), "rtt_p99_us": rtt.percentile(99),
                                      "rtt_max_us": rtt.max, "deadline_misses": misses,
-                                     "miss_percent": 100.0 * misses / n, "samples": n}))
+                                     "miss_percent": 100.0 * misses / n, "samples": n,
+                                     "cpu_ping_us_per_sample": (time.process_time() - cpu0) / n * 1e6}))
     return 0
 
 
-def run_baseline(python: str, env: dict, logdir: Path, rate: float, n: int) -> dict:
-    echo = Proc("baseline_echo", [python, __file__, "_pingpong", "echo", str(rate), "0", "-"], env, logdir)
+def run_baseline(python: str, env: dict, logdir: Path, rate: float, n: int,
+                 work_us: tuple[float, float] = (0.0, 0.0)) -> dict:
+    """The ping-pong, ``n`` samples at ``rate``; ``work_us``: busy CPU per sample of (ping, echo), in us."""
+    echo = Proc("baseline_echo", [python, __file__, "_pingpong", "echo", str(rate), "0", "-", str(work_us[1])],
+                env, logdir)
     try:
         echo.wait_for("echo ready", 60)
         out = logdir / "baseline.json"
-        r = subprocess.run([python, __file__, "_pingpong", "ping", str(rate), str(n), str(out)], env=env,
-                           timeout=n / rate + 120, capture_output=True, text=True)
+        c0 = cpu_seconds(echo.p.pid)
+        r = subprocess.run([python, __file__, "_pingpong", "ping", str(rate), str(n), str(out), str(work_us[0])],
+                           env=env, timeout=n / rate + 120, capture_output=True, text=True)
+        c1 = cpu_seconds(echo.p.pid)
         if r.returncode != 0:
             raise RuntimeError(f"baseline ping failed: {r.stderr[-2000:]}")
-        return json.loads(out.read_text())
+        doc = json.loads(out.read_text())
+        doc["cpu_echo_us_per_sample"] = (c1 - c0) / n * 1e6  # its discovery and 1 s warm-up too: a little high
+        doc["work_us"] = list(work_us)
+        return doc
     finally:
         echo.stop()
 
@@ -304,6 +340,66 @@ def load_comparison(python: str, env: dict, out: Path, n_load: int, rate: float,
             "checks": {name: ok for name, ok in checks}}
 
 
+def paired_rounds(python: str, env: dict, out: Path, rate: float, seconds: float, rounds: int) -> dict:
+    """``rounds`` rounds of: the bare ping-pong, the loop, and a ping-pong doing the loop's work, at ``rate``.
+
+    The machine's background noise drifts over minutes; a ping-pong run next to each loop run
+    (rather than one before all) compares the two under the same noise.  The third run, the
+    work-matched ping-pong, spends per sample the CPU the loop's plant and controller used
+    beyond the bare ping and echo (busy, before each publication): what the loop's latency
+    would be if its work cost nothing but CPU time.  Returns each round's figures and ratios,
+    and their medians (misses: the rounds' sums)."""
+    n = int(rate * seconds)
+    rows = []
+    for i in range(rounds):
+        print(f"[paired {i + 1}/{rounds}] {rate:g} Hz: ping-pong, the loop, the work-matched ping-pong, "
+              f"{n} samples each", flush=True)
+        base = run_baseline(python, env, out, rate, n)
+        loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                        f"paired{i + 1}")
+        work = (max(loop["cpu_plant_us_per_sample"] - base["cpu_ping_us_per_sample"], 0.0),
+                max(loop["cpu_controller_us_per_sample"] - base["cpu_echo_us_per_sample"], 0.0))
+        matched = run_baseline(python, env, out, rate, n, work)
+        rows.append({"baseline": base, "loop": loop, "matched": matched,
+                     "ratio_p50": loop["rtt_p50_us"] / base["rtt_p50_us"],
+                     "ratio_p99": loop["rtt_p99_us"] / base["rtt_p99_us"],
+                     "ratio_p99_matched": loop["rtt_p99_us"] / matched["rtt_p99_us"]})
+    print(f"\n{'round':>5} {'rtt p99 (us): loop / bare / matched':>36} {'loop/bare':>10} {'loop/matched':>13} "
+          f"{'misses loop / bare / matched':>29} {'work us (plant, ctl)':>21}")
+    for i, r in enumerate(rows):
+        b, lp, m = r["baseline"], r["loop"], r["matched"]
+        print(f"{i + 1:5d} {lp['rtt_p99_us']:16.0f} / {b['rtt_p99_us']:<6.0f} / {m['rtt_p99_us']:<7.0f} "
+              f"{r['ratio_p99']:10.2f} {r['ratio_p99_matched']:13.2f} "
+              f"{lp['deadline_misses']:13.0f} / {b['deadline_misses']:<5d} / {m['deadline_misses']:<6d} "
+              f"{m['work_us'][0]:11.0f}, {m['work_us'][1]:<8.0f}")
+
+    def median(xs: list[float]) -> float:
+        xs = sorted(xs)
+        h = len(xs) // 2
+        return xs[h] if len(xs) % 2 else 0.5 * (xs[h - 1] + xs[h])
+
+    def ratio(a: float, b: float) -> float:
+        return a / b if b else float("inf") if a else 1.0
+
+    summary = {key: median([r[key] for r in rows]) for key in ("ratio_p50", "ratio_p99", "ratio_p99_matched")}
+    # misses are few per round (tens): the rounds' sums compare them, not a median of noisy ratios
+    miss = {k: sum(r[k]["deadline_misses"] for r in rows) for k in ("loop", "baseline", "matched")}
+    summary["ratio_misses"] = ratio(miss["loop"], miss["baseline"])
+    summary["ratio_misses_matched"] = ratio(miss["loop"], miss["matched"])
+    print(f"over {rounds} rounds (medians): rtt p50 loop/bare {summary['ratio_p50']:.2f}; rtt p99 loop/bare "
+          f"{summary['ratio_p99']:.2f} (range {min(r['ratio_p99'] for r in rows):.2f}-"
+          f"{max(r['ratio_p99'] for r in rows):.2f}), loop/matched {summary['ratio_p99_matched']:.2f}; misses "
+          f"{miss['loop']:.0f} / {miss['baseline']} / {miss['matched']} (loop / bare / matched)")
+    for name, ok in (("paired: round trip p99 <= 1.2x the bare ping-pong's", summary["ratio_p99"] <= 1.2),
+                     ("paired: deadline misses <= 1.0x the bare ping-pong's", summary["ratio_misses"] <= 1.0),
+                     ("paired: round trip p99 <= 1.2x the work-matched ping-pong's",
+                      summary["ratio_p99_matched"] <= 1.2),
+                     ("paired: deadline misses <= 1.0x the work-matched ping-pong's",
+                      summary["ratio_misses_matched"] <= 1.0)):
+        print(f"[{'ok' if ok else 'NO'}] {name}")
+    return {"rate_hz": rate, "seconds": seconds, "rounds": rows, **summary}
+
+
 SWEEP_RATES = (200.0, 500.0, 1000.0, 2000.0)
 
 
@@ -329,7 +425,7 @@ def rate_sweep(python: str, env: dict, out: Path, seconds: float) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "_pingpong":
-        return _pingpong(argv[1], float(argv[2]), int(argv[3]), argv[4])
+        return _pingpong(argv[1], float(argv[2]), int(argv[3]), argv[4], float(argv[5]) if len(argv) > 5 else 0.0)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rate", type=float, default=1000.0, help="real-time samples per second (default 1000)")
     ap.add_argument("--duration", type=float, default=30.0, help="real-time run length, wall s (default 30)")
@@ -346,9 +442,17 @@ def main(argv: list[str] | None = None) -> int:
                          "at 100, the controlled window from 200, past the switch-on transient)")
     ap.add_argument("--rate-sweep", action="store_true", help="also the loop and the ping-pong at 200..2000 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="wall seconds per rate of the sweep (default 5)")
+    ap.add_argument("--rounds", type=int, default=0, metavar="R",
+                    help="also R rounds of the bare ping-pong, the loop and the work-matched ping-pong at --rate, "
+                         "--round-seconds each, with the median ratios (default 0: no)")
+    ap.add_argument("--round-seconds", type=float, default=10.0, help="wall seconds per --rounds run (default 10)")
     a = ap.parse_args(argv)
     if a.load < 0:
         ap.error(f"--load must be >= 0, got {a.load}")
+    if a.rounds < 0:
+        ap.error(f"--rounds must be >= 0, got {a.rounds}")
+    if a.round_seconds <= 0:
+        ap.error(f"--round-seconds must be > 0, got {a.round_seconds:g}")
     a.out.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(a.domain), PYTHONUNBUFFERED="1")
@@ -405,6 +509,9 @@ def main(argv: list[str] | None = None) -> int:
               ("lockstep >= 2000 samples/s", ls["rate_hz"] >= 2000.0)]
     for name, ok in checks:
         print(f"[{'ok' if ok else 'NO'}] {name}")
+    if a.rounds:
+        print()
+        results["paired"] = paired_rounds(python, env, a.out, a.rate, a.round_seconds, a.rounds)
     if a.rate_sweep:
         print()
         results["rate_sweep"] = rate_sweep(python, env, a.out, a.sweep_seconds)
