@@ -287,14 +287,10 @@ class ControllerNode(LifecycleNode):
             # no sample numbers yet (or a middleware without publication sequence numbers): the row
             # cannot be placed; counted as news that came too late
             ctl.late_corrections += 1
-            self.stats.late_corrections = ctl.late_corrections
             return
         k = int(round(t_j / ctl.config.h)) - self._plant_offset
-        if k < 0:
-            return
-        if ctl.correct_input(k, v):
-            self.stats.input_corrections = ctl.input_corrections
-        self.stats.late_corrections = ctl.late_corrections
+        if k >= 0:
+            ctl.correct_input(k, v)
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self._clock_t = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -425,8 +421,6 @@ class ControllerNode(LifecycleNode):
         self._pub_obs.publish(self._msg_obs)
         st.t = t_k
         st.v = v
-        st.limited = ctl.limited_count
-        st.input_corrections = ctl.input_corrections  # news that came before its measurement counts now
 
     def _answer_zero(self, t_in: int) -> None:
         """Unconfigured: answer the measurement with v = 0 (no observer, no observer_state)."""
@@ -451,7 +445,15 @@ class ControllerNode(LifecycleNode):
                 f"re-initialised then")
 
     # ------------------------------------------------------------------ diagnostics, end
+    def _take_counters(self) -> None:
+        """The controller's own counters (whole run: a reset keeps them) into the statistics about to be reported."""
+        st, ctl = self.stats, self.ctl
+        st.limited = ctl.limited_count
+        st.input_corrections = ctl.input_corrections
+        st.late_corrections = ctl.late_corrections
+
     def _publish_diagnostics(self) -> None:
+        self._take_counters()
         fields = self.stats.fields()
         self._msg_diag.data = array.array("d", fields.values())
         try:
@@ -467,6 +469,7 @@ class ControllerNode(LifecycleNode):
             # the last controls and estimates reach a recorder that is behind before this writer is gone
             # (CI, a loaded lockstep session: the recorder lacked the last 7 controls without it)
             wait_for_acks((self._pub_v, self._pub_obs, self._pub_diag, self._pub_std_diag))
+        self._take_counters()
         print(f"controller: stopped ({reason}); final statistics:\n{self.stats.report()}", flush=True)
 
 
