@@ -46,6 +46,7 @@ import json
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -202,13 +203,11 @@ def _pingpong(role: str, rate: float, n: int, out: str, work_us: float = 0.0) ->
     loop_qos = qos_profile(C.LOOP_QOS)
     if role == "echo":
         pub = node.create_publisher(Float64, "bench/b", loop_qos)
-        if work_ns:
-            def answer(m: Float64) -> None:
+        def answer(m: Float64) -> None:
+            if work_ns:
                 _spin_for(work_ns)
-                pub.publish(m)
-        else:
-            def answer(m: Float64) -> None:
-                pub.publish(m)
+            pub.publish(m)
+
         node.create_subscription(Float64, "bench/a", answer, loop_qos)
         ex = make_executor("events", rclpy.get_default_context())
         ex.add_node(node)
@@ -373,15 +372,10 @@ def paired_rounds(python: str, env: dict, out: Path, rate: float, seconds: float
               f"{lp['deadline_misses']:13.0f} / {b['deadline_misses']:<5d} / {m['deadline_misses']:<6d} "
               f"{m['work_us'][0]:11.0f}, {m['work_us'][1]:<8.0f}")
 
-    def median(xs: list[float]) -> float:
-        xs = sorted(xs)
-        h = len(xs) // 2
-        return xs[h] if len(xs) % 2 else 0.5 * (xs[h - 1] + xs[h])
-
     def ratio(a: float, b: float) -> float:
         return a / b if b else float("inf") if a else 1.0
 
-    summary = {key: median([r[key] for r in rows]) for key in ("ratio_p50", "ratio_p99", "ratio_p99_matched")}
+    summary = {key: statistics.median([r[key] for r in rows]) for key in ("ratio_p50", "ratio_p99", "ratio_p99_matched")}
     # misses are few per round (tens): the rounds' sums compare them, not a median of noisy ratios
     miss = {k: sum(r[k]["deadline_misses"] for r in rows) for k in ("loop", "baseline", "matched")}
     summary["ratio_misses"] = ratio(miss["loop"], miss["baseline"])
