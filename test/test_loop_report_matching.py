@@ -102,3 +102,27 @@ def test_a_controller_that_predicted_over_missed_measurements_is_reproduced_exac
     ev = evaluate_recording(path, {}, feed="commanded")
     assert ev.meta["controller_missed"] == 3
     assert ev.reproduction_max_abs == (0.0, 0.0, 0.0)
+
+
+def test_a_controller_behind_the_plant_that_predicted_over_missed_measurements_keeps_its_rows(tmp_path):
+    """The controller missed measurements and answers two samples late (a backlog, as after a stall):
+    its observer_state rows are published after the plant's next displacements, so matching them by time
+    stamps would put each two samples late.  Its t column follows the plant's sample numbers (the missed
+    samples are jumps in it): the rows stay where their t says (a loaded CI run once had them shifted,
+    and the re-run of the observer disagreed with every row after the first missed measurement)."""
+    from gear_loop.evaluate import evaluate_recording
+
+    missed = {700, 701, 2300}
+    path = tmp_path / "missed.mcap"
+    dt_ns = 2_500_000
+    _write_missed_measurements_session(path, missed, lat_ns=2 * dt_ns + 300_000, dt_ns=dt_ns, lagging=False)
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump({"plant": {"omega": OMEGA, "h": 0.01},
+                                                            "controller": {"enable_time": 10.0},
+                                                            "control_on_time": 10.0}))
+    s = assemble_samples(load_session(path))
+    assert s.controller_match == "t column", s.controller_match
+    assert sorted(np.flatnonzero(s.unseen)) == sorted(missed)
+    after = np.arange(len(s) - 1) > 2600
+    assert np.max(np.abs(s.z1[:-1][after] - s.x1[1:][after])) < 1e-4
+    ev = evaluate_recording(path, {}, feed="commanded")
+    assert ev.reproduction_max_abs == (0.0, 0.0, 0.0)

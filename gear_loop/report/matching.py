@@ -69,10 +69,13 @@ class ControllerRows:
 def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndarray]) -> ControllerRows:
     """Match the controller's messages to plant samples.
 
-    The observer_state t column is the controller's own clock (its sample count times h).
-    It equals the plant's sample time unless the controller missed measurements (a
-    reader that falls more than the loop topics' history behind loses samples): its clock
-    then lags.  How many it missed is the plant's last displacement sequence number minus
+    The observer_state t column is the controller's own clock.  This package's controller
+    follows the plant's sample index (the displacement's sequence number): a measurement it
+    never got is a jump in its t column, which is then exact and used as it is.  A controller
+    that counts the measurements it got instead (this package's before issue 13, and what a
+    recording made with it holds) lags when it missed measurements (a reader that falls more
+    than the loop topics' history behind loses samples), and its t column shows no jump.
+    Only for such a clock (measurements missed, no jump) are the rows corrected.  How many it missed is the plant's last displacement sequence number minus
     the controller's last observer_state sequence number (each counts one message per
     sample / per processed measurement from 1).  Only then are the rows corrected: an
     observer_state belongs to the last displacement published before it (source time
@@ -96,7 +99,9 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
             raise ReportError(str(exc)) from None
         k_obs = k_t
         missed = 0
-        if stamps and np.any(obs.seq) and np.any(disp.seq):
+        order = np.argsort(obs.seq, kind="stable")
+        follows_plant = bool(np.any((np.diff(obs.seq[order]) == 1) & (np.diff(k_t[order]) > 1)))
+        if stamps and not follows_plant and np.any(obs.seq) and np.any(disp.seq):
             # the displacement numbered like the controller's first update is the first it processed
             first_k = int(k_t[np.argmin(obs.seq)]) - int(obs.seq.min()) + 1
             plant_last = int(disp.seq.max()) - int(np.median(disp.seq - k_disp)) - first_k  # samples since
