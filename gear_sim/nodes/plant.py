@@ -10,9 +10,10 @@ Per sample k (SPEC §3, the same calls in the same order as
    goes out, and ``gear/plant_state`` = [t_k, x1, x2, x3, v applied over [t_k, t_k + h)] as soon as
    the control answering y_{k+1} has arrived (or, without one, before sample k+1 is integrated):
    outside the round trip, which it would otherwise slow (bench/bench_loop.py: p99 1244 -> 851 us).
-   Where the v applied is not the control that answered y_k (late or lost, clamped, interlocked),
-   ``gear/plant/applied_input`` = [t_k, v applied] tells the controller's observer; on time and
-   unclamped nothing is sent there.
+   ``gear/plant/applied_input`` = [t_k, v applied] tells the controller's observer what was applied:
+   in real time for every sample (which control answered which sample is a guess by order, see
+   below, and a wrong guess must not hide a held control), in lockstep only where the v applied is
+   not the control that answered y_k (clamped, interlocked, a timeout): there the answer is known.
 
 Real time: the main thread runs the samples at ``rate_hz`` against absolute
 deadlines; while it waits it spins the node's one executor (callbacks: the
@@ -132,7 +133,7 @@ class PlantNode(LifecycleNode):
                       if self._record else None)
         self._answered = True  # the control of the sample being integrated came in time
         self._v_received = math.nan  # the value of the last control received (finite or not)
-        self._applied_published = 0  # rows on gear/plant/applied_input
+        self._applied_published = 0  # samples whose v applied was not the control received (all are sent in real time)
         self._executor: Any = None
         self._finished = False
         self._active = False  # lifecycle: the sample loop runs only while active
@@ -416,11 +417,16 @@ class PlantNode(LifecycleNode):
         y = self._y
         plant.step(v)
         v = plant.v_applied
-        if not self._answered or v != self._v_received:
-            # not the control that answered y_k (late or lost: held, decayed or fail-safe; clamped;
-            # interlocked): tell an observer that integrates the applied input
+        other = not self._answered or v != self._v_received
+        if other or not self.lockstep:
+            # tell an observer that integrates the applied input what it was.  Lockstep: only where it is
+            # not the control that answered y_k (clamped, interlocked, timed out).  Real time: always, as
+            # "the control that answered y_k" is the matcher's guess by order: after a lost answer or a
+            # realignment it can take the answer to y_{k-1} for y_k's, and the observer, told nothing,
+            # would integrate a control that was not applied
             self._msg_applied.data = array.array("d", (t, v))
             self._pub_applied.publish(self._msg_applied)
+        if other:
             self._applied_published += 1
         st.samples += 1
         st.sim_time = plant.t
@@ -670,7 +676,8 @@ class PlantNode(LifecycleNode):
             self._publish_diagnostics()
         report = self.stats.report(self.mode)
         report += (f"\n  applied input other than the control received: {self._applied_published} sample(s), "
-                   f"sent on {self.resolve_topic_name(C.APPLIED_INPUT.name)}")
+                   f"sent on {self.resolve_topic_name(C.APPLIED_INPUT.name)}"
+                   + ("" if self.lockstep else " (with the v applied at every other sample)"))
         print(f"plant: stopped ({reason}); final statistics:\n{report}", flush=True)
         if self._rows is not None:
             self._write_trajectory()
