@@ -18,11 +18,13 @@ controller's time: the observer predicts through the gap (its model, no
 correction; up to ``max_prediction_samples``, beyond that it re-initialises)
 and counts the lost samples.  With ``observer_input = 'applied'`` (default)
 the node also subscribes to ``gear/plant/applied_input``, on which the plant
-sends [t_j, v applied over [t_j, t_j + h)] for each sample where that is not the
-control that answered it (its clamp and interlock, a hold or decay of a late
-control, its fail-safe; on time and unclamped it sends nothing): where that differs from the
-control sent, the observer is corrected (replayed from that sample,
-:meth:`gear_adrc.controller.Controller.correct_input`).  In lockstep the
+sends [t_j, v applied over [t_j, t_j + h)] (real time: every sample; lockstep: where that is
+not the control that answered it, its clamp and interlock): where that differs from the
+control sent (a hold or decay of a late control, the fail-safe, a clamp), the observer is
+corrected (replayed from that sample, :meth:`gear_adrc.controller.Controller.correct_input`).
+A measurement taken late (more than 0.5 ms after it was published) or after a gap first
+takes the news waiting in the queue, so that a controller that fell behind integrates what
+was applied from the first sample on.  In lockstep the
 plant applies what was sent, so nothing changes and the loop stays
 bit-identical to :func:`gear_adrc.closed_loop.simulate`.
 
@@ -64,6 +66,7 @@ import time
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.subscription import Subscription
 from rcl_interfaces.msg import SetParametersResult
@@ -118,6 +121,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 CONTROLLER_NODE_PARAMETERS: tuple[ParamSpec, ...] = join(CONFIG_PARAMETERS, NODE_PARAMETERS)
 CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
+#: a measurement taken this long (wall ns) after the plant published it means this controller is behind:
+#: the plant's news of the samples meanwhile are taken first (:meth:`ControllerNode._take_waiting_news`)
+_BEHIND_NS = 500_000
 
 
 class ControllerNode(LifecycleNode):
@@ -350,10 +356,36 @@ class ControllerNode(LifecycleNode):
         """
         if info is None and isinstance(msg, tuple):
             msg, info = msg
-        self._measure(msg, info.get("publication_sequence_number") if info else None)
+        if info:
+            behind = time.time_ns() - info.get("source_timestamp", 0) > _BEHIND_NS
+            self._measure(msg, info.get("publication_sequence_number"), behind)
+        else:
+            self._measure(msg, None)
 
-    def _measure(self, msg: Float64, seq: Optional[int]) -> None:
-        """One measurement; ``seq``: its publisher's sequence number (None: the one after the last)."""
+    def _take_waiting_news(self) -> None:
+        """Take the plant's applied-input news that wait in the queue, before the measurement that came after them.
+
+        A controller that fell behind (descheduled, stalled) finds measurements and news queued; the
+        executor would run the measurements' callbacks first, so that the samples through a gap were
+        predicted, and the next controls computed, with inputs the plant did not apply.  Taken
+        first, the observer integrates what the plant applied from the first sample on.
+        """
+        sub = self._sub_applied
+        if sub is None:
+            return
+        try:
+            with sub.handle:
+                for _ in range(2 * C.APPLIED_INPUT_QOS.depth):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    self._on_applied_input(taken[0])
+        except InvalidHandle:  # destroyed (shutting down): its news are not needed any more
+            return
+
+    def _measure(self, msg: Float64, seq: Optional[int], behind: bool = False) -> None:
+        """One measurement; ``seq``: its publisher's sequence number (None: the one after the last);
+        ``behind``: it waited in the queue (this controller is late), see :meth:`_take_waiting_news`."""
         t_in = time.perf_counter_ns()
         st = self.stats
         st.measurements_received += 1
@@ -386,6 +418,8 @@ class ControllerNode(LifecycleNode):
             seq = self._last_plant_k + 2
         if seq:  # the plant publishes sample k's measurement as its (k+1)-th
             plant_k = int(seq) - 1
+            if self._plant_offset is not None and (behind or plant_k != self._last_plant_k + 1):
+                self._take_waiting_news()
             self._follow_plant_index(plant_k)
             self._last_plant_k = plant_k
         ctl = self.ctl
