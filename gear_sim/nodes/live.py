@@ -19,8 +19,11 @@ from typing import Any, Optional, Sequence
 import foxglove
 from rclpy.node import Node
 
+from gear_sim import contract as C
 from gear_sim.nodes.record import DEFAULT_TOPICS, Recorder
-from gear_sim.recording.schemas import SchemaText
+from gear_sim.recording.interfaces import InterfaceNotFoundError
+from gear_sim.recording.schemas import SchemaText, build_schema
+from gear_sim.recording.typehash import type_hash_or_empty
 from gear_sim.ros.parameters import StartupError
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -43,10 +46,28 @@ class FoxgloveSink:
     def __init__(self) -> None:
         self.channels: dict[int, Any] = {}
         self.messages = 0
+        self._prepared: dict[tuple[str, str], int] = {}
+
+    def prepare(self, topic: str, type_name: str) -> None:
+        """Create the channel of a topic whose type is known before its publisher is seen (the loop's).
+
+        Made before the server starts, the channel is in the first advertisement every client gets, and
+        a client never connects while it is being created; :meth:`add_channel` of the same topic and
+        type returns it.
+        """
+        try:
+            schema = build_schema(type_name)
+        except InterfaceNotFoundError:
+            return  # made when the topic is seen, with what the recorder finds then
+        cid = self.add_channel(topic, type_name, type_hash=type_hash_or_empty(type_name), schema=schema)
+        self._prepared[(topic, type_name)] = cid
 
     def add_channel(self, topic: str, type_name: str, offered_qos_profiles: str = "", type_hash: str = "",
                     schema: Optional[SchemaText] = None) -> int:
         """A Foxglove channel ``topic`` with the ``ros2msg`` schema of ``type_name`` and CDR messages; its id."""
+        prepared = self._prepared.get((topic, type_name))
+        if prepared is not None:
+            return prepared
         fschema = None
         if schema is not None and schema.encoding:
             fschema = foxglove.Schema(name=type_name, encoding=schema.encoding, data=schema.text.encode())
@@ -85,6 +106,10 @@ class LiveNode(Node):
         self.exit_status = 0
         self.sink = FoxgloveSink()
         self.forwarder = _Forwarder(self, self.sink, topics, queue_depth, log=log)
+        contract = {self.resolve_topic_name(t.name): t.type for t in C.TOPICS}
+        for topic in self.forwarder.wanted:
+            if topic in contract:
+                self.sink.prepare(topic, contract[topic])
         try:
             self.server = foxglove.start_server(name="gear_loop", host=HOST, port=port)
         except Exception as exc:  # the port is taken, or not ours to bind
