@@ -156,13 +156,19 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     c_stats = final_stats((out / "logs" / "controller.log").read_text())
     why = (r, int(np.count_nonzero(~exact)), int(m.sum()), c_stats)
     # every row that differs follows, within the observer's replay window (64 samples), a sample whose
-    # applied input was not the commanded one: its news was on its way (a lost news would leave every
-    # later row off; a loaded CI run had 12.5 % of the rows in flight, so no fixed fraction)
+    # applied input was not the one the controller assumed: its news was on its way (a lost news would
+    # leave every later row off; a loaded CI run had 12.5 % of the rows in flight, so no fixed fraction).
+    # Through measurements it never got (no observer row) the controller predicts holding its last
+    # control, so that is what it assumed there: after a stall the plant held or decayed the control
+    # over the lost samples, and the rows after the gap differ until those samples' news are taken.
     from gear_loop.report import load_session
     from gear_loop.report.samples import assemble_samples
     smp = assemble_samples(load_session(out / "session.mcap"))
     assert len(smp.v) == len(rec.z1), (len(smp.v), len(rec.z1))
-    held = np.flatnonzero(np.isfinite(smp.v) & np.isfinite(smp.v_cmd) & (smp.v != smp.v_cmd))
+    assumed = smp.v_cmd.copy()
+    last = np.maximum.accumulate(np.where(np.isfinite(assumed), np.arange(len(assumed)), 0))
+    assumed = np.where(np.isfinite(rec.z1), assumed, assumed[last])  # held through a gap
+    held = np.flatnonzero(np.isfinite(smp.v) & np.isfinite(assumed) & (smp.v != assumed))
     bad = np.flatnonzero(m & ~row_same)
     i = np.searchsorted(held, bad)  # held samples before each differing row
     assert np.all(i > 0), (bad[i == 0][:10], why)

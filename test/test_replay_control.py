@@ -75,8 +75,15 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
             _stop(rec)
             rec.stdout.read()
     replayed = _controls(tmp_path / "replayed.mcap")
-    assert len(replayed) == len(recorded)
-    assert replayed == recorded          # bit for bit: same measurements, same observer, same order
+    # what to look at if they differ: the replayed controller's counts (a measurement lost on the way, a
+    # correction it was told of) and the session plant's (a lockstep timeout, an applied input it reported)
+    from test_ros_peers import final_stats
+    why = {"replayed controller": final_stats((logs / "controller.log").read_text()),
+           "session plant": final_stats((out / "logs" / "plant.log").read_text()),
+           "session controller": final_stats((out / "logs" / "controller.log").read_text()),
+           "first difference": next((i for i, (a, b) in enumerate(zip(replayed, recorded)) if a != b), None)}
+    assert len(replayed) == len(recorded), why
+    assert replayed == recorded, why     # bit for bit: same measurements, same observer, same order
 
 
 # --------------------------------------------------------------------------- readers stopped for a while

@@ -303,6 +303,7 @@ def final_stats(text: str) -> dict[str, float]:
         "meas_lost": r"measurements lost (\d+)",
         "input_corrections": r"inputs corrected (\d+)",
         "late_corrections": r"too late to replay: (\d+)",
+        "applied_news": r"applied input other than the control received: (\d+) sample",
     }
     out = {}
     for k, p in pats.items():
