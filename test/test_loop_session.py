@@ -120,26 +120,9 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert b.err_rms[2] < 0.9 * a.err_rms[2] and b.err_max[0] < 1e-4
 
 
-@pytest.mark.realtime
-def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
-    out = tmp_path / "rt"
-    t0 = time.monotonic()
-    r = _session(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
-    wall = time.monotonic() - t0
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
-    assert final_stats((out / "logs" / "controller.log").read_text())["watchdog_trips"] == 0
-    assert wall > 10.0  # 4001 samples at 400 per second cannot go faster
-    assert "loop latency" in r.stdout
-    doc = json.loads((out / "report" / "metrics.json").read_text())
-    assert doc["samples"]["n"] == 4001 and doc["scenario"]["mode"] == "realtime"
-    assert doc["latency"]["source"]["count"] > 3000
-    assert 0 < doc["latency"]["source"]["p50_s"] < 0.02
-    assert doc["latency"]["plant_diagnostics"]["rate_hz_target"] == 400.0
-    # the default switch-on is at a third; band 2 separates without control
-    assert abs(doc["samples"]["control_on_time"] - 40 / 3) < 1e-12
-    assert doc["plant"]["omega"] == 0.8
-    assert doc["uncontrolled"]["separations"] > 0
+def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
+    """The recorded observer rows against a re-run of the observer on the recorded applied controls; the
+    controller's final statistics."""
     # the observer integrated what the plant applied (observer_input = applied, from gear/plant/applied_input):
     # re-running it on the recorded applied controls reproduces the recorded estimates exactly.  A row
     # may differ while the plant's news that it held another control is on its way: z2 of the row
@@ -175,6 +158,83 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     assert np.all(bad - held[i - 1] <= 64), (bad[(bad - held[i - 1]) > 64][:10], why)
     assert exact.mean() > 0.5, why
     assert max(r) < 0.01 * 2.0, why
+    return {**c_stats, "exact_fraction": float(exact.mean())}
+
+
+@pytest.mark.realtime
+def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
+    out = tmp_path / "rt"
+    t0 = time.monotonic()
+    r = _session(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
+    wall = time.monotonic() - t0
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
+    assert final_stats((out / "logs" / "controller.log").read_text())["watchdog_trips"] == 0
+    assert wall > 10.0  # 4001 samples at 400 per second cannot go faster
+    assert "loop latency" in r.stdout
+    doc = json.loads((out / "report" / "metrics.json").read_text())
+    assert doc["samples"]["n"] == 4001 and doc["scenario"]["mode"] == "realtime"
+    assert doc["latency"]["source"]["count"] > 3000
+    assert 0 < doc["latency"]["source"]["p50_s"] < 0.02
+    assert doc["latency"]["plant_diagnostics"]["rate_hz_target"] == 400.0
+    # the default switch-on is at a third; band 2 separates without control
+    assert abs(doc["samples"]["control_on_time"] - 40 / 3) < 1e-12
+    assert doc["plant"]["omega"] == 0.8
+    assert doc["uncontrolled"]["separations"] > 0
+    _assert_observer_integrated_the_applied_input(out)
+
+
+@pytest.mark.realtime
+def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_plant_applied(ros_env, tmp_path):
+    """A real-time session whose controller is stopped (SIGSTOP) 40-120 ms, 10 times: each time it misses
+    measurements, the plant holds, decays or zeroes the control, and the controller's answers come late
+    and out of step with the plant's guess of which sample they answer.  The observer must still integrate
+    what the plant applied: every row equals the re-run on the recorded applied controls but while the
+    plant's news was on its way, and the rows keep their sample (before, the report shifted them by the
+    stall's lag, and news the plant thought needless were never sent)."""
+    import random
+    import threading
+
+    out = tmp_path / "stalled"
+    p = _start(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
+    stalls: list[float] = []
+    try:
+        head = ""
+        end = time.monotonic() + 90
+        while "controller (pid " not in head and time.monotonic() < end:
+            line = p.stderr.readline()
+            if not line:
+                break
+            head += line
+        assert "controller (pid " in head, head
+        pid = int(head.split("controller (pid ")[1].split(")")[0])
+        head += _read_until_time(p, 2.0, 90)
+        rng = random.Random(13)
+
+        def stall() -> None:
+            for _ in range(10):
+                time.sleep(rng.uniform(0.15, 0.45))
+                s = rng.uniform(0.04, 0.12)
+                try:
+                    os.kill(pid, signal.SIGSTOP)
+                    time.sleep(s)
+                finally:
+                    os.kill(pid, signal.SIGCONT)
+                stalls.append(s)
+
+        staller = threading.Thread(target=stall, daemon=True)
+        staller.start()
+        stdout, stderr = p.communicate(timeout=240)
+        staller.join(30)
+    finally:
+        _cleanup(p)
+    assert p.returncode == 0, (head + stderr)[-3000:]
+    assert len(stalls) == 10, stalls
+    c_stats = _assert_observer_integrated_the_applied_input(out)
+    assert c_stats["meas_lost"] > 0 and c_stats["input_corrections"] > 0, c_stats  # the stalls did bite
+    # the news waiting when the controller resumes are taken before its measurements: what stays off is
+    # the few rows published before a news that was still on its way
+    assert c_stats["exact_fraction"] > 0.95, c_stats
 
 
 def _read_until_time(proc, t_min: float, timeout: float) -> str:
