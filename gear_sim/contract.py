@@ -161,8 +161,9 @@ DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS
 APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=64, reliability="reliable", durability="transient_local")
 APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY, APPLIED_INPUT_QOS, "plant",
                       labels=("t", "v"),
-                      description="t_k and the v applied over [t_k, t_k + h): every sample in real time; in "
-                                  "lockstep only where that is not the control that answered y_k")
+                      description="t_k and the v applied over [t_k, t_k + h): where that is not the control that "
+                                  "answered y_k, before y_{k+1}; in real time also every other sample, "
+                                  "with gear/plant_state")
 
 #: the recorder's progress for lockstep flow control (:mod:`gear_sim.recording.progress`); not a loop topic
 RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",

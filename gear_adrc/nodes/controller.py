@@ -18,8 +18,8 @@ controller's time: the observer predicts through the gap (its model, no
 correction; up to ``max_prediction_samples``, beyond that it re-initialises)
 and counts the lost samples.  With ``observer_input = 'applied'`` (default)
 the node also subscribes to ``gear/plant/applied_input``, on which the plant
-sends [t_j, v applied over [t_j, t_j + h)] (real time: every sample; lockstep: where that is
-not the control that answered it, its clamp and interlock): where that differs from the
+sends [t_j, v applied over [t_j, t_j + h)] (where that is not the control that answered it,
+before the next measurement; real time: also every other sample, a sample later): where that differs from the
 control sent (a hold or decay of a late control, the fail-safe, a clamp), the observer is
 corrected (replayed from that sample, :meth:`gear_adrc.controller.Controller.correct_input`).
 A measurement taken late (more than 0.5 ms after it was published) or after a gap first
@@ -279,7 +279,7 @@ class ControllerNode(LifecycleNode):
         return dd.unpack_from(data, off)
 
     def _on_applied_input(self, data: bytes) -> None:
-        """[t_j, v applied over [t_j, t_j + h)] where that was not the control that answered y_j: tell the observer."""
+        """[t_j, v applied over [t_j, t_j + h)] from the plant: tell the observer where it differs from the control sent."""
         if self._need_init:
             return
         row = self._applied_row(data)

@@ -11,9 +11,10 @@ Per sample k (SPEC §3, the same calls in the same order as
    the control answering y_{k+1} has arrived (or, without one, before sample k+1 is integrated):
    outside the round trip, which it would otherwise slow (bench/bench_loop.py: p99 1244 -> 851 us).
    ``gear/plant/applied_input`` = [t_k, v applied] tells the controller's observer what was applied:
-   in real time for every sample (which control answered which sample is a guess by order, see
-   below, and a wrong guess must not hide a held control), in lockstep only where the v applied is
-   not the control that answered y_k (clamped, interlocked, a timeout): there the answer is known.
+   where the v applied is not the control that answered y_k (clamped, interlocked, held, a timeout),
+   before y_{k+1}; in real time also for every other sample, with the state row (which control
+   answered which sample is a guess by order, see below, and a wrong guess must not hide a held
+   control; outside the round trip, as the state row).
 
 Real time: the main thread runs the samples at ``rate_hz`` against absolute
 deadlines; while it waits it spins the node's one executor (callbacks: the
@@ -129,6 +130,7 @@ class PlantNode(LifecycleNode):
         self._record = bool(p["trajectory_file"])
         self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._state_due = False  # the state row of the last integrated sample is not published yet
+        self._news_due = False  # real time: its v applied (the control received) goes out with it
         self._rows = ({c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v", "answered")}
                       if self._record else None)
         self._answered = True  # the control of the sample being integrated came in time
@@ -405,6 +407,11 @@ class PlantNode(LifecycleNode):
     def _publish_state(self) -> None:
         """gear/plant_state for the sample last integrated (due since y_{k+1} went out; see the module)."""
         self._state_due = False
+        if self._news_due:
+            self._news_due = False
+            row = self._state_row
+            self._msg_applied.data = array.array("d", (row[0], row[4]))
+            self._pub_applied.publish(self._msg_applied)
         self._msg_state.data = array.array("d", self._state_row)
         self._pub_state.publish(self._msg_state)
         self._published[self._topic_state] += 1
@@ -418,16 +425,18 @@ class PlantNode(LifecycleNode):
         plant.step(v)
         v = plant.v_applied
         other = not self._answered or v != self._v_received
-        if other or not self.lockstep:
-            # tell an observer that integrates the applied input what it was.  Lockstep: only where it is
-            # not the control that answered y_k (clamped, interlocked, timed out).  Real time: always, as
-            # "the control that answered y_k" is the matcher's guess by order: after a lost answer or a
-            # realignment it can take the answer to y_{k-1} for y_k's, and the observer, told nothing,
-            # would integrate a control that was not applied
+        if other:
+            # tell an observer that integrates the applied input what it was, before y_{k+1}: it is not
+            # the control that answered y_k (clamped, interlocked, held, timed out)
             self._msg_applied.data = array.array("d", (t, v))
             self._pub_applied.publish(self._msg_applied)
-        if other:
             self._applied_published += 1
+        elif not self.lockstep:
+            # real time: the others too, with the state row (outside the round trip), as "the control
+            # that answered y_k" is the matcher's guess by order: after a lost answer or a realignment it
+            # can take the answer to y_{k-1} for y_k's, and the observer, told nothing, would integrate
+            # a control that was not applied
+            self._news_due = True
         st.samples += 1
         st.sim_time = plant.t
         st.controls_clamped = plant.clamped_count
