@@ -426,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-samples", type=int, default=20000, help="lockstep run length (default 20000)")
     ap.add_argument("--baseline-samples", type=int, default=10000, help="baseline ping-pong length (default 10000)")
     ap.add_argument("--domain", type=int, default=57, help="ROS_DOMAIN_ID for the runs (default 57)")
-    ap.add_argument("--out", type=Path, default=Path("bench_loop_results"), help="folder for logs and figures")
+    ap.add_argument("--out", type=Path, default=Path("results/bench_loop"), help="folder for logs and figures")
     ap.add_argument("--skip-baseline", action="store_true")
     ap.add_argument("--load", type=int, default=0, metavar="N",
                     help="also run a recorded real-time session quiet and with N busy processes (default 0: no)")
