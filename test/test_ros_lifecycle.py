@@ -230,7 +230,17 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
     with_pause = s["samples"] / (s["samples"] / 200.0 + float(resumed.group(2)))
     assert 0.5 * (200.0 + with_pause) < s["rate"] < 220.0, (with_pause, ptext[-2000:])
     c = final_stats(ctext)
-    assert c["resets"] == 0 and c["watchdog_trips"] >= 1, ctext[-2000:]  # the observer carried on over the pause
+    # the observer carried on over the pause: the controller's watchdog saw it (a trip), and the first return
+    # of measurements after it continued the observer.  A loaded machine may stall the controller elsewhere
+    # (a CI run: 0.31 s without measurements at a ros2 CLI's start, 43 lost): each such trip re-initialises
+    # the observer, and says so, but the pause's does not
+    paused_stamp = float(re.search(r"\[(\d+\.\d+)\] \[plant\]: paused at t = ", ptext).group(1))
+    backs = [(float(stamp), what) for stamp, what in
+             re.findall(r"\[(\d+\.\d+)\] \[controller\]: measurements are back([^\n]*)", ctext)]
+    after_pause = [what for stamp, what in backs if stamp > paused_stamp]
+    assert after_pause and after_pause[0].endswith("the observer carries on"), (backs, ctext[-2000:])
+    reinit = [what for _, what in backs if "observer re-initialised" in what]
+    assert c["watchdog_trips"] >= 1 and c["resets"] == len(reinit), ctext[-2000:]
     k = int(round(paused / H))
     assert np.all(v[k - 5:k + 5] != 0.0), (v[k - 5:k + 5], ptext[-2000:])  # compensating right through the pause
 
