@@ -47,11 +47,27 @@ def env(ros_env) -> dict:
     return env
 
 
+#: ros2lifecycle's calls that change nothing (they ask for the state or the available transitions)
+_ASKING_CALLS = (" in call_get_states", " in _call_get_transitions")
+
+
 def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
     """``ros2 lifecycle VERB --no-daemon NODE ARGS``: what it answered on stdout (the middleware's log lines
-    left out); retried while discovery has not seen the node yet."""
-    r = run_ros2_until_seen([*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args],
-                            env=env, cwd=cwd)
+    left out); retried while discovery has not seen the node yet.
+
+    ros2lifecycle waits for a service's answer without a timeout, and on a loaded machine an answer can
+    be lost (a CI run: ``set /plant deactivate`` hung 90 s in ``_call_get_transitions``, before asking
+    for any transition; a server that answers before it has matched the client's reply reader, a
+    known ROS 2 weakness: a second call gets its answer).  A run that hangs is retried only where its
+    Python stacks show it waiting in a call that changes nothing; a hang in the transition itself fails."""
+    cmd = [*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args]
+    for attempt in range(3):
+        try:
+            r = run_ros2_until_seen(cmd, timeout=45, env=env, cwd=cwd)
+            break
+        except AssertionError as exc:  # hung: run_or_dump put its stacks into the message
+            if attempt == 2 or not any(call in str(exc) for call in _ASKING_CALLS):
+                raise
     text = r.stdout + r.stderr
     assert "Node not found" not in text and r.returncode == 0, f"ros2 lifecycle {verb} {node} {' '.join(args)}: {text}"
     return r.stdout.strip()
