@@ -237,8 +237,9 @@ def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, en
 
 
 # =========================================================================== 4: one /clock per domain
-# the second plant must discover the first within its 2 s before the check: a machine loaded by four
-# parallel workers sometimes took longer (CI, Jazzy); it runs with the real-time tests, alone
+# the second plant must discover the first within its 4 s before the check: a machine loaded by four
+# parallel workers sometimes took longer than the 2 s it had before (CI, Jazzy), and once a run of the
+# real-time tests, alone, on a slow machine did too (CI, Kilted); it runs with the real-time tests
 @pytest.mark.realtime
 def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp_path, running_loop):
     """A second loop (namespace robot2) with publish_clock true refuses to start; with false it runs; one publisher."""

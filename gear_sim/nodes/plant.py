@@ -84,7 +84,10 @@ from gear_sim.plant import GearPlant
 
 PROG = "plant"
 _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart the schedule (overrun)
-_CLOCK_DISCOVERY_S = 2.0  # real time without waiting: discovery time before the one-/clock check
+# real time without waiting for a controller: discovery time before the one-/clock check.  2 s was too short
+# on a loaded machine (a CI run: a second plant saw no /clock publisher within 2 s and started); Fast DDS's
+# shared-memory port lock alone can take 2 s during discovery (eProsima/Fast-DDS#6117)
+_CLOCK_DISCOVERY_S = 4.0
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
 
 
