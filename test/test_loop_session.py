@@ -199,16 +199,9 @@ def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_pla
     p = _start(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
     stalls: list[float] = []
     try:
-        head = ""
-        end = time.monotonic() + 90
-        while "controller (pid " not in head and time.monotonic() < end:
-            line = p.stderr.readline()
-            if not line:
-                break
-            head += line
-        assert "controller (pid " in head, head
+        head = _read_until_time(p, 2.0, 90)  # through the session's "started ... controller (pid N)" line
+        assert "controller (pid " in head and "session: t = " in head, head
         pid = int(head.split("controller (pid ")[1].split(")")[0])
-        head += _read_until_time(p, 2.0, 90)
         rng = random.Random(13)
 
         def stall() -> None:
