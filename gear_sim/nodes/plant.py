@@ -412,12 +412,15 @@ class PlantNode(LifecycleNode):
         self._state_due = False
         if self._news_due:
             self._news_due = False
-            row = self._state_row
-            self._msg_applied.data = array.array("d", (row[0], row[4]))
-            self._pub_applied.publish(self._msg_applied)
+            self._publish_applied(self._state_row[0], self._state_row[4])
         self._msg_state.data = array.array("d", self._state_row)
         self._pub_state.publish(self._msg_state)
         self._published[self._topic_state] += 1
+
+    def _publish_applied(self, t: float, v: float) -> None:
+        """gear/plant/applied_input = [t, v applied over [t, t + h)]."""
+        self._msg_applied.data = array.array("d", (t, v))
+        self._pub_applied.publish(self._msg_applied)
 
     def _finish_sample(self, v: float) -> None:
         """Apply v over [t_k, t_k + h) (the plant's interlock and clamp, integration); keep the truth row of sample k."""
@@ -431,8 +434,7 @@ class PlantNode(LifecycleNode):
         if other:
             # tell an observer that integrates the applied input what it was, before y_{k+1}: it is not
             # the control that answered y_k (clamped, interlocked, held, timed out)
-            self._msg_applied.data = array.array("d", (t, v))
-            self._pub_applied.publish(self._msg_applied)
+            self._publish_applied(t, v)
             self._applied_published += 1
         elif not self.lockstep:
             # real time: the others too, with the state row (outside the round trip), as "the control
