@@ -155,20 +155,28 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
     assert 0.7 * wall * 1000 < len(t) < 1.2 * wall * 1000 + 1000
     assert u[t < 10.0].min() < 1.0           # uncontrolled chaos separates the teeth
     late = t > 32.0
-    # controlled: in mesh, whenever the machine let the controls come: no gap longer than the plant
-    # holds a control (hold_samples = 30) and most controls on time.  A machine that starved the loop
-    # (CI under load) must have made the plant say so: its deadline misses and fail-safe/decay counters.
+    # controlled: in mesh, whenever the machine let the controls come.  The paper's loop holds the teeth
+    # only 0.011 above contact (u min 1.011 offline, every control on time), so a machine that makes many
+    # controls late (a slow CI host at 1 kHz: 17-22 % late, runs of 25-45) can part them a little: the
+    # offline loop with 20-40 % of the controls one to twenty samples stale reaches u min 0.95-0.98
+    # (uncontrolled, this band goes to 0.33).  So: strictly in mesh when at most 5 % came late (a quiet
+    # machine: about 1 %), and otherwise no impact (u > 0.9), with the plant saying what it did.
     answered = got["answered"][t >= 10.0] > 0.5
     gap = _longest_run(~answered)
     miss_frac = 1.0 - float(answered.mean())
     s = final_stats(p_text)
     why = f"longest run of late controls {gap} samples, {100 * miss_frac:.1f} % late; plant: {p_text[-1500:]}"
     assert late.sum() > 500, why
-    if gap <= 30 and miss_frac < 0.2:
+    assert s["misses"] >= int(miss_frac * answered.size), why
+    if gap <= 30 and miss_frac <= 0.05:
         assert u[late].min() > 1.0, why
     else:
-        assert s["misses"] >= int(miss_frac * answered.size), why
-        assert gap <= 30 or s["decayed_samples"] + s["failsafe_samples"] > 0, why
+        assert u[late].min() > 0.9, why
+    # the plant's policy, sample by sample: a valid control at most hold_samples = 30 periods old is held,
+    # an older one decays (counted); none is older than control_timeout (no fail-safe, asserted below)
+    age = got["control_age"]
+    assert np.isfinite(age[t >= 10.0]).all(), why
+    assert int(np.count_nonzero(age > 30.0)) == s["decayed_samples"], why
     assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
     assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text
     assert 500 < s["rate"] < 1010
@@ -461,6 +469,13 @@ def test_a_stale_control_is_held_then_decays_then_the_failsafe(ros_env, python_e
     assert np.all(v[k0 + 160:] == 0.0)  # after control_timeout = 1.5 s (150 samples): fail-safe, zero
     s = final_stats(text)
     assert s["decayed_samples"] > 20 and s["failsafe_events"] >= 1
+    # sample by sample, from the age of the control at each tick (in periods; 150 = control_timeout)
+    age = np.load(traj)["control_age"]
+    assert np.isnan(age[:k0 - 1]).all() and np.isfinite(age[k0:]).all()
+    fresh, stale, dead = age <= hold, (age > hold) & (age <= 150.0), age > 150.0
+    assert np.all(v[k0:][fresh[k0:]] == 0.8) and np.all(v[dead] == 0.0)
+    np.testing.assert_allclose(v[stale], 0.8 * np.exp(-(age[stale] - hold) / decay), rtol=1e-12)
+    assert np.count_nonzero(stale) == s["decayed_samples"] and np.count_nonzero(dead) == s["failsafe_samples"]
 
 
 def test_lockstep_actuator_clamp_and_interlock_match_offline(ros_env, python_exe, tmp_path):

@@ -69,7 +69,8 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
                   "for every loop in a ROS domain but one (a plant that should publish refuses while another does)"),
     DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.PLANT_DIAGNOSTICS.name}"),
     P("trajectory_file", str, "", read_only=True,
-      description="if set, write every sample (t, y, x1, x2, x3, v) to this .npz file at shutdown"),
+      description="if set, write every sample (t, y, x1, x2, x3, v, answered, control_age: real time, the "
+                  "age of the last valid control in sample periods) to this .npz file at shutdown"),
     P("busy_wait_us", int, 200, 0, 100000, read_only=True,
       description="real time: the tick thread sleeps until this many microseconds before each deadline, then "
                   "spins (trades CPU for jitter)"),

@@ -134,9 +134,11 @@ class PlantNode(LifecycleNode):
         self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._state_due = False  # the state row of the last integrated sample is not published yet
         self._news_due = False  # real time: its v applied (the control received) goes out with it
-        self._rows = ({c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v", "answered")}
+        self._rows = ({c: array.array("d") for c in ("t", "y", "x1", "x2", "x3", "v",
+                                                         "answered", "control_age")}
                       if self._record else None)
         self._answered = True  # the control of the sample being integrated came in time
+        self._control_age = math.nan  # real time: age of the last valid control at the tick, in periods
         self._v_received = math.nan  # the value of the last control received (finite or not)
         self._applied_published = 0  # samples whose v applied was not the control received (all are sent in real time)
         self._executor: Any = None
@@ -456,6 +458,7 @@ class PlantNode(LifecycleNode):
             r["x3"].append(x3)
             r["v"].append(v)
             r["answered"].append(1.0 if self._answered else 0.0)
+            r["control_age"].append(self._control_age)
 
     def _enter_failsafe(self, why: str) -> None:
         if not self._failsafe:
@@ -483,6 +486,7 @@ class PlantNode(LifecycleNode):
         if not answered:
             st.deadline_misses += 1
         silent_ns = now - (last if have else self._t_start_ns)
+        self._control_age = silent_ns / period_ns if have else math.nan
         if silent_ns > self.p["control_timeout"] * 1e9:
             self._enter_failsafe(f"no valid control for {silent_ns * 1e-9:.3g} s "
                                  f"(control_timeout = {self.p['control_timeout']:g} s)")
