@@ -255,7 +255,10 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
              re.findall(r"\[(\d+\.\d+)\] \[controller\]: measurements are back([^\n]*)", ctext)]
     after_pause = [what for stamp, what in backs if stamp > paused_stamp]
     assert after_pause and after_pause[0].endswith("the observer carries on"), (backs, ctext[-2000:])
-    reinit = [what for _, what in backs if "observer re-initialised" in what]
+    # every re-initialisation the controller announced: measurements back after a silence, more lost in a row
+    # than it predicts through (a CI run: 0.33 s stall, the first measurement back continued, the next 56 later),
+    # a restarted plant, a failed step ("the observer will be re-initialised" announces none)
+    reinit = re.findall(r"\[controller\]: [^\n]*observer re-initialised", ctext)
     assert c["watchdog_trips"] >= 1 and c["resets"] == len(reinit), ctext[-2000:]
     k = int(round(paused / H))
     assert np.all(v[k - 5:k + 5] != 0.0), (v[k - 5:k + 5], ptext[-2000:])  # compensating right through the pause
