@@ -317,7 +317,8 @@ def assert_served(s: dict[str, float], min_fraction: float = 0.75, why: str = ""
     """A real-time plant's final statistics ``s`` say the controller served it.
 
     Every displacement sent is accounted for: answered (a control received and matched), declared
-    lost, or still outstanding when the plant stopped (at most the matcher's 8). A plant that
+    lost, or still outstanding when the plant stopped (at most the plant's ``MAX_OUTSTANDING_ANSWERS``,
+    12; a CI run stopped with 11 outstanding at 17 % deadline misses). A plant that
     integrated n samples sent n or n + 1 displacements (y_n goes out before sample n is due). At least ``min_fraction``
     of the samples were answered. On a loaded machine a control can be overwritten in the plant's
     KEEP_LAST 10 reader before it is taken (the grader's CI: 21 of 300 at 17.7 % deadline misses);
@@ -326,9 +327,11 @@ def assert_served(s: dict[str, float], min_fraction: float = 0.75, why: str = ""
     never closed (a controller that hears the plant but whose controls never reach it) answers
     none and fails here.
     """
+    from gear_sim.nodes.plant import MAX_OUTSTANDING_ANSWERS
+
     n, got = s["samples"], s["controls_received"]
     matched = got - s["surplus_answers"]
-    assert n - 8 <= matched + s["lost_answers"] <= n + 1, (s, why)
+    assert n - MAX_OUTSTANDING_ANSWERS <= matched + s["lost_answers"] <= n + 1, (s, why)
     assert got >= min_fraction * n, (s, why)
 
 

@@ -88,6 +88,8 @@ _MAX_CATCH_UP_S = 0.05  # real time: behind schedule by more than this, restart 
 # on a loaded machine (a CI run: a second plant saw no /clock publisher within 2 s and started); Fast DDS's
 # shared-memory port lock alone can take 2 s during discovery (eProsima/Fast-DDS#6117)
 _CLOCK_DISCOVERY_S = 4.0
+#: displacements waiting for their answers; more, and the oldest are declared lost (the loop queues hold 10)
+MAX_OUTSTANDING_ANSWERS = 12
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
 
 
@@ -120,7 +122,7 @@ class PlantNode(LifecycleNode):
         self.lockstep = bool(p["lockstep"])
         self.mode = "lockstep" if self.lockstep else "real-time"
         self.stats = PlantLoopStats(rate_hz=p["rate_hz"])
-        self._matcher = AnswerMatcher(max_outstanding=12)  # the loop queues hold 10
+        self._matcher = AnswerMatcher(max_outstanding=MAX_OUTSTANDING_ANSWERS)
         self._lock = threading.Lock()
         self._awaiting = -1
         self._v_valid = 0.0
