@@ -15,7 +15,11 @@ from gear_sim.recording.reader import iter_decoded
 
 
 def _controls(path):
-    return [msg.data for _, msg in iter_decoded(str(path), ["/gear/control"])]
+    """The recorded controls in the order the controller published them (its sequence numbers: a recorder
+    can get some late, after newer ones, and log them so)."""
+    got = [(m.sequence, msg.data) for m, msg in iter_decoded(str(path), ["/gear/control"])]
+    assert all(seq > 0 for seq, _ in got)
+    return [v for _, v in sorted(got)]
 
 
 def _stop(proc, timeout=15.0):
@@ -63,8 +67,12 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
             assert line or rec.poll() is None, seen
             seen += line
             assert time.monotonic() < deadline, seen
+        # in the order the plant sent them: the recorder may have got some late (a CI recording: samples
+        # 821..854 came 0.3 s after 855, repaired by the reliable protocol), and in log order the controller
+        # would take 855 after 820
         rp = subprocess.run([sys.executable, "-m", "gear_sim.nodes.replay", str(out / "session.mcap"),
-                             "--topics", "/gear/displacement", "--rate", "0.2", "--wait-for-subscribers", "1"],
+                             "--topics", "/gear/displacement", "--rate", "0.2", "--wait-for-subscribers", "1",
+                             "--message-order", "sent"],
                             env=ros_env, capture_output=True, text=True, timeout=120)
         assert rp.returncode == 0, rp.stdout + rp.stderr
         time.sleep(1.5)
@@ -82,8 +90,8 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
            "session plant": final_stats((out / "logs" / "plant.log").read_text()),
            "session controller": final_stats((out / "logs" / "controller.log").read_text()),
            "first difference": next((i for i, (a, b) in enumerate(zip(replayed, recorded)) if a != b), None)}
-    assert len(replayed) == len(recorded), why
-    assert replayed == recorded, why     # bit for bit: same measurements, same observer, same order
+    assert len(replayed) == len(recorded), str(why)
+    assert replayed == recorded, str(why)     # bit for bit: same measurements, same observer, same order
 
 
 # --------------------------------------------------------------------------- readers stopped for a while

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from gear_sim.recording.playback import play_pass
+from gear_sim.recording.playback import in_sent_order, play_pass
 from gear_sim.recording.reader import RecordedMessage
 
 from recording_files import GRAPH_QOS
@@ -228,3 +228,75 @@ def test_playback_schedule_rate_and_clock_without_ros():
     assert stopped.stopped and stopped.published == {"/t": 1}
     with pytest.raises(ValueError, match="rate"):
         play_pass([], lambda m: None, rate=0)
+
+
+def _sent(pairs):
+    """Messages (log time, publish time) with the publish time as value, in the order given."""
+    return [RecordedMessage("/t", "std_msgs/msg/Float64", log, pub, i + 1, b"") for i, (log, pub) in enumerate(pairs)]
+
+
+def test_sent_order_sorts_by_publish_time_within_the_read_ahead_and_counts_the_rest():
+    # a reliable reader missed 5..9 and got them after 10..14 (log order), as in a CI recording
+    sent = list(range(5)) + list(range(10, 15)) + list(range(5, 10)) + list(range(15, 20))
+    msgs = _sent([(1000 + i, 100 * p) for i, p in enumerate(sent)])
+    assert [m.publish_time_ns // 100 for m in in_sent_order(msgs, 10)] == list(range(20))
+    # equal publish times keep their log order
+    ties = _sent([(1, 7), (2, 5), (3, 7), (4, 5)])
+    assert [m.sequence for m in in_sent_order(ties, 4)] == [2, 4, 1, 3]
+    # a window too short for the delay: the late ones go out as they come, counted
+    ft = FakeTime()
+    res = play_pass(msgs, lambda m: None, message_order="sent", read_ahead=2, now_ns=ft.now_ns, sleep=ft.sleep)
+    assert res.out_of_order == 5 and res.published == {"/t": 20}
+    with pytest.raises(ValueError, match="read_ahead must be an integer >= 1"):
+        list(in_sent_order(msgs, 0))
+    with pytest.raises(ValueError, match="message_order must be one of received, sent"):
+        play_pass(msgs, lambda m: None, message_order="publish")
+
+
+def test_sent_order_times_the_messages_by_their_publish_times():
+    ft = FakeTime()
+    got = []
+    # logged 1 s apart, published 0.1 s apart, the second published first
+    msgs = _sent([(5_000_000_000, 200_000_000), (6_000_000_000, 100_000_000), (7_000_000_000, 300_000_000)])
+    res = play_pass(msgs, lambda m: got.append((ft.now, m.publish_time_ns)), message_order="sent",
+                    now_ns=ft.now_ns, sleep=ft.sleep)
+    assert [p for _, p in got] == [100_000_000, 200_000_000, 300_000_000] and res.out_of_order == 0
+    start = got[0][0]
+    for wall, pub in got:
+        due = start + (pub - 100_000_000)
+        assert due <= wall <= due + 1_000_000
+    assert res.bag_start_ns == 100_000_000 and res.bag_end_ns == 300_000_000
+
+
+@pytest.mark.realtime
+@pytest.mark.ros
+def test_replay_in_the_order_sent_or_received(tmp_path, ros_env):
+    """A recording whose log order is not the publication order (samples 40..59 logged after 60..79):
+    --message-order received (the default) sends them as logged, sent as published."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from gear_sim.recording.qos import to_yaml
+    from gear_sim.recording.writer import McapSessionWriter
+
+    n = 100
+    order = list(range(40)) + list(range(60, 80)) + list(range(40, 60)) + list(range(80, n))
+    path = tmp_path / "late.mcap"
+    w = McapSessionWriter(path)
+    d = w.add_channel("/gear/displacement", "std_msgs/msg/Float64", offered_qos_profiles=to_yaml([GRAPH_QOS]))
+    for i, k in enumerate(order):  # logged 5 ms apart in this order; published 5 ms apart in sample order
+        w.write(d, serialize_message(Float64(data=float(k))), T0 + i * PERIOD_NS, T0 + k * PERIOD_NS - 1000, k + 1)
+    w.close()
+    for how, want in (("received", order), ("sent", list(range(n)))):
+        where = tmp_path / how
+        where.mkdir()
+        sub = subscriber(where, ros_env, ["/gear/displacement"], count=n)
+        rep = start(replay_cmd(path, "--message-order", how), ros_env, where, "rep")
+        try:
+            assert rep.wait(timeout=60) == 0, text_of(where, "rep")
+            assert sub.wait(timeout=30) == 0, text_of(where, "sub")
+        finally:
+            finish([rep, sub])
+        assert [int(v) for _, v in received(where)["/gear/displacement"]] == want, how
+        out, err = text_of(where, "rep")
+        assert f"published {n} messages on 1 topics" in out and "out of their publish-time order" not in err, how

@@ -1,7 +1,8 @@
 """``ros2 run gear_sim replay FILE`` / ``gear-replay FILE``: republish a recorded session.
 
 Publishes the recorded (serialized) messages on their topics with their
-recorded spacing (log times), optionally faster or slower (``--rate``), from
+recorded spacing (log times; or publish times, ``--message-order sent``, as
+``ros2 bag play``), optionally faster or slower (``--rate``), from
 an offset into the recording (``--start-offset``), for some topics only
 (``--topics``), repeatedly (``--loop``).  Each topic's publisher uses the QoS
 the recording says its publishers offered (``offered_qos_profiles``, adapted
@@ -24,7 +25,7 @@ from rclpy.node import Node
 from gear_sim import contract as C
 from gear_sim.ros.messages import qos_profile
 from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
-from gear_sim.recording.playback import PassResult, play_pass
+from gear_sim.recording.playback import MESSAGE_ORDERS, READ_AHEAD, PassResult, play_pass
 from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
 from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
 
@@ -72,6 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="then wait S seconds more before the first message (default 0.5)")
     p.add_argument("--status-interval", type=_finite("--status-interval", 0.0, False), default=5.0, metavar="S",
                    help="print a status line every S seconds (default 5)")
+    p.add_argument("--message-order", choices=MESSAGE_ORDERS, default="received",
+                   help="received (default): in the order and with the spacing of the log (receive) times, as "
+                        "the recorder got them; sent: of the publish times, as the publishers sent them (what "
+                        "a controller fed a replay needs, where a recorder got some messages late)")
+    p.add_argument("--read-ahead-queue-size", type=int, default=READ_AHEAD, metavar="N",
+                   help=f"--message-order sent: messages read ahead to sort them (>= 1; default {READ_AHEAD})")
     p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
     return p
 
@@ -102,6 +109,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     if args.wait_for_subscribers < 0:
         parser.error(f"--wait-for-subscribers must be >= 0, got {args.wait_for_subscribers}")
+    if args.read_ahead_queue_size < 1:
+        parser.error(f"--read-ahead-queue-size must be >= 1, got {args.read_ahead_queue_size}")
 
     try:
         summary = read_summary(args.file)
@@ -222,21 +231,24 @@ class ReplayNode(Node):
                 f"{sum(res.published.values())} messages this pass")
 
         totals: dict[str, int] = {t: 0 for t in publishers}
-        passes = 0
+        passes = out_of_order = 0
         t0 = time.monotonic()
         stopped_by_signal = lambda: self.stop.is_set()  # noqa: E731
         log(f"gear-replay: playing {summary.path.name} from {args.start_offset:g} s at x{args.rate:g}"
-            f"{' in a loop' if args.loop else ''}")
+            f"{' in a loop' if args.loop else ''}"
+            f"{', in the order sent' if args.message_order == 'sent' else ''}")
         while not self.stop.is_set():
             try:
                 res = play_pass(iter_messages(summary.path, list(publishers), start_ns=start_ns), publish,
                                 rate=args.rate, clock=self._publish_clock if self.clock_pub else None,
                                 clock_hz=args.clock or 40.0, stop=stopped_by_signal,
-                                status=None if args.quiet else show, status_interval_s=args.status_interval)
+                                status=None if args.quiet else show, status_interval_s=args.status_interval,
+                                message_order=args.message_order, read_ahead=args.read_ahead_queue_size)
             except BagReadError as exc:
                 self._fail(str(exc))
                 break
             passes += 1
+            out_of_order += res.out_of_order
             for t, n in res.published.items():
                 totals[t] += n
             if not args.loop or res.stopped or not res.published:
@@ -253,6 +265,10 @@ class ReplayNode(Node):
         width = max(len(t) for t in totals)
         for t, c in totals.items():
             print(f"  {t:<{width}}  {c:>9}", flush=True)
+        if out_of_order:
+            print(f"gear-replay: warning: {out_of_order} message(s) sent out of their publish-time order: "
+                  f"logged more than --read-ahead-queue-size = {args.read_ahead_queue_size} messages late; "
+                  f"give a larger one", file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":
