@@ -133,13 +133,13 @@ def play_pass(messages: Iterable[RecordedMessage], publish: Callable[[RecordedMe
         return bag_start + int((wall - wall_start) * rate)
 
     for m in messages:
+        stamp = m.publish_time_ns if sent else m.log_time_ns
         if wall_start is None:
             wall_start = now_ns()
-            bag_start = m.publish_time_ns if sent else m.log_time_ns
+            bag_start = stamp
             res.bag_start_ns = bag_start
             next_clock = wall_start if clock is not None else None
             next_status = wall_start + int(status_interval_s * 1e9)
-        stamp = m.publish_time_ns if sent else m.log_time_ns
         due = wall_start + int((max(stamp, bag_start) - bag_start) / rate)
         while True:
             if stop():
