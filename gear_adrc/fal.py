@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numba as nb
 
+from gear_sim.ufunc import LazyUfunc
+
 
 def fal(e: float, alpha: float, delta: float) -> float:
     """Han's fal of a scalar error e (float); alpha in (0, 1], delta > 0 (not checked here)."""
@@ -47,6 +49,6 @@ fal_zoned_nb = nb.njit(cache=True, inline="always")(fal_zoned)
 #: :func:`fal` compiled (numba njit, inlined where compiled code calls it)
 fal_nb = nb.njit(cache=True, inline="always")(fal)
 #: :func:`fal` as a numpy ufunc: fal_array(e, alpha, delta) element-wise, any shape
-fal_array = nb.vectorize(["float64(float64, float64, float64)"], cache=True)(fal)
+fal_array = LazyUfunc(["float64(float64, float64, float64)"], fal)
 
 __all__ = ["fal", "fal_array", "fal_nb", "fal_slope", "fal_zoned", "fal_zoned_nb"]

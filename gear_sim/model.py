@@ -19,6 +19,7 @@ import numpy as np
 from gear_sim.params import GEAR_PARAMETERS, GearParams
 from gear_sim.spec import ParamSpec, names
 from gear_sim.systems import ForcedSystem
+from gear_sim.ufunc import LazyUfunc
 
 #: the order of the parameter tuple p: that of :data:`gear_sim.params.GEAR_PARAMETERS`
 PARAM_NAMES = names(GEAR_PARAMETERS)
@@ -46,7 +47,7 @@ def unit_backlash(u: float) -> float:
 #: :func:`unit_backlash` compiled (numba njit, inlined into the field and the kernels)
 backlash = nb.njit(cache=True, inline="always")(unit_backlash)
 #: :func:`unit_backlash` as a numpy ufunc (any shape)
-backlash_array = nb.vectorize(["float64(float64)"], cache=True)(unit_backlash)
+backlash_array = LazyUfunc(["float64(float64)"], unit_backlash)
 
 
 @nb.njit(cache=True, inline="always")

@@ -127,3 +127,27 @@ def test_node_profiles_follow_the_contract(topic):
     rec = from_profile(qos_profile(t))
     assert (rec.history, rec.depth, rec.reliability, rec.durability) == (t.qos.history, t.qos.depth,
                                                                           t.qos.reliability, t.qos.durability)
+
+
+def test_importing_a_node_compiles_nothing():
+    """A node's import defines its numba functions but compiles none: the first compilation loads numba's
+    whole CPU target (scipy.linalg with it), 0.75 s of start-up in every process, also in a controller
+    that never calls compiled code (the ufuncs are :class:`gear_sim.ufunc.LazyUfunc`)."""
+    code = ("import sys, gear_sim.nodes.plant, gear_adrc.nodes.controller, gear_adrc.closed_loop; "
+            "print(sorted(m for m in sys.modules if m.startswith(('scipy.linalg', 'numba.np.arraymath'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=REPO,
+                         env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_a_lazy_ufunc_is_the_compiled_ufunc_at_its_first_call():
+    import numpy as np
+
+    from gear_adrc.fal import fal, fal_array
+    from gear_sim.model import backlash_array, unit_backlash
+
+    u = np.linspace(-3.0, 3.0, 60).reshape(3, 20)
+    assert np.array_equal(backlash_array(u), np.vectorize(unit_backlash)(u))
+    assert backlash_array.nin == 1 and "not compiled" not in repr(backlash_array)
+    assert np.array_equal(fal_array(u, 0.5, 0.1), np.vectorize(fal)(u, 0.5, 0.1))
