@@ -17,14 +17,20 @@ from gear_loop.session import supervisor as S
 
 
 def _child(tmp_path: Path, code: str, name: str = "hung") -> S.Child:
+    """Start ``code`` and return once it printed 'ready', after its handlers are in place (a fixed 0.5 s
+    sleep was a guess: a venv's Python starts twice, and on a loaded machine that can take longer)."""
     c = S.Child(name, [sys.executable, "-c", code], tmp_path / f"{name}.log")
     c.start(dict(os.environ), tmp_path)
-    time.sleep(0.5)  # let it install its handlers
+    deadline = time.monotonic() + 60
+    while "ready" not in c.log_path.read_text():
+        assert c.poll() is None, f"{name} exited {c.poll()}: {c.log_path.read_text()}"
+        assert time.monotonic() < deadline, f"{name} not ready after 60 s: {c.log_path.read_text()}"
+        time.sleep(0.05)
     return c
 
 
 def test_sigint_is_enough_for_a_well_behaved_child(tmp_path):
-    c = _child(tmp_path, "import time\ntry:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n")
+    c = _child(tmp_path, "import time\ntry:\n    print('ready', flush=True)\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n")
     said = []
     rc = S.stop_child(c, int_timeout=5, say=said.append)
     c.close_log()
@@ -33,7 +39,7 @@ def test_sigint_is_enough_for_a_well_behaved_child(tmp_path):
 
 
 def test_a_child_ignoring_sigint_gets_sigterm_with_a_message(tmp_path):
-    c = _child(tmp_path, "import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\ntime.sleep(60)\n")
+    c = _child(tmp_path, "import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', flush=True)\ntime.sleep(60)\n")
     said = []
     t0 = time.monotonic()
     rc = S.stop_child(c, int_timeout=1.0, say=said.append)
@@ -45,7 +51,7 @@ def test_a_child_ignoring_sigint_gets_sigterm_with_a_message(tmp_path):
 
 def test_a_child_ignoring_everything_is_killed(tmp_path):
     code = ("import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n"
-            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\ntime.sleep(60)\n")
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\nprint('ready', flush=True)\ntime.sleep(60)\n")
     c = _child(tmp_path, code)
     said = []
     rc = S.stop_child(c, int_timeout=0.5, term_timeout=0.5, say=said.append)
@@ -58,10 +64,8 @@ def test_the_whole_process_group_is_signalled(tmp_path):
     """A child that started a grandchild: both get the SIGINT (start_new_session=True, killpg)."""
     code = ("import subprocess, sys, time\n"
             "g = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
-            "print(g.pid, flush=True)\n"
-            "try:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    g.wait(5)\n")
+            "try:\n    print(g.pid, 'ready', flush=True)\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    g.wait(5)\n")
     c = _child(tmp_path, code)
-    time.sleep(0.5)
     grandchild = int(c.log_path.read_text().split()[0])
     rc = S.stop_child(c, int_timeout=5, say=lambda s: None)
     c.close_log()
