@@ -14,8 +14,17 @@ cd "$root"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export PYTHONDONTWRITEBYTECODE=1
 workers="${GEAR_TEST_WORKERS:-4}"
+# both environments at once (each is mostly waiting on pip); Jazzy's setup log is shown after Kilted's
+jazzy_log="$(mktemp)"
+scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
+jazzy_setup=$!
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
-jazzy="$(scripts/setup_env.sh jazzy | tail -n 1)"
+jazzy_status=0
+wait "$jazzy_setup" || jazzy_status=$?
+cat "$jazzy_log" >&2
+jazzy="$(tail -n 1 "$jazzy_log.out")"
+rm -f "$jazzy_log" "$jazzy_log.out"
+if [ "$jazzy_status" -ne 0 ]; then echo "test.sh: setting up ROS 2 Jazzy failed (exit $jazzy_status)" >&2; exit "$jazzy_status"; fi
 status=0
 run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, treats 5 (no test selected) as fine
   local title="$1" py="$2"

@@ -37,6 +37,7 @@ echo "[setup] installing the ros2cli / launch wheels from $wheels" >&2
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps "$wheels"/*.whl >&2
 # Not editable: 'pip install -e' skips data_files, and data_files carry the
 # ament index markers and the 'ros2 run' launchers (SPEC §5).
+# The build runs in $root/build: one at a time (test.sh sets up Kilted and Jazzy at once), by a lock on setup.py.
 echo "[setup] installing gear_sim and gear_adrc from $root" >&2
-"$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps --force-reinstall "$root" >&2
+flock "$root/setup.py" "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps --force-reinstall "$root" >&2
 echo "$venv"
