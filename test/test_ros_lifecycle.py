@@ -1,8 +1,8 @@
 """Managed (lifecycle) plant and controller, driven by the real ``ros2 lifecycle`` (issue 12, item 7).
 
 Real plant and controller processes (from the checkout), the real upstream
-``ros2 lifecycle get/set`` (the system's, or the venv's ros2cli wheels;
-``--no-daemon``), and what the plant applied read from its own
+``ros2 lifecycle get/set`` (the system's, or the venv's ros2cli wheels, with
+the domain's daemon, stopped after each test), and what the plant applied read from its own
 ``trajectory_file``:
 
 * the controller's ``deactivate`` switches the compensation off (v = 0 exactly)
@@ -28,7 +28,8 @@ import numpy as np
 import pytest
 
 from installed_package import ros2_command
-from test_ros_peers import NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, run_or_dump, run_ros2_until_seen
+from test_ros_peers import (NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, run_or_dump,
+                             run_ros2_until_seen, stop_ros2_daemon)
 
 pytestmark = pytest.mark.ros
 
@@ -41,10 +42,11 @@ def ros2() -> list[str]:
 
 
 @pytest.fixture
-def env(ros_env) -> dict:
+def env(ros_env, ros2, tmp_path) -> dict:
     env = dict(ros_env)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the ROS 2 wheels' packages (lifecycle_msgs, ...)
-    return env
+    yield env
+    stop_ros2_daemon(ros2, env, tmp_path)  # the test's first ros2 lifecycle started it
 
 
 #: ros2lifecycle's calls that change nothing (they ask for the state or the available transitions)
@@ -52,15 +54,17 @@ _ASKING_CALLS = (" in call_get_states", " in _call_get_transitions")
 
 
 def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
-    """``ros2 lifecycle VERB --no-daemon NODE ARGS``: what it answered on stdout (the middleware's log lines
-    left out); retried while discovery has not seen the node yet.
+    """``ros2 lifecycle VERB NODE ARGS``: what it answered on stdout (the middleware's log lines left out);
+    retried while discovery has not seen the node yet.  The first call of a test starts the domain's ros2
+    daemon (as at a terminal); the later ones get the node list from it (``--no-daemon`` makes every call
+    discover the graph again: 3-6 s a call on a 2-core machine, against 2-3.5 s).
 
     ros2lifecycle waits for a service's answer without a timeout, and on a loaded machine an answer can
     be lost (a CI run: ``set /plant deactivate`` hung 90 s in ``_call_get_transitions``, before asking
     for any transition; a server that answers before it has matched the client's reply reader, a
     known ROS 2 weakness: a second call gets its answer).  A run that hangs is retried only where its
     Python stacks show it waiting in a call that changes nothing; a hang in the transition itself fails."""
-    cmd = [*ros2, "lifecycle", verb, "--no-daemon", "--spin-time", "1", node, *args]
+    cmd = [*ros2, "lifecycle", verb, "--spin-time", "1", node, *args]
     for attempt in range(3):
         try:
             r = run_ros2_until_seen(cmd, timeout=45, env=env, cwd=cwd)

@@ -24,6 +24,7 @@ import math
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -161,20 +162,42 @@ def run_ros2(cmd: Sequence[str], timeout: float = 90, **kw: Any) -> subprocess.C
 
 
 def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10, **kw: Any) -> subprocess.CompletedProcess:
-    """A ``ros2 VERB --no-daemon --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it says
-    "Node not found" (discovery had not seen the node yet): short spins, retried, are faster than one
-    long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh participant sometimes
-    discovers the others only after about 3 s, and then every 1 s try failed: CI).  Returns the last run,
-    its stdout without the middleware's log lines (:func:`without_middleware_log`)."""
+    """A ``ros2 VERB [--no-daemon] --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it
+    says "Node not found" (discovery had not seen the node yet).  Returns the last run, its stdout without
+    the middleware's log lines (:func:`without_middleware_log`).
+
+    With ``--no-daemon`` the command's own participant must discover the node: short spins, retried, are
+    faster than one long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh
+    participant sometimes discovers the others only after about 3 s, and then every 1 s try failed: CI).
+    With the daemon (the first command of a domain starts it, as for anyone at a terminal), the node
+    list comes from the daemon, which keeps discovering: a retry waits 0.5 s, with the same spin."""
     cmd = list(cmd)
+    direct = "--no-daemon" in cmd
     at = cmd.index("--spin-time") + 1 if "--spin-time" in cmd else None
     for i in range(tries):
-        if at is not None:
+        if at is not None and direct:
             cmd[at] = str((1, 2, 3)[i] if i < 3 else 5)
         r = run_ros2(cmd, timeout=timeout, **kw)
         if "Node not found" not in r.stdout + r.stderr:
             break
+        if not direct:
+            time.sleep(0.5)
     return r
+
+
+def ros2_daemon_port(env: dict) -> int:
+    """The local TCP port of the ros2 daemon of env's ROS_DOMAIN_ID (ros2cli.daemon.get_port)."""
+    return 11511 + int(env.get("ROS_DOMAIN_ID", "0"))
+
+
+def stop_ros2_daemon(ros2: Sequence[str], env: dict, cwd: Path) -> None:
+    """``ros2 daemon stop`` for env's domain if a daemon listens there (a test's ros2 commands started it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(2.0)
+        if s.connect_ex(("127.0.0.1", ros2_daemon_port(env))) != 0:
+            return
+    r = run_or_dump([*ros2, "daemon", "stop"], env=env, cwd=cwd, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 class NodeProcess:

@@ -4,8 +4,9 @@ Every test here starts the installed executables (``pip install .`` into a
 fresh venv, :mod:`installed_package`) through the real ``ros2`` command line
 (the system's, or the ros2cli/launch wheels scripts/setup_env.sh installs),
 as a ROS user would, and checks the result with independent readers (the
-``mcap`` library for recordings).  ``ros2`` verbs run with ``--no-daemon``, so
-that no daemon outlives a test.
+``mcap`` library for recordings).  ``ros2 param`` uses the domain's daemon, as
+at a terminal (the first call starts it); the test's ``env`` stops it at the end,
+so that no daemon outlives a test.
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import install_package, installed_env, ros2_command
-from test_ros_peers import NodeProcess, assert_served, final_stats, run_or_dump, run_ros2, run_ros2_until_seen
+from test_ros_peers import (NodeProcess, assert_served, final_stats, run_or_dump, run_ros2, run_ros2_until_seen,
+                             stop_ros2_daemon)
 
 pytestmark = pytest.mark.ros
 
@@ -38,8 +40,10 @@ def ros2() -> list[str]:
 
 
 @pytest.fixture
-def env(ros_env, installed) -> dict:
-    return installed_env(ros_env, installed)
+def env(ros_env, installed, ros2, tmp_path) -> dict:
+    env = installed_env(ros_env, installed)
+    yield env
+    stop_ros2_daemon(ros2, env, tmp_path)  # the test's first ros2 param started it
 
 
 def _alive(pid: int) -> bool:
@@ -165,12 +169,12 @@ def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
 
 
 def ros2_param(ros2, env, tmp_path, *args: str, stdout_only: bool = False) -> str:
-    """``ros2 param VERB --no-daemon ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit.
+    """``ros2 param VERB ... ARGS``: its output (stdout + stderr); fails the test on a non-zero exit.
 
-    A short discovery spin (1 s), again while the node is not seen yet (loaded machine, many nodes):
-    faster than one long spin every time."""
+    Again while the node is not seen yet (loaded machine, many nodes); the first call of a test starts
+    the domain's ros2 daemon, as at a terminal (:func:`run_ros2_until_seen`)."""
     verb, rest = args[0], args[1:]
-    r = run_ros2_until_seen([*ros2, "param", verb, "--no-daemon", "--spin-time", "1", "--timeout", "20", *rest],
+    r = run_ros2_until_seen([*ros2, "param", verb, "--spin-time", "1", "--timeout", "20", *rest],
                             env=env, cwd=tmp_path)
     assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
     return r.stdout if stdout_only else r.stdout + r.stderr
