@@ -6,6 +6,9 @@ file, and this package installed into it with scripts/setup_env.sh's pip
 command from a copy of the source tree (so that the build leaves nothing
 behind in the checkout).
 
+:func:`shared_installation`: that venv made once per test run and shared by
+every test (and every pytest-xdist worker) that only runs what is installed.
+
 :func:`ros2_command`: the real upstream ``ros2`` (ros2cli, launch, launch_ros):
 the system's where one is on PATH (a sourced ROS 2 install), else the one
 scripts/setup_env.sh installs into this venv from the ros2cli wheels; with
@@ -18,6 +21,7 @@ No tests in this file.
 """
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 import site
@@ -58,6 +62,28 @@ def install_package(base: Path) -> Path:
                        capture_output=True, text=True, timeout=300, cwd=base)
     assert r.returncode == 0, r.stderr[-3000:]
     return venv
+
+
+def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:func:`install_package` once for the whole test run; returns the venv.
+
+    pytest-xdist gives each worker a base temporary folder of its own inside one of the run's; the
+    first worker to ask installs there under a file lock, the others wait for it and reuse the venv
+    (a module-scoped install was made once per worker and module: up to 8 installs of 8-20 s CPU each).
+    The tests only run and read what is installed."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    base, done = root / "installed-package", root / "installed-package.done"
+    with open(root / "installed-package.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            if base.exists():
+                shutil.rmtree(base)
+            base.mkdir()
+            install_package(base)
+            done.write_text("ok\n")
+    return base / "venv"
 
 
 def ros2_command() -> list[str]:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from installed_package import install_package
+from installed_package import shared_installation
 from test_ros_peers import NodeProcess, final_stats, run_or_dump
 
 pytestmark = pytest.mark.ros
@@ -29,7 +29,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
-    return install_package(tmp_path_factory.mktemp("install"))
+    return shared_installation(tmp_path_factory)
 
 
 def _env(ros_env: dict, prefix: Path) -> dict:

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from conftest import next_domain_id
-from installed_package import install_package, installed_env, ros2_command
+from installed_package import installed_env, ros2_command, shared_installation
 from test_ros_peers import (NodeProcess, assert_served, final_stats, run_or_dump, run_ros2, run_ros2_until_seen,
                              stop_ros2_daemon)
 
@@ -31,7 +31,7 @@ CLEAN = re.compile(r"\[INFO\] \[(\w+)-\d+\]: process has finished cleanly")
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
-    return install_package(tmp_path_factory.mktemp("install"))
+    return shared_installation(tmp_path_factory)
 
 
 @pytest.fixture
