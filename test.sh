@@ -12,7 +12,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$root"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export PYTHONDONTWRITEBYTECODE=1
+# bytecode caches (__pycache__, git-ignored) on: the suite starts hundreds of Python processes from the
+# checkout, and each compiled every module it imports again without them (0.4 s of CPU a process)
+unset PYTHONDONTWRITEBYTECODE
 workers="${GEAR_TEST_WORKERS:-4}"
 # both environments at once (each is mostly waiting on pip); Jazzy's setup log is shown after Kilted's
 jazzy_log="$(mktemp)"
