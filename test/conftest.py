@@ -90,3 +90,17 @@ def scenario(tmp_path):
         "gear_plant": {"ros__parameters": {"omega": 1.6, "h": 0.01, "rate_hz": 500.0}},
         "gear_controller": {"ros__parameters": {"beta3": 5e4}}}))
     return p
+
+
+#: the modules whose tests take longest (tens of seconds each: real nodes, sessions, the ros2 command line),
+#: collected first: test.sh's parallel runs hand the tests out one by one in collection order
+#: (--maxschedchunk 1), and these came near the end, so a run's last minute waited for one or two of them
+#: while the other workers had nothing left to do.  (test_ros_tools.py not first: its first tests wait
+#: for the one shared installation, installed_package.shared_installation.)
+LONG_MODULES_FIRST = ("test_replay_control.py", "test_ros_lifecycle.py", "test_loop_session.py", "test_ros_tools.py",
+                      "test_ros_params.py", "test_install.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONG_MODULES_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
