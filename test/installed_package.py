@@ -6,8 +6,9 @@ file, and this package installed into it with scripts/setup_env.sh's pip
 command from a copy of the source tree (so that the build leaves nothing
 behind in the checkout).
 
-:func:`shared_installation`: that venv made once per test run and shared by
-every test (and every pytest-xdist worker) that only runs what is installed.
+:func:`shared_installation`: that venv made once per source tree (kept in the
+system's temporary folder, keyed by a digest of the sources) and shared by every
+test, every pytest-xdist worker and every later run that only runs what is installed.
 
 :func:`ros2_command`: the real upstream ``ros2`` (ros2cli, launch, launch_ros):
 the system's where one is on PATH (a sourced ROS 2 install), else the one
@@ -22,11 +23,15 @@ No tests in this file.
 from __future__ import annotations
 
 import fcntl
+import fnmatch
+import hashlib
 import os
 import shutil
 import site
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -37,9 +42,17 @@ SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "l
            "gear_loop")
 
 
+#: what is not copied (nor part of :func:`source_key`): caches and build leftovers
+IGNORED = ("__pycache__", "*.pyc", "*.nbi", "*.nbc", "*.egg-info", "build")
+
+
+def _ignored(rel: Path) -> bool:
+    return any(fnmatch.fnmatch(part, pattern) for part in rel.parts for pattern in IGNORED)
+
+
 def _copy_source(dst: Path) -> None:
     dst.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc", "*.egg-info", "build")
+    ignore = shutil.ignore_patterns(*IGNORED)
     for name in SOURCES:
         src = REPO / name
         if src.is_dir():
@@ -64,18 +77,33 @@ def install_package(base: Path) -> Path:
     return venv
 
 
-def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """:func:`install_package` once for the whole test run; returns the venv.
+def source_key() -> str:
+    """A digest of what :func:`install_package` installs (the :data:`SOURCES`) and of the venv it extends."""
+    h = hashlib.sha256(f"{sys.prefix}\0{sys.version}\0".encode())
+    for name in SOURCES:
+        src = REPO / name
+        for f in sorted([src] if src.is_file() else src.rglob("*")):
+            rel = f.relative_to(REPO)
+            if f.is_file() and not _ignored(rel):
+                h.update(f"{rel}\0{f.stat().st_mode & 0o111}\0".encode() + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
-    pytest-xdist gives each worker a base temporary folder of its own inside one of the run's; the
-    first worker to ask installs there under a file lock, the others wait for it and reuse the venv
-    (a module-scoped install was made once per worker and module: up to 8 installs of 8-20 s CPU each).
-    The tests only run and read what is installed."""
-    root = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        root = root.parent
-    base, done = root / "installed-package", root / "installed-package.done"
-    with open(root / "installed-package.lock", "w") as lock:
+
+def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:func:`install_package` once per source tree; returns the venv.
+
+    Made under a file lock in the system's temporary folder, keyed by :func:`source_key`: the first
+    test (of any pytest-xdist worker, and of any later run: test.sh runs pytest four times, twice per
+    venv) installs, the others wait for it and reuse the venv. A change to any installed file or a
+    different parent venv gives a new key, so a stale installation is never used. Each install costs
+    8-20 s (a pip build with build isolation); a module-scoped install was made once per worker and
+    module, up to 8 a run. The tests only run and read what is installed."""
+    del tmp_path_factory  # the installation outlives the run's temporary folders
+    root = Path(tempfile.gettempdir()) / f"gear-test-installed-{os.getuid()}"
+    root.mkdir(exist_ok=True)
+    key = source_key()
+    base, done = root / key, root / f"{key}.done"
+    with open(root / f"{key}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not done.exists():
             if base.exists():
@@ -83,7 +111,25 @@ def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
             base.mkdir()
             install_package(base)
             done.write_text("ok\n")
+        done.touch()  # used now: _prune keeps it
+    _prune(root, keep=key)
     return base / "venv"
+
+
+def _prune(root: Path, keep: str, age_s: float = 86400.0) -> None:
+    """Remove the installations of other source trees not used for ``age_s`` (never one being made)."""
+    now = time.time()
+    for done in root.glob("*.done"):
+        key = done.name[:-len(".done")]
+        if key == keep or now - done.stat().st_mtime < age_s:
+            continue
+        with open(root / f"{key}.lock", "w") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue
+            done.unlink(missing_ok=True)
+            shutil.rmtree(root / key, ignore_errors=True)
 
 
 def ros2_command() -> list[str]:
