@@ -3,7 +3,8 @@
 # (rclpy 9.1.2) and ROS 2 Jazzy (rclpy 7.1.6):
 #   1. Kilted, everything but the real-time loops, on GEAR_TEST_WORKERS pytest-xdist
 #      workers (default 4: most of these tests wait on processes and discovery), handed out
-#      one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST);
+#      one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST), but the modules
+#      that share an expensive fixture, which one worker runs together (marker xdist_group);
 #   2. Kilted, the real-time loops (marker 'realtime'), one at a time on a quiet machine:
 #      their assertions depend on the loop getting the CPU when it asks;
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel;
@@ -39,11 +40,11 @@ run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, tr
   if [ $s -ne 0 ] && [ $s -ne 5 ] && [ $status -eq 0 ]; then status=$s; fi
 }
 run "ROS 2 Kilted: the suite without the real-time loops ($workers workers)" \
-  "$kilted/bin/python" -n "$workers" --maxschedchunk 1 -m "not realtime" test "$@"
+  "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime" test "$@"
 run "ROS 2 Kilted: the real-time loops, one at a time" \
   "$kilted/bin/python" -m realtime test "$@"
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
-  "$jazzy/bin/python" -n "$workers" --maxschedchunk 1 -m "ros and not realtime" test "$@"
+  "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" test "$@"
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
   "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 exit $status

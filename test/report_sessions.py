@@ -19,6 +19,10 @@ OMEGA = 1.6
 ON = 50.0
 N = 20000         # 200 time units: uncontrolled 0..50, controlled 50..200
 
+#: the mark of the modules that use these fixtures: pytest-xdist builds a session fixture once per
+#: worker, so test.sh (--dist loadgroup) runs those modules on one worker, which builds them once
+ONE_WORKER = pytest.mark.xdist_group("report_sessions")
+
 
 @pytest.fixture(scope="session")
 def offline(tmp_path_factory):

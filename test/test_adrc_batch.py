@@ -14,6 +14,9 @@ from gear_sim.execution import Backend
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 
+#: its tests share the module's fixtures: one pytest-xdist worker runs them all (test.sh: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_adrc_batch")
+
 N = 4000
 SETTLE = 15.0
 

@@ -14,6 +14,9 @@ from gear_adrc.metrics import compute_metrics, format_table, save_json
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import GearPlant
 
+#: its tests share the module's fixtures: one pytest-xdist worker runs them all (test.sh: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_adrc_closed_loop")
+
 PAPER = ControllerConfig()
 DURATION = 300.0       # time units; h = 0.01 -> 30000 samples
 SETTLE = 100.0         # ξ = 0.06: the start-up transient decays as exp(-0.06 t)

@@ -23,6 +23,9 @@ from gear_loop.evaluate import evaluate_recording, rerun_observer
 from gear_sim.params import GearParams
 from offline_session import write_offline_session
 
+#: its tests share the module's fixtures: one pytest-xdist worker runs them all (test.sh: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_loop_evaluate")
+
 ON = 30.0
 
 

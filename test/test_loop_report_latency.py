@@ -4,7 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from gear_loop.report import loop_latency
-from report_sessions import N
+from report_sessions import N, ONE_WORKER
+
+pytestmark = ONE_WORKER  # report_sessions' fixtures: built once, by one worker
 
 
 def test_latency_is_the_source_time_difference(loaded):

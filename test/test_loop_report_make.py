@@ -12,7 +12,9 @@ import json
 import numpy as np
 
 from gear_adrc.metrics import compute_metrics
-from report_sessions import N, ON
+from report_sessions import N, ON, ONE_WORKER
+
+pytestmark = ONE_WORKER  # report_sessions' fixtures: built once, by one worker
 
 
 def _segment(res, mask):

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from gear_loop.report import ReportError, load_session
-from report_sessions import N
+from report_sessions import N, ONE_WORKER
+
+pytestmark = ONE_WORKER  # report_sessions' fixtures: built once, by one worker
 
 
 def test_independent_reader_sees_the_same_messages(offline):

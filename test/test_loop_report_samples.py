@@ -6,7 +6,9 @@ import numpy as np
 from gear_loop.report import assemble_samples, load_session
 from gear_sim.recording.reader import iter_messages, read_summary
 from gear_sim.recording.writer import McapSessionWriter
-from report_sessions import N, ON
+from report_sessions import N, ON, ONE_WORKER
+
+pytestmark = ONE_WORKER  # report_sessions' fixtures: built once, by one worker
 
 
 def test_loaded_arrays_are_the_simulated_ones(offline, loaded):
