@@ -18,11 +18,15 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # checkout, and each compiled every module it imports again without them (0.4 s of CPU a process)
 unset PYTHONDONTWRITEBYTECODE
 workers="${GEAR_TEST_WORKERS:-4}"
-# both environments at once (each is mostly waiting on pip); Jazzy's setup log is shown after Kilted's
+# both environments at once; Jazzy's setup log is shown after Kilted's
 jazzy_log="$(mktemp)"
 scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
 jazzy_setup=$!
+trap 'kill "$jazzy_setup" 2>/dev/null || true; rm -f "$jazzy_log" "$jazzy_log.out"' EXIT  # also when Kilted's fails
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
+# the caches every test process reads (numba kernels: 40 s of CPU; bytecode; fonts), filled once while
+# Jazzy's setup goes on, not by each of the parallel part's processes at once (both venvs share them)
+"$kilted/bin/python" scripts/warm_caches.py
 jazzy_status=0
 wait "$jazzy_setup" || jazzy_status=$?
 cat "$jazzy_log" >&2

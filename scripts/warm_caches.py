@@ -1,0 +1,79 @@
+"""Fill the caches every process of the test suite reads, once, before the suite's parallel part.
+
+Usage: ``VENV/bin/python scripts/warm_caches.py`` from the checkout (test.sh runs it).
+
+On a fresh machine they are empty, and the suite's processes (pytest-xdist workers,
+their process pools, every node) each compile what they need until one of them has
+written it: the numba kernels (those generated per system in ``gear_sim.kernels.cache_dir()``,
+about 30 s of CPU together, and those cached beside their modules), the checkout's
+bytecode, matplotlib's font list.  Here one process makes each once, with the same
+calls the package makes, so that numba compiles the same specialisations.
+Prints what it did and how long it took; exits non-zero if anything fails.
+"""
+from __future__ import annotations
+
+import compileall
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+
+def _kernels() -> None:
+    import numpy as np
+
+    from gear_adrc.batch import simulate_batch
+    from gear_adrc.closed_loop import simulate
+    from gear_adrc.config import ControllerConfig
+    from gear_sim.analysis.attractors import find_attractors
+    from gear_sim.analysis.orbit import orbit_diagram
+    from gear_sim.analysis.response import steady_response
+    from gear_sim.model import GEAR_PAIR, backlash_array
+    from gear_sim.params import GearParams
+    from gear_sim.plant import GearPlant
+    from gear_sim.systems import DUFFING, LINEAR_OSCILLATOR
+    from gear_adrc.fal import fal_array
+
+    small = dict(steps_per_period=40, n_transient=2, n_record=2)
+    for system in (GEAR_PAIR, DUFFING, LINEAR_OSCILLATOR):
+        name = system.frequency_param
+        v = system.defaults[system.param_names.index(name)]
+        for lyap in (False, True):
+            orbit_diagram(system, name, [v, 1.01 * v], workers=1, lyapunov=lyap, n_lyap=2, **small)
+        steady_response(system, steps_per_period=40, n_transient=2, n_periods=2, n_lyap=2)
+        find_attractors(system, ics=np.array([[0.1, 0.0], [0.2, 0.1]]))
+    plant = GearPlant(GearParams(omega=1.6), h=0.01)
+    plant.measure()
+    plant.disturbance()
+    plant.step(0.5)
+    simulate(GearParams(omega=1.6), ControllerConfig(), 20, control_on_time=0.1)
+    simulate_batch([GearParams(omega=1.6)] * 2, ControllerConfig(), 20)
+    backlash_array(np.linspace(-2.0, 2.0, 5))
+    fal_array(np.linspace(-1.0, 1.0, 5), 0.5, 0.01)
+
+
+def _fonts() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import font_manager
+
+    font_manager.findfont("DejaVu Sans")
+
+
+def main() -> int:
+    steps = [("bytecode of the checkout",
+              lambda: compileall.compile_dir(REPO, quiet=2, workers=1, rx=__import__("re").compile(r"/(\.|build/)"))),
+             ("numba kernels", _kernels),
+             ("matplotlib font list", _fonts)]
+    for what, step in steps:
+        t0 = time.monotonic()
+        step()
+        print(f"[warm] {what}: {time.monotonic() - t0:.1f} s", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
