@@ -2,8 +2,8 @@
 
 :func:`install_package`: a fresh venv made by this venv's interpreter, which
 sees this venv's packages (the ROS 2 wheels, numpy, ...) through a ``.pth``
-file, and this package installed into it with scripts/setup_env.sh's pip
-command from a copy of the source tree (so that the build leaves nothing
+file, and this package installed into it with pip (``pip install --no-deps
+--force-reinstall``, scripts/setup_env.sh's command without uv) from a copy of the source tree (so that the build leaves nothing
 behind in the checkout).
 
 :func:`shared_installation`: that venv made once per source tree (kept in the

@@ -1,6 +1,6 @@
 """Install the package the way the README says and run the installed ``ros2 run`` executables.
 
-scripts/setup_env.sh does ``pip install --no-deps --force-reinstall .`` into a
+scripts/setup_env.sh does ``pip install --no-deps --force-reinstall .`` (or uv's equivalent) into a
 virtual environment that already has the ROS 2 wheels.  Here: a fresh venv
 made by this venv's interpreter, which sees this venv's packages (the ROS 2
 wheels, numpy, ...) through a ``.pth`` file, and this package installed into
