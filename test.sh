@@ -20,9 +20,10 @@ unset PYTHONDONTWRITEBYTECODE
 workers="${GEAR_TEST_WORKERS:-4}"
 # both environments at once; Jazzy's setup log is shown after Kilted's
 jazzy_log="$(mktemp)"
-scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
+# (a process group of its own, so that the trap stops its installers too when Kilted's setup fails)
+setsid scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
 jazzy_setup=$!
-trap 'kill "$jazzy_setup" 2>/dev/null || true; rm -f "$jazzy_log" "$jazzy_log.out"' EXIT  # also when Kilted's fails
+trap 'kill -- -"$jazzy_setup" 2>/dev/null || true; rm -f "$jazzy_log" "$jazzy_log.out"' EXIT
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
 # the caches every test process reads (numba kernels: 40 s of CPU; bytecode; fonts), filled once while
 # Jazzy's setup goes on, not by each of the parallel part's processes at once (both venvs share them)

@@ -13,6 +13,8 @@ Prints what it did and how long it took; exits non-zero if anything fails.
 from __future__ import annotations
 
 import compileall
+import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -21,29 +23,39 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def _kernels() -> None:
+def _system_kernels(name: str) -> str:
+    """The kernels generated for one system: orbit diagram with and without exponents, steady response,
+    attractor search (each compiles for the types the package's own calls pass)."""
+    import numpy as np
+
+    from gear_sim.analysis.attractors import find_attractors
+    from gear_sim.analysis.catalog import get_system
+    from gear_sim.analysis.orbit import orbit_diagram
+    from gear_sim.analysis.response import steady_response
+
+    system = get_system(name)
+    param = system.frequency_param
+    v = system.defaults[system.param_names.index(param)]
+    small = dict(steps_per_period=40, n_transient=2, n_record=2)
+    for lyap in (False, True):
+        orbit_diagram(system, param, [v, 1.01 * v], workers=1, lyapunov=lyap, n_lyap=2, **small)
+    steady_response(system, steps_per_period=40, n_transient=2, n_periods=2, n_lyap=2)
+    find_attractors(system, ics=np.array([[0.1, 0.0], [0.2, 0.1]]))
+    return name
+
+
+def _loop_kernels(name: str) -> str:
+    """The plant's held step, the closed loop (offline and batched), the ufuncs."""
     import numpy as np
 
     from gear_adrc.batch import simulate_batch
     from gear_adrc.closed_loop import simulate
     from gear_adrc.config import ControllerConfig
-    from gear_sim.analysis.attractors import find_attractors
-    from gear_sim.analysis.orbit import orbit_diagram
-    from gear_sim.analysis.response import steady_response
-    from gear_sim.model import GEAR_PAIR, backlash_array
+    from gear_adrc.fal import fal_array
+    from gear_sim.model import backlash_array
     from gear_sim.params import GearParams
     from gear_sim.plant import GearPlant
-    from gear_sim.systems import DUFFING, LINEAR_OSCILLATOR
-    from gear_adrc.fal import fal_array
 
-    small = dict(steps_per_period=40, n_transient=2, n_record=2)
-    for system in (GEAR_PAIR, DUFFING, LINEAR_OSCILLATOR):
-        name = system.frequency_param
-        v = system.defaults[system.param_names.index(name)]
-        for lyap in (False, True):
-            orbit_diagram(system, name, [v, 1.01 * v], workers=1, lyapunov=lyap, n_lyap=2, **small)
-        steady_response(system, steps_per_period=40, n_transient=2, n_periods=2, n_lyap=2)
-        find_attractors(system, ics=np.array([[0.1, 0.0], [0.2, 0.1]]))
     plant = GearPlant(GearParams(omega=1.6), h=0.01)
     plant.measure()
     plant.disturbance()
@@ -52,6 +64,17 @@ def _kernels() -> None:
     simulate_batch([GearParams(omega=1.6)] * 2, ControllerConfig(), 20)
     backlash_array(np.linspace(-2.0, 2.0, 5))
     fal_array(np.linspace(-1.0, 1.0, 5), 0.5, 0.01)
+    return name
+
+
+def _kernels() -> None:
+    """Every numba kernel, one task per system on every core (numba writes each kernel's cache once)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    tasks = [(_system_kernels, n) for n in ("gear_pair", "duffing", "linear_oscillator")] + [(_loop_kernels, "loop")]
+    with ProcessPoolExecutor(max_workers=min(len(tasks), os.cpu_count() or 1)) as pool:
+        for done in [pool.submit(fn, arg) for fn, arg in tasks]:
+            done.result()
 
 
 def _fonts() -> None:
@@ -64,8 +87,8 @@ def _fonts() -> None:
 
 
 def main() -> int:
-    steps = [("bytecode of the checkout",
-              lambda: compileall.compile_dir(REPO, quiet=2, workers=1, rx=__import__("re").compile(r"/(\.|build/)"))),
+    hidden_or_build = re.compile(r"/(\.|build/)")  # .git, .venv*, build/
+    steps = [("bytecode of the checkout", lambda: compileall.compile_dir(REPO, quiet=2, rx=hidden_or_build)),
              ("numba kernels", _kernels),
              ("matplotlib font list", _fonts)]
     for what, step in steps:
