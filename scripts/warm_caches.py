@@ -5,7 +5,7 @@ Usage: ``VENV/bin/python scripts/warm_caches.py`` from the checkout (test.sh run
 On a fresh machine they are empty, and the suite's processes (pytest-xdist workers,
 their process pools, every node) each compile what they need until one of them has
 written it: the numba kernels (those generated per system in ``gear_sim.kernels.cache_dir()``,
-about 30 s of CPU together, and those cached beside their modules), the checkout's
+30-40 s of CPU together, and those cached beside their modules), the checkout's
 bytecode, matplotlib's font list.  Here one process makes each once, with the same
 calls the package makes, so that numba compiles the same specialisations.
 Prints what it did and how long it took; exits non-zero if anything fails.
@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def _system_kernels(name: str) -> str:
+def _system_kernels(name: str) -> None:
     """The kernels generated for one system: orbit diagram with and without exponents, steady response,
     attractor search (each compiles for the types the package's own calls pass)."""
     import numpy as np
@@ -41,10 +41,9 @@ def _system_kernels(name: str) -> str:
         orbit_diagram(system, param, [v, 1.01 * v], workers=1, lyapunov=lyap, n_lyap=2, **small)
     steady_response(system, steps_per_period=40, n_transient=2, n_periods=2, n_lyap=2)
     find_attractors(system, ics=np.array([[0.1, 0.0], [0.2, 0.1]]))
-    return name
 
 
-def _loop_kernels(name: str) -> str:
+def _loop_kernels() -> None:
     """The plant's held step, the closed loop (offline and batched), the ufuncs."""
     import numpy as np
 
@@ -64,16 +63,16 @@ def _loop_kernels(name: str) -> str:
     simulate_batch([GearParams(omega=1.6)] * 2, ControllerConfig(), 20)
     backlash_array(np.linspace(-2.0, 2.0, 5))
     fal_array(np.linspace(-1.0, 1.0, 5), 0.5, 0.01)
-    return name
 
 
 def _kernels() -> None:
     """Every numba kernel, one task per system on every core (numba writes each kernel's cache once)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    tasks = [(_system_kernels, n) for n in ("gear_pair", "duffing", "linear_oscillator")] + [(_loop_kernels, "loop")]
-    with ProcessPoolExecutor(max_workers=min(len(tasks), os.cpu_count() or 1)) as pool:
-        for done in [pool.submit(fn, arg) for fn, arg in tasks]:
+    systems = ("gear_pair", "duffing", "linear_oscillator")
+    with ProcessPoolExecutor(max_workers=min(len(systems) + 1, os.cpu_count() or 1)) as pool:
+        futures = [pool.submit(_system_kernels, name) for name in systems] + [pool.submit(_loop_kernels)]
+        for done in futures:
             done.result()
 
 

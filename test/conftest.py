@@ -94,8 +94,9 @@ def scenario(tmp_path):
 
 #: the modules whose tests take longest (tens of seconds each: real nodes, sessions, the ros2 command line),
 #: collected first: test.sh's parallel runs hand the tests out one by one in collection order
-#: (--dist loadgroup --no-loadscope-reorder; a group's tests go together), and these came near the end, so a run's last minute waited for one or two of them
-#: while the other workers had nothing left to do.  (test_ros_tools.py not first: its first tests wait
+#: (--dist loadgroup --no-loadscope-reorder; a group's tests go together), and these came near the
+#: end, so a run's last minute waited for one or two of them while the other workers had nothing
+#: left to do.  (test_ros_tools.py not first: its first tests wait
 #: for the one shared installation, installed_package.shared_installation.)
 LONG_MODULES_FIRST = ("test_replay_control.py", "test_ros_lifecycle.py", "test_loop_session.py", "test_ros_tools.py",
                       "test_ros_params.py", "test_install.py")

@@ -3,8 +3,8 @@
 :func:`install_package`: a fresh venv made by this venv's interpreter, which
 sees this venv's packages (the ROS 2 wheels, numpy, ...) through a ``.pth``
 file, and this package installed into it with pip (``pip install --no-deps
---force-reinstall``, scripts/setup_env.sh's command without uv) from a copy of the source tree (so that the build leaves nothing
-behind in the checkout).
+--force-reinstall``, scripts/setup_env.sh's command without uv) from a copy of
+the source tree (so that the build leaves nothing behind in the checkout).
 
 :func:`shared_installation`: that venv made once per source tree (kept in the
 system's temporary folder, keyed by a digest of the sources) and shared by every
@@ -89,7 +89,7 @@ def source_key() -> str:
     return h.hexdigest()[:16]
 
 
-def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def shared_installation() -> Path:
     """:func:`install_package` once per source tree; returns the venv.
 
     Made under a file lock in the system's temporary folder, keyed by :func:`source_key`: the first
@@ -97,8 +97,8 @@ def shared_installation(tmp_path_factory: pytest.TempPathFactory) -> Path:
     venv) installs, the others wait for it and reuse the venv. A change to any installed file or a
     different parent venv gives a new key, so a stale installation is never used. Each install costs
     8-20 s (a pip build with build isolation); a module-scoped install was made once per worker and
-    module, up to 8 a run. The tests only run and read what is installed."""
-    del tmp_path_factory  # the installation outlives the run's temporary folders
+    module, up to 8 a run. It outlives the run's temporary folders. The tests only run and read what
+    is installed."""
     root = Path(tempfile.gettempdir()) / f"gear-test-installed-{os.getuid()}"
     root.mkdir(exist_ok=True)
     key = source_key()

@@ -28,8 +28,8 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> Path:
-    return shared_installation(tmp_path_factory)
+def installed() -> Path:
+    return shared_installation()
 
 
 def _env(ros_env: dict, prefix: Path) -> dict:

@@ -30,8 +30,8 @@ CLEAN = re.compile(r"\[INFO\] \[(\w+)-\d+\]: process has finished cleanly")
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> Path:
-    return shared_installation(tmp_path_factory)
+def installed() -> Path:
+    return shared_installation()
 
 
 @pytest.fixture
