@@ -22,7 +22,7 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_sim.params import GearParams
 
-from test_ros_peers import (NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, probe_cmd,
+from test_ros_peers import (HostLoad, NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, probe_cmd,
                             probe_result)
 
 pytestmark = pytest.mark.ros
@@ -130,59 +130,98 @@ def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, pytho
     assert [int(round(r["data"][0] / 0.01)) for r in rows] == list(range(n))
 
 
-@pytest.mark.realtime
-def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path):
-    """Real time at 1000 Hz, control on at t = 10: in mesh after it; SIGTERM/SIGINT exit 0 with statistics."""
-    traj = tmp_path / "rt.npz"
+#: attempts of the real-time loop test: the physics is asserted on a run that the machine served
+REALTIME_ATTEMPTS = 3
+
+
+def _realtime_run(ros_env: dict, python_exe: str, workdir) -> tuple[str, bool]:
+    """One real-time run at 1000 Hz, control on at t = 10, for 4 s of wall time.
+
+    Asserts what holds however the machine scheduled the loop: real time kept, the statistics and the
+    trajectory agree, clean SIGTERM/SIGINT exits. Then returns ``(what happened, served)``. Served: no
+    fail-safe episode, no control older than ``hold_samples`` (30, so none decayed) and at most 40 % of
+    the controls late; then the teeth are asserted in mesh. The offline loop, the plant's hold policy
+    and the paper's gains, stays above 0.97 at 20-80 % of the controls late one sample at a time and
+    above 0.94 at 43-67 % late in runs of three (four seeds each, t > 32), so a run with more than that,
+    or with the controller silent for a control_timeout, says nothing of the controller's physics.
+    """
+    workdir.mkdir(parents=True, exist_ok=True)
+    traj = workdir / "rt.npz"
     ctl = plant = None
+    load = HostLoad()
     try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": 10.0}), ros_env, tmp_path)
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": 10.0}), ros_env, workdir)
         plant = NodeProcess("plant", plant_cmd(python_exe, {
             "rate_hz": 1000.0, "omega": 1.6, "wait_for_controller": True, "trajectory_file": str(traj)}),
-            ros_env, tmp_path)
+            ros_env, workdir)
         plant.wait_for(r"controller connected", 30)
         t0 = time.monotonic()
         time.sleep(4.0)
         assert plant.stop(signal.SIGTERM) == 0
         wall = time.monotonic() - t0
+        host = load.report()
         assert ctl.stop(signal.SIGINT) == 0
         p_text, c_text = plant.text(), ctl.text()
     finally:
         _kill_all(plant, ctl)
     got = np.load(traj)
     t, u, v = got["t"], got["x1"], got["v"]
-    # real time: about 1000 samples per wall second (4 s -> t ~ 40)
-    assert 0.7 * wall * 1000 < len(t) < 1.2 * wall * 1000 + 1000
-    assert u[t < 10.0].min() < 1.0           # uncontrolled chaos separates the teeth
-    late = t > 32.0
-    # controlled: in mesh, whenever the machine let the controls come.  The paper's loop holds the teeth
-    # only 0.011 above contact (u min 1.011 offline, every control on time), so a machine that makes many
-    # controls late (a slow CI host at 1 kHz: 17-22 % late, runs of 25-45) can part them a little: the
-    # offline loop with 20-40 % of the controls one to twenty samples stale reaches u min 0.95-0.98
-    # (uncontrolled, this band goes to 0.33).  So: strictly in mesh when at most 5 % came late (a quiet
-    # machine: about 1 %), and otherwise no impact (u > 0.9), with the plant saying what it did.
     answered = got["answered"][t >= 10.0] > 0.5
     gap = _longest_run(~answered)
     miss_frac = 1.0 - float(answered.mean())
     s = final_stats(p_text)
-    why = f"longest run of late controls {gap} samples, {100 * miss_frac:.1f} % late; plant: {p_text[-1500:]}"
+    late = t > 32.0
+    why = (f"longest run of late controls {gap} samples, {100 * miss_frac:.1f} % late, fail-safe episodes "
+           f"{s['failsafe_events']:g}, u min after t = 32: {u[late].min():.3f}\n{host}\n"
+           f"plant: {p_text[-1500:]}\ncontroller: {c_text[-800:]}")
+    # real time: about 1000 samples per wall second (4 s -> t ~ 40)
+    assert 0.7 * wall * 1000 < len(t) < 1.2 * wall * 1000 + 1000, why
+    assert 500 < s["rate"] < 1010, why
     assert late.sum() > 500, why
+    assert u[t < 10.0].min() < 1.0, why      # uncontrolled chaos separates the teeth
+    assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05, why
     assert s["misses"] >= int(miss_frac * answered.size), why
+    # the plant's policy, sample by sample: a valid control at most hold_samples = 30 periods old is held,
+    # an older one decays (counted), and after control_timeout the fail-safe applies zero (counted)
+    age = got["control_age"]
+    assert int(np.count_nonzero(age > 30.0)) == s["decayed_samples"] + s["failsafe_samples"], why
+    assert p_text.count("applying zero control (fail-safe)") == s["failsafe_events"], why
+    assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text, why
+    assert "controller: stopped (SIGINT)" in c_text, why
+    assert_served(s, why=p_text[-1500:])
+    if s["failsafe_events"] > 0 or s["decayed_samples"] > 0 or miss_frac > 0.4:
+        return why, False
+    assert np.isfinite(age[t >= 10.0]).all(), why
+    # controlled: in mesh.  The paper's loop holds the teeth only 0.011 above contact (u min 1.011 offline,
+    # every control on time), so a machine that makes many controls late (a slow CI host at 1 kHz: 17-22 %
+    # late, runs of 25-45) can part them a little: the offline loop with 20-40 % of the controls one to
+    # twenty samples stale reaches u min 0.95-0.98 (uncontrolled, this band goes to 0.33).  So: strictly
+    # in mesh when at most 5 % came late (a quiet machine: about 1 %), and otherwise no impact (u > 0.9).
     if gap <= 30 and miss_frac <= 0.05:
         assert u[late].min() > 1.0, why
     else:
         assert u[late].min() > 0.9, why
-    # the plant's policy, sample by sample: a valid control at most hold_samples = 30 periods old is held,
-    # an older one decays (counted); none is older than control_timeout (no fail-safe, asserted below)
-    age = got["control_age"]
-    assert np.isfinite(age[t >= 10.0]).all(), why
-    assert int(np.count_nonzero(age > 30.0)) == s["decayed_samples"], why
-    assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05
-    assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text
-    assert 500 < s["rate"] < 1010
-    assert_served(s, why=p_text[-1500:])
-    assert s["failsafe_events"] == 0
-    assert "controller: stopped (SIGINT)" in c_text
+    return why, True
+
+
+@pytest.mark.realtime
+def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path):
+    """Real time at 1000 Hz, control on at t = 10: in mesh after it; SIGTERM/SIGINT exit 0 with statistics.
+
+    A run the machine did not serve (the controller silent for a control_timeout, controls decayed, or
+    over 40 % late: a CI host's neighbours once made 67 % late with two fail-safe episodes) is reported
+    and run again, up to REALTIME_ATTEMPTS times; the test fails when none was served.
+    """
+    starved = []
+    for attempt in range(REALTIME_ATTEMPTS):
+        why, served = _realtime_run(ros_env, python_exe, tmp_path / f"attempt{attempt}")
+        if served:
+            if starved:
+                print(f"served at attempt {attempt + 1}; the machine starved the loop before:\n" + "\n".join(starved))
+            return
+        starved.append(f"attempt {attempt + 1}: {why}")
+        time.sleep(2.0)
+    pytest.fail(f"the machine served none of {REALTIME_ATTEMPTS} real-time runs:\n" + "\n\n".join(starved))
 
 
 def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python_exe, tmp_path):

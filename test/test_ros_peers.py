@@ -200,6 +200,59 @@ def stop_ros2_daemon(ros2: Sequence[str], env: dict, cwd: Path) -> None:
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+class HostLoad:
+    """What the whole machine did while a real-time test ran: read from ``/proc`` at start and at :meth:`report`.
+
+    A real-time loop's physical result depends on its processes getting a CPU when they ask. This says,
+    for a failure message, whether they could: the machine's busy and steal fractions over the window
+    (steal: time the hypervisor gave to other guests) and the processes that used the most CPU in it.
+    """
+
+    def __init__(self) -> None:
+        self._t0 = time.monotonic()
+        self._cpu0 = self._cpu_line()
+        self._procs0 = self._proc_ticks()
+
+    @staticmethod
+    def _cpu_line() -> list[int]:
+        with open("/proc/stat") as f:
+            return [int(x) for x in f.readline().split()[1:]]
+
+    @staticmethod
+    def _proc_ticks() -> dict[int, tuple[str, int]]:
+        out = {}
+        for d in os.listdir("/proc"):
+            if not d.isdigit():
+                continue
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    raw = f.read()
+            except OSError:
+                continue
+            name = raw[raw.find("(") + 1:raw.rfind(")")]
+            fields = raw[raw.rfind(")") + 2:].split()
+            out[int(d)] = (name, int(fields[11]) + int(fields[12]))  # utime + stime, clock ticks
+        return out
+
+    def report(self, top: int = 6) -> str:
+        """One line: the window's length, busy and steal per cent of all CPUs, the top CPU users (s of CPU)."""
+        cpu1, procs1 = self._cpu_line(), self._proc_ticks()
+        d = [b - a for a, b in zip(self._cpu0, cpu1)]
+        total = max(sum(d[:8]), 1)  # user nice system idle iowait irq softirq steal
+        idle = d[3] + d[4]
+        steal = d[7] if len(d) > 7 else 0
+        hz = os.sysconf("SC_CLK_TCK")
+        used = []
+        for pid, (name, ticks) in procs1.items():
+            before = self._procs0.get(pid, (name, 0))[1]
+            if ticks - before > 0:
+                used.append((ticks - before, pid, name))
+        used.sort(reverse=True)
+        users = ", ".join(f"{name}[{pid}] {t / hz:.2f}" for t, pid, name in used[:top])
+        return (f"host over {time.monotonic() - self._t0:.1f} s on {os.cpu_count()} CPUs: busy "
+                f"{100 * (total - idle) / total:.0f} %, steal {100 * steal / total:.0f} %; CPU s by process: {users}")
+
+
 class NodeProcess:
     """A node (or any command) in its own process group, output to files in ``workdir``."""
 
