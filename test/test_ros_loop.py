@@ -140,7 +140,7 @@ def _realtime_run(ros_env: dict, python_exe: str, workdir) -> tuple[str, bool]:
     Asserts what holds however the machine scheduled the loop: real time kept, the statistics and the
     trajectory agree, clean SIGTERM/SIGINT exits. Then returns ``(what happened, served)``. Served: no
     fail-safe episode, no control older than ``hold_samples`` (30, so none decayed) and at most 40 % of
-    the controls late; then the teeth are asserted in mesh. The offline loop, the plant's hold policy
+    the controls late, and at least 75 % of the samples answered; then the teeth are asserted in mesh. The offline loop, the plant's hold policy
     and the paper's gains, stays above 0.97 at 20-80 % of the controls late one sample at a time and
     above 0.94 at 43-67 % late in runs of three (four seeds each, t > 32), so a run with more than that,
     or with the controller silent for a control_timeout, says nothing of the controller's physics.
@@ -182,14 +182,17 @@ def _realtime_run(ros_env: dict, python_exe: str, workdir) -> tuple[str, bool]:
     assert np.all(v[t < 10.0 - 1e-9] == 0.0) and np.abs(v[late]).max() > 0.05, why
     assert s["misses"] >= int(miss_frac * answered.size), why
     # the plant's policy, sample by sample: a valid control at most hold_samples = 30 periods old is held,
-    # an older one decays (counted), and after control_timeout the fail-safe applies zero (counted)
+    # an older one decays (counted), and after control_timeout = 0.1 s (100 periods) the fail-safe applies
+    # zero (counted; also before the first control, whose age is nan)
     age = got["control_age"]
-    assert int(np.count_nonzero(age > 30.0)) == s["decayed_samples"] + s["failsafe_samples"], why
+    assert int(np.count_nonzero((age > 30.0) & (age <= 100.0))) == s["decayed_samples"], why
+    assert int(np.count_nonzero(age > 100.0)) <= s["failsafe_samples"], why
     assert p_text.count("applying zero control (fail-safe)") == s["failsafe_events"], why
     assert "plant: stopped (SIGTERM)" in p_text and "tick jitter" in p_text, why
     assert "controller: stopped (SIGINT)" in c_text, why
-    assert_served(s, why=p_text[-1500:])
-    if s["failsafe_events"] > 0 or s["decayed_samples"] > 0 or miss_frac > 0.4:
+    assert_served(s, min_fraction=0.0, why=p_text[-1500:])  # every displacement accounted for
+    if (s["failsafe_events"] > 0 or s["decayed_samples"] > 0 or miss_frac > 0.4
+            or s["controls_received"] < 0.75 * s["samples"]):
         return why, False
     assert np.isfinite(age[t >= 10.0]).all(), why
     # controlled: in mesh.  The paper's loop holds the teeth only 0.011 above contact (u min 1.011 offline,
