@@ -209,6 +209,7 @@ class HostLoad:
     """
 
     def __init__(self) -> None:
+        self.steal_fraction = 0.0  #: of all CPU time over the window, set by :meth:`report`
         self._t0 = time.monotonic()
         self._cpu0 = self._cpu_line()
         self._procs0 = self._proc_ticks()
@@ -249,6 +250,7 @@ class HostLoad:
                 used.append((ticks - before, pid, name))
         used.sort(reverse=True)
         users = ", ".join(f"{name}[{pid}] {t / hz:.2f}" for t, pid, name in used[:top])
+        self.steal_fraction = steal / total
         return (f"host over {time.monotonic() - self._t0:.1f} s on {os.cpu_count()} CPUs: busy "
                 f"{100 * (total - idle) / total:.0f} %, steal {100 * steal / total:.0f} %; CPU s by process: {users}")
 
