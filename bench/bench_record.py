@@ -240,6 +240,12 @@ def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
     return res.message_count / (time.perf_counter() - start), res.message_count
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds a live process has used so far (``/proc/PID/stat``)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
     """Real recorder process vs real publisher process: recorded / published per loop rate."""
     repo = Path(__file__).resolve().parents[1]
@@ -261,6 +267,7 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
                               "--samples", str(int(rate * seconds)), "--out", str(pub_json)],
                              env=env, capture_output=True, text=True, timeout=120 + seconds)
         time.sleep(0.5)
+        rec_cpu_s = _cpu_seconds(rec.pid)
         os.killpg(rec.pid, signal.SIGINT)
         rec.wait(timeout=60)
         published = json.loads(pub_json.read_text())
@@ -268,9 +275,11 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
         n_pub = sum(published["counts"].values())
         n_rec = sum(recorded.get(t, 0) for t in published["counts"])
         rows.append({"rate_hz": rate, "published": n_pub, "recorded": n_rec, "ratio": n_rec / n_pub,
-                     "publish_elapsed_s": published["elapsed_s"], "messages_per_s": n_pub / published["elapsed_s"]})
+                     "publish_elapsed_s": published["elapsed_s"], "messages_per_s": n_pub / published["elapsed_s"],
+                     "recorder_cpu_s": rec_cpu_s})
         print(f"  {rate:6.0f} Hz loop: published {n_pub:6d} ({rows[-1]['messages_per_s']:7.0f}/s), "
-              f"recorded {n_rec:6d}  ratio {n_rec / n_pub:.4f}", flush=True)
+              f"recorded {n_rec:6d}  ratio {n_rec / n_pub:.4f}; recorder CPU {rec_cpu_s:.2f} s "
+              f"(start-up included, {rec_cpu_s / seconds * 100:.0f} % of one CPU over the {seconds:g} s)", flush=True)
     return rows
 
 

@@ -52,6 +52,13 @@ DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in C.TOPICS)
 MAX_FLUSH_INTERVAL_S = 0.25
 #: the progress report (gear/recorder/progress) at most this often, s
 PROGRESS_PERIOD_S = 0.002
+#: the recording loop sleeps this long when it found no message queued, s.  It takes the messages
+#: from the subscriptions itself (:meth:`Recorder.take_all`) instead of waking in rclpy's executor
+#: for each one: a 100 Hz loop session's recorder used 4.7 CPU s in 10 s that way, 2.4-2.7 polling.
+#: Far below what the writer reorders (0.05 s) and what the queues hold (1000 messages)
+POLL_PERIOD_S = 0.004
+#: the executor still runs this often, s, for the node's services (parameters) and anything else it serves
+SPIN_PERIOD_S = 0.05
 
 
 def _positive_float(name: str, upper: Optional[float] = None):
@@ -151,6 +158,8 @@ class Recorder:
         self.topic_of: dict[int, str] = {}
         self.batching = True
         self._warned: set[str] = set()
+        #: per subscription: (subscription, message class, the function that writes one taken message)
+        self._takers: list[tuple[object, type, object]] = []
 
     @property
     def pending_topics(self) -> list[str]:
@@ -208,6 +217,9 @@ class Recorder:
         callback = self._make_callback(channel_id, msg_class, holder)
         sub = self.node.create_subscription(msg_class, topic, callback, request, raw=True)
         holder.append(sub)
+        if not hasattr(sub.handle, "take_message"):  # an rclpy without it: the executor delivers each message
+            self.batching = False
+        self._takers.append((sub, msg_class, callback.record))
         self.subscriptions[topic] = sub
         self.types[topic] = type_name
         self.log(f"{self.ACTION} {topic} [{type_name}], {len(infos)} publisher(s), "
@@ -220,6 +232,8 @@ class Recorder:
         executor has delivered one message, the callback takes up to
         ``BATCH`` more from the same subscription directly (``take_message``
         on the subscription handle, which is what the executor itself calls).
+        The returned callback's ``record`` attribute writes one message taken
+        elsewhere (:meth:`take_all`).
         """
         write = self.writer.write
         now_ns = time.time_ns
@@ -255,7 +269,31 @@ class Recorder:
             except AttributeError:  # an rclpy without take_message: one message per callback
                 self.batching = False
 
+        on_message.record = record
         return on_message
+
+    def take_all(self) -> int:
+        """Take and write what every subscription has queued (up to ``BATCH`` each); returns the count.
+
+        What the executor does for a ready subscription (``take_message`` on its handle), without the
+        executor's wait set, which costs far more than the message."""
+        if self.failure is not None or not self.batching:
+            return 0
+        n = 0
+        try:
+            for sub, msg_class, record in self._takers:
+                handle = sub.handle
+                with handle:
+                    for _ in range(self.BATCH):
+                        taken = handle.take_message(msg_class, True)
+                        if taken is None:
+                            break
+                        n += 1
+                        record(taken[0], taken[1])
+        except RecordingError as exc:
+            self.failure = exc
+        self.callbacks += n
+        return n
 
     def progress(self):
         """What this recorder has taken, as :class:`gear_sim.recording.progress.Progress`."""
@@ -322,6 +360,7 @@ class RecorderNode(Node):
         next_discovery = self.t_start
         next_status = self.t_start + args.status_interval
         last_count = 0
+        next_spin = self.t_start
         while not self.stop.is_set() and recorder.failure is None:
             now = time.monotonic()
             if args.duration is not None and now - self.t_start >= args.duration:
@@ -329,7 +368,11 @@ class RecorderNode(Node):
             if now >= next_discovery and recorder.pending_topics:
                 recorder.discover()
                 next_discovery = now + 0.1
-            self.executor.spin_once(timeout_sec=0.01)
+            if now >= next_spin or not recorder.batching:
+                self.executor.spin_once(timeout_sec=0.0 if recorder.batching else 0.01)
+                next_spin = now + SPIN_PERIOD_S
+            if recorder.take_all() == 0 and recorder.batching:
+                time.sleep(POLL_PERIOD_S)
             self.publish_progress(time.monotonic())
             recorder.flush_if_due()
             if now >= next_status:
@@ -347,7 +390,9 @@ class RecorderNode(Node):
         t_drain = quiet_since = time.monotonic()
         seen = self.recorder.callbacks
         while time.monotonic() - quiet_since < 0.2 and time.monotonic() - t_drain < 2.0:
-            self.executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_once(timeout_sec=0.0 if self.recorder.batching else 0.02)
+            if self.recorder.take_all() == 0 and self.recorder.batching:
+                time.sleep(POLL_PERIOD_S)
             if self.recorder.callbacks != seen:
                 seen = self.recorder.callbacks
                 quiet_since = time.monotonic()
