@@ -203,12 +203,10 @@ def _realtime_run(ros_env: dict, python_exe: str, workdir) -> tuple[str, str]:
     assert_served(s, min_fraction=0.0, why=p_text[-1500:])  # every displacement accounted for
     if (s["failsafe_events"] > 0 or s["decayed_samples"] > 0 or miss_frac > 0.4
             or s["controls_received"] < 0.75 * s["samples"] or late.sum() <= 500):
-        tick = re.search(r"tick jitter \(lateness behind deadline\) p50 [\d.]+ us, p99 ([\d.]+) us", p_text)
-        work = re.search(r"work per tick \(integrate \+ publish\) p50 ([\d.]+) us", p_text)
-        assert tick and work, why
-        host = load.steal_fraction >= HOST_STEAL_FRACTION or s["rate"] < HOST_RATE_FRACTION * 1000.0 or (
-            float(tick.group(1)) >= HOST_TICK_LATE_P99_US and float(work.group(1)) <= PLANT_WORK_P50_US)
-        return why, "host" if host else "loop"
+        assert "tick_p99" in s and "work_p50" in s, why
+        machine_at_fault = load.steal_fraction >= HOST_STEAL_FRACTION or s["rate"] < HOST_RATE_FRACTION * 1000.0 or (
+            s["tick_p99"] >= HOST_TICK_LATE_P99_US and s["work_p50"] <= PLANT_WORK_P50_US)
+        return why, "host" if machine_at_fault else "loop"
     assert np.isfinite(age[t >= 10.0]).all(), why
     # controlled: in mesh.  The paper's loop holds the teeth only 0.011 above contact (u min 1.011 offline,
     # every control on time), so a machine that makes many controls late (a slow CI host at 1 kHz: 17-22 %

@@ -372,6 +372,8 @@ def final_stats(text: str) -> dict[str, float]:
         "failsafe_events": r"in (\d+) episode",
         "decayed_samples": r"decayed \(stale control\) samples (\d+)",
         "rtt_p50": r"round trip displacement -> control p50 ([\d.]+) us",
+        "tick_p99": r"tick jitter \(lateness behind deadline\) p50 [\d.]+ us, p99 ([\d.]+) us",
+        "work_p50": r"work per tick \(integrate \+ publish\) p50 ([\d.]+) us",
         "ctl_samples": r"controller loop statistics: (\d+) samples",
         "meas_received": r"measurements received (\d+)",
         "meas_rejected": r"measurements received \d+, rejected (\d+)",
