@@ -102,6 +102,17 @@ LONG_MODULES_FIRST = ("test_replay_control.py", "test_ros_lifecycle.py", "test_l
                       "test_ros_params.py", "test_install.py")
 
 
+def _is_offline(item) -> bool:
+    """No ROS 2 participant (no ``ros_domain_id``, which ``ros_env`` and every DDS fixture build on) and not
+    marked ``ros`` or ``realtime``: the numerical core, the command line's offline verbs, the files."""
+    return ("ros_domain_id" not in getattr(item, "fixturenames", ())
+            and item.get_closest_marker("ros") is None and item.get_closest_marker("realtime") is None)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects: the marker it selects on is added here
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if _is_offline(item):
+            item.add_marker(pytest.mark.offline)
     rank = {name: i for i, name in enumerate(LONG_MODULES_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
