@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Set up and run the whole test suite on a fresh machine, against ROS 2 Kilted
 # (rclpy 9.1.2) and ROS 2 Jazzy (rclpy 7.1.6):
-#   1. Kilted, everything but the real-time loops, on GEAR_TEST_WORKERS pytest-xdist
-#      workers (default 4: most of these tests wait on processes and discovery), handed out
-#      one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST), but the modules
-#      that share an expensive fixture, which one worker runs together (marker xdist_group);
-#   2. Kilted, the real-time loops (marker 'realtime'), one at a time on a quiet machine:
-#      their assertions depend on the loop getting the CPU when it asks;
+#   1. Kilted, the tests that start ROS 2 nodes or participants but the real-time loops, on
+#      GEAR_TEST_WORKERS pytest-xdist workers (default 4: most of these tests wait on processes and
+#      discovery), handed out one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST),
+#      but the modules that share an expensive fixture, which one worker runs together (marker xdist_group);
+#   2. Kilted, the real-time loops (marker 'realtime'), one at a time: their assertions depend on
+#      the loop getting the CPU when it asks.  Beside them, the offline tests (marker 'offline', set by
+#      conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2 workers in the
+#      idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the CPU the loops leave
+#      and send nothing over DDS; their output follows the real-time part's;
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel;
 #   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
@@ -23,7 +26,10 @@ jazzy_log="$(mktemp)"
 # (a process group of its own, so that the trap stops its installers too when Kilted's setup fails)
 setsid scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
 jazzy_setup=$!
-trap 'kill -- -"$jazzy_setup" 2>/dev/null || true; rm -f "$jazzy_log" "$jazzy_log.out"' EXIT
+offline_log="$(mktemp)"
+offline_run=""
+trap 'kill -- -"$jazzy_setup" 2>/dev/null || true; [ -z "$offline_run" ] || kill -- -"$offline_run" 2>/dev/null || true
+      rm -f "$jazzy_log" "$jazzy_log.out" "$offline_log"' EXIT
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
 # the caches every test process reads (numba kernels: 40 s of CPU; bytecode; fonts), filled once while
 # Jazzy's setup goes on, not by each of the parallel part's processes at once (both venvs share them)
@@ -44,10 +50,23 @@ run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, tr
   echo "=== $title: exit $s after $((SECONDS - t0)) s ==="
   if [ $s -ne 0 ] && [ $s -ne 5 ] && [ $status -eq 0 ]; then status=$s; fi
 }
-run "ROS 2 Kilted: the suite without the real-time loops ($workers workers)" \
-  "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime" test "$@"
-run "ROS 2 Kilted: the real-time loops, one at a time" \
+run "ROS 2 Kilted: the tests with ROS 2 nodes or participants without the real-time loops ($workers workers)" \
+  "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime and not offline" test "$@"
+# (a process group of its own, for the trap; started only now: in the idle class beside the CPU-bound
+# part above it would get no CPU for minutes, and its tests' timeouts would run out)
+offline_t0=$SECONDS
+setsid "$kilted/bin/python" scripts/idle.py "$kilted/bin/python" -m pytest -p no:cacheprovider -n 2 \
+  --dist loadgroup --no-loadscope-reorder -m offline test "$@" >"$offline_log" 2>&1 &
+offline_run=$!
+run "ROS 2 Kilted: the real-time loops, one at a time (the offline tests beside them, idle class)" \
   "$kilted/bin/python" -m realtime test "$@"
+offline_status=0
+wait "$offline_run" || offline_status=$?
+offline_run=""
+echo "=== ROS 2 Kilted: the offline tests (2 workers, idle class, beside the real-time loops) ==="
+cat "$offline_log"
+echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
+if [ $offline_status -ne 0 ] && [ $offline_status -ne 5 ] && [ $status -eq 0 ]; then status=$offline_status; fi
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
   "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" test "$@"
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
