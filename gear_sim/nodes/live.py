@@ -132,7 +132,7 @@ class LiveNode(Node):
             if now >= next_discovery and fw.pending_topics:
                 fw.discover()
                 next_discovery = now + DISCOVERY_PERIOD_S
-            self.executor.spin_once(timeout_sec=0.01)
+            fw.serve(self.executor, now)
             if now >= next_status:
                 self.log(f"{PROG}: {self.sink.messages} messages, {len(fw.subscriptions)}/{len(fw.wanted)} topics")
                 next_status = now + self.status_interval

@@ -134,7 +134,7 @@ class Recorder:
         Where progress lines go.
     """
 
-    #: most messages one callback takes from its subscription's queue after the first
+    #: most messages :meth:`take_all` takes from one subscription's queue in a turn
     BATCH = 256
     #: the word of the line that announces a subscribed topic
     ACTION = "recording"
@@ -160,6 +160,7 @@ class Recorder:
         self._warned: set[str] = set()
         #: per subscription: (subscription, message class, the function that writes one taken message)
         self._takers: list[tuple[object, type, object]] = []
+        self._next_spin = 0.0
 
     @property
     def pending_topics(self) -> list[str]:
@@ -213,31 +214,21 @@ class Recorder:
         self.topic_of[channel_id] = topic
         self.last_seq[channel_id] = 0
         request = to_rclpy_profile(request_for_offers(offers, self.queue_depth))
-        holder: list = []
-        callback = self._make_callback(channel_id, msg_class, holder)
+        callback, record = self._make_callback(channel_id)
         sub = self.node.create_subscription(msg_class, topic, callback, request, raw=True)
-        holder.append(sub)
         if not hasattr(sub.handle, "take_message"):  # an rclpy without it: the executor delivers each message
             self.batching = False
-        self._takers.append((sub, msg_class, callback.record))
+        self._takers.append((sub, msg_class, record))
         self.subscriptions[topic] = sub
         self.types[topic] = type_name
         self.log(f"{self.ACTION} {topic} [{type_name}], {len(infos)} publisher(s), "
                  f"{offers[0].reliability}/{offers[0].durability}")
 
-    def _make_callback(self, channel_id: int, msg_class, holder: list):
-        """The subscription callback: write the message, then take what else is queued.
-
-        rclpy's executor costs far more per message than writing it; after the
-        executor has delivered one message, the callback takes up to
-        ``BATCH`` more from the same subscription directly (``take_message``
-        on the subscription handle, which is what the executor itself calls).
-        The returned callback's ``record`` attribute writes one message taken
-        elsewhere (:meth:`take_all`).
-        """
+    def _make_callback(self, channel_id: int):
+        """``(callback, record)`` for one channel: the subscription callback, for the messages the executor
+        delivers, and ``record``, which writes one message, for those :meth:`take_all` takes."""
         write = self.writer.write
         now_ns = time.time_ns
-        batch = self.BATCH
         last_seq = self.last_seq
 
         def record(data, info) -> None:
@@ -254,23 +245,10 @@ class Recorder:
                 return
             try:
                 record(data, info)
-                if not self.batching or not holder:
-                    return
-                handle = holder[0].handle
-                with handle:
-                    for _ in range(batch):
-                        taken = handle.take_message(msg_class, True)
-                        if taken is None:
-                            break
-                        self.callbacks += 1
-                        record(taken[0], taken[1])
             except RecordingError as exc:
                 self.failure = exc
-            except AttributeError:  # an rclpy without take_message: one message per callback
-                self.batching = False
 
-        on_message.record = record
-        return on_message
+        return on_message, record
 
     def take_all(self) -> int:
         """Take and write what every subscription has queued (up to ``BATCH`` each); returns the count.
@@ -294,6 +272,16 @@ class Recorder:
             self.failure = exc
         self.callbacks += n
         return n
+
+    def serve(self, executor, now: float) -> None:
+        """One turn of a recording loop at monotonic time ``now``: the executor when due (every
+        ``SPIN_PERIOD_S``, for the node's services; every turn, waiting up to 0.01 s, for an rclpy without
+        ``take_message``), then :meth:`take_all`, then a sleep of ``POLL_PERIOD_S`` if nothing was queued."""
+        if now >= self._next_spin or not self.batching:
+            executor.spin_once(timeout_sec=0.0 if self.batching else 0.01)
+            self._next_spin = now + SPIN_PERIOD_S
+        if self.take_all() == 0 and self.batching:
+            time.sleep(POLL_PERIOD_S)
 
     def progress(self):
         """What this recorder has taken, as :class:`gear_sim.recording.progress.Progress`."""
@@ -360,7 +348,6 @@ class RecorderNode(Node):
         next_discovery = self.t_start
         next_status = self.t_start + args.status_interval
         last_count = 0
-        next_spin = self.t_start
         while not self.stop.is_set() and recorder.failure is None:
             now = time.monotonic()
             if args.duration is not None and now - self.t_start >= args.duration:
@@ -368,11 +355,7 @@ class RecorderNode(Node):
             if now >= next_discovery and recorder.pending_topics:
                 recorder.discover()
                 next_discovery = now + 0.1
-            if now >= next_spin or not recorder.batching:
-                self.executor.spin_once(timeout_sec=0.0 if recorder.batching else 0.01)
-                next_spin = now + SPIN_PERIOD_S
-            if recorder.take_all() == 0 and recorder.batching:
-                time.sleep(POLL_PERIOD_S)
+            recorder.serve(self.executor, now)
             self.publish_progress(time.monotonic())
             recorder.flush_if_due()
             if now >= next_status:
@@ -390,9 +373,7 @@ class RecorderNode(Node):
         t_drain = quiet_since = time.monotonic()
         seen = self.recorder.callbacks
         while time.monotonic() - quiet_since < 0.2 and time.monotonic() - t_drain < 2.0:
-            self.executor.spin_once(timeout_sec=0.0 if self.recorder.batching else 0.02)
-            if self.recorder.take_all() == 0 and self.recorder.batching:
-                time.sleep(POLL_PERIOD_S)
+            self.recorder.serve(self.executor, time.monotonic())
             if self.recorder.callbacks != seen:
                 seen = self.recorder.callbacks
                 quiet_since = time.monotonic()
