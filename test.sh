@@ -41,6 +41,9 @@ jazzy="$(tail -n 1 "$jazzy_log.out")"
 rm -f "$jazzy_log" "$jazzy_log.out"
 if [ "$jazzy_status" -ne 0 ]; then echo "test.sh: setting up ROS 2 Jazzy failed (exit $jazzy_status)" >&2; exit "$jazzy_status"; fi
 status=0
+keep() {  # keep STATUS: the first failure's status; 5 (no test selected) is fine
+  if [ "$1" -ne 0 ] && [ "$1" -ne 5 ] && [ $status -eq 0 ]; then status=$1; fi
+}
 run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, treats 5 (no test selected) as fine
   local title="$1" py="$2"
   shift 2
@@ -48,7 +51,7 @@ run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, tr
   local t0=$SECONDS s=0
   "$py" -m pytest -p no:cacheprovider "$@" || s=$?
   echo "=== $title: exit $s after $((SECONDS - t0)) s ==="
-  if [ $s -ne 0 ] && [ $s -ne 5 ] && [ $status -eq 0 ]; then status=$s; fi
+  keep $s
 }
 run "ROS 2 Kilted: the tests with ROS 2 nodes or participants without the real-time loops ($workers workers)" \
   "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime and not offline" test "$@"
@@ -66,7 +69,7 @@ offline_run=""
 echo "=== ROS 2 Kilted: the offline tests (2 workers, idle class, beside the real-time loops) ==="
 cat "$offline_log"
 echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
-if [ $offline_status -ne 0 ] && [ $offline_status -ne 5 ] && [ $status -eq 0 ]; then status=$offline_status; fi
+keep $offline_status
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
   "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" test "$@"
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \

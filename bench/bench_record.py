@@ -46,6 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_loop import cpu_seconds
 from gear_sim import contract as C
 
 TARGET_MSGS_PER_S = 50_000
@@ -240,12 +241,6 @@ def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
     return res.message_count / (time.perf_counter() - start), res.message_count
 
 
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU seconds a live process has used so far (``/proc/PID/stat``)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
     """Real recorder process vs real publisher process: recorded / published per loop rate."""
     repo = Path(__file__).resolve().parents[1]
@@ -267,7 +262,7 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
                               "--samples", str(int(rate * seconds)), "--out", str(pub_json)],
                              env=env, capture_output=True, text=True, timeout=120 + seconds)
         time.sleep(0.5)
-        rec_cpu_s = _cpu_seconds(rec.pid)
+        rec_cpu_s = cpu_seconds(rec.pid)
         os.killpg(rec.pid, signal.SIGINT)
         rec.wait(timeout=60)
         published = json.loads(pub_json.read_text())
