@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 
 from installed_package import ros2_command
-from test_ros_peers import (NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, run_or_dump,
-                             run_ros2_until_seen, stop_ros2_daemon)
+from test_ros_peers import (NodeProcess, Ros2Daemon, assert_served, controller_cmd, final_stats, plant_cmd,
+                             run_or_dump, run_ros2_until_seen)
 
 pytestmark = pytest.mark.ros
 
@@ -46,7 +46,7 @@ def env(ros_env, ros2, tmp_path) -> dict:
     env = dict(ros_env)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the ROS 2 wheels' packages (lifecycle_msgs, ...)
     yield env
-    stop_ros2_daemon(ros2, env, tmp_path)  # the test's first ros2 lifecycle started it
+    Ros2Daemon(ros2, env, tmp_path).stop()  # the test's first ros2 lifecycle started it
 
 
 #: ros2lifecycle's calls that change nothing (they ask for the state or the available transitions)
@@ -67,7 +67,7 @@ def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
     cmd = [*ros2, "lifecycle", verb, "--spin-time", "1", node, *args]
     for attempt in range(3):
         try:
-            r = run_ros2_until_seen(cmd, timeout=45, env=env, cwd=cwd)
+            r = run_ros2_until_seen(cmd, timeout=45, daemon=Ros2Daemon(ros2, env, cwd), env=env, cwd=cwd)
             break
         except AssertionError as exc:  # hung: run_or_dump put its stacks into the message
             if attempt == 2 or not any(call in str(exc) for call in _ASKING_CALLS):

@@ -28,6 +28,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
@@ -161,7 +162,8 @@ def run_ros2(cmd: Sequence[str], timeout: float = 90, **kw: Any) -> subprocess.C
     return without_middleware_log(run_or_dump(cmd, timeout=timeout, **kw))
 
 
-def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10, **kw: Any) -> subprocess.CompletedProcess:
+def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10,
+                        daemon: Optional["Ros2Daemon"] = None, **kw: Any) -> subprocess.CompletedProcess:
     """A ``ros2 VERB [--no-daemon] --spin-time 1 ... NODE`` command (:func:`run_or_dump`), again while it
     says "Node not found" (discovery had not seen the node yet).  Returns the last run, its stdout without
     the middleware's log lines (:func:`without_middleware_log`).
@@ -170,14 +172,27 @@ def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10
     faster than one long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh
     participant sometimes discovers the others only after about 3 s, and then every 1 s try failed: CI).
     With the daemon (the first command of a domain starts it, as for anyone at a terminal), the node
-    list comes from the daemon, which keeps discovering: a retry waits 0.5 s, with the same spin."""
+    list comes from the daemon, which keeps discovering: a retry waits 0.5 s, with the same spin.
+    Given ``daemon``, each try starts it first if it is not running (:meth:`Ros2Daemon.start`), and a
+    try that hung waiting for the daemon's answer kills the wedged daemon (:meth:`Ros2Daemon.recover`,
+    a warning) and goes again, at most twice."""
     cmd = list(cmd)
     direct = "--no-daemon" in cmd
     at = cmd.index("--spin-time") + 1 if "--spin-time" in cmd else None
+    recovered = 0
     for i in range(tries):
         if at is not None and direct:
             cmd[at] = str((1, 2, 3)[i] if i < 3 else 5)
-        r = run_ros2(cmd, timeout=timeout, **kw)
+        if daemon is not None and not direct:
+            daemon.start()
+        try:
+            r = run_ros2(cmd, timeout=timeout, **kw)
+        except AssertionError as exc:  # hung; its stacks are in the message
+            if daemon is None or direct or recovered == 2 or not waits_on_the_daemon(str(exc)):
+                raise
+            daemon.recover(f"{' '.join(map(str, cmd[len(daemon.ros2):]))} hung {timeout} s waiting for its answer")
+            recovered += 1
+            continue
         if "Node not found" not in r.stdout + r.stderr:
             break
         if not direct:
@@ -185,19 +200,125 @@ def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10
     return r
 
 
-def ros2_daemon_port(env: dict) -> int:
-    """The local TCP port of the ros2 daemon of env's ROS_DOMAIN_ID (ros2cli.daemon.get_port)."""
-    return 11511 + int(env.get("ROS_DOMAIN_ID", "0"))
+class Ros2DaemonWedged(UserWarning):
+    """The ros2 daemon of a test's domain stopped answering and was killed (:meth:`Ros2Daemon.recover`)."""
 
 
-def stop_ros2_daemon(ros2: Sequence[str], env: dict, cwd: Path) -> None:
-    """``ros2 daemon stop`` for env's domain if a daemon listens there (a test's ros2 commands started it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.settimeout(2.0)
-        if s.connect_ex(("127.0.0.1", ros2_daemon_port(env))) != 0:
+class Ros2Daemon:
+    """The ros2 daemon of a test's domain (``ros2cli``'s graph cache behind ``ros2 param``/``lifecycle``).
+
+    The test starts it itself, with ``ros2 daemon start --debug``, so that what it prints (each call it
+    serves) goes to ``cwd/ros2-daemon.log`` rather than to /dev/null, and so do its Python stacks when it
+    is asked for them (SIGABRT: ``PYTHONFAULTHANDLER`` in conftest's ``ros_env``).
+
+    The daemon can stop answering (a known weakness of ros2cli: ros2/ros2cli#737, #1089): it is a
+    single-threaded XML-RPC server, its clients wait for its answer without a timeout, and its listening
+    socket stays open until its node's teardown has finished.  A CI run had ``ros2 daemon stop`` wait
+    60 s for a daemon that had acknowledged the stop; another had a ``ros2 lifecycle`` call hang in the
+    same run.  :meth:`recover` does what a user at a terminal does, kill it (SIGKILL: ros2cli#737), after
+    its stacks have been written to the log, and warns (:class:`Ros2DaemonWedged`) with them; the next
+    command gets a fresh daemon.  A command that hangs anywhere else still fails its test.
+    """
+
+    def __init__(self, ros2: Sequence[str], env: dict, cwd: Path) -> None:
+        self.ros2 = list(ros2)
+        self.env = env
+        self.cwd = Path(cwd)
+        self.domain = int(env.get("ROS_DOMAIN_ID", "0"))
+        self.port = 11511 + self.domain  # ros2cli.daemon.get_port
+        self.log = self.cwd / "ros2-daemon.log"
+
+    def listening(self) -> bool:
+        """True if something accepts connections on the daemon's port (the daemon, running or wedged)."""
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.settimeout(2.0)
+            return s.connect_ex(("127.0.0.1", self.port)) == 0
+
+    def pids(self) -> list[int]:
+        """The daemon processes of this domain (their command line: ``... --name ros2-daemon --ros-domain-id N``)."""
+        found = []
+        for proc in Path("/proc").iterdir():
+            if not proc.name.isdigit():
+                continue
+            try:
+                args = (proc / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"ros2-daemon" in args and any(a == b"--ros-domain-id" and b == str(self.domain).encode()
+                                              for a, b in zip(args, args[1:])):
+                found.append(int(proc.name))
+        return [pid for pid in found if _running(pid)]
+
+    def _read_log(self) -> str:
+        try:
+            return self.log.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    def start(self) -> None:
+        """``ros2 daemon start --debug`` unless one is running, its output (and the daemon's) into the log."""
+        if self.listening():
             return
-    r = run_or_dump([*ros2, "daemon", "stop"], env=env, cwd=cwd, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
+        with open(self.log, "a") as out:
+            proc = subprocess.Popen([*self.ros2, "daemon", "start", "--debug"], stdin=subprocess.DEVNULL,
+                                    stdout=out, stderr=out, env=self.env, cwd=self.cwd, start_new_session=True)
+        rc = wait_or_dump(proc, 60, "ros2 daemon start", self._read_log)
+        assert rc == 0, f"ros2 daemon start: exit {rc}\n{self._read_log()[-3000:]}"
+
+    def recover(self, why: str) -> None:
+        """Kill the wedged daemon (its Python stacks into the log first) and warn with its last output."""
+        before = len(self._read_log())
+        pids = self.pids()
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGABRT)  # faulthandler writes every thread's stack, then it dies
+                os.kill(pid, signal.SIGCONT)  # (a stopped process gets it once it runs)
+            except ProcessLookupError:
+                pass
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and any(_running(pid) for pid in pids):
+            time.sleep(0.1)
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        text = self._read_log()
+        warnings.warn(Ros2DaemonWedged(
+            f"the ros2 daemon of domain {self.domain} (pids {pids}) stopped answering: {why}; killed. "
+            f"Its stacks (SIGABRT) and output:\n{text[before:][-6000:]}\n--- its earlier output (last 1500 "
+            f"characters):\n{text[:before][-1500:]}"), stacklevel=2)
+
+    def stop(self) -> None:
+        """``ros2 daemon stop`` if a daemon listens on the port, then wait (10 s at most) for its process to end;
+        :meth:`recover` if the command does not end in 30 s or the process outlives the 10 s."""
+        if not self.listening():
+            return
+        try:
+            r = run_or_dump([*self.ros2, "daemon", "stop"], env=self.env, cwd=self.cwd, timeout=30)
+        except AssertionError as exc:
+            self.recover(f"ros2 daemon stop did not end ({str(exc)[:200]})")
+            return
+        assert r.returncode == 0, r.stdout + r.stderr
+        end = time.monotonic() + 10.0
+        while self.pids():
+            if time.monotonic() > end:
+                self.recover("still running 10 s after ros2 daemon stop closed its port")
+                return
+            time.sleep(0.1)
+
+
+def _running(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def waits_on_the_daemon(hang_report: str) -> bool:
+    """True if a hung ``ros2`` command's stacks (:func:`run_or_dump`'s message) show it waiting for the daemon."""
+    return "ros2cli/node/daemon.py" in hang_report and "xmlrpc/client.py" in hang_report
 
 
 class HostLoad:

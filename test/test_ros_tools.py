@@ -5,8 +5,8 @@ fresh venv, :mod:`installed_package`) through the real ``ros2`` command line
 (the system's, or the ros2cli/launch wheels scripts/setup_env.sh installs),
 as a ROS user would, and checks the result with independent readers (the
 ``mcap`` library for recordings).  ``ros2 param`` uses the domain's daemon, as
-at a terminal (the first call starts it); the test's ``env`` stops it at the end,
-so that no daemon outlives a test.
+at a terminal (the first call starts it, :class:`test_ros_peers.Ros2Daemon`); the
+test's ``env`` stops it at the end, so that no daemon outlives a test.
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import installed_env, ros2_command, shared_installation
-from test_ros_peers import (NodeProcess, assert_served, final_stats, run_or_dump, run_ros2, run_ros2_until_seen,
-                             stop_ros2_daemon)
+from test_ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats, run_or_dump, run_ros2,
+                             run_ros2_until_seen)
 
 pytestmark = pytest.mark.ros
 
@@ -43,7 +43,7 @@ def ros2() -> list[str]:
 def env(ros_env, installed, ros2, tmp_path) -> dict:
     env = installed_env(ros_env, installed)
     yield env
-    stop_ros2_daemon(ros2, env, tmp_path)  # the test's first ros2 param started it
+    Ros2Daemon(ros2, env, tmp_path).stop()  # the test's first ros2 param started it
 
 
 def _alive(pid: int) -> bool:
@@ -175,7 +175,7 @@ def ros2_param(ros2, env, tmp_path, *args: str, stdout_only: bool = False) -> st
     the domain's ros2 daemon, as at a terminal (:func:`run_ros2_until_seen`)."""
     verb, rest = args[0], args[1:]
     r = run_ros2_until_seen([*ros2, "param", verb, "--spin-time", "1", "--timeout", "20", *rest],
-                            env=env, cwd=tmp_path)
+                            daemon=Ros2Daemon(ros2, env, tmp_path), env=env, cwd=tmp_path)
     assert r.returncode == 0, f"ros2 param {' '.join(args)}:\n{r.stdout}{r.stderr}"
     return r.stdout if stdout_only else r.stdout + r.stderr
 
@@ -238,6 +238,31 @@ def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, en
                                   "-p", "max_samples:=50", "-p", "wait_for_controller:=false"),
                         env={**env, "ROS_DOMAIN_ID": str(next_domain_id())}, cwd=tmp_path, timeout=90)
     assert fresh.returncode == 0 and "omega = 1.6" in fresh.stdout + fresh.stderr, fresh.stderr[-3000:]
+
+
+# =========================================================================== the ros2 daemon, wedged
+def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_again(ros2, env, tmp_path):
+    """What a user at a terminal does with a ros2 daemon that stopped answering (ros2/ros2cli#737): kill it;
+    the next command starts a fresh one (:class:`test_ros_peers.Ros2Daemon`).  The wedge is made here:
+    the daemon is stopped (SIGSTOP) once it serves, so that ``ros2 node list`` waits for its answer."""
+    daemon = Ros2Daemon(ros2, env, tmp_path)
+    daemon.start()
+    (old,) = daemon.pids()
+    os.kill(old, signal.SIGSTOP)
+    with pytest.warns(Ros2DaemonWedged, match=rf"daemon of domain {env['ROS_DOMAIN_ID']} \(pids \[{old}\]\) "
+                                              r"stopped answering: node list --spin-time 1 hung 15 s") as seen:
+        r = run_ros2_until_seen([*ros2, "node", "list", "--spin-time", "1"], timeout=15, daemon=daemon,
+                                env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    message = str(seen[0].message)
+    # its Python stacks: the XML-RPC server loop it was stopped in
+    assert re.search(r"(Current thread|Thread) 0x[0-9a-f]+ \(most recent call first\)", message), message
+    assert re.search(r'File ".*ros2cli/daemon/__init__\.py", line \d+ in serve', message), message
+    assert not _alive(old)
+    (new,) = daemon.pids()
+    assert new != old and daemon.listening()
+    daemon.stop()
+    assert not daemon.listening() and not daemon.pids()
 
 
 # =========================================================================== 4: one /clock per domain
