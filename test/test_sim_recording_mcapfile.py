@@ -88,3 +88,35 @@ def test_the_same_bytes_as_mcaps_writer(tmp_path, chunk_size, compression):
 def test_bad_compression_is_refused():
     with pytest.raises(ValueError, match="compression must be"):
         McapBatchWriter(io.BytesIO(), compression="gzip")
+
+
+def test_the_writers_memory_does_not_grow_with_the_chunks_and_no_file_is_left(tmp_path):
+    """The chunk indexes wait in an unlinked temporary file beside the recording, not in memory: 4000 more
+    chunks (about 600 kB of chunk index records) add less than 20 kB to what Python has allocated."""
+    import tracemalloc
+
+    path = tmp_path / "f.mcap"
+    with open(path, "wb") as f:
+        w = McapBatchWriter(f, chunk_size=1 << 20, compression="")
+        w.start(profile="ros2", library="lib")
+        w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data")
+        cid = w.register_channel("/a", "cdr", 1, {})
+
+        def chunks(first: int, n: int) -> None:
+            for k in range(first, first + n):  # one message a chunk, as a recorder's flush closes one
+                w.add_messages([cid], [k * 1000], [k * 1000], [k], [b"\x00" * 12])
+                w.flush()
+
+        tracemalloc.start()
+        try:
+            chunks(1, 1000)
+            before = tracemalloc.get_traced_memory()[0]
+            chunks(1001, 4000)
+            grown = tracemalloc.get_traced_memory()[0] - before
+        finally:
+            tracemalloc.stop()
+        assert grown < 20_000, grown
+        w.finish()
+    assert [p.name for p in tmp_path.iterdir()] == ["f.mcap"]
+    counts = check_file_crcs(path)
+    assert counts["chunks"] == 5000

@@ -11,10 +11,18 @@ most of the recorder's time (see ``bench/bench_record.py --ros``).
 
 Records other than messages (header, schemas, channels, chunk, indexes,
 statistics, footer) are few and written with ``mcap.records``.
+
+The summary's chunk indexes (one record, some 100-150 bytes, per chunk: a
+recorder closes a chunk at every flush, 5 a second) wait in an unlinked
+temporary file beside the recording until :meth:`McapBatchWriter.finish`
+copies them into the summary, so that a writer's memory does not grow with
+the length of the recording (a day at 5 chunks a second: 60 MB).
 """
 from __future__ import annotations
 
+import os
 import struct
+import tempfile
 import zlib
 from collections import OrderedDict
 from typing import BinaryIO, Dict, Sequence
@@ -60,10 +68,14 @@ class McapBatchWriter:
         self._rb = RecordBuilder()
         self._schemas: "OrderedDict[int, Schema]" = OrderedDict()
         self._channels: "OrderedDict[int, Channel]" = OrderedDict()
-        # the chunk index records of the summary, serialised as each chunk closes: some 100 bytes a chunk
-        # instead of a ChunkIndex object with its dict (about 1.4 kB), so that a recorder's memory does
+        # the chunk index records of the summary, serialised as each chunk closes, in a temporary file (no
+        # name: nothing is left if the process dies) in the stream's folder, so that a recorder's memory does
         # not grow with the length of the session (bench/bench_soak.py)
-        self._chunk_index_records = bytearray()
+        name = getattr(stream, "name", None)
+        folder = os.path.dirname(os.path.abspath(name)) if isinstance(name, (str, bytes, os.PathLike)) else None
+        # (unbuffered: one write a chunk, and a close that has nothing left to write, also on a full disk)
+        self._chunk_indexes = tempfile.TemporaryFile(prefix=".mcap-chunk-indexes-", dir=folder, buffering=0)
+        self._chunk_indexes_size = 0
         self._stats = Statistics(attachment_count=0, channel_count=0, channel_message_counts={}, chunk_count=0,
                                  message_count=0, message_end_time=0, message_start_time=0, metadata_count=0,
                                  schema_count=0)
@@ -199,7 +211,11 @@ class McapBatchWriter:
             message_start_time=self._t0, message_end_time=self._t1, chunk_start_offset=start, chunk_length=length,
             message_index_offsets=offsets, message_index_length=pos, compression=self.compression,
             compressed_size=len(compressed), uncompressed_size=len(data)).write(rb)
-        self._chunk_index_records += rb.end()
+        record = rb.end()
+        left = memoryview(record)
+        while left:  # (a raw file may take part of it)
+            left = left[self._chunk_indexes.write(left):]
+        self._chunk_indexes_size += len(record)
         self._parts, self._size, self._n, self._index = [], 0, 0, {}
         self._t0 = self._t1 = 0
 
@@ -216,32 +232,52 @@ class McapBatchWriter:
         DataEnd(self._crc).write(self._rb)
         self._flush_builder()
         summary_start = self.stream.tell()
-        sb = RecordBuilder()
+        written = 0
+        crc = 0  # the summary's CRC
         groups = []
 
+        def out(data: bytes) -> None:
+            nonlocal written, crc
+            crc = zlib.crc32(data, crc)
+            self.stream.write(data)
+            written += len(data)
+
         def group(opcode, records) -> None:
-            g0 = sb.count
-            if isinstance(records, (bytes, bytearray)):  # already serialised
-                sb.write(bytes(records))
-            else:
-                for r in records:
-                    r.write(sb)
+            g0 = written
+            rb = RecordBuilder()
+            for r in records:
+                r.write(rb)
+            out(rb.end())
             groups.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + g0,
-                                        group_length=sb.count - g0))
+                                        group_length=written - g0))
 
         group(Opcode.SCHEMA, self._schemas.values())
         group(Opcode.CHANNEL, self._channels.values())
         group(Opcode.STATISTICS, [self._stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_index_records)
+        g0 = written  # the chunk indexes, already serialised, from their file in pieces
+        self._chunk_indexes.seek(0)
+        while piece := self._chunk_indexes.read(1 << 20):
+            out(piece)
+        assert written - g0 == self._chunk_indexes_size, "the chunk index file was not read back whole"
+        groups.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX, group_start=summary_start + g0,
+                                    group_length=written - g0))
+        self.close()
         group(Opcode.ATTACHMENT_INDEX, [])
         group(Opcode.METADATA_INDEX, [])
-        offset_start = summary_start + sb.count
+        offset_start = summary_start + written
+        rb = RecordBuilder()
         for g in groups:
-            g.write(sb)
-        summary = sb.end()
-        crc = zlib.crc32(summary)
+            g.write(rb)
+        out(rb.end())
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), crc)
-        self.stream.write(summary)
         Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc).write(self._rb)
         self._flush_builder()
         self.stream.write(MCAP0_MAGIC)
+
+    def close(self) -> None:
+        """Drop the chunk indexes' temporary file (done by :meth:`finish`; for a writer given up, see
+        ``McapSessionWriter.abort``).  Idempotent."""
+        try:
+            self._chunk_indexes.close()
+        except OSError:
+            pass

@@ -195,7 +195,12 @@ class McapSessionWriter:
             self._stream = open(self.part_path, "wb")
         except OSError as exc:
             raise RecordingError(f"cannot create {self.part_path}: {_describe(exc)}") from None
-        self._writer = McapBatchWriter(self._stream, chunk_size=chunk_size, compression=kinds[compression])
+        try:
+            self._writer = McapBatchWriter(self._stream, chunk_size=chunk_size, compression=kinds[compression])
+        except OSError as exc:  # its chunk indexes' temporary file, beside the .part
+            self._stream.close()
+            self.part_path.unlink(missing_ok=True)  # empty
+            raise RecordingError(f"cannot create a temporary file in {self.path.parent}: {_describe(exc)}") from None
         self._guard(lambda: (self._writer.start(profile=PROFILE,
                                                 library=f"gear_sim/{__version__}; {LIBRARY_IDENTIFIER}"),
                              self._stream.flush()), "write the file header")
@@ -463,6 +468,7 @@ class McapSessionWriter:
                 self._stream.close()
             except OSError:
                 pass
+            self._writer.close()
         for p in self._channels.values():
             self.stats.per_topic[p.topic] = p.message_count
         return self.part_path
