@@ -8,7 +8,11 @@ of control k minus that of displacement k, the k-th control answering the k-th d
 and the lost messages per topic (from the publishers' sequence numbers).
 
 Targets (issue 13): RSS growth <= 2 MB per node; p99 of the last 10 % within 1.2x of the
-first 10 %.
+first 10 %.  The growth is measured over the loop's phase: from the first memory sample once
+the control is on (every node's buffers and topics in use) to the last one with the plant
+running (not the stop); the table also gives the peak, a fitted slope (MB per 10^6 samples)
+and the growth from the second memory sample (5 s in), as the first version of this bench
+measured it.  Each node's RSS series goes into soak.json and soak_rss.png.
 
     python bench/bench_soak.py [--samples 1000000] [--rate 1000] [--out results/bench_soak]
 """
@@ -103,6 +107,28 @@ def latencies(mcap: Path) -> tuple[np.ndarray, dict[str, int]]:
     return lat, lost
 
 
+def plot(doc: dict, path: Path) -> None:
+    """Each node's RSS (MB) against wall time (s), the loop's phase shaded."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for role, series in sorted(doc["rss_series"].items()):
+        a = np.array(series)
+        rel = a[:, 1] - doc["rss_mb"][role]["start"]
+        ax.plot(a[:, 0], rel, label=f"{role} (start {doc['rss_mb'][role]['start']:.1f} MB)")
+    lo, hi = doc["loop_phase_s"]
+    ax.axvspan(lo, hi, color="0.92", zorder=0, label="loop phase (growth measured here)")
+    ax.axhline(2.0, color="r", ls="--", lw=0.8, label="target: +2 MB")
+    ax.set_xlabel("wall time since the session started (s)")
+    ax.set_ylabel("RSS minus RSS at the phase start (MB)")
+    ax.set_title(f"soak: {doc['samples']} samples at {doc['rate']:g} Hz")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=1_000_000)
@@ -114,17 +140,19 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     h = 0.01
     duration = args.samples * h
+    control_on = min(100.0, duration / 3)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(REPO))
     domain = str(150 + os.getpid() % 50)
     folder = out / "session"
     cmd = [sys.executable, "-m", "gear_loop.cli.session", "--realtime", "--rate", f"{args.rate:g}",
-           "--scenario", "band4", "--duration", f"{duration:g}", "--control-on", f"{min(100.0, duration / 3):g}",
+           "--scenario", "band4", "--duration", f"{duration:g}", "--control-on", f"{control_on:g}",
            "--out", str(folder), "--domain-id", domain, "--no-report"]
     print(f"[soak] {args.samples} samples at {args.rate:g} Hz ({args.samples / args.rate:.0f} s wall): {' '.join(cmd)}",
           flush=True)
     log = open(out / "session.log", "w")
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     rss: dict[str, list[tuple[float, float]]] = {}
+    plant_seen: list[float] = []  # the times of the memory samples that found the plant running
     t0 = time.monotonic()
     while proc.poll() is None:
         now = time.monotonic() - t0
@@ -132,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
             role = role_of(c)
             if role:
                 rss.setdefault(role, []).append((now, rss_kb(pid)))
+                if role == "plant":
+                    plant_seen.append(now)
         if int(now) % 60 < args.every:
             print(f"[soak] {now:.0f} s", flush=True)
         time.sleep(args.every)
@@ -147,14 +177,29 @@ def main(argv: list[str] | None = None) -> int:
     pct = {name: {p: float(np.percentile(a, p)) for p in (50, 99, 99.9)} | {"max": float(a.max())}
            for name, a in (("first_10pct", first), ("last_10pct", last))}
     print(f"\nsoak: {n} samples recorded at {args.rate:g} Hz")
-    print(f"{'node':12s} {'RSS start MB':>13s} {'RSS end MB':>11s} {'growth MB':>10s}   target <= 2 MB")
-    doc = {"samples": n, "rate": args.rate, "rss_mb": {}, "latency_us": pct, "lost": lost}
+    # the loop's phase: from the first memory sample after the control is on (plus one sampling period) to
+    # the last one that found the plant still running (not the nodes' stop and the recorder's close)
+    on_wall = plant_seen[0] + control_on / h / args.rate + args.every if plant_seen else 0.0
+    loop_end = plant_seen[-1] if plant_seen else float("inf")
+    print(f"memory in the loop's phase: from t = {on_wall:.0f} s (the control on at sample {control_on / h:.0f}) "
+          f"to t = {loop_end:.0f} s (the last memory sample with the plant running)")
+    print(f"{'node':12s} {'RSS start MB':>13s} {'RSS end MB':>11s} {'growth MB':>10s} {'max MB':>8s} "
+          f"{'slope MB/1e6':>13s} {'from 2nd':>9s}   target: growth <= 2 MB")
+    doc = {"samples": n, "rate": args.rate, "rss_mb": {}, "latency_us": pct, "lost": lost,
+           "loop_phase_s": [on_wall, loop_end],
+           "rss_series": {role: [[t, v / 1024] for t, v in series] for role, series in rss.items()}}
     for role, series in sorted(rss.items()):
-        vals = [v for _, v in series if np.isfinite(v)]
-        # start: after the start-up (the second memory sample); end: the last one before the end
-        start, end = vals[min(1, len(vals) - 1)] / 1024, vals[-1] / 1024
-        doc["rss_mb"][role] = {"start": start, "end": end, "growth": end - start}
-        print(f"{role:12s} {start:13.1f} {end:11.1f} {end - start:10.2f}   [{'ok' if end - start <= 2 else 'NO'}]")
+        pts = np.array([(t, v / 1024) for t, v in series if np.isfinite(v)])
+        phase = pts[(pts[:, 0] >= on_wall) & (pts[:, 0] <= loop_end)]
+        if len(phase) < 2:
+            phase = pts
+        start, end = float(phase[0, 1]), float(phase[-1, 1])
+        slope = float(np.polyfit(phase[:, 0], phase[:, 1], 1)[0]) * 1e6 / args.rate  # MB per 10^6 samples
+        early = float(pts[min(1, len(pts) - 1), 1])  # the second memory sample (5 s), as this bench first did
+        doc["rss_mb"][role] = {"start": start, "end": end, "growth": end - start, "max": float(phase[:, 1].max()),
+                               "slope_mb_per_1e6_samples": slope, "growth_from_second_sample": end - early}
+        print(f"{role:12s} {start:13.1f} {end:11.1f} {end - start:10.2f} {phase[:, 1].max():8.1f} {slope:13.2f} "
+              f"{end - early:9.2f}   [{'ok' if end - start <= 2 else 'NO'}]")
     print(f"{'latency (us)':14s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>9s}")
     for name, d in pct.items():
         print(f"{name:14s} {d[50]:8.0f} {d[99]:8.0f} {d[99.9]:8.0f} {d['max']:9.0f}")
@@ -162,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"p99 last / first 10 %: {ratio:.2f}   [{'ok' if ratio <= 1.2 else 'NO'}] target <= 1.2")
     print("lost messages per topic: " + ", ".join(f"{t} {k}" for t, k in sorted(lost.items())))
     (out / "soak.json").write_text(json.dumps(doc, indent=2))
-    print(f"wrote {out / 'soak.json'}")
+    plot(doc, out / "soak_rss.png")
+    print(f"wrote {out / 'soak.json'} and {out / 'soak_rss.png'}")
     return 0
 
 
