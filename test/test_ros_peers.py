@@ -214,8 +214,8 @@ class Ros2Daemon:
     The daemon can stop answering (a known weakness of ros2cli: ros2/ros2cli#737, #1089): it is a
     single-threaded XML-RPC server, its clients wait for its answer without a timeout, and its listening
     socket stays open until its node's teardown has finished.  A CI run had ``ros2 daemon stop`` wait
-    60 s for a daemon that had acknowledged the stop; another had a ``ros2 lifecycle`` call hang in the
-    same run.  :meth:`recover` does what a user at a terminal does, kill it (SIGKILL: ros2cli#737), after
+    60 s for a daemon that had acknowledged the stop (Kilted), and a ``ros2`` command of the Jazzy part
+    hang in the same run.  :meth:`recover` does what a user at a terminal does, kill it (SIGKILL: ros2cli#737), after
     its stacks have been written to the log, and warns (:class:`Ros2DaemonWedged`) with them; the next
     command gets a fresh daemon.  A command that hangs anywhere else still fails its test.
     """
@@ -247,7 +247,7 @@ class Ros2Daemon:
             if b"ros2-daemon" in args and any(a == b"--ros-domain-id" and b == str(self.domain).encode()
                                               for a, b in zip(args, args[1:])):
                 found.append(int(proc.name))
-        return [pid for pid in found if _running(pid)]
+        return [pid for pid in found if process_running(pid)]
 
     def _read_log(self) -> str:
         try:
@@ -276,7 +276,7 @@ class Ros2Daemon:
             except ProcessLookupError:
                 pass
         end = time.monotonic() + 5.0
-        while time.monotonic() < end and any(_running(pid) for pid in pids):
+        while time.monotonic() < end and any(process_running(pid) for pid in pids):
             time.sleep(0.1)
         for pid in pids:
             try:
@@ -308,8 +308,8 @@ class Ros2Daemon:
             time.sleep(0.1)
 
 
-def _running(pid: int) -> bool:
-    """True while ``pid`` exists and is not a zombie."""
+def process_running(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie (a zombie is gone for a test's purposes)."""
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z"
     except (OSError, IndexError):

@@ -19,8 +19,8 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import installed_env, ros2_command, shared_installation
-from test_ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats, run_or_dump, run_ros2,
-                             run_ros2_until_seen)
+from test_ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats,
+                             process_running, run_or_dump, run_ros2, run_ros2_until_seen)
 
 pytestmark = pytest.mark.ros
 
@@ -44,17 +44,6 @@ def env(ros_env, installed, ros2, tmp_path) -> dict:
     env = installed_env(ros_env, installed)
     yield env
     Ros2Daemon(ros2, env, tmp_path).stop()  # the test's first ros2 param started it
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is gone for our purposes
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def _mcap_messages(path: Path) -> dict[str, list]:
@@ -102,7 +91,7 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     assert rc == 0, text[-4000:]
     assert sorted(CLEAN.findall(text)) == ["controller", "plant", "record"], text[-4000:]
     assert "process has died" not in text
-    assert not [n for n, pid in started.items() if _alive(int(pid))]
+    assert not [n for n, pid in started.items() if process_running(int(pid))]
     plant = final_stats(text[text.index("plant: stopped"):])
     assert plant["samples"] > 300, text[-3000:]
     assert_served(plant, why=text[-3000:])
@@ -258,7 +247,7 @@ def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_aga
     # its Python stacks: the XML-RPC server loop it was stopped in
     assert re.search(r"(Current thread|Thread) 0x[0-9a-f]+ \(most recent call first\)", message), message
     assert re.search(r'File ".*ros2cli/daemon/__init__\.py", line \d+ in serve', message), message
-    assert not _alive(old)
+    assert not process_running(old)
     (new,) = daemon.pids()
     assert new != old and daemon.listening()
     daemon.stop()

@@ -258,7 +258,8 @@ class McapBatchWriter:
         self._chunk_indexes.seek(0)
         while piece := self._chunk_indexes.read(1 << 20):
             out(piece)
-        assert written - g0 == self._chunk_indexes_size, "the chunk index file was not read back whole"
+        if written - g0 != self._chunk_indexes_size:
+            raise OSError(f"read back {written - g0} of the {self._chunk_indexes_size} bytes of chunk indexes")
         groups.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX, group_start=summary_start + g0,
                                     group_length=written - g0))
         self.close()
