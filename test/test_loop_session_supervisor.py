@@ -16,6 +16,14 @@ import pytest
 from gear_loop.session import supervisor as S
 
 
+#: how long a child that handles SIGINT gets to exit before the supervisor escalates, where the test says
+#: it must not: a bound, not a figure under test (stop_child returns as soon as the child has exited).
+#: 5 s was too short once: a CI run of the offline tests, in the idle scheduling class beside the
+#: real-time part on a host stealing 17-22 % of the CPUs, had the child with its grandchild still
+#: exiting after 5 s (rc -15)
+SIGINT_GRACE_S = 30.0
+
+
 def _child(tmp_path: Path, code: str, name: str = "hung") -> S.Child:
     """Start ``code`` and return once it printed 'ready', after its handlers are in place (a fixed 0.5 s
     sleep was a guess: a venv's Python starts twice, and on a loaded machine that can take longer)."""
@@ -32,7 +40,7 @@ def _child(tmp_path: Path, code: str, name: str = "hung") -> S.Child:
 def test_sigint_is_enough_for_a_well_behaved_child(tmp_path):
     c = _child(tmp_path, "import time\ntry:\n    print('ready', flush=True)\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n")
     said = []
-    rc = S.stop_child(c, int_timeout=5, say=said.append)
+    rc = S.stop_child(c, int_timeout=SIGINT_GRACE_S, say=said.append)
     c.close_log()
     assert rc == 0 and c.stopped_by == "SIGINT" and said == []
     assert "bye" in c.log_path.read_text()
@@ -46,7 +54,7 @@ def test_a_child_ignoring_sigint_gets_sigterm_with_a_message(tmp_path):
     c.close_log()
     assert rc == -signal.SIGTERM and c.stopped_by == "SIGTERM"
     assert len(said) == 1 and "did not stop within 1 s after SIGINT; sending SIGTERM" in said[0]
-    assert time.monotonic() - t0 < 4
+    assert time.monotonic() - t0 < 20  # SIGTERM after the 1 s, not after the child's 60 s sleep
 
 
 def test_a_child_ignoring_everything_is_killed(tmp_path):
@@ -67,7 +75,7 @@ def test_the_whole_process_group_is_signalled(tmp_path):
             "try:\n    print(g.pid, 'ready', flush=True)\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    g.wait(5)\n")
     c = _child(tmp_path, code)
     grandchild = int(c.log_path.read_text().split()[0])
-    rc = S.stop_child(c, int_timeout=5, say=lambda s: None)
+    rc = S.stop_child(c, int_timeout=SIGINT_GRACE_S, say=lambda s: None)
     c.close_log()
     assert rc == 0
     with pytest.raises(ProcessLookupError):
