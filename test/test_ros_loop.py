@@ -337,9 +337,14 @@ def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_
         text = plant.text()
     finally:
         _kill_all(plant, ctl, ctl2)
-    assert text.count("applying zero control (fail-safe)") == 1   # warned once
+    # one warning per episode, not per sample, and every episode ended by the control's return; the
+    # controller's crash makes the long one (over 1 s at 500 Hz, with the second controller's start).
+    # A host that holds the loop back for more than control_timeout adds short ones, by design (a CI run
+    # on a host stealing 14-21 % of the CPUs: a second episode of 22 samples)
     s = final_stats(text)
-    assert s["failsafe_events"] == 1 and s["failsafe_samples"] > 300  # > 1 s at 500 Hz
+    episodes = [int(n) for n in re.findall(r"control is back at t = \S+ after (\d+) fail-safe sample", text)]
+    assert text.count("applying zero control (fail-safe)") == s["failsafe_events"] == len(episodes) >= 1, episodes
+    assert max(episodes) > 300 and s["failsafe_samples"] >= max(episodes), (episodes, s["failsafe_samples"])
     c2 = final_stats(ctl2.text())
     assert c2["ctl_samples"] > 100
 
