@@ -2,7 +2,7 @@
 
 Real plant and controller processes (from the checkout), the real upstream
 ``ros2 lifecycle get/set`` (the system's, or the venv's ros2cli wheels, with
-the domain's daemon, stopped after each test), and what the plant applied read from its own
+the domain's daemon, started before the nodes and stopped after each test), and what the plant applied read from its own
 ``trajectory_file``:
 
 * the controller's ``deactivate`` switches the compensation off (v = 0 exactly)
@@ -45,8 +45,13 @@ def ros2() -> list[str]:
 def env(ros_env, ros2, tmp_path) -> dict:
     env = dict(ros_env)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the ROS 2 wheels' packages (lifecycle_msgs, ...)
+    # every test here uses ros2 lifecycle: its daemon runs from before the nodes start, as at a terminal,
+    # so that it has discovered them by the first call (one started at that call had not seen a lockstep
+    # plant's services before the plant's 20 s were over: a CI run, 4 workers)
+    daemon = Ros2Daemon(ros2, env, tmp_path)
+    daemon.start()
     yield env
-    Ros2Daemon(ros2, env, tmp_path).stop()  # the test's first ros2 lifecycle started it
+    daemon.stop()
 
 
 #: ros2lifecycle's calls that change nothing (they ask for the state or the available transitions)

@@ -5,8 +5,8 @@ fresh venv, :mod:`installed_package`) through the real ``ros2`` command line
 (the system's, or the ros2cli/launch wheels scripts/setup_env.sh installs),
 as a ROS user would, and checks the result with independent readers (the
 ``mcap`` library for recordings).  ``ros2 param`` uses the domain's daemon, as
-at a terminal (the first call starts it, :class:`test_ros_peers.Ros2Daemon`); the
-test's ``env`` stops it at the end, so that no daemon outlives a test.
+at a terminal (started before the test's nodes, :class:`test_ros_peers.Ros2Daemon`);
+the test's ``env`` stops it at the end, so that no daemon outlives a test.
 """
 from __future__ import annotations
 
@@ -43,7 +43,17 @@ def ros2() -> list[str]:
 def env(ros_env, installed, ros2, tmp_path) -> dict:
     env = installed_env(ros_env, installed)
     yield env
-    Ros2Daemon(ros2, env, tmp_path).stop()  # the test's first ros2 param started it
+    Ros2Daemon(ros2, env, tmp_path).stop()  # the ros2_daemon fixture's, or one a test's ros2 param started
+
+
+@pytest.fixture
+def ros2_daemon(ros2, env, tmp_path) -> Ros2Daemon:
+    """The domain's ros2 daemon, running from before the test's nodes start (list it before them), as at a
+    terminal: it has discovered them by the first ros2 param (one started at that call may not yet have:
+    a CI run's lifecycle test).  ``env`` stops it."""
+    daemon = Ros2Daemon(ros2, env, tmp_path)
+    daemon.start()
+    return daemon
 
 
 def _mcap_messages(path: Path) -> dict[str, list]:
@@ -122,7 +132,7 @@ def ros2_param_get(ros2, env, tmp_path, node: str, name: str) -> str:
 
 
 # =========================================================================== 2: namespaces
-def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path):
+def test_two_namespaced_loops_run_different_scenarios(ros2, env, tmp_path, ros2_daemon):
     """The shipped files' ``/**/plant:`` sections reach /robot1/plant and /robot2/plant (a ``plant:`` key did not)."""
     from gear_sim import contract as C
 
@@ -189,7 +199,8 @@ def running_loop(ros2, env, tmp_path, installed):
 
 
 # =========================================================================== 3 and 6: the sample time, read-only
-def test_the_sample_time_is_read_only_in_both_nodes_with_rclpys_message(ros2, env, tmp_path, running_loop):
+def test_the_sample_time_is_read_only_in_both_nodes_with_rclpys_message(ros2, env, tmp_path, ros2_daemon,
+                                                                       running_loop):
     plant, ctl = running_loop
     docs = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
     quoted = re.search(r"`ros2 param set /controller h 0\.02`\s+prints `([^`]+)`", docs)
@@ -206,7 +217,8 @@ def test_the_sample_time_is_read_only_in_both_nodes_with_rclpys_message(ros2, en
 
 
 # =========================================================================== 5: dump -> load
-def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, env, tmp_path, running_loop):
+def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, env, tmp_path, ros2_daemon,
+                                                                        running_loop):
     plant, ctl = running_loop
     for node, infinite in (("/controller", ("output_limit", "rate_limit")), ("/plant", ("actuator_limit",))):
         dump = ros2_param(ros2, env, tmp_path, "dump", node)
