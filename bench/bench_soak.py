@@ -152,7 +152,6 @@ def main(argv: list[str] | None = None) -> int:
     log = open(out / "session.log", "w")
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     rss: dict[str, list[tuple[float, float]]] = {}
-    plant_seen: list[float] = []  # the times of the memory samples that found the plant running
     t0 = time.monotonic()
     while proc.poll() is None:
         now = time.monotonic() - t0
@@ -160,8 +159,6 @@ def main(argv: list[str] | None = None) -> int:
             role = role_of(c)
             if role:
                 rss.setdefault(role, []).append((now, rss_kb(pid)))
-                if role == "plant":
-                    plant_seen.append(now)
         if int(now) % 60 < args.every:
             print(f"[soak] {now:.0f} s", flush=True)
         time.sleep(args.every)
@@ -179,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nsoak: {n} samples recorded at {args.rate:g} Hz")
     # the loop's phase: from the first memory sample after the control is on (plus one sampling period) to
     # the last one that found the plant still running (not the nodes' stop and the recorder's close)
+    plant_seen = [t for t, _ in rss.get("plant", [])]  # the times of the memory samples that found the plant
     on_wall = plant_seen[0] + control_on / h / args.rate + args.every if plant_seen else 0.0
     loop_end = plant_seen[-1] if plant_seen else float("inf")
     print(f"memory in the loop's phase: from t = {on_wall:.0f} s (the control on at sample {control_on / h:.0f}) "
