@@ -56,6 +56,11 @@ from gear_adrc.observers import ExtendedStateObserver, make_observer
 HISTORY = 64
 #: measurements lost in a row that a controller predicts through; a longer gap re-initialises it
 MAX_PREDICTION_SAMPLES = 50
+#: news of samples not processed yet that a controller keeps: a controller that resumes after a stall
+#: needs those of every sample it predicts through (up to MAX_PREDICTION_SAMPLES), of the measurements
+#: queued after the gap and of the samples the plant ran before they reached it (the depth of
+#: gear/plant/applied_input, gear_sim.contract.APPLIED_INPUT_QOS, is the same)
+NEWS_AHEAD = 256
 
 
 class MeasurementError(ValueError):
@@ -135,8 +140,13 @@ class Controller:
         self._history.clear()  # the samples before were integrated by another observer
         self._known_input.clear()
 
-    def reset(self, y0: float | None = None, *, t0: float = 0.0) -> None:
+    def reset(self, y0: float | None = None, *, t0: float = 0.0, keep_news_from: int | None = None) -> None:
         """Re-initialise: z1 = y0 (None: from the next measurement), z2 = z3 = 0, k = 0, v = 0, t = t0.
+
+        ``keep_news_from``: the (old) sample index that becomes sample 0; the applied-input news
+        already given for it and later samples (:meth:`correct_input` of samples not processed yet)
+        are kept, renumbered from 0.  A controller re-initialised after a long gap has often taken
+        the news of the samples queued after the gap first; None (default): every news is dropped.
 
         The counters (``limited_count``, ``input_corrections``, ``late_corrections``) keep counting:
         a node's final statistics are the whole run's (a soak's re-initialisation once zeroed them).
@@ -145,6 +155,10 @@ class Controller:
             y0 = float(y0)
             if not math.isfinite(y0):
                 raise MeasurementError(f"y0 must be finite, got {y0!r}")
+        kept: dict[int, float] = {}
+        if keep_news_from is not None and getattr(self, "_future_news", None):
+            first = int(keep_news_from)
+            kept = {k - first: v for k, v in self._future_news.items() if k >= first}
         self._observer.reset(y0)
         self.k = 0
         self._k0 = 0
@@ -156,7 +170,7 @@ class Controller:
         #: inputs known before their interval was consumed: sample index that consumes it -> v
         self._known_input: dict[int, float] = {}
         #: news of samples not processed yet (the plant's news overtook the measurement): k -> v applied
-        self._future_news: dict[int, float] = {}
+        self._future_news: dict[int, float] = kept
 
     # -- state --------------------------------------------------------------------------
     @property
@@ -247,8 +261,8 @@ class Controller:
             # answer came late): kept, and applied once sample k's control is known
             news = self._future_news
             news[k] = v
-            if len(news) > HISTORY:
-                del news[min(news)]
+            if len(news) > NEWS_AHEAD:
+                del news[max(news)]  # the furthest ahead: the first ones are needed first
             return False
         if i < 0 or len(hist[i]) < 5:
             if k < self.k:

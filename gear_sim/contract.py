@@ -28,8 +28,12 @@ QoS (docs/ros.md, "QoS"):
   100, so that a recorder or a plotter that falls behind for up to 100 samples
   loses nothing, and one that falls further behind never slows the loop.
 * ``gear/plant/applied_input`` (not recorded; :data:`APPLIED_INPUT`): RELIABLE, TRANSIENT_LOCAL,
-  KEEP_LAST 64, the controller's replay window, so that a controller matched late still gets
-  the recent news.
+  KEEP_LAST 256.  In real time the plant sends one row a sample, so a controller that resumes after a
+  stall must still find, in the writer's history, the rows of every sample it predicts through (up to
+  max_prediction_samples = 50), of the measurements queued after them and of the samples the plant ran
+  before the middleware's repair reached it: 64 rows lost the first ones of a 45-sample gap (a test
+  that stops the controller, 400 Hz), and the observer stayed off for good.  TRANSIENT_LOCAL: a
+  controller matched late still gets the recent news.
 * ``/clock``: RELIABLE, VOLATILE, KEEP_LAST 1 (only the newest time matters;
   reliable writers also match the BEST_EFFORT subscription rclpy's time source
   uses for ``use_sim_time``).  The controller subscribes with
@@ -158,7 +162,7 @@ DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS
 #: and unclamped nothing crosses; a row per sample would cost the round trip its tail
 #: (bench/bench_loop.py).  Not a recorded topic: gear/plant_state carries the applied v of every
 #: sample, and the control what was sent.
-APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=64, reliability="reliable", durability="transient_local")
+APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=256, reliability="reliable", durability="transient_local")
 APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY, APPLIED_INPUT_QOS, "plant",
                       labels=("t", "v"),
                       description="t_k and the v applied over [t_k, t_k + h): where that is not the control that "

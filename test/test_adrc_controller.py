@@ -204,6 +204,38 @@ def test_news_that_overtakes_its_measurement_is_applied_once_the_sample_is_proce
     assert ignored.input_corrections == 0
 
 
+
+def test_a_reset_after_a_long_gap_keeps_the_news_of_the_samples_after_it():
+    """A controller stalled past max_prediction_samples finds, when it resumes, the plant's news of the
+    samples queued after the gap (taken before their measurements, as the node does) and is then
+    re-initialised at the first of them: those news must survive the reset, renumbered, so that the
+    estimates are those of a controller re-initialised there that integrates what the plant applied
+    (dropped, every later estimate was off: a CI run, 2427 of 3724 observer rows)."""
+    ys = 1.2 + 0.05 * np.sin(0.3 * np.arange(40))
+    first = 20                             # the re-initialised controller's sample 0 is old sample 20
+    held = {21: -0.25, 23: 0.1}            # the plant held other inputs over [t_21, t_22) and [t_23, t_24)
+    kept = Controller()
+    for y in ys[:10]:
+        kept.step(y)
+    for j, v in held.items():              # news of samples not processed yet: kept for later
+        assert kept.correct_input(j - 10 + kept.k, v) is False
+    kept.reset(None, t0=first * 0.01, keep_news_from=kept.k + (first - 10))
+    truth, sent = Controller(), []
+    truth.reset(None, t0=first * 0.01)
+    for k, y in enumerate(ys[first:]):
+        sent.append(kept.step(y))
+        truth.step(y, v_applied=None if k == 0 else held.get(first + k - 1, sent[k - 1]))
+    assert kept.input_corrections == len(held)
+    assert kept.z == truth.z               # bit for bit
+    assert kept.t == truth.t
+    dropped = Controller()                 # without keep_news_from every news is forgotten (the old way)
+    for y in ys[:10]:
+        dropped.step(y)
+    dropped.correct_input(11, -0.25)
+    dropped.reset(None, t0=first * 0.01)
+    for y in ys[first:]:
+        dropped.step(y)
+    assert dropped.z != truth.z
 def test_a_reset_keeps_the_counters():
     """The node's final statistics are the whole run's: a re-initialisation (after lost measurements)
     must not zero them (a soak reported 6444 corrections of 46342 news, those after its one reset)."""

@@ -136,8 +136,12 @@ def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
     row_same = (rec.z1 == same.z1) & (rec.z3 == same.z3)
     exact = row_same[m]
     r = ev.reproduction_max_abs
-    c_stats = final_stats((out / "logs" / "controller.log").read_text())
-    why = (r, int(np.count_nonzero(~exact)), int(m.sum()), c_stats)
+    c_log = (out / "logs" / "controller.log").read_text()
+    c_stats = final_stats(c_log)
+    warned = [line[-160:] for line in c_log.splitlines() if "WARN" in line or "re-initialised" in line]
+    # (a str: pytest shows it whole, where it cuts the repr of a tuple)
+    why = (f"max |recorded - re-run| {r}; {np.count_nonzero(~exact)} of {m.sum()} rows differ; controller "
+           f"{c_stats}; its log:\n" + "\n".join(warned[-12:]))
     # every row that differs follows, within the observer's replay window (64 samples), a sample whose
     # applied input was not the one the controller assumed: its news was on its way (a lost news would
     # leave every later row off; a loaded CI run had 12.5 % of the rows in flight, so no fixed fraction).
@@ -154,10 +158,18 @@ def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
     held = np.flatnonzero(np.isfinite(smp.v) & np.isfinite(assumed) & (smp.v != assumed))
     bad = np.flatnonzero(m & ~row_same)
     i = np.searchsorted(held, bad)  # held samples before each differing row
-    assert np.all(i > 0), (bad[i == 0][:10], why)
-    assert np.all(bad - held[i - 1] <= 64), (bad[(bad - held[i - 1]) > 64][:10], why)
+    assert np.all(i > 0), f"rows {bad[i == 0][:10]} differ before any held sample; {why}"
+    far = bad[(bad - held[i - 1]) > 64]
+    assert far.size == 0, f"rows {far[:10]} differ more than 64 samples after the last held one; {why}"
     assert exact.mean() > 0.5, why
-    assert max(r) < 0.01 * 2.0, why
+    # a row equal in z1 and z3 but not in z2 is the row published with the control, before the news of
+    # sample k-1 came: its z2 is off by exactly one input step, h b0 (v assumed - v applied)
+    # (a bound on |dz2| in absolute terms failed after a re-initialisation: its first controls are large)
+    k = np.flatnonzero(m & row_same & (rec.z2 != same.z2))
+    assert np.all(k > 0), why
+    step = rec.config.h * rec.config.b0 * (assumed[k - 1] - smp.v[k - 1])
+    assert np.allclose(rec.z2[k] - same.z2[k], step, rtol=1e-9, atol=1e-12), \
+        f"rows {k[:10]}: z2 off by {(rec.z2[k] - same.z2[k])[:10]}, one input step is {step[:10]}; {why}"
     return {**c_stats, "exact_fraction": float(exact.mean())}
 
 
@@ -186,12 +198,14 @@ def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
 
 @pytest.mark.realtime
 def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_plant_applied(ros_env, tmp_path):
-    """A real-time session whose controller is stopped (SIGSTOP) 40-120 ms, 10 times: each time it misses
-    measurements, the plant holds, decays or zeroes the control, and the controller's answers come late
-    and out of step with the plant's guess of which sample they answer.  The observer must still integrate
-    what the plant applied: every row equals the re-run on the recorded applied controls but while the
-    plant's news was on its way, and the rows keep their sample (before, the report shifted them by the
-    stall's lag, and news the plant thought needless were never sent)."""
+    """A real-time session whose controller is stopped (SIGSTOP) 10 times, 7 times for 40-120 ms and 3
+    times for 200-300 ms: each time it misses measurements, the plant holds, decays or zeroes the
+    control, and the controller's answers come late and out of step with the plant's guess of which
+    sample they answer; after a long stop (more than max_prediction_samples lost) it re-initialises its
+    observer.  The observer must still integrate what the plant applied: every row equals the re-run on
+    the recorded applied controls but while the plant's news was on its way, and the rows keep their
+    sample (before, the report shifted them by the stall's lag, news the plant thought needless were
+    never sent, and a re-initialisation dropped the news of the samples queued after the gap)."""
     import random
     import threading
 
@@ -205,9 +219,10 @@ def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_pla
         rng = random.Random(13)
 
         def stall() -> None:
-            for _ in range(10):
+            for n in range(10):
                 time.sleep(rng.uniform(0.15, 0.45))
-                s = rng.uniform(0.04, 0.12)
+                # 200 ms at 400 Hz: 80 samples, more than max_prediction_samples (50) + the queue (10)
+                s = rng.uniform(0.2, 0.3) if n % 3 == 2 else rng.uniform(0.04, 0.12)
                 try:
                     os.kill(pid, signal.SIGSTOP)
                     time.sleep(s)
@@ -225,6 +240,7 @@ def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_pla
     assert len(stalls) == 10, stalls
     c_stats = _assert_observer_integrated_the_applied_input(out)
     assert c_stats["meas_lost"] > 0 and c_stats["input_corrections"] > 0, c_stats  # the stalls did bite
+    assert c_stats["resets"] >= 1, c_stats  # a long one re-initialised the observer
     # the news waiting when the controller resumes are taken before its measurements: what stays off is
     # the few rows published before a news that was still on its way
     assert c_stats["exact_fraction"] > 0.95, c_stats

@@ -336,7 +336,8 @@ class ControllerNode(LifecycleNode):
                                       f"than max_prediction_samples = {self.p['max_prediction_samples']}: observer "
                                       f"re-initialised at t = {ctl.t + gap * ctl.config.h:.10g}")
             t_next = ctl.t + gap * ctl.config.h
-            ctl.reset(None, t0=t_next)
+            # the news of plant_k and after, taken before this measurement (_take_waiting_news), stay
+            ctl.reset(None, t0=t_next, keep_news_from=ctl.k + gap)
             self._plant_offset = plant_k
             st.observer_resets += 1
             return
@@ -441,7 +442,7 @@ class ControllerNode(LifecycleNode):
                 v = ctl.step(y)
             except (ObserverDivergedError, MeasurementError) as exc:
                 self.get_logger().error(f"{exc}; observer re-initialised, control 0 for this sample")
-                ctl.reset(y, t0=ctl.t)
+                ctl.reset(y, t0=ctl.t, keep_news_from=ctl.k)
                 st.observer_resets += 1
                 v = 0.0
             st.samples += 1
