@@ -132,6 +132,9 @@ def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, pytho
 
 #: attempts of the real-time loop test: the physics is asserted on a run that the machine served
 REALTIME_ATTEMPTS = 5
+#: ... but it stops after the first this many if the host served none of them (steal, a late tick): on
+#: a host that steals CPU the five took 52 s of a CI run's 15 minutes, each time to end in the skip
+HOST_STARVED_IN_A_ROW = 3
 #: a run not served counts as the host's doing when the hypervisor took this share of the CPUs ...
 HOST_STEAL_FRACTION = 0.05
 #: ... or when the plant's own tick, which does nothing but its sample, was this late at p99 (two
@@ -226,7 +229,8 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
 
     A run not served (the controller silent for a control_timeout, controls decayed, over 40 % late or
     under 75 % answered: a CI host's neighbours once made 67 % late with two fail-safe episodes) is
-    reported and run again, up to REALTIME_ATTEMPTS times, 3 s apart. None served: a failure if in any
+    reported and run again, up to REALTIME_ATTEMPTS times, 3 s apart (or only HOST_STARVED_IN_A_ROW, if the
+    host served none of them). None served: a failure if in any
     of them the machine ran the plant on time (the loop's own lateness); a skip, with every attempt's
     figures, if in every one the machine itself did not run the plant in real time (a CI run: steal
     15-18 %, the plant's tick p99 9-14 ms late, for 30 s; or the plant short of its rate), where the
@@ -241,12 +245,14 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
             return
         starved.append(f"attempt {attempt + 1} ({verdict}): {why}")
         verdicts.append(verdict)
+        if verdicts == ["host"] * HOST_STARVED_IN_A_ROW:
+            break  # the skip, sooner (a run the loop itself failed keeps all the attempts)
         time.sleep(3.0)
     text = "\n\n".join(starved)
     if "loop" in verdicts:
-        pytest.fail(f"none of {REALTIME_ATTEMPTS} real-time runs was served, and in some the machine ran the "
+        pytest.fail(f"none of {len(verdicts)} real-time runs was served, and in some the machine ran the "
                     f"plant on time:\n{text}")
-    pytest.skip(f"the machine did not run the plant in real time in any of {REALTIME_ATTEMPTS} runs (steal >= "
+    pytest.skip(f"the machine did not run the plant in real time in any of {len(verdicts)} runs (steal >= "
                 f"{100 * HOST_STEAL_FRACTION:g} %, the plant's tick p99 >= {HOST_TICK_LATE_P99_US:g} us late or its "
                 f"rate under {100 * HOST_RATE_FRACTION:g} %); "
                 f"the bookkeeping held in each:\n{text}")
