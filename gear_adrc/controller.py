@@ -156,7 +156,7 @@ class Controller:
             if not math.isfinite(y0):
                 raise MeasurementError(f"y0 must be finite, got {y0!r}")
         kept: dict[int, float] = {}
-        if keep_news_from is not None and getattr(self, "_future_news", None):
+        if keep_news_from is not None:  # (never from __init__: the news store exists by then)
             first = int(keep_news_from)
             kept = {k - first: v for k, v in self._future_news.items() if k >= first}
         self._observer.reset(y0)

@@ -157,11 +157,12 @@ DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS
                                 "statistics as key-value pairs), about 1 Hz")
 
 #: the plant's news for an observer that integrates the applied input (``observer_input = applied``):
-#: a row only for a sample where the plant applied another v than the control that answered it (a
-#: late or lost control held or decayed, the fail-safe, the clamp, the interlock), so that on time
-#: and unclamped nothing crosses; a row per sample would cost the round trip its tail
-#: (bench/bench_loop.py).  Not a recorded topic: gear/plant_state carries the applied v of every
-#: sample, and the control what was sent.
+#: a row, before the next measurement, for a sample where the plant applied another v than the
+#: control that answered it (a late or lost control held or decayed, the fail-safe, the clamp, the
+#: interlock); in real time also a row for every other sample, sent with gear/plant_state after the
+#: round trip, not before the next measurement, where it would cost the round trip its tail
+#: (bench/bench_loop.py).  Depth: see the module docstring.  Not a recorded topic: gear/plant_state
+#: carries the applied v of every sample, and the control what was sent.
 APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=256, reliability="reliable", durability="transient_local")
 APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY, APPLIED_INPUT_QOS, "plant",
                       labels=("t", "v"),

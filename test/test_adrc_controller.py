@@ -204,7 +204,6 @@ def test_news_that_overtakes_its_measurement_is_applied_once_the_sample_is_proce
     assert ignored.input_corrections == 0
 
 
-
 def test_a_reset_after_a_long_gap_keeps_the_news_of_the_samples_after_it():
     """A controller stalled past max_prediction_samples finds, when it resumes, the plant's news of the
     samples queued after the gap (taken before their measurements, as the node does) and is then
@@ -236,6 +235,8 @@ def test_a_reset_after_a_long_gap_keeps_the_news_of_the_samples_after_it():
     for y in ys[first:]:
         dropped.step(y)
     assert dropped.z != truth.z
+
+
 def test_a_reset_keeps_the_counters():
     """The node's final statistics are the whole run's: a re-initialisation (after lost measurements)
     must not zero them (a soak reported 6444 corrections of 46342 news, those after its one reset)."""
