@@ -365,27 +365,73 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
                                                           "wait_for_controller": True}), ros_env, tmp_path)
         assert p1.wait(30) == 0, p1.text()
         ctl.wait_for(r"no measurement for", 5)
-        # a plant started within a fraction of a second of the last one leaving is, now and then, matched
-        # in one direction only: it hears the controller's publisher and the controller gets its
-        # measurements, but the controller's writer does not deliver to it (Fast DDS here: 3 of 8 runs
-        # got no control at all, fail-safe throughout; 0 of 8 with 2 s between; docs/ros.md)
-        time.sleep(2.0)
+        # a plant started within a second or two of the last one leaving is often matched both ways but
+        # gets no control for about 1.1 s more (Fast DDS here, with the default transports and with UDP
+        # alone; docs/ros.md): with its 300 samples it used to run fail-safe throughout (13 of 24 runs with
+        # 0.3 s between the plants); with wait_for_controller it now waits for the answer to y_0 before its
+        # clock starts, so it is served from sample 0
+        time.sleep(0.3)
         p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 300,
                                                           "wait_for_controller": True}), ros_env, tmp_path)
         assert p2.wait(30) == 0, p2.text()
+        p2_text = p2.text()
+        # a trip when each plant left; one more if plant 2's first answer took longer than the timeout
+        # (0.3 s), which the controller sees as a pause of the same plant (its samples go on: no reset)
+        m = re.search(r"the first answer took ([\d.]+) s", p2_text)
+        waited = float(m.group(1)) if m else 0.0
+        trips = (2,) if waited < 0.25 else (3,) if waited > 0.45 else (2, 3)
         ctl.wait_for(r"measurements are back: observer re-initialised", 5)
-        ctl.wait_for(r"no measurement for", 5, count=2)
+        ctl.wait_for(r"no measurement for", 5, count=min(trips))
+        if len(trips) > 1:
+            time.sleep(0.5)  # the trip after plant 2 left, whichever count it has
         assert ctl.stop(signal.SIGTERM) == 0
         text = ctl.text()
     finally:
         _kill_all(ctl, p1, p2)
     s = final_stats(text)
-    assert s["watchdog_trips"] == 2 and s["resets"] == 1
+    assert s["resets"] == 1 and s["watchdog_trips"] in trips, (s, waited, text[-3000:])
+    if s["watchdog_trips"] == 3:
+        assert "the plant's samples continuing where they stopped" in text, text[-3000:]
     # one control per measurement; (nearly) every sample of both plants arrived
     assert s["controls_published"] == s["meas_received"] and 0.95 * 700 <= s["meas_received"] <= 700
-    p2s = final_stats(p2.text())
+    p2s = final_stats(p2_text)
     assert p2s["samples"] == 300
-    assert_served(p2s, why=p2.text()[-3000:] + "\n" + text[-3000:])
+    assert_served(p2s, why=p2_text[-3000:] + "\n" + text[-3000:])
+
+
+def test_a_waiting_plant_starts_its_clock_with_the_first_answer(ros_env, python_exe, tmp_path):
+    """wait_for_controller: matched both ways, the plant still waits for the answer to y_0 before its clock
+    starts (a slow controller here: the probe answers 1 s late, then never again); y_0 is served, the
+    simulation did not move meanwhile, and the wait is no loop latency."""
+    plant = probe = None
+    try:
+        probe = NodeProcess("probe", probe_cmd(python_exe, {
+            "record": {"gear/displacement": "float"},
+            "publish_topics": ["gear/control"],
+            "actions": [{"do": "wait_publishers", "topics": ["gear/displacement"]},
+                        {"do": "wait_subscribers", "topic": "gear/control"},
+                        {"do": "wait_messages", "topic": "gear/displacement", "n": 1, "timeout": 30},
+                        {"do": "sleep", "s": 1.0},
+                        {"do": "wait_messages", "topic": "gear/displacement", "n": 1, "timeout": 1},
+                        {"do": "publish", "topic": "gear/control", "values": [0.25], "gap": 0.0},
+                        {"do": "wait_messages", "topic": "gear/displacement", "n": 40, "timeout": 20}]},
+            tmp_path), ros_env, tmp_path)
+        probe.wait_for("probe ready", 30)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"rate_hz": 200.0, "max_samples": 40,
+                                                            "wait_for_controller": True}), ros_env, tmp_path)
+        assert probe.wait(60) == 0, probe.text()
+        assert plant.wait(30) == 0, plant.text()
+        text = plant.text()
+    finally:
+        _kill_all(plant, probe)
+    counts = [a["n"] for a in probe_result(tmp_path)["actions"] if a["do"] == "wait_messages"]
+    assert counts == [1, 1, 40], counts  # y_0 alone for the second the answer took, then the clock ran
+    m = re.search(r"the first answer took ([\d.]+) s", text)
+    assert m and float(m.group(1)) >= 0.9, text[-3000:]
+    s = final_stats(text)
+    assert s["samples"] == 40 and s["controls_received"] == 1
+    assert s["misses"] == 39, text[-3000:]  # sample 0 was served; the probe answered nothing after it
+    assert "(0 matched)" in text, text[-3000:]  # the wait is not a round trip of the loop
 
 
 def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, python_exe, tmp_path):

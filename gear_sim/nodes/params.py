@@ -45,7 +45,8 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
       description="lockstep: wall seconds a wait for the recorder may last without progress before the plant "
                   "stops waiting for it (and says so)"),
     P("wait_for_controller", bool, False, read_only=True,
-      description="real time: do not start before a controller is connected (lockstep always waits)"),
+      description="real time: do not start before a controller is connected and its answer to the first "
+                  "measurement is in (at most 5 s; lockstep always waits)"),
     P("wait_for_subscriptions", int, 1, 1, 1000, read_only=True,
       description="while waiting for a controller, also wait until gear/displacement has at least this many "
                   "matched subscriptions (1: the controller; a recording session sets 2, the controller and "

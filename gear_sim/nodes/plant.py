@@ -91,6 +91,9 @@ _CLOCK_DISCOVERY_S = 4.0
 #: displacements waiting for their answers; more, and the oldest are declared lost (the loop queues hold 10)
 MAX_OUTSTANDING_ANSWERS = 12
 _SETTLE_S = 1.0  # after discovery, before the first sample: let both directions of the loop match
+#: real time with wait_for_controller: at most this many wall s for the answer to y_0 before the schedule
+#: starts (a plant started soon after another left often gets no control for about 1.1 s more here; docs/ros.md)
+FIRST_ANSWER_TIMEOUT_S = 5.0
 
 
 def _set_timer_slack_ns(ns: int) -> None:
@@ -147,6 +150,7 @@ class PlantNode(LifecycleNode):
         self._finished = False
         self._active = False  # lifecycle: the sample loop runs only while active
         self._started = False  # the first sample went out (the start-up checks are done)
+        self._first_answer_wait = False  # waiting for the answer to y_0: its round trip is no loop latency
         self._paused_ns: Optional[int] = None  # when the running loop paused (deactivate)
 
         self._pub_y = self.create_publisher(Float64, C.DISPLACEMENT.name, publisher_qos(C.DISPLACEMENT))
@@ -256,7 +260,7 @@ class PlantNode(LifecycleNode):
             st.controls_received += 1
             self._v_received = v
             m = self._matcher.received(now)
-            if m is not None:
+            if m is not None and not self._first_answer_wait:
                 st.round_trip.add((m[1]) * 1e-3)
             if math.isfinite(v):
                 self._v_valid = v
@@ -575,8 +579,11 @@ class PlantNode(LifecycleNode):
         if not self._started:
             self._started = True
             self._t_start_ns = time.perf_counter_ns()
-            st.tick(self._t_start_ns, None if self.lockstep else 0)
             self._emit_measurement()
+            if not self.lockstep and self.p["wait_for_controller"]:
+                self._await_first_answer()
+                self._t_start_ns = time.perf_counter_ns()  # the schedule starts with the loop closed
+            st.tick(self._t_start_ns, None if self.lockstep else 0)
             deadline = self._t_start_ns + period
         else:
             deadline = self._resume(period)
@@ -646,6 +653,35 @@ class PlantNode(LifecycleNode):
                 if time.perf_counter_ns() - deadline > max(_MAX_CATCH_UP_S * 1e9, 3 * period):
                     st.overruns += 1
                     deadline = time.perf_counter_ns() + period
+
+    def _await_first_answer(self) -> None:
+        """Real time, ``wait_for_controller``: y_0 is out; spin until its answer is in (at most
+        :data:`FIRST_ANSWER_TIMEOUT_S`), so that the fixed-rate schedule starts with the loop closed.
+
+        Matched both ways is not yet delivered: a plant started a second or so after another one left
+        gets no control for about 1 s more here (Fast DDS, any transport; docs/ros.md), which would be
+        fail-safe samples from sample 0.  The simulation does not move meanwhile.
+        """
+        t0 = time.monotonic()
+        self._first_answer_wait = True
+        try:
+            while not self._stop.is_set() and self._active:
+                with self._lock:
+                    if self.stats.controls_received:
+                        break
+                waited = time.monotonic() - t0
+                if waited > FIRST_ANSWER_TIMEOUT_S:
+                    self.get_logger().warning(
+                        f"no answer to the first measurement within {FIRST_ANSWER_TIMEOUT_S:g} s although the "
+                        f"controller is connected: starting anyway (fail-safe until control arrives)")
+                    return
+                self._executor.spin_once(timeout_sec=0.01)
+        finally:
+            self._first_answer_wait = False
+        waited = time.monotonic() - t0
+        if waited > 0.1:
+            self.get_logger().info(f"the first answer took {waited:.2f} s (the controller's control was not yet "
+                                   f"delivered here); the schedule starts now")
 
     def _resume(self, period_ns: int) -> int:
         """After a pause: the pause counts as neither silence of the controller nor loop time; the next deadline.
