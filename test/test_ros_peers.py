@@ -27,7 +27,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+import traceback
 import warnings
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
@@ -603,6 +605,7 @@ def _probe_main(script_path: str) -> int:
             ex.spin_once(timeout_sec=0.01)
 
     print("probe ready", flush=True)
+    status = 1
     try:
         for act in script["actions"]:
             kind = act["do"]
@@ -669,13 +672,25 @@ def _probe_main(script_path: str) -> int:
                 node.destroy_client(cli)
             else:
                 raise ValueError(f"unknown probe action {kind!r}")
+        status = 0
     finally:
         result["records"] = records
         result_path.write_text(json.dumps(result))
-        node.destroy_node()
-        rclpy.try_shutdown()
-    print("probe done", flush=True)
-    return 0
+        if status:
+            traceback.print_exc()
+        else:
+            print("probe done", flush=True)
+        # the results are written; rclpy's teardown, which on Jazzy's Fast DDS can deadlock in destroy_node
+        # (CI run 63: the probe's stack in destroy_node 60 s after its last action; the subscriber of
+        # test_recording_peers.py leaves without it), gets 10 s in a thread of its own
+        teardown = threading.Thread(target=lambda: (node.destroy_node(), rclpy.try_shutdown()), daemon=True)
+        teardown.start()
+        teardown.join(10.0)
+        if teardown.is_alive():
+            print("probe: rclpy's teardown hung for 10 s (destroy_node); leaving without it", file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
 
 
 if __name__ == "__main__":
