@@ -32,7 +32,7 @@ import time
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, NoReturn, Optional, Sequence
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -549,7 +549,8 @@ def probe_result(workdir: Path, name: str = "probe") -> dict:
 
 
 # =========================================================================== the probe process
-def _probe_main(script_path: str) -> int:
+def _probe_main(script_path: str) -> NoReturn:
+    """Run the script's actions, write SCRIPT.result.json, leave with status 0 (1 if an action failed)."""
     faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
     import rclpy
     from rcl_interfaces.srv import SetParameters

@@ -659,8 +659,9 @@ class PlantNode(LifecycleNode):
         :data:`FIRST_ANSWER_TIMEOUT_S`), so that the fixed-rate schedule starts with the loop closed.
 
         Matched both ways is not yet delivered: a plant started a second or so after another one left
-        gets no control for about 1 s more here (Fast DDS, any transport; docs/ros.md), which would be
-        fail-safe samples from sample 0.  The simulation does not move meanwhile.
+        often gets no control for about 1.1 s more here (Fast DDS, with the default transports and with
+        UDP alone; docs/ros.md), which would be fail-safe samples from sample 0.  The simulation does not
+        move meanwhile.
         """
         t0 = time.monotonic()
         self._first_answer_wait = True
