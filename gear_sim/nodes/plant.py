@@ -660,8 +660,8 @@ class PlantNode(LifecycleNode):
 
         Matched both ways is not yet delivered: a plant started a second or so after another one left
         often gets no control for about 1.1 s more here (Fast DDS, with the default transports and with
-        UDP alone; docs/ros.md), which would be fail-safe samples from sample 0.  The simulation does not
-        move meanwhile.
+        UDP alone, when its participant takes the ID and ports of the one that left; docs/ros.md), which
+        would be fail-safe samples from sample 0.  The simulation does not move meanwhile.
         """
         t0 = time.monotonic()
         self._first_answer_wait = True
