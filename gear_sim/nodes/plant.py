@@ -511,17 +511,7 @@ class PlantNode(LifecycleNode):
     def _decide_lockstep(self, k: int) -> float:
         st = self.stats
         wait_s = (1.0 / self.p["rate_hz"]) if self._failsafe else self.p["lockstep_timeout"]
-        end = time.monotonic() + wait_s
-        spin_once = self._executor.spin_once
-        matcher = self._matcher
-        while True:
-            answered = matcher.answered(k)
-            if answered or self._stop.is_set():
-                break
-            left = end - time.monotonic()
-            if left <= 0:
-                break
-            spin_once(timeout_sec=min(left, 0.05))
+        answered = self._spin_until_answered(k, wait_s)
         if self._stop.is_set():
             return 0.0
         with self._lock:
@@ -540,6 +530,22 @@ class PlantNode(LifecycleNode):
         if self._failsafe:
             self._leave_failsafe()
         return v if have else 0.0
+
+    def _spin_until_answered(self, k: int, wait_s: float, *, while_active: bool = False) -> bool:
+        """Process callbacks until the answer to sample k is in (True), or the node is stopped, or wait_s
+        wall s have passed (False); with ``while_active``, also stop waiting when it is deactivated."""
+        end = time.monotonic() + wait_s
+        spin_once = self._executor.spin_once
+        matcher = self._matcher
+        while True:
+            if matcher.answered(k):
+                return True
+            if self._stop.is_set() or (while_active and not self._active):
+                return False
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            spin_once(timeout_sec=min(left, 0.05))
 
     def run(self) -> None:
         """The sample loop; runs in the main thread and spins the node's executor while it waits."""
@@ -666,23 +672,18 @@ class PlantNode(LifecycleNode):
         t0 = time.monotonic()
         self._first_answer_wait = True
         try:
-            while not self._stop.is_set() and self._active:
-                with self._lock:
-                    if self.stats.controls_received:
-                        break
-                waited = time.monotonic() - t0
-                if waited > FIRST_ANSWER_TIMEOUT_S:
-                    self.get_logger().warning(
-                        f"no answer to the first measurement within {FIRST_ANSWER_TIMEOUT_S:g} s although the "
-                        f"controller is connected: starting anyway (fail-safe until control arrives)")
-                    return
-                self._executor.spin_once(timeout_sec=0.01)
+            answered = self._spin_until_answered(self.plant.k, FIRST_ANSWER_TIMEOUT_S, while_active=True)
         finally:
             self._first_answer_wait = False
         waited = time.monotonic() - t0
-        if waited > 0.1:
-            self.get_logger().info(f"the first answer took {waited:.2f} s (the controller's control was not yet "
-                                   f"delivered here); the schedule starts now")
+        if answered:
+            if waited > 0.1:
+                self.get_logger().info(f"the first answer took {waited:.2f} s (the controller's control was not "
+                                       f"yet delivered here); the schedule starts now")
+        elif not self._stop.is_set() and self._active:
+            self.get_logger().warning(
+                f"no answer to the first measurement within {FIRST_ANSWER_TIMEOUT_S:g} s although the "
+                f"controller is connected: starting anyway (fail-safe until control arrives)")
 
     def _resume(self, period_ns: int) -> int:
         """After a pause: the pause counts as neither silence of the controller nor loop time; the next deadline.
