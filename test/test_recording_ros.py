@@ -328,3 +328,62 @@ def test_full_disk_stops_with_error_and_never_a_valid_looking_file(tmp_path, ros
     finally:
         if how == "tmpfs":
             subprocess.run(["umount", str(folder)], capture_output=True)
+
+
+def _rss_mb(pid: int) -> float:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError(f"no VmRSS for {pid}")
+
+
+@pytest.mark.ros
+def test_reader_pools_hold_the_queue_depth_from_the_start(tmp_path, ros_env):
+    """The recorder's Fast DDS profile reaches its reader (docs/recording.md, "Memory"): with a queue of
+    20000 samples its pool is allocated when it subscribes, some 430 bytes a sample here (8.6 MB), where
+    ``--no-preallocate`` leaves it to grow.  The topic is named as ``disp`` under ``__ns:=/gear`` with
+    ``disp:=displacement``, so the profile's name comes from the namespace and a remapping rule."""
+    depth, samples = 20000, 400
+    ros = ("--ros-args", "-r", "__ns:=/gear", "-r", "disp:=displacement")
+    skip = [t for t in ALL_TOPICS if t != "/gear/displacement"]
+    tmpdir = tmp_path / "tmp"  # where the recorders write their profiles files
+    tmpdir.mkdir()
+    env = dict(ros_env, TMPDIR=str(tmpdir))
+    recs = {name: start(recorder_cmd(tmp_path / f"{name}.mcap", "--queue-depth", str(depth), "disp", *extra, *ros),
+                        env, tmp_path, name)
+            for name, extra in (("pooled", ()), ("growing", ("--no-preallocate",)))}
+    pub = start(publisher_cmd(tmp_path / "pub.json", 100, samples, "--subscribers", "2", "--skip", *skip),
+                ros_env, tmp_path, "pub")
+    rss = {}
+    try:
+        deadline = time.monotonic() + 60
+        while len(rss) < 2 and time.monotonic() < deadline:
+            for name, rec in recs.items():
+                if name not in rss and "recording /gear/displacement" in text_of(tmp_path, name)[0]:
+                    time.sleep(0.5)  # the reader is made before the line is printed; let the process settle
+                    rss[name] = _rss_mb(rec.pid)
+            time.sleep(0.05)
+        assert len(rss) == 2, {n: text_of(tmp_path, n) for n in recs}
+        assert pub.wait(timeout=60) == 0, text_of(tmp_path, "pub")
+        time.sleep(0.5)
+        for rec in recs.values():
+            signal_group(rec, signal.SIGINT)
+        for name, rec in recs.items():
+            assert rec.wait(timeout=30) == 0, text_of(tmp_path, name)
+    finally:
+        for p in (*recs.values(), pub):
+            if p.poll() is None:
+                signal_group(p, signal.SIGKILL)
+                p.wait()
+    pooled_out, pooled_err = text_of(tmp_path, "pooled")
+    growing_out, _ = text_of(tmp_path, "growing")
+    assert f"reader pools preallocated: {depth} samples for each of 1 topics" in pooled_out, pooled_out
+    assert "did not expect" not in pooled_out and "not preallocated" not in pooled_out, pooled_out
+    assert "XMLPARSER" not in pooled_err and "rror" not in pooled_err, pooled_err
+    assert "reader pools" not in growing_out, growing_out
+    # at least 200 bytes a sample more than the reader that grows on demand (8.6 MB measured on both distros)
+    assert rss["pooled"] - rss["growing"] > depth * 200 / 2**20, rss
+    for name in recs:
+        counts = {t: s.message_count for t, s in read_summary(tmp_path / f"{name}.mcap").topics.items()}
+        assert counts == {"/gear/displacement": samples}, (name, counts)
+    assert list(tmpdir.iterdir()) == [], "the recorder left its profiles file behind"

@@ -13,6 +13,11 @@ so that ``--ros-args -r __ns:=/robot`` records ``/robot/gear/...``:
 ``gear/observer_state``, ``/clock``, ``gear/plant/diagnostics``,
 ``gear/controller/diagnostics``.
 
+Each topic's middleware sample pool holds ``--queue-depth`` samples from the
+start (:mod:`gear_sim.ros.reader_pools`, Fast DDS profiles written before ROS
+starts; ``--no-preallocate`` turns it off), so a stalled recorder's backlog
+does not grow its memory.
+
 SIGINT / SIGTERM: stop, take what is still queued, finish the file,
 rename ``FILE.mcap.part`` to ``FILE.mcap`` and write rosbag2's
 ``metadata.yaml`` beside it (unless the folder holds another bag's);
@@ -36,6 +41,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from gear_sim import contract as C
+from gear_sim.ros import reader_pools
 from gear_sim.ros.messages import labelled_array, qos_profile
 from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
 from gear_sim.recording.interfaces import InterfaceNotFoundError
@@ -45,6 +51,8 @@ from gear_sim.recording.typehash import type_hash_or_empty
 from gear_sim.recording.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S,
                                        McapSessionWriter, RecordingError)
 
+#: the recorder node's name (before remapping)
+NODE_NAME = "gear_record"
 #: the topic contract (SPEC §4): every loop topic, the clock and both diagnostics
 DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in C.TOPICS)
 
@@ -107,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("zstd", "none"), default="zstd", help="chunk compression")
     p.add_argument("--queue-depth", type=_positive_int("--queue-depth"), default=1000, metavar="N",
                    help="subscription queue depth per topic (keep-last; default 1000)")
+    p.add_argument("--no-preallocate", dest="preallocate", action="store_false",
+                   help="let the middleware's sample pools grow on demand instead of holding --queue-depth "
+                        "samples per topic from the start (Fast DDS; see docs/recording.md, 'Memory')")
     p.add_argument("--duration", type=_positive_float("--duration"), default=None, metavar="S",
                    help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
     p.add_argument("--status-interval", type=_positive_float("--status-interval"), default=5.0, metavar="S",
@@ -308,7 +319,7 @@ class RecorderNode(Node):
 
     def __init__(self, args: argparse.Namespace, writer: McapSessionWriter, topics: Sequence[str],
                  stop: StopFlag, context, log=print) -> None:
-        super().__init__("gear_record", context=context)
+        super().__init__(NODE_NAME, context=context)
         self.args, self.writer, self.stop, self.log = args, writer, stop, log
         self.recorder = Recorder(self, writer, topics, args.queue_depth, log=log)
         self.exit_status = 0
@@ -423,16 +434,43 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"gear-record: error: {exc}", file=sys.stderr)
         return 1
     built = []
+    pools = None
+    if args.preallocate:
+        pools = reader_pools.install(reader_pools.expected_topic_names(topics, ros_args, NODE_NAME),
+                                     args.queue_depth)
+        for note in pools.notes:
+            log(f"gear-record: note: reader pools not preallocated: {note}")
 
     def build(_args, stop, context):
-        built.append(RecorderNode(args, writer, topics, stop, context, log=log))
+        try:
+            built.append(RecorderNode(args, writer, topics, stop, context, log=log))
+        finally:
+            if pools is not None:
+                pools.restore()  # the node's participant has read the profiles
+        if pools is not None and pools.installed:
+            _report_pools(built[0].recorder, pools, log)
         return built[0]
 
-    status = run_node("gear-record", build, ros_args, init_error_status=1)
+    try:
+        status = run_node("gear-record", build, ros_args, init_error_status=1)
+    finally:
+        if pools is not None:
+            pools.restore()
     if not built:  # ROS refused to start: nothing was recorded, leave nothing behind
         writer.abort()
         Path(writer.part_path).unlink(missing_ok=True)
     return status
+
+
+def _report_pools(recorder: Recorder, pools: "reader_pools.InstalledPools", log) -> None:
+    """Say which topics' readers hold ``--queue-depth`` samples from the start, and which do not."""
+    covered = [t for t in recorder.wanted if pools.covers(t)]
+    log(f"gear-record: reader pools preallocated: {pools.samples} samples for each of "
+        f"{len(covered)} topics (Fast DDS profiles)")
+    for topic in recorder.wanted:
+        if not pools.covers(topic):
+            log(f"gear-record: note: {topic} resolved to a name the profiles did not expect; "
+                "its reader's pool grows on demand")
 
 
 def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, elapsed_s: float) -> None:
