@@ -7,6 +7,7 @@ test_reader_pools_hold_the_queue_depth_from_the_start.
 from __future__ import annotations
 
 import os
+import tempfile
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -109,6 +110,12 @@ def test_topic_names_resolve_as_rcl_resolves_them(ros_args, expected):
     assert rp.expected_topic_names(["gear/displacement", "/clock", "~/private"], ros_args, "gear_record") == expected
 
 
+@pytest.fixture
+def profiles_in_tmp_path(tmp_path, monkeypatch):
+    """install() writes its files (tempfile.mkstemp) into the test's tmp_path."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
+
 def _fake_libs(tmp_path, *names):
     d = tmp_path / "lib"
     d.mkdir(exist_ok=True)
@@ -132,11 +139,7 @@ def test_the_variable_of_the_fast_dds_on_the_library_path(tmp_path):
     assert rp.profiles_file_variables(dict(kilted, FASTRTPS_DEFAULT_PROFILES_FILE="/x.xml")) == both
 
 
-def test_install_points_fast_dds_at_the_profiles_and_restores(tmp_path, monkeypatch):
-    monkeypatch.setenv("TMPDIR", str(tmp_path))
-    import tempfile
-
-    monkeypatch.setattr(tempfile, "tempdir", None)
+def test_install_points_fast_dds_at_the_profiles_and_restores(tmp_path, profiles_in_tmp_path):
     user = tmp_path / "user.xml"
     user.write_text(USER_FILE)
     env = {"FASTDDS_DEFAULT_PROFILES_FILE": str(user)}
@@ -154,11 +157,7 @@ def test_install_points_fast_dds_at_the_profiles_and_restores(tmp_path, monkeypa
     assert pools.covers("/gear/displacement")  # what was installed is still known after restore
 
 
-def test_install_leaves_what_it_cannot_read_and_other_middlewares(tmp_path, monkeypatch):
-    monkeypatch.setenv("TMPDIR", str(tmp_path))
-    import tempfile
-
-    monkeypatch.setattr(tempfile, "tempdir", None)
+def test_install_leaves_what_it_cannot_read_and_other_middlewares(tmp_path, profiles_in_tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<dds><profiles>")
     env = {"FASTDDS_DEFAULT_PROFILES_FILE": str(bad), "LD_LIBRARY_PATH": _fake_libs(tmp_path, "libfastdds.so")}

@@ -464,13 +464,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 def _report_pools(recorder: Recorder, pools: "reader_pools.InstalledPools", log) -> None:
     """Say which topics' readers hold ``--queue-depth`` samples from the start, and which do not."""
-    covered = [t for t in recorder.wanted if pools.covers(t)]
+    uncovered = [t for t in recorder.wanted if not pools.covers(t)]
     log(f"gear-record: reader pools preallocated: {pools.samples} samples for each of "
-        f"{len(covered)} topics (Fast DDS profiles)")
-    for topic in recorder.wanted:
-        if not pools.covers(topic):
-            log(f"gear-record: note: {topic} resolved to a name the profiles did not expect; "
-                "its reader's pool grows on demand")
+        f"{len(recorder.wanted) - len(uncovered)} topics (Fast DDS profiles)")
+    for topic in uncovered:
+        log(f"gear-record: note: {topic} resolved to a name the profiles did not expect; "
+            "its reader's pool grows on demand")
 
 
 def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, elapsed_s: float) -> None:

@@ -19,7 +19,8 @@ node, and the topic names must be known then: :func:`expected_topic_names`
 resolves them from the ROS arguments (namespace and remapping rules) as rcl
 will.
 
-A user's own profiles file stays in force: for each variable set, the file written is the user's file (if the variable names one) with one
+A user's own profiles file stays in force: for each variable set, the file
+written is the user's file (if the variable names one) with one
 ``data_reader`` profile per topic added.  A profile the user gave a topic is
 kept as it is; the user's default ``data_reader`` profile is the base of the
 added ones, so its settings still apply to those topics.  ``allocated_samples``
@@ -141,10 +142,8 @@ def _set_pool(profile: ET.Element, samples: int, ns: str) -> None:
         current = int((max_el.text or "").strip())
     except ValueError:
         current = FASTDDS_DEFAULT_MAX_SAMPLES
-    if current <= 0:  # 0 or less: unlimited in Fast DDS; keep it
-        max_el.text = str(current)
-    else:
-        max_el.text = str(max(current, samples))
+    # 0 or less is unlimited in Fast DDS: kept as it is
+    max_el.text = str(current if current <= 0 else max(current, samples))
     _child(limits, "allocated_samples", ns).text = str(samples)
 
 
