@@ -2,9 +2,16 @@
 # Create (or refresh) a virtual environment with the ROS 2 wheels and this
 # package installed into it.  Usage: scripts/setup_env.sh [kilted|jazzy] [VENV]
 # Prints the venv path as the last line.
-# The real ros2cli / launch / launch_ros (not on the package index) come as wheels
-# from GEAR_ROS2CLI_WHEELS (default: ../shared/wheels/ros2cli beside the checkout,
-# else /work/shared/wheels/ros2cli); a missing folder is an error, never skipped.
+#
+# The upstream ros2cli / launch / launch_ros (the `ros2` command; not on the package index) come
+# from the first of:
+#   1. the wheels in $GEAR_ROS2CLI_WHEELS;
+#   2. the wheels in ../shared/wheels/ros2cli beside the checkout;
+#   3. a sourced ROS 2 installation's `ros2` (nothing is installed: the tests use that one);
+#   4. the upstream releases at pinned tags, installed by pip from their public git repositories
+#      (requirements/ros2cli-git.txt).
+# If none can be had, the environment is still made: the main job (bash run.sh) needs no `ros2`;
+# a line says what is missing, and only the tests that drive `ros2` fail, naming it.
 set -euo pipefail
 distro="${1:-kilted}"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,22 +21,20 @@ case "$distro" in
   *) echo "setup_env.sh: distro must be 'kilted' or 'jazzy', got '$distro'" >&2; exit 2 ;;
 esac
 py="${PYTHON:-python3}"
+wheels=""
 if [ -n "${GEAR_ROS2CLI_WHEELS:-}" ]; then
-  wheels="$GEAR_ROS2CLI_WHEELS"
-elif [ -d "$root/../shared/wheels/ros2cli" ]; then
-  wheels="$(cd "$root/../shared/wheels/ros2cli" && pwd)"
-else
-  wheels=/work/shared/wheels/ros2cli
+  if ls "$GEAR_ROS2CLI_WHEELS"/ros2cli-*.whl >/dev/null 2>&1; then
+    wheels="$(cd "$GEAR_ROS2CLI_WHEELS" && pwd)"
+  else
+    echo "[setup] GEAR_ROS2CLI_WHEELS='$GEAR_ROS2CLI_WHEELS' holds no ros2cli-*.whl: looking further" >&2
+  fi
 fi
-if ! ls "$wheels"/ros2cli-*.whl >/dev/null 2>&1; then
-  echo "setup_env.sh: no ros2cli wheels in '$wheels' (looked in GEAR_ROS2CLI_WHEELS, $root/../shared/wheels/ros2cli," \
-       "/work/shared/wheels/ros2cli): set GEAR_ROS2CLI_WHEELS to the folder with ros2cli-*.whl" >&2
-  exit 2
+if [ -z "$wheels" ] && ls "$root/../shared/wheels/ros2cli"/ros2cli-*.whl >/dev/null 2>&1; then
+  wheels="$(cd "$root/../shared/wheels/ros2cli" && pwd)"
 fi
 # The installs go through uv (itself installed from the package index by pip, into $root/.venv-tools):
-# the same packages as pip resolves here; the Kilted and the Jazzy environment together in 39 s on a
-# fresh machine (19 s of installs, then the byte-compilation below) against pip's 75 s (pip spends a
-# minute of CPU per environment). GEAR_SETUP_PIP=1, or uv failing to install, uses pip.
+# the same packages as pip resolves, in about half the time. GEAR_SETUP_PIP=1, or uv failing to
+# install, uses pip.
 uv=""
 if [ -z "${GEAR_SETUP_PIP:-}" ]; then
   tools="$root/.venv-tools/uv"
@@ -59,10 +64,24 @@ install_into_venv() {
 }
 echo "[setup] installing requirements ($distro) into $venv${uv:+ (uv)}" >&2
 install_into_venv -r "$root/requirements/$distro.txt" -r "$root/requirements/test.txt" >&2
-echo "[setup] installing the ros2cli / launch wheels from $wheels" >&2
-install_into_venv --no-deps "$wheels"/*.whl >&2
+if [ -n "$wheels" ]; then
+  echo "[setup] installing the ros2cli / launch wheels from $wheels" >&2
+  install_into_venv --no-deps "$wheels"/*.whl >&2
+elif command -v ros2 >/dev/null 2>&1 && [ -n "${AMENT_PREFIX_PATH:-}" ]; then
+  echo "[setup] using the sourced ROS 2 installation's ros2 ($(command -v ros2)); no ros2cli installed" >&2
+else
+  echo "[setup] no ros2cli wheels (GEAR_ROS2CLI_WHEELS, ../shared/wheels/ros2cli) and no sourced ROS 2:" \
+       "installing ros2cli / launch from their upstream git repositories (requirements/ros2cli-git.txt)" >&2
+  if ! install_into_venv --no-deps -r "$root/requirements/ros2cli-git.txt" \
+         "$root/scripts/composition_interfaces_stub" >&2; then
+    echo "[setup] the ros2 tools are missing: the upstream git repositories could not be reached. The main job" \
+         "(bash run.sh) works without them; for ros2 run / launch / param / lifecycle, and their tests, set" \
+         "GEAR_ROS2CLI_WHEELS to a folder of ros2cli/launch wheels or source a ROS 2 installation, then run" \
+         "scripts/setup_env.sh again" >&2
+  fi
+fi
 # Not editable: 'pip install -e' skips data_files, and data_files carry the
-# ament index markers and the 'ros2 run' launchers (SPEC §5).
+# ament index markers and the 'ros2 run' launchers.
 # The build runs in $root/build: one at a time (test.sh sets up Kilted and Jazzy at once), by a lock on setup.py.
 echo "[setup] installing gear_sim and gear_adrc from $root" >&2
 if [ -n "$uv" ]; then

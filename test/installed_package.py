@@ -12,8 +12,8 @@ test, every pytest-xdist worker and every later run that only runs what is insta
 
 :func:`ros2_command`: the real upstream ``ros2`` (ros2cli, launch, launch_ros):
 the system's where one is on PATH (a sourced ROS 2 install), else the one
-scripts/setup_env.sh installs into this venv from the ros2cli wheels; with
-neither the calling test is skipped, saying so.
+scripts/setup_env.sh installs into this venv; with neither the calling test
+fails, naming what is missing.
 
 :func:`installed_env`: the environment in which ``ros2`` finds the installed
 package (AMENT_PREFIX_PATH) and runs the installed code (no PYTHONPATH).
@@ -133,15 +133,17 @@ def _prune(root: Path, keep: str, age_s: float = 86400.0) -> None:
 
 
 def ros2_command() -> list[str]:
-    """The real ``ros2``: on PATH, else this venv's (scripts/setup_env.sh installs the ros2cli wheels); else skip."""
+    """The real ``ros2``: on PATH, else this venv's (scripts/setup_env.sh installs it); else the test fails, naming it."""
     found = shutil.which("ros2")
     if found:
         return [found]
     mine = Path(sys.executable).parent / "ros2"
     if mine.is_file() and os.access(mine, os.X_OK):
         return [str(mine)]
-    pytest.skip("no ros2 command: none on PATH (no sourced ROS 2 install) and the ros2cli wheels are not "
-                f"installed in {sys.prefix} (scripts/setup_env.sh installs them from $GEAR_ROS2CLI_WHEELS)")
+    pytest.fail("the ros2 command line (ros2cli, launch, launch_ros) is missing: none on PATH (no sourced "
+                f"ROS 2 installation) and none installed in {sys.prefix}; set GEAR_ROS2CLI_WHEELS to a folder "
+                "of the ros2cli/launch wheels, or source a ROS 2 installation, and run scripts/setup_env.sh "
+                "again", pytrace=False)
 
 
 def installed_env(ros_env: dict, prefix: Path) -> dict:

@@ -1,0 +1,1 @@
+"""Placeholder of composition_interfaces: importable (launch_ros imports it), not usable."""
