@@ -72,13 +72,15 @@ elif command -v ros2 >/dev/null 2>&1 && [ -n "${AMENT_PREFIX_PATH:-}" ]; then
 else
   echo "[setup] no ros2cli wheels (GEAR_ROS2CLI_WHEELS, ../shared/wheels/ros2cli) and no sourced ROS 2:" \
        "installing ros2cli / launch from their upstream git repositories (requirements/ros2cli-git.txt)" >&2
+  git_log="$(mktemp)"
   if ! install_into_venv --no-deps -r "$root/requirements/ros2cli-git.txt" \
-         "$root/scripts/composition_interfaces_stub" >&2; then
-    echo "[setup] the ros2 tools are missing: the upstream git repositories could not be reached. The main job" \
-         "(bash run.sh) works without them; for ros2 run / launch / param / lifecycle, and their tests, set" \
-         "GEAR_ROS2CLI_WHEELS to a folder of ros2cli/launch wheels or source a ROS 2 installation, then run" \
-         "scripts/setup_env.sh again" >&2
+         "$root/scripts/composition_interfaces_stub" >"$git_log" 2>&1; then
+    why="$(grep -m1 -E 'fatal:|error:' "$git_log" | sed 's/^ *//')"
+    echo "[setup] the ros2 tools are missing (${why:-the install failed}): the main job (bash run.sh) works" \
+         "without them; for ros2 run / launch / param / lifecycle and their tests, set GEAR_ROS2CLI_WHEELS to a" \
+         "folder of the ros2cli/launch wheels or source a ROS 2 installation, then run scripts/setup_env.sh again" >&2
   fi
+  rm -f "$git_log"
 fi
 # Not editable: 'pip install -e' skips data_files, and data_files carry the
 # ament index markers and the 'ros2 run' launchers.
