@@ -5,9 +5,10 @@ trajectory at ω = 1.6, so every fal/backlash branch is exercised):
 
 1. ``Controller.step(y)`` - what the node calls per sample (pure-Python floats);
 2. ``HanESO.update(y, v)`` alone (pure-Python floats);
-3. a numba-compiled scalar update (``han_eso_update_nb``) called from Python with
-   floats, plus the law v = -z3/b0 - the alternative backend;
-4. the naive numpy-array update (``han_eso_update_numpy``) - the baseline.
+3. the same update compiled with numba (:data:`gear_adrc.compiled.han_update`, what the
+   batched kernel inlines) called from Python with floats, plus the law v = -z3/b0 - the
+   alternative backend;
+4. a naive numpy-array update (:func:`han_update_numpy`, here) - the baseline.
 
 Prints µs per update (best and median of --repeat runs) and the speed-up against
 the numpy baseline; the target is at most 5 µs per ``Controller.step``.
@@ -27,10 +28,27 @@ import numpy as np
 from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import Controller
-from gear_adrc.observers import HanESO, han_eso_update_nb, han_eso_update_numpy
+from gear_adrc.observers import HanESO, observer_gains_tuple
 from gear_sim.params import GearParams
 
 TARGET_US = 5.0
+
+
+def han_update_numpy(z: np.ndarray, y: float, v: float, config: ControllerConfig) -> np.ndarray:
+    """Naive numpy form of the Han update: z (shape (3,)) -> new z (shape (3,)).
+
+    Written as a matrix-vector product plus a vector of nonlinear terms, the way one would
+    prototype it in numpy: the baseline.
+    """
+    c = config
+    e = z[0] - y
+    fe = np.where(np.abs(e) <= np.array([c.delta1, c.delta2]),
+                  e * np.array([c.delta1, c.delta2]) ** (np.array([c.alpha1, c.alpha2]) - 1.0),
+                  np.sign(e) * np.abs(e) ** np.array([c.alpha1, c.alpha2]))
+    a = np.array([[0.0, 1.0, 0.0], [0.0, -2.0 * c.xi, 1.0], [0.0, 0.0, 0.0]])
+    fz = np.maximum(z[0] - 1.0, 0.0) + np.minimum(z[0] + 1.0, 0.0)
+    corr = np.array([-c.beta1 * e, -c.beta2 * fe[0] - fz + c.fav + c.b0 * v, -c.beta3 * fe[1]])
+    return z + c.h * (a @ z + corr)
 
 
 def bench_controller(ys: list[float], cfg: ControllerConfig) -> float:
@@ -57,9 +75,10 @@ class NumbaStep:
     """The Controller.step equivalent built on the compiled scalar update."""
 
     def __init__(self, cfg: ControllerConfig) -> None:
-        c = cfg
-        self.args = (c.h, c.beta1, c.beta2, c.beta3, c.alpha1, c.alpha2, c.delta1, c.delta2, c.xi, c.fav, c.b0)
-        self.inv_b0 = 1.0 / c.b0
+        from gear_adrc.compiled import han_update
+        self.update = han_update
+        self.g = observer_gains_tuple(cfg)
+        self.inv_b0 = 1.0 / cfg.b0
         self.z1 = self.z2 = self.z3 = 0.0
         self.started = False
         self.v = 0.0
@@ -68,7 +87,7 @@ class NumbaStep:
         if not self.started:
             self.z1 = y
             self.started = True
-        self.z1, self.z2, self.z3 = han_eso_update_nb(self.z1, self.z2, self.z3, y, self.v, *self.args)
+        self.z1, self.z2, self.z3 = self.update(self.z1, self.z2, self.z3, y, self.v, self.g)
         self.v = -self.z3 * self.inv_b0
         return self.v
 
@@ -89,15 +108,22 @@ def bench_numpy(ys: list[float], cfg: ControllerConfig) -> float:
     v = 0.0
     t0 = time.perf_counter_ns()
     for y in ys:
-        z = han_eso_update_numpy(z, y, v, cfg)
+        z = han_update_numpy(z, y, v, cfg)
         v = -z[2] / cfg.b0
     return (time.perf_counter_ns() - t0) / len(ys) / 1e3
 
 
-def check_agreement(ys: list[float], cfg: ControllerConfig) -> float:
-    """Largest difference of v between Controller.step and the numba step over the sequence."""
+def check_agreement(ys: list[float], cfg: ControllerConfig) -> tuple[float, float]:
+    """Largest difference of v between Controller.step and the numba step, and of z between
+    HanESO.update and the numpy update, over the sequence."""
     a, b = Controller(cfg), NumbaStep(cfg)
-    return max(abs(a.step(y) - b.step(y)) for y in ys)
+    dv = max(abs(a.step(y) - b.step(y)) for y in ys)
+    obs, z, dz = HanESO(cfg), np.array([ys[0], 0.0, 0.0]), 0.0
+    for y in ys:
+        obs.update(y, 0.0)
+        z = han_update_numpy(z, y, 0.0, cfg)
+        dz = max(dz, float(np.max(np.abs(z - obs.z) / np.maximum(np.abs(z), 1.0))))
+    return dv, dz
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{args.samples} updates x {args.repeat} repeats (numpy baseline: {numpy_n})")
-    print(f"agreement Controller.step vs numba step: max |dv| = {check_agreement(ys[:20000], cfg):.3g}")
+    dv, dz = check_agreement(ys[:20000], cfg)
+    print(f"agreement: Controller.step vs numba step max |dv| = {dv:.3g}; HanESO vs numpy max rel |dz| = {dz:.3g}")
     results = {}
     for name, fn, data in variants:
         times = [fn(data, cfg) for _ in range(args.repeat)]

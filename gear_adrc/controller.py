@@ -1,11 +1,11 @@
 """The ADRC controller: observer + control law, one :meth:`Controller.step` per sample (no ROS).
 
-Sampling semantics (SPEC §3): at sample k the controller receives y_k,
+Sampling semantics (docs/model.md): at sample k the controller receives y_k,
 updates the observer with y_k and the control v_{k-1} it returned at the
 previous sample (held over [t_{k-1}, t_k)), then computes v_k from the new
 estimates; the caller holds v_k over [t_k, t_k + h).
 
-Control laws:
+Control laws (:mod:`gear_adrc.law`):
 
 * ``observer="han"`` / ``"linear"``: active compensation ``v = -z3 / b0``;
   with the disturbance cancelled the gear obeys u'' + 2ξu' + f(u) = fav,
@@ -49,6 +49,7 @@ import math
 from collections import deque
 
 from gear_adrc.config import ControllerConfig
+from gear_adrc.law import compensation, law_gains, limit
 from gear_adrc.observers import ExtendedStateObserver, make_observer
 
 
@@ -109,8 +110,7 @@ class Controller:
     def _apply_config(self, c: ControllerConfig) -> None:
         self._h = c.h
         self._law_plain = c.observer == "plain"
-        self._inv_b0 = 1.0 / c.b0
-        self._kp, self._kd, self._r = c.kp, c.kd, c.setpoint
+        self._law = law_gains(c)
         self._out_lim = c.output_limit
         self._dv_max = c.rate_limit * c.h
         self._enabled = c.enabled
@@ -341,23 +341,10 @@ class Controller:
             if self._future_news:
                 self._take_news(k)
             return 0.0
-        if self._law_plain:
-            v = (self._kp * (self._r - obs.z1) - self._kd * obs.z2 - obs.z3) * self._inv_b0
-        else:
-            v = -obs.z3 * self._inv_b0
-        if not (-1e300 < v < 1e300):
+        v0 = compensation(obs.z1, obs.z2, obs.z3, self._law_plain, self._law)
+        if not (-1e300 < v0 < 1e300):
             raise ObserverDivergedError(f"observer diverged at t={t_k:g}: z={self.z}")
-        v0 = v
-        dv = self._dv_max
-        if v > self.v + dv:
-            v = self.v + dv
-        elif v < self.v - dv:
-            v = self.v - dv
-        lim = self._out_lim
-        if v > lim:
-            v = lim
-        elif v < -lim:
-            v = -lim
+        v = limit(v0, self.v, self._dv_max, self._out_lim)
         if v != v0:
             self.limited_count += 1
         self.v = v

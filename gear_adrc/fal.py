@@ -1,4 +1,4 @@
-"""Han's nonlinear error function ``fal`` (SPEC §3), defined once::
+"""Han's nonlinear error function ``fal`` (docs/model.md), defined once::
 
     fal(e, α, δ) = e / δ^(1-α)         (|e| <= δ)
                    |e|^α sign(e)       (|e| >  δ)
@@ -6,15 +6,14 @@
 Odd in e and continuous at |e| = δ (both branches give δ^α sign(e) there);
 linear with slope δ^(α-1) inside the zone.  α = 1 gives fal(e) = e.
 
-One definition, :func:`fal`, in three forms: ``fal`` itself (pure Python
-floats: what the observers call once per sample, where a call into compiled
-code would cost more than the arithmetic), :data:`fal_nb` (the same function
-compiled with numba ``njit``, inlined into compiled kernels) and
-:data:`fal_array` (the same function compiled as a numpy ufunc, any shape).
+One definition, :func:`fal`, in pure Python floats (what the observers call once
+per sample, where a call into compiled code would cost more than the arithmetic),
+:func:`fal_zoned` the same with the zone's slope computed once; compiled with numba
+they are :data:`gear_adrc.compiled.fal_nb` and ``fal_zoned_nb`` (inlined into the
+batched kernel), and :data:`fal_array` is :func:`fal` as a numpy ufunc (any shape,
+compiled at its first call).  This module does not import numba.
 """
 from __future__ import annotations
-
-import numba as nb
 
 from gear_sim.ufunc import LazyUfunc
 
@@ -44,11 +43,7 @@ def fal_slope(alpha: float, delta: float) -> float:
     return delta ** (alpha - 1.0)
 
 
-#: :func:`fal_zoned` compiled (numba njit, inlined)
-fal_zoned_nb = nb.njit(cache=True, inline="always")(fal_zoned)
-#: :func:`fal` compiled (numba njit, inlined where compiled code calls it)
-fal_nb = nb.njit(cache=True, inline="always")(fal)
 #: :func:`fal` as a numpy ufunc: fal_array(e, alpha, delta) element-wise, any shape
 fal_array = LazyUfunc(["float64(float64, float64, float64)"], fal)
 
-__all__ = ["fal", "fal_array", "fal_nb", "fal_slope", "fal_zoned", "fal_zoned_nb"]
+__all__ = ["fal", "fal_array", "fal_slope", "fal_zoned"]

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from gear_adrc.fal import fal, fal_array, fal_nb
+from gear_adrc.compiled import fal_nb
+from gear_adrc.fal import fal, fal_array
 
 
 @pytest.mark.parametrize("alpha, delta", [(0.5, 0.05), (0.5, 0.25), (0.25, 0.1), (0.75, 1.0), (1.0, 0.3)])
@@ -33,7 +34,8 @@ def test_fal_with_alpha_one_is_the_identity_and_the_three_forms_agree():
 
 
 def test_fal_zoned_with_the_precomputed_slope_is_fal_bit_for_bit():
-    from gear_adrc.fal import fal_slope, fal_zoned, fal_zoned_nb
+    from gear_adrc.compiled import fal_zoned_nb
+    from gear_adrc.fal import fal_slope, fal_zoned
     rng = np.random.default_rng(1)
     for alpha, delta in [(0.5, 0.05), (0.5, 0.25), (0.3, 0.1), (1.0, 0.2)]:
         g = fal_slope(alpha, delta)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from gear_adrc.config import ControllerConfig
-from gear_adrc.observers import (HanESO, LinearESO, PlainESO, han_eso_update_nb, han_eso_update_numpy,
-                                 make_observer)
+from gear_adrc import compiled, law
+from gear_adrc.observers import UPDATES, HanESO, LinearESO, PlainESO, make_observer
 
 
 def _simulate_observer(obs, disturbance, n, h=0.01, xi=0.06, fav=0.2, x0=(1.2, 0.0), fine=20,
@@ -129,19 +129,27 @@ def test_first_update_starts_from_the_measurement_and_reset_clears():
     assert not obs.initialised
 
 
-def test_compiled_and_numpy_updates_agree_with_the_float_update():
-    cfg = ControllerConfig()
+@pytest.mark.parametrize("kind", ["han", "linear", "plain"])
+def test_the_compiled_update_and_law_are_the_python_ones_bit_for_bit(kind):
+    # the batched kernel inlines gear_adrc.compiled's forms of the very functions the observers call
+    cfg = ControllerConfig(observer=kind, alpha1=0.6, delta2=0.2)
     obs = make_observer(cfg)
+    assert obs._update is UPDATES[kind]
     obs.reset(1.0)
+    fast = getattr(compiled, f"{kind}_update")
+    lg = law.law_gains(cfg.replace(kp=2.0, kd=0.5))
     rng = np.random.default_rng(3)
-    z_nb = (1.0, 0.0, 0.0)
-    z_np = np.array([1.0, 0.0, 0.0])
-    for _ in range(500):
+    z = (1.0, 0.0, 0.0)
+    branches = set()
+    for _ in range(2000):
         y = 1.0 + 0.3 * rng.standard_normal()
         v = rng.standard_normal()
+        branches.add((abs(z[0] - y) <= cfg.delta1, z[0] > 1.0))
         obs.update(y, v)
-        z_nb = han_eso_update_nb(*z_nb, y, v, cfg.h, cfg.beta1, cfg.beta2, cfg.beta3, cfg.alpha1, cfg.alpha2,
-                                 cfg.delta1, cfg.delta2, cfg.xi, cfg.fav, cfg.b0)
-        z_np = han_eso_update_numpy(z_np, y, v, cfg)
-    assert np.allclose(obs.z, z_nb, rtol=1e-12, atol=1e-9)
-    assert np.allclose(obs.z, z_np, rtol=1e-12, atol=1e-9)
+        z = fast(*z, y, v, obs.g)
+        assert z == obs.z
+        for plain in (False, True):
+            u = law.compensation(*z, plain, lg)
+            assert compiled.compensation(*z, plain, lg) == u
+            assert compiled.limit(u, v, 0.3, 1.5) == law.limit(u, v, 0.3, 1.5)
+    assert len(branches) == 4  # both fal zones, in and out of the backlash

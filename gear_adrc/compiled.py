@@ -1,0 +1,76 @@
+"""The ADRC math compiled with numba: the same pure-Python functions, for compiled kernels.
+
+:func:`jit` compiles a pure-Python function (an observer update, the law, fal) with numba,
+its callees replaced by their compiled forms (``fal_zoned`` -> ``fal_zoned_nb``,
+``unit_backlash`` -> :data:`gear_sim.model.backlash`), inlined where compiled code calls it.
+So the batched kernel (:mod:`gear_adrc.batch_kernel`) runs the very functions that
+:class:`gear_adrc.controller.Controller` calls in Python; only this module and the kernels
+import numba.
+"""
+from __future__ import annotations
+
+import hashlib
+import inspect
+import types
+from typing import Any, Callable
+
+import numba as nb
+
+from gear_adrc import fal as _fal
+from gear_adrc import law as _law
+from gear_adrc import observers as _obs
+from gear_sim.model import backlash, unit_backlash
+
+
+def _jit_plain(fn: Callable[..., Any]) -> Any:
+    return nb.njit(cache=True, inline="always")(fn)
+
+
+#: :func:`gear_adrc.fal.fal` compiled
+fal_nb = _jit_plain(_fal.fal)
+#: :func:`gear_adrc.fal.fal_zoned` compiled
+fal_zoned_nb = _jit_plain(_fal.fal_zoned)
+
+#: pure-Python callee -> its compiled form, swapped in by :func:`jit`
+COMPILED_CALLEES: dict[Callable[..., Any], Any] = {_fal.fal: fal_nb, _fal.fal_zoned: fal_zoned_nb,
+                                                   unit_backlash: backlash}
+
+
+def jit(fn: Callable[..., Any]) -> Any:
+    """``fn`` compiled (numba njit, inlined into its callers), with the callees it names globally
+    (:data:`COMPILED_CALLEES`) bound to their compiled forms; ``fn`` itself is left as it is."""
+    glb = dict(fn.__globals__)
+    for name in fn.__code__.co_names:
+        target = glb.get(name)
+        if callable(target) and target in COMPILED_CALLEES:
+            glb[name] = COMPILED_CALLEES[target]
+    twin = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = fn.__qualname__
+    twin.__module__ = fn.__module__
+    return nb.njit(inline="always")(twin)
+
+
+#: the observer updates compiled, by kind
+han_update = jit(_obs.han_update)
+linear_update = jit(_obs.linear_update)
+plain_update = jit(_obs.plain_update)
+#: the law compiled
+compensation = jit(_law.compensation)
+limit = jit(_law.limit)
+
+#: the pure-Python functions compiled here (their source goes into the kernels' cache key)
+SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.linear_update, _obs.plain_update,
+           _law.compensation, _law.limit)
+
+
+def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
+    """A digest of the source of the functions the kernels inline, so that a generated kernel's
+    cache name changes with them (numba's cache tracks only the kernel's own file)."""
+    h = hashlib.sha1()
+    for fn in SOURCES + tuple(extra):
+        h.update(inspect.getsource(fn).encode())
+    return h.hexdigest()[:12]
+
+
+__all__ = ["COMPILED_CALLEES", "compensation", "fal_nb", "fal_zoned_nb", "han_update", "jit", "limit",
+           "linear_update", "plain_update", "source_digest"]
