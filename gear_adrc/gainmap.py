@@ -33,6 +33,8 @@ MAP_METRICS: tuple[tuple[str, str], ...] = (
     ("err_rms_3", "RMS z3 - x3"),
     ("u_ptp", "peak-to-peak of u"),
 )
+#: the map metrics that are fractions, shown in percent (as the command line prints them)
+PERCENT_METRICS = frozenset({"ptp_reduction", "mesh_fraction"})
 
 
 @dataclass
@@ -127,4 +129,4 @@ def gain_map(base: DesignPoint, x_name: str, x: Sequence[float], y_name: str, y:
                    valid.reshape(shape), diverged.reshape(shape), why, meta)
 
 
-__all__ = ["GainMap", "MAP_METRICS", "axis_values", "gain_map"]
+__all__ = ["GainMap", "MAP_METRICS", "PERCENT_METRICS", "axis_values", "gain_map"]

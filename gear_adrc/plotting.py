@@ -136,28 +136,89 @@ def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: f
     return Path(path)
 
 
-def plot_map(gm: Any, metric: str, label: str, path: str | Path, *, log_x: bool = False, log_y: bool = False,
-             title: str | None = None) -> Path:
-    """A gain map (:class:`gear_adrc.gainmap.GainMap`) of one metric, the stable region outlined in black
-    (neither diverged nor out of mesh); invalid cells (no valid controller) grey, hatched."""
+def cell_edges(centres: np.ndarray, log: bool = False) -> np.ndarray:
+    """The edges of the cells around ``centres`` (shape (n,) -> (n + 1,)): midpoints between
+    neighbours (geometric on a log axis), the outer edges half a spacing beyond the first and
+    last centre; a single centre gets a cell of ±50 % (±a factor 1.5 on a log axis)."""
+    c = np.asarray(centres, dtype=float)
+    if log:
+        return np.exp(cell_edges(np.log(c)) if len(c) > 1 else np.log(c[0]) + np.log(1.5) * np.array([-1.0, 1.0]))
+    if len(c) == 1:
+        half = 0.5 * abs(c[0]) if c[0] != 0 else 0.5
+        return np.array([c[0] - half, c[0] + half])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def region_outline(mask: np.ndarray, x_edges: np.ndarray, y_edges: np.ndarray) -> list[np.ndarray]:
+    """The outline of the cells where ``mask`` (shape (ny, nx)) is True, along the cell edges:
+    closed loops (arrays (m, 2) of (x, y) vertices, the last equal to the first), each with the
+    region on its left; the grid's border closes the loops of the cells that touch it."""
+    m = np.asarray(mask, dtype=bool)
+    ny, nx = m.shape
+    inside = np.zeros((ny + 2, nx + 2), dtype=bool)
+    inside[1:-1, 1:-1] = m
+    nxt: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for iy, ix in zip(*np.nonzero(m)):
+        p, q = iy + 1, ix + 1
+        # the cell's four sides, counter-clockwise, where the neighbour is outside the region
+        for (dy, dx), a, b in (((-1, 0), (ix, iy), (ix + 1, iy)), ((0, 1), (ix + 1, iy), (ix + 1, iy + 1)),
+                               ((1, 0), (ix + 1, iy + 1), (ix, iy + 1)), ((0, -1), (ix, iy + 1), (ix, iy))):
+            if not inside[p + dy, q + dx]:
+                nxt.setdefault(a, []).append(b)
+    loops = []
+    while nxt:
+        start = next(iter(nxt))
+        loop, v = [start], start
+        while True:
+            outs = nxt[v]
+            w = outs.pop()
+            if not outs:
+                del nxt[v]
+            loop.append(w)
+            v = w
+            if v == start:
+                break
+        loops.append(np.array([(x_edges[i], y_edges[j]) for i, j in loop]))
+    return loops
+
+
+def map_axes(gm: Any, metric: str, label: str, *, log_x: bool = False, log_y: bool = False,
+             title: str | None = None) -> tuple[Any, Any]:
+    """The figure and axes of :func:`plot_map` (not saved); the outline's lines have gid ``stable-outline``."""
+    from gear_adrc.gainmap import PERCENT_METRICS
     z = np.ma.masked_invalid(gm.metrics[metric])
+    if metric in PERCENT_METRICS:
+        z, label = 100.0 * z, f"{label} (%)"
     fig, ax = plt.subplots(figsize=(6.4, 5.0))
-    x, y = gm.x, gm.y
-    mesh = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+    xe, ye = cell_edges(gm.x, log_x), cell_edges(gm.y, log_y)
+    mesh = ax.pcolormesh(xe, ye, z, shading="flat", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=label)
     if (~gm.valid).any():
-        ax.pcolor(x, y, np.ma.masked_where(gm.valid, np.ones(gm.valid.shape)), shading="nearest",
+        ax.pcolor(xe, ye, np.ma.masked_where(gm.valid, np.ones(gm.valid.shape)), shading="flat",
                   cmap="Greys", vmin=0, vmax=3, hatch="//", alpha=0.6)
-    if len(x) > 1 and len(y) > 1 and gm.stable.any() and not gm.stable.all():
-        ax.contour(x, y, gm.stable.astype(float), levels=[0.5], colors="k", linewidths=1.6)
+    if not gm.stable.all():
+        for loop in region_outline(gm.stable, xe, ye):
+            ax.plot(loop[:, 0], loop[:, 1], color="k", linewidth=1.6, gid="stable-outline", clip_on=False)
     ax.set_xscale("log" if log_x else "linear")
     ax.set_yscale("log" if log_y else "linear")
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])
     ax.set_xlabel(gm.x_name)
     ax.set_ylabel(gm.y_name)
     frac = gm.stable.mean()
     ax.set_title(title or f"{label}\nblack line: edge of the stable region ({100 * frac:.0f} % of cells stable)",
                  fontsize=9)
     fig.tight_layout()
+    return fig, ax
+
+
+def plot_map(gm: Any, metric: str, label: str, path: str | Path, *, log_x: bool = False, log_y: bool = False,
+             title: str | None = None) -> Path:
+    """A gain map (:class:`gear_adrc.gainmap.GainMap`) of one metric, one cell per grid point, the stable
+    region (neither diverged nor out of mesh) outlined in black along the cell edges; invalid cells (no
+    valid controller) grey, hatched; fractions (:data:`gear_adrc.gainmap.PERCENT_METRICS`) in percent."""
+    fig, _ = map_axes(gm, metric, label, log_x=log_x, log_y=log_y, title=title)
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
