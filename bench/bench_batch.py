@@ -12,7 +12,7 @@ Measured in the same run:
 4. with ``--tune``: ``gear-adrc tune`` over the five bands (its default settings): wall time.
 
 The machine may be shared: the CPU that other processes used meanwhile is reported beside each
-figure (from /proc/stat, 100 % = one core).  Targets (issue 10): ratio >= 300, 10 000 loops of
+figure (from /proc/stat, 100 % = one core).  Targets: ratio >= 300, 10 000 loops of
 30 000 samples <= 15 s, tune <= 120 s.  Writes the figures as JSON to ``--out``.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Offline closed loop: gear plant + observer + control law with SPEC §3 sampling (no ROS).
+"""Offline closed loop: gear plant + observer + control law with the sampling of docs/model.md (no ROS).
 
 At every sample k = 0 .. n_samples::
 
@@ -238,12 +238,12 @@ def simulate_pair(plant_params: GearParams, config: ControllerConfig, n_samples:
     return controlled, baseline
 
 
-#: the five representative mesh frequencies of the paper's bands (SPEC §2)
+#: the five representative mesh frequencies of the paper's bands (docs/model.md)
 BAND_OMEGAS: tuple[float, ...] = (0.5, 0.8, 1.4, 1.6, 2.0)
 
 
 def band_of(omega: float) -> int:
-    """Band number 1..5 of SPEC §2 for a mesh frequency ω (paper's edges 0.64, 1.0, 1.5, 1.75)."""
+    """Band number 1..5 (docs/model.md) for a mesh frequency ω (paper's edges 0.64, 1.0, 1.5, 1.75)."""
     for i, edge in enumerate((0.64, 1.0, 1.5, 1.75)):
         if omega < edge:
             return i + 1

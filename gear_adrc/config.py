@@ -1,4 +1,4 @@
-"""Validated configuration of the ADRC controller (SPEC §3), no ROS.
+"""Validated configuration of the ADRC controller (equations: docs/model.md), no ROS.
 
 :class:`ControllerConfig` carries every gain of the three observers the
 package offers and of their control laws, with the paper's values as
@@ -135,7 +135,7 @@ def linearised_spectral_radius(config: "ControllerConfig") -> float:
 
 @spec_dataclass(PARAMETERS, error=ConfigError)
 class ControllerConfig:
-    """Every setting of the ADRC controller; defaults are the paper's (SPEC §3).
+    """Every setting of the ADRC controller; defaults are the paper's (docs/model.md).
 
     The fields, their defaults and ranges are :data:`PARAMETERS`.  All times
     are dimensionless (τ = ω0 t).  Construction validates each field and the

@@ -149,7 +149,7 @@ class Controller:
         the news of the samples queued after the gap first; None (default): every news is dropped.
 
         The counters (``limited_count``, ``input_corrections``, ``late_corrections``) keep counting:
-        a node's final statistics are the whole run's (a soak's re-initialisation once zeroed them).
+        a node's final statistics are the whole run's, across re-initialisations.
         """
         if y0 is not None:
             y0 = float(y0)

@@ -2,11 +2,13 @@
 
 A *design point* is one closed-loop run: the plant (:class:`GearParams`), the controller
 (:class:`ControllerConfig`) and the disturbances of ``simulate`` (noise, delay, actuator
-limit).  :data:`SETTINGS` names the knobs a gain map, a Monte Carlo study or the tuner may
-turn, each with its bound; :func:`apply_settings` turns a base point and values into a point;
-:func:`evaluate` runs many points with :mod:`gear_adrc.batch` on a backend, together with the
-uncontrolled run of every distinct plant (for the peak-to-peak reduction), and returns
-:class:`Evaluation`.
+limit).  A :class:`Problem` is the base point with how it is run (duration, settling time,
+switch-on, integration, backend): the one object every design tool takes, as one system is
+handed to every analysis.  :data:`SETTINGS` names the knobs a gain map, a Monte Carlo study
+or the tuner may turn, each with its bound; :func:`apply_settings` turns a base point and
+values into a point; :func:`evaluate` runs many points of a problem with :mod:`gear_adrc.batch`
+on its backend, together with the uncontrolled run of every distinct plant (for the
+peak-to-peak reduction), and returns :class:`Evaluation`.
 """
 from __future__ import annotations
 
@@ -99,6 +101,31 @@ class DesignPoint:
     actuator_limit: float = PLANT_DEFAULTS["actuator_limit"]
 
 
+@dataclass(frozen=True)
+class Problem:
+    """A design problem: the base point and how every run of it goes.
+
+    base : the plant, the controller and the disturbances.
+    duration : time units per run (n = round(duration / h) samples for the run's h).
+    settle_time : the metrics cover t >= settle_time.
+    control_on_time : the control law switches on at the first t_k >= this (inf: never).
+    substeps, x0 : the plant's RK4 steps per sample and initial state (None: the plant's default).
+    backend : where the batched runs go (None: this process); the results do not depend on it.
+    """
+
+    base: DesignPoint
+    duration: float
+    settle_time: float
+    control_on_time: float = 0.0
+    substeps: int = PLANT_DEFAULTS["substeps"]
+    x0: tuple[float, float] | None = None
+    backend: Backend | None = None
+
+    def with_base(self, base: DesignPoint) -> "Problem":
+        """The same problem around another base point."""
+        return replace(self, base=base)
+
+
 def apply_settings(base: DesignPoint, values: dict[str, float]) -> DesignPoint:
     """``base`` with the named settings changed (validated: ConfigError/ParameterError if the result
     is not a valid plant or controller, e.g. unstable observer gains)."""
@@ -151,18 +178,16 @@ class Evaluation:
         return self.result.metric(name)
 
 
-def evaluate(points: Sequence[DesignPoint], duration: float, *, settle_time: float,
-             substeps: int = PLANT_DEFAULTS["substeps"], x0: Sequence[float] | None = None,
-             control_on_time: float = 0.0, backend: Backend | None = None, chunk: int = 256,
-             progress: Callable[[int], None] | None = None,
-             baselines: dict | None = None) -> Evaluation:
-    """Run every point for ``duration`` time units (n = round(duration / h) samples for its h) and
-    the uncontrolled run of each distinct (plant, h); metrics over t >= settle_time.
+def evaluate(problem: Problem, points: Sequence[DesignPoint], *, chunk: int = 256,
+             progress: Callable[[int], None] | None = None, baselines: dict | None = None) -> Evaluation:
+    """Run every point with the problem's settings and the uncontrolled run of each distinct (plant, h).
 
     ``baselines``: a dict kept between calls (key: plant vector and h) to reuse the uncontrolled runs.
     ``progress(n)``: called with the number of controlled runs as chunks finish.
     """
-    x0 = tuple(x0) if x0 is not None else (PLANT_DEFAULTS["initial_u"], PLANT_DEFAULTS["initial_du"])
+    pb = problem
+    duration, settle_time, substeps, backend = pb.duration, pb.settle_time, pb.substeps, pb.backend
+    x0 = tuple(pb.x0) if pb.x0 is not None else (PLANT_DEFAULTS["initial_u"], PLANT_DEFAULTS["initial_du"])
     R = len(points)
     hs = np.array([p.config.h for p in points])
     parts: list[tuple[np.ndarray, BatchResult]] = []
@@ -189,7 +214,7 @@ def evaluate(points: Sequence[DesignPoint], duration: float, *, settle_time: flo
                               noise_seed=np.array([p.noise_seed for p in pts], dtype=np.int64),
                               delay_samples=np.array([p.delay for p in pts], dtype=np.int64),
                               actuator_limit=np.array([p.actuator_limit for p in pts]),
-                              control_on_time=control_on_time)
+                              control_on_time=pb.control_on_time)
         res = run_lane_settings(lanes, n, settle_time=settle_time, substeps=substeps, backend=backend,
                                 chunk=chunk, progress=progress)
         parts.append((idx, res))
@@ -230,5 +255,5 @@ def try_points(base: DesignPoint, values: Sequence[dict[str, float]]) -> tuple[l
     return pts, why
 
 
-__all__ = ["SETTINGS", "Setting", "SettingError", "DesignPoint", "Evaluation", "apply_settings", "evaluate",
+__all__ = ["SETTINGS", "Setting", "SettingError", "DesignPoint", "Evaluation", "Problem", "apply_settings", "evaluate",
            "setting", "try_points"]

@@ -16,10 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_sim.plant import PLANT_DEFAULTS as _PD
-
-from gear_adrc.design import DesignPoint, SettingError, evaluate, setting, try_points
-from gear_sim.execution import Backend
+from gear_adrc.design import Problem, SettingError, evaluate, setting, try_points
 
 #: the metrics a map holds, (name, label)
 MAP_METRICS: tuple[tuple[str, str], ...] = (
@@ -100,11 +97,10 @@ def axis_values(name: str, start: float, stop: float, count: int, log: bool = Fa
     return vals
 
 
-def gain_map(base: DesignPoint, x_name: str, x: Sequence[float], y_name: str, y: Sequence[float], *,
-             duration: float, settle_time: float, control_on_time: float = 0.0, substeps: int = _PD["substeps"],
-             x0: Sequence[float] | None = None, backend: Backend | None = None,
+def gain_map(problem: Problem, x_name: str, x: Sequence[float], y_name: str, y: Sequence[float], *,
              progress: Callable[[int], None] | None = None) -> GainMap:
-    """Evaluate the grid ``x`` (columns) by ``y`` (rows) of two settings around ``base``."""
+    """Evaluate the grid ``x`` (columns) by ``y`` (rows) of two settings around the problem's base point."""
+    base = problem.base
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     values = [{x_name: xv, y_name: yv} for yv in y for xv in x]
@@ -115,14 +111,14 @@ def gain_map(base: DesignPoint, x_name: str, x: Sequence[float], y_name: str, y:
     stable = np.zeros(len(values), dtype=bool)
     diverged = np.zeros(len(values), dtype=bool)
     if ok:
-        ev = evaluate([pts[i] for i in ok], duration, settle_time=settle_time, substeps=substeps, x0=x0,
-                      control_on_time=control_on_time, backend=backend, progress=progress)
+        ev = evaluate(problem, [pts[i] for i in ok], progress=progress)
         for n, _ in MAP_METRICS:
             metrics[n][ok] = ev.metric(n)
         stable[ok] = ev.result.stable
         diverged[ok] = ev.result.diverged
     valid = np.array([p is not None for p in pts])
-    meta = dict(x=x_name, y=y_name, duration=duration, settle_time=settle_time, control_on_time=control_on_time,
+    meta = dict(x=x_name, y=y_name, duration=problem.duration, settle_time=problem.settle_time,
+                control_on_time=problem.control_on_time,
                 base=dict(plant=base.plant.to_dict(), controller=base.config.to_dict(), noise_std=base.noise_std,
                           noise_seed=base.noise_seed, delay=base.delay, actuator_limit=base.actuator_limit))
     return GainMap(x_name, x, y_name, y, {n: m.reshape(shape) for n, m in metrics.items()}, stable.reshape(shape),

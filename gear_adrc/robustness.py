@@ -19,11 +19,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_sim.plant import PLANT_DEFAULTS as _PD
-
 from gear_adrc.closed_loop import BAND_OMEGAS, band_of
-from gear_adrc.design import DesignPoint, SettingError, evaluate
-from gear_sim.execution import Backend
+from gear_adrc.design import DesignPoint, Problem, SettingError, evaluate
 
 #: the plant parameters a Monte Carlo study may perturb (relative, ± fraction)
 MISMATCH_PARAMS = ("xi", "fav", "k1", "fe")
@@ -114,15 +111,13 @@ def draw_points(base: DesignPoint, omegas: Sequence[float], runs: int, seed: int
     return pts, {k: np.asarray(v, dtype=float) for k, v in draws.items()}
 
 
-def monte_carlo(base: DesignPoint, runs: int, seed: int, *, mismatch: dict[str, float], delay_max: int = 0,
-                omegas: Sequence[float] = BAND_OMEGAS, duration: float, settle_time: float,
-                control_on_time: float = 0.0, substeps: int = _PD["substeps"], x0: Sequence[float] | None = None,
-                backend: Backend | None = None, chunk: int = 64,
+def monte_carlo(problem: Problem, runs: int, seed: int, *, mismatch: dict[str, float], delay_max: int = 0,
+                omegas: Sequence[float] = BAND_OMEGAS, chunk: int = 64,
                 progress: Callable[[int], None] | None = None) -> Robustness:
-    """``runs`` seeded random closed loops per band around ``base`` (see the module docstring)."""
+    """``runs`` seeded random closed loops per band around the problem's base point (see the module docstring)."""
+    base = problem.base
     pts, draws = draw_points(base, omegas, runs, seed, mismatch=mismatch, delay_max=delay_max)
-    ev = evaluate(pts, duration, settle_time=settle_time, control_on_time=control_on_time, substeps=substeps,
-                  x0=x0, backend=backend, chunk=chunk, progress=progress)
+    ev = evaluate(problem, pts, chunk=chunk, progress=progress)
     band = np.repeat(np.array([band_of(w) for w in omegas]), int(runs))
     metrics = {n: np.asarray(ev.metric(n), dtype=float) for n in SUMMARY_METRICS}
     in_mesh = ev.result.in_mesh
@@ -146,7 +141,7 @@ def monte_carlo(base: DesignPoint, runs: int, seed: int, *, mismatch: dict[str, 
                                        in_mesh=bool(in_mesh[w]), diverged=bool(ev.result.diverged[w]))))
     meta = dict(runs_per_band=int(runs), seed=int(seed), mismatch=dict(mismatch), delay_max=int(delay_max),
                 base_delay=base.delay, noise_std=base.noise_std, actuator_limit=base.actuator_limit,
-                duration=duration, settle_time=settle_time, controller=base.config.to_dict())
+                duration=problem.duration, settle_time=problem.settle_time, controller=base.config.to_dict())
     return Robustness(tuple(float(w) for w in omegas), band, draws, metrics, in_mesh, ev.result.diverged,
                       summary, meta)
 

@@ -17,16 +17,15 @@ the Python reference loop :func:`gear_adrc.closed_loop.simulate`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from gear_adrc.closed_loop import BAND_OMEGAS, simulate
 from gear_adrc.config import ConfigError, ControllerConfig
-from gear_adrc.design import DesignPoint, evaluate
+from gear_adrc.design import DesignPoint, Problem, evaluate
 from gear_adrc.metrics import compute_metrics
-from gear_sim.execution import Backend
 from gear_sim.params import GearParams, ParameterError
 
 
@@ -113,18 +112,19 @@ def _checks(targets: Targets, red, mesh, amp, dmesh) -> tuple[float, bool]:
     return (score if np.isfinite(score) else 1e6), feasible
 
 
-def evaluate_gains(configs: Sequence[ControllerConfig], targets: Targets, *, omegas: Sequence[float],
-                   plant: GearParams, duration: float, settle_time: float, backend: Backend | None,
-                   baselines: dict, progress: Callable[[int], None] | None = None) -> list[list[BandCheck]]:
-    """Per config and band the target numbers, from 3 batched runs per band (clean, noisy, delayed)."""
+def evaluate_gains(problem: Problem, configs: Sequence[ControllerConfig], targets: Targets, *,
+                   omegas: Sequence[float], baselines: dict,
+                   progress: Callable[[int], None] | None = None) -> list[list[BandCheck]]:
+    """Per config and band the target numbers, from 3 batched runs per band (clean, noisy, delayed) of
+    the problem's plant at each ω."""
+    plant = problem.base.plant
     pts = []
     for c in configs:
         for om in omegas:
             p = plant.with_(omega=float(om))
             pts += [DesignPoint(p, c), DesignPoint(p, c, noise_std=targets.probe_noise_std, noise_seed=7),
                     DesignPoint(p, c, delay=int(targets.delay))]
-    ev = evaluate(pts, duration, settle_time=settle_time, backend=backend, baselines=baselines, chunk=128,
-                  progress=progress)
+    ev = evaluate(problem, pts, baselines=baselines, chunk=128, progress=progress)
     r = ev.result
     out = []
     k = 0
@@ -150,9 +150,10 @@ def _arrays(bands: list[BandCheck]):
             np.array([b.delay_in_mesh for b in bands]))
 
 
-def recheck(config: ControllerConfig, targets: Targets, *, omegas: Sequence[float], plant: GearParams,
-            duration: float, settle_time: float) -> list[BandCheck]:
+def recheck(problem: Problem, config: ControllerConfig, targets: Targets, *,
+            omegas: Sequence[float]) -> list[BandCheck]:
     """The same numbers from the Python reference loop :func:`simulate` (independent of the batch)."""
+    plant, duration, settle_time = problem.base.plant, problem.duration, problem.settle_time
     out = []
     for om in omegas:
         p = plant.with_(omega=float(om))
@@ -170,21 +171,24 @@ def recheck(config: ControllerConfig, targets: Targets, *, omegas: Sequence[floa
     return out
 
 
-def tune(targets: Targets, *, observer: str | None = None, tune_fal: bool = False, base: ControllerConfig | None = None,
-         plant: GearParams | None = None, omegas: Sequence[float] = BAND_OMEGAS, duration: float = 200.0,
-         settle_time: float = 100.0, seed: int = 0, popsize: int = 10, maxiter: int = 25,
-         backend: Backend | None = None, progress: Callable[[int], None] | None = None) -> TuneResult:
-    """Search the gains (see the module docstring); the best set found is returned even if infeasible."""
+#: the problem :func:`tune` solves by default: the paper's plant and controller, 200 time units, metrics after 100
+DEFAULT_PROBLEM = Problem(DesignPoint(GearParams(), ControllerConfig()), duration=200.0, settle_time=100.0)
+
+
+def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str | None = None,
+         tune_fal: bool = False, omegas: Sequence[float] = BAND_OMEGAS, seed: int = 0, popsize: int = 10,
+         maxiter: int = 25, progress: Callable[[int], None] | None = None) -> TuneResult:
+    """Search the gains around the problem's controller, for its plant at each ω (see the module docstring);
+    the best set found is returned even if infeasible."""
     from scipy.optimize import differential_evolution
 
     if observer is None:  # the observer of the base configuration (default: the paper's)
-        observer = (base or ControllerConfig()).observer
+        observer = problem.base.config.observer
     if observer not in ("han", "linear"):
         raise ParameterError(f"observer to tune must be 'han' or 'linear', got {observer!r}")
     key = "han+fal" if (observer == "han" and tune_fal) else observer
     space = SEARCH_SPACE[key]
-    base = (base or ControllerConfig()).replace(observer=observer)
-    plant = plant or GearParams()
+    base = problem.base.config.replace(observer=observer)
     bounds = [(math.log10(lo), math.log10(hi)) if log else (lo, hi) for _, lo, hi, log in space]
     baselines: dict = {}
     hist_x: list[np.ndarray] = []
@@ -201,8 +205,7 @@ def tune(targets: Targets, *, observer: str | None = None, tune_fal: bool = Fals
             except (ConfigError, ParameterError):
                 pass
         scores = np.full(len(X), 1e3)
-        checks = evaluate_gains(configs, targets, omegas=omegas, plant=plant, duration=duration,
-                                settle_time=settle_time, backend=backend, baselines=baselines) if configs else []
+        checks = evaluate_gains(problem, configs, targets, omegas=omegas, baselines=baselines) if configs else []
         valid = np.zeros(len(X), dtype=bool)
         rows = {}
         for i, bands in zip(idx, checks):
@@ -230,15 +233,15 @@ def tune(targets: Targets, *, observer: str | None = None, tune_fal: bool = Fals
             raise ParameterError("no gain set in the search space gives a valid (stable) observer") from None
         best = int(np.argmin(np.where(valid, np.asarray(hist["score"]), np.inf)))
         best_cfg = _config_from(hist_x[best], space, base)
-    bands = evaluate_gains([best_cfg], targets, omegas=omegas, plant=plant, duration=duration,
-                           settle_time=settle_time, backend=None, baselines=baselines)[0]
+    bands = evaluate_gains(replace(problem, backend=None), [best_cfg], targets, omegas=omegas,
+                           baselines=baselines)[0]
     score, feasible = _checks(targets, *_arrays(bands))
-    again = recheck(best_cfg, targets, omegas=omegas, plant=plant, duration=duration, settle_time=settle_time)
+    again = recheck(problem, best_cfg, targets, omegas=omegas)
     _, again_ok = _checks(targets, *_arrays(again))
     return TuneResult(best_cfg, feasible, bands, again, again_ok, score, np.array(hist_x),
                       {k: np.asarray(v) for k, v in hist.items()}, len(hist_x), str(res.message), targets,
                       dict(space=[s[0] for s in space], seed=seed, popsize=popsize, maxiter=maxiter,
-                           duration=duration, settle_time=settle_time, omegas=list(omegas)))
+                           duration=problem.duration, settle_time=problem.settle_time, omegas=list(omegas)))
 
 
 def tuned_yaml(result: TuneResult, *, comment: str = "") -> str:

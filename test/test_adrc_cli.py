@@ -95,7 +95,7 @@ def test_yaml_config_and_argparse_errors(tmp_path, capsys):
     assert p.returncode == 2 and "--omega" in p.stderr
 
 
-# -- map / robustness / tune (issue 10) ---------------------------------------------------
+# -- map / robustness / tune --------------------------------------------------------------
 
 def test_map_writes_a_png_per_metric_and_the_numbers_the_same_on_any_backend(tmp_path, capsys):
     args = ["map", "--x", "beta3", "2e4", "1e5", "4", "--log-x", "--y", "noise_std", "0", "0.002", "3",

@@ -1,4 +1,4 @@
-"""Offline closed loop: SPEC §3 sampling, the paper's claims in the five bands, variants, options."""
+"""Offline closed loop: the sampling of docs/model.md, the paper's claims in the five bands, variants, options."""
 from __future__ import annotations
 
 import json

@@ -209,7 +209,7 @@ def test_a_reset_after_a_long_gap_keeps_the_news_of_the_samples_after_it():
     samples queued after the gap (taken before their measurements, as the node does) and is then
     re-initialised at the first of them: those news must survive the reset, renumbered, so that the
     estimates are those of a controller re-initialised there that integrates what the plant applied
-    (dropped, every later estimate was off: a CI run, 2427 of 3724 observer rows)."""
+    (dropped, every later estimate would be off)."""
     ys = 1.2 + 0.05 * np.sin(0.3 * np.arange(40))
     first = 20                             # the re-initialised controller's sample 0 is old sample 20
     held = {21: -0.25, 23: 0.1}            # the plant held other inputs over [t_21, t_22) and [t_23, t_24)

@@ -1,23 +1,25 @@
 """gear_adrc.robustness: seeded draws, the same numbers whatever the backend and worker count."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from gear_adrc.config import ControllerConfig
-from gear_adrc.design import DesignPoint, SettingError
+from gear_adrc.design import DesignPoint, Problem, SettingError
 from gear_adrc.robustness import draw_points, monte_carlo
 from gear_sim.execution import Backend
 from gear_sim.params import GearParams
 
 BASE = DesignPoint(GearParams(), ControllerConfig(), noise_std=1e-3)
-KW = dict(mismatch=dict(xi=0.2, fav=0.2, k1=0.2, fe=0.1), delay_max=2, omegas=(0.8, 2.0), duration=80.0,
-          settle_time=40.0, chunk=4)
+PROBLEM = Problem(BASE, duration=80.0, settle_time=40.0)
+KW = dict(mismatch=dict(xi=0.2, fav=0.2, k1=0.2, fe=0.1), delay_max=2, omegas=(0.8, 2.0), chunk=4)
 
 
 def test_same_seed_same_numbers_for_any_worker_count():
-    serial = monte_carlo(BASE, 10, 5, backend=None, **KW)
-    pool = monte_carlo(BASE, 10, 5, backend=Backend("pool", workers=2), **KW)
+    serial = monte_carlo(PROBLEM, 10, 5, **KW)
+    pool = monte_carlo(dataclasses.replace(PROBLEM, backend=Backend("pool", workers=2)), 10, 5, **KW)
     for k in serial.metrics:
         assert np.array_equal(serial.metrics[k], pool.metrics[k], equal_nan=True), k
     for k in serial.draws:
@@ -26,13 +28,13 @@ def test_same_seed_same_numbers_for_any_worker_count():
     # the draws vary within the bounds, and another seed draws otherwise
     xi = serial.draws["xi"]
     assert np.all(np.abs(xi / 0.06 - 1) <= 0.2) and np.ptp(xi) > 0.02
-    other = monte_carlo(BASE, 10, 6, **KW)
+    other = monte_carlo(PROBLEM, 10, 6, **KW)
     assert not np.array_equal(other.draws["xi"], xi)
     assert set(serial.draws["delay"]) <= {0, 1, 2} and len(set(serial.draws["delay"])) > 1
 
 
 def test_summary_holds_the_probability_and_the_worst_case_with_its_draw():
-    r = monte_carlo(BASE, 8, 1, **KW)
+    r = monte_carlo(PROBLEM, 8, 1, **KW)
     assert [s["omega"] for s in r.summary] == [0.8, 2.0]
     for s in r.summary:
         sel = np.isclose(r.draws["omega"], s["omega"])

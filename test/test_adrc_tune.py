@@ -1,25 +1,27 @@
 """gear_adrc.tune: the tuner's set meets every target when re-run through simulate; deterministic; infeasible."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from gear_adrc.closed_loop import BAND_OMEGAS
-from gear_adrc.tune import Targets, recheck, tune
+from gear_adrc.tune import DEFAULT_PROBLEM, Targets, recheck, tune
 
-SMALL = dict(duration=150.0, settle_time=80.0, popsize=5, maxiter=4)
+PROBLEM = dataclasses.replace(DEFAULT_PROBLEM, duration=150.0, settle_time=80.0)
+SMALL = dict(popsize=5, maxiter=4)
 
 
 @pytest.fixture(scope="module")
 def tuned():
-    return tune(Targets(), seed=1, **SMALL)
+    return tune(Targets(), PROBLEM, seed=1, **SMALL)
 
 
 def test_the_tuned_set_meets_every_target_in_every_band_through_simulate(tuned):
     t = tuned.targets
     assert tuned.feasible and tuned.recheck_feasible
-    again = recheck(tuned.config, t, omegas=BAND_OMEGAS, plant=tuned_plant(), duration=150.0, settle_time=80.0)
+    again = recheck(PROBLEM, tuned.config, t, omegas=BAND_OMEGAS)
     assert [b.omega for b in again] == list(BAND_OMEGAS)
     for b in again:
         assert b.in_mesh and b.delay_in_mesh, b
@@ -32,19 +34,14 @@ def test_the_tuned_set_meets_every_target_in_every_band_through_simulate(tuned):
     assert tuned.evaluations == len(tuned.history["score"]) >= 5 * 3 * 4
 
 
-def tuned_plant():
-    from gear_sim.params import GearParams
-    return GearParams()
-
-
 def test_the_same_seed_gives_the_same_gains(tuned):
-    again = tune(Targets(), seed=1, **SMALL)
+    again = tune(Targets(), PROBLEM, seed=1, **SMALL)
     assert again.config == tuned.config
 
 
 def test_targets_no_gain_set_meets_are_reported_as_infeasible_with_the_best_set():
-    r = tune(Targets(reduction=0.999, noise_bound=50.0), seed=0, duration=120.0, settle_time=60.0, popsize=3,
-             maxiter=2)
+    r = tune(Targets(reduction=0.999, noise_bound=50.0),
+             dataclasses.replace(DEFAULT_PROBLEM, duration=120.0, settle_time=60.0), seed=0, popsize=3, maxiter=2)
     assert not r.feasible
     assert math.isfinite(r.score) and r.score > 0
     assert any(b.ptp_reduction < 0.999 for b in r.bands)

@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import math
 
-from gear_adrc.design import SETTINGS, DesignPoint, SettingError
+from gear_adrc.design import SETTINGS, SettingError
 from gear_adrc.gainmap import MAP_METRICS, axis_values, gain_map
 from gear_adrc.plotting import plot_map
-from gear_adrc.cli.table import add_loop_arguments, loop_settings
+from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings
 from gear_sim.cli.common import Progress, UsageError
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
@@ -60,19 +59,14 @@ def run(args: argparse.Namespace) -> int:
     if len(s.omegas) != 1:
         raise UsageError(f"--omega: a map is at one mesh frequency (or use omega as an axis), got {len(s.omegas)}")
     backend = backend_from_args(args)
-    base = DesignPoint(s.plant.with_(omega=s.omegas[0]), s.config, noise_std=s.sim["noise_std"],
-                       noise_seed=s.sim["noise_seed"], delay=s.sim["delay_samples"],
-                       actuator_limit=s.sim["actuator_limit"])
-    on = s.sim["control_on_time"]
+    problem = design_problem(s, backend, omega=s.omegas[0])
     cells = len(xs) * len(ys)
     print(f"map of {xn} ({len(xs)}) x {yn} ({len(ys)}) = {cells} closed loops of {s.n_samples} samples, "
           f"observer {s.config.observer}, omega = {s.omegas[0]:g}, metrics over t >= {s.settle_time:g}, "
           f"on {backend.describe()}")
     bar = None if args.quiet else Progress(cells, "map")
     try:
-        gm = gain_map(base, xn, xs, yn, ys, duration=s.n_samples * s.config.h, settle_time=s.settle_time,
-                      control_on_time=on if math.isfinite(on) else math.inf, substeps=s.sim["substeps"],
-                      x0=s.sim["x0"], backend=backend, progress=None if bar is None else bar.update)
+        gm = gain_map(problem, xn, xs, yn, ys, progress=None if bar is None else bar.update)
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     finally:

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import math
 
-from gear_adrc.cli.table import _assignment, add_loop_arguments, loop_settings
-from gear_adrc.design import DesignPoint, SettingError
+from gear_adrc.cli.table import _assignment, add_loop_arguments, design_problem, loop_settings
+from gear_adrc.design import SettingError
 from gear_adrc.plotting import plot_histograms
 from gear_adrc.robustness import MISMATCH_PARAMS, SUMMARY_METRICS, format_summary, monte_carlo
 from gear_sim.cli.common import Progress, UsageError, positive_int
@@ -50,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
     mismatch = parse_mismatch(args.mismatch)
     s = loop_settings(args, default_out="results/adrc_robustness")
     backend = backend_from_args(args)
-    base = DesignPoint(s.plant, s.config, noise_std=s.sim["noise_std"], noise_seed=s.sim["noise_seed"],
-                       delay=s.sim["delay_samples"], actuator_limit=s.sim["actuator_limit"])
+    problem = design_problem(s, backend)
+    base = problem.base
     total = args.runs * len(s.omegas)
     print(f"robustness: {args.runs} runs x {len(s.omegas)} bands = {total} closed loops of {s.n_samples} samples, "
           f"seed {args.seed}, mismatch {' '.join(f'{k}=±{100 * v:g}%' for k, v in mismatch.items())}, "
@@ -60,10 +59,8 @@ def run(args: argparse.Namespace) -> int:
     bar = None if args.quiet else Progress(total, "robustness")
     on = s.sim["control_on_time"]
     try:
-        r = monte_carlo(base, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max, omegas=s.omegas,
-                        duration=s.n_samples * s.config.h, settle_time=s.settle_time,
-                        control_on_time=on if math.isfinite(on) else math.inf, substeps=s.sim["substeps"],
-                        x0=s.sim["x0"], backend=backend, progress=None if bar is None else bar.update)
+        r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max, omegas=s.omegas,
+                        progress=None if bar is None else bar.update)
     except (SettingError, ParameterError) as exc:
         raise UsageError(str(exc)) from None
     finally:

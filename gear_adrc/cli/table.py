@@ -13,13 +13,14 @@ from typing import Any
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
+from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
 from gear_sim.cli.common import Progress, UsageError, output_dir, parse_control_on, positive_float, positive_int
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS
 from gear_sim.spec import defaults_text
 
-DESCRIPTION = ("Run the closed loop (plant + observer + control law, SPEC §3 sampling) at the five "
+DESCRIPTION = ("Run the closed loop (plant + observer + control law, sampled as docs/model.md says) at the five "
                "representative omega values 0.5 0.8 1.4 1.6 2.0 with one set of gains (the paper's by "
                "default), each with and without control, and print the metrics after the settling time: "
                "peak-to-peak/RMS of u and their reduction, time in mesh, separations, back-side impacts, "
@@ -174,6 +175,17 @@ def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on
                actuator_limit=args.actuator_limit, delay_samples=args.delay, control_on_time=on)
     out = output_dir(args.out or default_out)
     return LoopSettings(config, plant, [float(w) for w in args.omega], n, float(settle), sim, out)
+
+
+def design_problem(s: LoopSettings, backend: Any, omega: float | None = None) -> Problem:
+    """The :class:`gear_adrc.design.Problem` of the shared options (the plant at ``omega`` if given)."""
+    plant = s.plant if omega is None else s.plant.with_(omega=omega)
+    base = DesignPoint(plant, s.config, noise_std=s.sim["noise_std"], noise_seed=s.sim["noise_seed"],
+                       delay=s.sim["delay_samples"], actuator_limit=s.sim["actuator_limit"])
+    on = s.sim["control_on_time"]
+    return Problem(base, duration=s.n_samples * s.config.h, settle_time=s.settle_time,
+                   control_on_time=on if math.isfinite(on) else math.inf, substeps=s.sim["substeps"],
+                   x0=s.sim["x0"], backend=backend)
 
 
 def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:

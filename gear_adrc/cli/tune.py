@@ -3,13 +3,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.plotting import plot_tradeoff
 from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
-from gear_adrc.tune import Targets, tune, tuned_yaml
+from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
 from gear_sim.spec import by_name
 
 CONFIG_SPECS = by_name(CONFIG_PARAMETERS)
@@ -86,9 +87,10 @@ def run(args: argparse.Namespace) -> int:
           f"generations; on {backend.describe()}")
     bar = None if args.quiet else Progress(total, "tune (gain sets)")
     try:
-        r = tune(targets, observer=args.observer, tune_fal=args.tune_fal, duration=args.duration,
-                 settle_time=args.settle, seed=args.seed, popsize=args.popsize, maxiter=args.maxiter,
-                 omegas=BAND_OMEGAS, backend=backend, progress=None if bar is None else bar.update)
+        problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
+        r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
+                 popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
+                 progress=None if bar is None else bar.update)
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     finally:
