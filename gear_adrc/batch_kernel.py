@@ -40,7 +40,7 @@ import numba as nb
 import numpy as np
 from gear_sim.model import gear_field as _field, gear_forcing as _forcing
 from gear_sim.model import backlash as _backlash, gear_disturbance_cos as _disturbance
-from gear_adrc.compiled import han_update as _han, linear_update as _linear, plain_update as _plain
+from gear_adrc.compiled import han_update as _han, plain_update as _plain
 from gear_adrc.compiled import compensation as _compensation, limit as _limit
 
 {constants}
@@ -96,12 +96,10 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
                 Z1[j] = y
             vin = VA[j] if K[j, K_APPLIED] == 1 else VC[j]
             g = ({gains})
-            if code == HAN:
-                z1, z2, z3 = _han(Z1[j], Z2[j], Z3[j], y, vin, g)
-            elif code == LINEAR:
-                z1, z2, z3 = _linear(Z1[j], Z2[j], Z3[j], y, vin, g)
-            else:
+            if code == PLAIN:
                 z1, z2, z3 = _plain(Z1[j], Z2[j], Z3[j], y, vin, g)
+            else:   # han, and linear: han with alpha = 1 (gear_adrc.observers.UPDATES)
+                z1, z2, z3 = _han(Z1[j], Z2[j], Z3[j], y, vin, g)
             Z1[j] = z1; Z2[j] = z2; Z3[j] = z3
             # -- the law --
             if not t + tol >= G[j, G_ENABLE_TIME]:

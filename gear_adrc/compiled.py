@@ -52,14 +52,13 @@ def jit(fn: Callable[..., Any]) -> Any:
 
 #: the observer updates compiled, by kind
 han_update = jit(_obs.han_update)
-linear_update = jit(_obs.linear_update)
 plain_update = jit(_obs.plain_update)
 #: the law compiled
 compensation = jit(_law.compensation)
 limit = jit(_law.limit)
 
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
-SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.linear_update, _obs.plain_update,
+SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.plain_update,
            _law.compensation, _law.limit)
 
 
@@ -73,4 +72,4 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
 
 
 __all__ = ["COMPILED_CALLEES", "compensation", "fal_nb", "fal_zoned_nb", "han_update", "jit", "limit",
-           "linear_update", "plain_update", "source_digest"]
+           "plain_update", "source_digest"]

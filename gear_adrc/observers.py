@@ -12,8 +12,9 @@ right-hand sides taken at the old estimates (paper eq. 10)::
 ``v`` is the control applied over the interval that just ended (v_{k-1}).
 
 * ``han`` (:func:`han_update`, :class:`HanESO`): the paper's model-assisted nonlinear observer above.
-* ``linear`` (:func:`linear_update`, :class:`LinearESO`): the same model-assisted structure,
-  linear error feedback (fal -> e) with Gao's bandwidth gains β = 3ωo, 3ωo², ωo³.
+* ``linear`` (:class:`LinearESO`): the same model-assisted structure, linear error feedback
+  (fal -> e) with Gao's bandwidth gains β = 3ωo, 3ωo², ωo³: :func:`han_update` with
+  α1 = α2 = 1, where fal(e, 1, δ) = e exactly.
 * ``plain`` (:func:`plain_update`, :class:`PlainESO`): Han's nonlinear observer without the
   plant model (``z2 <- z2 + h (z3 - β2 fal(e, α1, δ1) + b0 v)``): z3 then estimates the
   whole right-hand side ``-2ξ x2 - f(x1) + fav + x3``.
@@ -51,15 +52,6 @@ def han_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) ->
             z3 - h * b3 * fe2)
 
 
-def linear_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) -> Z3:
-    """The model-assisted linear ESO (fal -> e): the new (z1, z2, z3)."""
-    h, b1, b2, b3, a1, a2, d1, d2, s1, s2, xi2, fav, b0 = g
-    e = z1 - y
-    return (z1 + h * (z2 - b1 * e),
-            z2 + h * (z3 - b2 * e - xi2 * z2 - unit_backlash(z1) + fav + b0 * v),
-            z3 - h * b3 * e)
-
-
 def plain_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) -> Z3:
     """Han's ESO without the plant model: the new (z1, z2, z3)."""
     h, b1, b2, b3, a1, a2, d1, d2, s1, s2, xi2, fav, b0 = g
@@ -72,7 +64,8 @@ def plain_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) 
 
 
 #: the update of each observer kind
-UPDATES: dict[str, Callable[..., Z3]] = {"han": han_update, "linear": linear_update, "plain": plain_update}
+#: (the linear observer is Han's with α1 = α2 = 1: fal(e, 1, δ) is e exactly, in both branches)
+UPDATES: dict[str, Callable[..., Z3]] = {"han": han_update, "linear": han_update, "plain": plain_update}
 
 
 def observer_gains_tuple(config: ControllerConfig, kind: str | None = None) -> tuple[float, ...]:
@@ -187,4 +180,4 @@ def make_observer(config: ControllerConfig) -> ExtendedStateObserver:
 _OBSERVER_CLASSES: dict[str, type[ExtendedStateObserver]] = {c.kind: c for c in (HanESO, LinearESO, PlainESO)}
 
 __all__ = ["GAINS", "UPDATES", "ExtendedStateObserver", "HanESO", "LinearESO", "PlainESO", "han_update",
-           "linear_update", "make_observer", "observer_gains_tuple", "plain_update"]
+           "make_observer", "observer_gains_tuple", "plain_update"]

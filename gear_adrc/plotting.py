@@ -20,6 +20,15 @@ UC_COLOUR = "0.55"
 C_COLOUR = "tab:blue"
 
 
+def _save(fig: Any, path: str | Path, suptitle: str, *, top: float, dpi: int) -> Path:
+    """Title the figure, lay it out below the title (``top``: fraction of the height), write it, close it."""
+    fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, top))
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return Path(path)
+
+
 def _window(t: np.ndarray, start: float, stop: float) -> np.ndarray:
     return (t >= start - 1e-9) & (t <= stop + 1e-9)
 
@@ -69,14 +78,10 @@ def plot_observer_figure(runs: Sequence[Any], path: str | Path, *, window: float
                 ax.set_xlabel("t (dimensionless)")
             ax.grid(alpha=0.25, lw=0.5)
     cfg = runs[0].config
-    fig.suptitle(title or (f"Fig. 9 - observer '{cfg.observer}' estimates against the truth "
-                           f"(h = {cfg.h:g}, β = {cfg.gains[0]:g}, {cfg.gains[1]:g}, {cfg.gains[2]:g}; "
-                           f"α = {cfg.alpha1:g}/{cfg.alpha2:g}, δ = {cfg.delta1:g}/{cfg.delta2:g})"),
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path, title or (f"Fig. 9 - observer '{cfg.observer}' estimates against the truth "
+                                      f"(h = {cfg.h:g}, β = {cfg.gains[0]:g}, {cfg.gains[1]:g}, {cfg.gains[2]:g}; "
+                                      f"α = {cfg.alpha1:g}/{cfg.alpha2:g}, δ = {cfg.delta1:g}/{cfg.delta2:g})"),
+                 top=0.96, dpi=120)
 
 
 def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: float = 40.0,
@@ -126,14 +131,10 @@ def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: f
             for ax in (a0, a1, a2):
                 ax.set_xlabel("t (dimensionless)")
     cfg = band_runs[0].controlled.config
-    fig.suptitle(title or (f"Fig. 10 - controlled (c) against uncontrolled (uc), observer '{cfg.observer}', "
-                           f"same gains in all bands (h = {cfg.h:g}, β = {cfg.gains[0]:g}, {cfg.gains[1]:g}, "
-                           f"{cfg.gains[2]:g}); shaded: metrics window; dashed red: u = 1 (mesh), dotted: u = -1"),
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.975))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path, title or (f"Fig. 10 - controlled (c) against uncontrolled (uc), observer "
+                                      f"'{cfg.observer}', same gains in all bands (h = {cfg.h:g}, β = {cfg.gains[0]:g}, "
+                                      f"{cfg.gains[1]:g}, {cfg.gains[2]:g}); shaded: metrics window; dashed red: "
+                                      f"u = 1 (mesh), dotted: u = -1"), top=0.975, dpi=110)
 
 
 def cell_edges(centres: np.ndarray, log: bool = False) -> np.ndarray:

@@ -136,7 +136,7 @@ def test_the_compiled_update_and_law_are_the_python_ones_bit_for_bit(kind):
     obs = make_observer(cfg)
     assert obs._update is UPDATES[kind]
     obs.reset(1.0)
-    fast = getattr(compiled, f"{kind}_update")
+    fast = compiled.plain_update if kind == "plain" else compiled.han_update
     lg = law.law_gains(cfg.replace(kp=2.0, kd=0.5))
     rng = np.random.default_rng(3)
     z = (1.0, 0.0, 0.0)
@@ -153,3 +153,26 @@ def test_the_compiled_update_and_law_are_the_python_ones_bit_for_bit(kind):
             assert compiled.compensation(*z, plain, lg) == u
             assert compiled.limit(u, v, 0.3, 1.5) == law.limit(u, v, 0.3, 1.5)
     assert len(branches) == 4  # both fal zones, in and out of the backlash
+
+
+def test_the_linear_observer_is_the_linear_formula_bit_for_bit():
+    # LinearESO runs Han's update with alpha = 1; fal(e, 1, delta) must be e exactly in both branches
+    cfg = ControllerConfig(observer="linear", omega_o=40.0, delta1=0.01, delta2=0.02)
+    obs = LinearESO(cfg)
+    obs.reset(1.0)
+    w, h, xi2, fav, b0 = 40.0, cfg.h, 2.0 * cfg.xi, cfg.fav, cfg.b0
+    b1, b2, b3 = 3.0 * w, 3.0 * w * w, w * w * w
+    rng = np.random.default_rng(5)
+    z1, z2, z3 = 1.0, 0.0, 0.0
+    outside = 0
+    for _ in range(3000):
+        y = 1.0 + 0.2 * rng.standard_normal()
+        v = rng.standard_normal()
+        e = z1 - y
+        outside += abs(e) > 0.02
+        fz = max(z1 - 1.0, 0.0) + min(z1 + 1.0, 0.0)
+        z1, z2, z3 = (z1 + h * (z2 - b1 * e), z2 + h * (z3 - b2 * e - xi2 * z2 - fz + fav + b0 * v),
+                      z3 - h * b3 * e)
+        obs.update(y, v)
+        assert obs.z == (z1, z2, z3)
+    assert 100 < outside < 2900   # both fal branches ran
