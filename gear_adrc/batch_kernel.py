@@ -23,7 +23,7 @@ from gear_adrc.observers import GAINS
 OBSERVER_CODES = {"han": 0, "linear": 1, "plain": 2}
 #: columns of the per-lane float settings G: the observer's gains tuple, the law's, then the limits,
 #: switch-on times, the plant's interlock and clamp, and the initial state
-G_COLUMNS = (*GAINS, *LAW, "dv_max", "out_lim", "enable_time", "actuator_limit", "control_enable_time",
+G_COLUMNS = (*GAINS, *LAW, "enable_time", "actuator_limit", "control_enable_time",
              "x10", "x20")
 #: columns of the per-lane integer settings K
 K_COLUMNS = ("observer", "delay", "applied")
@@ -41,7 +41,7 @@ import numpy as np
 from gear_sim.model import gear_field as _field, gear_forcing as _forcing
 from gear_sim.model import backlash as _backlash, gear_disturbance_cos as _disturbance
 from gear_adrc.compiled import han_update as _han, plain_update as _plain
-from gear_adrc.compiled import compensation as _compensation, limit as _limit
+from gear_adrc.compiled import control_law as _control_law
 
 {constants}
 
@@ -108,11 +108,10 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
                     dead[j] = True; dtime[j] = t; VA[j] = 0.0
                     continue
             else:
-                v = _compensation(z1, z2, z3, code == PLAIN, ({law}))
-                if not (-1e300 < v < 1e300):
+                raw, v = _control_law(z1, z2, z3, VC[j], code == PLAIN, ({law}))
+                if not (-1e300 < raw < 1e300):
                     dead[j] = True; dtime[j] = t; VA[j] = 0.0
                     continue
-                v = _limit(v, VC[j], G[j, G_DV_MAX], G[j, G_OUT_LIM])
             VC[j] = v
             # -- transport delay, interlock, actuator clamp (gear_sim.plant) --
             d = K[j, K_DELAY]

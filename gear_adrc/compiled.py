@@ -54,12 +54,11 @@ def jit(fn: Callable[..., Any]) -> Any:
 han_update = jit(_obs.han_update)
 plain_update = jit(_obs.plain_update)
 #: the law compiled
-compensation = jit(_law.compensation)
-limit = jit(_law.limit)
+control_law = jit(_law.control_law)
 
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
 SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.plain_update,
-           _law.compensation, _law.limit)
+           _law.control_law)
 
 
 def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
@@ -71,5 +70,5 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
     return h.hexdigest()[:12]
 
 
-__all__ = ["COMPILED_CALLEES", "compensation", "fal_nb", "fal_zoned_nb", "han_update", "jit", "limit",
-           "plain_update", "source_digest"]
+__all__ = ["COMPILED_CALLEES", "control_law", "fal_nb", "fal_zoned_nb", "han_update", "jit", "plain_update",
+           "source_digest"]

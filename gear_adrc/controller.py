@@ -49,7 +49,7 @@ import math
 from collections import deque
 
 from gear_adrc.config import ControllerConfig
-from gear_adrc.law import compensation, law_gains, limit
+from gear_adrc.law import control_law, law_gains
 from gear_adrc.observers import ExtendedStateObserver, make_observer
 
 
@@ -111,8 +111,8 @@ class Controller:
         self._h = c.h
         self._law_plain = c.observer == "plain"
         self._law = law_gains(c)
-        self._out_lim = c.output_limit
-        self._dv_max = c.rate_limit * c.h
+        self._update = self._observer.update_fn
+        self._g = self._observer.g
         self._enabled = c.enabled
         self._enable_time = c.enable_time
         # the first sample with t_k >= enable_time, tolerant to round-off of t_k = k*h
@@ -330,7 +330,10 @@ class Controller:
         obs = self._observer
         entry = [k, y, v_prev, (obs.z1, obs.z2, obs.z3, obs.initialised)]
         self._history.append(entry)
-        obs.update(y, v_prev)
+        if not obs.initialised:
+            obs.z1 = y
+            obs.initialised = True
+        obs.z1, obs.z2, obs.z3 = self._update(obs.z1, obs.z2, obs.z3, y, v_prev, self._g)  # = obs.update(y, v_prev)
         t_k = self._t0 + (k - self._k0) * self._h
         self.k = k + 1
         if not (self._enabled and self.engaged and t_k + self._enable_tol >= self._enable_time):
@@ -341,10 +344,9 @@ class Controller:
             if self._future_news:
                 self._take_news(k)
             return 0.0
-        v0 = compensation(obs.z1, obs.z2, obs.z3, self._law_plain, self._law)
+        v0, v = control_law(obs.z1, obs.z2, obs.z3, self.v, self._law_plain, self._law)
         if not (-1e300 < v0 < 1e300):
             raise ObserverDivergedError(f"observer diverged at t={t_k:g}: z={self.z}")
-        v = limit(v0, self.v, self._dv_max, self._out_lim)
         if v != v0:
             self.limited_count += 1
         self.v = v

@@ -113,8 +113,7 @@ def lane_settings(plants: GearParams | Sequence[GearParams], configs: Controller
             t_on = c.enable_time if c.enabled else math.inf
         else:
             t_on = float(on[i])
-        G[i] = (*observer_gains_tuple(c), *law_gains(c), c.rate_limit * c.h, c.output_limit, t_on, lim[i], cet[i],
-                float(x0[0]), float(x0[1]))
+        G[i] = (*observer_gains_tuple(c), *law_gains(c), t_on, lim[i], cet[i], float(x0[0]), float(x0[1]))
         K[i] = (OBSERVER_CODES[c.observer], delay[i], 1 if c.observer_input == "applied" else 0)
         h[i] = c.h
     return LaneSettings(PL, G, K, h, std, seed)

@@ -97,17 +97,18 @@ class ExtendedStateObserver:
     initialised : False until :meth:`reset` with y0 or the first :meth:`update`
         (which then starts from z1 = y, z2 = z3 = 0).
     g : the :data:`GAINS` tuple.
+    update_fn : the kind's update function (:data:`UPDATES`), ``update_fn(z1, z2, z3, y, v, g)``.
     """
 
     kind = "han"
-    __slots__ = ("z1", "z2", "z3", "initialised", "h", "b0", "g", "_update")
+    __slots__ = ("z1", "z2", "z3", "initialised", "h", "b0", "g", "update_fn")
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
         c = config if config is not None else ControllerConfig()
         self.g = observer_gains_tuple(c, self.kind)
         self.h = float(c.h)
         self.b0 = float(c.b0)
-        self._update = UPDATES[self.kind]
+        self.update_fn = UPDATES[self.kind]
         self.z1 = 0.0
         self.z2 = 0.0
         self.z3 = 0.0
@@ -138,7 +139,7 @@ class ExtendedStateObserver:
         if not self.initialised:
             self.z1 = y
             self.initialised = True
-        self.z1, self.z2, self.z3 = self._update(self.z1, self.z2, self.z3, y, v_applied, self.g)
+        self.z1, self.z2, self.z3 = self.update_fn(self.z1, self.z2, self.z3, y, v_applied, self.g)
 
 
 class HanESO(ExtendedStateObserver):

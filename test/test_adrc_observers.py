@@ -134,10 +134,11 @@ def test_the_compiled_update_and_law_are_the_python_ones_bit_for_bit(kind):
     # the batched kernel inlines gear_adrc.compiled's forms of the very functions the observers call
     cfg = ControllerConfig(observer=kind, alpha1=0.6, delta2=0.2)
     obs = make_observer(cfg)
-    assert obs._update is UPDATES[kind]
+    assert obs.update_fn is UPDATES[kind]
     obs.reset(1.0)
     fast = compiled.plain_update if kind == "plain" else compiled.han_update
-    lg = law.law_gains(cfg.replace(kp=2.0, kd=0.5))
+    lg = law.law_gains(cfg.replace(kp=2.0, kd=0.5, rate_limit=30.0, output_limit=1.5))
+    limited = False
     rng = np.random.default_rng(3)
     z = (1.0, 0.0, 0.0)
     branches = set()
@@ -149,10 +150,11 @@ def test_the_compiled_update_and_law_are_the_python_ones_bit_for_bit(kind):
         z = fast(*z, y, v, obs.g)
         assert z == obs.z
         for plain in (False, True):
-            u = law.compensation(*z, plain, lg)
-            assert compiled.compensation(*z, plain, lg) == u
-            assert compiled.limit(u, v, 0.3, 1.5) == law.limit(u, v, 0.3, 1.5)
+            raw, lim = law.control_law(*z, v, plain, lg)
+            assert compiled.control_law(*z, v, plain, lg) == (raw, lim)
+            limited |= raw != lim
     assert len(branches) == 4  # both fal zones, in and out of the backlash
+    assert limited             # and the limits acted
 
 
 def test_the_linear_observer_is_the_linear_formula_bit_for_bit():
