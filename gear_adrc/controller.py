@@ -1,11 +1,11 @@
 """The ADRC controller: observer + control law, one :meth:`Controller.step` per sample (no ROS).
 
-Sampling semantics (SPEC §3): at sample k the controller receives y_k,
+Sampling semantics (docs/model.md): at sample k the controller receives y_k,
 updates the observer with y_k and the control v_{k-1} it returned at the
 previous sample (held over [t_{k-1}, t_k)), then computes v_k from the new
 estimates; the caller holds v_k over [t_k, t_k + h).
 
-Control laws:
+Control laws (:mod:`gear_adrc.law`):
 
 * ``observer="han"`` / ``"linear"``: active compensation ``v = -z3 / b0``;
   with the disturbance cancelled the gear obeys u'' + 2ξu' + f(u) = fav,
@@ -49,6 +49,7 @@ import math
 from collections import deque
 
 from gear_adrc.config import ControllerConfig
+from gear_adrc.law import control_law, law_gains
 from gear_adrc.observers import ExtendedStateObserver, make_observer
 
 
@@ -109,10 +110,9 @@ class Controller:
     def _apply_config(self, c: ControllerConfig) -> None:
         self._h = c.h
         self._law_plain = c.observer == "plain"
-        self._inv_b0 = 1.0 / c.b0
-        self._kp, self._kd, self._r = c.kp, c.kd, c.setpoint
-        self._out_lim = c.output_limit
-        self._dv_max = c.rate_limit * c.h
+        self._law = law_gains(c)
+        self._update = self._observer.update_fn
+        self._g = self._observer.g
         self._enabled = c.enabled
         self._enable_time = c.enable_time
         # the first sample with t_k >= enable_time, tolerant to round-off of t_k = k*h
@@ -149,7 +149,7 @@ class Controller:
         the news of the samples queued after the gap first; None (default): every news is dropped.
 
         The counters (``limited_count``, ``input_corrections``, ``late_corrections``) keep counting:
-        a node's final statistics are the whole run's (a soak's re-initialisation once zeroed them).
+        a node's final statistics are the whole run's, across re-initialisations.
         """
         if y0 is not None:
             y0 = float(y0)
@@ -330,7 +330,10 @@ class Controller:
         obs = self._observer
         entry = [k, y, v_prev, (obs.z1, obs.z2, obs.z3, obs.initialised)]
         self._history.append(entry)
-        obs.update(y, v_prev)
+        if not obs.initialised:
+            obs.z1 = y
+            obs.initialised = True
+        obs.z1, obs.z2, obs.z3 = self._update(obs.z1, obs.z2, obs.z3, y, v_prev, self._g)  # = obs.update(y, v_prev)
         t_k = self._t0 + (k - self._k0) * self._h
         self.k = k + 1
         if not (self._enabled and self.engaged and t_k + self._enable_tol >= self._enable_time):
@@ -341,23 +344,9 @@ class Controller:
             if self._future_news:
                 self._take_news(k)
             return 0.0
-        if self._law_plain:
-            v = (self._kp * (self._r - obs.z1) - self._kd * obs.z2 - obs.z3) * self._inv_b0
-        else:
-            v = -obs.z3 * self._inv_b0
-        if not (-1e300 < v < 1e300):
+        v0, v = control_law(obs.z1, obs.z2, obs.z3, self.v, self._law_plain, self._law)
+        if not (-1e300 < v0 < 1e300):
             raise ObserverDivergedError(f"observer diverged at t={t_k:g}: z={self.z}")
-        v0 = v
-        dv = self._dv_max
-        if v > self.v + dv:
-            v = self.v + dv
-        elif v < self.v - dv:
-            v = self.v - dv
-        lim = self._out_lim
-        if v > lim:
-            v = lim
-        elif v < -lim:
-            v = -lim
         if v != v0:
             self.limited_count += 1
         self.v = v
