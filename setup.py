@@ -56,8 +56,8 @@ setup(
             # the nodes and the recorder, for people without ros2 on PATH
             "gear-plant = gear_sim.nodes.plant:main",
             "gear-controller = gear_adrc.nodes.controller:main",
-            "gear-record = gear_sim.nodes.record:main",
-            "gear-replay = gear_sim.nodes.replay:main",
+            "gear-record = gear_sim.cli.record:main",
+            "gear-replay = gear_sim.cli.replay:main",
             "gear-session = gear_loop.cli.session:main",
         ],
     },

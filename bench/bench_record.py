@@ -10,7 +10,7 @@ displacement and control Float64, plant and observer state Float64MultiArray of
 3. ``McapSessionWriter.write`` flushing every 1250 messages: the chunk the
    recorder writes at 1000 Hz with five loop topics and a 0.25 s flush, so the
    cost of many small zstd chunks is included;
-4. reading the file back (``gear_sim.recording.reader.iter_messages``, CRCs
+4. reading the file back (``gear_sim.storage.reader.iter_messages``, CRCs
    checked) and recovering it from a cut-off copy (``recover``);
 5. the reader against rosbags (``rosbags.highlevel.AnyReader``, baseline) on one
    session folder of --read-messages messages (1 kHz chunks, ``metadata.yaml``),
@@ -110,7 +110,7 @@ def size_breakdown(path: Path) -> dict[str, float]:
 def bench_baseline(path: Path, mix, t0: int) -> float:
     from mcap.writer import CompressionType, IndexType, Writer
 
-    from gear_sim.recording.schemas import build_schema
+    from gear_sim.storage.schemas import build_schema
 
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD, index_types=IndexType.ALL, enable_crcs=True,
@@ -133,7 +133,7 @@ def bench_baseline(path: Path, mix, t0: int) -> float:
 
 
 def bench_session(path: Path, mix, t0: int, flush_every: int | None) -> float:
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.storage.writer import McapSessionWriter
 
     for p in (path, path.with_name(path.name + ".part")):
         p.unlink(missing_ok=True)
@@ -157,7 +157,7 @@ def bench_session(path: Path, mix, t0: int, flush_every: int | None) -> float:
 
 
 def bench_read(path: Path) -> tuple[float, int]:
-    from gear_sim.recording.reader import iter_messages
+    from gear_sim.storage.reader import iter_messages
 
     start = time.perf_counter()
     n = sum(1 for _ in iter_messages(path))
@@ -166,7 +166,7 @@ def bench_read(path: Path) -> tuple[float, int]:
 
 def write_read_bag(folder: Path, mix, t0: int) -> Path:
     """A session bag folder (file + metadata.yaml) of the mix, chunks of 1250 messages (the 1 kHz recorder's)."""
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.storage.writer import McapSessionWriter
 
     folder.mkdir(parents=True, exist_ok=True)
     w = McapSessionWriter(folder / "session.mcap")
@@ -185,7 +185,7 @@ def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from gear_sim.recording.reader import iter_decoded, iter_messages, read_columns
+    from gear_sim.storage.reader import iter_decoded, iter_messages, read_columns
 
     store = get_typestore(Stores.ROS2_JAZZY)
     path = folder / "session.mcap"
@@ -229,7 +229,7 @@ def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
 
 
 def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
-    from gear_sim.recording.recover import recover
+    from gear_sim.storage.recover import recover
 
     part = workdir / "cut.mcap.part"
     data = path.read_bytes()
@@ -248,14 +248,14 @@ def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
     env = dict(os.environ)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=env.get("BENCH_ROS_DOMAIN_ID", "97"),
                PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join([str(repo), env.get("PYTHONPATH", "")]))
-    from gear_sim.recording.reader import read_summary
+    from gear_sim.storage.reader import read_summary
 
     rows = []
     for rate in rates:
         out = workdir / f"ros_{int(rate)}.mcap"
         for p in (out, out.with_name(out.name + ".part")):
             p.unlink(missing_ok=True)
-        rec = subprocess.Popen([sys.executable, "-m", "gear_sim.nodes.record", "-o", str(out), "--quiet"],
+        rec = subprocess.Popen([sys.executable, "-m", "gear_sim.cli.record", "-o", str(out), "--quiet"],
                                env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         pub_json = workdir / "pub.json"
         subprocess.run([sys.executable, str(peers), "publish", "--rate", str(rate),

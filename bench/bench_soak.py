@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from gear_sim import contract as C  # noqa: E402
-from gear_sim.recording.reader import decode, iter_messages  # noqa: E402
+from gear_sim.storage.reader import decode, iter_messages  # noqa: E402
 
 
 def children(pid: int) -> dict[int, str]:
@@ -71,7 +71,7 @@ def rss_kb(pid: int) -> float:
 
 def role_of(cmd: str) -> str | None:
     for role, key in (("plant", "gear_sim.nodes.plant"), ("controller", "gear_adrc.nodes.controller"),
-                      ("recorder", "gear_sim.nodes.record")):
+                      ("recorder", "gear_sim.cli.record")):
         if key in cmd:
             return role
     return None

@@ -1,4 +1,4 @@
-"""The loop's topic contract (SPEC §4), written once; no ROS imports.
+"""The loop's topic contract (docs/ros.md, "Topics"), written once; no ROS imports.
 
 Every topic the plant and the controller exchange, the clock and both
 diagnostics: its role, its default name (relative names move with a node
@@ -54,7 +54,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from gear_sim.recording.qos import QosRecord
+from gear_sim.qos import QosRecord
 
 FLOAT64 = "std_msgs/msg/Float64"
 FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -170,13 +170,15 @@ APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY
                                   "answered y_k, before y_{k+1}; in real time also every other sample, "
                                   "with gear/plant_state")
 
-#: the recorder's progress for lockstep flow control (:mod:`gear_sim.recording.progress`); not a loop topic
+#: the recorder's progress for lockstep flow control (:mod:`gear_sim.transport.progress`); not a loop topic
 RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",
                           description="per recorded topic, the highest publisher sequence number the recorder took")
 
 #: every topic of the loop, in the order recorders list them
 TOPICS: tuple[Topic, ...] = (DISPLACEMENT, CONTROL, PLANT_STATE, OBSERVER_STATE, CLOCK_TOPIC,
                              PLANT_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS, DIAGNOSTICS)
+#: the names of :data:`TOPICS` (relative to a node's namespace): what a recorder records by default
+TOPIC_NAMES: tuple[str, ...] = tuple(t.name for t in TOPICS)
 #: role -> topic
 BY_ROLE: dict[str, Topic] = {t.role: t for t in TOPICS}
 
@@ -186,7 +188,7 @@ def topics_of(publisher: str) -> tuple[Topic, ...]:
     return tuple(t for t in TOPICS if t.publisher == publisher)
 
 
-__all__ = ["Topic", "TOPICS", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
+__all__ = ["Topic", "TOPICS", "TOPIC_NAMES", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
            "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "DIAGNOSTICS", "ANY_NODE",
            "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
            "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "APPLIED_INPUT", "APPLIED_INPUT_QOS", "FLOAT64",

@@ -40,7 +40,7 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
 
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.storage.writer import McapSessionWriter
     from gear_sim.ros.messages import labelled_array
 
     def arr(label: str, values: Iterable[float]) -> bytes:

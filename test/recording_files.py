@@ -16,8 +16,8 @@ from pathlib import Path
 from mcap.records import Chunk, DataEnd, Footer, Header, MessageIndex, Statistics
 from mcap.stream_reader import StreamReader
 
-from gear_sim.recording.qos import INFINITE_NS, QosRecord, to_yaml
-from gear_sim.recording.writer import McapSessionWriter
+from gear_sim.qos import INFINITE_NS, QosRecord, to_yaml
+from gear_sim.storage.writer import McapSessionWriter
 
 
 #: what a Jazzy rosbag2 writes for a publisher seen through the graph (metadata version 9)
@@ -118,7 +118,7 @@ def check_bag_folder(folder, mcap_name: str, per_topic: dict[str, int], types: d
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
 
-    from gear_sim.recording import typehash
+    from gear_sim.storage import typehash
     from rosbags.rosbag2.metadata import parse_qos
 
     doc = yaml.safe_load((folder / "metadata.yaml").read_text())

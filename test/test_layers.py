@@ -52,10 +52,11 @@ def test_gear_sim_never_loads_the_controller_or_the_integration_layer():
 
 
 def test_the_numerical_core_of_gear_sim_loads_no_ros():
-    imported, loaded = _load("gear_sim", "gear_sim.nodes", "gear_sim.ros")
-    assert "gear_sim.recording.writer" in imported
+    imported, loaded = _load("gear_sim", "gear_sim.nodes", "gear_sim.ros", "gear_sim.transport")
+    assert "gear_sim.storage.writer" in imported and "gear_sim.cli.record" in imported
     assert _under(loaded, "rclpy", "std_msgs", "rosgraph_msgs") == []
-    # walking the tree imports the two packages themselves (their __init__ import nothing), never a module in them
+    # walking the tree imports the packages themselves (their __init__ import nothing), never a module in them
+    # (the commands import transport's ROS-free pieces, e.g. the replay's timing, and nothing of ROS)
     assert [m for m in loaded if m.startswith(("gear_sim.nodes.", "gear_sim.ros."))] == []
 
 
@@ -97,7 +98,7 @@ def test_each_topic_name_and_label_is_written_once_in_the_source():
             assert places(topic.label) == [], topic.label
 
 
-def test_the_contract_is_what_spec_section_4_says():
+def test_the_contract_is_the_documented_one():
     from gear_sim import contract as C
 
     assert [t.resolve() for t in C.TOPICS] == [
@@ -120,7 +121,7 @@ def test_the_contract_is_what_spec_section_4_says():
 @pytest.mark.parametrize("topic", ["displacement", "control", "plant_state"])
 def test_node_profiles_follow_the_contract(topic):
     from gear_sim import contract as C
-    from gear_sim.recording.qos import from_profile
+    from gear_sim.qos import from_profile
     from gear_sim.ros.messages import qos_profile
 
     t = C.BY_ROLE[topic]
@@ -151,3 +152,93 @@ def test_a_lazy_ufunc_is_the_compiled_ufunc_at_its_first_call():
     assert np.array_equal(backlash_array(u), np.vectorize(unit_backlash)(u))
     assert backlash_array.nin == 1 and "not compiled" not in repr(backlash_array)
     assert np.array_equal(fal_array(u, 0.5, 0.1), np.vectorize(fal)(u, 0.5, 0.1))
+
+
+# -- the import graph of subpackages and top-level modules ------------------------------------------
+
+def _unit(module: str) -> str:
+    """The node of the layer graph a module belongs to: its subpackage (``gear_sim.storage``) or, for a
+    top-level module, the module itself (``gear_sim.contract``); a package's ``__init__`` is the package."""
+    return ".".join(module.split(".")[:2])
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """unit -> the units it imports (every import statement, also those inside functions)."""
+    import ast
+
+    modules = {_module_name(f): f for pkg in PACKAGES for f in (REPO / pkg).rglob("*.py")
+               if "__pycache__" not in f.parts}
+    graph: dict[str, set[str]] = {_unit(m): set() for m in modules}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            targets = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + ([base] if base else []))
+                # "from gear_sim import contract" imports the module gear_sim.contract
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            for t in targets:
+                if t.split(".")[0] in PACKAGES and _unit(t) != _unit(name):
+                    graph[_unit(name)].add(_unit(t))
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one node (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_between_subpackages_and_top_level_modules():
+    graph = _import_graph()
+    assert {"gear_sim.storage", "gear_sim.transport", "gear_sim.contract", "gear_sim.qos"} <= set(graph)
+    assert "gear_sim.storage" in graph["gear_sim.transport"]  # the graph sees real arrows
+    assert _cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_against_the_package_layers():
+    order = {"gear_sim": 0, "gear_adrc": 1, "gear_loop": 2}
+    against = [(a, b) for a, targets in _import_graph().items() for b in targets
+               if order[b.split(".")[0]] > order[a.split(".")[0]]]
+    assert against == []

@@ -7,7 +7,7 @@ import yaml
 from gear_adrc.config import ControllerConfig
 from gear_loop.report import assemble_samples, load_session, loop_latency
 from gear_sim.params import GearParams
-from gear_sim.recording.writer import McapSessionWriter
+from gear_sim.storage.writer import McapSessionWriter
 from report_sessions import OMEGA
 
 

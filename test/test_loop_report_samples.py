@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from gear_loop.report import assemble_samples, load_session
-from gear_sim.recording.reader import iter_messages, read_summary
-from gear_sim.recording.writer import McapSessionWriter
+from gear_sim.storage.reader import iter_messages, read_summary
+from gear_sim.storage.writer import McapSessionWriter
 from report_sessions import N, ON, ONE_WORKER
 
 pytestmark = ONE_WORKER  # report_sessions' fixtures: built once, by one worker

@@ -17,9 +17,9 @@ def test_a_cut_off_recording_is_recovered_and_reported(tmp_path, scenario):
     from gear_adrc.closed_loop import simulate
     from gear_adrc.config import ControllerConfig
     from gear_sim.params import GearParams
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.storage.writer import McapSessionWriter
     from offline_session import write_offline_session
-    from gear_sim.recording.reader import iter_messages, read_summary
+    from gear_sim.storage.reader import iter_messages, read_summary
 
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 2000, control_on_time=10.0)
     full = write_offline_session(res, tmp_path / "full.mcap")

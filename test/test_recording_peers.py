@@ -5,7 +5,7 @@ Not a test module by itself (it defines no tests); the tests start it as
     python test/test_recording_peers.py publish --rate 1000 --samples 3000 --out pub.json
     python test/test_recording_peers.py subscribe --topics /a /b --out sub.json
 
-``publish`` publishes the topic contract (SPEC §4) with values that are known
+``publish`` publishes the topic contract (docs/ros.md, "Topics") with values that are known
 functions of the sample index k, waits first until every topic has at least
 ``--subscribers`` matched subscriptions, and writes what it published (per
 topic: count, and per sample the wall time of publishing) to ``--out``.

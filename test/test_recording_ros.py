@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from gear_sim.recording.reader import BagReadError, iter_decoded, read_summary
-from gear_sim.recording.typehash import type_hash
+from gear_sim.storage.reader import BagReadError, iter_decoded, read_summary
+from gear_sim.storage.typehash import type_hash
 
 import test_recording_peers as peers
 from test_ros_peers import run_or_dump, wait_or_dump
@@ -70,7 +70,7 @@ def signal_group(proc: subprocess.Popen, sig: int) -> None:
 
 
 def recorder_cmd(output: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "gear_sim.nodes.record", "-o", str(output), *extra]
+    return [sys.executable, "-m", "gear_sim.cli.record", "-o", str(output), *extra]
 
 
 def publisher_cmd(out: Path, rate: float, samples: int, *extra: str) -> list[str]:
@@ -250,17 +250,26 @@ def test_sigkill_loses_at_most_the_last_flush_interval(tmp_path, ros_env):
             {t: len(v) for t, v in per_topic.items()}
 
 
+def test_the_recorder_makes_the_output_folders(tmp_path, ros_env):
+    """``-o run/session.mcap`` with no ``run`` yet: the recorder makes it, as ``ros2 bag record`` makes
+    its output folder, and leaves a finished bag there."""
+    output = tmp_path / "run" / "session.mcap"
+    p = run_or_dump(recorder_cmd(output, "--duration", "1", "--quiet"), env=ros_env, timeout=60)
+    assert p.returncode == 0, (p.stdout, p.stderr)
+    assert output.is_file() and (output.parent / "metadata.yaml").is_file()
+    assert read_summary(output).message_count == 0  # nothing was published
+
+
 def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
     afile = tmp_path / "plain_file"
     afile.write_text("x")
     existing = tmp_path / "exists.mcap"
     existing.write_bytes(b"keep")
-    cases = [(tmp_path / "no_such_dir" / "x.mcap", "does not exist"),
-             (afile / "x.mcap", "does not exist"),
-             (existing, "already exists")]
-    for path, why in cases:
+    cases = [(afile / "x.mcap", "cannot make its folder", 1),  # the system refused: a failure
+             (existing, "already exists", 2)]  # the user's choice of name: bad input
+    for path, why, status in cases:
         p = run_or_dump(recorder_cmd(path, "--quiet"), env=ros_env, timeout=60)
-        assert p.returncode == 1, (path, p.stdout, p.stderr)
+        assert p.returncode == status, (path, p.stdout, p.stderr)
         assert str(path.parent) in p.stderr and why in p.stderr, p.stderr
     assert existing.read_bytes() == b"keep"
     assert not (tmp_path / "exists.mcap.part").exists()

@@ -11,7 +11,7 @@ import time
 import pytest
 import yaml
 
-from gear_sim.recording.reader import iter_decoded
+from gear_sim.storage.reader import iter_decoded
 
 
 def _controls(path):
@@ -57,7 +57,7 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
     try:
         ctl = subprocess.Popen(ctl_cmd, env=ros_env, start_new_session=True,
                                stdout=open(logs / "controller.log", "w"), stderr=subprocess.STDOUT)
-        rec = subprocess.Popen([sys.executable, "-m", "gear_sim.nodes.record", "-o", str(tmp_path / "replayed.mcap"),
+        rec = subprocess.Popen([sys.executable, "-m", "gear_sim.cli.record", "-o", str(tmp_path / "replayed.mcap"),
                                 "/gear/control"], env=ros_env, start_new_session=True,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         deadline = time.monotonic() + 60
@@ -70,7 +70,7 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
         # in the order the plant sent them: the recorder may have got some late (a CI recording: samples
         # 821..854 came 0.3 s after 855, repaired by the reliable protocol), and in log order the controller
         # would take 855 after 820
-        rp = subprocess.run([sys.executable, "-m", "gear_sim.nodes.replay", str(out / "session.mcap"),
+        rp = subprocess.run([sys.executable, "-m", "gear_sim.cli.replay", str(out / "session.mcap"),
                              "--topics", "/gear/displacement", "--rate", "0.2", "--wait-for-subscribers", "1",
                              "--message-order", "sent"],
                             env=ros_env, capture_output=True, text=True, timeout=120)
@@ -103,8 +103,8 @@ def _burst_recording(path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from gear_sim.recording.qos import QosRecord, to_yaml
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.qos import QosRecord, to_yaml
+    from gear_sim.storage.writer import McapSessionWriter
 
     w = McapSessionWriter(path)
     d = w.add_channel("/gear/displacement", "std_msgs/msg/Float64", offered_qos_profiles=to_yaml([QosRecord()]))
@@ -146,11 +146,11 @@ def test_a_reader_stopped_for_150_ms_loses_no_replayed_measurement_or_control(ro
         ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_queue_depth": depth,
                                                                     "measurement_timeout": 60.0}),
                           ros_env, tmp_path)
-        rec = NodeProcess("recorder", [python_exe, "-m", "gear_sim.nodes.record", "-o", str(out), "/gear/control"],
+        rec = NodeProcess("recorder", [python_exe, "-m", "gear_sim.cli.record", "-o", str(out), "/gear/control"],
                           ros_env, tmp_path)
         ctl.wait_for("controller ready", 60)
         rec.wait_for("recording /gear/control", 60)
-        rp = subprocess.Popen([python_exe, "-m", "gear_sim.nodes.replay", str(bag), "--wait-for-subscribers", "1",
+        rp = subprocess.Popen([python_exe, "-m", "gear_sim.cli.replay", str(bag), "--wait-for-subscribers", "1",
                                "--delay", "1.0"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                               text=True, start_new_session=True)
         replay_log = ""

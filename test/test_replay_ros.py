@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from gear_sim.recording.playback import in_sent_order, play_pass
-from gear_sim.recording.reader import RecordedMessage
+from gear_sim.transport.playback import in_sent_order, play_pass
+from gear_sim.storage.reader import RecordedMessage
 
 from recording_files import GRAPH_QOS
 from test_recording_ros import PEERS, signal_group, start, text_of
@@ -32,8 +32,8 @@ def make_recording(path: Path) -> Path:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray
 
-    from gear_sim.recording.qos import to_yaml
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.qos import to_yaml
+    from gear_sim.storage.writer import McapSessionWriter
 
     qos = to_yaml([GRAPH_QOS])
     w = McapSessionWriter(path)
@@ -57,7 +57,7 @@ def recording(tmp_path_factory) -> Path:
 
 
 def replay_cmd(path: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "gear_sim.nodes.replay", str(path), "--wait-for-subscribers", "1",
+    return [sys.executable, "-m", "gear_sim.cli.replay", str(path), "--wait-for-subscribers", "1",
             "--delay", "0.3", *extra]
 
 
@@ -162,7 +162,7 @@ def test_replay_loops_and_drives_clock(tmp_path, ros_env, recording):
 
 def test_replay_bad_input_exits_nonzero(tmp_path, ros_env, recording):
     def run(*args):
-        return run_or_dump([sys.executable, "-m", "gear_sim.nodes.replay", *map(str, args)], env=ros_env, timeout=60)
+        return run_or_dump([sys.executable, "-m", "gear_sim.cli.replay", *map(str, args)], env=ros_env, timeout=60)
 
     p = run(recording, "--topics", "/nope")
     assert p.returncode == 2 and "/nope not in" in p.stderr and "/gear/displacement" in p.stderr
@@ -173,9 +173,9 @@ def test_replay_bad_input_exits_nonzero(tmp_path, ros_env, recording):
     part = tmp_path / "cut.mcap.part"
     part.write_bytes(recording.read_bytes()[:3000])
     p = run(part)
-    assert p.returncode == 1 and "recover" in p.stderr
+    assert p.returncode == 2 and "recover" in p.stderr
     p = run(tmp_path / "missing.mcap")
-    assert p.returncode == 1 and "no such file" in p.stderr
+    assert p.returncode == 2 and "no such file" in p.stderr
 
 
 def test_replay_cut_off_file_says_where_and_what_to_run(tmp_path, ros_env, recording):
@@ -184,8 +184,8 @@ def test_replay_cut_off_file_says_where_and_what_to_run(tmp_path, ros_env, recor
     cut = tmp_path / "cut.mcap"
     data = recording.read_bytes()
     cut.write_bytes(data[:len(data) // 2])
-    p = run_or_dump([sys.executable, "-m", "gear_sim.nodes.replay", str(cut)], env=ros_env, timeout=60)
-    assert p.returncode == 1
+    p = run_or_dump([sys.executable, "-m", "gear_sim.cli.replay", str(cut)], env=ros_env, timeout=60)
+    assert p.returncode == 2  # a damaged file is bad input (docs/recording.md, "Exit status")
     lines = [line for line in p.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, p.stderr
     assert re.search(r"cut off or damaged at byte \d+", lines[0])
@@ -276,8 +276,8 @@ def test_replay_in_the_order_sent_or_received(tmp_path, ros_env):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from gear_sim.recording.qos import to_yaml
-    from gear_sim.recording.writer import McapSessionWriter
+    from gear_sim.qos import to_yaml
+    from gear_sim.storage.writer import McapSessionWriter
 
     n = 100
     order = list(range(40)) + list(range(60, 80)) + list(range(40, 60)) + list(range(80, n))

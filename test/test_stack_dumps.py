@@ -55,7 +55,7 @@ def test_run_or_dump_shows_where_a_tool_waits(ros_env, tmp_path):
 
     bag = make_recording(tmp_path / "r.mcap")
     with pytest.raises(AssertionError) as err:
-        run_or_dump([sys.executable, "-m", "gear_sim.nodes.replay", str(bag), "--wait-for-subscribers", "1",
+        run_or_dump([sys.executable, "-m", "gear_sim.cli.replay", str(bag), "--wait-for-subscribers", "1",
                      "--wait-timeout", "300"], env=ros_env, timeout=8)
     msg = str(err.value)
     assert "still running after 8 s" in msg and "SIGUSR1" in msg, msg

@@ -78,7 +78,7 @@ from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
 from gear_sim import contract as C
-from gear_sim.recording.cdr import CdrError, parse_one
+from gear_sim.storage.cdr import CdrError, parse_one
 from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
 from gear_sim.ros.loopstats import ControllerLoopStats
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters

@@ -1,7 +1,7 @@
 """A recorded loop session (MCAP) read into arrays, one :class:`TopicData` per loop topic.
 
 Plain functions, no ROS node: the CDR messages are decoded without ROS, vectorised
-(:func:`gear_sim.recording.reader.read_columns`).  Topic names,
+(:func:`gear_sim.storage.reader.read_columns`).  Topic names,
 message types and array labels come from :mod:`gear_sim.contract`.  Times are
 ns since the Unix epoch (MCAP log and publish times).
 """
@@ -100,7 +100,7 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
     ------
     ReportError : the file is missing, unreadable or has no summary.
     """
-    from gear_sim.recording.reader import BagReadError, read_columns, read_summary
+    from gear_sim.storage.reader import BagReadError, read_columns, read_summary
 
     p = Path(path)
     try:

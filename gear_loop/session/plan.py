@@ -22,13 +22,13 @@ from gear_sim.cli.common import UsageError, parse_control_on
 
 PLANT_MODULE = "gear_sim.nodes.plant"
 CONTROLLER_MODULE = "gear_adrc.nodes.controller"
-RECORDER_MODULE = "gear_sim.nodes.record"
+RECORDER_MODULE = "gear_sim.cli.record"
 #: ``python -m gear_sim.cli live``: the live view (``--live``)
 LIVE_VERB = ("gear_sim.cli", "live")
 
 MCAP_NAME = "session.mcap"
 #: lockstep: messages a plant topic may be ahead of the recorder's reported progress (the plant then
-#: waits; see gear_sim.recording.progress); well below the recorder's 1000-message queues
+#: waits; see gear_sim.transport.progress); well below the recorder's 1000-message queues
 LOCKSTEP_RECORDER_LAG = 200
 #: default length of a real-time session, wall seconds
 DEFAULT_REALTIME_WALL_S = 60.0

@@ -310,7 +310,7 @@ def run_session(plan: SessionPlan, *, say: Say = print, progress_every_s: Option
 
 def keep_recording(plan: SessionPlan, say: Callable[[str], None], problems: list[str]) -> Optional[Path]:
     """The finished MCAP; a ``.part`` left by a killed recorder is recovered into session.mcap."""
-    from gear_sim.recording.writer import part_path_for
+    from gear_sim.storage.writer import part_path_for
 
     mcap = plan.mcap
     part = part_path_for(mcap)
@@ -319,7 +319,7 @@ def keep_recording(plan: SessionPlan, say: Callable[[str], None], problems: list
             say(f"session: note: {part} is left over beside {mcap}")
         return mcap
     if part.is_file():
-        from gear_sim.recording.recover import RecoveryError, recover
+        from gear_sim.storage.recover import RecoveryError, recover
 
         say(f"session: the recorder left {part.name} unfinished; recovering it into {mcap.name}")
         try:

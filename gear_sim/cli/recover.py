@@ -3,7 +3,11 @@
 Turns a recording cut off by a crash or a kill (no summary, no footer, a
 partly written last chunk), or a file with damaged chunks, into a valid MCAP
 file holding every intact chunk, and says which byte ranges were skipped:
-see :mod:`gear_sim.recording.recover`.
+see :mod:`gear_sim.storage.recover`.
+
+Exit status (docs/recording.md, "Exit status"): 0 when a valid file was
+written, 2 for an input it cannot recover (missing, not MCAP, no complete
+message) or an output that exists, 1 if writing the output fails.
 """
 from __future__ import annotations
 
@@ -31,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gear_sim.recording.recover import RecoveryError, default_output, recover
+    from gear_sim.storage.recover import RecoveryError, RecoveryInputError, default_output, recover
 
     output = args.output or default_output(args.part)
     progress = None
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         res = recover(args.part, output, overwrite=args.overwrite, progress=progress)
     except RecoveryError as exc:
         print(f"recover: error: {exc}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(exc, RecoveryInputError) else 1
     finally:
         if bar:
             bar[0].close()

@@ -1,7 +1,7 @@
 """``gear-sim live``: the loop's topics, live in Foxglove, over the Foxglove WebSocket protocol (no C++ bridge).
 
 A thin rclpy node subscribes to the loop's topics as serialized messages (as the recorder does: the same
-discovery, QoS and batching, :class:`gear_sim.nodes.record.Recorder`) and logs each message's CDR bytes
+discovery, QoS and batching, :class:`gear_sim.transport.recorder.Recorder`) and logs each message's CDR bytes
 unchanged to a Foxglove channel of the same topic name, with its ``ros2msg`` schema (the definition text
 an MCAP recording carries): Foxglove decodes and plots them as it does a recorded ``session.mcap``, so
 one layout (``share/gear_sim/foxglove/gear_loop.json``) serves both.  The server is the official
@@ -20,10 +20,10 @@ import foxglove
 from rclpy.node import Node
 
 from gear_sim import contract as C
-from gear_sim.nodes.record import DEFAULT_TOPICS, Recorder
-from gear_sim.recording.interfaces import InterfaceNotFoundError
-from gear_sim.recording.schemas import SchemaText, build_schema
-from gear_sim.recording.typehash import type_hash_or_empty
+from gear_sim.transport.recorder import Recorder
+from gear_sim.storage.interfaces import InterfaceNotFoundError
+from gear_sim.storage.schemas import SchemaText, build_schema
+from gear_sim.storage.typehash import type_hash_or_empty
 from gear_sim.ros.parameters import StartupError
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -37,9 +37,9 @@ DISCOVERY_PERIOD_S = 0.1
 
 
 class FoxgloveSink:
-    """What :class:`~gear_sim.nodes.record.Recorder` writes to, as a Foxglove channel per topic.
+    """What :class:`~gear_sim.transport.recorder.Recorder` writes to, as a Foxglove channel per topic.
 
-    The writer's interface of :class:`gear_sim.recording.writer.McapSessionWriter` that the recorder
+    The writer's interface of :class:`gear_sim.storage.writer.McapSessionWriter` that the recorder
     uses: :meth:`add_channel`, :meth:`write`, :meth:`flush_if_due`.
     """
 
@@ -147,9 +147,9 @@ class LiveNode(Node):
 
 def serve(port: int = DEFAULT_PORT, topics: Sequence[str] = (), queue_depth: int = 1000,
           ros_args: Sequence[str] = (), status_interval: float = 5.0) -> int:
-    """Serve ``topics`` (default: the loop's, :data:`gear_sim.nodes.record.DEFAULT_TOPICS`) on
+    """Serve ``topics`` (default: the loop's, :data:`gear_sim.contract.TOPIC_NAMES`) on
     ``ws://127.0.0.1:port`` (0: a free port, printed) until SIGINT / SIGTERM; the exit status."""
-    wanted = list(topics) or list(DEFAULT_TOPICS)
+    wanted = list(topics) or list(C.TOPIC_NAMES)
 
     def log(line: str) -> None:
         print(line, flush=True)

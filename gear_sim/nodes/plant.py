@@ -79,7 +79,7 @@ from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.parameters import StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.params import GearParams, ParameterError
-from gear_sim.recording.progress import Progress, RecorderLag
+from gear_sim.transport.progress import Progress, RecorderLag
 from gear_sim.plant import GearPlant
 
 PROG = "plant"

@@ -12,7 +12,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from gear_sim import contract as C
 from gear_sim.contract import Topic
 from gear_sim.ros.diagnostics import Status
-from gear_sim.recording.qos import QosRecord, to_rclpy_profile
+from gear_sim.qos import QosRecord, to_rclpy_profile
 
 
 def qos_profile(what: Topic | QosRecord) -> Any:

@@ -5,7 +5,7 @@ A message logged at ``log_time`` is sent at wall time
 first log time at or after the start offset.  Between messages an optional
 clock callback is called ``clock_hz`` times per wall second with the current
 recording time ``bag_start + (wall - wall_start) * rate`` (what rosbag2's
-``--clock`` publishes).  The ROS node (:mod:`gear_sim.nodes.replay`) passes
+``--clock`` publishes).  The ROS node (:mod:`gear_sim.transport.player`) passes
 functions that publish; tests can pass plain ones.
 
 Message order (rosbag2's ``ros2 bag play --message-order``): ``received``
@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Iterator, Optional
 
-from gear_sim.recording.reader import RecordedMessage
+from gear_sim.storage.reader import RecordedMessage
 
 #: ``--message-order`` choices (rosbag2's names)
 MESSAGE_ORDERS = ("received", "sent")

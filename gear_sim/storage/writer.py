@@ -17,14 +17,19 @@
   chunks.  So a file read in file order never goes back
   in time within a chunk.  A periodic flush holds back the messages that
   arrived less than ``reorder_window_s`` ago *and* are within that window of
-  the newest log time seen, because an older message of another topic may
-  still come (the recorder takes up to 256 messages of one subscription at a
-  time); the next flush writes them.  A message that arrives older than one
+  the newest log time seen or not older than :attr:`~McapSessionWriter.horizon_ns`,
+  because an older message of another topic may still come; the next flush
+  writes them.  The recorder sets ``horizon_ns`` as it takes the subscriptions
+  in turn: no message it has not taken yet is older (see
+  :meth:`gear_sim.transport.recorder.Recorder.take_all`), so a recorder whose
+  queues lag further behind than the window still writes in order.  A caller
+  that sets a horizon flushes between its turns (:meth:`~McapSessionWriter.flush_if_due`
+  after taking every queue), never in the middle of one.  A message that arrives older than one
   already on disk (later than the window) is still written, first in its
   chunk, and counted (``stats.late_messages``, ``stats.max_lateness_ns``):
   that is the only way chunk N+1 can start before chunk N ends;
 - periodic flushes come every ``flush_interval_s - reorder_window_s``
-  (checked on every message and by :meth:`~McapSessionWriter.flush_if_due`),
+  (checked on every message without a horizon, and by :meth:`~McapSessionWriter.flush_if_due`),
   and a message is held back at most once, so every message is on disk at
   most ``flush_interval_s`` after it arrived: a SIGKILL loses at most that
   much data plus the time the process took to notice;
@@ -51,10 +56,10 @@ from typing import Callable, Optional
 from mcap.writer import LIBRARY_IDENTIFIER
 
 from gear_sim import __version__
-from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
-from gear_sim.recording.mcapfile import McapBatchWriter
-from gear_sim.recording.schemas import SchemaText, build_schema
-from gear_sim.recording.typehash import type_hash_or_empty
+from gear_sim.storage.bag import BagInfo, BagTopic, write_bag_metadata
+from gear_sim.storage.mcapfile import McapBatchWriter
+from gear_sim.storage.schemas import SchemaText, build_schema
+from gear_sim.storage.typehash import type_hash_or_empty
 
 PART_SUFFIX = ".part"
 PROFILE = "ros2"
@@ -69,6 +74,10 @@ DEFAULT_REORDER_WINDOW_S = 0.05
 
 class RecordingError(RuntimeError):
     """A recording file could not be created or written (message names the file and the cause)."""
+
+
+class OutputExistsError(RecordingError):
+    """The output (or its ``.part``) exists and overwriting was not asked for: bad input, not a failure."""
 
 
 def part_path_for(path: str | os.PathLike) -> Path:
@@ -183,14 +192,22 @@ class McapSessionWriter:
         self._schema_ids: dict[str, int] = {}
         self._failed: Optional[RecordingError] = None
         self._closed = False
+        #: the log time, ns, below which no message is still to come, if the caller knows one (a
+        #: periodic flush holds back recent arrivals at or past it); None: only the reorder window
+        self.horizon_ns: Optional[int] = None
 
         for p in (self.path, self.part_path):
             if p.exists() and not overwrite:
                 hint = (" (a partial recording: turn it into a valid file with 'gear-sim recover')"
                         if p == self.part_path else "")
-                raise RecordingError(f"{p} already exists{hint}; choose another name or overwrite it")
-        if not self.path.parent.is_dir():
-            raise RecordingError(f"cannot create {self.part_path}: folder {self.path.parent} does not exist")
+                raise OutputExistsError(f"{p} already exists{hint}; choose another name or overwrite it")
+        folder = self.path.parent
+        if not folder.is_dir():  # as ros2 bag record makes its output folder
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise RecordingError(f"cannot create {self.part_path}: cannot make its folder {folder}: "
+                                     f"{_describe(exc)}") from None
         try:
             self._stream = open(self.part_path, "wb")
         except OSError as exc:
@@ -235,11 +252,11 @@ class McapSessionWriter:
         type_name : str
             ``pkg/msg/Type``.
         offered_qos_profiles : str
-            rosbag2's YAML of the publishers' QoS (see :func:`gear_sim.recording.qos.to_yaml`).
+            rosbag2's YAML of the publishers' QoS (see :func:`gear_sim.qos.to_yaml`).
         type_hash : str, optional
             ``RIHS01_...``; default: read from the installed type description.
         schema : SchemaText, optional
-            Default: :func:`gear_sim.recording.schemas.build_schema` of ``type_name``.
+            Default: :func:`gear_sim.storage.schemas.build_schema` of ``type_name``.
 
         Raises
         ------
@@ -311,7 +328,7 @@ class McapSessionWriter:
             st.first_log_time_ns = log_time_ns
         if st.last_log_time_ns is None or log_time_ns > st.last_log_time_ns:
             st.last_log_time_ns = log_time_ns
-        if now - self._last_flush >= self._flush_period_s:
+        if self.horizon_ns is None and now - self._last_flush >= self._flush_period_s:
             self._flush(hold_back=True, now=now)
 
     @property
@@ -345,8 +362,11 @@ class McapSessionWriter:
             now = self._clock()
         pending = self._pending
         if hold_back and self._window_ns > 0 and pending:
-            # keep what is both new in log time and recently arrived: an older message may follow
+            # keep what arrived recently and is either new in log time or not older than the horizon:
+            # an older message may still follow
             cutoff_log = self.stats.last_log_time_ns - self._window_ns
+            if self.horizon_ns is not None:
+                cutoff_log = min(cutoff_log, self.horizon_ns - 1)
             cutoff_arrival = now - self.reorder_window_s
             batch, kept = [], []
             for m in pending:

@@ -1,4 +1,4 @@
-"""gear_sim.recording.bag: metadata.yaml has the key structure rosbag2 itself writes, taken from rosbag2's source.
+"""gear_sim.storage.bag: metadata.yaml has the key structure rosbag2 itself writes, taken from rosbag2's source.
 
 The structure below is transcribed from rosbag2 (github.com/ros2/rosbag2, the Jazzy / Kilted line, metadata
 version 9), not from another reader or writer:
@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import yaml
 
-from gear_sim.recording.bag import METADATA_VERSION, STORAGE_IDENTIFIER
-from gear_sim.recording.qos import INFINITE_NS, QosRecord, to_yaml
+from gear_sim.storage.bag import METADATA_VERSION, STORAGE_IDENTIFIER
+from gear_sim.qos import INFINITE_NS, QosRecord, to_yaml
 
 from recording_files import write_session
 

@@ -50,9 +50,9 @@ from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 from mcap.writer import CompressionType, IndexType, Writer
 
 from gear_sim import __version__
-from gear_sim.recording.bag import BagInfo, BagTopic, write_bag_metadata
-from gear_sim.recording.reader import opcode_name
-from gear_sim.recording.writer import PART_SUFFIX, _describe
+from gear_sim.storage.bag import BagInfo, BagTopic, write_bag_metadata
+from gear_sim.storage.reader import opcode_name
+from gear_sim.storage.writer import PART_SUFFIX, _describe
 
 _RECORD_HEADER = struct.Struct("<BQ")
 #: a message record's fields before its data: channel id, sequence, log time, publish time
@@ -61,6 +61,11 @@ _MESSAGE_HEAD = struct.Struct("<HIQQ")
 
 class RecoveryError(RuntimeError):
     """Nothing could be recovered, or the output cannot be written (message says why)."""
+
+
+class RecoveryInputError(RecoveryError):
+    """The input cannot be recovered (missing, not MCAP, no complete message) or the output exists: bad
+    input, not a failure while running."""
 
 
 @dataclass
@@ -198,24 +203,24 @@ def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = Non
     src = Path(source)
     out = Path(output) if output is not None else default_output(src)
     if not src.is_file():
-        raise RecoveryError(f"{src}: no such file")
+        raise RecoveryInputError(f"{src}: no such file")
     if out.resolve() == src.resolve():
-        raise RecoveryError(f"output {out} is the input file; choose another output name")
+        raise RecoveryInputError(f"output {out} is the input file; choose another output name")
     if out.exists() and not overwrite:
-        raise RecoveryError(f"output {out} already exists; choose another name or overwrite it")
+        raise RecoveryInputError(f"output {out} already exists; choose another name or overwrite it")
     tmp = out.with_name(out.name + ".recovering")
     result = RecoveryResult(source=src, output=out)
 
     try:
         fin = open(src, "rb")
     except OSError as exc:
-        raise RecoveryError(f"cannot open {src}: {_describe(exc)}") from None
+        raise RecoveryInputError(f"cannot open {src}: {_describe(exc)}") from None
     with fin:
         size = os.fstat(fin.fileno()).st_size
         result.bytes_total = size
         magic = fin.read(MAGIC_SIZE)
         if magic != MCAP_MAGIC:
-            raise RecoveryError(f"{src} is not an MCAP file (it does not start with the MCAP magic)")
+            raise RecoveryInputError(f"{src} is not an MCAP file (it does not start with the MCAP magic)")
         try:
             fout = open(tmp, "wb")
         except OSError as exc:
@@ -225,7 +230,7 @@ def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = Non
             if result.message_count == 0:
                 extra = "".join(f"; skipped bytes {r.start}-{r.end}: {r.reason}" for r in result.skipped[:3])
                 extra += "".join(f"; {n}" for n in result.notes)
-                raise RecoveryError(
+                raise RecoveryInputError(
                     f"{src}: no complete message to recover ({result.stop_reason}{extra})")
             fout.flush()
             os.fsync(fout.fileno())

@@ -1,11 +1,11 @@
-"""gear_sim.recording.schemas, .interfaces and .typehash: message definitions as rosbag2 stores
+"""gear_sim.storage.schemas, .interfaces and .typehash: message definitions as rosbag2 stores
 them (the installed .msg files, dependencies, the .idl fallback, missing types) and RIHS01 type hashes."""
 from __future__ import annotations
 
 import pytest
 
-from gear_sim.recording import schemas, typehash
-from gear_sim.recording.interfaces import InterfaceNotFoundError, package_share_directory
+from gear_sim.storage import schemas, typehash
+from gear_sim.storage.interfaces import InterfaceNotFoundError, package_share_directory
 
 
 SEP = "=" * 80

@@ -22,7 +22,7 @@ import re
 from dataclasses import dataclass
 from functools import lru_cache
 
-from gear_sim.recording.interfaces import InterfaceNotFoundError, interface_file, split_type_name
+from gear_sim.storage.interfaces import InterfaceNotFoundError, interface_file, split_type_name
 
 #: rosbag2's delimiter line: 80 '=' characters
 DELIMITER_LINE = "=" * 80

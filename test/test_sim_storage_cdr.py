@@ -1,10 +1,10 @@
-"""gear_sim.recording.cdr: vectorised CDR decoding of the loop's numeric types equals rclpy's, per message."""
+"""gear_sim.storage.cdr: vectorised CDR decoding of the loop's numeric types equals rclpy's, per message."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gear_sim.recording.cdr import CdrError, decode_values, parse_one
+from gear_sim.storage.cdr import CdrError, decode_values, parse_one
 
 
 def _ser(m):

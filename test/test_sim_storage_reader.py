@@ -1,4 +1,4 @@
-"""gear_sim.recording.reader: refusing part files, CRC checks on read (summary, chunks), empty files."""
+"""gear_sim.storage.reader: refusing part files, CRC checks on read (summary, chunks), empty files."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from gear_sim.recording.reader import BagReadError, iter_messages, read_summary
+from gear_sim.storage.reader import BagReadError, iter_messages, read_summary
 
 from recording_files import write_session
 

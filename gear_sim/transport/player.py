@@ -1,17 +1,9 @@
-"""``ros2 run gear_sim replay FILE`` / ``gear-replay FILE``: republish a recorded session.
+"""The replay node: republish a recorded session's messages on their topics (the transport side of replay).
 
-Publishes the recorded (serialized) messages on their topics with their
-recorded spacing (log times; or publish times, ``--message-order sent``, as
-``ros2 bag play``), optionally faster or slower (``--rate``), from
-an offset into the recording (``--start-offset``), for some topics only
-(``--topics``), repeatedly (``--loop``).  Each topic's publisher uses the QoS
-the recording says its publishers offered (``offered_qos_profiles``, adapted
-as rosbag2's player does).  ``--clock [HZ]`` publishes the recording time on
-``/clock`` (as ``ros2 bag play --clock``); the recorded ``/clock`` topic is
-then not republished, so that there is one clock source.
-
-Exit status: 0 when done (or stopped by SIGINT/SIGTERM), 1 if the file
-cannot be read, 2 for bad arguments.
+One publisher per replayed topic, with the QoS the recording says its
+publishers offered (``offered_qos_profiles``, adapted as rosbag2's player
+does); the timing of a pass is :func:`gear_sim.transport.playback.play_pass`.
+The command line is :mod:`gear_sim.cli.replay`.
 """
 from __future__ import annotations
 
@@ -24,63 +16,16 @@ from rclpy.node import Node
 
 from gear_sim import contract as C
 from gear_sim.ros.messages import qos_profile
-from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
-from gear_sim.recording.playback import MESSAGE_ORDERS, READ_AHEAD, PassResult, play_pass
-from gear_sim.recording.qos import offer_for_replay, to_rclpy_profile
-from gear_sim.recording.reader import BagReadError, iter_messages, message_class, read_summary
+from gear_sim.ros.runtime import StopFlag
+from gear_sim.qos import offer_for_replay, to_rclpy_profile
+from gear_sim.storage.reader import BagReadError, iter_messages, message_class
+from gear_sim.transport.playback import PassResult, play_pass
 
 CLOCK_TOPIC = C.CLOCK_TOPIC.name
 
 
 class ReplayUsageError(ValueError):
     """A replay option out of range or not matching the recording."""
-
-
-def _finite(name: str, minimum: float, inclusive: bool):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        ok = (v >= minimum if inclusive else v > minimum) and v < float("inf")
-        if not ok:
-            raise argparse.ArgumentTypeError(
-                f"{name} must be a finite number {'>=' if inclusive else '>'} {minimum:g}, got {text}")
-        return v
-    return conv
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gear-replay",
-                                description="Republish the topics of a recorded MCAP session with their original timing.")
-    p.add_argument("file", metavar="FILE", help="MCAP recording (a finished one; for a .part run 'gear-sim recover')")
-    p.add_argument("--rate", type=_finite("--rate", 0.0, False), default=1.0, metavar="R",
-                   help="speed factor (> 0; 2 = twice as fast; default 1)")
-    p.add_argument("--start-offset", type=_finite("--start-offset", 0.0, True), default=0.0, metavar="S",
-                   help="start S seconds into the recording (>= 0, less than its length; default 0)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
-                   help="replay only these recorded topics (default: all)")
-    p.add_argument("--loop", action="store_true", help="start again at the start offset when the end is reached")
-    p.add_argument("--clock", type=_finite("--clock", 0.0, False), nargs="?", const=40.0, default=None,
-                   metavar="HZ", help="publish the recording time on /clock, HZ times per second "
-                                      "(default 40 when given); the recorded /clock is then not replayed")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="before playing, wait until every replayed topic has at least N matched "
-                        "subscriptions (default 0: do not wait; DDS discovery can take a second or two)")
-    p.add_argument("--wait-timeout", type=_finite("--wait-timeout", 0.0, False), default=30.0, metavar="S",
-                   help="give up waiting for subscribers after S seconds (exit status 1; default 30)")
-    p.add_argument("--delay", type=_finite("--delay", 0.0, True), default=0.5, metavar="S",
-                   help="then wait S seconds more before the first message (default 0.5)")
-    p.add_argument("--status-interval", type=_finite("--status-interval", 0.0, False), default=5.0, metavar="S",
-                   help="print a status line every S seconds (default 5)")
-    p.add_argument("--message-order", choices=MESSAGE_ORDERS, default="received",
-                   help="received (default): in the order and with the spacing of the log (receive) times, as "
-                        "the recorder got them; sent: of the publish times, as the publishers sent them (what "
-                        "a controller fed a replay needs, where a recorder got some messages late)")
-    p.add_argument("--read-ahead-queue-size", type=int, default=READ_AHEAD, metavar="N",
-                   help=f"--message-order sent: messages read ahead to sort them (>= 1; default {READ_AHEAD})")
-    p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
-    return p
 
 
 def plan_topics(summary, wanted: Optional[Sequence[str]], clock: bool) -> list[str]:
@@ -101,43 +46,10 @@ def plan_topics(summary, wanted: Optional[Sequence[str]], clock: bool) -> list[s
     return topics
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of ``gear-replay`` / ``ros2 run gear_sim replay``; returns the exit status."""
-    enable_stack_dumps()
-    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.wait_for_subscribers < 0:
-        parser.error(f"--wait-for-subscribers must be >= 0, got {args.wait_for_subscribers}")
-    if args.read_ahead_queue_size < 1:
-        parser.error(f"--read-ahead-queue-size must be >= 1, got {args.read_ahead_queue_size}")
-
-    try:
-        summary = read_summary(args.file)
-    except BagReadError as exc:
-        print(f"gear-replay: error: {exc}", file=sys.stderr)
-        return 1
-    try:
-        topics = plan_topics(summary, args.topics, args.clock is not None)
-        if args.start_offset >= summary.duration_s and args.start_offset > 0:
-            raise ReplayUsageError(f"--start-offset must be < the recording's length "
-                                   f"{summary.duration_s:.3f} s, got {args.start_offset:g}")
-    except ReplayUsageError as exc:
-        print(f"gear-replay: error: {exc}", file=sys.stderr)
-        return 2
-
-    def log(line: str) -> None:
-        if not args.quiet:
-            print(line, flush=True)
-
-    return run_node("gear-replay", lambda _args, stop, context: ReplayNode(args, summary, topics, stop, context, log),
-                    ros_args, init_error_status=1)
-
-
 class ReplayNode(Node):
     """The ``gear_replay`` node, run by :func:`gear_sim.ros.runtime.run_node`: one publisher per
     replayed topic (with the QoS its recorded publishers offered); :meth:`run` plays the file
-    (timing: :func:`gear_sim.recording.playback.play_pass`) and prints the summary."""
+    (timing: :func:`gear_sim.transport.playback.play_pass`) and prints the summary."""
 
     executor_kind = "single"
 
@@ -171,9 +83,10 @@ class ReplayNode(Node):
     def finish(self, reason: str) -> None:
         pass
 
-    def _fail(self, message: str) -> None:
+    def _fail(self, message: str, status: int = 1) -> None:
+        """Stop with an error: status 2 for bad input (the file), 1 for a failure while running."""
         print(f"gear-replay: error: {message}", file=sys.stderr)
-        self.exit_status = 1
+        self.exit_status = status
 
     def _publish_clock(self, bag_ns: int) -> None:
         from rosgraph_msgs.msg import Clock
@@ -212,7 +125,7 @@ class ReplayNode(Node):
 
         args, summary, publishers, log = self.args, self.summary, self.publishers_by_topic, self.log
         if not publishers:
-            self._fail("no topic can be replayed")
+            self._fail("no topic can be replayed", 2)
             return
         start_ns = summary.start_ns + int(round(args.start_offset * 1e9))
         total_s = summary.duration_s - args.start_offset
@@ -245,7 +158,7 @@ class ReplayNode(Node):
                                 status=None if args.quiet else show, status_interval_s=args.status_interval,
                                 message_order=args.message_order, read_ahead=args.read_ahead_queue_size)
             except BagReadError as exc:
-                self._fail(str(exc))
+                self._fail(str(exc), 2)
                 break
             passes += 1
             out_of_order += res.out_of_order
@@ -269,7 +182,3 @@ class ReplayNode(Node):
             print(f"gear-replay: warning: {out_of_order} message(s) sent out of their publish-time order: "
                   f"logged more than --read-ahead-queue-size = {args.read_ahead_queue_size} messages late; "
                   f"give a larger one", file=sys.stderr, flush=True)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

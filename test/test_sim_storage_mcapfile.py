@@ -1,4 +1,4 @@
-"""gear_sim.recording.mcapfile: the batch writer writes the very bytes mcap's own Writer writes."""
+"""gear_sim.storage.mcapfile: the batch writer writes the very bytes mcap's own Writer writes."""
 from __future__ import annotations
 
 import io
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mcap.writer import CompressionType, IndexType, Writer
 
-from gear_sim.recording.mcapfile import McapBatchWriter
+from gear_sim.storage.mcapfile import McapBatchWriter
 
 from recording_files import check_file_crcs
 

@@ -30,9 +30,9 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
-from gear_sim.recording.chunks import Block, ChunkDamage, iter_blocks
-from gear_sim.recording.qos import QosRecord, parse_offered_qos
-from gear_sim.recording.writer import PART_SUFFIX
+from gear_sim.storage.chunks import Block, ChunkDamage, iter_blocks
+from gear_sim.qos import QosRecord, parse_offered_qos
+from gear_sim.storage.writer import PART_SUFFIX
 
 
 # mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
@@ -292,7 +292,7 @@ def _legacy_iter(p: Path, f, wanted, start_ns, log_time_order) -> Iterator[Recor
 
 
 def _blocks(p: Path, f, summary, channels, *, start_ns=None, log_time_order=True):
-    """:func:`gear_sim.recording.chunks.iter_blocks`, damage as :class:`BagReadError` with the recover hint."""
+    """:func:`gear_sim.storage.chunks.iter_blocks`, damage as :class:`BagReadError` with the recover hint."""
     try:
         yield from iter_blocks(f, summary, channels, start_ns=start_ns, log_time_order=log_time_order)
     except ChunkDamage as exc:
@@ -367,7 +367,7 @@ class TopicColumns:
     topic, type_name : the recorded topic and ``pkg/msg/Type``.
     log_ns, pub_ns : int64 (n,), log and publish times, ns since the Unix epoch.
     seq : int64 (n,), publisher sequence numbers.
-    values : float64 (n, m), see :mod:`gear_sim.recording.cdr` (NaN-padded to the longest row).
+    values : float64 (n, m), see :mod:`gear_sim.storage.cdr` (NaN-padded to the longest row).
     label : the layout label of the first Float64MultiArray message that has one, else None.
     """
 
@@ -387,7 +387,7 @@ def read_columns(path: str | os.PathLike, topics: Optional[Iterable[str]] = None
     """Decode every message of the numeric topics (``Float64``, ``Float64MultiArray``, ``Clock``) into arrays.
 
     CRCs are checked as by :func:`iter_messages`; decoding is vectorised per chunk
-    (:func:`gear_sim.recording.cdr.decode_values`).  ``topics`` None reads every topic
+    (:func:`gear_sim.storage.cdr.decode_values`).  ``topics`` None reads every topic
     of a numeric type; a named topic of another type is refused.
 
     Raises
@@ -395,7 +395,7 @@ def read_columns(path: str | os.PathLike, topics: Optional[Iterable[str]] = None
     BagReadError : unreadable or damaged file, a message that is not valid CDR of its type,
         or a named topic that is not numeric.
     """
-    from gear_sim.recording.cdr import NUMERIC_TYPES, CdrError, decode_values
+    from gear_sim.storage.cdr import NUMERIC_TYPES, CdrError, decode_values
 
     p, f = _open(path)
     with f:

@@ -11,7 +11,7 @@ import json
 import re
 from functools import lru_cache
 
-from gear_sim.recording.interfaces import InterfaceNotFoundError, interface_file, split_type_name
+from gear_sim.storage.interfaces import InterfaceNotFoundError, interface_file, split_type_name
 
 #: version 1 of the ROS Interface Hashing Standard: prefix and 32 bytes as hex
 RIHS01_PATTERN = re.compile(r"^RIHS01_[0-9a-f]{64}$")

@@ -1,10 +1,10 @@
-"""gear_sim.recording.qos: the offered-QoS YAML as rosbag2 writes and reads it, and the QoS adaptation
+"""gear_sim.qos: the offered-QoS YAML as rosbag2 writes and reads it, and the QoS adaptation
 for recording and replay (rosbags reads our text too)."""
 from __future__ import annotations
 
 import pytest
 
-from gear_sim.recording.qos import QosRecord, offer_for_replay, parse_offered_qos, request_for_offers, to_yaml
+from gear_sim.qos import QosRecord, offer_for_replay, parse_offered_qos, request_for_offers, to_yaml
 
 from recording_files import GRAPH_QOS, ROSBAG2_QOS_TEXT
 

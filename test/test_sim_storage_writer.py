@@ -1,4 +1,4 @@
-"""gear_sim.recording.writer: the files it writes (no ROS nodes), flushing, refused paths, write failures.
+"""gear_sim.storage.writer: the files it writes (no ROS nodes), flushing, refused paths, write failures.
 
 Files written here are checked by independent readers: ``mcap``'s stream
 reader with CRC validation (chunks, data section) plus a summary CRC computed
@@ -11,9 +11,9 @@ from __future__ import annotations
 import pytest
 from mcap.reader import make_reader
 
-from gear_sim.recording import typehash
-from gear_sim.recording.reader import decode, iter_messages, read_summary
-from gear_sim.recording.writer import McapSessionWriter, RecordingError
+from gear_sim.storage import typehash
+from gear_sim.storage.reader import decode, iter_messages, read_summary
+from gear_sim.storage.writer import McapSessionWriter, RecordingError
 
 from recording_files import (ROSBAG2_QOS_TEXT, SESSION_TYPES, _samples, _serialize, check_bag_folder,
                              check_file_crcs, write_session)
@@ -92,6 +92,16 @@ def test_flush_puts_finished_chunks_on_disk(tmp_path):
     w.close()
 
 
+def test_the_output_folders_are_made(tmp_path):
+    """As ``ros2 bag record`` makes its output folder: ``run/session.mcap`` with no ``run`` yet."""
+    out = tmp_path / "run" / "deeper" / "session.mcap"
+    w = write_session(out, n=10, t0=1_700_000_000_000_000_000)
+    assert w.part_path.is_file()
+    w.close()
+    assert read_summary(out).message_count == 10 * len(SESSION_TYPES)
+    assert (out.parent / "metadata.yaml").is_file()
+
+
 def test_existing_files_and_bad_folders_are_refused(tmp_path):
     out = tmp_path / "x.mcap"
     out.write_bytes(b"keep me")
@@ -101,12 +111,13 @@ def test_existing_files_and_bad_folders_are_refused(tmp_path):
     (tmp_path / "y.mcap.part").write_bytes(b"")
     with pytest.raises(RecordingError, match="recover"):
         McapSessionWriter(tmp_path / "y.mcap")
-    with pytest.raises(RecordingError, match="does not exist"):
-        McapSessionWriter(tmp_path / "no" / "such" / "dir.mcap")
     afile = tmp_path / "plain"
     afile.write_text("")
-    with pytest.raises(RecordingError, match="does not exist|Not a directory"):
+    with pytest.raises(RecordingError, match=f"cannot make its folder {afile}: .*(File exists|Not a directory)"):
         McapSessionWriter(afile / "z.mcap")
+    with pytest.raises(RecordingError, match=f"cannot make its folder {afile / 'sub'}: .*Not a directory"):
+        McapSessionWriter(afile / "sub" / "z.mcap")
+    assert afile.read_text() == ""
     with pytest.raises(ValueError, match="flush_interval_s"):
         McapSessionWriter(tmp_path / "ok.mcap", flush_interval_s=0)
     with pytest.raises(ValueError, match="compression"):
@@ -250,6 +261,80 @@ def test_a_message_older_than_the_disk_is_written_and_counted(tmp_path):
     assert read_summary(out).message_count == 1002
 
 
+def _stalled_recorder(w: McapSessionWriter, clock: _Clock, *, horizon: bool, passes: int = 8,
+                      stall_s: float = 0.19, take_s: float = 50e-6, period_ns: int = 500_000) -> list:
+    """Two topics published every ``period_ns``; a recorder that wakes every ``stall_s`` and then takes
+    each topic's queue until it is empty (``take_s`` per message), as :meth:`Recorder.take_all` does,
+    setting ``w.horizon_ns`` after each queue if ``horizon``.  Log time is the wall clock at publication;
+    a message can be taken once that time has come.  Returns (channel id, log time) in arrival order."""
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+
+    t0 = 1_700_000_000_000_000_000
+    data = serialize_message(Float64(data=1.0))
+    chans = [w.add_channel("/gear/displacement", "std_msgs/msg/Float64"),
+             w.add_channel("/gear/control", "std_msgs/msg/Float64")]
+    wall_ns = (lambda: t0 + int(round((clock.t - 1000.0) * 1e9)))
+    next_k = {c: 0 for c in chans}
+    horizons = {c: t0 for c in chans}  # subscribed at t0
+    if horizon:
+        w.horizon_ns = t0
+    arrivals = []
+    for _ in range(passes):
+        clock.t += stall_s
+        for c in chans:
+            began = wall_ns()
+            while t0 + next_k[c] * period_ns <= wall_ns():
+                k = next_k[c]
+                w.write(c, data, t0 + k * period_ns, t0 + k * period_ns - 100, k + 1)
+                arrivals.append((c, t0 + k * period_ns))
+                next_k[c] += 1
+                clock.t += take_s
+            horizons[c] = began  # drained: what is still to come was received after the turn began
+            if horizon:
+                w.horizon_ns = min(horizons.values())
+        w.flush_if_due()
+    return arrivals
+
+
+@pytest.mark.parametrize("horizon", [False, True])
+def test_a_recorder_lagging_more_than_the_window_still_writes_in_log_time_order(tmp_path, horizon):
+    """A recorder stalled for 0.19 s takes one topic's backlog (0.19 s of messages) before the next
+    one's; a periodic flush that falls due in the middle of the first queue must not write messages
+    of it that the second queue's messages precede.  Going by the reorder window alone (0.05 s) it
+    does, and the file steps back; with the recorder's horizon it never does."""
+    clock = _Clock()
+    out = tmp_path / "stalled.mcap"
+    w = McapSessionWriter(out, flush_interval_s=0.25, clock=clock)
+    arrivals = _stalled_recorder(w, clock, horizon=horizon)
+    w.close()
+    order = _file_order(out)
+    assert sorted(order) == sorted(arrivals)
+    if horizon:
+        assert _backward_steps(order) == 0
+        assert w.stats.late_messages == 0
+    else:  # the window alone: what the horizon is for
+        assert _backward_steps(order) > 0 and w.stats.late_messages > 0
+
+
+def test_the_horizon_keeps_the_flush_bound_on_what_a_kill_loses(tmp_path):
+    """A horizon that lags (a queue the recorder does not drain) holds a message back at most once."""
+    clock = _Clock()
+    out = tmp_path / "lag.mcap"
+    w = McapSessionWriter(out, flush_interval_s=0.25, clock=clock)
+    cid = w.add_channel("/gear/displacement", "std_msgs/msg/Float64")
+    w.horizon_ns = 0  # nothing is known to be complete
+    t0 = 1_700_000_000_000_000_000
+    for k in range(1000):  # 1 s at 1 kHz
+        clock.t = 1000.0 + k * 1e-3
+        w.write(cid, b"\x00\x01\x00\x00" + bytes(8), t0 + k * 1_000_000, t0, k)
+        w.flush_if_due()
+    # every message that arrived 0.25 s or more ago is on disk
+    on_disk = {t for _, t in _file_order(w.part_path)}
+    assert {t0 + k * 1_000_000 for k in range(750)} <= on_disk
+    w.abort()
+
+
 def test_ordering_keeps_the_flush_bound_on_what_a_kill_loses(tmp_path):
     """Holding messages back to sort them must not hold them longer: after every periodic flush,
     each message that arrived flush_interval_s or more ago is in the .part, read as a killed file is."""
@@ -362,7 +447,7 @@ def test_metadata_of_another_bag_is_never_replaced(tmp_path):
 
 def test_metadata_text_layout_is_yaml_cpp_block_style():
     """The exact text for a small bag: rosbag2's key order and yaml-cpp's block layout."""
-    from gear_sim.recording.bag import BagInfo, BagTopic, metadata_text
+    from gear_sim.storage.bag import BagInfo, BagTopic, metadata_text
 
     info = BagInfo.from_times("b.mcap", [BagTopic("/a", "std_msgs/msg/Float64", "cdr", ROSBAG2_QOS_TEXT,
                                                   "RIHS01_" + "0" * 64, 3),

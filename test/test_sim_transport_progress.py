@@ -1,9 +1,9 @@
-"""gear_sim.recording.progress: the recorder's progress message and the plant's wait on it."""
+"""gear_sim.transport.progress: the recorder's progress message and the plant's wait on it."""
 from __future__ import annotations
 
 import pytest
 
-from gear_sim.recording.progress import Progress, RecorderLag
+from gear_sim.transport.progress import Progress, RecorderLag
 
 
 def test_progress_round_trip_and_bad_messages():

@@ -1,4 +1,4 @@
-"""gear_sim.ros.reader_pools: the Fast DDS profiles that preallocate the recorder's reader pools.
+"""gear_sim.transport.reader_pools: the Fast DDS profiles that preallocate the recorder's reader pools.
 
 The profiles files are checked as XML the way Fast DDS reads them (element names without
 prefixes); that Fast DDS applies them is test_recording_ros.py's
@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from gear_sim.ros import reader_pools as rp
+from gear_sim.transport import reader_pools as rp
 
 
 def _local(tag: str) -> str:

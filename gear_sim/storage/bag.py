@@ -62,7 +62,7 @@ from typing import Optional
 
 import yaml
 
-from gear_sim.recording.qos import parse_offered_qos, to_yaml
+from gear_sim.qos import parse_offered_qos, to_yaml
 
 METADATA_FILE = "metadata.yaml"
 #: the metadata version rosbag2 writes in Jazzy and Kilted

@@ -1,4 +1,4 @@
-"""gear_sim.recording.chunks: chunk by chunk, the same messages in the same order as mcap's own reader,
+"""gear_sim.storage.chunks: chunk by chunk, the same messages in the same order as mcap's own reader,
 with chunks that overlap in time, uncompressed chunks, and a damaged (unchecked) message index."""
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from gear_sim.recording.chunks import read_chunk
-from gear_sim.recording.reader import iter_messages, read_columns
+from gear_sim.storage.chunks import read_chunk
+from gear_sim.storage.reader import iter_messages, read_columns
 
 from recording_files import write_session
 

@@ -12,8 +12,8 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
-from gear_sim.recording.reader import iter_messages, read_summary
-from gear_sim.recording.recover import RecoveryError, default_output, recover
+from gear_sim.storage.reader import iter_messages, read_summary
+from gear_sim.storage.recover import RecoveryError, default_output, recover
 
 from recording_files import SESSION_TYPES, check_bag_folder, check_file_crcs, write_session
 
@@ -291,7 +291,7 @@ def test_recover_command(finished, tmp_path, ros_env):
     assert read_summary(tmp_path / "cmd.mcap").message_count == read_summary(tmp_path / "two.mcap").message_count > 0
     again = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover", str(part)],
                            capture_output=True, text=True, env=ros_env, timeout=60)
-    assert again.returncode == 1 and "already exists" in again.stderr
+    assert again.returncode == 2 and "already exists" in again.stderr  # bad input
     usage = subprocess.run([sys.executable, "-m", "gear_sim.cli.recover"],
                            capture_output=True, text=True, env=ros_env, timeout=60)
     assert usage.returncode == 2

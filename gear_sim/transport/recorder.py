@@ -1,31 +1,15 @@
-"""``ros2 run gear_sim record`` / ``gear-record``: record ROS 2 topics to one MCAP file.
+"""The recorder node: ROS 2 topics to one MCAP file (the transport side of recording).
 
 Subscribes to the chosen topics as serialized messages (``raw=True``) and
-writes them with :class:`gear_sim.recording.writer.McapSessionWriter` in
+writes them with :class:`gear_sim.storage.writer.McapSessionWriter` in
 rosbag2's MCAP format.  Types and offered QoS are discovered from the ROS
 graph (``get_publishers_info_by_topic``); a topic is subscribed as soon as a
 publisher of it appears.  ``log_time`` is the receive time and
 ``publish_time`` the source time of the middleware (rosbag2 does the same).
 
-Default topics: the loop's (SPEC §4), names relative to the node's namespace
-so that ``--ros-args -r __ns:=/robot`` records ``/robot/gear/...``:
-``gear/displacement``, ``gear/control``, ``gear/plant_state``,
-``gear/observer_state``, ``/clock``, ``gear/plant/diagnostics``,
-``gear/controller/diagnostics``.
-
-Each topic's middleware sample pool holds ``--queue-depth`` samples from the
-start (:mod:`gear_sim.ros.reader_pools`, Fast DDS profiles written before ROS
-starts; ``--no-preallocate`` turns it off), so a stalled recorder's backlog
-does not grow its memory.
-
-SIGINT / SIGTERM: stop, take what is still queued, finish the file,
-rename ``FILE.mcap.part`` to ``FILE.mcap`` and write rosbag2's
-``metadata.yaml`` beside it (unless the folder holds another bag's);
-per-topic counts are printed.  Messages are written in log-time order
-(see :mod:`gear_sim.recording.writer`).
-Exit status: 0 on success, 1 if the file cannot be created or written
-(disk full, I/O error: the ``.part`` is left for ``gear-sim recover``),
-2 for bad arguments.
+Default topics: the loop's (the topic contract, :mod:`gear_sim.contract`), names
+relative to the node's namespace so that ``--ros-args -r __ns:=/robot`` records
+``/robot/gear/...``.  The command line is :mod:`gear_sim.cli.record`.
 """
 from __future__ import annotations
 
@@ -33,7 +17,6 @@ import argparse
 import array
 import sys
 import time
-from datetime import datetime
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -41,23 +24,16 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from gear_sim import contract as C
-from gear_sim.ros import reader_pools
 from gear_sim.ros.messages import labelled_array, qos_profile
-from gear_sim.ros.runtime import StopFlag, enable_stack_dumps, run_node, split_ros_args
-from gear_sim.recording.interfaces import InterfaceNotFoundError
-from gear_sim.recording.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
-from gear_sim.recording.schemas import SchemaText, build_schema
-from gear_sim.recording.typehash import type_hash_or_empty
-from gear_sim.recording.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S,
-                                       McapSessionWriter, RecordingError)
+from gear_sim.ros.runtime import StopFlag
+from gear_sim.storage.interfaces import InterfaceNotFoundError
+from gear_sim.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
+from gear_sim.storage.schemas import SchemaText, build_schema
+from gear_sim.storage.typehash import type_hash_or_empty
+from gear_sim.storage.writer import McapSessionWriter, RecordingError
 
 #: the recorder node's name (before remapping)
 NODE_NAME = "gear_record"
-#: the topic contract (SPEC §4): every loop topic, the clock and both diagnostics
-DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in C.TOPICS)
-
-#: a flush at least this often, s (half of the 0.5 s a SIGKILL may lose)
-MAX_FLUSH_INTERVAL_S = 0.25
 #: the progress report (gear/recorder/progress) at most this often, s
 PROGRESS_PERIOD_S = 0.002
 #: the recording loop sleeps this long when it found no message queued, s.  It takes the messages
@@ -67,67 +43,6 @@ PROGRESS_PERIOD_S = 0.002
 POLL_PERIOD_S = 0.004
 #: the executor still runs this often, s, for the node's services (parameters) and anything else it serves
 SPIN_PERIOD_S = 0.05
-
-
-def _positive_float(name: str, upper: Optional[float] = None):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (v > 0 and v < float("inf")):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
-        if upper is not None and v > upper:
-            raise argparse.ArgumentTypeError(f"{name} must be <= {upper}, got {text}")
-        return v
-    return conv
-
-
-def _positive_int(name: str):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
-        return v
-    return conv
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="gear-record",
-        description="Record ROS 2 topics (default: the gear loop's, /clock and diagnostics) "
-                    "to one rosbag2-compatible MCAP file.")
-    p.add_argument("-o", "--output", default=None,
-                   help="MCAP file to write (default: session_<date>_<time>.mcap in the current folder); "
-                        "it is written as OUTPUT.part and renamed when recording stops cleanly")
-    p.add_argument("topics", nargs="*", metavar="TOPIC",
-                   help="topics to record (default: %s)" % " ".join(DEFAULT_TOPICS))
-    p.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT / OUTPUT.part")
-    p.add_argument("--flush-interval", type=_positive_float("--flush-interval", MAX_FLUSH_INTERVAL_S),
-                   default=DEFAULT_FLUSH_INTERVAL_S, metavar="S",
-                   help=f"longest time a message waits in memory before it is written to disk, s "
-                        f"(0 < S <= {MAX_FLUSH_INTERVAL_S}; default {DEFAULT_FLUSH_INTERVAL_S})")
-    p.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=DEFAULT_CHUNK_SIZE,
-                   metavar="BYTES", help=f"close a chunk early above this size (default {DEFAULT_CHUNK_SIZE})")
-    p.add_argument("--compression", choices=("zstd", "none"), default="zstd", help="chunk compression")
-    p.add_argument("--queue-depth", type=_positive_int("--queue-depth"), default=1000, metavar="N",
-                   help="subscription queue depth per topic (keep-last; default 1000)")
-    p.add_argument("--no-preallocate", dest="preallocate", action="store_false",
-                   help="let the middleware's sample pools grow on demand instead of holding --queue-depth "
-                        "samples per topic from the start (Fast DDS; see docs/recording.md, 'Memory')")
-    p.add_argument("--duration", type=_positive_float("--duration"), default=None, metavar="S",
-                   help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
-    p.add_argument("--status-interval", type=_positive_float("--status-interval"), default=5.0, metavar="S",
-                   help="print a status line every S seconds (default 5)")
-    p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
-    return p
-
-
-def default_output_name(now: Optional[datetime] = None) -> str:
-    return (now or datetime.now()).strftime("session_%Y%m%d_%H%M%S.mcap")
 
 
 class Recorder:
@@ -171,6 +86,8 @@ class Recorder:
         self._warned: set[str] = set()
         #: per subscription: (subscription, message class, the function that writes one taken message)
         self._takers: list[tuple[object, type, object]] = []
+        #: per subscription (as _takers): no message of it not yet taken was received before this, ns
+        self._horizons: list[int] = []
         self._next_spin = 0.0
 
     @property
@@ -198,7 +115,7 @@ class Recorder:
                 return
 
     def _subscribe(self, topic: str, type_name: str, infos) -> None:
-        from gear_sim.recording.reader import message_class
+        from gear_sim.storage.reader import message_class
 
         try:
             msg_class = message_class(type_name)
@@ -226,10 +143,13 @@ class Recorder:
         self.last_seq[channel_id] = 0
         request = to_rclpy_profile(request_for_offers(offers, self.queue_depth))
         callback, record = self._make_callback(channel_id)
+        created_ns = time.time_ns()  # no message of the new subscription was received before
         sub = self.node.create_subscription(msg_class, topic, callback, request, raw=True)
         if not hasattr(sub.handle, "take_message"):  # an rclpy without it: the executor delivers each message
             self.batching = False
         self._takers.append((sub, msg_class, record))
+        self._horizons.append(created_ns)
+        self.writer.horizon_ns = min(self._horizons)
         self.subscriptions[topic] = sub
         self.types[topic] = type_name
         self.log(f"{self.ACTION} {topic} [{type_name}], {len(infos)} publisher(s), "
@@ -249,6 +169,7 @@ class Recorder:
             write(channel_id, data, recv, src, seq)
             if seq > last_seq[channel_id]:
                 last_seq[channel_id] = seq
+            return recv
 
         def on_message(data, info) -> None:  # two parameters: rclpy passes the message info
             self.callbacks += 1
@@ -265,20 +186,33 @@ class Recorder:
         """Take and write what every subscription has queued (up to ``BATCH`` each); returns the count.
 
         What the executor does for a ready subscription (``take_message`` on its handle), without the
-        executor's wait set, which costs far more than the message."""
+        executor's wait set, which costs far more than the message.
+
+        After each subscription it tells the writer the log-time horizon (``writer.horizon_ns``): the
+        oldest receive time a message not yet taken can have, over all subscriptions.  A subscription
+        taken until its queue was empty gets no message received before that turn began; one that
+        still has messages queued gets none older than the last taken (a queue holds its messages in
+        the order they were received).  So a flush holds back what a lagging queue may still precede."""
         if self.failure is not None or not self.batching:
             return 0
         n = 0
+        horizons, writer, time_ns = self._horizons, self.writer, time.time_ns
         try:
-            for sub, msg_class, record in self._takers:
+            for i, (sub, msg_class, record) in enumerate(self._takers):
                 handle = sub.handle
+                began = time_ns()
+                last = None
                 with handle:
                     for _ in range(self.BATCH):
                         taken = handle.take_message(msg_class, True)
                         if taken is None:
+                            last = began
                             break
                         n += 1
-                        record(taken[0], taken[1])
+                        last = record(taken[0], taken[1])
+                if last is not None and last > horizons[i]:
+                    horizons[i] = last
+                    writer.horizon_ns = min(horizons)
         except RecordingError as exc:
             self.failure = exc
         self.callbacks += n
@@ -295,8 +229,8 @@ class Recorder:
             time.sleep(POLL_PERIOD_S)
 
     def progress(self):
-        """What this recorder has taken, as :class:`gear_sim.recording.progress.Progress`."""
-        from gear_sim.recording.progress import Progress
+        """What this recorder has taken, as :class:`gear_sim.transport.progress.Progress`."""
+        from gear_sim.transport.progress import Progress
 
         ids = list(self.topic_of)
         return Progress(tuple(self.topic_of[c] for c in ids), tuple(self.last_seq[c] for c in ids))
@@ -412,66 +346,6 @@ class RecorderNode(Node):
             _print_summary(recorder, writer, final, time.monotonic() - self.t_start)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of ``gear-record`` / ``ros2 run gear_sim record``; returns the exit status."""
-    enable_stack_dumps()
-    # ROS arguments (--ros-args ... [--]) go to rclpy, the rest to argparse
-    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
-    topics = args.topics or list(DEFAULT_TOPICS)
-    output = Path(args.output or default_output_name())
-    if output.suffix != ".mcap":
-        print(f"gear-record: warning: output {output} does not end in .mcap", file=sys.stderr)
-
-    def log(line: str) -> None:
-        if not args.quiet:
-            print(line, flush=True)
-
-    try:
-        writer = McapSessionWriter(output, chunk_size=args.chunk_size, compression=args.compression,
-                                   flush_interval_s=args.flush_interval, overwrite=args.overwrite)
-    except RecordingError as exc:
-        print(f"gear-record: error: {exc}", file=sys.stderr)
-        return 1
-    built = []
-    pools = None
-    if args.preallocate:
-        pools = reader_pools.install(reader_pools.expected_topic_names(topics, ros_args, NODE_NAME),
-                                     args.queue_depth)
-        for note in pools.notes:
-            log(f"gear-record: note: reader pools not preallocated: {note}")
-
-    def build(_args, stop, context):
-        try:
-            built.append(RecorderNode(args, writer, topics, stop, context, log=log))
-        finally:
-            if pools is not None:
-                pools.restore()  # the node's participant has read the profiles
-        if pools is not None and pools.installed:
-            _report_pools(built[0].recorder, pools, log)
-        return built[0]
-
-    try:
-        status = run_node("gear-record", build, ros_args, init_error_status=1)
-    finally:
-        if pools is not None:
-            pools.restore()
-    if not built:  # ROS refused to start: nothing was recorded, leave nothing behind
-        writer.abort()
-        Path(writer.part_path).unlink(missing_ok=True)
-    return status
-
-
-def _report_pools(recorder: Recorder, pools: "reader_pools.InstalledPools", log) -> None:
-    """Say which topics' readers hold ``--queue-depth`` samples from the start, and which do not."""
-    uncovered = [t for t in recorder.wanted if not pools.covers(t)]
-    log(f"gear-record: reader pools preallocated: {pools.samples} samples for each of "
-        f"{len(recorder.wanted) - len(uncovered)} topics (Fast DDS profiles)")
-    for topic in uncovered:
-        log(f"gear-record: note: {topic} resolved to a name the profiles did not expect; "
-            "its reader's pool grows on demand")
-
-
 def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, elapsed_s: float) -> None:
     st = writer.stats
     n_topics = sum(1 for c in st.per_topic.values() if c > 0)
@@ -493,7 +367,3 @@ def _print_summary(recorder: Recorder, writer: McapSessionWriter, final: Path, e
     for note in writer.notes:
         print(f"gear-record: warning: {note}", flush=True)
     sys.stdout.flush()
-
-
-if __name__ == "__main__":
-    sys.exit(main())
