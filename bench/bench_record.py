@@ -1,4 +1,4 @@
-"""Benchmark of the recording write path (issue 5: target >= 50 000 messages per second).
+"""Benchmark of the recording write and read paths (target: >= 50 000 messages per second written).
 
 Measures, in one run, on the same message mix (the loop's topics as CDR bytes:
 displacement and control Float64, plant and observer state Float64MultiArray of
@@ -202,6 +202,20 @@ def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
                 n += 1
         return n
 
+    def mcap_raw():  # the mcap library's seeking reader, chunk CRCs checked, log-time order
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as f:
+            return sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages(log_time_order=True))
+
+    def mcap_decoded():  # mcap-ros2-support: a message object per message, from the schema text in the file
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        with open(path, "rb") as f:
+            r = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+            return sum(1 for _ in r.iter_decoded_messages(log_time_order=True))
+
     def ours_raw():
         return sum(1 for _ in iter_messages(path))
 
@@ -212,12 +226,17 @@ def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
     def ours_rclpy():
         return sum(1 for _ in iter_decoded(path))
 
-    cases = {"rosbags raw": rosbags_raw, "ours raw": ours_raw, "rosbags decoded": rosbags_decoded,
-             "ours decoded": ours_decoded, "ours rclpy objects": ours_rclpy}
+    cases = {"rosbags raw": rosbags_raw, "mcap raw": mcap_raw, "ours raw": ours_raw,
+             "rosbags decoded": rosbags_decoded, "ours decoded": ours_decoded, "ours rclpy objects": ours_rclpy}
+    try:
+        import mcap_ros2.decoder  # noqa: F401 - optional: mcap-ros2-support
+        cases["mcap decoded"] = mcap_decoded
+    except ImportError:
+        pass
     best, counts = {}, {}
     for name, fn in cases.items():
         times = []
-        for _ in range(repeat if name != "ours rclpy objects" else 1):
+        for _ in range(repeat if name not in ("ours rclpy objects", "mcap decoded") else 1):
             start = time.perf_counter()
             counts[name] = fn()
             times.append(time.perf_counter() - start)
@@ -383,6 +402,11 @@ def main(argv=None) -> int:
             print(f"  {kind:<10} {rb:10.3f} {us:10.3f} {rb / us:12.2f}x  {rt['messages'] / us:10.0f}")
         print(f"  (ours decoded = read_columns, per-topic arrays; rclpy message objects per message, "
               f"iter_decoded: {rt['ours rclpy objects']:.3f} s)")
+        mcap_dec = (f", decoded (mcap-ros2-support, a message object per message) {rt['mcap decoded']:.3f} s "
+                    f"= {rt['mcap decoded'] / rt['ours decoded']:.1f}x ours" if "mcap decoded" in rt else
+                    " (decoded: mcap-ros2-support not installed)")
+        print(f"  the mcap library's reader (CRCs checked), same file: raw {rt['mcap raw']:.3f} s "
+              f"= {rt['mcap raw'] / rt['ours raw']:.1f}x ours{mcap_dec}")
         print(f"read target (ours <= rosbags, raw and decoded): {'PASS' if read_ok else 'FAIL'}")
         results["read_vs_rosbags_s"] = rt
         session = best[cases[2][0]]

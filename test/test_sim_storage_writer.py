@@ -13,7 +13,8 @@ from mcap.reader import make_reader
 
 from gear_sim.storage import typehash
 from gear_sim.storage.reader import decode, iter_messages, read_summary
-from gear_sim.storage.writer import McapSessionWriter, RecordingError
+from gear_sim.storage.partfile import RecordingError
+from gear_sim.storage.writer import McapSessionWriter
 
 from recording_files import (ROSBAG2_QOS_TEXT, SESSION_TYPES, _samples, _serialize, check_bag_folder,
                              check_file_crcs, write_session)

@@ -310,7 +310,7 @@ def run_session(plan: SessionPlan, *, say: Say = print, progress_every_s: Option
 
 def keep_recording(plan: SessionPlan, say: Callable[[str], None], problems: list[str]) -> Optional[Path]:
     """The finished MCAP; a ``.part`` left by a killed recorder is recovered into session.mcap."""
-    from gear_sim.storage.writer import part_path_for
+    from gear_sim.storage.partfile import part_path_for
 
     mcap = plan.mcap
     part = part_path_for(mcap)

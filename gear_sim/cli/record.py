@@ -36,8 +36,8 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from gear_sim import contract as C
-from gear_sim.storage.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapSessionWriter,
-                                     OutputExistsError, RecordingError)
+from gear_sim.storage.partfile import OutputExistsError, RecordingError
+from gear_sim.storage.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapSessionWriter
 
 #: a flush at least this often, s (half of the 0.5 s a SIGKILL may lose)
 MAX_FLUSH_INTERVAL_S = 0.25

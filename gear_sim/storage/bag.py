@@ -82,6 +82,13 @@ class BagTopic:
     type_description_hash: str = ""
     message_count: int = 0
 
+    @classmethod
+    def of_channel(cls, topic: str, type_name: str, encoding: str, metadata: dict[str, str],
+                   message_count: int = 0) -> "BagTopic":
+        """An MCAP channel as the bag lists it: its QoS and type hash from rosbag2's channel metadata."""
+        return cls(topic, type_name, encoding, metadata.get("offered_qos_profiles", "[]"),
+                   metadata.get("topic_type_hash", ""), message_count)
+
 
 @dataclass
 class BagInfo:

@@ -24,6 +24,8 @@ from typing import Iterator, Mapping, Optional
 
 import numpy as np
 
+from gear_sim.storage.records import RecordCut, walk
+
 _MESSAGE = 0x05
 _MESSAGE_INDEX = 0x07
 _CHUNK = 0x06
@@ -78,19 +80,10 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
 
 def _walk(raw: bytes, lo: int, hi: int, where: str) -> list[int]:
     """Offsets of the message records between ``lo`` and ``hi``, which records must exactly tile."""
-    out = []
-    pos = lo
-    while pos < hi:
-        if pos + 9 > hi:
-            raise ChunkDamage(f"{where} (a record header at byte {pos} of its records runs past byte {hi})")
-        opcode, length = struct.unpack_from("<BQ", raw, pos)
-        if pos + 9 + length > hi:
-            raise ChunkDamage(f"{where} (a record of length {length} at byte {pos} of its records runs past "
-                              f"byte {hi})")
-        if opcode == _MESSAGE:
-            out.append(pos)
-        pos += 9 + length
-    return out
+    try:
+        return [pos for pos, opcode, _ in walk(raw, lo, hi) if opcode == _MESSAGE]
+    except RecordCut as cut:
+        raise ChunkDamage(f"{where} ({cut}, counting in its records)") from None
 
 
 def _index_offsets(f, ci) -> Optional[np.ndarray]:

@@ -15,7 +15,6 @@ import importlib
 import inspect
 import os
 import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, NamedTuple, Optional
@@ -24,24 +23,16 @@ import numpy as np
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader, make_reader
-from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
-from mcap.records import Chunk
-from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from gear_sim.storage.chunks import Block, ChunkDamage, iter_blocks
+from gear_sim.storage.integrity import BagReadError, check_complete, check_summary_crc, damaged_chunk, recover_hint
 from gear_sim.qos import QosRecord, parse_offered_qos
-from gear_sim.storage.writer import PART_SUFFIX
+from gear_sim.storage.partfile import PART_SUFFIX
 
 
 # mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
 _START_KEYWORD = ("starting_at" if "starting_at" in inspect.signature(SeekingReader.iter_messages).parameters
                   else "start_time")
-
-
-class BagReadError(RuntimeError):
-    """A recording cannot be read (missing, not MCAP, no summary, ...)."""
 
 
 @dataclass(frozen=True)
@@ -92,131 +83,6 @@ def _open(path: str | os.PathLike):
     if not p.is_file():
         raise BagReadError(f"{p}: no such file")
     return p, open(p, "rb")
-
-
-#: the footer record: opcode, length, summary_start, summary_offset_start, summary_crc
-_FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
-
-
-def _recover_hint(p: Path) -> str:
-    return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of every intact chunk, skipping the damaged ones"
-
-
-def opcode_name(opcode: int) -> str:
-    """The record type's name (``CHUNK``), or ``opcode 0x..`` for a byte that is no record type."""
-    try:
-        return Opcode(opcode).name
-    except ValueError:
-        return f"opcode 0x{opcode:02x}"
-
-
-def check_complete(p: Path, f) -> None:
-    """Check that ``f`` is an MCAP file that is all there: the magic at both ends and a footer.
-
-    A file cut off (a copy interrupted, a full disk, a kill) makes mcap's seeking reader read
-    the last bytes as a footer and report a nonsense record length; this names the byte where
-    the file is cut off or damaged instead. Leaves ``f`` at offset 0.
-
-    Raises
-    ------
-    BagReadError : empty, not MCAP, or cut off / damaged (with the record and byte offset and
-    the ``gear-sim recover`` command).
-    """
-    size = os.fstat(f.fileno()).st_size
-    if size == 0:
-        raise BagReadError(f"{p}: empty file (0 bytes): not an MCAP recording")
-    f.seek(0)
-    head = f.read(MAGIC_SIZE)
-    f.seek(0)
-    if not MCAP_MAGIC.startswith(head):
-        raise BagReadError(f"{p}: not an MCAP file (it does not start with the MCAP magic)")
-    if size < MAGIC_SIZE:
-        raise BagReadError(f"{p}: cut off at byte {size}: the file ends inside the MCAP magic; "
-                           "not a usable recording")
-    f.seek(size - MAGIC_SIZE)
-    tail = f.read(MAGIC_SIZE)
-    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
-    footer = b""
-    if footer_at >= MAGIC_SIZE:
-        f.seek(footer_at)
-        footer = f.read(_FOOTER_SIZE)
-    if (tail == MCAP_MAGIC and len(footer) == _FOOTER_SIZE and footer[0] == Opcode.FOOTER
-            and struct.unpack_from("<Q", footer, 1)[0] == _FOOTER_SIZE - 9):
-        f.seek(0)
-        return
-    # find where: walk the record headers from the start
-    pos = MAGIC_SIZE
-    where = f"at byte {size}: the file ends after a complete record but has no footer"
-    while pos < size:
-        f.seek(pos)
-        rec = f.read(9)
-        if len(rec) < 9:
-            where = f"at byte {pos}: the file ends inside a record header ({len(rec)} of 9 bytes)"
-            break
-        opcode, length = struct.unpack("<BQ", rec)
-        if opcode == 0 or 0x10 <= opcode < 0x80:
-            where = f"at byte {pos}: no valid record there ({opcode_name(opcode)})"
-            break
-        if pos + 9 + length > size:
-            where = (f"at byte {pos}: the file ends inside a {opcode_name(opcode)} record "
-                     f"({size - pos - 9} of its {length} bytes are there)")
-            break
-        if opcode == Opcode.FOOTER:
-            where = f"at byte {pos + 9 + length}: the footer is not followed by the closing MCAP magic"
-            break
-        pos += 9 + length
-    f.seek(0)
-    raise BagReadError(f"{p}: cut off or damaged {where}; {_recover_hint(p)}")
-
-
-def check_summary_crc(p: Path, f) -> None:
-    """Check the footer's summary CRC (crc32 of the summary section and the footer up to the CRC).
-
-    Does nothing for a file without a footer, a summary or a summary CRC (the reader
-    reports those itself); leaves ``f`` at offset 0.
-
-    Raises
-    ------
-    BagReadError : the CRC does not match, naming the byte range of the summary.
-    """
-    size = os.fstat(f.fileno()).st_size
-    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
-    if footer_at < MAGIC_SIZE:
-        return
-    f.seek(footer_at)
-    footer = f.read(_FOOTER_SIZE)
-    f.seek(0)
-    if len(footer) != _FOOTER_SIZE or footer[0] != Opcode.FOOTER:
-        return
-    summary_start, _, stored = struct.unpack_from("<QQI", footer, 9)
-    if stored == 0 or summary_start == 0:
-        return
-    if not MAGIC_SIZE <= summary_start <= footer_at:
-        raise BagReadError(f"{p}: damaged footer at byte {footer_at}: summary start {summary_start} is outside "
-                           f"the file; {_recover_hint(p)}")
-    f.seek(summary_start)
-    crc = zlib.crc32(f.read(footer_at - summary_start))
-    f.seek(0)
-    crc = zlib.crc32(footer[:_FOOTER_SIZE - 4], crc)
-    if crc != stored:
-        raise BagReadError(f"{p}: damaged: the summary section (bytes {summary_start}-{footer_at + _FOOTER_SIZE}) "
-                           f"fails its CRC check (stored {stored:#010x}, computed {crc:#010x}); {_recover_hint(p)}")
-
-
-def _damaged_chunk(p: Path, f, summary) -> Optional[str]:
-    """Which indexed chunk fails to decompress or its CRC, as text with its byte offset (None if none)."""
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        f.seek(ci.chunk_start_offset)
-        try:
-            opcode = f.read(1)[0]
-            length = struct.unpack("<Q", f.read(8))[0]
-            if opcode != Opcode.CHUNK or length != ci.chunk_length - 9:
-                return f"the chunk record at byte {ci.chunk_start_offset} is not where the index says"
-            chunk = Chunk.read(ReadDataStream(f))
-            breakup_chunk(chunk, validate_crc=True)
-        except Exception as exc:
-            return f"the chunk at bytes {ci.chunk_start_offset}-{ci.chunk_start_offset + ci.chunk_length} ({exc})"
-    return None
 
 
 def read_summary(path: str | os.PathLike) -> BagSummary:
@@ -283,11 +149,11 @@ def _legacy_iter(p: Path, f, wanted, start_ns, log_time_order) -> Iterator[Recor
         where = None
         try:
             summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
-            where = _damaged_chunk(p, f, summary) if summary is not None else None
+            where = damaged_chunk(p, f, summary) if summary is not None else None
         except Exception:
             pass
         if where is not None:
-            raise BagReadError(f"{p}: damaged: {where}; {_recover_hint(p)}") from None
+            raise BagReadError(f"{p}: damaged: {where}; {recover_hint(p)}") from None
         raise BagReadError(f"{p}: cannot read messages: {exc}") from None
 
 
@@ -296,7 +162,7 @@ def _blocks(p: Path, f, summary, channels, *, start_ns=None, log_time_order=True
     try:
         yield from iter_blocks(f, summary, channels, start_ns=start_ns, log_time_order=log_time_order)
     except ChunkDamage as exc:
-        raise BagReadError(f"{p}: damaged: {exc}; {_recover_hint(p)}") from None
+        raise BagReadError(f"{p}: damaged: {exc}; {recover_hint(p)}") from None
     except OSError as exc:
         raise BagReadError(f"{p}: cannot read messages: {exc}") from None
 
@@ -308,9 +174,9 @@ def _summary_of(p: Path, f):
     try:
         summary = make_reader(f, validate_crcs=True).get_summary()
     except (McapError, ValueError, EOFError, struct.error) as exc:
-        raise BagReadError(f"{p}: cannot read the MCAP summary: {exc}; {_recover_hint(p)}") from None
+        raise BagReadError(f"{p}: cannot read the MCAP summary: {exc}; {recover_hint(p)}") from None
     if summary is None:
-        raise BagReadError(f"{p}: the file has no summary section; {_recover_hint(p)}")
+        raise BagReadError(f"{p}: the file has no summary section; {recover_hint(p)}")
     return summary
 
 

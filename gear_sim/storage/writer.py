@@ -1,55 +1,30 @@
 """A crash-safe MCAP writer for ROS 2 sessions, in the format rosbag2 writes.
 
 :class:`McapSessionWriter` writes through :class:`.mcapfile.McapBatchWriter` (the bytes
-``mcap.writer.Writer`` writes, built a batch at a time):
-
-- profile ``ros2``; one ``ros2msg`` schema per type (see :mod:`.schemas`);
-  channels with ``message_encoding`` ``cdr`` and metadata
-  ``offered_qos_profiles`` (see :mod:`.qos`) and ``topic_type_hash``;
-- zstd-compressed chunks with message indexes, a summary with statistics,
-  chunk indexes and summary offsets, and CRCs (chunk, data section, summary);
-- data goes to ``FILE.mcap.part``; :meth:`~McapSessionWriter.close` finishes
-  the summary, fsyncs and renames it to ``FILE.mcap``.  A killed process
-  leaves the ``.part`` (see :mod:`.recover`);
-- messages are written in log-time order: :meth:`~McapSessionWriter.write`
-  only buffers a message; every flush sorts what it writes by ``log_time``
-  (stably, so equal times keep their arrival order) and puts it into closed
-  chunks.  So a file read in file order never goes back
-  in time within a chunk.  A periodic flush holds back the messages that
-  arrived less than ``reorder_window_s`` ago *and* are within that window of
-  the newest log time seen or not older than :attr:`~McapSessionWriter.horizon_ns`,
-  because an older message of another topic may still come; the next flush
-  writes them.  The recorder sets ``horizon_ns`` as it takes the subscriptions
-  in turn: no message it has not taken yet is older (see
-  :meth:`gear_sim.transport.recorder.Recorder.take_all`), so a recorder whose
-  queues lag further behind than the window still writes in order.  A caller
-  that sets a horizon flushes between its turns (:meth:`~McapSessionWriter.flush_if_due`
-  after taking every queue), never in the middle of one.  A message that arrives older than one
-  already on disk (later than the window) is still written, first in its
-  chunk, and counted (``stats.late_messages``, ``stats.max_lateness_ns``):
-  that is the only way chunk N+1 can start before chunk N ends;
-- periodic flushes come every ``flush_interval_s - reorder_window_s``
-  (checked on every message without a horizon, and by :meth:`~McapSessionWriter.flush_if_due`),
-  and a message is held back at most once, so every message is on disk at
-  most ``flush_interval_s`` after it arrived: a SIGKILL loses at most that
-  much data plus the time the process took to notice;
-- every failing write (disk full, I/O error) raises :class:`RecordingError`
-  naming the file and the cause; after that the writer refuses further
-  writes and never renames the ``.part`` to a final name;
-- after the rename, :meth:`~McapSessionWriter.close` writes rosbag2's
-  ``metadata.yaml`` beside the file (see :mod:`.bag`), so the folder is a bag
-  that ``ros2 bag info DIR`` and rosbags' ``Reader(DIR)`` open; an existing
-  ``metadata.yaml`` of another bag is left alone (``notes`` says so).
+``mcap.writer.Writer`` writes, built a batch at a time): profile ``ros2``, one
+``ros2msg`` schema per type (:mod:`.schemas`), channels with ``message_encoding``
+``cdr`` and metadata ``offered_qos_profiles`` (:mod:`gear_sim.qos`) and
+``topic_type_hash``; zstd chunks with message indexes, a summary with
+statistics, chunk indexes and summary offsets, and CRCs (chunk, data section,
+summary).  Data goes to ``FILE.mcap.part`` (:mod:`.partfile`), renamed when
+:meth:`~McapSessionWriter.close` has finished the file; rosbag2's
+``metadata.yaml`` is then written beside it (:mod:`.bag`), so the folder is a
+bag.  :meth:`~McapSessionWriter.write` only buffers; each flush writes what
+:mod:`.ordering` says is due, sorted by log time, so a file read in file order
+never goes back in time.  Periodic flushes come every ``flush_interval_s -
+reorder_window_s`` (checked in ``write`` unless a horizon is set, and by
+:meth:`~McapSessionWriter.flush_if_due`) and hold a message back at most once,
+so a SIGKILL loses at most ``flush_interval_s``.  A failing write raises
+:class:`RecordingError` naming the file and the cause; the writer then refuses
+further writes and never renames the ``.part``.
 
 Not thread-safe: call it from one thread (the recorder node's executor).
 """
 from __future__ import annotations
 
-import errno
 import os
 import time
 from dataclasses import dataclass, field
-from operator import itemgetter
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -58,38 +33,17 @@ from mcap.writer import LIBRARY_IDENTIFIER
 from gear_sim import __version__
 from gear_sim.storage.bag import BagInfo, BagTopic, write_bag_metadata
 from gear_sim.storage.mcapfile import McapBatchWriter
+from gear_sim.storage.ordering import due, reorder_window, sort_batch
+from gear_sim.storage.partfile import PART_SUFFIX, RecordingError, commit_part, create_part, describe, part_path_for
 from gear_sim.storage.schemas import SchemaText, build_schema
 from gear_sim.storage.typehash import type_hash_or_empty
 
-PART_SUFFIX = ".part"
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 #: default chunk size limit in bytes (a chunk is also closed at every flush)
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 #: default maximum time between flushes, s
 DEFAULT_FLUSH_INTERVAL_S = 0.25
-#: default hold-back window of a periodic flush, s (at most half the flush interval)
-DEFAULT_REORDER_WINDOW_S = 0.05
-
-
-class RecordingError(RuntimeError):
-    """A recording file could not be created or written (message names the file and the cause)."""
-
-
-class OutputExistsError(RecordingError):
-    """The output (or its ``.part``) exists and overwriting was not asked for: bad input, not a failure."""
-
-
-def part_path_for(path: str | os.PathLike) -> Path:
-    """``FILE.mcap`` -> ``FILE.mcap.part``."""
-    p = Path(path)
-    return p.with_name(p.name + PART_SUFFIX)
-
-
-def _describe(exc: OSError) -> str:
-    name = errno.errorcode.get(exc.errno, "") if exc.errno else ""
-    text = exc.strerror or str(exc)
-    return f"{text} ({name})" if name else text
 
 
 @dataclass
@@ -137,7 +91,7 @@ class McapSessionWriter:
         Replace an existing ``path`` / ``path.part``; otherwise they are an error.
     reorder_window_s : float, optional
         Hold-back window of periodic flushes, s (0 <= w <= ``flush_interval_s / 2``;
-        default ``min(DEFAULT_REORDER_WINDOW_S, flush_interval_s / 2)``; 0 only
+        default :func:`.ordering.reorder_window`, 0.05 s; 0 only
         sorts what each flush writes).
     bag_metadata : bool
         Write rosbag2's ``metadata.yaml`` beside the file at :meth:`close`.
@@ -160,12 +114,7 @@ class McapSessionWriter:
             raise ValueError(f"chunk_size must be an integer > 0 bytes, got {chunk_size!r}")
         if not (flush_interval_s > 0 and flush_interval_s < float("inf")):
             raise ValueError(f"flush_interval_s must be a finite number > 0 s, got {flush_interval_s!r}")
-        if reorder_window_s is None:
-            reorder_window_s = min(DEFAULT_REORDER_WINDOW_S, flush_interval_s / 2)
-        if not (0 <= reorder_window_s <= flush_interval_s / 2):
-            # a window up to half the interval keeps each message held back at most once
-            raise ValueError(f"reorder_window_s must be >= 0 s and <= flush_interval_s / 2 "
-                             f"({flush_interval_s / 2} s), got {reorder_window_s!r}")
+        reorder_window_s = reorder_window(flush_interval_s, reorder_window_s)
         kinds = {"zstd": "zstd", "none": ""}
         if compression not in kinds:
             raise ValueError(f"compression must be one of {sorted(kinds)}, got {compression!r}")
@@ -176,7 +125,6 @@ class McapSessionWriter:
         self.flush_interval_s = float(flush_interval_s)
         self.reorder_window_s = float(reorder_window_s)
         self._flush_period_s = self.flush_interval_s - self.reorder_window_s
-        self._window_ns = int(self.reorder_window_s * 1e9)
         self._clock = clock or time.monotonic
         self.bag_metadata = bag_metadata
         #: the ``metadata.yaml`` written at close (None if none was)
@@ -196,43 +144,30 @@ class McapSessionWriter:
         #: periodic flush holds back recent arrivals at or past it); None: only the reorder window
         self.horizon_ns: Optional[int] = None
 
-        for p in (self.path, self.part_path):
-            if p.exists() and not overwrite:
-                hint = (" (a partial recording: turn it into a valid file with 'gear-sim recover')"
-                        if p == self.part_path else "")
-                raise OutputExistsError(f"{p} already exists{hint}; choose another name or overwrite it")
-        folder = self.path.parent
-        if not folder.is_dir():  # as ros2 bag record makes its output folder
-            try:
-                folder.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise RecordingError(f"cannot create {self.part_path}: cannot make its folder {folder}: "
-                                     f"{_describe(exc)}") from None
-        try:
-            self._stream = open(self.part_path, "wb")
-        except OSError as exc:
-            raise RecordingError(f"cannot create {self.part_path}: {_describe(exc)}") from None
+        self._stream = create_part(self.path, overwrite=overwrite)
         try:
             self._writer = McapBatchWriter(self._stream, chunk_size=chunk_size, compression=kinds[compression])
         except OSError as exc:  # its chunk indexes' temporary file, beside the .part
             self._stream.close()
             self.part_path.unlink(missing_ok=True)  # empty
-            raise RecordingError(f"cannot create a temporary file in {self.path.parent}: {_describe(exc)}") from None
+            raise RecordingError(f"cannot create a temporary file in {self.path.parent}: {describe(exc)}") from None
         self._guard(lambda: (self._writer.start(profile=PROFILE,
                                                 library=f"gear_sim/{__version__}; {LIBRARY_IDENTIFIER}"),
                              self._stream.flush()), "write the file header")
         self._last_flush = self._clock()
 
-    # -- error handling -------------------------------------------------
-    def _guard(self, action, what: str):
+    def _check_open(self) -> None:
         if self._failed is not None:
             raise self._failed
         if self._closed:
             raise RecordingError(f"{self.part_path}: the writer is closed")
+
+    def _guard(self, action, what: str):
+        self._check_open()
         try:
             return action()
         except OSError as exc:
-            self._failed = RecordingError(f"cannot {what} to {self.part_path}: {_describe(exc)}")
+            self._failed = RecordingError(f"cannot {what} to {self.part_path}: {describe(exc)}")
             raise self._failed from None
 
     @property
@@ -283,14 +218,6 @@ class McapSessionWriter:
         self.stats.per_topic[topic] = 0
         return channel_id
 
-    def channel_id(self, topic: str) -> Optional[int]:
-        """The channel id of a registered topic, else None."""
-        return self._channel_by_topic.get(topic)
-
-    @property
-    def channels(self) -> dict[int, ChannelRecord]:
-        return dict(self._channels)
-
     # -- messages -------------------------------------------------------
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int,
               sequence: int = 0) -> None:
@@ -315,10 +242,7 @@ class McapSessionWriter:
             For an unknown channel id.
         """
         ch = self._channels[channel_id]
-        if self._failed is not None:
-            raise self._failed
-        if self._closed:
-            raise RecordingError(f"{self.part_path}: the writer is closed")
+        self._check_open()
         now = self._clock()
         self._pending.append((log_time_ns, now, channel_id, data, publish_time_ns, sequence & 0xFFFFFFFF))
         ch.message_count += 1
@@ -340,17 +264,11 @@ class McapSessionWriter:
         """Sort ``batch`` by log time (stable) and add it to the MCAP writer (chunks close at chunk_size)."""
         if not batch:
             return
-        batch.sort(key=itemgetter(0))
         st = self.stats
         disk_max = self._disk_max_log_ns
-        if disk_max is not None and batch[0][0] < disk_max:
-            late = 0
-            for m in batch:
-                if m[0] >= disk_max:
-                    break
-                late += 1
-            st.late_messages += late
-            st.max_lateness_ns = max(st.max_lateness_ns, disk_max - batch[0][0])
+        late, lateness = sort_batch(batch, disk_max)
+        st.late_messages += late
+        st.max_lateness_ns = max(st.max_lateness_ns, lateness)
         log_times, _, channel_ids, datas, publish_times, sequences = zip(*batch)
         self._writer.add_messages(channel_ids, log_times, publish_times, sequences, datas)
         last = batch[-1][0]
@@ -360,20 +278,11 @@ class McapSessionWriter:
     def _flush(self, *, hold_back: bool, now: Optional[float] = None) -> None:
         if now is None:
             now = self._clock()
-        pending = self._pending
-        if hold_back and self._window_ns > 0 and pending:
-            # keep what arrived recently and is either new in log time or not older than the horizon:
-            # an older message may still follow
-            cutoff_log = self.stats.last_log_time_ns - self._window_ns
-            if self.horizon_ns is not None:
-                cutoff_log = min(cutoff_log, self.horizon_ns - 1)
-            cutoff_arrival = now - self.reorder_window_s
-            batch, kept = [], []
-            for m in pending:
-                (kept if (m[0] > cutoff_log and m[1] > cutoff_arrival) else batch).append(m)
+        if hold_back:
+            batch, self._pending = due(self._pending, now, newest_log_ns=self.stats.last_log_time_ns,
+                                       window_s=self.reorder_window_s, horizon_ns=self.horizon_ns)
         else:
-            batch, kept = pending, []
-        self._pending = kept
+            batch, self._pending = self._pending, []
 
         def action():
             self._write_out(batch)
@@ -443,19 +352,10 @@ class McapSessionWriter:
             raise
         self._closed = True
         try:
-            self._stream.close()
-            os.replace(self.part_path, self.path)
-        except OSError as exc:
-            self._failed = RecordingError(f"cannot rename {self.part_path} to {self.path.name}: {_describe(exc)}")
-            raise self._failed from None
-        try:  # make the rename durable
-            fd = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-        except OSError:
-            pass
+            commit_part(self._stream, self.path)
+        except RecordingError as exc:
+            self._failed = exc
+            raise
         if self.bag_metadata:
             self.bag_metadata_path, note = write_bag_metadata(self.path, self.bag_info())
             if note:
@@ -464,10 +364,7 @@ class McapSessionWriter:
 
     def bag_info(self) -> BagInfo:
         """What ``metadata.yaml`` says about this recording (counts of the messages taken so far)."""
-        topics = [BagTopic(name=c.topic, type=c.type_name, serialization_format=MESSAGE_ENCODING,
-                           offered_qos_profiles=c.metadata.get("offered_qos_profiles", "[]"),
-                           type_description_hash=c.metadata.get("topic_type_hash", ""),
-                           message_count=c.message_count)
+        topics = [BagTopic.of_channel(c.topic, c.type_name, MESSAGE_ENCODING, c.metadata, c.message_count)
                   for c in self._channels.values()]
         return BagInfo.from_times(self.path.name, topics, self.stats.first_log_time_ns,
                                   self.stats.last_log_time_ns)

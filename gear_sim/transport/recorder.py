@@ -30,7 +30,8 @@ from gear_sim.storage.interfaces import InterfaceNotFoundError
 from gear_sim.qos import from_profile, request_for_offers, to_rclpy_profile, to_yaml
 from gear_sim.storage.schemas import SchemaText, build_schema
 from gear_sim.storage.typehash import type_hash_or_empty
-from gear_sim.storage.writer import McapSessionWriter, RecordingError
+from gear_sim.storage.partfile import RecordingError
+from gear_sim.storage.writer import McapSessionWriter
 
 #: the recorder node's name (before remapping)
 NODE_NAME = "gear_record"
