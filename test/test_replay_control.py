@@ -1,5 +1,5 @@
 """Replaying the displacement of a recorded lockstep session into a fresh
-controller node reproduces the recorded control exactly (issue 5)."""
+controller node reproduces the recorded control exactly."""
 from __future__ import annotations
 
 import os

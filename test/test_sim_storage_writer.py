@@ -150,7 +150,7 @@ def test_write_failure_raises_and_never_renames(tmp_path, monkeypatch):
     assert not out.exists() and w.part_path.exists()
 
 
-# -- log-time order in file order (issue 11, item 5) ---------------------------------------------
+# -- log-time order in file order ----------------------------------------------------------------
 
 class _Clock:
     """A monotonic clock the test moves by hand."""
@@ -372,7 +372,7 @@ def test_reorder_window_is_checked(tmp_path):
     w.abort()
 
 
-# -- the folder is a bag: rosbag2's metadata.yaml (issue 11, item 6) -----------------------------
+# -- the folder is a bag: rosbag2's metadata.yaml ---------------------------------------------
 
 def test_close_makes_the_folder_a_bag(tmp_path):
     folder = tmp_path / "run1"
