@@ -62,7 +62,7 @@ from typing import Optional
 
 import yaml
 
-from gear_sim.recording.qos import parse_offered_qos, to_yaml
+from gear_sim.qos import parse_offered_qos, to_yaml
 
 METADATA_FILE = "metadata.yaml"
 #: the metadata version rosbag2 writes in Jazzy and Kilted
@@ -81,6 +81,13 @@ class BagTopic:
     offered_qos_profiles: str = "[]"
     type_description_hash: str = ""
     message_count: int = 0
+
+    @classmethod
+    def of_channel(cls, topic: str, type_name: str, encoding: str, metadata: dict[str, str],
+                   message_count: int = 0) -> "BagTopic":
+        """An MCAP channel as the bag lists it: its QoS and type hash from rosbag2's channel metadata."""
+        return cls(topic, type_name, encoding, metadata.get("offered_qos_profiles", "[]"),
+                   metadata.get("topic_type_hash", ""), message_count)
 
 
 @dataclass
