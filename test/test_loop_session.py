@@ -22,7 +22,7 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_loop.evaluate import evaluate_recording
 from gear_sim.params import GearParams
-from gear_loop.session.plan import LOCKSTEP_RECORDER_LAG
+from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG
 from gear_sim.recording.reader import read_columns, read_summary
 
 from test_ros_peers import final_stats, request_stacks, run_or_dump

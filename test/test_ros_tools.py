@@ -117,6 +117,91 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     assert len(msgs[C.DISPLACEMENT.resolve()]) >= plant["samples"]
 
 
+RECORDER_STATUS = re.compile(r"gear-record: (\d+) messages \([\d.]+/s\), \d+/\d+ topics")
+
+
+def _recorded_enough(n: int):
+    return lambda t: any(int(m) >= n for m in RECORDER_STATUS.findall(t))
+
+
+def test_ros2_launch_lockstep_runs_with_the_sessions_flow_control_and_records_every_sample(
+        ros2, env, tmp_path, ros2_daemon):
+    """``lockstep:=true`` sets what gear-session sets (recorder lag, watchdog); the recording holds every sample."""
+    from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, measurement_timeout
+    from gear_sim import contract as C
+
+    out = tmp_path / "lockstep.mcap"
+    launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", "lockstep:=true", "control_on:=5.0",
+                         f"output:={out}")
+    try:
+        launch.wait_until(_recorded_enough(5 * 2000), 180, "a recorder status line with 2000 samples")
+        assert ros2_param_get(ros2, env, tmp_path, "/plant", "lockstep_recorder_lag") == \
+            f"Integer value is: {LOCKSTEP_RECORDER_LAG}"
+        assert ros2_param_get(ros2, env, tmp_path, "/plant", "lockstep") == "Boolean value is: True"
+        assert ros2_param_get(ros2, env, tmp_path, "/controller", "measurement_timeout") == \
+            f"Double value is: {measurement_timeout({})}"
+        rc, text = stop_launch(launch)
+    finally:
+        launch.kill()
+    assert rc == 0, text[-4000:]
+    assert sorted(CLEAN.findall(text)) == ["controller", "plant", "record"], text[-4000:]
+    plant = final_stats(text[text.index("plant: stopped"):])
+    assert plant["samples"] >= 2000 and plant["failsafe_samples"] == 0, text[-3000:]
+    msgs = _mcap_messages(out)
+    for topic in (C.DISPLACEMENT, C.CONTROL, C.PLANT_STATE, C.OBSERVER_STATE, C.CLOCK_TOPIC):
+        seq = sorted(s for s, _ in msgs[topic.resolve()])
+        assert seq == list(range(1, len(seq) + 1)), topic.name  # every one from the first, none twice
+    # every sample the plant integrated is in the recording, with its control
+    assert len(msgs[C.PLANT_STATE.resolve()]) == plant["samples"]
+    assert len(msgs[C.DISPLACEMENT.resolve()]) >= plant["samples"]
+    assert len(msgs[C.CONTROL.resolve()]) >= plant["controls_received"]
+
+
+def test_ros2_launch_ends_non_zero_when_a_node_dies(ros2, env, tmp_path):
+    """A killed recorder ends the launch (the others stopped) with a non-zero status naming it."""
+    launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={tmp_path / 'x.mcap'}")
+    try:
+        text = launch.wait_until(_recorded_enough(500), 120, "a recorder status line with 100 samples")
+        started = dict(STARTED.findall(text))
+        os.kill(int(started["record"]), signal.SIGKILL)
+        rc = launch.wait(60)
+        text = launch.text()
+    finally:
+        launch.kill()
+    assert rc != 0, text[-4000:]
+    assert re.search(r"record-\d+ exited with status -9: stopping the loop", text), text[-3000:]
+    assert sorted(CLEAN.findall(text)) == ["controller", "plant"], text[-4000:]
+    assert not [n for n, pid in started.items() if process_running(int(pid))]
+
+
+def test_readme_launch_lines_as_written(ros2, env, tmp_path):
+    """The README's two launch lines, in a fresh folder: a loop, and a namespaced second loop beside it."""
+    from gear_sim import contract as C
+
+    lines = {"first": "ros2 launch gear_sim gear_loop.launch.py scenario:=band4 output:=run/session.mcap",
+             "second": "ros2 launch gear_sim gear_loop.launch.py scenario:=band2 namespace:=robot1 "
+                       "publish_clock:=false output:=run1/session.mcap"}
+    launches = {}
+    try:
+        for name, line in lines.items():
+            words = line.split()
+            assert words[:2] == ["ros2", "launch"]
+            launches[name] = NodeProcess(name, [*ros2, *words[1:]], env, tmp_path, cwd=tmp_path)
+        for lp in launches.values():
+            lp.wait_until(_recorded_enough(5 * 200), 120, "a recorder status line with 200 samples")
+        results = {name: stop_launch(lp) for name, lp in launches.items()}
+    finally:
+        for lp in launches.values():
+            lp.kill()
+    for name, (rc, text) in results.items():
+        assert rc == 0, (name, text[-3000:])
+        assert "process has died" not in text, (name, text[-3000:])
+    for folder, ns in (("run", ""), ("run1", "robot1")):
+        msgs = _mcap_messages(tmp_path / folder / "session.mcap")
+        n = len(msgs[C.resolve_name(C.DISPLACEMENT.name, ns)])
+        assert n >= 200, (folder, {t: len(m) for t, m in msgs.items()})
+
+
 def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
     r = run_or_dump([*ros2, "launch", "gear_sim", "gear_loop.launch.py", "scenario:=band9",
                      f"output:={tmp_path / 'x.mcap'}"], env=env, cwd=tmp_path, timeout=60)

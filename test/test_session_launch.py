@@ -3,7 +3,8 @@
 Checked here without ROS: it compiles, defines generate_launch_description,
 and every Node it starts names an executable this package installs for
 `ros2 run` (launchers/<package>/<executable>, executable bit set) with
-parameters the node declares; the scenarios it offers are the shipped files.
+parameters the node declares, all of them from gear_loop.session.wiring (as the
+session's); the scenarios it offers are the shipped files.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import ast
 import os
 from pathlib import Path
 
-from gear_adrc.config import PARAMETERS
+from gear_adrc.nodes.controller import CONTROLLER_NODE_PARAMETERS
 from gear_sim.nodes.params import PLANT_PARAMETERS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,18 +53,61 @@ def test_starts_plant_controller_and_recorder_from_installed_launchers():
     assert started == {("gear_sim", "plant"), ("gear_adrc", "controller"), ("gear_sim", "record")}
 
 
-def test_parameter_overrides_are_declared_by_the_nodes():
-    controller_params = {p.name for p in PARAMETERS}
-    for call in _nodes(_tree()):
-        exe = ast.literal_eval(_kw(call, "executable"))
+def test_the_wiring_sets_only_parameters_the_nodes_declare():
+    from gear_loop.session.wiring import loop_wiring
+
+    controller_params = {p.name for p in CONTROLLER_NODE_PARAMETERS}
+    for lockstep in (False, True):
+        for live in (False, True):
+            w = loop_wiring(output="x.mcap", lockstep=lockstep, control_on=10.0, live=live)
+            assert set(w.controller) <= controller_params and w.controller["enable_time"] == 10.0
+            assert set(w.plant) <= {p.name for p in PLANT_PARAMETERS} and w.plant["lockstep"] is lockstep
+            # lockstep: the flow control that keeps every sample in the recording, and a watchdog that outlasts it
+            assert ("lockstep_recorder_lag" in w.plant) is lockstep
+            assert ("measurement_timeout" in w.controller) is lockstep
+            assert w.recorder[:2] == ["-o", "x.mcap"]
+
+
+def test_the_launch_file_takes_the_nodes_settings_from_the_wiring():
+    """No parameter dict of its own: the nodes get the params file and what gear_loop.session.wiring prints."""
+    tree = _tree()
+    for call in _nodes(tree):
         params = _kw(call, "parameters")
-        if params is None:
-            continue
-        names = {ast.literal_eval(k) for d in params.elts if isinstance(d, ast.Dict) for k in d.keys}
-        if exe == "controller":
-            assert names <= controller_params and "enable_time" in names
-        elif exe == "plant":
-            assert names <= {p.name for p in PLANT_PARAMETERS} and "lockstep" in names
+        assert not any(isinstance(d, ast.Dict) for d in ast.walk(params or ast.List(elts=[]))), ast.dump(call)
+    assert "gear_loop.session.wiring" in LAUNCH.read_text()
+
+
+def test_wiring_command_prints_what_the_session_uses(tmp_path):
+    """The launch file's JSON is the session's wiring for the same scenario and mode."""
+    import argparse
+    import json
+    import subprocess
+    import sys
+
+    from gear_loop.cli import session as cli
+    from gear_loop.session.plan import plan_from_args
+
+    p = argparse.ArgumentParser()
+    cli.add_arguments(p)
+    plan = plan_from_args(p.parse_args(["--scenario", "band4", "--lockstep", "--control-on", "100",
+                                        "--out", str(tmp_path / "s")]))
+    r = subprocess.run([sys.executable, "-m", "gear_loop.session.wiring", "--params-file",
+                        str(REPO / "msg_configs" / "band4.yaml"), "--output", str(plan.mcap), "--lockstep", "true",
+                        "--control-on", "100"], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    w = json.loads(r.stdout)
+    # the session also stops the plant after its duration; the rest is the same
+    assert w["plant"].pop("max_samples") == 0 and plan.plant_params().pop("max_samples") == plan.n_samples
+    # and sets the rate it resolved (--rate, else the file's), which the launch leaves to the file
+    session_plant = {k: v for k, v in plan.plant_params().items() if k != "max_samples"}
+    assert session_plant.pop("rate_hz") == plan.scenario.plant["rate_hz"]
+    assert w["plant"] == session_plant
+    assert w["controller"] == plan.controller_params()
+    assert w["recorder"] == plan.commands()["recorder"][3:]
+    r = subprocess.run([sys.executable, "-m", "gear_loop.session.wiring", "--params-file",
+                        str(REPO / "msg_configs" / "band4.yaml"), "--output", "x", "--control-on", "-1"],
+                       capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert r.returncode == 2 and "--control-on must be a time >= 0" in r.stderr
 
 
 def test_node_names_match_the_scenario_sections():

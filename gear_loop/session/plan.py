@@ -18,6 +18,7 @@ from typing import Any, Optional, Sequence
 
 from gear_loop import REPO_ROOT
 from gear_loop.scenario import ScenarioFile, read_scenario, resolve_scenario
+from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, LoopWiring, loop_wiring  # noqa: F401 (re-export)
 from gear_sim.cli.common import UsageError, parse_control_on
 
 PLANT_MODULE = "gear_sim.nodes.plant"
@@ -27,9 +28,6 @@ RECORDER_MODULE = "gear_sim.nodes.record"
 LIVE_VERB = ("gear_sim.cli", "live")
 
 MCAP_NAME = "session.mcap"
-#: lockstep: messages a plant topic may be ahead of the recorder's reported progress (the plant then
-#: waits; see gear_sim.recording.progress); well below the recorder's 1000-message queues
-LOCKSTEP_RECORDER_LAG = 200
 #: default length of a real-time session, wall seconds
 DEFAULT_REALTIME_WALL_S = 60.0
 
@@ -94,46 +92,18 @@ class SessionPlan:
         """Plant samples in the session: t = 0, h, ..., duration (like closed_loop.simulate's rows)."""
         return int(round(self.duration / self.h)) + 1
 
+    def wiring(self) -> LoopWiring:
+        """The nodes' parameters and the recorder's arguments (:func:`~gear_loop.session.wiring.loop_wiring`)."""
+        return loop_wiring(output=str(self.mcap), lockstep=self.lockstep, control_on=self.control_on,
+                           scenario_plant=self.scenario.plant, rate_hz=self.rate_hz, max_samples=self.n_samples,
+                           live=self.live_port is not None, plant_overrides=self.plant_overrides,
+                           controller_overrides=self.controller_overrides)
+
     def plant_params(self) -> dict[str, Any]:
-        # sample 0 waits until every reader of the plant's topics is matched by its writers: the
-        # displacement's controller and recorder, the state's recorder, and the live view's of both
-        # when there is one (a reader that DDS discovers late would otherwise miss the start: CI, the
-        # live view under load); the controller's news of the applied input is transient-local
-        live = 1 if self.live_port is not None else 0
-        state_readers = 1 + live
-        p: dict[str, Any] = {"lockstep": self.lockstep, "max_samples": self.n_samples,
-                             "wait_for_controller": True, "wait_for_subscriptions": 2 + live,
-                             "wait_for_state_subscriptions": state_readers}
-        if self.lockstep:
-            # as fast as the machine allows, but never further ahead of the recorder than it can queue
-            p["lockstep_recorder_lag"] = LOCKSTEP_RECORDER_LAG
-        if self.rate_hz is not None:
-            p["rate_hz"] = float(self.rate_hz)
-        p.update(self.plant_overrides)
-        return p
+        return self.wiring().plant
 
     def controller_params(self) -> dict[str, Any]:
-        on = self.control_on
-        p: dict[str, Any] = {"enabled": True, "enable_time": float(on)} if math.isfinite(on) else {"enabled": False}
-        if self.lockstep:
-            p["measurement_timeout"] = self.lockstep_measurement_timeout()
-        p.update(self.controller_overrides)
-        return p
-
-    def lockstep_measurement_timeout(self) -> float:
-        """Lockstep: the controller's watchdog, wall s, longer than any pause the plant takes by design.
-
-        A lockstep plant stops publishing while it waits for the recorder (up to
-        ``lockstep_recorder_timeout`` without progress) and for a control (up to
-        ``lockstep_timeout``); on a loaded machine such a wait outlasts the real-time default
-        of 0.5 s, and the silence is flow control, not a lost plant (CI: two trips in a clean run).
-        """
-        from gear_sim.nodes.params import PLANT_PARAMETERS
-
-        plant = {sp.name: sp.default for sp in PLANT_PARAMETERS}
-        plant.update(self.scenario.plant)
-        plant.update(self.plant_params())
-        return float(plant["lockstep_recorder_timeout"]) + float(plant["lockstep_timeout"]) + 1.0
+        return self.wiring().controller
 
     def commands(self) -> dict[str, list[str]]:
         params_file = str(self.scenario.path)
@@ -145,7 +115,7 @@ class SessionPlan:
             return argv
 
         return {
-            "recorder": [self.python, "-m", RECORDER_MODULE, "-o", str(self.mcap), "--status-interval", "5"],
+            "recorder": [self.python, "-m", RECORDER_MODULE, *self.wiring().recorder],
             "controller": node(CONTROLLER_MODULE, self.controller_params()),
             "plant": node(PLANT_MODULE, self.plant_params()),
             **({"live": [self.python, "-m", *LIVE_VERB, "--port", str(self.live_port), "--status-interval", "5"]}
