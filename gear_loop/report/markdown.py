@@ -45,6 +45,9 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     if np.any(s.unseen):
         lines.append(f"- the controller never received {int(np.count_nonzero(s.unseen))} measurement(s) "
                      f"(it fell behind the loop topic's history)")
+    if m.warnings:
+        lines += ["", "## Warning: the metrics are not settled", ""] + [f"- {w}." for w in m.warnings]
+        lines += ["", "Run the session longer (`--duration`), or skip more of each segment (`--settle`)."]
     lines += ["", "## Metrics", "",
               "| | " + " | ".join(n for n in m.windows) + " |",
               "|---|" + "---|" * len(m.windows)]

@@ -1,12 +1,13 @@
 """Metrics of a session's two segments: uncontrolled (before the control switched on) and controlled.
 
 Each over its metrics window (:func:`segment_windows`), with the reductions
-controlled / uncontrolled (:func:`session_metrics`).
+controlled / uncontrolled (:func:`session_metrics`), and warnings when a window
+cannot give settled numbers (:func:`window_warnings`).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
@@ -17,6 +18,13 @@ from gear_adrc.metrics import RunMetrics, compute_metrics, format_table
 from gear_loop.errors import ReportError
 from gear_loop.report.samples import SessionSamples
 from gear_sim.params import GearParams
+
+
+#: the settling time of the gear pair is this many time constants 1/xi (the free vibration decays as
+#: exp(-xi t): to exp(-3) = 5 % after 3/xi, 50 time units at the paper's xi = 0.06; docs/session.md)
+SETTLING_TIME_CONSTANTS = 3.0
+#: a metrics window holding fewer forcing periods 2 pi / omega than this says little about the motion
+MIN_FORCING_PERIODS = 5.0
 
 
 @dataclass
@@ -47,6 +55,8 @@ class SessionMetrics:
     windows: dict[str, SegmentWindow]
     plant_params: GearParams
     config: ControllerConfig
+    #: why the numbers may not be settled (:func:`window_warnings`); empty when they are
+    warnings: list[str] = field(default_factory=list)
 
     def runs(self) -> list[RunMetrics]:
         return [m for m in (self.uncontrolled, self.controlled) if m is not None]
@@ -58,6 +68,7 @@ class SessionMetrics:
             "windows": {k: vars(w) for k, w in self.windows.items()},
             "plant": self.plant_params.to_dict(),
             "controller": self.config.to_dict(),
+            "warnings": list(self.warnings),
         })
 
 
@@ -91,6 +102,36 @@ def segment_windows(samples: SessionSamples, settle: Optional[float] = None) -> 
     return out
 
 
+def settling_time(params: GearParams) -> float:
+    """Time units a transient of the gear pair takes to decay to 5 %: 3/xi (inf without damping)."""
+    return SETTLING_TIME_CONSTANTS / params.xi if params.xi > 0 else math.inf
+
+
+def window_warnings(windows: dict[str, SegmentWindow], params: GearParams, h: float) -> list[str]:
+    """Why a segment's metrics may not be settled, one sentence each (empty: they are).
+
+    A window that starts less than :func:`settling_time` after its segment
+    (the start, or the control's switch-on) still holds the transient; one
+    shorter than :data:`MIN_FORCING_PERIODS` forcing periods holds too little
+    of the motion.  ``h``: the sample time (the tolerance of the comparisons).
+    """
+    ts = settling_time(params)
+    period = 2 * math.pi / params.omega
+    out = []
+    for name, w in windows.items():
+        after = "the control switched on" if name == "controlled" else "the start"
+        skipped = w.window_start - w.start
+        if skipped < ts - 0.5 * h:
+            out.append(f"the {name} window (t >= {w.window_start:g}) starts {skipped:g} time units after {after} "
+                       f"(t = {w.start:g}), less than the settling time 3/xi = {ts:g}: its metrics still hold "
+                       f"the transient")
+        periods = (w.stop - w.window_start) / period
+        if periods < MIN_FORCING_PERIODS:
+            out.append(f"the {name} window (t = {w.window_start:g} .. {w.stop:g}) holds {periods:.1f} forcing "
+                       f"periods (2 pi/omega = {period:.3g}), fewer than {MIN_FORCING_PERIODS:g}")
+    return out
+
+
 def session_metrics(samples: SessionSamples, plant_params: GearParams, config: ControllerConfig, *,
                     settle: Optional[float] = None) -> SessionMetrics:
     """:func:`gear_adrc.metrics.compute_metrics` of each segment over its window, with the reductions.
@@ -109,7 +150,8 @@ def session_metrics(samples: SessionSamples, plant_params: GearParams, config: C
     c, u = ms.get("controlled"), ms.get("uncontrolled")
     if c is not None and u is not None:
         c.compare_with(u)
-    return SessionMetrics(u, c, windows, plant_params, config)
+    return SessionMetrics(u, c, windows, plant_params, config,
+                          window_warnings(windows, plant_params, samples.h))
 
 
 def format_session_table(m: SessionMetrics) -> str:

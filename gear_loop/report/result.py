@@ -61,6 +61,7 @@ class Report:
                  f"controller: observer {c.observer}, beta = {c.gains[0]:g}/{c.gains[1]:g}/{c.gains[2]:g}; "
                  + ", ".join(f"{n} window t >= {w.window_start:g}" for n, w in m.windows.items()),
                  format_session_table(m)]
+        lines += [f"warning: {w}; run longer (--duration), or skip more (--settle)" for w in m.warnings]
         cm = m.controlled
         if cm is not None and cm.ptp_reduction is not None:
             lines.append(f"reduction (controlled vs uncontrolled segment): peak-to-peak {100 * cm.ptp_reduction:.1f} %, "
