@@ -12,7 +12,8 @@ import math
 import pytest
 
 from gear_loop.report import make_report
-from gear_loop.report.metrics import (MIN_FORCING_PERIODS, SegmentWindow, settling_time, window_warnings)
+from gear_loop.report.metrics import (MIN_FORCING_PERIODS, UNSETTLED_HINT, SegmentWindow, settling_time,
+                                      window_warnings)
 from gear_sim.params import GearParams
 from report_sessions import ONE_WORKER
 
@@ -52,7 +53,7 @@ def test_a_short_session_report_is_marked(small, tmp_path):
     warnings = rep.metrics.warnings
     assert len(warnings) == 4, warnings  # each window: too early and too short
     printed = [line for line in rep.summary_lines() if line.startswith("warning: ")]
-    assert len(printed) == 4 and all("--duration" in line for line in printed)
+    assert printed == [f"warning: {w}" for w in warnings] + [f"warning: {UNSETTLED_HINT}"]
     md = (tmp_path / "report.md").read_text()
     assert "## Warning: the metrics are not settled" in md
     assert md.index("## Warning") < md.index("## Metrics")

@@ -25,7 +25,7 @@ One job per module, in the order a report runs them:
 The stroboscopic section u(nT) of the samples is
 :func:`gear_sim.analysis.section.sampled_poincare_section`.
 
-Units: simulation time and u are dimensionless (SPEC §1); wall-clock times
+Units: simulation time and u are dimensionless (docs/model.md, the gear pair); wall-clock times
 are seconds (latency) or ns since the Unix epoch (MCAP times).
 """
 from gear_loop.errors import ReportError

@@ -10,6 +10,7 @@ import numpy as np
 
 from gear_adrc.closed_loop import band_of
 from gear_loop.report.completeness import completeness_line
+from gear_loop.report.metrics import UNSETTLED_HINT
 from gear_adrc.metrics import RunMetrics
 from gear_sim import contract as C
 
@@ -47,7 +48,7 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
                      f"(it fell behind the loop topic's history)")
     if m.warnings:
         lines += ["", "## Warning: the metrics are not settled", ""] + [f"- {w}." for w in m.warnings]
-        lines += ["", "Run the session longer (`--duration`), or skip more of each segment (`--settle`)."]
+        lines += ["", f"{UNSETTLED_HINT[0].upper()}{UNSETTLED_HINT[1:]}."]
     lines += ["", "## Metrics", "",
               "| | " + " | ".join(n for n in m.windows) + " |",
               "|---|" + "---|" * len(m.windows)]

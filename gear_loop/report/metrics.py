@@ -25,6 +25,9 @@ from gear_sim.params import GearParams
 SETTLING_TIME_CONSTANTS = 3.0
 #: a metrics window holding fewer forcing periods 2 pi / omega than this says little about the motion
 MIN_FORCING_PERIODS = 5.0
+#: what to do about a warning of :func:`window_warnings`
+UNSETTLED_HINT = ("so these metrics are not settled: run the session longer (gear-session --duration), or choose "
+                  "the windows (gear-sim report --settle)")
 
 
 @dataclass

@@ -11,7 +11,7 @@ import numpy as np
 from gear_adrc.closed_loop import band_of
 from gear_loop.report.completeness import TopicCompleteness, completeness_line
 from gear_loop.report.latency import LatencyStats
-from gear_loop.report.metrics import SessionMetrics, format_session_table
+from gear_loop.report.metrics import UNSETTLED_HINT, SessionMetrics, format_session_table
 from gear_loop.report.recording import RecordedSession
 from gear_loop.report.samples import SessionSamples
 from gear_sim import contract as C
@@ -61,7 +61,9 @@ class Report:
                  f"controller: observer {c.observer}, beta = {c.gains[0]:g}/{c.gains[1]:g}/{c.gains[2]:g}; "
                  + ", ".join(f"{n} window t >= {w.window_start:g}" for n, w in m.windows.items()),
                  format_session_table(m)]
-        lines += [f"warning: {w}; run longer (--duration), or skip more (--settle)" for w in m.warnings]
+        lines += [f"warning: {w}" for w in m.warnings]
+        if m.warnings:
+            lines.append(f"warning: {UNSETTLED_HINT}")
         cm = m.controlled
         if cm is not None and cm.ptp_reduction is not None:
             lines.append(f"reduction (controlled vs uncontrolled segment): peak-to-peak {100 * cm.ptp_reduction:.1f} %, "

@@ -7,7 +7,7 @@ applied over [t_k, t_k + h) (from the plant_state topic), the measured y_k
 the row layout of :class:`gear_adrc.closed_loop.ClosedLoopResult` so that
 :func:`gear_adrc.metrics.compute_metrics` applies unchanged.
 
-Sample alignment (SPEC §3, docs/adrc.md): the observer update is one explicit
+Sample alignment (docs/model.md, sampling; docs/adrc.md): the observer update is one explicit
 Euler step, so the estimates published after processing y_k refer to
 t_{k+1}; the metrics compare them with the truth at t_{k+1}
 (:meth:`ClosedLoopResult.estimates`, :func:`aligned_estimates`).
