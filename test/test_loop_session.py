@@ -83,7 +83,7 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     ctl = final_stats((out / "logs" / "controller.log").read_text())
     assert ctl["watchdog_trips"] == 0 and ctl["meas_received"] == 6001, (out / "logs" / "controller.log").read_text()
 
-    # lockstep = the offline closed loop, number for number (SPEC §4), on every row
+    # lockstep = the offline closed loop, number for number (docs/model.md, sampling), on every row
     z = np.load(out / "report" / "samples.npz")
     res = simulate(GearParams(omega=1.6), ControllerConfig(), 6000, control_on_time=30.0)
     k = z["k"]                                       # sample numbers of the recorded rows
@@ -144,7 +144,7 @@ def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
            f"{c_stats}; its log:\n" + "\n".join(warned[-12:]))
     # every row that differs follows, within the observer's replay window (64 samples), a sample whose
     # applied input was not the one the controller assumed: its news was on its way (a lost news would
-    # leave every later row off; a loaded CI run had 12.5 % of the rows in flight, so no fixed fraction).
+    # leave every later row off; how many rows are in flight depends on the load, so no fixed fraction).
     # Through measurements it never got (no observer row) the controller predicts holding its last
     # control, so that is what it assumed there: after a stall the plant held or decayed the control
     # over the lost samples, and the rows after the gap differ until those samples' news are taken.
@@ -177,7 +177,7 @@ def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
 def test_realtime_session_is_a_real_control_loop(ros_env, tmp_path):
     out = tmp_path / "rt"
     t0 = time.monotonic()
-    r = _session(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
+    r = _session(ros_env, "--scenario", "band2", "--realtime", "--rate", "400", "--duration", "40", "--out", str(out))
     wall = time.monotonic() - t0
     assert r.returncode == 0, r.stderr[-3000:]
     assert "real time at 400 samples/s" in r.stderr and "this takes about 10 s" in r.stderr
@@ -284,7 +284,7 @@ def _cleanup(p: subprocess.Popen) -> None:
 
 def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):
     out = tmp_path / "dies"
-    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--duration", "200", "--out", str(out))
+    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--realtime", "--duration", "200", "--out", str(out))
     try:
         head = _read_until_time(p, 5.0, 90)
         assert "session: t = " in head, head
@@ -303,7 +303,7 @@ def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):
 
 def test_sigint_to_the_session_stops_everything_and_keeps_the_recording(ros_env, tmp_path):
     out = tmp_path / "int"
-    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--duration", "200", "--out", str(out),
+    p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--realtime", "--duration", "200", "--out", str(out),
                "--no-report")
     try:
         head = _read_until_time(p, 5.0, 90)

@@ -120,3 +120,20 @@ def test_lockstep_watchdog_outlasts_the_plants_designed_pauses(tmp_path, scenari
     # real time keeps the node's default: there a silent plant is a fault to report at once
     plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "d"), "--realtime"]))
     assert "measurement_timeout" not in plan.controller_params()
+
+
+def test_lockstep_is_the_default_mode_and_realtime_is_asked_for(tmp_path, scenario):
+    import argparse
+
+    from gear_loop.cli import session as cli
+
+    p = argparse.ArgumentParser()
+    cli.add_arguments(p)
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "a")]))
+    assert plan.lockstep and plan.duration == 300.0 and plan.expected_wall_s is None
+    assert plan.plant_params()["lockstep"] is True and plan.scenario_record()["mode"] == "lockstep"
+    plan = S.plan_from_args(p.parse_args(["--scenario", str(scenario), "--out", str(tmp_path / "b"), "--realtime"]))
+    assert not plan.lockstep and plan.plant_params()["lockstep"] is False
+    assert plan.expected_wall_s == pytest.approx(S.DEFAULT_REALTIME_WALL_S)
+    with pytest.raises(SystemExit):
+        p.parse_args(["--lockstep", "--realtime"])

@@ -54,9 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true",
                       help="the plant waits for the control of each sample: deterministic, as fast as the machine "
-                           "allows, reproduces the offline closed loop")
+                           "allows, reproduces the offline closed loop (the default)")
     mode.add_argument("--realtime", action="store_true",
-                      help="real time at the scenario's rate_hz samples per wall second (the default)")
+                      help="real time at the scenario's rate_hz (or --rate) samples per wall second")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="samples per wall second in real time (default: the scenario's rate_hz)")
     p.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],

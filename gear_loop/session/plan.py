@@ -245,7 +245,7 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
         raise UsageError(f"--scenario {path}: no plant section (a node section with 'plant' in its name or an "
                          f"'omega' parameter)")
     name = path.stem if not (Path(args.scenario).suffix or os.sep in args.scenario) else path.stem
-    lockstep = bool(args.lockstep)
+    lockstep = not getattr(args, "realtime", False)  # lockstep unless --realtime
     h = float(scn.plant.get("h", scn.controller.get("h", 0.01)))
     if not (h > 0 and math.isfinite(h)):
         raise UsageError(f"--scenario {path}: h must be > 0, got {h!r}")
