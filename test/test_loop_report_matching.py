@@ -108,8 +108,8 @@ def test_a_controller_behind_the_plant_that_predicted_over_missed_measurements_k
     """The controller missed measurements and answers two samples late (a backlog, as after a stall):
     its observer_state rows are published after the plant's next displacements, so matching them by time
     stamps would put each two samples late.  Its t column follows the plant's sample numbers (the missed
-    samples are jumps in it): the rows stay where their t says (a loaded CI run once had them shifted,
-    and the re-run of the observer disagreed with every row after the first missed measurement)."""
+    samples are jumps in it): the rows stay where their t says (shifted rows would make the re-run of
+    the observer disagree with every row after the first missed measurement)."""
     from gear_loop.evaluate import evaluate_recording
 
     missed = {700, 701, 2300}

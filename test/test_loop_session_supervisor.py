@@ -18,9 +18,8 @@ from gear_loop.session import supervisor as S
 
 #: how long a child that handles SIGINT gets to exit before the supervisor escalates, where the test says
 #: it must not: a bound, not a figure under test (stop_child returns as soon as the child has exited).
-#: 5 s was too short once: a CI run of the offline tests, in the idle scheduling class beside the
-#: real-time part on a host stealing 17-22 % of the CPUs, had the child with its grandchild still
-#: exiting after 5 s (rc -15)
+#: generous, because a child in the idle scheduling class on a loaded host can take seconds to exit
+#: with its grandchild
 SIGINT_GRACE_S = 30.0
 
 

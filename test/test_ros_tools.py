@@ -49,8 +49,8 @@ def env(ros_env, installed, ros2, tmp_path) -> dict:
 @pytest.fixture
 def ros2_daemon(ros2, env, tmp_path) -> Ros2Daemon:
     """The domain's ros2 daemon, running from before the test's nodes start (list it before them), as at a
-    terminal: it has discovered them by the first ros2 param (one started at that call may not yet have:
-    a CI run's lifecycle test).  ``env`` stops it."""
+    terminal: it has discovered them by the first ros2 param (one started at that call may not yet have,
+    on a loaded machine).  ``env`` stops it."""
     daemon = Ros2Daemon(ros2, env, tmp_path)
     daemon.start()
     return daemon
@@ -87,9 +87,8 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={out}")
     try:
         # the recorder's status line names every topic of the contract as flowing, and it has taken
-        # the messages of more than 300 samples (5 loop messages each): the loop runs. (Two status
-        # lines were not enough: on a loaded machine the first came before the plant's 4 s wait for
-        # its controller ended, and the second after only 239 samples: CI.)
+        # the messages of more than 300 samples (5 loop messages each): the loop runs (a count, not a
+        # number of status lines: on a loaded machine the plant's start-up wait can span several)
         status = re.compile(rf"gear-record: (\d+) messages \([\d.]+/s\), {len(C.TOPICS)}/{len(C.TOPICS)} topics")
         launch.wait_until(lambda t: any(int(n) >= 5 * 340 for n in status.findall(t)), 120,
                           "a recorder status line with every topic and more than 300 samples")
@@ -352,9 +351,8 @@ def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_aga
 
 
 # =========================================================================== 4: one /clock per domain
-# the second plant must discover the first within its 4 s before the check: a machine loaded by four
-# parallel workers sometimes took longer than the 2 s it had before (CI, Jazzy), and once a run of the
-# real-time tests, alone, on a slow machine did too (CI, Kilted); it runs with the real-time tests
+# the second plant must discover the first within its 4 s before the check, which a loaded machine
+# may not give it: it runs with the real-time tests, on a quiet machine
 @pytest.mark.realtime
 def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp_path, running_loop):
     """A second loop (namespace robot2) with publish_clock true refuses to start; with false it runs; one publisher."""
