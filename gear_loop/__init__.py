@@ -8,7 +8,9 @@ gear_adrc never imports gear_loop.
 * :mod:`gear_loop.scenario`: scenario files (ROS parameter YAML in, the
   session's ``scenario.yaml`` record out).
 * :mod:`gear_loop.report`: reports from a recorded session (MCAP).
-* :mod:`gear_loop.evaluate`: a re-tuned observer re-run on a recorded session.
+* :mod:`gear_loop.evaluate`: a re-tuned observer re-run on a recorded session
+  (:mod:`gear_loop.rerun`: one observer over a recorded stream).
+* :mod:`gear_loop.paramfiles`: the shipped parameter files and docs tables, from the specs.
 * :mod:`gear_loop.session`: plan, start, watch and stop one recorded session.
 * :mod:`gear_loop.cli`: the ``gear-sim`` / ``gear-adrc`` commands with the
   verbs of this layer, and those verbs (``report``, ``session``, ``evaluate``).
