@@ -49,8 +49,8 @@ def env(ros_env, installed, ros2, tmp_path) -> dict:
 @pytest.fixture
 def ros2_daemon(ros2, env, tmp_path) -> Ros2Daemon:
     """The domain's ros2 daemon, running from before the test's nodes start (list it before them), as at a
-    terminal: it has discovered them by the first ros2 param (one started at that call may not yet have:
-    a CI run's lifecycle test).  ``env`` stops it."""
+    terminal: it has discovered them by the first ros2 param (one started at that call may not yet have,
+    on a loaded machine).  ``env`` stops it."""
     daemon = Ros2Daemon(ros2, env, tmp_path)
     daemon.start()
     return daemon
@@ -87,9 +87,8 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
     launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={out}")
     try:
         # the recorder's status line names every topic of the contract as flowing, and it has taken
-        # the messages of more than 300 samples (5 loop messages each): the loop runs. (Two status
-        # lines were not enough: on a loaded machine the first came before the plant's 4 s wait for
-        # its controller ended, and the second after only 239 samples: CI.)
+        # the messages of more than 300 samples (5 loop messages each): the loop runs (a count, not a
+        # number of status lines: on a loaded machine the plant's start-up wait can span several)
         status = re.compile(rf"gear-record: (\d+) messages \([\d.]+/s\), {len(C.TOPICS)}/{len(C.TOPICS)} topics")
         launch.wait_until(lambda t: any(int(n) >= 5 * 340 for n in status.findall(t)), 120,
                           "a recorder status line with every topic and more than 300 samples")
@@ -115,6 +114,91 @@ def test_ros2_launch_runs_the_loop_and_sigint_stops_everything_cleanly(ros2, env
         seq = {s for s, _ in msgs[topic.resolve()]}
         assert seq == set(range(1, max(seq) + 1)), (topic.name, sorted(set(range(1, max(seq) + 1)) - seq)[:5])
     assert len(msgs[C.DISPLACEMENT.resolve()]) >= plant["samples"]
+
+
+RECORDER_STATUS = re.compile(r"gear-record: (\d+) messages \([\d.]+/s\), \d+/\d+ topics")
+
+
+def _recorded_enough(n: int):
+    return lambda t: any(int(m) >= n for m in RECORDER_STATUS.findall(t))
+
+
+def test_ros2_launch_lockstep_runs_with_the_sessions_flow_control_and_records_every_sample(
+        ros2, env, tmp_path, ros2_daemon):
+    """``lockstep:=true`` sets what gear-session sets (recorder lag, watchdog); the recording holds every sample."""
+    from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, measurement_timeout
+    from gear_sim import contract as C
+
+    out = tmp_path / "lockstep.mcap"
+    launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", "lockstep:=true", "control_on:=5.0",
+                         f"output:={out}")
+    try:
+        launch.wait_until(_recorded_enough(5 * 2000), 180, "a recorder status line with 2000 samples")
+        assert ros2_param_get(ros2, env, tmp_path, "/plant", "lockstep_recorder_lag") == \
+            f"Integer value is: {LOCKSTEP_RECORDER_LAG}"
+        assert ros2_param_get(ros2, env, tmp_path, "/plant", "lockstep") == "Boolean value is: True"
+        assert ros2_param_get(ros2, env, tmp_path, "/controller", "measurement_timeout") == \
+            f"Double value is: {measurement_timeout({})}"
+        rc, text = stop_launch(launch)
+    finally:
+        launch.kill()
+    assert rc == 0, text[-4000:]
+    assert sorted(CLEAN.findall(text)) == ["controller", "plant", "record"], text[-4000:]
+    plant = final_stats(text[text.index("plant: stopped"):])
+    assert plant["samples"] >= 2000 and plant["failsafe_samples"] == 0, text[-3000:]
+    msgs = _mcap_messages(out)
+    for topic in (C.DISPLACEMENT, C.CONTROL, C.PLANT_STATE, C.OBSERVER_STATE, C.CLOCK_TOPIC):
+        seq = sorted(s for s, _ in msgs[topic.resolve()])
+        assert seq == list(range(1, len(seq) + 1)), topic.name  # every one from the first, none twice
+    # every sample the plant integrated is in the recording, with its control
+    assert len(msgs[C.PLANT_STATE.resolve()]) == plant["samples"]
+    assert len(msgs[C.DISPLACEMENT.resolve()]) >= plant["samples"]
+    assert len(msgs[C.CONTROL.resolve()]) >= plant["controls_received"]
+
+
+def test_ros2_launch_ends_non_zero_when_a_node_dies(ros2, env, tmp_path):
+    """A killed recorder ends the launch (the others stopped) with a non-zero status naming it."""
+    launch = launch_loop(ros2, env, tmp_path, "scenario:=band4", f"output:={tmp_path / 'x.mcap'}")
+    try:
+        text = launch.wait_until(_recorded_enough(500), 120, "a recorder status line with 100 samples")
+        started = dict(STARTED.findall(text))
+        os.kill(int(started["record"]), signal.SIGKILL)
+        rc = launch.wait(60)
+        text = launch.text()
+    finally:
+        launch.kill()
+    assert rc != 0, text[-4000:]
+    assert re.search(r"record-\d+ exited with status -9: stopping the loop", text), text[-3000:]
+    assert sorted(CLEAN.findall(text)) == ["controller", "plant"], text[-4000:]
+    assert not [n for n, pid in started.items() if process_running(int(pid))]
+
+
+def test_readme_launch_lines_as_written(ros2, env, tmp_path):
+    """The README's two launch lines, in a fresh folder: a loop, and a namespaced second loop beside it."""
+    from gear_sim import contract as C
+
+    lines = {"first": "ros2 launch gear_sim gear_loop.launch.py scenario:=band4 output:=run/session.mcap",
+             "second": "ros2 launch gear_sim gear_loop.launch.py scenario:=band2 namespace:=robot1 "
+                       "publish_clock:=false output:=run1/session.mcap"}
+    launches = {}
+    try:
+        for name, line in lines.items():
+            words = line.split()
+            assert words[:2] == ["ros2", "launch"]
+            launches[name] = NodeProcess(name, [*ros2, *words[1:]], env, tmp_path, cwd=tmp_path)
+        for lp in launches.values():
+            lp.wait_until(_recorded_enough(5 * 200), 120, "a recorder status line with 200 samples")
+        results = {name: stop_launch(lp) for name, lp in launches.items()}
+    finally:
+        for lp in launches.values():
+            lp.kill()
+    for name, (rc, text) in results.items():
+        assert rc == 0, (name, text[-3000:])
+        assert "process has died" not in text, (name, text[-3000:])
+    for folder, ns in (("run", ""), ("run1", "robot1")):
+        msgs = _mcap_messages(tmp_path / folder / "session.mcap")
+        n = len(msgs[C.resolve_name(C.DISPLACEMENT.name, ns)])
+        assert n >= 200, (folder, {t: len(m) for t, m in msgs.items()})
 
 
 def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
@@ -267,9 +351,8 @@ def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_aga
 
 
 # =========================================================================== 4: one /clock per domain
-# the second plant must discover the first within its 4 s before the check: a machine loaded by four
-# parallel workers sometimes took longer than the 2 s it had before (CI, Jazzy), and once a run of the
-# real-time tests, alone, on a slow machine did too (CI, Kilted); it runs with the real-time tests
+# the second plant must discover the first within its 4 s before the check, which a loaded machine
+# may not give it: it runs with the real-time tests, on a quiet machine
 @pytest.mark.realtime
 def test_one_clock_per_domain_a_second_clock_publisher_is_refused(ros2, env, tmp_path, running_loop):
     """A second loop (namespace robot2) with publish_clock true refuses to start; with false it runs; one publisher."""
