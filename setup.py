@@ -40,6 +40,7 @@ setup(
         "pyyaml>=6",
         "mcap>=1.5",
         "zstandard>=0.21",
+        "pyarrow>=14",
     ],
     zip_safe=False,
     maintainer="gear_adrc maintainers",

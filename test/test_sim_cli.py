@@ -30,6 +30,23 @@ def test_bifurcation_writes_png_npz_csv(tmp_path):
     assert meta["settings"]["n_transient"] == 100
 
 
+def test_format_parquet_writes_the_tables_as_parquet(tmp_path):
+    import pyarrow.parquet as pq
+    out = tmp_path / "bif"
+    r = run_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "6", "--transient", "20",
+                "--record", "5", "--lyapunov", "--periods", "10", "--out", str(out), "--workers", "1", "--quiet",
+                "--format", "parquet")
+    assert r.returncode == 0, r.stderr
+    assert not (out / "bifurcation.csv").exists() and "bifurcation.parquet" in r.stdout
+    t = pq.read_table(out / "bifurcation.parquet")
+    assert t.column_names == ["omega", "k", "x1", "x2", "x1_min", "x1_max", "lambda1", "lambda2"]
+    with np.load(out / "bifurcation.npz") as z:
+        assert np.array_equal(t["x1"].to_numpy(), z["points"][:, :, 0].ravel())
+        assert np.array_equal(t["lambda1"].to_numpy(), np.repeat(z["exponents"][:, 0], 5))
+    bad = run_cli("bifurcation", "--num", "6", "--format", "xlsx", "--out", str(out))
+    assert bad.returncode == 2 and "--format" in bad.stderr
+
+
 def test_bands_prints_table_and_check_passes(tmp_path):
     r = run_cli("bands", "--num", "300", "--refine", "2", "--out", str(tmp_path), "--quiet", "--check")
     assert r.returncode == 0, r.stdout + r.stderr

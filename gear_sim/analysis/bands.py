@@ -16,6 +16,7 @@ import numpy as np
 
 from gear_sim.analysis.classify import CHAOTIC, PERIODIC, MotionClass, classify_diagram, classify_motion
 from gear_sim.analysis.orbit import OrbitDiagram, sweep_params
+from gear_sim.analysis.table import Column
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,13 @@ class BandTable:
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
+
+    def edge_table(self) -> list[Column]:
+        """One row per edge: at, low, high (6 decimals), event, left, right."""
+        e = self.edges
+        return [Column("at", [x.at for x in e], ".6f"), Column("low", [x.low for x in e], ".6f"),
+                Column("high", [x.high for x in e], ".6f"), Column("event", [x.event for x in e]),
+                Column("left", [x.left for x in e]), Column("right", [x.right for x in e])]
 
     def format(self, max_segments: int = 60) -> str:
         """Human-readable table: the five bands, then every edge, then the segments."""

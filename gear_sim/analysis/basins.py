@@ -7,7 +7,6 @@ stopping).  Trajectories that find something new are grouped as usual.
 """
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 from gear_sim.analysis.attractors import (Attractor, Box, Fractions, SearchSettings, basin_fractions, characterise,
                                           default_grid_box, group_trajectories, run_identification)
+from gear_sim.analysis.table import Column, write_table
 from gear_sim.execution import Backend
 from gear_sim.params import ParameterError
 
@@ -70,15 +70,14 @@ class Basins:
                             if pts else np.zeros(0, np.int64), meta=json.dumps(self.describe()))
         return Path(path)
 
+    def table(self) -> list[Column]:
+        """One row per initial condition: x1, x2 (x1 varying fastest), label."""
+        return [Column(self.state_names[0], self.x1, ".10g"), Column(self.state_names[1], self.x2, ".10g", len(self.x1)),
+                Column("label", self.labels.ravel(), "d")]
+
     def save_csv(self, path: str | Path) -> Path:
-        """One row per initial condition: x1, x2, label."""
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow([*self.state_names, "label"])
-            for i2, b in enumerate(self.x2):
-                for i1, a in enumerate(self.x1):
-                    w.writerow([f"{a:.10g}", f"{b:.10g}", int(self.labels[i2, i1])])
-        return Path(path)
+        """:meth:`table` as CSV."""
+        return write_table(path, self.table())
 
 
 def attractor_row(a: Attractor, fractions: Fractions | None = None) -> dict[str, Any]:

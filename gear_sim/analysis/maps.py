@@ -22,7 +22,6 @@ and ``map.png``.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import os
@@ -38,6 +37,7 @@ from gear_sim.analysis.catalog import resolve_system, system_ref
 from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED,
                                         classify_motion)
 from gear_sim.analysis.orbit import SweepSettings
+from gear_sim.analysis.table import Column, write_blocks
 from gear_sim.analysis.sweep import run_sweep
 from gear_sim.execution import Backend, iter_results
 from gear_sim.params import ParameterError
@@ -365,14 +365,20 @@ def load_map(folder: str | os.PathLike) -> ParameterMap:
                         tiles_reused=meta["tiles_reused"], rk4_steps=meta["rk4_steps"], meta=meta)
 
 
-def write_csv(m: ParameterMap, path: str | os.PathLike) -> Path:
-    """One row per cell (p1, p2, motion label, period, λ1, attractors), streamed row by row."""
+def map_blocks(m: ParameterMap, rows: int = 256):
+    """The map as table blocks of ``rows`` values of p2 each: one row per cell (p1, p2, motion label,
+    period, max_exponent, attractors), p1 varying fastest; a block at a time is held in memory."""
+    n1 = len(m.values1)
     arrays = {nm: m.array(nm) for nm in FIELDS}
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow([m.names[0], m.names[1], "motion", "period", "max_exponent", "attractors"])
-        for r, b in enumerate(m.values2):
-            mo, pe, la, at = (np.array(arrays[nm][r]) for nm in ("motion", "period", "max_exponent", "attractors"))
-            for c, a in enumerate(m.values1):
-                w.writerow([f"{a:.10g}", f"{b:.10g}", m.labels[mo[c]], int(pe[c]), f"{la[c]:.8g}", int(at[c])])
-    return Path(path)
+    for r0 in range(0, len(m.values2), rows):
+        sl = slice(r0, r0 + rows)
+        yield [Column(m.names[0], m.values1, ".10g"), Column(m.names[1], m.values2[sl], ".10g", n1),
+               Column("motion", np.asarray(arrays["motion"][sl]).ravel(), labels=m.labels),
+               Column("period", np.asarray(arrays["period"][sl]).ravel(), "d"),
+               Column("max_exponent", np.asarray(arrays["max_exponent"][sl]).ravel(), ".8g"),
+               Column("attractors", np.asarray(arrays["attractors"][sl]).ravel(), "d")]
+
+
+def write_csv(m: ParameterMap, path: str | os.PathLike, fmt: str = "csv") -> Path:
+    """The map's table (:func:`map_blocks`) as ``fmt`` ('csv' or 'parquet') at ``path`` with that suffix."""
+    return write_blocks(path, map_blocks(m), fmt)

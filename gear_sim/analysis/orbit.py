@@ -2,7 +2,6 @@
 :class:`~gear_sim.systems.ForcedSystem`."""
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +10,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.sweep import run_sweep
+from gear_sim.analysis.table import Column, write_table
 from gear_sim.execution import Backend
 from gear_sim.params import ParameterError
 
@@ -80,23 +80,27 @@ class OrbitDiagram:
         return dict(system=self.system, param_name=self.param_name, param_names=list(self.param_names),
                     settings=self.settings.__dict__, x0=list(self.x0), **self.meta)
 
+    def table(self) -> list[Column]:
+        """Long format: one row per section point (value, k, x1, x2, x1_min, x1_max[, lambda1, lambda2])."""
+        n = self.points.shape[1]
+        cols = [Column(self.param_name, self.values, ".10g", n), Column("k", np.arange(n), "d"),
+                Column("x1", self.points[:, :, 0].ravel(), ".12g"), Column("x2", self.points[:, :, 1].ravel(), ".12g"),
+                Column("x1_min", self.extremes[:, 0], ".12g", n), Column("x1_max", self.extremes[:, 1], ".12g", n)]
+        if self.exponents is not None:
+            cols += [Column("lambda1", self.exponents[:, 0], ".8g", n), Column("lambda2", self.exponents[:, 1], ".8g", n)]
+        return cols
+
     def save_csv(self, path: str | Path) -> Path:
-        """Long format: one row per section point (value, k, x1, x2[, lambda1, lambda2])."""
-        path = Path(path)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            head = [self.param_name, "k", "x1", "x2", "x1_min", "x1_max"]
-            if self.exponents is not None:
-                head += ["lambda1", "lambda2"]
-            w.writerow(head)
-            for i, val in enumerate(self.values):
-                for k in range(self.points.shape[1]):
-                    row = [f"{val:.10g}", k, f"{self.points[i, k, 0]:.12g}", f"{self.points[i, k, 1]:.12g}",
-                           f"{self.extremes[i, 0]:.12g}", f"{self.extremes[i, 1]:.12g}"]
-                    if self.exponents is not None:
-                        row += [f"{self.exponents[i, 0]:.8g}", f"{self.exponents[i, 1]:.8g}"]
-                    w.writerow(row)
-        return path
+        """:meth:`table` as CSV."""
+        return write_table(path, self.table())
+
+    def exponent_table(self) -> list[Column]:
+        """One row per value: (value, lambda1, lambda2, sum)."""
+        e = self.exponents
+        if e is None:
+            raise ValueError("this diagram has no Lyapunov exponents (computed without lyapunov=True)")
+        return [Column(self.param_name, self.values, ".10g"), Column("lambda1", e[:, 0], ".8g"),
+                Column("lambda2", e[:, 1], ".8g"), Column("sum", e[:, 0] + e[:, 1], ".8g")]
 
     @classmethod
     def load_npz(cls, path: str | Path) -> "OrbitDiagram":

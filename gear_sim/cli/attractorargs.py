@@ -6,7 +6,7 @@ from typing import Any
 
 from gear_sim.analysis.attractors import Box, SearchSettings
 from gear_sim.cli.common import UsageError, finite_float, positive_float, positive_int
-from gear_sim.cli.sweepargs import parse_assignment
+from gear_sim.cli.sweepargs import add_format_argument, parse_assignment
 from gear_sim.execution import add_backend_arguments
 from gear_sim.params import GEAR_PARAMETERS, ParameterError
 from gear_sim.spec import defaults_text
@@ -47,9 +47,10 @@ def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial
 
 
 def add_output_arguments(p: argparse.ArgumentParser, default_out: str = "results") -> None:
-    """Execution backend, --out and --quiet."""
+    """Execution backend, --out, --format and --quiet."""
     add_backend_arguments(p)
     p.add_argument("--out", default=default_out, help=f"output folder (default ./{default_out})")
+    add_format_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 

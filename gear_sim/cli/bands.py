@@ -2,26 +2,23 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 
 from gear_sim.analysis.bands import band_table
-from gear_sim.analysis.lyapunov import lyapunov_sweep
-from gear_sim.cli.common import output_dir, positive_int
-from gear_sim.cli.sweepargs import add_sweep_arguments, backend_of, progress_for, resolve_system, sweep_values, write_json
+from gear_sim.analysis.table import write_table
+from gear_sim.cli.common import positive_int
+from gear_sim.cli.sweepargs import add_lyapunov_arguments, sweep_of, timed_lyapunov_sweep, write_json
 from gear_sim.plotting import plot_lyapunov, plot_orbit_diagram
 
 DESCRIPTION = ("Sweep with Lyapunov exponents, classify each value (period-n, quasi-periodic, chaotic; "
                "for the gear pair also in mesh / single- / double-sided impact), find every edge "
                "(period doublings and halvings, chaos onset and end, branch jumps), refine them by "
-               "bisection and print the band table. Writes bands.txt, bands.json, bands.csv, bands.png, "
-               "lyapunov.png in --out.")
+               "bisection and print the band table. Writes bands.txt, bands.json, bands.csv (or .parquet), "
+               "bands.png, lyapunov.png in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_sweep_arguments(p)
-    p.add_argument("--periods", type=positive_int("--periods"), default=300,
-                   help="forcing periods for the exponents (default 300)")
+    add_lyapunov_arguments(p, "forcing periods for the exponents")
     p.add_argument("--refine", type=positive_int("--refine", 0), default=6,
                    help="bisection steps per edge (default 6: grid step / 64)")
     p.add_argument("--coexistence", type=positive_int("--coexistence", 0), default=0, metavar="ICS",
@@ -32,39 +29,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    system, base = resolve_system(args)
-    name, values = sweep_values(args, system)
-    backend = backend_of(args)
-    out = output_dir(args.out)
-    bar, cb = progress_for(args, len(values), f"sweep over {name}")
+    s = sweep_of(args)
     t0 = time.monotonic()
-    d = lyapunov_sweep(system, name, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
-                       n_transient=args.transient, n_periods=args.periods, n_record=min(args.record, args.periods),
-                       backend=backend, progress=cb)
+    d, _ = timed_lyapunov_sweep(args, s, "sweep")
     t1 = time.monotonic()
-    table = band_table(d, system, refine=args.refine, workers=args.workers,
+    table = band_table(d, s.system, refine=args.refine, workers=args.workers,
                        progress=None if args.quiet else (lambda msg: print(msg, flush=True)))
     if args.coexistence:
         from gear_sim.analysis.attractors import Box
         from gear_sim.analysis.continuation import global_continuation
-        cont = global_continuation(system, name, values, base=base, box=Box((-3.0, -3.0), (3.0, 3.0)),
-                                   n_ics=args.coexistence, backend=backend)
+        cont = global_continuation(s.system, s.name, s.values, base=s.base, box=Box((-3.0, -3.0), (3.0, 3.0)),
+                                   n_ics=args.coexistence, backend=s.backend)
         table.add_coexistence(cont.tables())
     t2 = time.monotonic()
+    out = s.out
     text = table.format()
     print(text)
     (out / "bands.txt").write_text(text + "\n")
-    write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1, "base": base})
-    with open(out / "bands.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["at", "low", "high", "event", "left", "right"])
-        for e in table.edges:
-            w.writerow([f"{e.at:.6f}", f"{e.low:.6f}", f"{e.high:.6f}", e.event, e.left, e.right])
+    write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1, "base": s.base})
+    edges = write_table(out / "bands", table.edge_table(), args.format)
     plot_orbit_diagram(d, out / "bands.png", table=table)
     plot_lyapunov(d, out / "lyapunov.png", table=table)
     d.save_npz(out / "sweep.npz")
     print(f"\nsweep {t1 - t0:.2f} s, edge refinement {t2 - t1:.2f} s; wrote {out / 'bands.txt'}, "
-          f"{out / 'bands.json'}, {out / 'bands.png'}")
+          f"{out / 'bands.json'}, {edges}, {out / 'bands.png'}")
     if args.check and table.story and not table.story_ok:
         return 1
     return 0

@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 
 from gear_sim.analysis.basins import DEFAULT_PILOT, attractor_row, basins_of_attraction
+from gear_sim.analysis.table import write_rows, write_table
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
                                         resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
@@ -15,8 +15,8 @@ from gear_sim.plotting import plot_basins
 
 DESCRIPTION = ("Basins of attraction: the attractor of every initial condition of an N1 x N2 grid over "
                "(u0, u0'), found on the stroboscopic map with early stopping, and the basin fractions with "
-               "their sampling error. Writes basins.png, basins.npz, basins.csv, attractors.csv and "
-               "basins.json in --out.")
+               "their sampling error. Writes basins.png, basins.npz, basins.csv, attractors.csv (or "
+               ".parquet) and basins.json in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -57,12 +57,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  diverged {b.fractions.diverged:.4f}, unresolved {b.fractions.unresolved:.4f}")
     plot_basins(b, out / "basins.png")
     b.save_npz(out / "basins.npz")
-    b.save_csv(out / "basins.csv")
-    with open(out / "attractors.csv", "w", newline="") as fh:
-        rows = [attractor_row(a, b.fractions) for a in b.attractors]
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["id"])
-        w.writeheader()
-        w.writerows(rows)
+    grid = write_table(out / "basins", b.table(), args.format)
+    atts = write_rows(out / "attractors", [attractor_row(a, b.fractions) for a in b.attractors], args.format)
     write_json(out / "basins.json", b.describe() | {"wall_s": wall, "backend": backend.describe()})
-    print(f"wrote {out / 'basins.png'}, {out / 'basins.npz'}, {out / 'basins.csv'}, {out / 'attractors.csv'}")
+    print(f"wrote {out / 'basins.png'}, {out / 'basins.npz'}, {grid}, {atts}")
     return 0

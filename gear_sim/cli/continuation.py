@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 
 import numpy as np
 
 from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
+from gear_sim.analysis.table import write_rows
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
                                         resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
@@ -18,7 +18,7 @@ from gear_sim.plotting import plot_continuation
 DESCRIPTION = ("Global continuation: at every value of a parameter, the attractors found from fresh seeded "
                "initial conditions and from the previous value's attractors, matched across values (each keeps "
                "its identity and colour), sweeping up and down (hysteresis). Prints births, deaths and "
-               "coexistence windows. Writes continuation.png, continuation.npz, continuation.csv, "
+               "coexistence windows. Writes continuation.png, continuation.npz, continuation.csv (or .parquet), "
                "coexistence.txt and continuation.json in --out.")
 
 
@@ -73,16 +73,12 @@ def run(args: argparse.Namespace) -> int:
     (out / "coexistence.txt").write_text(text + "\n")
     plot_continuation(r, out / "continuation.png")
     r.save_npz(out / "continuation.npz")
-    rows = r.rows()
-    with open(out / "continuation.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["direction"])
-        w.writeheader()
-        w.writerows(rows)
+    table = write_rows(out / "continuation", r.rows(), args.format, empty=("direction",))
     write_json(out / "continuation.json", dict(
         system=system.name, param=name, base=base, n_ics=args.ics, wall_s=wall, rk4_steps=r.rk4_steps,
         backend=backend.describe(),
         events={d: [dict(kind=e.kind, ids=list(e.ids), start=e.start, stop=e.stop, text=e.text) for e in t.events]
                 for d, t in tables.items()}))
-    print(f"wrote {out / 'continuation.png'}, {out / 'continuation.npz'}, {out / 'continuation.csv'}, "
+    print(f"wrote {out / 'continuation.png'}, {out / 'continuation.npz'}, {table}, "
           f"{out / 'coexistence.txt'}")
     return 0

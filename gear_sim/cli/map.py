@@ -18,7 +18,7 @@ from gear_sim.plotting import plot_parameter_map
 DESCRIPTION = ("Two-parameter map (e.g. omega x fe): per cell the motion class (period-n, quasi-periodic, "
                "chaotic; contact regime for the gear pair), the maximal Lyapunov exponent and the number of "
                "coexisting attractors from a few initial conditions. Computed in tiles written to --out as "
-               "they finish: run the same command again to resume. Writes map.png, map.npz, map.csv, "
+               "they finish: run the same command again to resume. Writes map.png, map.npz, map.csv (or .parquet), "
                "map.json and the arrays as .npy in --out.")
 
 
@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     wall = time.monotonic() - t0
     plot_parameter_map(m, out / "map.png")
-    write_csv(m, out / "map.csv")
+    table = write_csv(m, out / "map", args.format)
     motion = np.asarray(m.motion)
     print(f"{len(v1)} x {len(v2)} map of {system.name} over ({args.p1}, {args.p2}) in {wall:.2f} s: "
           f"{m.tiles_computed} tiles computed, {m.tiles_reused} reused, {m.rk4_steps:,} RK4 steps "
@@ -88,5 +88,5 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "map_run.json", dict(wall_s=wall, backend=backend.describe(), tiles=m.tiles_total,
                                           tiles_computed=m.tiles_computed, tiles_reused=m.tiles_reused,
                                           rk4_steps=m.rk4_steps))
-    print(f"wrote {out / 'map.png'}, {out / 'map.npz'}, {out / 'map.csv'}")
+    print(f"wrote {out / 'map.png'}, {out / 'map.npz'}, {table}")
     return 0

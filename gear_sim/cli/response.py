@@ -2,17 +2,17 @@
 from __future__ import annotations
 
 import argparse
-import csv
 
 from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_responses
+from gear_sim.analysis.table import write_rows
 from gear_sim.cli.common import UsageError, output_dir, positive_int
-from gear_sim.cli.sweepargs import add_system_arguments, progress_for, resolve_system, write_json
+from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, progress_for, resolve_system, write_json
 from gear_sim.plotting import plot_response, plot_responses
 
 DESCRIPTION = ("Steady response at one or more values of omega (default: the paper's 0.5 0.8 1.0 1.2 1.4 "
                "1.6 1.75 1.8 2.0): time history, phase diagram (u, u'), stroboscopic Poincaré section "
                "and amplitude spectrum. Writes response_omega_<w>.png/.npz per value, responses.png "
-               "and responses.csv in --out.")
+               "and responses.csv (or .parquet) in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -22,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--periods", type=positive_int("--periods"), default=100,
                    help="periods recorded after the transient (default 100)")
     p.add_argument("--out", default="results/response", help="output folder")
+    add_format_argument(p)
     p.add_argument("--quiet", action="store_true")
 
 
@@ -44,10 +45,7 @@ def run(args: argparse.Namespace) -> int:
                          lambda2=float(r.exponents[1]), u_min=float(r.x[:, 0].min()),
                          u_max=float(r.x[:, 0].max()), u_rms=float((r.x[:, 0] ** 2).mean() ** 0.5)))
     plot_responses(rs, out / "responses.png")
-    with open(out / "responses.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(out / "responses", rows, args.format)
     write_json(out / "responses.json", rows)
     print(f"{'omega':>6}  {'motion':<34} {'lambda1':>8} {'u min':>7} {'u max':>7}")
     for r in rows:

@@ -3,15 +3,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gear_sim.cli.common import Progress, UsageError, positive_int
+from gear_sim.cli.common import Progress, UsageError, output_dir, positive_int
 from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
 from gear_sim.analysis.catalog import get_system
+from gear_sim.analysis.lyapunov import lyapunov_sweep
+from gear_sim.analysis.orbit import OrbitDiagram
+from gear_sim.analysis.table import FORMATS
 
 
 def parse_assignment(text: str) -> tuple[str, float]:
@@ -48,7 +54,14 @@ def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) 
                    help="periods recorded on the section (default 100)")
     add_backend_arguments(p)
     p.add_argument("--out", default="results", help="output folder (default ./results)")
+    add_format_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def add_lyapunov_arguments(p: argparse.ArgumentParser, periods_help: str) -> None:
+    """The sweep arguments and ``--periods``, the forcing periods the exponents average over."""
+    add_sweep_arguments(p)
+    p.add_argument("--periods", type=positive_int("--periods"), default=300, help=f"{periods_help} (default 300)")
 
 
 def backend_of(args: argparse.Namespace) -> Backend:
@@ -93,6 +106,43 @@ def sweep_values(args: argparse.Namespace, system: Any) -> tuple[str, np.ndarray
             except ParameterError as exc:
                 raise UsageError(f"--start/--stop: {exc}") from None
     return name, values
+
+
+def add_format_argument(p: argparse.ArgumentParser) -> None:
+    """``--format``: the file format of the result tables."""
+    p.add_argument("--format", choices=FORMATS, default="csv",
+                   help="result tables as csv (default) or parquet (the float64 values unrounded, with types: "
+                        "smaller and faster to load for large results)")
+
+
+@dataclass
+class Sweep:
+    """What a sweep verb runs: the system, the other parameters, the swept name and values,
+    the backend and the output folder."""
+
+    system: Any
+    base: dict[str, float]
+    name: str
+    values: np.ndarray
+    backend: Backend
+    out: Path
+
+
+def sweep_of(args: argparse.Namespace) -> Sweep:
+    """The sweep of a sweep verb's arguments (UsageError if they are inconsistent); creates --out."""
+    system, base = resolve_system(args)
+    name, values = sweep_values(args, system)
+    return Sweep(system, base, name, values, backend_of(args), output_dir(args.out))
+
+
+def timed_lyapunov_sweep(args: argparse.Namespace, s: Sweep, label: str) -> tuple[OrbitDiagram, float]:
+    """The exponents (and section points) over the sweep, with a progress bar; (diagram, wall time s)."""
+    bar, cb = progress_for(args, len(s.values), f"{label} over {s.name}")
+    t0 = time.monotonic()
+    d = lyapunov_sweep(s.system, s.name, s.values, base=s.base, x0=args.x0, steps_per_period=args.steps_per_period,
+                       n_transient=args.transient, n_periods=args.periods, n_record=min(args.record, args.periods),
+                       backend=s.backend, progress=cb)
+    return d, time.monotonic() - t0
 
 
 def progress_for(args: argparse.Namespace, total: int, label: str):
