@@ -27,3 +27,21 @@ def test_generated_kernel_step_is_the_textbook_step_bit_for_bit():
     a = K.rk4_held(p, 0.7, -0.1, 1.234, 0.01, 10, 0.2)
     b = _textbook_rk4_held(0.7, -0.1, 1.234, 0.01, 10, 0.2, tuple(p))
     assert a == b
+
+
+def test_the_cache_key_is_the_digest_of_the_whole_generated_module(tmp_path, monkeypatch):
+    import hashlib
+
+    from gear_sim.kernels import kernel_source, kernel_spec, load_generated
+
+    monkeypatch.setenv("GEAR_SIM_CACHE", str(tmp_path))
+    src = kernel_source(kernel_spec(GEAR_PAIR))
+    # one module holds both kernel families, so a change to either template changes its key
+    for name in ("def poincare(", "def poincare_lyapunov(", "def trajectory(", "def find_attractors(", "def rk4_held("):
+        assert src.count(name) == 1, name
+    m = load_generated("gear_sim_kernels_test", src)
+    assert m.__name__ == "gear_sim_kernels_test_" + hashlib.sha1(src.encode()).hexdigest()[:12]
+    assert (tmp_path / f"{m.__name__}.py").read_text() == src
+    tail = src.index("def rk4_held(")  # the last family in the module: a change there changes the key too
+    other = load_generated("gear_sim_kernels_test", src[:tail] + "# changed\n" + src[tail:])
+    assert other.__name__ != m.__name__ and len(list(tmp_path.glob("gear_sim_kernels_test_*.py"))) == 2
