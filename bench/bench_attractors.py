@@ -1,4 +1,4 @@
-"""Benchmark of the attractor tools (issue 9): maps, Dask overhead, memory, basins, continuation.
+"""Benchmark of the attractor tools: maps, Dask overhead, memory, basins, continuation.
 
 Reports, in one run (ratios against baselines measured in the same run):
 Rates are given by wall clock and per CPU second (this process and its workers): the machine is shared,

@@ -1,4 +1,4 @@
-"""Benchmark of the sweep kernels (issue: gear_sim core, performance).
+"""Benchmark of the sweep kernels: steps per second, the sweeps, and ratios against scipy and plain Python.
 
 Reports, in one run:
   * RK4 steps per second per core (one worker, batched compiled kernel), ns per step;

@@ -2,7 +2,8 @@
 
 Each verb runs in this process with its usual arguments (sizes given below, small unless told);
 the time spent in its analysis functions is *compute*, the rest of the verb (figures, .npz,
-tables, .json) is *write*.  Target: write <= 20 % of compute for every verb.
+tables, .json) is *write*, and *tables* is the part of it in the table writers (CSV or
+Parquet).  Target: write <= 20 % of compute for every verb; the exit status is 1 if one misses it.
 Side by side with older code: ``PYTHONPATH=/path/to/old/checkout python bench/bench_writers.py``
 (the analysis functions are found by name in whichever verb modules are imported).
 
@@ -33,23 +34,27 @@ VERBS = {
 BIG = {"bifurcation": (["--num", "16000"], ["orbit_diagram"])}
 
 
-def time_verb(verb: str, argv: list[str], compute_fns: list[str], out: Path) -> dict[str, float]:
-    """Run one verb in this process; (compute s, write s, total s)."""
-    mod = importlib.import_module(f"gear_sim.cli.{verb}")
-    spent = [0.0]
+#: the table writers the verbs call (the rest of "write" is figures, .npz and .json)
+TABLE_WRITERS = ["write_table", "write_rows", "write_csv"]
 
-    def timed(fn):
+
+def time_verb(verb: str, argv: list[str], compute_fns: list[str], out: Path) -> dict[str, float]:
+    """Run one verb in this process: compute s, write s (all the rest), tables s (part of write), total s."""
+    mod = importlib.import_module(f"gear_sim.cli.{verb}")
+    spent = {"compute": 0.0, "tables": 0.0}
+
+    def timed(fn, key):
         def wrapper(*a, **k):
             t0 = time.perf_counter()
             try:
                 return fn(*a, **k)
             finally:
-                spent[0] += time.perf_counter() - t0
+                spent[key] += time.perf_counter() - t0
         return wrapper
 
-    saved = {name: getattr(mod, name) for name in compute_fns if hasattr(mod, name)}
+    saved = {name: getattr(mod, name) for name in compute_fns + TABLE_WRITERS if hasattr(mod, name)}
     for name, fn in saved.items():
-        setattr(mod, name, timed(fn))
+        setattr(mod, name, timed(fn, "tables" if name in TABLE_WRITERS else "compute"))
     p = argparse.ArgumentParser(prog=verb)
     mod.add_arguments(p)
     args = p.parse_args(argv + ["--out", str(out), "--quiet"])
@@ -65,7 +70,7 @@ def time_verb(verb: str, argv: list[str], compute_fns: list[str], out: Path) -> 
     finally:
         for name, fn in saved.items():
             setattr(mod, name, fn)
-    return dict(compute_s=spent[0], write_s=total - spent[0], total_s=total)
+    return dict(compute_s=spent["compute"], write_s=total - spent["compute"], tables_s=spent["tables"], total_s=total)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,15 +90,15 @@ def main(argv: list[str] | None = None) -> int:
             warm = ["--num", "4"] if verb in ("bifurcation", "lyapunov", "bands", "continuation") else []
             warm = {"response": ["--omega", "1.0", "--periods", "2"], "basins": ["--grid", "4", "4"],
                     "map": ["--num1", "2", "--num2", "2", "--ics", "1", "--tile", "2"]}.get(verb, warm)
-            time_verb(verb, warm + fmt, [], Path(tmp) / verb)
+            time_verb(verb, warm + fmt, [], Path(tmp) / "warm" / verb)
         rows = {}
-        print(f"{'verb':<20} {'compute s':>10} {'write s':>9} {'write/compute':>14}")
+        print(f"{'verb':<20} {'compute s':>10} {'write s':>9} {'write/compute':>14} {'tables s':>9} {'tables/compute':>15}")
         for name, (args, fns) in plan.items():
             verb = name.split()[0]
             r = time_verb(verb, args + fmt, fns, Path(tmp) / name.replace(" ", "_"))
             rows[name] = r | {"args": args + fmt}
-            print(f"{name:<20} {r['compute_s']:10.2f} {r['write_s']:9.2f} {r['write_s'] / r['compute_s']:13.1%}",
-                  flush=True)
+            print(f"{name:<20} {r['compute_s']:10.2f} {r['write_s']:9.2f} {r['write_s'] / r['compute_s']:13.1%} "
+                  f"{r['tables_s']:9.2f} {r['tables_s'] / r['compute_s']:14.1%}", flush=True)
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2))
     return 0 if all(r["write_s"] <= 0.2 * r["compute_s"] for r in rows.values()) else 1

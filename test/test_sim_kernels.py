@@ -5,7 +5,7 @@ from gear_sim.params import GearParams
 
 
 def _textbook_rk4_held(x1, x2, t, h, substeps, v, p):
-    """The classical RK4 step written out by hand (the form the kernels had before they were generated)."""
+    """The classical RK4 step written out by hand, as a reference independent of the generated source."""
     dt = h / substeps
     for k in range(substeps):
         ts = t + k * dt
