@@ -134,5 +134,6 @@ GEAR_PAIR = ForcedSystem(
     state_names=("u", "u'"),
     default_x0=(INITIAL_STATE[0].default, INITIAL_STATE[1].default),
     regime=contact_regime,
+    switching=(-1.0, 1.0),
 )
 """The gear pair as a :class:`ForcedSystem` for the analysis functions."""

@@ -47,6 +47,8 @@ class ForcedSystem:
     state_names: tuple[str, str] = ("u", "u'")
     default_x0: tuple[float, float] = (0.0, 0.0)
     regime: Callable[[Sequence[float]], str] | None = None
+    # values of x1 where the field's slope jumps (its kinks); shooting locates the crossings within each step
+    switching: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.param_names) != len(self.defaults):
