@@ -1,0 +1,132 @@
+"""gear_sim.analysis.orbits: pseudo-arclength continuation of periodic orbits and their bifurcations."""
+import math
+
+import numpy as np
+import pytest
+
+from gear_sim.analysis.orbits import (ContinuationSettings, continue_orbit, find_orbit, indicators,
+                                      switch_period_doubling)
+from gear_sim.kernels import kernels_for
+from gear_sim.model import GEAR_PAIR
+from gear_sim.params import ParameterError
+from gear_sim.systems import LINEAR_OSCILLATOR
+
+
+@pytest.fixture(scope="module")
+def s_curve():
+    """The paper's gear pair from the in-mesh orbit at ω = 0.66 over [0.5, 0.8]."""
+    o = find_orbit(GEAR_PAIR, dict(omega=0.66), (1.3, 0.0))
+    return continue_orbit(GEAR_PAIR, "omega", o, (0.5, 0.8))
+
+
+@pytest.fixture(scope="module")
+def cascade():
+    """The impact branch from ω = 1 over [0.9, 1.6] and the period-2 branch of its period doubling."""
+    o = find_orbit(GEAR_PAIR, dict(omega=1.0), (0.2, 0.4), settle_periods=300)
+    one = continue_orbit(GEAR_PAIR, "omega", o, (0.9, 1.6))
+    pd = [b for b in one.bifurcations if b.kind == "period doubling"]
+    assert len(pd) == 1
+    two = switch_period_doubling(GEAR_PAIR, "omega", pd[0], (0.9, 1.6))
+    return one, two
+
+
+def of_kind(branch, kind):
+    return [b for b in branch.bifurcations if b.kind == kind]
+
+
+def test_s_curve_folds_and_grazing_where_the_issue_puts_them(s_curve):
+    folds = sorted(of_kind(s_curve, "fold"), key=lambda b: b.value)
+    assert len(folds) == 2
+    assert 0.592 < folds[0].value < 0.594
+    assert 0.7118 < folds[1].value < 0.7120
+    for f in folds:
+        assert np.min(np.abs(f.orbit.multipliers - 1.0)) < 1e-6
+    graze = of_kind(s_curve, "grazing")
+    assert len(graze) == 1 and graze[0].detail == "min x1 = 1"
+    assert abs(graze[0].value - 0.688) <= 0.001
+    assert graze[0].orbit.x1_min == pytest.approx(1.0, abs=1e-6)
+    assert not of_kind(s_curve, "period doubling") and not of_kind(s_curve, "neimark-sacker")
+
+
+def test_unstable_branch_joins_the_two_folds(s_curve):
+    i, j = sorted(b.index for b in of_kind(s_curve, "fold"))
+    stable = s_curve.stable
+    assert not stable[i + 1:j + 1].any()          # between the folds: the unstable (saddle) branch
+    assert stable[:i + 1].all() and stable[j + 1:].all()
+    regimes = [o.regime for o in s_curve.orbits]
+    # the upper branch starts in mesh and grazes before its fold; the lower one is all impact
+    assert regimes[0] == "in mesh" and regimes[i] == "single-sided impact"
+    assert set(regimes[j + 1:]) == {"single-sided impact"}
+    values = s_curve.values
+    assert values[0] < 0.5 and values[-1] > 0.8   # both ends reached, either side of the S
+
+
+def test_first_two_period_doublings_agree_with_the_bands(cascade):
+    one, two = cascade
+    pd1 = of_kind(one, "period doubling")[0]
+    assert abs(pd1.value - 1.1123) < 0.002 and pd1.orbit.period == 1
+    assert np.min(np.abs(pd1.orbit.multipliers + 1.0)) < 1e-6
+    assert two.period == 2
+    pd2 = of_kind(two, "period doubling")
+    assert len(pd2) == 1 and abs(pd2[0].value - 1.3511) < 0.002
+    assert np.min(np.abs(pd2[0].orbit.multipliers + 1.0)) < 1e-6
+    # the period-2 branch starts on the period-1 orbit and is a genuine period-2 orbit away from it
+    assert two.orbits[0].x == pytest.approx(pd1.orbit.x, abs=1e-9)
+    far = two.orbits[-1]
+    assert np.max(np.abs(far.x - kernels_for(GEAR_PAIR).poincare(far.params[None], far.x[None], 400, 0, 1)[0][0, 0])
+                  ) > 0.01
+
+
+def _forward_distance(o, eps, periods=300):
+    """Distance from the orbit after ``periods`` periods of the sweep kernel (fixed steps) from x + eps."""
+    k = kernels_for(GEAR_PAIR)
+    starts = o.x[None, :] + eps * np.array([[1.0, 0.0], [0.0, 1.0], [0.7, -0.7]])
+    P = np.tile(o.params, (len(starts), 1))
+    pts, _ = k.poincare(P, starts, 400, periods * o.period - 1, 1)
+    return np.max(np.abs(pts[:, 0, :] - o.x[None, :]), axis=1)
+
+
+@pytest.mark.parametrize("which", ["s_curve", "period_2"])
+def test_stable_orbits_are_reached_and_unstable_ones_left(which, s_curve, cascade):
+    branch = s_curve if which == "s_curve" else cascade[1]
+    checked = {True: 0, False: 0}
+    for o in branch.orbits[::3]:
+        mu = np.max(np.abs(o.multipliers))
+        if abs(mu - 1.0) < 0.05 or abs(o.x1_min - 1.0) < 1e-3:  # slow near a bifurcation; kinks near grazing
+            continue
+        d = _forward_distance(o, 1e-2)
+        if o.stable:
+            assert np.all(d < 1e-3), (o.extra["value"], d)
+        else:
+            assert np.all(d > 5e-2), (o.extra["value"], d)
+        checked[bool(o.stable)] += 1
+    assert checked[True] >= 3 and checked[False] >= 3
+
+
+def test_linear_oscillator_branch_is_the_closed_form_response():
+    o = find_orbit(LINEAR_OSCILLATOR, dict(omega=0.5), (0.0, 0.0))
+    br = continue_orbit(LINEAR_OSCILLATOR, "omega", o, (0.4, 1.6), settings=ContinuationSettings(ds_max=0.1))
+    assert br.bifurcations == [] and br.stable.all()
+    w = br.values
+    H = 1.0 / (1.0 - w * w + 2j * 0.05 * w)
+    assert br.column("x1_max") == pytest.approx(np.abs(H), rel=1e-6)
+    assert w.min() < 0.4 and w.max() > 1.6 and np.all(np.diff(w) > 0)
+    rows = br.rows()
+    assert rows[0]["omega"] == w[0] and rows[0]["stable"] is True and set(rows[0]) >= {"mu1_re", "x1_rms"}
+
+
+def test_indicators_sign_changes_mark_multipliers_through_plus_and_minus_one(s_curve):
+    g = np.array([indicators(o, (-1.0, 1.0)) for o in s_curve.orbits])
+    assert g.shape == (len(s_curve.orbits), 7)
+    i, j = sorted(b.index for b in of_kind(s_curve, "fold"))
+    assert np.all(g[i + 1:j + 1, 0] < 0) and np.all(g[:i + 1, 0] > 0)   # det(M - I) < 0 on the saddle branch
+
+
+def test_bad_arguments_name_the_argument():
+    o = find_orbit(LINEAR_OSCILLATOR, dict(omega=0.5), (0.0, 0.0))
+    with pytest.raises(ParameterError, match="unknown parameter 'nope'"):
+        continue_orbit(LINEAR_OSCILLATOR, "nope", o, (0.4, 0.6))
+    with pytest.raises(ParameterError, match="bounds"):
+        continue_orbit(LINEAR_OSCILLATOR, "omega", o, (0.4, math.inf))
+    with pytest.raises(ParameterError, match="ds_min"):
+        ContinuationSettings(ds=1e-9)
