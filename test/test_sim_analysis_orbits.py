@@ -6,6 +6,7 @@ import pytest
 
 from gear_sim.analysis.orbits import (ContinuationSettings, continue_orbit, find_orbit, indicators,
                                       switch_period_doubling)
+from gear_sim.analysis.shooting import ShootingSettings, shoot
 from gear_sim.kernels import kernels_for
 from gear_sim.model import GEAR_PAIR
 from gear_sim.params import ParameterError
@@ -78,27 +79,34 @@ def test_first_two_period_doublings_agree_with_the_bands(cascade):
 
 
 def _forward_distance(o, eps, periods=300):
-    """Distance from the orbit after ``periods`` periods of the sweep kernel (fixed steps) from x + eps."""
+    """Distance from the orbit after ``periods`` periods of the sweep kernel from x + eps.
+
+    The kernel's fixed steps over the kinks move the orbit by ~1e-4: distances are measured
+    from the orbit solved with the same fixed steps, itself checked next to the located one."""
+    fixed = shoot(GEAR_PAIR, o.params, o.x, period=o.period, settings=ShootingSettings(locate_kinks=False))
+    assert np.max(np.abs(fixed.x - o.x)) < 1e-3 and fixed.stable == o.stable
     k = kernels_for(GEAR_PAIR)
-    starts = o.x[None, :] + eps * np.array([[1.0, 0.0], [0.0, 1.0], [0.7, -0.7]])
+    starts = fixed.x[None, :] + eps * np.array([[1.0, 0.0], [0.0, 1.0], [0.7, -0.7]])
     P = np.tile(o.params, (len(starts), 1))
     pts, _ = k.poincare(P, starts, 400, periods * o.period - 1, 1)
-    return np.max(np.abs(pts[:, 0, :] - o.x[None, :]), axis=1)
+    return np.max(np.abs(pts[:, 0, :] - fixed.x[None, :]), axis=1)
 
 
 @pytest.mark.parametrize("which", ["s_curve", "period_2"])
 def test_stable_orbits_are_reached_and_unstable_ones_left(which, s_curve, cascade):
     branch = s_curve if which == "s_curve" else cascade[1]
     checked = {True: 0, False: 0}
+    near_bif = np.array([b.value for b in branch.bifurcations])
     for o in branch.orbits[::3]:
         mu = np.max(np.abs(o.multipliers))
-        if abs(mu - 1.0) < 0.05 or abs(o.x1_min - 1.0) < 1e-3:  # slow near a bifurcation; kinks near grazing
+        # slow near a bifurcation, a thin basin next to a fold's saddle, kinks near grazing
+        if abs(mu - 1.0) < 0.05 or np.any(np.abs(near_bif - o.extra["value"]) < 0.003) or abs(o.x1_min - 1) < 1e-3:
             continue
-        d = _forward_distance(o, 1e-2)
+        d = _forward_distance(o, 1e-3)
         if o.stable:
-            assert np.all(d < 1e-3), (o.extra["value"], d)
+            assert np.all(d < 1e-7), (o.extra["value"], d)
         else:
-            assert np.all(d > 5e-2), (o.extra["value"], d)
+            assert np.all(d > 1e-2), (o.extra["value"], d)
         checked[bool(o.stable)] += 1
     assert checked[True] >= 3 and checked[False] >= 3
 

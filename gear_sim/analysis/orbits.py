@@ -138,6 +138,13 @@ def _kind_of(k: int, switching: Sequence[float]) -> tuple[str, str]:
     return "grazing", f"{'min' if (k - 3) % 2 == 0 else 'max'} x1 = {s:g}"
 
 
+def _null_vector(A: np.ndarray) -> np.ndarray:
+    """The unit null vector of a 2 x 3 matrix: the cross product of its rows."""
+    a, b = A[0], A[1]
+    t = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return t / math.sqrt(t @ t)
+
+
 class _Problem:
     """G(x, λ) and its Jacobian for one system, parameter and period."""
 
@@ -152,15 +159,19 @@ class _Problem:
         p[self.index] = lam
         return p
 
-    def evaluate(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
-        """G (2,), the 2 x 3 Jacobian [M - I | G_λ], and the flow at y."""
+    def g_lambda(self, y: np.ndarray) -> np.ndarray:
+        """G_λ (2,) at y by central differences."""
         lam = float(y[2])
-        f = flow(self.system, self.params(lam), y[:2], self.period, self.shooting)
         d = self.fd_step * (1.0 + abs(lam))
         fp = flow(self.system, self.params(lam + d), y[:2], self.period, self.shooting).x
         fm = flow(self.system, self.params(lam - d), y[:2], self.period, self.shooting).x
-        A = np.column_stack([f.monodromy - np.eye(2), (fp - fm) / (2 * d)])
-        return f.x - y[:2], A, f
+        return (fp - fm) / (2 * d)
+
+    def evaluate(self, y: np.ndarray, g_lam: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, Any]:
+        """G (2,), the 2 x 3 Jacobian [M - I | G_λ] (G_λ as given, else fresh), and the flow at y."""
+        f = flow(self.system, self.params(float(y[2])), y[:2], self.period, self.shooting)
+        g_lam = self.g_lambda(y) if g_lam is None else g_lam
+        return f.x - y[:2], np.column_stack([f.monodromy - np.eye(2), g_lam]), f
 
     def orbit(self, y: np.ndarray, f: Any, iterations: int, residual: float) -> PeriodicOrbit:
         o = orbit_from_flow(self.system, self.params(float(y[2])), y[:2], self.period, f, iterations, residual,
@@ -172,16 +183,19 @@ class _Problem:
                 max_iter: int) -> tuple[np.ndarray, np.ndarray, PeriodicOrbit] | None:
         """Newton on (G = 0, τ·(y - anchor) = ds) from y0; returns (y, tangent, orbit) or None."""
         y = y0.copy()
+        g_lam = None  # G_λ of the first iterate serves the later ones (a chord in λ); fresh once converged
         for it in range(max_iter + 1):
-            G, A, f = self.evaluate(y)
+            G, A, f = self.evaluate(y, g_lam)
+            g_lam = A[:, 2]
             self.newton += 1
             res = float(np.max(np.abs(G)))
             if not np.isfinite(res):
                 return None
             arc = float(tau @ (y - anchor)) - ds
             if res <= tol * (1.0 + float(np.max(np.abs(y[:2])))) and abs(arc) <= 1e-9 * (1.0 + abs(ds)):
-                t = np.cross(A[0], A[1])
-                t /= np.linalg.norm(t)
+                if it:
+                    A[:, 2] = self.g_lambda(y)
+                t = _null_vector(A)
                 if t @ tau < 0:
                     t = -t
                 return y, t, self.orbit(y, f, it, res)
@@ -257,7 +271,7 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
     sw = tuple(sorted(system.switching))
     y0 = np.array([orbit.x[0], orbit.x[1], orbit.params[index]])
     G, A, f = prob.evaluate(y0)
-    t0 = np.cross(A[0], A[1]) if tangent is None else np.asarray(tangent, float)
+    t0 = _null_vector(A) if tangent is None else np.asarray(tangent, float)
     t0 = t0 / np.linalg.norm(t0)
     if tangent is None and t0[2] < 0:
         t0 = -t0

@@ -20,6 +20,7 @@ fixed-step orbit and multipliers lie from the located ones.
 """
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -183,9 +184,21 @@ def _kernel(spec_items: tuple) -> Any:
     return load_generated(f"gear_sim_shooting_{spec['name']}", source).flow
 
 
+_by_system: dict[int, tuple[Any, Any, np.ndarray]] = {}
+
+
 def shooting_kernel(system: Any) -> Any:
     """The compiled ``flow`` kernel of a system (see the template's docstring)."""
-    return _kernel(tuple(sorted(kernel_spec(system).items())))
+    return _kernel_and_switching(system)[0]
+
+
+def _kernel_and_switching(system: Any) -> tuple[Any, np.ndarray]:
+    hit = _by_system.get(id(system))
+    if hit is None or hit[0] is not system:  # keyed by id, checked by identity
+        hit = (system, _kernel(tuple(sorted(kernel_spec(system).items()))),
+               np.asarray(sorted(system.switching), dtype=np.float64))
+        _by_system[id(system)] = hit
+    return hit[1], hit[2]
 
 
 @dataclass(frozen=True)
@@ -240,11 +253,10 @@ class Flow:
 def flow(system: Any, p: np.ndarray, x0: Sequence[float], n_periods: int = 1,
          settings: ShootingSettings = ShootingSettings()) -> Flow:
     """Integrate n_periods forcing periods from x0 at t = 0 with the variational equation."""
-    S = np.asarray(sorted(system.switching), dtype=np.float64)
-    k = shooting_kernel(system)
+    k, S = _kernel_and_switching(system)
     x1, x2, M, lo, hi, sq, nc = k(np.asarray(p, dtype=np.float64), float(x0[0]), float(x0[1]),
                                   int(settings.steps_per_period), int(n_periods), S,
-                                  bool(settings.locate_kinks and S.size))
+                                  settings.locate_kinks and S.size > 0)
     return Flow(np.array([x1, x2]), M, float(lo), float(hi), float(math.sqrt(sq)), int(nc))
 
 
@@ -282,8 +294,11 @@ class PeriodicOrbit:
 
 def multipliers_of(M: np.ndarray) -> np.ndarray:
     """Eigenvalues of a 2 x 2 monodromy matrix, largest modulus first, as complex numbers."""
-    ev = np.linalg.eigvals(M).astype(complex)
-    return ev[np.argsort(-np.abs(ev), kind="stable")]
+    half_tr = 0.5 * (M[0, 0] + M[1, 1])
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    root = cmath.sqrt(half_tr * half_tr - det)
+    a, b = half_tr + root, half_tr - root
+    return np.array([a, b] if abs(a) >= abs(b) else [b, a], dtype=complex)
 
 
 def orbit_from_flow(system: Any, p: np.ndarray, x: np.ndarray, period: int, f: Flow, iterations: int,
@@ -320,7 +335,9 @@ def shoot(system: Any, params: Mapping[str, float] | Any = None, x0: Sequence[fl
         F = f.x - x
         res = float(np.max(np.abs(F)))
         if not np.isfinite(res):
-            break
+            raise ShootingError(_where(system, p, x, period) + f": the flow diverged (not finite) at Newton "
+                                f"iteration {it}; last step {step:.3g}", params=p, x=x, residual=res, step=step,
+                                iterations=it)
         if res <= settings.tol * (1.0 + float(np.max(np.abs(x)))):
             return orbit_from_flow(system, p, x, period, f, it, res, settings)
         if it == settings.max_iter:

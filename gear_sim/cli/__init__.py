@@ -29,6 +29,7 @@ VERBS: dict[str, str] = {
     "map": "gear_sim.cli.map",
     "recover": "gear_sim.cli.recover",
     "live": "gear_sim.cli.live",
+    "orbits": "gear_sim.cli.orbits",
 }
 #: what ``gear-sim --help`` says first
 DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."

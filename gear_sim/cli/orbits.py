@@ -1,0 +1,122 @@
+"""``gear-sim orbits``: periodic orbits by shooting, followed by pseudo-arclength continuation."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+
+from gear_sim.analysis.branches import orbit_branches, save_branches
+from gear_sim.analysis.orbits import ContinuationSettings
+from gear_sim.analysis.shooting import ShootingError, ShootingSettings
+from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
+from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.params import ParameterError
+
+DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with the monodromy matrix, kink "
+               "crossings located within each RK4 step), followed in one parameter by pseudo-arclength "
+               "continuation both ways, stable and unstable alike, with folds, period doublings, Neimark-Sacker "
+               "and grazing points located. Seeds: the periodic attractors at the start parameters, or --x0. "
+               "Writes orbits.csv (branch table), orbits_bifurcations.csv, orbits.npz, orbits.json and "
+               "orbits.png (frequency response: stable solid, unstable dashed, bifurcations marked) in --out.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_system_arguments(p)
+    p.add_argument("--param", default=None, help="parameter continued (default: the forcing frequency, omega)")
+    p.add_argument("--to", type=float, nargs=2, required=True, metavar=("LO", "HI"),
+                   help="the branches are followed until the parameter leaves [LO, HI]")
+    p.add_argument("--start-omega", type=positive_float("--start-omega"), default=None,
+                   help="forcing frequency of the start orbits (same as --set omega=...)")
+    p.add_argument("--start", type=float, default=None, help="value of --param of the start orbits")
+    p.add_argument("--x0", type=float, nargs=2, default=None, metavar=("X1", "X2"),
+                   help="start from this point (default: every periodic attractor found at the start)")
+    p.add_argument("--period", type=positive_int("--period"), default=1,
+                   help="period (in forcing periods) of the --x0 orbit (default 1)")
+    p.add_argument("--settle", type=positive_int("--settle", 0), default=0,
+                   help="forward periods from --x0 before Newton (default 0)")
+    d, s = ContinuationSettings(), ShootingSettings()
+    p.add_argument("--steps-per-period", type=positive_int("--steps-per-period", 4), default=s.steps_per_period,
+                   help=f"RK4 steps per forcing period (default {s.steps_per_period})")
+    p.add_argument("--no-kinks", action="store_true", help="fixed RK4 steps over the kinks (not located)")
+    p.add_argument("--ds", type=positive_float("--ds"), default=d.ds, help=f"first arclength step (default {d.ds:g})")
+    p.add_argument("--ds-max", type=positive_float("--ds-max"), default=d.ds_max,
+                   help=f"largest arclength step (default {d.ds_max:g})")
+    p.add_argument("--max-points", type=positive_int("--max-points"), default=d.max_points,
+                   help=f"points per direction of a branch (default {d.max_points})")
+    p.add_argument("--locate-tol", type=positive_float("--locate-tol"), default=d.locate_tol,
+                   help=f"bifurcations located to this in the parameter (default {d.locate_tol:g})")
+    p.add_argument("--switch-doublings", action="store_true",
+                   help="also follow the period-2n branch of every period doubling found")
+    p.add_argument("--diagram", type=positive_int("--diagram", 0), default=200,
+                   help="values of the brute-force orbit diagram drawn beneath the branches (default 200; 0: none)")
+    p.add_argument("--out", default="results", help="output folder (default ./results)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _progress(args: argparse.Namespace):
+    if args.quiet:
+        return None
+    return lambda line: print(f"orbits: {line}", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    system, base = resolve_params(args)
+    name = args.param or system.frequency_param
+    if name not in system.param_names:
+        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+    lo, hi = args.to
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise UsageError(f"--to: need two finite values LO < HI, got {lo:g} {hi:g}")
+    if args.start_omega is not None:
+        base[system.frequency_param] = args.start_omega
+    if args.start is not None:
+        base[name] = args.start
+    if not lo <= base[name] <= hi:
+        raise UsageError(f"the start value {name} = {base[name]:g} is outside --to [{lo:g}, {hi:g}]")
+    if args.ds > args.ds_max:
+        raise UsageError(f"--ds must be <= --ds-max = {args.ds_max:g}, got {args.ds:g}")
+    try:
+        for v in (lo, hi):
+            system.param_vector(base, **{name: v})
+        shooting = ShootingSettings(steps_per_period=args.steps_per_period, locate_kinks=not args.no_kinks)
+        settings = ContinuationSettings(ds=args.ds, ds_max=args.ds_max, max_points=args.max_points,
+                                        locate_tol=args.locate_tol, ds_min=min(1e-6, args.ds))
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    out = output_dir(args.out)
+    progress = _progress(args)
+    t0 = time.monotonic()
+    try:
+        branches = orbit_branches(system, name, (lo, hi), params=base, x0=args.x0, period=args.period,
+                                  settings=settings, shooting=shooting, switch_doublings=args.switch_doublings,
+                                  settle_periods=args.settle, progress=progress)
+    except ShootingError as exc:
+        print(f"gear-sim orbits: {exc}", file=sys.stderr)
+        return 1
+    wall = time.monotonic() - t0
+    if not branches:
+        print(f"no periodic attractor found at {name} = {base[name]:g}; give a point with --x0", file=sys.stderr)
+        return 1
+    points = sum(len(b.orbits) for b in branches)
+    print(f"{len(branches)} branch(es) of {system.name} over {name} in [{lo:g}, {hi:g}]: {points} orbits, "
+          f"{sum(b.newton_iterations for b in branches)} Newton iterations, {wall:.2f} s")
+    for k, b in enumerate(branches):
+        for bif in b.bifurcations:
+            mu = ", ".join(f"{m.real:.6f}{m.imag:+.6f}i" for m in bif.orbit.multipliers)
+            print(f"  branch {k} (period {b.period}): {bif.kind:<15} at {name} = {bif.value:.8f}"
+                  f"{'  ' + bif.detail if bif.detail else ''}  multipliers {mu}")
+    save_branches(branches, out)
+    diagram = None
+    if args.diagram:
+        from gear_sim.analysis.orbit import orbit_diagram
+        if progress:
+            progress(f"brute-force orbit diagram: {args.diagram} values")
+        diagram = orbit_diagram(system, name, np.linspace(lo, hi, args.diagram), base=base,
+                                steps_per_period=args.steps_per_period, n_transient=200, n_record=30, workers=1)
+    from gear_sim.orbitplot import plot_branches
+    plot_branches(branches, out / "orbits.png", diagram=diagram, state_name=system.state_names[0])
+    print(f"wrote {out / 'orbits.csv'}, orbits_bifurcations.csv, orbits.npz, orbits.json, orbits.png")
+    return 0

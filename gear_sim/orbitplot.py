@@ -1,0 +1,71 @@
+"""The frequency-response figure of continued branches (PNG, matplotlib Agg).
+
+Top: max x1 over the orbit against the parameter; bottom: the section point x1(nT).
+Stable orbits solid, unstable dashed, each located bifurcation marked and labelled,
+optionally over a brute-force orbit diagram (:func:`gear_sim.analysis.orbit.orbit_diagram`:
+its max x1 over the recorded window on top, its section points below).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: marker and short label of each bifurcation kind
+MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G")}
+COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of equal values of a boolean array, overlapping by one point."""
+    edges = np.flatnonzero(np.diff(mask.astype(int))) + 1
+    starts = np.concatenate([[0], edges])
+    stops = np.concatenate([edges + 1, [len(mask)]])
+    return [(int(a), int(min(b, len(mask)))) for a, b in zip(starts, stops)]
+
+
+def plot_branches(branches: Sequence[Any], path: str | Path, *, diagram: Any = None,
+                  state_name: str = "x1", title: str | None = None) -> Path:
+    """Draw the branches (and the brute-force ``diagram`` beneath them, if given) to ``path``."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    if diagram is not None:
+        axes[0].plot(diagram.values, diagram.extremes[:, 1], ".", ms=1.5, color="0.6", label="forward integration")
+        n, m, _ = diagram.points.shape
+        axes[1].scatter(np.repeat(diagram.values, m), diagram.points[:, :, 0].ravel(), s=0.3, c="0.6", lw=0,
+                        rasterized=True)
+    seen = set()
+    for k, b in enumerate(branches):
+        colour = COLOURS[k % len(COLOURS)]
+        v = b.values
+        top = b.column("x1_max")
+        pts = b.column("x")
+        stable = b.stable
+        for a, z in _runs(stable):
+            ls = "-" if stable[a] else "--"
+            lab = f"branch {k} (period {b.period}) {'stable' if stable[a] else 'unstable'}"
+            lab = lab if lab not in seen else None
+            seen.add(lab)
+            axes[0].plot(v[a:z], top[a:z], ls, color=colour, lw=1.4, label=lab)
+            axes[1].plot(v[a:z], pts[a:z, 0], ls, color=colour, lw=1.2)
+        for bif in b.bifurcations:
+            marker, short = MARKERS.get(bif.kind, ("x", bif.kind))
+            for ax, y in ((axes[0], bif.orbit.x1_max), (axes[1], bif.orbit.x[0])):
+                ax.plot([bif.value], [y], marker, color="k", mfc="none", ms=7)
+                ax.annotate(f"{short} {bif.value:.4f}", (bif.value, y), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7)
+    param = branches[0].param_name if branches else "parameter"
+    axes[0].set_ylabel(f"max {state_name}")
+    axes[1].set_ylabel(f"{state_name}(nT)")
+    axes[1].set_xlabel(param)
+    axes[0].legend(fontsize=7, loc="best")
+    keys = ", ".join(f"{s} = {k}" for k, (_, s) in MARKERS.items())
+    axes[0].set_title(title or f"Periodic orbits over {param} (solid stable, dashed unstable; {keys})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,68 @@
+"""``gear-sim orbits`` as a user runs it: branches and bifurcations printed, files written, bad input refused."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "gear_sim.cli", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_orbits_follows_the_s_curve_and_writes_the_branch_table(tmp_path):
+    r = run_cli("orbits", "--start-omega", "0.66", "--param", "omega", "--to", "0.5", "0.8", "--diagram", "20",
+                "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    # the two attractors at 0.66 lie on one branch: one branch, found once
+    assert r.stdout.startswith("1 branch(es) of gear_pair over omega in [0.5, 0.8]")
+    assert "lies on a branch found before" in r.stderr and "orbits: fold at omega = " in r.stderr
+    folds = sorted(float(line.split("omega = ")[1].split()[0]) for line in r.stdout.splitlines() if " fold " in line)
+    assert len(folds) == 2 and 0.592 < folds[0] < 0.594 and 0.7118 < folds[1] < 0.7120
+    with open(tmp_path / "orbits.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["stable"] for r in rows} == {"True", "False"}
+    assert {"in mesh", "single-sided impact"} <= {r["regime"] for r in rows}
+    assert set(rows[0]) >= {"branch", "omega", "x1", "x2", "x1_max", "x1_min", "x1_rms", "mu1_re", "mu2_im"}
+    data = json.loads((tmp_path / "orbits.json").read_text())
+    assert sorted(b["kind"] for b in data["bifurcations"]) == ["fold", "fold", "grazing"]
+    assert len(data["points"]) == len(rows) == data["branches"][0]["points"]
+    with np.load(tmp_path / "orbits.npz") as z:
+        assert z["b0_values"].shape == (len(rows),) and z["b0_multipliers"].shape == (len(rows), 2)
+        assert z["b0_stable"].dtype == bool
+    assert (tmp_path / "orbits.png").stat().st_size > 20_000
+
+
+def test_orbits_switches_onto_the_period_2_branch(tmp_path):
+    r = run_cli("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
+                "--switch-doublings", "--diagram", "0", "--out", str(tmp_path), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    lines = [line for line in r.stdout.splitlines() if "period doubling" in line]
+    assert len(lines) == 2 and "(period 1)" in lines[0] and "(period 2)" in lines[1]
+    assert abs(float(lines[0].split("omega = ")[1].split()[0]) - 1.1123) < 0.002
+    assert abs(float(lines[1].split("omega = ")[1].split()[0]) - 1.3511) < 0.002
+
+
+def test_orbits_says_where_newton_failed(tmp_path):
+    r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
+                "--diagram", "0", "--out", str(tmp_path))
+    assert r.returncode == 1
+    assert "duffing period-1 orbit at" in r.stderr and "omega=1.2" in r.stderr and "diverged" in r.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--to", "0.8", "0.5"], "--to: need two finite values LO < HI"),
+    (["--to", "0.5", "inf"], "--to: need two finite values LO < HI"),
+    (["--to", "0.5", "0.8", "--param", "zeta"], "--param zeta: unknown parameter of gear_pair"),
+    (["--to", "0.5", "0.8", "--start-omega", "0.9"], "the start value omega = 0.9 is outside --to [0.5, 0.8]"),
+    (["--to", "0.5", "0.8", "--start-omega", "0.6", "--ds", "0.1", "--ds-max", "0.05"], "--ds must be <= --ds-max"),
+    (["--to", "0", "0.8", "--start-omega", "0.6"], "omega must be > 0"),
+])
+def test_orbits_refuses_bad_input_naming_it(tmp_path, args, message):
+    r = run_cli("orbits", *args, "--out", str(tmp_path / "out"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert message in r.stderr
