@@ -9,8 +9,10 @@ central differences) and corrects by Newton's method on G = 0 together with
 followed alike.
 
 Test functions, evaluated at every point, whose sign changes mark a bifurcation
-between two points; it is then located by the Illinois (regula falsi) method on
-the arclength until the parameter is known to ``locate_tol``:
+between two points.  It is then located by Newton's method on G = 0 and the test
+function (:func:`gear_sim.analysis.locate.locate_point`) from the nearer point;
+should that fail, by the Illinois (regula falsi) method on the arclength until the
+parameter is known to ``locate_tol``:
 
 * fold:            det(M - I) = (1 - μ1)(1 - μ2)   (a multiplier through +1);
 * period doubling: det(M + I) = (1 + μ1)(1 + μ2)   (through -1);
@@ -28,6 +30,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from gear_sim.analysis.locate import locate_point
 from gear_sim.analysis.shooting import (PeriodicOrbit, ShootingError, ShootingSettings, flow, orbit_from_flow,
                                         shoot)
 from gear_sim.params import ParameterError
@@ -76,6 +79,7 @@ class Bifurcation:
     orbit: PeriodicOrbit
     detail: str = ""
     index: int = 0  # the branch point after which it lies
+    newton_total: int = 0  # Newton iterations of the branch's continuation until it was located
 
 
 @dataclass
@@ -176,7 +180,7 @@ class _Problem:
     def orbit(self, y: np.ndarray, f: Any, iterations: int, residual: float) -> PeriodicOrbit:
         o = orbit_from_flow(self.system, self.params(float(y[2])), y[:2], self.period, f, iterations, residual,
                             self.shooting)
-        o.extra["value"] = float(y[2])
+        o.extra.update(value=float(y[2]), shooting=self.shooting)
         return o
 
     def correct(self, y0: np.ndarray, tau: np.ndarray, anchor: np.ndarray, ds: float, tol: float,
@@ -249,6 +253,24 @@ def _locate(prob: _Problem, ya: np.ndarray, ta: np.ndarray, sa: float, gb: float
     return best
 
 
+def _locate_direct(system: Any, param: str, near: PeriodicOrbit, bracket: tuple[float, float], k: int,
+                   switching: Sequence[float], settings: ContinuationSettings) -> PeriodicOrbit | None:
+    """Test function k's zero by Newton on (G = 0, g_k = 0) from the bracket's point nearer to it,
+    if that converges within the bracket's width of the bracket (else None: Illinois takes over)."""
+    kind, _ = _kind_of(k, switching)
+    if kind == "neimark-sacker":
+        return None
+    extra = {}
+    if kind == "grazing":
+        extra = dict(side="min" if (k - 3) % 2 == 0 else "max", switching=switching[(k - 3) // 2])
+    try:
+        f = locate_point(system, param, near, kind, tol=min(settings.newton_tol, settings.locate_tol), **extra)
+    except ShootingError:
+        return None
+    lo, hi = min(bracket), max(bracket)
+    return f.orbit if lo - (hi - lo) <= f.value <= hi + (hi - lo) else None
+
+
 def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[float, float], *,
                    settings: ContinuationSettings = ContinuationSettings(), directions: Sequence[int] = (1, -1),
                    tangent: np.ndarray | None = None, progress: Callable[[str], None] | None = None) -> Branch:
@@ -294,10 +316,13 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
             yn, tn, on = r
             gn = indicators(on, sw)
             for k in np.flatnonzero(np.isfinite(g) & np.isfinite(gn) & (np.sign(g) * np.sign(gn) < 0)):
-                b = _locate(prob, y, tau, g[k], gn[k], ds, int(k), settings, sw)
+                b = _locate_direct(system, param, o if abs(g[k]) < abs(gn[k]) else on, (y[2], yn[2]), int(k), sw,
+                                   settings)
+                if b is None:
+                    b = _locate(prob, y, tau, g[k], gn[k], ds, int(k), settings, sw)
                 if b is not None:
                     kind, detail = _kind_of(int(k), sw)
-                    bifs.append(Bifurcation(kind, b.extra["value"], b, detail, len(pts)))
+                    bifs.append(Bifurcation(kind, b.extra["value"], b, detail, len(pts), prob.newton))
                     if progress:
                         progress(f"{kind} at {param} = {b.extra['value']:.8g} {detail}".rstrip())
             pts.append(on)
