@@ -69,3 +69,33 @@ def plot_branches(branches: Sequence[Any], path: str | Path, *, diagram: Any = N
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return Path(path)
+
+
+def plot_curves(curves: Sequence[Any], path: str | Path, *, param_map: Any = None, title: str | None = None) -> Path:
+    """Two-parameter curves of folds / grazing (x: the continued parameter, y: the other), optionally over
+    the coexisting-attractor count of a ``gear-sim map`` (:func:`gear_sim.analysis.maps.load_map`)."""
+    fig, ax = plt.subplots(figsize=(9, 6))
+    if param_map is not None and curves:
+        names = tuple(param_map.names)
+        att = np.asarray(param_map.attractors, dtype=float)
+        v1, v2 = param_map.values1, param_map.values2
+        if names == (curves[0].other, curves[0].param):
+            att, v1, v2 = att.T, v2, v1
+        ext = (v1[0], v1[-1], v2[0], v2[-1])
+        top = max(int(np.nanmax(att)) if att.size else 1, 1)
+        im = ax.imshow(att, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
+                       cmap=plt.get_cmap("Greys", top + 1), vmin=-0.5, vmax=top + 0.5, alpha=0.6)
+        fig.colorbar(im, ax=ax, label="coexisting attractors (gear-sim map)", ticks=range(top + 1))
+    styles = {"fold": "-", "grazing": ":", "period doubling": "--"}
+    for k, c in enumerate(curves):
+        ax.plot(c.values, c.other_values, styles.get(c.kind, "-"), color=COLOURS[k % len(COLOURS)], lw=1.6,
+                label=f"{c.kind} {getattr(c, 'label', '')}".rstrip())
+    if curves:
+        ax.set_xlabel(curves[0].param)
+        ax.set_ylabel(curves[0].other)
+        ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or "Fold (solid) and grazing (dotted) curves of the periodic orbits", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return Path(path)

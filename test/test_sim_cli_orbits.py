@@ -47,6 +47,21 @@ def test_orbits_switches_onto_the_period_2_branch(tmp_path):
     assert abs(float(lines[1].split("omega = ")[1].split()[0]) - 1.3511) < 0.002
 
 
+def test_orbits_fold_curves_over_a_second_parameter(tmp_path):
+    r = run_cli("orbits", "--start-omega", "0.66", "--to", "0.5", "0.8", "--fold-curve", "fe", "0.2", "0.3",
+                "--curve-points", "20", "--diagram", "0", "--out", str(tmp_path), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "3 two-parameter curve(s) over fe in [0.2, 0.3]" in r.stdout
+    with open(tmp_path / "curves.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted({(row["curve"], row["kind"]) for row in rows}) == [("0", "grazing"), ("1", "fold"), ("2", "fold")]
+    upper = [(float(row["fe"]), float(row["omega"])) for row in rows if row["curve"] == "1"]
+    assert min(f for f, _ in upper) == pytest.approx(0.2) and max(f for f, _ in upper) == pytest.approx(0.3)
+    at = dict(upper)
+    assert 0.7118 < at[0.25] < 0.7120          # the curve passes through the one-parameter fold
+    assert (tmp_path / "curves.png").stat().st_size > 10_000
+
+
 def test_orbits_says_where_newton_failed(tmp_path):
     r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
                 "--diagram", "0", "--out", str(tmp_path))
@@ -61,6 +76,12 @@ def test_orbits_says_where_newton_failed(tmp_path):
     (["--to", "0.5", "0.8", "--start-omega", "0.9"], "the start value omega = 0.9 is outside --to [0.5, 0.8]"),
     (["--to", "0.5", "0.8", "--start-omega", "0.6", "--ds", "0.1", "--ds-max", "0.05"], "--ds must be <= --ds-max"),
     (["--to", "0", "0.8", "--start-omega", "0.6"], "omega must be > 0"),
+    (["--to", "0.5", "0.8", "--start-omega", "0.6", "--fold-curve", "omega", "0", "1"],
+     "--fold-curve omega: need a parameter of gear_pair other than --param omega"),
+    (["--to", "0.5", "0.8", "--start-omega", "0.6", "--fold-curve", "fe", "0.3", "0.4"],
+     "--fold-curve fe: need finite LO < HI around the start value 0.25"),
+    (["--to", "0.5", "0.8", "--start-omega", "0.6", "--fold-curve", "fe", "0.1", "0.4", "--map", "/nonexistent"],
+     "--map /nonexistent: not a finished map folder"),
 ])
 def test_orbits_refuses_bad_input_naming_it(tmp_path, args, message):
     r = run_cli("orbits", *args, "--out", str(tmp_path / "out"))

@@ -52,6 +52,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also follow the period-2n branch of every period doubling found")
     p.add_argument("--diagram", type=positive_int("--diagram", 0), default=200,
                    help="values of the brute-force orbit diagram drawn beneath the branches (default 200; 0: none)")
+    p.add_argument("--fold-curve", nargs=3, default=None, metavar=("NAME", "LO", "HI"),
+                   help="also follow every fold and grazing point found over the parameter NAME in [LO, HI] "
+                        "(writes curves.csv and curves.png)")
+    p.add_argument("--curve-points", type=positive_int("--curve-points", 4), default=100,
+                   help="values of NAME along each two-parameter curve (default 100)")
+    p.add_argument("--map", default=None, metavar="FOLDER",
+                   help="a finished 'gear-sim map' folder over the same two parameters to draw the curves over")
     p.add_argument("--out", default="results", help="output folder (default ./results)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -86,6 +93,17 @@ def run(args: argparse.Namespace) -> int:
                                         locate_tol=args.locate_tol, ds_min=min(1e-6, args.ds))
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
+    curve_spec = _curve_spec(args, system, name, base)
+    param_map = None
+    if args.map is not None:
+        from gear_sim.analysis.maps import MapFolderError, load_map
+        try:
+            param_map = load_map(args.map)
+        except (OSError, ValueError, KeyError, MapFolderError) as exc:
+            raise UsageError(f"--map {args.map}: not a finished map folder ({exc})") from None
+        if curve_spec is None or set(param_map.names) != {name, curve_spec[0]}:
+            raise UsageError(f"--map {args.map}: its parameters {list(param_map.names)} are not --param and "
+                             f"--fold-curve's NAME")
     out = output_dir(args.out)
     progress = _progress(args)
     t0 = time.monotonic()
@@ -119,4 +137,72 @@ def run(args: argparse.Namespace) -> int:
     from gear_sim.orbitplot import plot_branches
     plot_branches(branches, out / "orbits.png", diagram=diagram, state_name=system.state_names[0])
     print(f"wrote {out / 'orbits.csv'}, orbits_bifurcations.csv, orbits.npz, orbits.json, orbits.png")
+    if curve_spec is not None:
+        _curves(system, name, branches, curve_spec, args.curve_points, out, param_map, progress)
     return 0
+
+
+def _curve_spec(args: argparse.Namespace, system, name: str, base: dict) -> tuple[str, float, float] | None:
+    if args.fold_curve is None:
+        return None
+    other, lo, hi = args.fold_curve
+    if other not in system.param_names or other == name:
+        raise UsageError(f"--fold-curve {other}: need a parameter of {system.name} other than --param {name}; "
+                         f"known: {list(system.param_names)}")
+    try:
+        lo, hi = float(lo), float(hi)
+    except ValueError:
+        raise UsageError(f"--fold-curve: LO and HI must be numbers, got {args.fold_curve[1:]}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo and lo <= base[other] <= hi):
+        raise UsageError(f"--fold-curve {other}: need finite LO < HI around the start value {base[other]:g}, "
+                         f"got {lo:g} {hi:g}")
+    try:
+        for v in (lo, hi):
+            system.param_vector(base, **{other: v})
+    except ParameterError as exc:
+        raise UsageError(f"--fold-curve: {exc}") from None
+    return other, lo, hi
+
+
+def _curves(system, name: str, branches, spec, n: int, out, param_map, progress) -> None:
+    import csv
+
+    from gear_sim.analysis.locate import locate_point, point_curve
+    from gear_sim.orbitplot import plot_curves
+    other, lo, hi = spec
+    start_mu = float(branches[0].orbits[0].params[system.param_names.index(other)])
+    t0 = time.monotonic()
+    curves, rows = [], []
+    for k, b in enumerate(branches):
+        for bif in b.bifurcations:
+            if bif.kind not in ("fold", "grazing"):
+                continue
+            side = "max" if bif.detail.startswith("max") else "min"
+            switching = float(bif.detail.split("= ")[1]) if bif.detail else None
+            kw = dict(side=side, switching=switching)
+            try:
+                start = locate_point(system, name, bif.orbit, bif.kind, **kw)
+            except ShootingError as exc:
+                print(f"gear-sim orbits: {exc}", file=sys.stderr)
+                continue
+            halves = [point_curve(system, name, other, np.linspace(start_mu, end, max(n // 2, 2)), start, **kw)
+                      for end in (lo, hi)]
+            c = halves[1]
+            c.other_values = np.concatenate([halves[0].other_values[::-1], c.other_values[1:]])
+            c.values = np.concatenate([halves[0].values[::-1], c.values[1:]])
+            c.label = f"(branch {k}, {bif.value:.4f} at {other} = {start_mu:g}) {bif.detail}".rstrip()
+            curves.append(c)
+            for mu, lam in zip(c.other_values, c.values):
+                rows.append({"curve": len(curves) - 1, "kind": bif.kind, "detail": bif.detail, other: mu, name: lam})
+            for h in halves:
+                if h.stop:
+                    print(f"gear-sim orbits: {bif.kind} curve {c.label}: {h.stop}", file=sys.stderr)
+            if progress:
+                progress(f"{bif.kind} curve {len(curves) - 1}: {len(c.values)} points")
+    with open(out / "curves.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["curve", "kind", "detail", other, name])
+        w.writeheader()
+        w.writerows(rows)
+    plot_curves(curves, out / "curves.png", param_map=param_map)
+    print(f"{len(curves)} two-parameter curve(s) over {other} in [{lo:g}, {hi:g}], {len(rows)} points, "
+          f"{time.monotonic() - t0:.2f} s; wrote {out / 'curves.csv'}, curves.png")
