@@ -10,7 +10,7 @@ from gear_sim.analysis.shooting import ShootingSettings, shoot
 from gear_sim.kernels import kernels_for
 from gear_sim.model import GEAR_PAIR
 from gear_sim.params import ParameterError
-from gear_sim.systems import LINEAR_OSCILLATOR
+from gear_sim.systems import DUFFING, LINEAR_OSCILLATOR
 
 
 @pytest.fixture(scope="module")
@@ -138,3 +138,39 @@ def test_bad_arguments_name_the_argument():
         continue_orbit(LINEAR_OSCILLATOR, "omega", o, (0.4, math.inf))
     with pytest.raises(ParameterError, match="ds_min"):
         ContinuationSettings(ds=1e-9)
+
+
+def _harmonic_balance_folds(delta, alpha, beta, gamma):
+    """Folds (ω, A) of the first-order harmonic balance x = A cos(ωt - φ):
+    ((α + 3βA²/4) - ω²)² A² + (δωA)² = γ², where ω(A) turns."""
+    A = np.linspace(0.01, 4.0, 400001)
+    k = alpha + 0.75 * beta * A * A
+    c = k - delta * delta / 2
+    out = []
+    with np.errstate(invalid="ignore"):
+        for sign in (1, -1):
+            W = np.sqrt(c + sign * np.sqrt(c * c - k * k + gamma * gamma / (A * A)))
+            dW = np.diff(W)
+            out += [(W[i + 1], A[i + 1]) for i in np.flatnonzero(np.sign(dW[:-1]) * np.sign(dW[1:]) < 0)]
+    return sorted(out)
+
+
+@pytest.mark.parametrize("beta, delta, gamma", [(0.1, 0.1, 0.2), (-0.03, 0.05, 0.1)], ids=["hardening", "softening"])
+def test_duffing_folds_and_backbone_agree_with_harmonic_balance(beta, delta, gamma):
+    base = dict(delta=delta, alpha=1.0, beta=beta, gamma=gamma)
+    o = find_orbit(DUFFING, dict(base, omega=0.5), (0.0, 0.0), settle_periods=200)
+    br = continue_orbit(DUFFING, "omega", o, (0.5, 1.5), settings=ContinuationSettings(ds_max=0.02))
+    folds = sorted((b.value, b.orbit.x1_max) for b in br.bifurcations if b.kind == "fold")
+    hb = _harmonic_balance_folds(delta, 1.0, beta, gamma)
+    assert len(folds) == len(hb) == 2
+    for (w, a), (w_hb, a_hb) in zip(folds, hb):
+        # first-order harmonic balance is off by O((βA²)²): here a few 1e-4 in ω, < 1 % in amplitude
+        assert abs(w - w_hb) < 1e-3 and abs(a - a_hb) < 0.015 * a_hb
+    # the branch over the whole range, each point (ω, max x) near the harmonic-balance response
+    w, A = br.values, br.column("x1_max")
+    residual = ((1.0 + 0.75 * beta * A * A - w * w) ** 2 * A * A + (delta * w * A) ** 2 - gamma ** 2) / gamma ** 2
+    assert np.max(np.abs(residual)) < 0.05
+    # hardening bends the response to higher frequencies, softening to lower
+    peak = w[np.argmax(A)]
+    assert (peak > 1.0) if beta > 0 else (peak < 1.0)
+    assert br.stable.sum() > 0 and (~br.stable).sum() > 0
