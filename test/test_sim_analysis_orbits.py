@@ -174,3 +174,21 @@ def test_duffing_folds_and_backbone_agree_with_harmonic_balance(beta, delta, gam
     peak = w[np.argmax(A)]
     assert (peak > 1.0) if beta > 0 else (peak < 1.0)
     assert br.stable.sum() > 0 and (~br.stable).sum() > 0
+
+
+def test_double_well_orbits_in_the_two_wells_bifurcate_alike():
+    """x'' + δx' - x + x³ = γ cos ωt is invariant under x(t) -> -x(t + T/2): the orbits in the two
+    wells are images of each other, so their branches in γ carry the same multipliers and bifurcations."""
+    base = dict(delta=0.3, alpha=-1.0, beta=1.0, omega=1.2)
+    branches = []
+    for x0 in ((1.0, 0.0), (-1.0, 0.0)):
+        o = find_orbit(DUFFING, dict(base, gamma=0.1), x0, settle_periods=200)
+        branches.append(continue_orbit(DUFFING, "gamma", o, (0.05, 0.5), settings=ContinuationSettings(ds_max=0.02)))
+    right, left = branches
+    assert right.orbits[right.start].x1_min > 0 > left.orbits[left.start].x1_max  # one orbit in each well
+    kinds = [[(b.kind, b.value) for b in br.bifurcations] for br in branches]
+    assert [k for k, _ in kinds[0]] == [k for k, _ in kinds[1]] == ["period doubling"]
+    assert kinds[0][0][1] == pytest.approx(kinds[1][0][1], abs=1e-8)
+    for a, b in zip(right.bifurcations, left.bifurcations):
+        assert a.orbit.multipliers == pytest.approx(b.orbit.multipliers, abs=1e-8)
+        assert a.orbit.x1_max == pytest.approx(-b.orbit.x1_min, abs=1e-6)
