@@ -30,7 +30,7 @@ def fal(e: float, alpha: float, delta: float) -> float:
 def fal_zoned(e: float, alpha: float, delta: float, slope: float) -> float:
     """:func:`fal` with the linear zone's slope ``slope = delta ** (alpha - 1.0)`` computed once by the
     caller (:func:`fal_slope`): bit for bit the value of ``fal(e, alpha, delta)``, without a power
-    inside the zone (the batched closed loop, :mod:`gear_adrc.batch`, calls it for every sample)."""
+    inside the zone (the observer updates call it for every sample)."""
     if -delta <= e <= delta:
         return e * slope
     if e > 0.0:
