@@ -5,8 +5,9 @@ Python's float formatting costs about a microsecond per value, which is most of 
 result takes to write (a 16,000-value bifurcation diagram has 3.2 M section coordinates).  The
 kernels here produce the same characters as Python's ``format(x, '.<p>g')`` (correctly rounded,
 ties to even): the value is scaled by an exact power of ten with an error-free product (Dekker),
-so the rounding decision is made on the exact scaled value.  Values outside the exact range
-(|x| >= 10**p or a scale above 10**22) are left to Python (length -1), which is rare for results.
+so the rounding decision is made on the exact scaled value.  Values whose scale would not be
+an exact double (|x| >= 10**p, or |x| < 10**(p - 23)) and precisions above 15 are rendered by
+Python instead, which is rare for results.
 """
 from __future__ import annotations
 
