@@ -103,3 +103,22 @@ def test_bad_arguments_name_the_argument():
         shoot(GEAR_PAIR, None, (np.nan, 0.0))
     with pytest.raises(ParameterError, match="steps_per_period"):
         ShootingSettings(steps_per_period=2)
+
+
+def test_a_saddle_started_on_is_not_called_an_attractor():
+    """The unforced double well's saddle (0, 0) is a fixed point of the period map that the basin grid
+    starts on exactly; its multipliers say unstable, so it is no attractor and its cell is unresolved."""
+    from gear_sim.analysis.attractors import UNRESOLVED, Box
+    from gear_sim.analysis.basins import basins_of_attraction
+    from gear_sim.analysis.shooting import cycle_is_unstable
+    from gear_sim.execution import Backend
+
+    p = DUFFING.param_vector(gamma=0.0)
+    assert cycle_is_unstable(DUFFING, p, np.zeros((1, 2)), 400, 1e-6)
+    assert not cycle_is_unstable(DUFFING, p, np.array([[1.0, 0.0]]), 400, 1e-6)  # a well's bottom: stable
+    b = basins_of_attraction(DUFFING, dict(gamma=0.0), box=Box((-2, -2), (2, 2)), shape=(61, 61),
+                             backend=Backend("serial"))
+    assert len(b.attractors) == 2
+    assert sorted(round(float(a.points[0, 0])) for a in b.attractors) == [-1, 1]
+    assert b.labels[30, 30] == UNRESOLVED   # the cell at (0, 0)
+    assert np.count_nonzero(b.labels == UNRESOLVED) == 1

@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.classify import PERIODIC, MotionClass, classify_motion, detect_period
+from gear_sim.analysis.shooting import cycle_is_unstable
 from gear_sim.analysis.sweep import LANES, run_sweep
 from gear_sim.execution import Backend, as_backend, map_tasks
 from gear_sim.kernels import (STATUS_CAPTURED, STATUS_DIVERGED, STATUS_PERIODIC, STATUS_RECURRENT, kernel_spec,
@@ -406,13 +407,15 @@ def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ..
         while todo.any():
             j = int(np.flatnonzero(todo)[0])
             ref = C[j]
+            near = cycle_distance(C[todo], ref) <= s.match_tol * (1.0 + np.abs(ref).max())
+            sel = np.flatnonzero(todo)[near]
+            todo[sel] = False
+            if cycle_is_unstable(system, p, ref, s.steps_per_period, s.match_tol * (1.0 + np.abs(ref).max())):
+                continue  # e.g. started on a saddle: an unstable invariant set is no attractor (UNRESOLVED)
             k = len(attractors)
             attractors.append(Attractor(k, MotionClass(PERIODIC, n), ref.copy()))
             first_of[k] = int(idx[j])
-            near = cycle_distance(C[todo], ref) <= s.match_tol * (1.0 + np.abs(ref).max())
-            sel = np.flatnonzero(todo)[near]
             labels[idx[sel]] = k
-            todo[sel] = False
     G = s.grid_cells
     for i in sets:
         cells = _cell_codes(sample[i, :count[i]], grid_box, G)

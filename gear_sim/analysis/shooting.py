@@ -363,6 +363,19 @@ def _where(system: Any, p: np.ndarray, x: np.ndarray, period: int) -> str:
     return f"{system.name} period-{period} orbit at {ps}, x = ({x[0]:.6g}, {x[1]:.6g})"
 
 
+def cycle_is_unstable(system: Any, p: np.ndarray, points: np.ndarray, steps_per_period: int, tol: float) -> bool:
+    """Whether a cycle found by forward integration (its n section points, shape (n, 2)) is an
+    unstable periodic orbit: Newton from its first point converges to within ``tol`` of it and a
+    multiplier lies outside the unit circle.  False when Newton fails (no verdict)."""
+    pts = np.asarray(points, dtype=np.float64)
+    try:
+        o = shoot(system, np.asarray(p, dtype=np.float64), pts[0], period=len(pts),
+                  settings=ShootingSettings(steps_per_period=int(steps_per_period), max_iter=10))
+    except ShootingError:
+        return False
+    return bool(np.max(np.abs(o.x - pts[0])) <= tol and np.max(np.abs(o.multipliers)) > 1.0)
+
+
 @dataclass
 class KinkError:
     """How far the fixed-step orbit lies from the kink-located one (same steps per period)."""
