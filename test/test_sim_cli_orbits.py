@@ -62,6 +62,18 @@ def test_orbits_fold_curves_over_a_second_parameter(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
 
+def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(tmp_path):
+    common = ("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
+              "--switch-doublings", "--fold-curve", "fe", "0.24", "0.26", "--curve-points", "6", "--diagram", "0",
+              "--quiet")
+    serial = run_cli(*common, "--out", str(tmp_path / "serial"))
+    pool = run_cli(*common, "--workers", "2", "--out", str(tmp_path / "pool"))
+    assert serial.returncode == 0 and pool.returncode == 0, serial.stderr + pool.stderr
+    assert "2 two-parameter curve(s) over fe" in serial.stdout   # the period-2 branch's two folds
+    for name in ("orbits.csv", "curves.csv", "orbits_bifurcations.csv"):
+        assert (tmp_path / "serial" / name).read_text() == (tmp_path / "pool" / name).read_text()
+
+
 def test_orbits_says_where_newton_failed(tmp_path):
     r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
                 "--diagram", "0", "--out", str(tmp_path))

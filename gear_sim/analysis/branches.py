@@ -18,8 +18,11 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from gear_sim.analysis.catalog import resolve_system, system_ref
+from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
 from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit, switch_period_doubling
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
+from gear_sim.execution import Backend, map_tasks
 from gear_sim.params import ParameterError
 
 
@@ -74,12 +77,15 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
                    params: Mapping[str, float] | Any = None, x0: Sequence[float] | None = None, period: int = 1,
                    seeds: Sequence[Seed] | None = None, settings: ContinuationSettings = ContinuationSettings(),
                    shooting: ShootingSettings = ShootingSettings(), switch_doublings: bool = False,
-                   settle_periods: int = 0, progress: Callable[[str], None] | None = None) -> list[Branch]:
+                   settle_periods: int = 0, progress: Callable[[str], None] | None = None,
+                   backend: Any = None) -> list[Branch]:
     """Every branch through the seeds at ``params``, followed in ``param`` over ``bounds``.
 
     x0, period : one seed (the user's point); else ``seeds``; else the periodic attractors.
     switch_doublings : also follow the period-2n branch born at each period doubling found.
     settle_periods : forward periods from each seed before Newton (for a rough point).
+    backend : where the period-2n branches run, one task each (serial by default); the seeds'
+        branches run here, one after the other, as each must know the ones before it.
     """
     if param not in system.param_names:
         raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
@@ -101,15 +107,63 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
                      f"multipliers {np.round(o.multipliers, 4)}")
         branches.append(continue_orbit(system, param, o, bounds, settings=settings, progress=progress))
     if switch_doublings:
-        for b in list(branches):
-            for bif in b.bifurcations:
-                if bif.kind == "period doubling":
-                    if progress:
-                        progress(f"branch {len(branches)}: period-{2 * b.period} from the period doubling at "
-                                 f"{param} = {bif.value:.8g}")
-                    branches.append(switch_period_doubling(system, param, bif, bounds, settings=settings,
-                                                           progress=progress))
+        pds = [bif for b in branches for bif in b.bifurcations if bif.kind == "period doubling"]
+        if progress:
+            for k, bif in enumerate(pds):
+                progress(f"branch {len(branches) + k}: period-{2 * bif.orbit.period} from the period doubling at "
+                         f"{param} = {bif.value:.8g}")
+        ref = system_ref(system)
+        branches += map_tasks(_switch_task, [(ref, param, bif, bounds, settings) for bif in pds],
+                              backend=backend or Backend("serial"))
     return branches
+
+
+def _switch_task(ref: str, param: str, bif: Any, bounds: tuple[float, float], settings: ContinuationSettings
+                 ) -> Branch:
+    return switch_period_doubling(resolve_system(ref), param, bif, bounds, settings=settings)
+
+
+def _curve_task(ref: str, param: str, other: str, mu0: float, ends: tuple[float, float], n: int, bif: Any
+                ) -> tuple[PointCurve | None, list[str]]:
+    system = resolve_system(ref)
+    side = "max" if bif.detail.startswith("max") else "min"
+    kw = dict(side=side, switching=float(bif.detail.split("= ")[1]) if bif.detail else None)
+    try:
+        start = locate_point(system, param, bif.orbit, bif.kind, **kw)
+    except ShootingError as exc:
+        return None, [str(exc)]
+    halves = [point_curve(system, param, other, np.linspace(mu0, end, max(n // 2, 2)), start, **kw) for end in ends]
+    c = halves[1]
+    c.other_values = np.concatenate([halves[0].other_values[::-1], c.other_values[1:]])
+    c.values = np.concatenate([halves[0].values[::-1], c.values[1:]])
+    c.points = halves[0].points[::-1] + c.points[1:]
+    return c, [h.stop for h in halves if h.stop]
+
+
+def two_parameter_curves(system: Any, branches: Sequence[Branch], other: str, bounds: tuple[float, float], *,
+                         n: int = 100, kinds: Sequence[str] = ("fold", "grazing"), backend: Any = None
+                         ) -> tuple[list[PointCurve], list[str]]:
+    """Every bifurcation of ``kinds`` on ``branches`` followed over ``other`` in ``bounds`` (about n values,
+    from the branches' own value of ``other`` both ways), each curve a task on ``backend`` (serial
+    by default).  Returns the curves (``label`` says which point each starts from) and the reasons
+    a curve stopped short or could not start."""
+    if not branches:
+        return [], []
+    param = branches[0].param_name
+    mu0 = float(branches[0].orbits[0].params[system.param_names.index(other)])
+    ref = system_ref(system)
+    todo = [(k, bif) for k, b in enumerate(branches) for bif in b.bifurcations if bif.kind in kinds]
+    results = map_tasks(_curve_task, [(ref, param, other, mu0, tuple(bounds), int(n), bif) for _, bif in todo],
+                        backend=backend or Backend("serial"))
+    curves, notes = [], []
+    for (k, bif), (c, why) in zip(todo, results):
+        label = f"(branch {k}, {bif.value:.4f} at {other} = {mu0:g}) {bif.detail}".rstrip()
+        notes += [f"{bif.kind} curve {label}: {w}" for w in why]
+        if c is not None:
+            c.label = label
+            c.detail = bif.detail
+            curves.append(c)
+    return curves, notes
 
 
 def branch_table(branches: Sequence[Branch]) -> list[dict]:

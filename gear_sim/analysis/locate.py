@@ -142,6 +142,8 @@ class PointCurve:
     values: np.ndarray
     points: list[Point] = field(default_factory=list)
     stop: str = ""
+    label: str = ""   # which point it starts from (set by the caller)
+    detail: str = ""  # e.g. 'min x1 = 1' for grazing
 
 
 def point_curve(system: Any, param: str, other: str, other_values: Sequence[float], start: Point, *,

@@ -13,6 +13,8 @@ from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
 from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.sweepargs import backend_of
+from gear_sim.execution import Backend, add_backend_arguments
 from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with the monodromy matrix, kink "
@@ -59,6 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="values of NAME along each two-parameter curve (default 100)")
     p.add_argument("--map", default=None, metavar="FOLDER",
                    help="a finished 'gear-sim map' folder over the same two parameters to draw the curves over")
+    add_backend_arguments(p)
     p.add_argument("--out", default="results", help="output folder (default ./results)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -104,13 +107,14 @@ def run(args: argparse.Namespace) -> int:
         if curve_spec is None or set(param_map.names) != {name, curve_spec[0]}:
             raise UsageError(f"--map {args.map}: its parameters {list(param_map.names)} are not --param and "
                              f"--fold-curve's NAME")
+    backend = backend_of(args) if (args.workers or args.scheduler or args.dask) else Backend("serial")
     out = output_dir(args.out)
     progress = _progress(args)
     t0 = time.monotonic()
     try:
         branches = orbit_branches(system, name, (lo, hi), params=base, x0=args.x0, period=args.period,
                                   settings=settings, shooting=shooting, switch_doublings=args.switch_doublings,
-                                  settle_periods=args.settle, progress=progress)
+                                  settle_periods=args.settle, progress=progress, backend=backend)
     except ShootingError as exc:
         print(f"gear-sim orbits: {exc}", file=sys.stderr)
         return 1
@@ -138,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     plot_branches(branches, out / "orbits.png", diagram=diagram, state_name=system.state_names[0])
     print(f"wrote {out / 'orbits.csv'}, orbits_bifurcations.csv, orbits.npz, orbits.json, orbits.png")
     if curve_spec is not None:
-        _curves(system, name, branches, curve_spec, args.curve_points, out, param_map, progress)
+        _curves(system, name, branches, curve_spec, args.curve_points, out, param_map, backend)
     return 0
 
 
@@ -164,41 +168,18 @@ def _curve_spec(args: argparse.Namespace, system, name: str, base: dict) -> tupl
     return other, lo, hi
 
 
-def _curves(system, name: str, branches, spec, n: int, out, param_map, progress) -> None:
+def _curves(system, name: str, branches, spec, n: int, out, param_map, backend) -> None:
     import csv
 
-    from gear_sim.analysis.locate import locate_point, point_curve
+    from gear_sim.analysis.branches import two_parameter_curves
     from gear_sim.orbitplot import plot_curves
     other, lo, hi = spec
-    start_mu = float(branches[0].orbits[0].params[system.param_names.index(other)])
     t0 = time.monotonic()
-    curves, rows = [], []
-    for k, b in enumerate(branches):
-        for bif in b.bifurcations:
-            if bif.kind not in ("fold", "grazing"):
-                continue
-            side = "max" if bif.detail.startswith("max") else "min"
-            switching = float(bif.detail.split("= ")[1]) if bif.detail else None
-            kw = dict(side=side, switching=switching)
-            try:
-                start = locate_point(system, name, bif.orbit, bif.kind, **kw)
-            except ShootingError as exc:
-                print(f"gear-sim orbits: {exc}", file=sys.stderr)
-                continue
-            halves = [point_curve(system, name, other, np.linspace(start_mu, end, max(n // 2, 2)), start, **kw)
-                      for end in (lo, hi)]
-            c = halves[1]
-            c.other_values = np.concatenate([halves[0].other_values[::-1], c.other_values[1:]])
-            c.values = np.concatenate([halves[0].values[::-1], c.values[1:]])
-            c.label = f"(branch {k}, {bif.value:.4f} at {other} = {start_mu:g}) {bif.detail}".rstrip()
-            curves.append(c)
-            for mu, lam in zip(c.other_values, c.values):
-                rows.append({"curve": len(curves) - 1, "kind": bif.kind, "detail": bif.detail, other: mu, name: lam})
-            for h in halves:
-                if h.stop:
-                    print(f"gear-sim orbits: {bif.kind} curve {c.label}: {h.stop}", file=sys.stderr)
-            if progress:
-                progress(f"{bif.kind} curve {len(curves) - 1}: {len(c.values)} points")
+    curves, notes = two_parameter_curves(system, branches, other, (lo, hi), n=n, backend=backend)
+    for note in notes:
+        print(f"gear-sim orbits: {note}", file=sys.stderr)
+    rows = [{"curve": k, "kind": c.kind, "detail": c.detail, other: mu, name: lam}
+            for k, c in enumerate(curves) for mu, lam in zip(c.other_values, c.values)]
     with open(out / "curves.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["curve", "kind", "detail", other, name])
         w.writeheader()
