@@ -1,4 +1,4 @@
-"""The dimensionless gear pair of SPEC §1 as compiled right-hand side and Jacobian.
+"""The dimensionless gear pair (docs/model.md) as compiled right-hand side and Jacobian.
 
 State x = (x1, x2) = (u, u'); time is dimensionless (τ = ω0 t, written t).
 Parameter tuple p = (xi, k1, fe, fav, omega) (see :meth:`GearParams.as_array`).
@@ -32,7 +32,7 @@ INITIAL_STATE: tuple[ParamSpec, ParamSpec] = (
 
 
 def unit_backlash(u: float) -> float:
-    """The backlash function f(u) of SPEC §1, defined once: u-1 (u>1), 0 (|u|<=1), u+1 (u<-1).
+    """The backlash function f(u) (docs/model.md), defined once: u-1 (u>1), 0 (|u|<=1), u+1 (u<-1).
 
     Pure Python floats (what a per-sample observer calls); :data:`backlash` is the
     same function compiled for the kernels, :data:`backlash_array` as a numpy ufunc.
@@ -84,7 +84,7 @@ def gear_disturbance_cos(x1, c, p):
 
 @nb.njit(cache=True, inline="always")
 def gear_disturbance(x1, t, p):
-    """The lumped disturbance x3 = fe ω² cos ωt - k1 cos(ωt) f(x1) (SPEC §3)."""
+    """The lumped disturbance x3 = fe ω² cos ωt - k1 cos(ωt) f(x1) (docs/model.md)."""
     return gear_disturbance_cos(x1, math.cos(p[4] * t), p)
 
 
@@ -130,7 +130,7 @@ GEAR_PAIR = ForcedSystem(
     defaults=tuple(s.default for s in GEAR_PARAMETERS),
     frequency_param="omega",
     jacobian_trace=lambda p: -2.0 * p[0],
-    description="gear pair with backlash, mesh stiffness and transmission error (SPEC §1)",
+    description="gear pair with backlash, mesh stiffness and transmission error (docs/model.md)",
     state_names=("u", "u'"),
     default_x0=(INITIAL_STATE[0].default, INITIAL_STATE[1].default),
     regime=contact_regime,
