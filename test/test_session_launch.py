@@ -93,11 +93,12 @@ def test_wiring_command_prints_what_the_session_uses(tmp_path):
                                         "--out", str(tmp_path / "s")]))
     r = subprocess.run([sys.executable, "-m", "gear_loop.session.wiring", "--params-file",
                         str(REPO / "msg_configs" / "band4.yaml"), "--output", str(plan.mcap), "--lockstep", "true",
-                        "--control-on", "100"], capture_output=True, text=True, timeout=120, cwd=REPO)
+                        "--control-on", "100", "--publish-clock", "true"], capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 0, r.stderr
     w = json.loads(r.stdout)
-    # the session also stops the plant after its duration; the rest is the same
-    assert w["plant"].pop("max_samples") == 0 and plan.plant_params().pop("max_samples") == plan.n_samples
+    # the session also stops the plant after its duration (the launch leaves the node's default, run until
+    # stopped); the rest is the same
+    assert "max_samples" not in w["plant"] and plan.plant_params()["max_samples"] == plan.n_samples
     # and sets the rate it resolved (--rate, else the file's), which the launch leaves to the file
     session_plant = {k: v for k, v in plan.plant_params().items() if k != "max_samples"}
     assert session_plant.pop("rate_hz") == plan.scenario.plant["rate_hz"]

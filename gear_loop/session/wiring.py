@@ -63,7 +63,8 @@ def measurement_timeout(plant: Mapping[str, Any]) -> float:
 
 
 def loop_wiring(*, output: str, lockstep: bool, control_on: float, scenario_plant: Mapping[str, Any] = {},
-                rate_hz: Optional[float] = None, max_samples: int = 0, publish_clock: bool = True,
+                rate_hz: Optional[float] = None, max_samples: Optional[int] = None,
+                publish_clock: Optional[bool] = None,
                 live: bool = False, plant_overrides: Mapping[str, Any] = {},
                 controller_overrides: Mapping[str, Any] = {}) -> LoopWiring:
     """The nodes' parameters and the recorder's arguments for one loop.
@@ -75,16 +76,19 @@ def loop_wiring(*, output: str, lockstep: bool, control_on: float, scenario_plan
     control_on : simulation time the control switches on (inf: never).
     scenario_plant : the plant's parameters from the scenario file (for the watchdog).
     rate_hz : real-time samples per wall second (None: the scenario's).
-    max_samples : the plant stops after this many samples (0: when stopped).
-    publish_clock : the plant publishes /clock (one loop per ROS domain should).
+    max_samples : the plant stops after this many samples (0: when stopped; None: the node's default).
+    publish_clock : the plant publishes /clock (one loop per ROS domain should; None: the node's default).
     live : a live view (gear-sim live) also reads the plant's topics.
     plant_overrides, controller_overrides : the user's own settings, applied last.
     """
     readers = 1 + (1 if live else 0)  # the recorder, and the live view
-    plant: dict[str, Any] = {"lockstep": bool(lockstep), "max_samples": int(max_samples),
-                             "publish_clock": bool(publish_clock), "wait_for_controller": True,
+    plant: dict[str, Any] = {"lockstep": bool(lockstep), "wait_for_controller": True,
                              "wait_for_subscriptions": 1 + readers, "wait_for_state_subscriptions": readers,
                              "wait_for_recorder": True}
+    if max_samples is not None:
+        plant["max_samples"] = int(max_samples)
+    if publish_clock is not None:
+        plant["publish_clock"] = bool(publish_clock)
     if lockstep:
         # as fast as the machine allows, but never further ahead of the recorder than it can queue
         plant["lockstep_recorder_lag"] = LOCKSTEP_RECORDER_LAG
@@ -113,9 +117,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gear_loop.session.wiring", description=main.__doc__)
     p.add_argument("--params-file", required=True, help="the scenario's ROS parameter file")
     p.add_argument("--output", required=True, help="the MCAP file the recorder writes")
-    p.add_argument("--lockstep", type=_bool, default=False)
+    p.add_argument("--lockstep", type=_bool, required=True)
     p.add_argument("--control-on", default="0.0", help="simulation time, or never")
-    p.add_argument("--publish-clock", type=_bool, default=True)
+    p.add_argument("--publish-clock", type=_bool, required=True)
     args = p.parse_args(argv)
     from pathlib import Path
 
