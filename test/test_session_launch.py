@@ -99,6 +99,8 @@ def test_wiring_command_prints_what_the_session_uses(tmp_path):
     # the session also stops the plant after its duration (the launch leaves the node's default, run until
     # stopped); the rest is the same
     assert "max_samples" not in w["plant"] and plan.plant_params()["max_samples"] == plan.n_samples
+    # the launch passes its publish_clock argument on; the session leaves the node's default (true)
+    assert w["plant"].pop("publish_clock") is True and "publish_clock" not in plan.plant_params()
     # and sets the rate it resolved (--rate, else the file's), which the launch leaves to the file
     session_plant = {k: v for k, v in plan.plant_params().items() if k != "max_samples"}
     assert session_plant.pop("rate_hz") == plan.scenario.plant["rate_hz"]
