@@ -108,7 +108,8 @@ def test_wiring_command_prints_what_the_session_uses(tmp_path):
     assert w["controller"] == plan.controller_params()
     assert w["recorder"] == plan.commands()["recorder"][3:]
     r = subprocess.run([sys.executable, "-m", "gear_loop.session.wiring", "--params-file",
-                        str(REPO / "msg_configs" / "band4.yaml"), "--output", "x", "--control-on", "-1"],
+                        str(REPO / "msg_configs" / "band4.yaml"), "--output", "x", "--control-on", "-1",
+                        "--lockstep", "false", "--publish-clock", "true"],
                        capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 2 and "--control-on must be a time >= 0" in r.stderr
 
