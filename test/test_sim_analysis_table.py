@@ -42,9 +42,9 @@ def test_render_d_gives_the_characters_of_str():
 
 def test_rows_are_written_as_csv_dictwriter_writes_them(tmp_path):
     rows = [dict(id=0, label="period-1, mesh", kind='a "quoted" kind', max_exponent=np.float64(-0.0123456789012345),
-                 fraction=1 / 3, regime=None, flag=True),
+                 fraction=1 / 3, regime=None, flag=True, small=np.float32(0.1)),
             dict(id=1, label="chaotic", kind="line\nbreak", max_exponent=float("nan"), fraction=1e-20, regime="",
-                 flag=False)]
+                 flag=False, small=np.int16(-3))]
     ref = io.StringIO(newline="")
     w = csv.DictWriter(ref, fieldnames=list(rows[0]))
     w.writeheader()

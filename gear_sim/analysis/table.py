@@ -26,9 +26,8 @@ FORMATS = ("csv", "parquet")
 class Column:
     """One column: its name, distinct values (shape (m,)), how its cells print and repeat.
 
-    fmt : '.<p>g' (floats), 'd' (integers), another format spec of :func:`format`, or 'r' (Python's
-        ``str`` of each value, as :mod:`csv` writes it: floats by their shortest repr, None as an
-        empty cell).
+    fmt : '.<p>g' (floats), 'd' (integers), another format spec of :func:`format`, or 'r' (``str``
+        of each value, as :mod:`csv` writes it: floats by their shortest repr, None as an empty cell).
     every : rows per value; row r holds values[(r // every) % m].
     labels : if given, values are integer codes into these strings (a categorical column).
     """
@@ -41,8 +40,8 @@ class Column:
 
 
 def _csv_text(v: Any) -> str:
-    """A cell as :mod:`csv` (QUOTE_MINIMAL) writes it."""
-    s = "" if v is None else float.__repr__(v) if isinstance(v, float) else str(v)
+    """A cell as :mod:`csv` (QUOTE_MINIMAL) writes it: ``str`` of the value, None empty."""
+    s = "" if v is None else str(v)
     if any(ch in s for ch in ',"\r\n'):
         s = '"' + s.replace('"', '""') + '"'
     return s
