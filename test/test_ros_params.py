@@ -21,7 +21,7 @@ import pytest
 import yaml
 
 from conftest import next_domain_id
-from test_ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd
+from test_ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump
 
 pytestmark = pytest.mark.ros
 
@@ -74,14 +74,20 @@ def test_bad_parameter_files_are_refused_naming_the_key(ros_env, python_exe, tmp
             p.kill()
 
 
-def test_missing_parameter_file_is_refused(ros_env, python_exe, tmp_path):
-    p = NodeProcess("nofile", plant_cmd(python_exe, {}, "--params-file", str(tmp_path / "nope.yaml")),
-                    ros_env, tmp_path)
-    try:
-        assert p.wait(60) == 2
-        assert "plant: error:" in p.text() and "nope.yaml" in p.text()
-    finally:
-        p.kill()
+@pytest.mark.parametrize("node", ["plant", "controller"])
+def test_missing_or_unreadable_parameter_file_is_refused_before_ros_starts(ros_env, python_exe, tmp_path, node):
+    """Only the project's own one-line message, exit 2: rcl never sees the file (no raw rcl error line)."""
+    (tmp_path / "folder.yaml").mkdir()
+    (tmp_path / "broken.yaml").write_text("plant: {ros__parameters: [unclosed\n")
+    cases = {"nope.yaml": "no such file", "folder.yaml": "not a file", "broken.yaml": "not valid YAML"}
+    make = plant_cmd if node == "plant" else controller_cmd
+    for name, why in cases.items():
+        r = run_or_dump(make(python_exe, {}, "--params-file", str(tmp_path / name)), timeout=60, env=ros_env)
+        text = r.stdout + r.stderr
+        assert r.returncode == 2, (name, text)
+        assert f"{node}: error: --params-file {tmp_path / name}: {why}" in r.stderr, (name, text)
+        assert "[ERROR]" not in text and "[rcl]" not in text and "Failed to parse" not in text, (name, text)
+        assert "Traceback" not in text, (name, text)
 
 
 def test_shipped_parameter_files_cover_both_nodes_and_the_five_bands():

@@ -8,9 +8,10 @@ node finish (final statistics), destroys it and shuts rclpy down.
 
 Exit status: 0 after a clean stop (Ctrl-C, SIGTERM, or the node finished),
 2 when the node refused its parameters (:class:`StartupError`, message on
-stderr naming the parameter) or rclpy refused the ROS arguments
-(``init_error_status``), 1 for a node failure; a node may set its own
-``exit_status``.
+stderr naming the parameter), a ``--params-file`` is missing or unreadable
+(checked before ROS starts, :func:`params_file_problem`, so that rcl prints
+nothing of its own) or rclpy refused the ROS arguments (``init_error_status``),
+1 for a node failure; a node may set its own ``exit_status``.
 
 Note: ``EventsExecutor.spin()`` of the wheels used here does not process
 callbacks; ``spin_once(timeout)`` in a loop does, so that is what is used
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import faulthandler
 import gc
+import os
 import signal
 import sys
 import threading
@@ -58,6 +60,39 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     rest = argv[i:]
     end = rest.index("--") if "--" in rest else len(rest)
     return argv[:i] + rest[end + 1:], rest[:end]
+
+
+def params_file_problem(argv: Sequence[str]) -> Optional[str]:
+    """What is wrong with a ``--params-file`` of the ROS arguments in ``argv`` (every ``--ros-args`` section),
+    or None: the file is missing, not a file, unreadable, or not YAML."""
+    in_ros = False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file":
+            if i + 1 >= len(argv):
+                return "--params-file: expected a file name after it"
+            path = argv[i + 1]
+            if not os.path.exists(path):
+                return f"--params-file {path}: no such file"
+            if not os.path.isfile(path):
+                return f"--params-file {path}: not a file"
+            try:
+                with open(path, encoding="utf-8") as f:
+                    text = f.read()
+            except (OSError, UnicodeDecodeError) as exc:
+                return f"--params-file {path}: cannot read it ({exc})"
+            try:
+                import yaml
+            except ImportError:  # pragma: no cover - rclpy's parameter tools need it
+                continue
+            try:
+                yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                return f"--params-file {path}: not valid YAML ({' '.join(str(exc).split())})"
+    return None
 
 
 def make_executor(kind: str, context: Any) -> Any:
@@ -109,6 +144,10 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
     from rclpy.signals import SignalHandlerOptions
 
     args = list(sys.argv if argv is None else [sys.argv[0], *argv])
+    problem = params_file_problem(args)
+    if problem is not None:  # before rcl, which would print its own parse error first
+        print(f"{prog}: error: {problem}", file=sys.stderr)
+        return init_error_status
     stop = StopFlag()
 
     def on_signal(signum: int, frame: Any) -> None:
