@@ -195,7 +195,7 @@ def _pingpong(role: str, rate: float, n: int, out: str, work_us: float = 0.0) ->
 
     from gear_sim import contract as C
     from gear_sim.ros.messages import qos_profile
-    from gear_sim.ros.loopstats import LatencyHistogram
+    from gear_sim.loop.stats import LatencyHistogram
     from gear_sim.ros.runtime import make_executor
 
     rclpy.init()

@@ -237,3 +237,17 @@ def spec_dataclass(table: Sequence[ParamSpec], *, error: Callable[[str], Excepti
         return dataclass(frozen=True)(cls)
 
     return decorate
+
+
+def check_change(specs_by_name: Mapping[str, ParamSpec], name: str, value: Any) -> Optional[str]:
+    """Validate one run-time change: None if fine, else the reason (names the parameter and the bound)."""
+    spec = specs_by_name.get(name)
+    if spec is None:
+        return None  # not ours (e.g. use_sim_time): rclpy handles it
+    if spec.read_only:
+        return f"parameter '{name}' is read-only: it can only be set at start-up"
+    try:
+        coerce(spec, value)
+    except ValueError as exc:
+        return str(exc)
+    return None

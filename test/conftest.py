@@ -9,14 +9,20 @@ numbers and what the report makes of them (see report_sessions.py).
 
 ``scenario``: a session scenario file (a ROS parameter YAML, band 4 at 500
 samples/s) for the session's input checks and runs without ROS nodes.
+
+A test that runs longer than pytest-timeout's ``timeout`` (pytest.ini) first gets the Python stacks of
+every child it started (ros_peers.NodeProcess) into its failure report, and the children killed
+(:func:`ros_peers.stop_children`), then pytest-timeout dumps the test's own stacks and fails it.
 """
 from __future__ import annotations
 
 import fcntl
 import itertools
 import os
-import tempfile
+import signal
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 import pytest
@@ -71,7 +77,7 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
     env.pop("ROS_STATIC_PEERS", None)
     env["PYTHONUNBUFFERED"] = "1"
     # a child that dies of a fatal signal (or gets SIGABRT from a helper because it hung before it
-    # registered its SIGUSR1 stack dump) writes its Python stacks to stderr (test_ros_peers.py)
+    # registered its SIGUSR1 stack dump) writes its Python stacks to stderr (ros_peers.py)
     env["PYTHONFAULTHANDLER"] = "1"
     # the source tree first, so that tests run what is checked out
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
@@ -116,3 +122,24 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.offline)
     rank = {name: i for i, name in enumerate(LONG_MODULES_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
+
+
+@pytest.hookimpl(hookwrapper=True, optionalhook=True)
+def pytest_timeout_set_timer(item, settings):
+    """pytest-timeout's alarm, preceded by the children's stacks (see the module docstring)."""
+    yield
+    if settings.method != "signal" or threading.current_thread() is not threading.main_thread():
+        return
+    fail = signal.getsignal(signal.SIGALRM)
+    if not callable(fail):
+        return
+
+    def on_timeout(signum, frame):
+        from ros_peers import stop_children
+
+        children = stop_children()
+        if children:
+            item.add_report_section("call", "children's stacks at the timeout", children)
+        fail(signum, frame)
+
+    signal.signal(signal.SIGALRM, on_timeout)

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import pytest
 
-from test_ros_peers import REPO
+from ros_peers import REPO
 
 SOURCES = ("setup.py", "package.xml", "resource", "launchers", "msg_configs", "launch", "layouts", "gear_sim", "gear_adrc",
            "gear_loop")

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from installed_package import shared_installation
-from test_ros_peers import NodeProcess, final_stats, run_or_dump
+from ros_peers import NodeProcess, final_stats, run_or_dump
 
 pytestmark = pytest.mark.ros
 

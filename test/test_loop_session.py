@@ -25,7 +25,7 @@ from gear_sim.params import GearParams
 from gear_loop.session.plan import LOCKSTEP_RECORDER_LAG
 from gear_sim.recording.reader import read_columns, read_summary
 
-from test_ros_peers import final_stats, request_stacks, run_or_dump
+from ros_peers import final_stats, request_stacks, run_or_dump
 
 pytestmark = pytest.mark.ros
 

@@ -9,7 +9,7 @@ import pytest
 
 from gear_loop.session import plan as S
 
-from test_ros_peers import run_or_dump
+from ros_peers import run_or_dump
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -1,7 +1,7 @@
 """A parameter map on a real Dask cluster: a scheduler and two workers started as separate processes
 on 127.0.0.1; one worker is killed mid-map; the map must still complete and equal the process
 pool's bit for bit.  Every child runs in its own process group with faulthandler on SIGUSR1, so a
-hang shows its Python stacks in the failure before it is killed (test_ros_peers helpers)."""
+hang shows its Python stacks in the failure before it is killed (ros_peers helpers)."""
 from __future__ import annotations
 
 import os
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from test_ros_peers import NodeProcess, run_or_dump
+from ros_peers import NodeProcess, run_or_dump
 
 REPO = Path(__file__).resolve().parents[1]
 FIELDS = ("motion", "period", "max_exponent", "attractors")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from test_ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd
+from ros_peers import NodeProcess, controller_cmd, final_stats, plant_cmd
 
 pytestmark = pytest.mark.ros
 

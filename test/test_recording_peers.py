@@ -257,7 +257,7 @@ def slow_recorder(args: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
-    faulthandler.register(signal.SIGUSR1, all_threads=True)  # stacks on SIGUSR1 (test_ros_peers.collect_stacks)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # stacks on SIGUSR1 (ros_peers.collect_stacks)
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="cmd", required=True)
     pp = sub.add_parser("publish")

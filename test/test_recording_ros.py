@@ -23,7 +23,7 @@ from gear_sim.recording.reader import BagReadError, iter_decoded, read_summary
 from gear_sim.recording.typehash import type_hash
 
 import test_recording_peers as peers
-from test_ros_peers import run_or_dump, wait_or_dump
+from ros_peers import run_or_dump, wait_or_dump
 from recording_files import check_bag_folder, check_file_crcs
 
 HERE = Path(__file__).resolve().parent
@@ -38,7 +38,7 @@ TYPES = {"/gear/displacement": "std_msgs/msg/Float64", "/gear/control": "std_msg
 
 class Child(subprocess.Popen):
     """A started peer or node: ``wait(timeout)`` on one still running puts its Python stacks into the
-    AssertionError raised, then kills it (test_ros_peers.wait_or_dump)."""
+    AssertionError raised, then kills it (ros_peers.wait_or_dump)."""
 
     name = "child"
     cwd = "."

@@ -85,7 +85,7 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
     replayed = _controls(tmp_path / "replayed.mcap")
     # what to look at if they differ: the replayed controller's counts (a measurement lost on the way, a
     # correction it was told of) and the session plant's (a lockstep timeout, an applied input it reported)
-    from test_ros_peers import final_stats
+    from ros_peers import final_stats
     why = {"replayed controller": final_stats((logs / "controller.log").read_text()),
            "session plant": final_stats((out / "logs" / "plant.log").read_text()),
            "session controller": final_stats((out / "logs" / "controller.log").read_text()),
@@ -137,7 +137,7 @@ def test_a_reader_stopped_for_150_ms_loses_no_replayed_measurement_or_control(ro
     it), and the oldest measurements are gone: the mechanism behind the missing controls.  The
     recorder (queue depth 1000) loses nothing either way.
     """
-    from test_ros_peers import NodeProcess, controller_cmd, final_stats, wait_or_dump
+    from ros_peers import NodeProcess, controller_cmd, final_stats, wait_or_dump
 
     bag = _burst_recording(tmp_path / "burst.mcap")
     out = tmp_path / "controls.mcap"

@@ -20,7 +20,7 @@ from gear_sim.recording.reader import RecordedMessage
 
 from recording_files import GRAPH_QOS
 from test_recording_ros import PEERS, signal_group, start, text_of
-from test_ros_peers import run_or_dump
+from ros_peers import run_or_dump
 
 T0 = 1_700_000_000_000_000_000  # first log time, ns since the epoch
 N = 400                         # samples

@@ -13,9 +13,9 @@ import pytest
 
 from gear_sim import contract as C
 from gear_sim.ros.diagnostics import ERROR, OK
-from gear_sim.ros.loopstats import ControllerLoopStats, PlantLoopStats
+from gear_sim.loop.stats import ControllerLoopStats, PlantLoopStats
 
-from test_ros_peers import NodeProcess, controller_cmd, plant_cmd, probe_cmd, probe_result
+from ros_peers import NodeProcess, controller_cmd, plant_cmd, probe_cmd, probe_result
 
 pytestmark = pytest.mark.ros
 

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from installed_package import ros2_command
-from test_ros_peers import (NodeProcess, Ros2Daemon, assert_served, controller_cmd, final_stats, plant_cmd,
+from ros_peers import (NodeProcess, Ros2Daemon, assert_served, controller_cmd, final_stats, plant_cmd,
                              run_or_dump, run_ros2_until_seen)
 
 pytestmark = pytest.mark.ros
@@ -46,8 +46,8 @@ def env(ros_env, ros2, tmp_path) -> dict:
     env = dict(ros_env)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the ROS 2 wheels' packages (lifecycle_msgs, ...)
     # every test here uses ros2 lifecycle: its daemon runs from before the nodes start, as at a terminal,
-    # so that it has discovered them by the first call (one started at that call had not seen a lockstep
-    # plant's services before the plant's 20 s were over: a CI run, 4 workers)
+    # so that it has discovered them by the first call (one started at that call can take longer to
+    # discover a lockstep plant's services than the plant runs)
     daemon = Ros2Daemon(ros2, env, tmp_path)
     daemon.start()
     yield env
@@ -65,9 +65,8 @@ def lifecycle(ros2, env, cwd, verb: str, node: str, *args: str) -> str:
     discover the graph again: 3-6 s a call on a 2-core machine, against 2-3.5 s).
 
     ros2lifecycle waits for a service's answer without a timeout, and on a loaded machine an answer can
-    be lost (a CI run: ``set /plant deactivate`` hung 90 s in ``_call_get_transitions``, before asking
-    for any transition; a server that answers before it has matched the client's reply reader, a
-    known ROS 2 weakness: a second call gets its answer).  A run that hangs is retried only where its
+    be lost (e.g. in ``_call_get_transitions``, before asking for any transition: a server that answers
+    before it has matched the client's reply reader, a known ROS 2 weakness: a second call gets its answer).  A run that hangs is retried only where its
     Python stacks show it waiting in a call that changes nothing; a hang in the transition itself fails."""
     cmd = [*ros2, "lifecycle", verb, "--spin-time", "1", node, *args]
     for attempt in range(3):
@@ -257,7 +256,7 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
     c = final_stats(ctext)
     # the observer carried on over the pause: the controller's watchdog saw it (a trip), and the first return
     # of measurements after it continued the observer.  A loaded machine may stall the controller elsewhere
-    # (a CI run: 0.31 s without measurements at a ros2 CLI's start, 43 lost): each such trip re-initialises
+    # (a few tenths of a second without measurements, e.g. at a ros2 CLI's start): each such trip re-initialises
     # the observer, and says so, but the pause's does not
     paused_stamp = float(re.search(r"\[(\d+\.\d+)\] \[plant\]: paused at t = ", ptext).group(1))
     backs = [(float(stamp), what) for stamp, what in
@@ -265,7 +264,7 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
     after_pause = [what for stamp, what in backs if stamp > paused_stamp]
     assert after_pause and after_pause[0].endswith("the observer carries on"), (backs, ctext[-2000:])
     # every re-initialisation the controller announced: measurements back after a silence, more lost in a row
-    # than it predicts through (a CI run: 0.33 s stall, the first measurement back continued, the next 56 later),
+    # than it predicts through (a stall where the first measurement back continues and the next comes later),
     # a restarted plant, a failed step ("the observer will be re-initialised" announces none)
     reinit = re.findall(r"\[controller\]: [^\n]*observer re-initialised", ctext)
     assert c["watchdog_trips"] >= 1 and c["resets"] == len(reinit), ctext[-2000:]

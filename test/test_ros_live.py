@@ -19,7 +19,7 @@ import pytest
 
 from gear_sim import contract as C
 
-from test_ros_peers import NodeProcess, controller_cmd, plant_cmd
+from ros_peers import NodeProcess, controller_cmd, plant_cmd
 
 pytestmark = pytest.mark.ros
 
@@ -145,7 +145,7 @@ def test_a_session_with_live_serves_the_bytes_it_records(ros_env, tmp_path):
 
     from mcap.reader import make_reader
 
-    from test_ros_peers import REPO
+    from ros_peers import REPO
 
     out, state = tmp_path / "s", C.PLANT_STATE.resolve()
     session = None

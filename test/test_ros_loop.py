@@ -22,7 +22,7 @@ from gear_adrc.closed_loop import simulate
 from gear_adrc.config import ControllerConfig
 from gear_sim.params import GearParams
 
-from test_ros_peers import (HostLoad, NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, probe_cmd,
+from ros_peers import (HostLoad, NodeProcess, assert_served, controller_cmd, final_stats, plant_cmd, probe_cmd,
                             probe_result)
 
 pytestmark = pytest.mark.ros
@@ -116,6 +116,7 @@ def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, pytho
         text = plant.wait_for(r"1 publisher\(s\) of gear/control; matched subscriptions of gear/displacement 1 of 1, "
                               r"of gear/plant_state 0 of 1", 60)
         assert "controller connected" not in text and plant.proc.poll() is None
+        assert "still waiting for the recorder (" in text  # by role: the state's reader, not the controller
         probe = NodeProcess("probe", probe_cmd(python_exe, {
             "record": {"gear/plant_state": "array"},
             "actions": [{"do": "wait_messages", "topic": "gear/plant_state", "n": n, "timeout": 60.0,
@@ -130,10 +131,30 @@ def test_the_plant_starts_only_once_its_state_readers_are_matched(ros_env, pytho
     assert [int(round(r["data"][0] / 0.01)) for r in rows] == list(range(n))
 
 
+def test_a_plant_waiting_for_its_recorder_says_so_by_role(ros_env, python_exe, tmp_path):
+    """The launch's wiring with the recorder gone: the plant names the recorder as what it waits for, not the
+    controller, and at startup_timeout gives up (exit status 1) saying what was missing."""
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {
+            "lockstep": True, "wait_for_controller": True, "wait_for_subscriptions": 2, "wait_for_recorder": True,
+            "startup_timeout": 12.0}), ros_env, tmp_path)
+        assert plant.wait(60) == 1
+        text = plant.text()
+        assert ctl.stop(signal.SIGINT) == 0
+    finally:
+        _kill_all(plant, ctl)
+    notes = re.findall(r"still waiting for (.*?) \(\d+ s\): (\d+) publisher\(s\) of gear/control", text)
+    assert notes and notes[-1] == ("the recorder", "1"), text[-3000:]  # the controller is there
+    assert "matched subscriptions of gear/displacement 1 of 2" in text
+    assert "the loop did not connect within startup_timeout = 12 s: missing the recorder (1 publisher(s)" in text
+
+
 #: attempts of the real-time loop test: the physics is asserted on a run that the machine served
 REALTIME_ATTEMPTS = 5
 #: ... but it stops after the first this many if the host served none of them (steal, a late tick): on
-#: a host that steals CPU the five took 52 s of a CI run's 15 minutes, each time to end in the skip
+#: a host that steals CPU more attempts only cost time before the same skip
 HOST_STARVED_IN_A_ROW = 3
 #: a run not served counts as the host's doing when the hypervisor took this share of the CPUs ...
 HOST_STEAL_FRACTION = 0.05
@@ -212,8 +233,8 @@ def _realtime_run(ros_env: dict, python_exe: str, workdir) -> tuple[str, str]:
         return why, "host" if machine_at_fault else "loop"
     assert np.isfinite(age[t >= 10.0]).all(), why
     # controlled: in mesh.  The paper's loop holds the teeth only 0.011 above contact (u min 1.011 offline,
-    # every control on time), so a machine that makes many controls late (a slow CI host at 1 kHz: 17-22 %
-    # late, runs of 25-45) can part them a little: the offline loop with 20-40 % of the controls one to
+    # every control on time), so a machine that makes many controls late (17-22 % late at 1 kHz,
+    # runs of 25-45) can part them a little: the offline loop with 20-40 % of the controls one to
     # twenty samples stale reaches u min 0.95-0.98 (uncontrolled, this band goes to 0.33).  So: strictly
     # in mesh when at most 5 % came late (a quiet machine: about 1 %), and otherwise no impact (u > 0.9).
     if gap <= 30 and miss_frac <= 0.05:
@@ -228,12 +249,12 @@ def test_realtime_loop_closes_in_the_chaotic_band(ros_env, python_exe, tmp_path)
     """Real time at 1000 Hz, control on at t = 10: in mesh after it; SIGTERM/SIGINT exit 0 with statistics.
 
     A run not served (the controller silent for a control_timeout, controls decayed, over 40 % late or
-    under 75 % answered: a CI host's neighbours once made 67 % late with two fail-safe episodes) is
+    under 75 % answered: a busy host's neighbours can make most controls late) is
     reported and run again, up to REALTIME_ATTEMPTS times, 3 s apart (or only HOST_STARVED_IN_A_ROW, if the
     host served none of them). None served: a failure if in any
     of them the machine ran the plant on time (the loop's own lateness); a skip, with every attempt's
-    figures, if in every one the machine itself did not run the plant in real time (a CI run: steal
-    15-18 %, the plant's tick p99 9-14 ms late, for 30 s; or the plant short of its rate), where the
+    figures, if in every one the machine itself did not run the plant in real time (CPU steal, the
+    plant's own tick p99 milliseconds late, or the plant short of its rate), where the
     mesh says nothing of the loop.
     """
     starved, verdicts = [], []
@@ -269,7 +290,7 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(ros_env, python
             "record": {"gear/observer_state": "array", "gear/plant_state": "array"},
             "actions": [
                 {"do": "wait_messages", "topic": "gear/observer_state", "n": 50},
-                # and the plant's states (a loaded machine may match this reader seconds late: CI)
+                # and the plant's states (a loaded machine may match this reader seconds late)
                 {"do": "wait_messages", "topic": "gear/plant_state", "n": 50},
                 {"do": "set", "node": "plant", "values": {"omega": -1.0}},
                 {"do": "set", "node": "plant", "values": {"h": 0.02}},
@@ -345,8 +366,8 @@ def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_
         _kill_all(plant, ctl, ctl2)
     # one warning per episode, not per sample, and every episode ended by the control's return; the
     # controller's crash makes the long one (over 1 s at 500 Hz, with the second controller's start).
-    # A host that holds the loop back for more than control_timeout adds short ones, by design (a CI run
-    # on a host stealing 14-21 % of the CPUs: a second episode of 22 samples)
+    # A host that holds the loop back for more than control_timeout adds short ones, by design (a host
+    # stealing CPU time can add an episode of a few tens of samples)
     s = final_stats(text)
     episodes = [int(n) for n in re.findall(r"control is back at t = \S+ after (\d+) fail-safe sample", text)]
     assert text.count("applying zero control (fail-safe)") == s["failsafe_events"] == len(episodes) >= 1, episodes

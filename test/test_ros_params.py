@@ -21,7 +21,7 @@ import pytest
 import yaml
 
 from conftest import next_domain_id
-from test_ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump
+from ros_peers import REPO, NodeProcess, controller_cmd, final_stats, plant_cmd, run_or_dump
 
 pytestmark = pytest.mark.ros
 

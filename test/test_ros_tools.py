@@ -5,7 +5,7 @@ fresh venv, :mod:`installed_package`) through the real ``ros2`` command line
 (the system's, or the ros2cli/launch wheels scripts/setup_env.sh installs),
 as a ROS user would, and checks the result with independent readers (the
 ``mcap`` library for recordings).  ``ros2 param`` uses the domain's daemon, as
-at a terminal (started before the test's nodes, :class:`test_ros_peers.Ros2Daemon`);
+at a terminal (started before the test's nodes, :class:`ros_peers.Ros2Daemon`);
 the test's ``env`` stops it at the end, so that no daemon outlives a test.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 
 from conftest import next_domain_id
 from installed_package import installed_env, ros2_command, shared_installation
-from test_ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats,
+from ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats,
                              process_running, run_or_dump, run_ros2, run_ros2_until_seen)
 
 pytestmark = pytest.mark.ros
@@ -244,7 +244,7 @@ def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, en
 # =========================================================================== the ros2 daemon, wedged
 def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_again(ros2, env, tmp_path):
     """What a user at a terminal does with a ros2 daemon that stopped answering (ros2/ros2cli#737): kill it;
-    the next command starts a fresh one (:class:`test_ros_peers.Ros2Daemon`).  The wedge is made here:
+    the next command starts a fresh one (:class:`ros_peers.Ros2Daemon`).  The wedge is made here:
     the daemon is stopped (SIGSTOP) once it serves, so that ``ros2 node list`` waits for its answer."""
     daemon = Ros2Daemon(ros2, env, tmp_path)
     daemon.start()

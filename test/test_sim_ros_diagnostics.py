@@ -5,7 +5,7 @@ import pytest
 
 from gear_sim.ros.diagnostics import (ERROR, OK, WARN, LoopDiagnostics, Thresholds, format_value, hardware_id,
                                       status_name)
-from gear_sim.ros.loopstats import ControllerLoopStats, PlantLoopStats
+from gear_sim.loop.stats import ControllerLoopStats, PlantLoopStats
 
 
 def test_names_tell_namespaced_loops_apart():

@@ -8,7 +8,7 @@ import pytest
 
 from gear_sim import contract as C
 from gear_sim.ros import foxglove_layout as L
-from gear_sim.ros.loopstats import ControllerLoopStats, PlantLoopStats
+from gear_sim.loop.stats import ControllerLoopStats, PlantLoopStats
 
 
 def _walk(node, out):

@@ -200,7 +200,7 @@ def test_topic_names_match_a_real_nodes(ros_env):
     import json
     import sys
 
-    from test_ros_peers import run_or_dump
+    from ros_peers import run_or_dump
 
     cases = [[], ["--ros-args", "-r", "__ns:=/robot", "-r", "gear/control:=/ctl"],
              ["--ros-args", "-r", "gear_record:__ns:=/a/b", "-r", "other:gear/control:=/no", "-r", "~/p:=q"],

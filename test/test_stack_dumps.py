@@ -1,4 +1,4 @@
-"""A hung child's Python stacks end up in the failure message (test_ros_peers.py helpers).
+"""A hung child's Python stacks end up in the failure message (ros_peers.py helpers, pytest-timeout).
 
 The nodes and tools register ``faulthandler`` on SIGUSR1 (gear_sim.ros.runtime.enable_stack_dumps):
 the signal writes every thread's stack to stderr and the process carries on.  A child that has no
@@ -7,12 +7,16 @@ into a dump.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
+from pathlib import Path
 
 import pytest
 
-from test_ros_peers import NodeProcess, collect_stacks, controller_cmd, run_or_dump, wait_or_dump
+from ros_peers import NodeProcess, collect_stacks, controller_cmd, process_running, run_or_dump, wait_or_dump
+
+HERE = Path(__file__).resolve().parent
 
 pytestmark = pytest.mark.ros
 
@@ -60,3 +64,28 @@ def test_run_or_dump_shows_where_a_tool_waits(ros_env, tmp_path):
     msg = str(err.value)
     assert "still running after 8 s" in msg and "SIGUSR1" in msg, msg
     assert "replay.py" in msg and "in main" in msg, msg
+
+
+def test_a_test_that_outlives_pytest_timeout_reports_its_children_s_stacks_and_kills_them(ros_env, tmp_path):
+    """pytest-timeout (pytest.ini) ends a hung test; conftest first puts the stacks of every child it started
+    into the failure report, then kills them."""
+    (tmp_path / "test_hangs.py").write_text(
+        "import os, sys, time\n"
+        "from ros_peers import NodeProcess\n"
+        "def test_hangs(tmp_path):\n"
+        "    code = 'import time\\ndef child_waits_here():\\n    time.sleep(120)\\nprint(\"up\", flush=True)\\n"
+        "child_waits_here()\\n'\n"
+        "    p = NodeProcess('sleeper', [sys.executable, '-c', code], dict(os.environ), tmp_path)\n"
+        "    p.wait_for('up', 30)\n"
+        "    (tmp_path.parent / 'child.pid').write_text(str(p.pid))\n"
+        "    time.sleep(120)\n")
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join([str(HERE), ros_env["PYTHONPATH"]]))
+    r = run_or_dump([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-p", "conftest", "-o", "timeout=6",
+                     "-o", "addopts=", "--rootdir", str(tmp_path), "--basetemp", str(tmp_path / "t"),
+                     str(tmp_path / "test_hangs.py")], timeout=90, env=env, cwd=tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out[-4000:]
+    assert "Timeout" in out and "children's stacks at the timeout" in out, out[-4000:]
+    assert "sleeper" in out and "child_waits_here" in out and 'File "' in out, out[-4000:]
+    pid = int(next((tmp_path / "t").glob("**/child.pid")).read_text())
+    assert not process_running(pid)

@@ -4,7 +4,7 @@ Each node publishes one ``diagnostic_msgs/DiagnosticStatus`` per diagnostics per
 ``/diagnostics`` topic (the ROS convention, read by rqt_robot_monitor, the diagnostic aggregator and
 Foxglove's diagnostics panels).  Its level judges the *last period* (the change of the counters since the
 previous status), so that a loop that recovers returns to OK; its key-value pairs are all the loop
-statistics (:meth:`PlantLoopStats.fields <gear_sim.ros.loopstats.PlantLoopStats.fields>`, cumulative) and
+statistics (:meth:`PlantLoopStats.fields <gear_sim.loop.stats.PlantLoopStats.fields>`, cumulative) and
 the counts of the period.
 
 Rules (thresholds: :class:`Thresholds`, owned here once):

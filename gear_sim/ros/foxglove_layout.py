@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 import foxglove.layouts as fl
 
 from gear_sim import contract as C
-from gear_sim.ros.loopstats import ControllerLoopStats, PlantLoopStats
+from gear_sim.loop.stats import ControllerLoopStats, PlantLoopStats
 
 #: the shipped layout in the source tree (setup.py installs it to share/gear_sim/foxglove/)
 LAYOUT_FILE = Path(__file__).resolve().parents[2] / "layouts" / "gear_loop.json"

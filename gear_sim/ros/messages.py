@@ -1,6 +1,7 @@
 """rclpy objects for the topic contract (:mod:`gear_sim.contract`): QoS profiles, labelled arrays, times."""
 from __future__ import annotations
 
+import array
 import math
 from dataclasses import replace
 from typing import Any
@@ -11,7 +12,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from gear_sim import contract as C
 from gear_sim.contract import Topic
-from gear_sim.ros.diagnostics import Status
+from gear_sim.ros.diagnostics import LoopDiagnostics, Status
 from gear_sim.recording.qos import QosRecord, to_rclpy_profile
 
 
@@ -91,3 +92,32 @@ def warm_up_messages() -> None:
     for msg in (DiagnosticArray(status=[status]), labelled_array("a,b", 2), ClockMsg(), Float64()):
         serialize_message(msg)
 
+
+
+class LoopDiagnosticsPublisher:
+    """A loop node's statistics: the labelled row on its own diagnostics topic and its status on ``/diagnostics``.
+
+    Parameters
+    ----------
+    node : the rclpy node that publishes.
+    topic : its diagnostics topic (``gear/plant/diagnostics``, ``gear/controller/diagnostics``).
+    labels : the row's field names, in order (``PlantLoopStats.LABELS``, ``ControllerLoopStats.LABELS``).
+    role : ``plant`` or ``controller`` (the rules of :class:`gear_sim.ros.diagnostics.LoopDiagnostics`).
+    """
+
+    def __init__(self, node: Any, topic: Topic, labels: "tuple[str, ...]", role: str) -> None:
+        self._node = node
+        self.row = node.create_publisher(Float64MultiArray, topic.name, qos_profile(topic))
+        self.status = node.create_publisher(DiagnosticArray, C.DIAGNOSTICS.name, qos_profile(C.DIAGNOSTICS))
+        self._judge = LoopDiagnostics(role, node.get_fully_qualified_name())
+        self._msg = labelled_array(",".join(labels), len(labels))
+
+    def publish(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
+        """Publish both; a failure (a context shutting down) is ignored: diagnostics never stop a loop."""
+        self._msg.data = array.array("d", fields.values())
+        try:
+            self.row.publish(self._msg)
+            self.status.publish(diagnostic_array([self._judge.update(fields, lifecycle_state)],
+                                                 self._node.get_clock().now().to_msg()))
+        except Exception:
+            pass

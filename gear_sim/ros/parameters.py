@@ -7,7 +7,7 @@ the settings both nodes have.
 :func:`declare_parameters` checks the overrides a parameter file or ``-p``
 gave before declaring (unknown key, wrong type, out of range:
 :class:`StartupError` naming the parameter), then declares every spec with a
-descriptor and its range; :func:`check_change` validates a run-time change.
+descriptor and its range; :func:`gear_sim.spec.check_change` validates a run-time change.
 
 ``ros2 param dump`` writes an infinite default (``output_limit``,
 ``rate_limit``, ``actuator_limit``: no limit) as ``.inf``, and ``ros2 param
@@ -21,9 +21,9 @@ loads back into the same node.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Any, Iterable, Sequence
 
-from gear_sim.spec import INF, INT64_MAX, ParamSpec, coerce, range_text
+from gear_sim.spec import INF, INT64_MAX, ParamSpec, check_change, coerce, range_text  # noqa: F401 (check_change: the nodes')
 
 #: settings both nodes of the loop have (a node may name its own diagnostics topic in the description)
 EXECUTOR = ParamSpec("executor", str, "events", choices=("events", "single"), read_only=True,
@@ -128,17 +128,3 @@ def declare_parameters(node: Any, specs: Iterable[Any], node_kind: str) -> dict[
             raise StartupError(f"parameter '{spec.name}': {exc} (allowed: {range_text(spec)})") from None
         values[spec.name] = p.value
     return values
-
-
-def check_change(specs_by_name: Mapping[str, Any], name: str, value: Any) -> Optional[str]:
-    """Validate one run-time change: None if fine, else the reason (names the parameter and the bound)."""
-    spec = specs_by_name.get(name)
-    if spec is None:
-        return None  # not ours (e.g. use_sim_time): rclpy handles it
-    if spec.read_only:
-        return f"parameter '{name}' is read-only: it can only be set at start-up"
-    try:
-        coerce(spec, value)
-    except ValueError as exc:
-        return str(exc)
-    return None

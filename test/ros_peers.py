@@ -1,24 +1,16 @@
-"""Helpers for the ROS loop tests: node processes, and a probe peer (a real rclpy node in its own process).
+"""Fixtures of the ROS tests (no tests here): node processes, commands, the nodes' final statistics, the
+probe peer's command (test/ros_probe.py), the ros2 daemon of a test's domain, the host's load.
 
-The probe (``python test_ros_peers.py probe SCRIPT.json``) runs a list of
-actions given as JSON and writes its findings as JSON: set parameters on a
-node through its real parameter service, publish values on a topic, record
-a topic (Float64, Float64MultiArray or diagnostic_msgs/DiagnosticArray), wait
-for a diagnostic status.  It is a separate process, like any other ROS tool, so the nodes
-under test see a real peer over DDS.
-
-Hung children: every helper here that waits for a process with a timeout
-(:class:`NodeProcess`, :func:`wait_or_dump`, :func:`run_or_dump`) first asks a
-child that is still running for its Python stacks (SIGUSR1: the nodes and
-tools register ``faulthandler`` for it, see ``gear_sim.ros.runtime``; a
-child that has not registered it yet gets SIGABRT, which ``PYTHONFAULTHANDLER``
-turns into a dump), puts them into the failure message and only then kills it.
-
-No tests in this file.
+Hung children: every helper here that waits for a process with a timeout (:class:`NodeProcess`,
+:func:`wait_or_dump`, :func:`run_or_dump`) first asks a child that is still running for its Python stacks
+(SIGUSR1: the nodes and tools register ``faulthandler`` for it, see ``gear_sim.ros.runtime``; a child that
+has not registered it yet gets SIGABRT, which ``PYTHONFAULTHANDLER`` turns into a dump), puts them into the
+failure message and only then kills it.  A test that hangs anywhere else meets pytest-timeout (pytest.ini):
+conftest.py then does the same for every :class:`NodeProcess` still running (:func:`stop_children`) before
+pytest-timeout dumps the test's own stacks and fails it.
 """
 from __future__ import annotations
 
-import faulthandler
 import json
 import math
 import os
@@ -27,12 +19,13 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
-import traceback
 import warnings
+import weakref
 from pathlib import Path
-from typing import Any, Callable, NoReturn, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
+
+import psutil
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -151,8 +144,8 @@ def without_middleware_log(r: subprocess.CompletedProcess) -> subprocess.Complet
 
     Fast DDS writes its log to stdout, coloured, between a ros2cli verb's own lines: on a loaded
     machine its shared-memory transport can time out locking a port (a logged error, then
-    it goes on over UDP: eProsima/Fast-DDS#6117), and a CI run's ``ros2 lifecycle set`` printed
-    that line before "Transitioning successful".  What the tool answered is the rest."""
+    it goes on over UDP: eProsima/Fast-DDS#6117), and such a line can come before "Transitioning
+    successful".  What the tool answered is the rest."""
     kept, moved = [], []
     for line in r.stdout.splitlines(keepends=True):
         (moved if _MIDDLEWARE_LOG.match(_ANSI.sub("", line)) else kept).append(line)
@@ -172,7 +165,7 @@ def run_ros2_until_seen(cmd: Sequence[str], timeout: float = 90, tries: int = 10
 
     With ``--no-daemon`` the command's own participant must discover the node: short spins, retried, are
     faster than one long spin every time; each retry spins longer (1, 2, 3, 5, 5, ... s: a fresh
-    participant sometimes discovers the others only after about 3 s, and then every 1 s try failed: CI).
+    participant on a loaded machine can discover the others only after about 3 s).
     With the daemon (the first command of a domain starts it, as for anyone at a terminal), the node
     list comes from the daemon, which keeps discovering: a retry waits 0.5 s, with the same spin.
     Given ``daemon``, each try starts it first if it is not running (:meth:`Ros2Daemon.start`), and a
@@ -215,9 +208,8 @@ class Ros2Daemon:
 
     The daemon can stop answering (a known weakness of ros2cli: ros2/ros2cli#737, #1089): it is a
     single-threaded XML-RPC server, its clients wait for its answer without a timeout, and its listening
-    socket stays open until its node's teardown has finished.  A CI run had ``ros2 daemon stop`` wait
-    60 s for a daemon that had acknowledged the stop (Kilted), and a ``ros2`` command of the Jazzy part
-    hang in the same run.  :meth:`recover` does what a user at a terminal does, kill it (SIGKILL: ros2cli#737), after
+    socket stays open until its node's teardown has finished, so ``ros2 daemon stop`` or any ``ros2``
+    command can wait for ever on a wedged one.  :meth:`recover` does what a user at a terminal does, kill it (SIGKILL: ros2cli#737), after
     its stacks have been written to the log, and warns (:class:`Ros2DaemonWedged`) with them; the next
     command gets a fresh daemon.  A command that hangs anywhere else still fails its test.
     """
@@ -238,18 +230,11 @@ class Ros2Daemon:
 
     def pids(self) -> list[int]:
         """The daemon processes of this domain (their command line: ``... --name ros2-daemon --ros-domain-id N``)."""
-        found = []
-        for proc in Path("/proc").iterdir():
-            if not proc.name.isdigit():
-                continue
-            try:
-                args = (proc / "cmdline").read_bytes().split(b"\0")
-            except OSError:
-                continue
-            if b"ros2-daemon" in args and any(a == b"--ros-domain-id" and b == str(self.domain).encode()
-                                              for a, b in zip(args, args[1:])):
-                found.append(int(proc.name))
-        return [pid for pid in found if process_running(pid)]
+        want = ["--ros-domain-id", str(self.domain)]
+        return [p.pid for p in psutil.process_iter(["cmdline"])
+                if "ros2-daemon" in (p.info["cmdline"] or []) and any(
+                    p.info["cmdline"][i:i + 2] == want for i in range(len(p.info["cmdline"])))
+                and process_running(p.pid)]
 
     def _read_log(self) -> str:
         try:
@@ -313,8 +298,8 @@ class Ros2Daemon:
 def process_running(pid: int) -> bool:
     """True while ``pid`` exists and is not a zombie (a zombie is gone for a test's purposes)."""
     try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z"
-    except (OSError, IndexError):
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
         return False
 
 
@@ -324,7 +309,7 @@ def waits_on_the_daemon(hang_report: str) -> bool:
 
 
 class HostLoad:
-    """What the whole machine did while a real-time test ran: read from ``/proc`` at start and at :meth:`report`.
+    """What the whole machine did while a real-time test ran (psutil), at start and at :meth:`report`.
 
     A real-time loop's physical result depends on its processes getting a CPU when they ask. This says,
     for a failure message, whether they could: the machine's busy and steal fractions over the window
@@ -334,48 +319,49 @@ class HostLoad:
     def __init__(self) -> None:
         self.steal_fraction = 0.0  #: of all CPU time over the window, set by :meth:`report`
         self._t0 = time.monotonic()
-        self._cpu0 = self._cpu_line()
-        self._procs0 = self._proc_ticks()
+        self._cpu0 = psutil.cpu_times()
+        self._procs0 = self._proc_cpu()
 
     @staticmethod
-    def _cpu_line() -> list[int]:
-        with open("/proc/stat") as f:
-            return [int(x) for x in f.readline().split()[1:]]
-
-    @staticmethod
-    def _proc_ticks() -> dict[int, tuple[str, int]]:
+    def _proc_cpu() -> dict[int, tuple[str, float]]:
         out = {}
-        for d in os.listdir("/proc"):
-            if not d.isdigit():
-                continue
-            try:
-                with open(f"/proc/{d}/stat") as f:
-                    raw = f.read()
-            except OSError:
-                continue
-            name = raw[raw.find("(") + 1:raw.rfind(")")]
-            fields = raw[raw.rfind(")") + 2:].split()
-            out[int(d)] = (name, int(fields[11]) + int(fields[12]))  # utime + stime, clock ticks
+        for p in psutil.process_iter(["name", "cpu_times"]):
+            ct = p.info["cpu_times"]
+            if ct is not None:
+                out[p.pid] = (p.info["name"], ct.user + ct.system)
         return out
 
     def report(self, top: int = 6) -> str:
         """One line: the window's length, busy and steal per cent of all CPUs, the top CPU users (s of CPU)."""
-        cpu1, procs1 = self._cpu_line(), self._proc_ticks()
-        d = [b - a for a, b in zip(self._cpu0, cpu1)]
-        total = max(sum(d[:8]), 1)  # user nice system idle iowait irq softirq steal
-        idle = d[3] + d[4]
-        steal = d[7] if len(d) > 7 else 0
-        hz = os.sysconf("SC_CLK_TCK")
-        used = []
-        for pid, (name, ticks) in procs1.items():
-            before = self._procs0.get(pid, (name, 0))[1]
-            if ticks - before > 0:
-                used.append((ticks - before, pid, name))
-        used.sort(reverse=True)
-        users = ", ".join(f"{name}[{pid}] {t / hz:.2f}" for t, pid, name in used[:top])
+        cpu1, procs1 = psutil.cpu_times(), self._proc_cpu()
+        d = {f: getattr(cpu1, f) - getattr(self._cpu0, f) for f in cpu1._fields if f not in ("guest", "guest_nice")}
+        total = max(sum(d.values()), 1e-9)
+        idle, steal = d["idle"] + d.get("iowait", 0.0), d.get("steal", 0.0)
+        used = sorted(((t - self._procs0.get(pid, (name, 0.0))[1], pid, name) for pid, (name, t) in procs1.items()),
+                      reverse=True)
+        users = ", ".join(f"{name}[{pid}] {t:.2f}" for t, pid, name in used[:top] if t > 0)
         self.steal_fraction = steal / total
         return (f"host over {time.monotonic() - self._t0:.1f} s on {os.cpu_count()} CPUs: busy "
                 f"{100 * (total - idle) / total:.0f} %, steal {100 * steal / total:.0f} %; CPU s by process: {users}")
+
+
+#: every NodeProcess started and not yet killed (for :func:`stop_children`)
+_LIVE: "weakref.WeakSet[NodeProcess]" = weakref.WeakSet()
+
+
+def stop_children() -> str:
+    """Every :class:`NodeProcess` still running: its Python stacks (:func:`collect_stacks`), then killed.
+
+    Returns the stacks and the last output of each, for a failure report (conftest.py calls it when
+    pytest-timeout ends a test)."""
+    parts = []
+    for p in list(_LIVE):
+        if p.proc.poll() is None:
+            stacks = collect_stacks(p.proc, p.text)
+            parts.append(f"--- {p.name} (pid {p.pid}): {stacks}\n--- its output (last 3000 characters):\n"
+                         f"{p.text()[-3000:]}")
+        p.kill()
+    return "\n".join(parts)
 
 
 class NodeProcess:
@@ -391,6 +377,7 @@ class NodeProcess:
         self.stacks = ""
         self.proc = subprocess.Popen(self.cmd, env=env, cwd=str(cwd or workdir), stdout=self._out, stderr=self._err,
                                      stdin=subprocess.DEVNULL, start_new_session=True, text=True)
+        _LIVE.add(self)
 
     @property
     def pid(self) -> int:
@@ -456,6 +443,7 @@ class NodeProcess:
                 pass
         self._out.close()
         self._err.close()
+        _LIVE.discard(self)
 
 
 def ros_args(params: dict[str, Any]) -> list[str]:
@@ -480,39 +468,30 @@ def controller_cmd(python: str, params: dict[str, Any], *extra: str) -> list[str
     return [python, "-m", "gear_adrc.nodes.controller", "--ros-args", *ros_args(params), *extra]
 
 
+#: the tests' short names of the fields of the nodes' statistics lines (``NODE: final statistics (JSON): {...}``)
+STATS_NAMES = {
+    "plant": {"samples": "samples", "rate_hz_achieved": "rate", "deadline_misses": "misses",
+              "controls_received": "controls_received", "lost_answers": "lost_answers",
+              "surplus_answers": "surplus_answers", "controls_rejected": "controls_rejected",
+              "controls_clamped": "clamped", "failsafe_samples": "failsafe_samples",
+              "failsafe_events": "failsafe_events", "decayed_samples": "decayed_samples", "rtt_p50_us": "rtt_p50",
+              "jitter_p99_us": "tick_p99", "work_p50_us": "work_p50", "applied_news": "applied_news"},
+    "controller": {"samples": "ctl_samples", "measurements_received": "meas_received",
+                   "measurements_rejected": "meas_rejected", "controls_published": "controls_published",
+                   "watchdog_trips": "watchdog_trips", "observer_resets": "resets", "measurements_lost": "meas_lost",
+                   "input_corrections": "input_corrections", "late_corrections": "late_corrections"},
+}
+
+
 def final_stats(text: str) -> dict[str, float]:
-    """Numbers out of the final statistics a node prints (a few named fields)."""
-    pats = {
-        "samples": r"\((?:real-time|lockstep)\): (\d+) samples",
-        "rate": r"achieved rate ([\d.]+|-) samples/s",
-        "misses": r"deadline misses (\d+)",
-        "controls_received": r"controls received (\d+)",
-        "lost_answers": r"lost answers (\d+)",
-        "surplus_answers": r"lost answers \d+, surplus (\d+)",
-        "controls_rejected": r"rejected \(non-finite\) (\d+)",
-        "clamped": r"clamped (\d+);",
-        "failsafe_samples": r"fail-safe samples (\d+)",
-        "failsafe_events": r"in (\d+) episode",
-        "decayed_samples": r"decayed \(stale control\) samples (\d+)",
-        "rtt_p50": r"round trip displacement -> control p50 ([\d.]+) us",
-        "tick_p99": r"tick jitter \(lateness behind deadline\) p50 [\d.]+ us, p99 ([\d.]+) us",
-        "work_p50": r"work per tick \(integrate \+ publish\) p50 ([\d.]+) us",
-        "ctl_samples": r"controller loop statistics: (\d+) samples",
-        "meas_received": r"measurements received (\d+)",
-        "meas_rejected": r"measurements received \d+, rejected (\d+)",
-        "controls_published": r"controls published (\d+)",
-        "watchdog_trips": r"watchdog trips (\d+)",
-        "resets": r"observer re-initialisations (\d+)",
-        "meas_lost": r"measurements lost (\d+)",
-        "input_corrections": r"inputs corrected (\d+)",
-        "late_corrections": r"too late to replay: (\d+)",
-        "applied_news": r"applied input other than the control received: (\d+) sample",
-    }
+    """The final statistics a plant and/or a controller wrote into ``text`` (their last JSON lines), under the
+    short names of :data:`STATS_NAMES`; a field without a value (null: e.g. no round trip matched) is left out."""
     out = {}
-    for k, p in pats.items():
-        m = re.findall(p, text)
-        if m and m[-1] != "-":
-            out[k] = float(m[-1])
+    for node, names in STATS_NAMES.items():
+        mark = f"{node}: final statistics (JSON): "
+        rows = [line.split(mark, 1)[1] for line in text.splitlines() if mark in line]
+        row = json.loads(rows[-1]) if rows else {}
+        out.update({short: float(row[k]) for k, short in names.items() if row.get(k) is not None})
     return out
 
 
@@ -521,16 +500,16 @@ def assert_served(s: dict[str, float], min_fraction: float = 0.75, why: str = ""
 
     Every displacement sent is accounted for: answered (a control received and matched), declared
     lost, or still outstanding when the plant stopped (at most the plant's ``MAX_OUTSTANDING_ANSWERS``,
-    12; a CI run stopped with 11 outstanding at 17 % deadline misses). A plant that
+    12). A plant that
     integrated n samples sent n or n + 1 displacements (y_n goes out before sample n is due). At least ``min_fraction``
     of the samples were answered. On a loaded machine a control can be overwritten in the plant's
-    KEEP_LAST 10 reader before it is taken (the grader's CI: 21 of 300 at 17.7 % deadline misses);
+    KEEP_LAST 10 reader before it is taken;
     the plant reports those as lost answers, which is what this checks, rather than a fraction
     only a quiet machine reaches (that is ``bench/bench_loop.py --load``'s job). A loop that was
     never closed (a controller that hears the plant but whose controls never reach it) answers
     none and fails here.
     """
-    from gear_sim.nodes.plant import MAX_OUTSTANDING_ANSWERS
+    from gear_sim.loop.answers import MAX_OUTSTANDING_ANSWERS
 
     n, got = s["samples"], s["controls_received"]
     matched = got - s["surplus_answers"]
@@ -541,161 +520,8 @@ def assert_served(s: dict[str, float], min_fraction: float = 0.75, why: str = ""
 def probe_cmd(python: str, script: dict, workdir: Path, name: str = "probe") -> list[str]:
     path = Path(workdir) / f"{name}.json"
     path.write_text(json.dumps(script))
-    return [python, str(HERE / "test_ros_peers.py"), "probe", str(path)]
+    return [python, str(HERE / "ros_probe.py"), str(path)]
 
 
 def probe_result(workdir: Path, name: str = "probe") -> dict:
     return json.loads((Path(workdir) / f"{name}.result.json").read_text())
-
-
-# =========================================================================== the probe process
-def _probe_main(script_path: str) -> NoReturn:
-    """Run the script's actions, write SCRIPT.result.json, leave with status 0 (1 if an action failed)."""
-    faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
-    import rclpy
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    from std_msgs.msg import Float64, Float64MultiArray
-
-    sys.path.insert(0, str(REPO))
-    from gear_sim import contract as C
-    from gear_sim.ros.messages import qos_profile
-
-    script = json.loads(Path(script_path).read_text())
-    result_path = Path(script_path).with_suffix(".result.json")
-    result: dict[str, Any] = {"actions": []}
-    rclpy.init()
-    node = rclpy.create_node("gear_test_probe")
-    from rclpy.executors import SingleThreadedExecutor
-
-    records: dict[str, list] = {}
-    subs = []
-    for topic, kind in script.get("record", {}).items():
-        records[topic] = []
-        if kind == "diagnostics":  # diagnostic_msgs/DiagnosticArray: one record per status
-            from diagnostic_msgs.msg import DiagnosticArray
-
-            def dcb(msg, topic=topic):
-                for st in msg.status:
-                    records[topic].append({"level": st.level[0] if isinstance(st.level, bytes) else int(st.level),
-                                           "name": st.name, "message": st.message, "hardware_id": st.hardware_id,
-                                           "values": {kv.key: kv.value for kv in st.values}})
-
-            subs.append(node.create_subscription(DiagnosticArray, topic, dcb, qos_profile(C.DIAGNOSTICS)))
-            continue
-        mtype = Float64 if kind == "float" else Float64MultiArray
-
-        def cb(msg, topic=topic, kind=kind):
-            if kind == "float":
-                records[topic].append(msg.data)
-            else:
-                records[topic].append({"label": msg.layout.dim[0].label if msg.layout.dim else "",
-                                       "data": list(msg.data)})
-
-        qos = qos_profile(C.PLANT_STATE if kind == "array" else C.DISPLACEMENT)
-        subs.append(node.create_subscription(mtype, topic, cb, qos))
-    pubs = {}
-    for topic in script.get("publish_topics", []):
-        pubs[topic] = node.create_publisher(Float64, topic, qos_profile(C.CONTROL))
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-
-    def spin(seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-
-    print("probe ready", flush=True)
-    status = 1
-    try:
-        for act in script["actions"]:
-            kind = act["do"]
-            if kind == "sleep":
-                spin(act["s"])
-            elif kind == "say":  # a line the test waits for
-                print(act["text"], flush=True)
-            elif kind == "wait_publishers":
-                # until each recorded topic in the list has a matched publisher
-                end = time.monotonic() + act.get("timeout", 30.0)
-                want = [sub for sub in subs if sub.topic_name.lstrip("/") in [t.lstrip("/") for t in act["topics"]]]
-                while any(sub.get_publisher_count() < 1 for sub in want) and time.monotonic() < end:
-                    spin(0.05)
-                print("probe matched", flush=True)
-            elif kind == "wait_subscribers":
-                end = time.monotonic() + act.get("timeout", 20.0)
-                while pubs[act["topic"]].get_subscription_count() < 1 and time.monotonic() < end:
-                    spin(0.05)
-                spin(0.5)
-            elif kind == "wait_messages":
-                # until n messages, or the timeout, or (with "idle") no new message for that long
-                end = time.monotonic() + act.get("timeout", 20.0)
-                idle = act.get("idle")
-                last_n, last_change = 0, time.monotonic()
-                while len(records[act["topic"]]) < act["n"] and time.monotonic() < end:
-                    spin(0.02)
-                    n_now = len(records[act["topic"]])
-                    if n_now != last_n:
-                        last_n, last_change = n_now, time.monotonic()
-                    elif idle and n_now and time.monotonic() - last_change > idle:
-                        break
-                result["actions"].append({"do": kind, "topic": act["topic"], "n": len(records[act["topic"]])})
-            elif kind == "wait_status":
-                # until a diagnostic status named "name" with level "level" arrives (recorded as "diagnostics")
-                end = time.monotonic() + act.get("timeout", 30.0)
-                start = len(records[act["topic"]])
-
-                def seen() -> bool:
-                    return any(r["name"] == act["name"] and r["level"] == act["level"]
-                               for r in records[act["topic"]][start:])
-                while not seen() and time.monotonic() < end:
-                    spin(0.02)
-                print(f"probe status {act['name']} {act['level']} {'seen' if seen() else 'not seen'}", flush=True)
-            elif kind == "publish":
-                for v in act["values"]:
-                    pubs[act["topic"]].publish(Float64(data=float(v)))
-                    spin(act.get("gap", 0.05))
-            elif kind == "set":
-                cli = node.create_client(SetParameters, f"/{act['node']}/set_parameters")
-                if not cli.wait_for_service(timeout_sec=20.0):
-                    result["actions"].append({"do": kind, "error": "no service"})
-                    continue
-                req = SetParameters.Request()
-                req.parameters = [Parameter(n, value=v).to_parameter_msg() for n, v in act["values"].items()]
-                fut = cli.call_async(req)
-                end = time.monotonic() + 20.0
-                while not fut.done() and time.monotonic() < end:
-                    ex.spin_once(timeout_sec=0.05)
-                res = fut.result()
-                result["actions"].append({"do": kind, "node": act["node"], "values": act["values"],
-                                          "results": [{"successful": r.successful, "reason": r.reason}
-                                                      for r in res.results] if res else None,
-                                          "n_before": {t: len(v) for t, v in records.items()}})
-                node.destroy_client(cli)
-            else:
-                raise ValueError(f"unknown probe action {kind!r}")
-        status = 0
-    finally:
-        result["records"] = records
-        result_path.write_text(json.dumps(result))
-        if status:
-            traceback.print_exc()
-        else:
-            print("probe done", flush=True)
-        # the results are written; rclpy's teardown, which on Jazzy's Fast DDS can deadlock in destroy_node
-        # (CI run 63: the probe's stack in destroy_node 60 s after its last action; the subscriber of
-        # test_recording_peers.py leaves without it), gets 10 s in a thread of its own
-        teardown = threading.Thread(target=lambda: (node.destroy_node(), rclpy.try_shutdown()), daemon=True)
-        teardown.start()
-        teardown.join(10.0)
-        if teardown.is_alive():
-            print("probe: rclpy's teardown hung for 10 s (destroy_node); leaving without it", file=sys.stderr)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-
-
-if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "probe":
-        sys.exit(_probe_main(sys.argv[2]))
-    print("usage: test_ros_peers.py probe SCRIPT.json", file=sys.stderr)
-    sys.exit(2)

@@ -1,23 +1,16 @@
-"""Loop statistics of the ROS 2 closed loop (pure Python, no ROS imports).
+"""The loop statistics of both nodes (no ROS): what they count, publish as diagnostics and report at the end.
 
 :class:`LatencyHistogram`
     durations in microseconds into log-spaced bins: percentiles with a
     relative resolution of about 1 % and O(1) memory, however long the run;
     the exact maximum and mean are kept beside.
-:class:`AnswerMatcher`
-    which sample a control answers.  The topics carry bare ``Float64``
-    values, so the plant matches answers by order: the controller answers
-    every displacement exactly once, the first control received answers the
-    oldest displacement still outstanding.  Outstanding samples can be
-    declared lost (a timeout, a restarted controller), after which a late
-    answer counts as *surplus* instead of being mistaken for the answer to
-    a newer sample.  In real time a lost message would otherwise leave every later
-    answer matched to the sample before its own; the matcher notices that (a long
-    run of answers older than one period while a newer sample waits) and realigns.
 :class:`PlantLoopStats`, :class:`ControllerLoopStats`
     the counters and histograms each node keeps, with :meth:`fields` (the
     labelled row published on the diagnostics topic) and :meth:`report`
     (the text printed at shutdown).
+:func:`stats_json_line`
+    the final statistics as one machine-readable line beside the report
+    (``NODE: final statistics (JSON): {...}``), which tests and tools read.
 
 Definitions (docs/ros.md):
 
@@ -28,8 +21,8 @@ Definitions (docs/ros.md):
 """
 from __future__ import annotations
 
+import json
 import math
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -114,77 +107,14 @@ class LatencyHistogram:
         self.total += other.total
 
 
-class AnswerMatcher:
-    """Match controls to the samples they answer, by order (one answer per displacement).
+#: what precedes the JSON object on a node's statistics line
+JSON_MARK = ": final statistics (JSON): "
 
-    Parameters
-    ----------
-    max_outstanding : more unanswered samples than this and the oldest are declared lost
-        (their answers will not come, e.g. dropped or the controller restarted).
-    late_ns : real time: an answer matched to a sample older than this (one period) while a
-        newer sample also waits is suspicious; ``realign_after`` of them in a row mean the
-        oldest sample's answer was lost, and it is dropped.  A real backlog (a controller that
-        stalled, then answers a burst) ends within the depth of the loop queues.  None: off.
-    realign_after : see ``late_ns``.
-    """
 
-    def __init__(self, max_outstanding: int = 8, late_ns: Optional[int] = None, realign_after: int = 16) -> None:
-        if max_outstanding < 1:
-            raise ValueError(f"max_outstanding must be >= 1, got {max_outstanding!r}")
-        self.max_outstanding = int(max_outstanding)
-        self.late_ns = late_ns
-        self.realign_after = int(realign_after)
-        self._streak = 0
-        self.realigned = 0
-        self._pending: deque[tuple[int, int]] = deque()  # (sample k, publish time ns)
-        self.last_sent = -1
-        self.last_answered = -1
-        self.lost = 0
-        self.surplus = 0
-
-    def sent(self, k: int, t_ns: int) -> None:
-        """The displacement of sample k went out at wall time t_ns."""
-        self._pending.append((k, t_ns))
-        self.last_sent = k
-        while len(self._pending) > self.max_outstanding:
-            self._pending.popleft()
-            self.lost += 1
-
-    def received(self, t_ns: int) -> Optional[tuple[int, int]]:
-        """A control arrived at t_ns: (sample k it answers, round trip ns), or None (surplus answer)."""
-        pend = self._pending
-        if not pend:
-            self.surplus += 1
-            return None
-        k, t_sent = pend[0]
-        if self.late_ns is not None and len(pend) >= 2 and t_ns - t_sent > self.late_ns:
-            self._streak += 1
-            if self._streak >= self.realign_after:  # one behind for good: the oldest answer was lost
-                pend.popleft()
-                self.lost += 1
-                self.realigned += 1
-                self._streak = 0
-                k, t_sent = pend[0]
-        else:
-            self._streak = 0
-        pend.popleft()
-        self.last_answered = k
-        return k, t_ns - t_sent
-
-    def answered(self, k: int) -> bool:
-        """Whether the answer to sample k has arrived (False for samples declared lost)."""
-        return self.last_answered >= k and not (self._pending and self._pending[0][0] <= k)
-
-    @property
-    def outstanding(self) -> int:
-        return len(self._pending)
-
-    def resync(self) -> int:
-        """Declare every outstanding sample lost; returns how many."""
-        n = len(self._pending)
-        self._pending.clear()
-        self.lost += n
-        return n
+def stats_json_line(node: str, fields: dict[str, float], **extra: object) -> str:
+    """``NODE: final statistics (JSON): {...}``: the fields (NaN, inf as null) and ``extra``, on one line."""
+    row = {"node": node, **extra, **{k: (v if math.isfinite(v) else None) for k, v in fields.items()}}
+    return f"{node}{JSON_MARK}{json.dumps(row, allow_nan=False)}"
 
 
 def _r(x: float, nd: int = 1) -> str:
@@ -205,7 +135,7 @@ class PlantLoopStats:
     failsafe_events : how often the fail-safe engaged.
     decayed_samples : samples where the last control was older than ``hold_samples`` and decayed.
     interlock_samples : samples before ``control_enable_time`` (v forced to 0 by the interlock).
-    lost_answers, surplus_answers : see :class:`AnswerMatcher`.
+    lost_answers, surplus_answers : see :class:`gear_sim.loop.answers.AnswerMatcher`.
     work : per sample, the time from the tick to the end of its publishing, µs.
     overruns : real time: how often the loop fell so far behind (> 50 ms) that the schedule restarted.
     """

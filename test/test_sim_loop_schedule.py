@@ -1,0 +1,61 @@
+"""gear_sim.loop.schedule: absolute deadlines, catch-up, and the restart after an overrun (no DDS, a fake clock)."""
+from __future__ import annotations
+
+from gear_sim.loop.schedule import DeadlineSchedule, period_ns
+
+MS = 1_000_000
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0
+
+    def __call__(self) -> int:
+        return self.now
+
+
+def test_deadlines_are_absolute_and_the_last_stretch_is_polled():
+    clock = FakeClock()
+    s = DeadlineSchedule(1000.0, busy_wait_ns=200_000, clock=clock)
+    s.start(0)
+    waits = []
+
+    def spin_once(timeout_sec):  # sleeps as asked; a poll (0) costs 50 us
+        waits.append(timeout_sec)
+        clock.now += int(timeout_sec * 1e9) if timeout_sec else 50_000
+
+    assert s.wait(spin_once, lambda: False) == MS
+    assert waits[0] == 0.0008 and all(w == 0.0 for w in waits[1:]) and len(waits) == 5
+    clock.now += 300_000  # the work took 0.3 ms: the next deadline is still 2 ms, not 2.3 ms
+    assert not s.advance(1000.0)
+    assert s.deadline == 2 * MS
+    assert s.wait(spin_once, lambda: False) == 2 * MS
+    assert s.wait(lambda timeout_sec: None, lambda: True) == 2 * MS  # due: no wait
+    s.deadline = 3 * MS
+    assert s.wait(lambda timeout_sec: None, lambda: True) is None  # stopped while waiting
+
+
+def test_a_late_tick_is_caught_up_and_a_stall_restarts_the_schedule():
+    clock = FakeClock()
+    s = DeadlineSchedule(1000.0, busy_wait_ns=0, clock=clock)
+    s.start(0)
+    clock.now = 20 * MS  # 19 ms late: caught up (the next ticks run at once)
+    assert not s.advance(1000.0) and s.deadline == 2 * MS
+    clock.now = 80 * MS  # 78 ms behind: more than 50 ms and 3 periods, an overrun
+    assert s.advance(1000.0)
+    assert s.deadline == 81 * MS and s.overruns == 1
+    # at 10 samples/s, 3 periods (300 ms) are the bound, not 50 ms
+    slow = DeadlineSchedule(10.0, busy_wait_ns=0, clock=clock)
+    slow.start(clock.now)
+    clock.now += 350 * MS
+    assert not slow.advance(10.0)
+    clock.now += 500 * MS
+    assert slow.advance(10.0)
+
+
+def test_a_rate_change_takes_the_new_period_from_the_next_deadline():
+    clock = FakeClock()
+    s = DeadlineSchedule(1000.0, busy_wait_ns=0, clock=clock)
+    s.start(0)
+    assert not s.advance(500.0)
+    assert s.deadline == MS + 2 * MS and s.period_ns == period_ns(500.0) == 2 * MS
