@@ -170,7 +170,7 @@ APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY
                                   "answered y_k, before y_{k+1}; in real time also every other sample, "
                                   "with gear/plant_state")
 
-#: the recorder's progress for lockstep flow control (:mod:`gear_sim.transport.progress`); not a loop topic
+#: the recorder's progress for lockstep flow control (:mod:`gear_sim.loop.progress`); not a loop topic
 RECORDER_PROGRESS = Topic("recorder_progress", "gear/recorder/progress", FLOAT64_ARRAY, _reliable(10), "recorder",
                           description="per recorded topic, the highest publisher sequence number the recorder took")
 

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Mapping, Optional, Sequence
 
 #: lockstep: messages a plant topic may be ahead of the recorder's reported progress (the plant then
-#: waits; see gear_sim.transport.progress); well below the recorder's 1000-message queues
+#: waits; see gear_sim.loop.progress); well below the recorder's 1000-message queues
 LOCKSTEP_RECORDER_LAG = 200
 #: seconds between the recorder's status lines
 RECORDER_STATUS_INTERVAL_S = 5.0

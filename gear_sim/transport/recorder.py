@@ -230,8 +230,8 @@ class Recorder:
             time.sleep(POLL_PERIOD_S)
 
     def progress(self):
-        """What this recorder has taken, as :class:`gear_sim.transport.progress.Progress`."""
-        from gear_sim.transport.progress import Progress
+        """What this recorder has taken, as :class:`gear_sim.loop.progress.Progress`."""
+        from gear_sim.loop.progress import Progress
 
         ids = list(self.topic_of)
         return Progress(tuple(self.topic_of[c] for c in ids), tuple(self.last_seq[c] for c in ids))
