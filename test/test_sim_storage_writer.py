@@ -262,6 +262,35 @@ def test_a_message_older_than_the_disk_is_written_and_counted(tmp_path):
     assert read_summary(out).message_count == 1002
 
 
+def test_a_flush_never_holds_back_a_message_older_than_one_it_writes(tmp_path):
+    """Two topics taken a moment apart in the order opposite to their log times (the recorder takes
+    the queues in turn), the flush falling just over a reorder window after the first was taken: it
+    writes both, the older first, instead of writing the first (it waited a window) and holding the
+    other (it did not yet), which put a message 4 ms older after it in the file."""
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+
+    clock = _Clock(1000.0)
+    out = tmp_path / "straddle.mcap"
+    w = McapSessionWriter(out, flush_interval_s=0.1, reorder_window_s=0.05, clock=clock)
+    a = w.add_channel("/gear/displacement", "std_msgs/msg/Float64")
+    b = w.add_channel("/clock", "std_msgs/msg/Float64")
+    data = serialize_message(Float64(data=1.0))
+    t0 = 1_700_000_000_000_000_000
+    w.write(a, data, t0 + 4_000_000, t0 + 3_900_000, 1)  # taken at 1000.000
+    clock.t = 1000.002
+    w.write(b, data, t0, t0 - 100_000, 1)  # taken 2 ms later, received 4 ms earlier
+    clock.t = 1000.0505  # a window after the first was taken, not yet after the second
+    assert w.flush_if_due()
+    assert w.pending_count == 0  # both written at once, in log-time order
+    clock.t = 1000.2
+    w.write(a, data, t0 + 150_000_000, t0, 2)
+    w.close()
+    order = _file_order(out)
+    assert [t for _, t in order] == [t0, t0 + 4_000_000, t0 + 150_000_000]
+    assert w.stats.late_messages == 0
+
+
 def _stalled_recorder(w: McapSessionWriter, clock: _Clock, *, horizon: bool, passes: int = 8,
                       stall_s: float = 0.19, take_s: float = 50e-6, period_ns: int = 500_000) -> list:
     """Two topics published every ``period_ns``; a recorder that wakes every ``stall_s`` and then takes

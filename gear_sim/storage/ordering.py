@@ -6,15 +6,22 @@ writer with log times that step back between topics.  The writer buffers them
 :func:`due` releases, sorted by :func:`sort_batch`, into closed chunks, so a
 file read in file order never goes back in time.
 
-A periodic flush holds back the messages that arrived less than the reorder
-window ago *and* are either within that window of the newest log time seen or
-not older than the horizon, because an older message of another topic may
-still come; the next flush writes them.  The horizon is what the recorder
-knows: no message it has not taken yet is older (see
-:meth:`gear_sim.transport.recorder.Recorder.take_all`), so a recorder whose
-queues lag further behind than the window still writes in order.  A message
-is held back at most once (the window is at most half the flush interval), so
-the bound on what a kill loses holds.
+A periodic flush cuts the buffer at one log time: it writes every message up
+to the cut and holds back the newer ones, because an older message of another
+topic may still come; the next flush writes them.  The cut is the reorder
+window before the newest log time seen, or the horizon if that is older, but
+never older than a message that arrived a window ago or earlier: what has
+waited that long is written, and with it every message older in log time.
+(Holding back by arrival time as well would write a message taken just over a
+window ago and hold an older one of another topic taken just under it: a step
+back of a few ms, about once in 10 000 messages of a lockstep session.)
+
+The horizon is what the recorder knows: no message it has not taken yet is
+older (see :meth:`gear_sim.transport.recorder.Recorder.take_all`), so a
+recorder whose queues lag further behind than the window still writes in
+order.  Every message held back arrived less than a window ago, so it is held
+at most once (the window is at most half the flush interval) and the bound on
+what a kill loses holds.
 
 A message that arrives older than one already on disk is still written, first
 in its chunk, and counted (:func:`sort_batch`): that is the only way chunk N+1
@@ -69,10 +76,15 @@ def due(pending: list[tuple], now_s: float, *, newest_log_ns: Optional[int], win
     cutoff_log = newest_log_ns - int(window_s * 1e9)
     if horizon_ns is not None:
         cutoff_log = min(cutoff_log, horizon_ns - 1)
+    # one cut in log time: what arrived a window ago or earlier must go, and with it everything older
+    # in log time, so that no message is held back while a newer one is written
     cutoff_arrival = now_s - window_s
+    for m in pending:
+        if m[1] <= cutoff_arrival and m[0] > cutoff_log:
+            cutoff_log = m[0]
     batch, kept = [], []
     for m in pending:
-        (kept if (m[0] > cutoff_log and m[1] > cutoff_arrival) else batch).append(m)
+        (kept if m[0] > cutoff_log else batch).append(m)
     return batch, kept
 
 

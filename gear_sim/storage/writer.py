@@ -141,7 +141,7 @@ class McapSessionWriter:
         self._failed: Optional[RecordingError] = None
         self._closed = False
         #: the log time, ns, below which no message is still to come, if the caller knows one (a
-        #: periodic flush holds back recent arrivals at or past it); None: only the reorder window
+        #: periodic flush cuts the buffer no later than it); None: only the reorder window
         self.horizon_ns: Optional[int] = None
 
         self._stream = create_part(self.path, overwrite=overwrite)
