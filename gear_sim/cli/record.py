@@ -1,17 +1,10 @@
 """``ros2 run gear_sim record`` / ``gear-record``: record ROS 2 topics to one MCAP file.
 
-Subscribes to the chosen topics as serialized messages (``raw=True``) and
-writes them with :class:`gear_sim.storage.writer.McapSessionWriter` in
-rosbag2's MCAP format.  Types and offered QoS are discovered from the ROS
-graph (``get_publishers_info_by_topic``); a topic is subscribed as soon as a
-publisher of it appears.  ``log_time`` is the receive time and
-``publish_time`` the source time of the middleware (rosbag2 does the same).
-
-Default topics: the loop's (:mod:`gear_sim.contract`), names relative to the node's namespace
-so that ``--ros-args -r __ns:=/robot`` records ``/robot/gear/...``:
-``gear/displacement``, ``gear/control``, ``gear/plant_state``,
-``gear/observer_state``, ``/clock``, ``gear/plant/diagnostics``,
-``gear/controller/diagnostics``.
+The recorder node (:mod:`gear_sim.transport.recorder`) subscribes to the
+chosen topics once they have publishers and writes them in rosbag2's MCAP
+format.  Default topics: the topic contract (:data:`gear_sim.contract.TOPIC_NAMES`),
+relative to the node's namespace, so ``--ros-args -r __ns:=/robot`` records
+``/robot/gear/...``.
 
 Each topic's middleware sample pool holds ``--queue-depth`` samples from the
 start (:mod:`gear_sim.transport.reader_pools`, Fast DDS profiles written before ROS
@@ -22,7 +15,7 @@ SIGINT / SIGTERM: stop, take what is still queued, finish the file,
 rename ``FILE.mcap.part`` to ``FILE.mcap`` and write rosbag2's
 ``metadata.yaml`` beside it (unless the folder holds another bag's);
 per-topic counts are printed.  Messages are written in log-time order
-(see :mod:`gear_sim.storage.writer`).
+(see :mod:`gear_sim.storage.ordering`).
 Exit status (docs/recording.md, "Exit status"): 0 on success, 2 for bad
 arguments or an output that exists, 1 if the file cannot be created or
 written (disk full, I/O error: the ``.part`` is left for ``gear-sim recover``).
