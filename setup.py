@@ -5,7 +5,7 @@ gear_loop (session, reports, evaluation: what needs both), shipped with them.
 Works with ``pip install .`` into a virtual environment that has the ROS 2
 wheels, and with ``colcon build`` (ament_python) in a ROS 2 workspace.  The
 ``ros2 run`` executables are small launchers installed as data files under
-``lib/<package>/`` (see SPEC §5); plain console commands land in ``bin/``.
+``lib/<package>/``; plain console commands land in ``bin/``.
 """
 from glob import glob
 

@@ -1,4 +1,4 @@
-"""Parameters of the gear pair model (SPEC §1) as validated value objects.
+"""Parameters of the gear pair model (docs/model.md, section 1) as validated value objects.
 
 Dimensionless model (paper eq. 4), time τ = ω0 t written t::
 
@@ -47,7 +47,7 @@ def check_range(name: str, value: Any, low: float | None = None, high: float | N
     return v
 
 
-#: the gear pair's dimensionless parameters (SPEC §1, paper defaults); also the plant node's ROS parameters
+#: the gear pair's dimensionless parameters (docs/model.md, paper defaults); also the plant node's ROS parameters
 GEAR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("xi", float, 0.06, 0.0, None, description="damping ratio of the gear pair (>= 0)"),
     ParamSpec("k1", float, 0.06, 0.0, 1.0, max_inclusive=False,

@@ -1,4 +1,4 @@
-"""The sampled gear pair plant (SPEC §3 sampling semantics), no ROS.
+"""The sampled gear pair plant (the sampling of docs/model.md, section 4), no ROS.
 
 At sample k the plant is measured, y_k = u(t_k); the control v_k is then held
 constant over [t_k, t_k + h) while the plant integrates that interval with

@@ -51,3 +51,25 @@ def test_example_runs_as_pasted(source: str, small, tmp_path: Path) -> None:
         _, err = proc.communicate()
         pytest.fail(f"the example hung for 300 s:\n{source}\n{err[-5000:]}")
     assert proc.returncode == 0, f"the example failed (exit {proc.returncode}):\n{source}\n{err[-3000:]}"
+
+
+def test_the_docs_cite_only_what_the_project_ships():
+    """Links in README.md and docs/*.md lead to files of the checkout; nothing cites a spec users do not have."""
+    link = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
+    missing, cited = [], []
+    for doc in [REPO / "README.md", REPO / "test" / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        text = doc.read_text(encoding="utf-8")
+        for target in link.findall(text):
+            if "://" not in target and not (doc.parent / target).exists():
+                missing.append(f"{doc.relative_to(REPO)}: {target}")
+    for path in REPO.rglob("*"):
+        rel = path.relative_to(REPO)
+        if (path.is_file() and rel.parts[0] in ("gear_sim", "gear_adrc", "gear_loop", "docs", "launch", "launchers",
+                                                "scripts", "bench", "msg_configs", "requirements")
+                or rel.name in ("README.md", "setup.py", "package.xml", "run.sh", "test.sh")):
+            if path.suffix in (".pyc", ".png"):
+                continue
+            if "SPEC §" in path.read_text(encoding="utf-8", errors="replace"):
+                cited.append(str(rel))
+    assert not missing, f"links to files that do not exist: {missing}"
+    assert not cited, f"cite 'SPEC §', which users do not have (cite docs/model.md): {cited}"

@@ -210,7 +210,7 @@ def test_a_controller_stopped_again_and_again_keeps_its_observer_on_what_the_pla
     import threading
 
     out = tmp_path / "stalled"
-    p = _start(ros_env, "--scenario", "band2", "--rate", "400", "--duration", "40", "--out", str(out))
+    p = _start(ros_env, "--scenario", "band2", "--realtime", "--rate", "400", "--duration", "40", "--out", str(out))
     stalls: list[float] = []
     try:
         head = _read_until_time(p, 2.0, 90)  # through the session's "started ... controller (pid N)" line
