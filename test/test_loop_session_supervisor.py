@@ -24,8 +24,8 @@ SIGINT_GRACE_S = 30.0
 
 
 def _child(tmp_path: Path, code: str, name: str = "hung") -> S.Child:
-    """Start ``code`` and return once it printed 'ready', after its handlers are in place (a fixed 0.5 s
-    sleep was a guess: a venv's Python starts twice, and on a loaded machine that can take longer)."""
+    """Start ``code`` and return once it printed 'ready', after its handlers are in place (a venv's Python
+    starts twice, and on a loaded machine that takes a varying time)."""
     c = S.Child(name, [sys.executable, "-c", code], tmp_path / f"{name}.log")
     c.start(dict(os.environ), tmp_path)
     deadline = time.monotonic() + 60

@@ -67,9 +67,8 @@ def test_replayed_displacement_into_a_fresh_controller_reproduces_the_recorded_c
             assert line or rec.poll() is None, seen
             seen += line
             assert time.monotonic() < deadline, seen
-        # in the order the plant sent them: the recorder may have got some late (a CI recording: samples
-        # 821..854 came 0.3 s after 855, repaired by the reliable protocol), and in log order the controller
-        # would take 855 after 820
+        # in the order the plant sent them: the recorder may have got some late (samples the reliable protocol
+        # repaired arrive after newer ones), and in log order the controller would take those out of order
         rp = subprocess.run([sys.executable, "-m", "gear_sim.cli.replay", str(out / "session.mcap"),
                              "--topics", "/gear/displacement", "--rate", "0.2", "--wait-for-subscribers", "1",
                              "--message-order", "sent"],

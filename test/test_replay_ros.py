@@ -236,7 +236,7 @@ def _sent(pairs):
 
 
 def test_sent_order_sorts_by_publish_time_within_the_read_ahead_and_counts_the_rest():
-    # a reliable reader missed 5..9 and got them after 10..14 (log order), as in a CI recording
+    # a reliable reader missed 5..9 and got them after 10..14 (log order), repaired by the protocol
     sent = list(range(5)) + list(range(10, 15)) + list(range(5, 10)) + list(range(15, 20))
     msgs = _sent([(1000 + i, 100 * p) for i, p in enumerate(sent)])
     assert [m.publish_time_ns // 100 for m in in_sent_order(msgs, 10)] == list(range(20))

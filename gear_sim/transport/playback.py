@@ -13,8 +13,7 @@ Message order (rosbag2's ``ros2 bag play --message-order``): ``received``
 ``sent`` sends them, and times them, by their publish time (the middleware's
 source time stamp).  The two differ where the middleware delivered messages
 to the recorder out of their publication order: a reliable reader that missed
-some and got them repaired later (a CI recording: plant samples 821-854 came
-0.3 s after 855).  A controller replayed from such a file must get the
+some and got them repaired later (they then arrive after newer samples).  A controller replayed from such a file must get the
 measurements in the order the plant sent them: use ``sent``.
 """
 from __future__ import annotations
