@@ -7,12 +7,12 @@ test_recording_exit_status.py checks the commands that read recordings on a cut-
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from ros_peers import run_or_dump
 
 REPO = Path(__file__).resolve().parents[1]
 SIM = ["-m", "gear_loop.cli"]
@@ -60,15 +60,8 @@ NODES = [
 def _run(args: list[str], cwd: Path, env: dict) -> tuple[int, str]:
     env = dict(env, PYTHONFAULTHANDLER="1")
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    proc = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        _, err = proc.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGABRT)  # faulthandler writes the command's Python stacks to stderr
-        _, err = proc.communicate()
-        pytest.fail(f"{args} hung for 120 s:\n{err[-5000:]}")
-    return proc.returncode, err
+    r = run_or_dump([sys.executable, *args], timeout=120, cwd=cwd, env=env)
+    return r.returncode, r.stderr
 
 
 def _check(args: list[str], needle: str, cwd: Path, env: dict) -> None:

@@ -9,12 +9,12 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from ros_peers import run_or_dump
 
 REPO = Path(__file__).resolve().parents[1]
 FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
@@ -42,15 +42,8 @@ def test_example_runs_as_pasted(source: str, small, tmp_path: Path) -> None:
     shutil.copy(small[1], tmp_path / "run1.mcap")
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONFAULTHANDLER="1")
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    proc = subprocess.Popen([sys.executable, "-c", source], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        _, err = proc.communicate(timeout=300)
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGABRT)  # faulthandler writes the example's Python stacks to stderr
-        _, err = proc.communicate()
-        pytest.fail(f"the example hung for 300 s:\n{source}\n{err[-5000:]}")
-    assert proc.returncode == 0, f"the example failed (exit {proc.returncode}):\n{source}\n{err[-3000:]}"
+    r = run_or_dump([sys.executable, "-c", source], timeout=300, cwd=tmp_path, env=env)
+    assert r.returncode == 0, f"the example failed (exit {r.returncode}):\n{source}\n{r.stderr[-3000:]}"
 
 
 def test_the_docs_cite_only_what_the_project_ships():
