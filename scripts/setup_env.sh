@@ -75,7 +75,8 @@ else
   git_log="$(mktemp)"
   if ! install_into_venv --no-deps -r "$root/requirements/ros2cli-git.txt" \
          "$root/scripts/composition_interfaces_stub" >"$git_log" 2>&1; then
-    why="$(grep -m1 -E 'fatal:|error:' "$git_log" | sed 's/^ *//')"
+    why="$(grep -m1 'fatal:' "$git_log" || grep -m1 'error:' "$git_log")"
+    why="$(echo "$why" | sed 's/^ *//')"
     echo "[setup] the ros2 tools are missing (${why:-the install failed}): the main job (bash run.sh) works" \
          "without them; for ros2 run / launch / param / lifecycle and their tests, set GEAR_ROS2CLI_WHEELS to a" \
          "folder of the ros2cli/launch wheels or source a ROS 2 installation, then run scripts/setup_env.sh again" >&2

@@ -19,6 +19,7 @@ from __future__ import annotations
 import fcntl
 import itertools
 import os
+import re
 import signal
 import sys
 import tempfile
@@ -58,6 +59,14 @@ def claim_domain_id() -> tuple[int, int]:
 def next_domain_id() -> int:
     """A domain id claimed for the rest of this process (for helpers outside a test's fixture)."""
     return claim_domain_id()[0]
+
+
+def readme_commands(prefix: str) -> list[str]:
+    """The README's shell lines that start with ``prefix``, continuation lines joined, comments cut."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"^```bash\n(.*?)^```", text, re.S | re.M)
+    lines = [re.sub(r"\s+#.*$", "", line).strip() for line in "\n".join(blocks).replace("\\\n", " ").splitlines()]
+    return [" ".join(line.split()) for line in lines if line.startswith(prefix)]
 
 
 @pytest.fixture

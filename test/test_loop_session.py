@@ -371,3 +371,30 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
     line = next(s for s in outcome.report_lines if s.startswith("recording "))
     lacking = [c.topic for c in items.values() if c.missing]
     assert all(t in line for t in lacking) and line.startswith("recording INCOMPLETE" if lacking else "recording complete")
+
+
+#: the README's commands and the modules they run from the checkout
+README_COMMANDS = {"gear-session": ["-m", "gear_loop.cli.session"], "gear-sim": ["-m", "gear_loop.cli"],
+                   "gear-adrc": ["-m", "gear_loop.cli.adrc"]}
+
+
+def test_readme_session_examples_as_written(ros_env, tmp_path):
+    """The README's session, report and evaluate lines, in that order, in a fresh folder: each exits 0 and
+    leaves what it says (a recording with every sample, a report, an evaluation); no settling warning."""
+    from conftest import readme_commands
+
+    lines = [*readme_commands("gear-session "), *readme_commands("gear-sim report "),
+             *readme_commands("gear-adrc evaluate ")]
+    assert len(lines) == 4 and "--realtime" in lines[1], lines
+    env = dict(ros_env, PYTHONPATH=str(REPO))
+    for line in lines:
+        words = line.split()
+        r = run_or_dump([sys.executable, *README_COMMANDS[words[0]], *words[1:]], env=env, cwd=tmp_path, timeout=400)
+        assert r.returncode == 0, (line, r.stderr[-3000:])
+        assert "not settled" not in r.stdout + r.stderr, (line, r.stdout[-2000:])
+    # 300 time units, t = 0, h, ..., 300: lockstep records every sample; real time at least the most of them
+    counts = {out: read_summary(tmp_path / out / "session.mcap").topics["/gear/plant_state"].message_count
+              for out in ("results/b2", "results/rt")}
+    assert counts["results/b2"] == 30001 and counts["results/rt"] > 0.9 * 30001, counts
+    assert (tmp_path / "results/b2/report2/report.md").is_file()
+    assert (tmp_path / "results/b2/report/report.md").is_file()

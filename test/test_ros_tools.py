@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import next_domain_id
+from conftest import next_domain_id, readme_commands
 from installed_package import installed_env, ros2_command, shared_installation
 from ros_peers import (NodeProcess, Ros2Daemon, Ros2DaemonWedged, assert_served, final_stats,
                              process_running, run_or_dump, run_ros2, run_ros2_until_seen)
@@ -174,18 +174,16 @@ def test_ros2_launch_ends_non_zero_when_a_node_dies(ros2, env, tmp_path):
 
 
 def test_readme_launch_lines_as_written(ros2, env, tmp_path):
-    """The README's two launch lines, in a fresh folder: a loop, and a namespaced second loop beside it."""
+    """The README's launch lines, in a fresh folder, all at once: a loop, and a namespaced second loop beside it."""
     from gear_sim import contract as C
 
-    lines = {"first": "ros2 launch gear_sim gear_loop.launch.py scenario:=band4 output:=run/session.mcap",
-             "second": "ros2 launch gear_sim gear_loop.launch.py scenario:=band2 namespace:=robot1 "
-                       "publish_clock:=false output:=run1/session.mcap"}
+    lines = readme_commands("ros2 launch ")
+    assert len(lines) >= 2 and any("namespace:=" in line for line in lines), lines
     launches = {}
     try:
-        for name, line in lines.items():
+        for name, line in enumerate(lines):
             words = line.split()
-            assert words[:2] == ["ros2", "launch"]
-            launches[name] = NodeProcess(name, [*ros2, *words[1:]], env, tmp_path, cwd=tmp_path)
+            launches[f"launch{name}"] = NodeProcess(f"launch{name}", [*ros2, *words[1:]], env, tmp_path, cwd=tmp_path)
         for lp in launches.values():
             lp.wait_until(_recorded_enough(5 * 200), 120, "a recorder status line with 200 samples")
         results = {name: stop_launch(lp) for name, lp in launches.items()}
@@ -195,10 +193,11 @@ def test_readme_launch_lines_as_written(ros2, env, tmp_path):
     for name, (rc, text) in results.items():
         assert rc == 0, (name, text[-3000:])
         assert "process has died" not in text, (name, text[-3000:])
-    for folder, ns in (("run", ""), ("run1", "robot1")):
-        msgs = _mcap_messages(tmp_path / folder / "session.mcap")
-        n = len(msgs[C.resolve_name(C.DISPLACEMENT.name, ns)])
-        assert n >= 200, (folder, {t: len(m) for t, m in msgs.items()})
+    for line in lines:
+        args = dict(w.split(":=", 1) for w in line.split() if ":=" in w)
+        msgs = _mcap_messages(tmp_path / args["output"])
+        n = len(msgs[C.resolve_name(C.DISPLACEMENT.name, args.get("namespace", ""))])
+        assert n >= 200, (line, {t: len(m) for t, m in msgs.items()})
 
 
 def test_ros2_launch_refuses_an_unknown_scenario(ros2, env, tmp_path):
