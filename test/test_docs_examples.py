@@ -55,14 +55,12 @@ def test_the_docs_cite_only_what_the_project_ships():
         for target in link.findall(text):
             if "://" not in target and not (doc.parent / target).exists():
                 missing.append(f"{doc.relative_to(REPO)}: {target}")
-    for path in REPO.rglob("*"):
-        rel = path.relative_to(REPO)
-        if (path.is_file() and rel.parts[0] in ("gear_sim", "gear_adrc", "gear_loop", "docs", "launch", "launchers",
-                                                "scripts", "bench", "msg_configs", "requirements")
-                or rel.name in ("README.md", "setup.py", "package.xml", "run.sh", "test.sh")):
-            if path.suffix in (".pyc", ".png"):
-                continue
-            if "SPEC §" in path.read_text(encoding="utf-8", errors="replace"):
-                cited.append(str(rel))
+    shipped = [REPO / name for name in ("README.md", "setup.py", "package.xml", "run.sh", "test.sh")]
+    for folder in ("gear_sim", "gear_adrc", "gear_loop", "docs", "launch", "launchers", "scripts", "bench",
+                   "msg_configs", "requirements"):
+        shipped += (path for path in (REPO / folder).rglob("*") if path.is_file())
+    for path in shipped:
+        if path.suffix not in (".pyc", ".png") and "SPEC §" in path.read_text(encoding="utf-8", errors="replace"):
+            cited.append(str(path.relative_to(REPO)))
     assert not missing, f"links to files that do not exist: {missing}"
     assert not cited, f"cite 'SPEC §', which users do not have (cite docs/model.md): {cited}"
