@@ -4,13 +4,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from gear_adrc.closed_loop import band_of  # noqa: E402
+from gear_adrc.closed_loop import band_of
+from gear_sim.figure import pyplot, save
 
 BAND_NAMES = {1: "period-1 meshing", 2: "single-sided impact", 3: "period doubling", 4: "chaos",
               5: "anti period doubling"}
@@ -24,9 +21,7 @@ def _save(fig: Any, path: str | Path, suptitle: str, *, top: float, dpi: int) ->
     """Title the figure, lay it out below the title (``top``: fraction of the height), write it, close it."""
     fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, top))
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=dpi)
 
 
 def _window(t: np.ndarray, start: float, stop: float) -> np.ndarray:
@@ -49,7 +44,7 @@ def plot_observer_figure(runs: Sequence[Any], path: str | Path, *, window: float
     error over the shown window in each panel.
     """
     n = len(runs)
-    fig, axes = plt.subplots(3, n, figsize=(3.6 * n, 7.6), squeeze=False, sharex="col")
+    fig, axes = pyplot().subplots(3, n, figsize=(3.6 * n, 7.6), squeeze=False, sharex="col")
     names = (("x1 = u", "z1"), ("x2 = u'", "z2"), ("x3 (disturbance)", "z3"))
     for j, r in enumerate(runs):
         t_end = float(r.t[-1])
@@ -93,7 +88,7 @@ def plot_control_figure(band_runs: Sequence[Any], path: str | Path, *, window: f
     ``window`` time units; the control v over that window.
     """
     n = len(band_runs)
-    fig, axes = plt.subplots(n, 3, figsize=(15, 2.5 * n + 0.8), squeeze=False,
+    fig, axes = pyplot().subplots(n, 3, figsize=(15, 2.5 * n + 0.8), squeeze=False,
                              gridspec_kw=dict(width_ratios=(2.2, 1.3, 1.0)))
     for i, br in enumerate(band_runs):
         c, b, m = br.controlled, br.baseline, br.metrics
@@ -184,6 +179,16 @@ def region_outline(mask: np.ndarray, x_edges: np.ndarray, y_edges: np.ndarray) -
     return loops
 
 
+def _plain_log_axis(ax: Any, axis: Any) -> None:
+    """A log scale on ``axis`` with tick labels in plain text (``2e+04``): matplotlib's default
+    labels are mathtext, whose parser took most of the time of a map figure."""
+    from matplotlib.ticker import LogFormatter
+
+    (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+    axis.set_major_formatter(LogFormatter(labelOnlyBase=False))
+    axis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
+
+
 def map_axes(gm: Any, metric: str, label: str, *, log_x: bool = False, log_y: bool = False,
              title: str | None = None) -> tuple[Any, Any]:
     """The figure and axes of :func:`plot_map` (not saved); the outline's lines have gid ``stable-outline``."""
@@ -191,7 +196,7 @@ def map_axes(gm: Any, metric: str, label: str, *, log_x: bool = False, log_y: bo
     z = np.ma.masked_invalid(gm.metrics[metric])
     if metric in PERCENT_METRICS:
         z, label = 100.0 * z, f"{label} (%)"
-    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    fig, ax = pyplot().subplots(figsize=(6.4, 5.0))
     xe, ye = cell_edges(gm.x, log_x), cell_edges(gm.y, log_y)
     mesh = ax.pcolormesh(xe, ye, z, shading="flat", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=label)
@@ -201,8 +206,9 @@ def map_axes(gm: Any, metric: str, label: str, *, log_x: bool = False, log_y: bo
     if not gm.stable.all():
         for loop in region_outline(gm.stable, xe, ye):
             ax.plot(loop[:, 0], loop[:, 1], color="k", linewidth=1.6, gid="stable-outline", clip_on=False)
-    ax.set_xscale("log" if log_x else "linear")
-    ax.set_yscale("log" if log_y else "linear")
+    for axis, log in ((ax.xaxis, log_x), (ax.yaxis, log_y)):
+        if log:
+            _plain_log_axis(ax, axis)
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
     ax.set_xlabel(gm.x_name)
@@ -220,10 +226,7 @@ def plot_map(gm: Any, metric: str, label: str, path: str | Path, *, log_x: bool 
     region (neither diverged nor out of mesh) outlined in black along the cell edges; invalid cells (no
     valid controller) grey, hatched; fractions (:data:`gear_adrc.gainmap.PERCENT_METRICS`) in percent."""
     fig, _ = map_axes(gm, metric, label, log_x=log_x, log_y=log_y, title=title)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=110)
 
 
 def plot_histograms(samples: dict[str, np.ndarray], path: str | Path, *, title: str = "",
@@ -233,7 +236,7 @@ def plot_histograms(samples: dict[str, np.ndarray], path: str | Path, *, title: 
     names = list(samples)
     ncol = min(3, len(names))
     nrow = (len(names) + ncol - 1) // ncol
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+    fig, axes = pyplot().subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
     for ax, name in zip(axes.flat, names):
         vals = np.asarray(samples[name], dtype=float)
         fin = np.isfinite(vals)
@@ -253,10 +256,7 @@ def plot_histograms(samples: dict[str, np.ndarray], path: str | Path, *, title: 
         axes.flat[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=110)
 
 
 def plot_tradeoff(noise_amp: np.ndarray, reduction: np.ndarray, path: str | Path, *, feasible: np.ndarray,
@@ -264,7 +264,7 @@ def plot_tradeoff(noise_amp: np.ndarray, reduction: np.ndarray, path: str | Path
                   title: str = "") -> Path:
     """The tuner's trade-off: worst-band peak-to-peak reduction against noise amplification of every
     evaluated gain set, the non-dominated front joined, the targets dashed, the winner starred."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = pyplot().subplots(figsize=(6.4, 4.8))
     na = np.asarray(noise_amp, dtype=float)
     rd = np.asarray(reduction, dtype=float)
     ok = np.isfinite(na) & np.isfinite(rd)
@@ -290,7 +290,4 @@ def plot_tradeoff(noise_amp: np.ndarray, reduction: np.ndarray, path: str | Path
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=110)

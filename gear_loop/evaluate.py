@@ -28,7 +28,7 @@ import numpy as np
 
 from gear_adrc.closed_loop import _json_safe
 from gear_adrc.config import ControllerConfig
-from gear_loop.report.figures import pyplot
+from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
 from gear_loop.report.samples import assemble_samples

@@ -10,11 +10,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from gear_sim.figure import pyplot, save
 
 #: marker and short label of each bifurcation kind
 MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G")}
@@ -32,7 +30,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def plot_branches(branches: Sequence[Any], path: str | Path, *, diagram: Any = None,
                   state_name: str = "x1", title: str | None = None) -> Path:
     """Draw the branches (and the brute-force ``diagram`` beneath them, if given) to ``path``."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    fig, axes = pyplot().subplots(2, 1, figsize=(10, 8), sharex=True)
     if diagram is not None:
         axes[0].plot(diagram.values, diagram.extremes[:, 1], ".", ms=1.5, color="0.6", label="forward integration")
         n, m, _ = diagram.points.shape
@@ -66,15 +64,13 @@ def plot_branches(branches: Sequence[Any], path: str | Path, *, diagram: Any = N
     keys = ", ".join(f"{s} = {k}" for k, (_, s) in MARKERS.items())
     axes[0].set_title(title or f"Periodic orbits over {param} (solid stable, dashed unstable; {keys})", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=150)
 
 
 def plot_curves(curves: Sequence[Any], path: str | Path, *, param_map: Any = None, title: str | None = None) -> Path:
     """Two-parameter curves of folds / grazing (x: the continued parameter, y: the other), optionally over
     the coexisting-attractor count of a ``gear-sim map`` (:func:`gear_sim.analysis.maps.load_map`)."""
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, ax = pyplot().subplots(figsize=(9, 6))
     if param_map is not None and curves:
         names = tuple(param_map.names)
         att = np.asarray(param_map.attractors, dtype=float)
@@ -84,7 +80,7 @@ def plot_curves(curves: Sequence[Any], path: str | Path, *, param_map: Any = Non
         ext = (v1[0], v1[-1], v2[0], v2[-1])
         top = max(int(np.nanmax(att)) if att.size else 1, 1)
         im = ax.imshow(att, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
-                       cmap=plt.get_cmap("Greys", top + 1), vmin=-0.5, vmax=top + 0.5, alpha=0.6)
+                       cmap=pyplot().get_cmap("Greys", top + 1), vmin=-0.5, vmax=top + 0.5, alpha=0.6)
         fig.colorbar(im, ax=ax, label="coexisting attractors (gear-sim map)", ticks=range(top + 1))
     styles = {"fold": "-", "grazing": ":", "period doubling": "--"}
     for k, c in enumerate(curves):
@@ -96,6 +92,4 @@ def plot_curves(curves: Sequence[Any], path: str | Path, *, param_map: Any = Non
         ax.legend(fontsize=7, loc="best")
     ax.set_title(title or "Fold (solid) and grazing (dotted) curves of the periodic orbits", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=150)

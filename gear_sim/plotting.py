@@ -1,14 +1,12 @@
-"""Figures (PNG) of the analysis results; matplotlib with the Agg backend, no display needed."""
+"""Figures (PNG) of the analysis results (matplotlib with the Agg backend: :mod:`gear_sim.figure`)."""
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any, Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from gear_sim.figure import pyplot, save
 
 BAND_COLOURS = ("#e8f1fb", "#fdf0e0", "#eaf6ea", "#fbe9ea", "#f1ecf8")
 
@@ -22,17 +20,40 @@ def _shade_bands(ax: Any, table: Any) -> None:
                 ha="center", va="bottom", fontsize=8)
 
 
+def section_image(ax: Any, values: np.ndarray, points: np.ndarray, *, colour: str = "k", alpha: float = 0.8,
+                  columns: int = 1300, rows: int = 520) -> Any:
+    """Section points (``points``: shape (n, m), m points at each of the n ``values``) drawn as one image:
+    a pixel's opacity is that of its points drawn over each other with ``alpha`` each (1 - (1 - alpha)^count),
+    so that a million points cost as little as a thousand; one column per value up to ``columns``."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    v = np.asarray(values, dtype=float)
+    y = np.asarray(points, dtype=float)
+    x = np.broadcast_to(v[:, None], y.shape)
+    ok = np.isfinite(y)
+    lo, hi = (float(y[ok].min()), float(y[ok].max())) if ok.any() else (0.0, 1.0)
+    pad = 0.02 * (hi - lo) if hi > lo else 0.5
+    half = 0.5 * (v[-1] - v[0]) / max(len(v) - 1, 1) if len(v) > 1 else 0.5
+    xr = (min(v[0], v[-1]) - half, max(v[0], v[-1]) + half)
+    yr = (lo - pad, hi + pad)
+    count, _, _ = np.histogram2d(y[ok], x[ok], bins=(rows, min(len(v), columns)), range=(yr, xr))
+    cmap = LinearSegmentedColormap.from_list("section", [(1, 1, 1, 0), colour])
+    image = ax.imshow(1.0 - (1.0 - alpha) ** count, origin="lower", extent=(*xr, *yr), aspect="auto",
+                      cmap=cmap, vmin=0.0, vmax=1.0, interpolation="nearest", zorder=1)
+    ax.set_xlim(*xr)
+    ax.set_ylim(*yr)
+    return image
+
+
 def plot_orbit_diagram(diagram: Any, path: str | Path, *, table: Any = None, coordinate: int = 0,
                        title: str | None = None, with_exponent: bool | None = None) -> Path:
     """Bifurcation diagram (section points against the parameter); λ1 below it if computed."""
     with_exponent = diagram.exponents is not None if with_exponent is None else with_exponent
     rows = 2 if with_exponent else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(10, 4.2 * rows), sharex=True, squeeze=False)
+    fig, axes = pyplot().subplots(rows, 1, figsize=(10, 4.2 * rows), sharex=True, squeeze=False)
     ax = axes[0, 0]
-    n, m, _ = diagram.points.shape
-    xs = np.repeat(diagram.values, m)
-    ax.plot(xs, diagram.points[:, :, coordinate].ravel(), ",", color="k", alpha=0.6, rasterized=True)
-    ax.scatter(xs, diagram.points[:, :, coordinate].ravel(), s=0.15, c="k", lw=0, rasterized=True)
+    n = diagram.points.shape[0]
+    section_image(ax, diagram.values, diagram.points[:, :, coordinate])
     names = {"gear_pair": ("u(nT)", "u'(nT)")}.get(diagram.system, ("x1(nT)", "x2(nT)"))
     ax.set_ylabel(names[coordinate])
     _shade_bands(ax, table)
@@ -47,9 +68,7 @@ def plot_orbit_diagram(diagram: Any, path: str | Path, *, table: Any = None, coo
         _plot_exponents(ax2, diagram, table)
     axes[-1, 0].set_xlabel(diagram.param_name)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=150)
 
 
 def _plot_exponents(ax: Any, diagram: Any, table: Any) -> None:
@@ -62,7 +81,7 @@ def _plot_exponents(ax: Any, diagram: Any, table: Any) -> None:
 
 def plot_lyapunov(diagram: Any, path: str | Path, *, table: Any = None, both: bool = True) -> Path:
     """Lyapunov exponents over the sweep (Fig. 3): λ1, and λ2 with the sum check."""
-    fig, ax = plt.subplots(figsize=(10, 4.2))
+    fig, ax = pyplot().subplots(figsize=(10, 4.2))
     _plot_exponents(ax, diagram, table)
     if both:
         ax.plot(diagram.values, diagram.exponents[:, 1], color="tab:gray", lw=0.7, alpha=0.7, label="λ2")
@@ -73,9 +92,7 @@ def plot_lyapunov(diagram: Any, path: str | Path, *, table: Any = None, both: bo
     ax.set_title(f"Lyapunov exponents of {diagram.system} over {diagram.param_name} "
                  f"({diagram.settings.n_lyap} periods)")
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=150)
 
 
 def _response_axes(axes: Sequence[Any], r: Any, show_periods: int = 12) -> None:
@@ -104,23 +121,49 @@ def _response_axes(axes: Sequence[Any], r: Any, show_periods: int = 12) -> None:
 
 def plot_response(r: Any, path: str | Path) -> Path:
     """Time history, phase diagram, Poincaré section and spectrum at one ω (Figs. 4-8)."""
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    fig, axes = pyplot().subplots(1, 4, figsize=(16, 3.6))
     _response_axes(axes, r)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=130)
 
 
-def plot_responses(responses: Sequence[Any], path: str | Path) -> Path:
-    """All responses in one figure, one row each."""
+def plot_responses(responses: Sequence[Any], path: str | Path, *, each: Sequence[str | Path] = (),
+                   dpi: int = 110) -> Path:
+    """All responses in one figure, one row each (the panels of :func:`plot_response`).
+
+    ``each``: one path per response, where its row is written as well, cut from the same image:
+    the figure is drawn once for all the files (a figure per response cost as much again).
+    """
+    from PIL import Image
+
+    from gear_sim.figure import PNG_COMPRESS_LEVEL
+
+    plt = pyplot()
     fig, axes = plt.subplots(len(responses), 4, figsize=(16, 2.9 * len(responses)), squeeze=False)
     for row, r in zip(axes, responses):
         _response_axes(row, r)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    try:
+        fig.set_dpi(dpi)
+        fig.canvas.draw()
+        image = np.asarray(fig.canvas.buffer_rgba())
+        height = image.shape[0]
+        renderer = fig.canvas.get_renderer()
+        bands = []
+        for row in axes:
+            box = row[0].get_tightbbox(renderer)
+            for ax in row[1:]:
+                b = ax.get_tightbbox(renderer)
+                box = type(box).union([box, b])
+            bands.append((max(0, int(height - box.y1) - 4), min(height, int(height - box.y0) + 4)))
+    finally:
+        plt.close(fig)
+    path = Path(path)
+    Image.fromarray(image).save(path, format="png", compress_level=PNG_COMPRESS_LEVEL, dpi=(dpi, dpi))
+    for target, (top, bottom) in zip(each, bands):
+        Image.fromarray(image[top:bottom]).save(target, format="png", compress_level=PNG_COMPRESS_LEVEL,
+                                                dpi=(dpi, dpi))
+    return path
 
 
 #: one colour per attractor id (cycled); diverged black, unresolved grey
@@ -149,7 +192,7 @@ def plot_basins(b: Any, path: str | Path) -> Path:
     n = len(b.attractors)
     codes = np.asarray(b.labels) + 2  # -2 -> 0 (unresolved), -1 -> 1 (diverged), k -> k + 2
     cmap = ListedColormap([attractor_colour(-2), attractor_colour(-1)] + [attractor_colour(k) for k in range(n)])
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    fig, ax = pyplot().subplots(figsize=(7.5, 6.5))
     ext = (b.box.lo[0], b.box.hi[0], b.box.lo[1], b.box.hi[1])
     ax.imshow(codes, origin="lower", extent=ext, aspect="auto", cmap=cmap, vmin=-0.5, vmax=n + 1.5,
               interpolation="nearest")
@@ -171,9 +214,7 @@ def plot_basins(b: Any, path: str | Path) -> Path:
     ax.set_title(f"Basins of attraction of {b.system} ({pars})", fontsize=9)
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=130)
 
 
 def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> Path:
@@ -182,7 +223,7 @@ def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> 
     dirs = list(result.runs)
     n_br = max((len(result.runs[d].branches) for d in dirs), default=1)
     legend_rows = -(-n_br // 2)
-    fig, axes = plt.subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5 + 0.16 * legend_rows), sharex=True,
+    fig, axes = pyplot().subplots(2, len(dirs), figsize=(8 * len(dirs), 7.5 + 0.16 * legend_rows), sharex=True,
                              squeeze=False, gridspec_kw=dict(height_ratios=(3, 2)), layout="constrained")
     v = result.values
     for col, d in enumerate(dirs):
@@ -216,9 +257,7 @@ def plot_continuation(result: Any, path: str | Path, *, coordinate: int = 0) -> 
         if handles:
             bottom.legend(handles, names, fontsize=6, markerscale=4, ncol=2, loc="upper center",
                           bbox_to_anchor=(0.5, -0.18), frameon=False)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=130)
 
 
 def _motion_colour(label: str, k: int) -> str:
@@ -228,9 +267,11 @@ def _motion_colour(label: str, k: int) -> str:
         return ("#9467bd", "#c5b0d5")[k % 2]
     if label.startswith(("unresolved", "aperiodic")):
         return ("#7f7f7f", "#c7c7c7")[k % 2]
-    cmap = plt.get_cmap("tab20")
+    from matplotlib.colors import to_hex
+
+    cmap = pyplot().get_cmap("tab20")
     periodic = [i for i in range(20) if i not in (6, 7, 8, 9, 14, 15)]  # reds, purples, greys: the aperiodic
-    return matplotlib.colors.to_hex(cmap(periodic[k % len(periodic)]))
+    return to_hex(cmap(periodic[k % len(periodic)]))
 
 
 def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
@@ -245,7 +286,7 @@ def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
     lam = np.array(m.max_exponent[::s2, ::s1])
     att = np.array(m.attractors[::s2, ::s1])
     ext = (m.values1[0], m.values1[-1], m.values2[0], m.values2[-1])
-    fig, axes = plt.subplots(1, 3, figsize=(19, 6.2))
+    fig, axes = pyplot().subplots(1, 3, figsize=(19, 6.2))
     colours = [_motion_colour(lab, k) for k, lab in enumerate(m.labels)]
     axes[0].imshow(motion, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
                    cmap=ListedColormap(colours or ["#ffffff"]), vmin=-0.5, vmax=max(len(colours), 1) - 0.5)
@@ -260,7 +301,7 @@ def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
     axes[1].set_title("maximal Lyapunov exponent", fontsize=10)
     top = max(int(att.max()) if att.size else 1, 1)
     im = axes[2].imshow(att, origin="lower", extent=ext, aspect="auto", interpolation="nearest",
-                        cmap=plt.get_cmap("viridis", top + 1), vmin=-0.5, vmax=top + 0.5)
+                        cmap=pyplot().get_cmap("viridis", top + 1), vmin=-0.5, vmax=top + 0.5)
     fig.colorbar(im, ax=axes[2], label="coexisting attractors", ticks=range(top + 1))
     axes[2].set_title("number of coexisting attractors (from a few initial conditions)", fontsize=10)
     for ax in axes:
@@ -268,6 +309,4 @@ def plot_parameter_map(m: Any, path: str | Path, max_pixels: int = 512) -> Path:
         ax.set_ylabel(m.names[1])
     fig.suptitle(f"{m.system}: {n1} x {n2} map over ({m.names[0]}, {m.names[1]})", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)

@@ -12,6 +12,7 @@ from gear_loop.report.latency import LatencyStats
 from gear_loop.report.metrics import SegmentWindow, SessionMetrics
 from gear_loop.report.samples import SessionSamples, aligned_estimates
 from gear_sim.analysis.section import PoincareSection
+from gear_sim.figure import pyplot, save
 
 
 def _mesh_lines(ax: Any, u_min: float) -> None:
@@ -21,16 +22,6 @@ def _mesh_lines(ax: Any, u_min: float) -> None:
 
 
 _UC, _C, _TRUE, _EST = "0.45", "tab:blue", "k", "tab:orange"
-
-
-def pyplot():
-    """matplotlib.pyplot with the Agg backend (no display needed), imported on first use."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _seg_mask(samples: SessionSamples, w: SegmentWindow, *, window_only: bool) -> np.ndarray:
@@ -65,9 +56,7 @@ def plot_time_history(samples: SessionSamples, windows: Mapping[str, SegmentWind
         ax.grid(alpha=0.25, lw=0.5)
     a1.set_title(title or "time history (shaded: metrics windows)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)
 
 
 def plot_phase(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,
@@ -92,9 +81,7 @@ def plot_phase(samples: SessionSamples, windows: Mapping[str, SegmentWindow], pa
     ax.legend(fontsize=8)
     ax.grid(alpha=0.25, lw=0.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)
 
 
 def plot_poincare(sections: Mapping[str, PoincareSection], path: str | os.PathLike) -> Path:
@@ -117,9 +104,7 @@ def plot_poincare(sections: Mapping[str, PoincareSection], path: str | os.PathLi
         ax.grid(alpha=0.25, lw=0.5)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)
 
 
 def plot_segments(samples: SessionSamples, windows: Mapping[str, SegmentWindow], metrics: SessionMetrics,
@@ -151,9 +136,7 @@ def plot_segments(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
     for ax in (a1, a2):
         ax.grid(alpha=0.25, lw=0.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)
 
 
 def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,
@@ -191,9 +174,7 @@ def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
         axes[2, j].set_xlabel("t (dimensionless)")
     fig.suptitle("observer estimates against the plant's truth (recorded)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)
 
 
 def plot_latency(lat: LatencyStats, path: str | os.PathLike) -> Path:
@@ -220,6 +201,4 @@ def plot_latency(lat: LatencyStats, path: str | os.PathLike) -> Path:
     axes[0].set_ylabel("samples")
     fig.suptitle(f"loop latency per sample ({len(lat.k)} controls matched to their measurement)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path, dpi=120)

@@ -7,7 +7,7 @@ from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_res
 from gear_sim.analysis.table import write_rows
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, progress_for, resolve_system, write_json
-from gear_sim.plotting import plot_response, plot_responses
+from gear_sim.plotting import plot_responses
 
 DESCRIPTION = ("Steady response at one or more values of omega (default: the paper's 0.5 0.8 1.0 1.2 1.4 "
                "1.6 1.75 1.8 2.0): time history, phase diagram (u, u'), stroboscopic Poincaré section "
@@ -36,19 +36,20 @@ def run(args: argparse.Namespace) -> int:
     rs = representative_responses(system, args.omega, base=base, x0=args.x0,
                                   steps_per_period=args.steps_per_period, n_transient=args.transient,
                                   n_periods=args.periods, progress=cb)
-    rows = []
+    rows, pngs = [], []
     for r in rs:
         stem = f"response_{system.frequency_param}_{r.omega:.4g}"
-        plot_response(r, out / f"{stem}.png")
         r.save_npz(out / f"{stem}.npz")
+        pngs.append(out / f"{stem}.png")
         rows.append(dict(omega=r.omega, motion=r.motion.label, lambda1=float(r.exponents[0]),
                          lambda2=float(r.exponents[1]), u_min=float(r.x[:, 0].min()),
                          u_max=float(r.x[:, 0].max()), u_rms=float((r.x[:, 0] ** 2).mean() ** 0.5)))
-    plot_responses(rs, out / "responses.png")
+    if args.figures:
+        plot_responses(rs, out / "responses.png", each=pngs)
     write_rows(out / "responses", rows, args.format)
     write_json(out / "responses.json", rows)
     print(f"{'omega':>6}  {'motion':<34} {'lambda1':>8} {'u min':>7} {'u max':>7}")
     for r in rows:
         print(f"{r['omega']:6.3f}  {r['motion']:<34} {r['lambda1']:+8.4f} {r['u_min']:7.3f} {r['u_max']:7.3f}")
-    print(f"wrote {out / 'responses.png'} and one PNG/NPZ per omega in {out}")
+    print(f"wrote {str(out / 'responses.png') + ' and one PNG/NPZ' if args.figures else 'one NPZ'} per omega in {out}")
     return 0
