@@ -181,7 +181,7 @@ def region_outline(mask: np.ndarray, x_edges: np.ndarray, y_edges: np.ndarray) -
 
 def _plain_log_axis(ax: Any, axis: Any) -> None:
     """A log scale on ``axis`` with tick labels in plain text (``2e+04``): matplotlib's default
-    labels are mathtext, whose parser took most of the time of a map figure."""
+    labels are mathtext, whose parser took about a quarter of the time of a map figure."""
     from matplotlib.ticker import LogFormatter
 
     (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")

@@ -7,7 +7,7 @@ from gear_adrc.design import SETTINGS, SettingError
 from gear_adrc.gainmap import MAP_METRICS, axis_values, gain_map
 from gear_adrc.plotting import plot_map
 from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings
-from gear_sim.cli.common import Progress, UsageError
+from gear_sim.cli.common import Progress, UsageError, add_figures_argument
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -32,6 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_loop_arguments(p, duration=300.0, control_on=0.0, omegas=(1.6,),
                        settle_help="metrics over t >= T (default: control-on time + 100)")
     add_backend_arguments(p)
+    add_figures_argument(p)
 
 
 def parse_axis(flag: str, spec: list[str], log: bool):
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     paths = [gm.save_npz(s.out / "map.npz"), gm.save_csv(s.out / "map.csv")]
-    for name, label in MAP_METRICS:
+    for name, label in MAP_METRICS if args.figures else ():
         paths.append(plot_map(gm, name, label, s.out / f"map_{name}.png", log_x=args.log_x, log_y=args.log_y))
     n_stable = int(gm.stable.sum())
     n_invalid = int((~gm.valid).sum())

@@ -7,7 +7,7 @@ from gear_adrc.cli.table import _assignment, add_loop_arguments, design_problem,
 from gear_adrc.design import SettingError
 from gear_adrc.plotting import plot_histograms
 from gear_adrc.robustness import MISMATCH_PARAMS, SUMMARY_METRICS, format_summary, monte_carlo
-from gear_sim.cli.common import Progress, UsageError, positive_int
+from gear_sim.cli.common import Progress, UsageError, add_figures_argument, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -31,6 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_loop_arguments(p, duration=300.0, control_on=0.0,
                        settle_help="metrics over t >= T (default: control-on time + 100)")
     add_backend_arguments(p)
+    add_figures_argument(p)
 
 
 def parse_mismatch(items) -> dict[str, float]:
@@ -71,9 +72,10 @@ def run(args: argparse.Namespace) -> int:
               "u_min": "min u (mesh: > 1)", "err_max_3": "max |z3 - x3|", "err_rms_3": "RMS z3 - x3",
               "separations": "tooth separations"}
     paths = [r.save_csv(s.out / "robustness.csv"), r.save_npz(s.out / "robustness.npz"),
-             r.save_json(s.out / "robustness.json"),
-             plot_histograms({n: r.metrics[n] for n in SUMMARY_METRICS}, s.out / "histograms.png",
+             r.save_json(s.out / "robustness.json")]
+    if args.figures:
+        paths.append(plot_histograms({n: r.metrics[n] for n in SUMMARY_METRICS}, s.out / "histograms.png",
                              title=f"{args.runs} Monte Carlo runs per band, seed {args.seed}", labels=labels,
-                             bands=sorted(set(r.band.tolist())), band_index=r.band)]
+                             bands=sorted(set(r.band.tolist())), band_index=r.band))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

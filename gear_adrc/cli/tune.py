@@ -14,7 +14,7 @@ from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
 from gear_sim.spec import by_name
 
 CONFIG_SPECS = by_name(CONFIG_PARAMETERS)
-from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.common import Progress, UsageError, add_figures_argument, output_dir, positive_float, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -50,6 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     o = p.add_argument_group("output")
     o.add_argument("--out", default="results/adrc_tune")
     o.add_argument("--quiet", action="store_true")
+    add_figures_argument(o)
     add_backend_arguments(p)
 
 
@@ -108,10 +109,11 @@ def run(args: argparse.Namespace) -> int:
     ok = h["valid"]
     others = ok & h["all_mesh"] & h["delay_ok"] & (h["noise_amp"] <= args.noise_bound)
     worst = min(r.recheck, key=lambda b: b.ptp_reduction)
-    plot_tradeoff(h["noise_amp"], h["worst_reduction"], out / "tradeoff.png", feasible=others,
-                  best=(max(b.noise_amplification for b in r.recheck), worst.ptp_reduction),
-                  noise_bound=args.noise_bound, reduction_target=args.reduction,
-                  title=f"gear-adrc tune ({c.observer}): every evaluated gain set, worst of the five bands")
+    if args.figures:
+        plot_tradeoff(h["noise_amp"], h["worst_reduction"], out / "tradeoff.png", feasible=others,
+                      best=(max(b.noise_amplification for b in r.recheck), worst.ptp_reduction),
+                      noise_bound=args.noise_bound, reduction_target=args.reduction,
+                      title=f"gear-adrc tune ({c.observer}): every evaluated gain set, worst of the five bands")
     names = r.meta["space"]
     with open(out / "tradeoff.csv", "w") as fh:
         fh.write(",".join([f"x_{n}" for n in names] + ["noise_amp", "worst_reduction", "all_mesh", "delay_ok",
@@ -128,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
                evaluations=r.evaluations, message=r.message, **r.meta)
     (out / "tune.json").write_text(json.dumps(doc, indent=2, default=lambda o: o.item() if hasattr(o, "item") else str(o)) + "\n")
     (out / "tuned.yaml").write_text(tuned_yaml(r, comment=f"seed {args.seed}, targets met: {r.recheck_feasible}"))
-    print(f"wrote {out / 'tuned.yaml'}, tune.json, tradeoff.png, tradeoff.csv")
+    print(f"wrote {out / 'tuned.yaml'}, tune.json, {'tradeoff.png, ' if args.figures else ''}tradeoff.csv")
     if not (r.feasible and r.recheck_feasible):
         print("no gain set found meets every target in every band" if not r.feasible else
               "the batched loop's winner fails a target when re-run through simulate")

@@ -11,7 +11,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from gear_sim.cli.common import UsageError, output_dir, parse_control_on, positive_float
+from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, parse_control_on, positive_float
 
 DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
                "(RMS, peak-to-peak and mean of u, time in mesh, separations, back-side impacts, control "
@@ -37,6 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--span", type=positive_float("--span"), default=40.0,
                    help="time units shown in the zoomed figures (default 40)")
     p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
+    add_figures_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -88,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     log = (lambda s: None) if args.quiet else (lambda s: print(f"report: {s}", file=sys.stderr, flush=True))
     try:
         rep = make_report(session, out, omega=args.omega, settle=args.settle, control_on_time=on,
-                          namespace=args.namespace, scenario_path=args.scenario, span=args.span, log=log)
+                          namespace=args.namespace, scenario_path=args.scenario, span=args.span, log=log,
+                          figures=args.figures)
     except BaseException as exc:
         _remove_what_this_run_made(out, created, before)
         if isinstance(exc, ReportError):

@@ -5,7 +5,7 @@ import csv
 import json
 import os
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
@@ -34,10 +34,28 @@ def _write_csv(path: Path, header: Sequence[str], columns: Sequence[np.ndarray])
     return path
 
 
+def _write_figures(files: dict[str, Path], out: Path, session: Any, samples: Any, metrics: Any, sections: Any,
+                   lat: Any, plant: Any, config: Any, span: float) -> None:
+    """The report's six figures into ``out``, entered in ``files``."""
+    title = (f"session {session.path.name}: ω = {plant.omega:g} (band {band_of(plant.omega)}), observer "
+             f"{config.observer}")
+    files["time history"] = plot_time_history(samples, metrics.windows, out / "time_history.png", title)
+    files["phase diagram"] = plot_phase(samples, metrics.windows, out / "phase.png", sections)
+    files["Poincaré section"] = plot_poincare(sections, out / "poincare.png")
+    files["uncontrolled against controlled"] = plot_segments(samples, metrics.windows, metrics,
+                                                             out / "segments.png", span=span)
+    extended = None
+    if config.observer == "plain":
+        extended = samples.result(np.ones(len(samples), bool), plant, config).extended_state()
+    files["observer estimates against truth"] = plot_observer(samples, metrics.windows, out / "observer.png",
+                                                              span=min(span, 20.0), extended=extended)
+    files["loop latency"] = plot_latency(lat, out / "latency.png")
+
+
 def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, omega: Optional[float] = None,
                 settle: Optional[float] = None, control_on_time: Optional[float] = None, namespace: str = "",
                 scenario_path: Optional[str | os.PathLike] = None, span: float = 40.0,
-                log: Callable[[str], None] = lambda s: None) -> Report:
+                log: Callable[[str], None] = lambda s: None, figures: bool = True) -> Report:
     """Load a session, compute its metrics, write figures, numbers and ``report.md`` into ``out_dir``.
 
     Parameters
@@ -51,6 +69,7 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
     scenario_path : a scenario YAML instead of the one found beside / in the recording.
     span : time units shown in the zoomed figures.
     log : where progress lines go.
+    figures : write the PNG figures (False: the numbers and ``report.md`` only).
 
     Files written: ``time_history.png``, ``phase.png``, ``poincare.png``,
     ``segments.png``, ``observer.png``, ``latency.png``; ``samples.npz`` (every
@@ -74,20 +93,9 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
                 for name, w in metrics.windows.items()}
     lat = loop_latency(session, samples)
     files: dict[str, Path] = {}
-    log("writing figures")
-    title = (f"session {session.path.name}: ω = {plant.omega:g} (band {band_of(plant.omega)}), observer "
-             f"{config.observer}")
-    files["time history"] = plot_time_history(samples, metrics.windows, out / "time_history.png", title)
-    files["phase diagram"] = plot_phase(samples, metrics.windows, out / "phase.png", sections)
-    files["Poincaré section"] = plot_poincare(sections, out / "poincare.png")
-    files["uncontrolled against controlled"] = plot_segments(samples, metrics.windows, metrics,
-                                                             out / "segments.png", span=span)
-    extended = None
-    if config.observer == "plain":
-        extended = samples.result(np.ones(len(samples), bool), plant, config).extended_state()
-    files["observer estimates against truth"] = plot_observer(samples, metrics.windows, out / "observer.png",
-                                                              span=min(span, 20.0), extended=extended)
-    files["loop latency"] = plot_latency(lat, out / "latency.png")
+    if figures:
+        log("writing figures")
+        _write_figures(files, out, session, samples, metrics, sections, lat, plant, config, span)
     files["samples"] = samples.save_npz(out / "samples.npz")
     completeness = topic_completeness(session)
     doc = metrics.to_dict()

@@ -48,8 +48,9 @@ def run(args: argparse.Namespace) -> int:
     (out / "bands.txt").write_text(text + "\n")
     write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1, "base": s.base})
     edges = write_table(out / "bands", table.edge_table(), args.format)
-    plot_orbit_diagram(d, out / "bands.png", table=table)
-    plot_lyapunov(d, out / "lyapunov.png", table=table)
+    if args.figures:
+        plot_orbit_diagram(d, out / "bands.png", table=table)
+        plot_lyapunov(d, out / "lyapunov.png", table=table)
     d.save_npz(out / "sweep.npz")
     print(f"\nsweep {t1 - t0:.2f} s, edge refinement {t2 - t1:.2f} s; wrote {out / 'bands.txt'}, "
           f"{out / 'bands.json'}, {edges}, {out / 'bands.png'}")

@@ -55,10 +55,12 @@ def run(args: argparse.Namespace) -> int:
               f"{r['fraction']:.4f} ± {r['stderr']:.4f}  at ({r['x1']:.4f}, {r['x2']:.4f})")
     if b.fractions.diverged or b.fractions.unresolved:
         print(f"  diverged {b.fractions.diverged:.4f}, unresolved {b.fractions.unresolved:.4f}")
-    plot_basins(b, out / "basins.png")
+    if args.figures:
+        plot_basins(b, out / "basins.png")
     b.save_npz(out / "basins.npz")
     grid = write_table(out / "basins", b.table(), args.format)
     atts = write_rows(out / "attractors", [attractor_row(a, b.fractions) for a in b.attractors], args.format)
     write_json(out / "basins.json", b.describe() | {"wall_s": wall, "backend": backend.describe()})
-    print(f"wrote {out / 'basins.png'}, {out / 'basins.npz'}, {grid}, {atts}")
+    print(f"wrote {str(out / 'basins.png') + ', ' if args.figures else ''}{out / 'basins.npz'}, "
+          f"{grid}, {atts}")
     return 0

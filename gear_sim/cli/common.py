@@ -134,3 +134,10 @@ class Progress:
     def close(self) -> None:
         if self.done < self.total and self.tty:
             self.stream.write("\n")
+
+
+def add_figures_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--no-figures`` (``args.figures`` False): write the result files but no PNG figure, and never import
+    matplotlib; for runs whose computing is short next to drawing (docs/benchmarks.md, "Writing results")."""
+    p.add_argument("--no-figures", dest="figures", action="store_false",
+                   help="write no PNG figure (the tables and the other result files only)")

@@ -71,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{len(values)} values of {name} x {args.ics} initial conditions in {wall:.2f} s "
           f"({r.rk4_steps:,} RK4 steps in the searches)")
     (out / "coexistence.txt").write_text(text + "\n")
-    plot_continuation(r, out / "continuation.png")
+    if args.figures:
+        plot_continuation(r, out / "continuation.png")
     r.save_npz(out / "continuation.npz")
     table = write_rows(out / "continuation", r.rows(), args.format, empty=("direction",))
     write_json(out / "continuation.json", dict(
@@ -79,6 +80,6 @@ def run(args: argparse.Namespace) -> int:
         backend=backend.describe(),
         events={d: [dict(kind=e.kind, ids=list(e.ids), start=e.start, stop=e.stop, text=e.text) for e in t.events]
                 for d, t in tables.items()}))
-    print(f"wrote {out / 'continuation.png'}, {out / 'continuation.npz'}, {table}, "
+    print(f"wrote {str(out / 'continuation.png') + ', ' if args.figures else ''}{out / 'continuation.npz'}, {table}, "
           f"{out / 'coexistence.txt'}")
     return 0

@@ -22,7 +22,8 @@ def run(args: argparse.Namespace) -> int:
     s = sweep_of(args)
     system, name, values, out = s.system, s.name, s.values, s.out
     d, wall = timed_lyapunov_sweep(args, s, "lyapunov")
-    plot_lyapunov(d, out / "lyapunov.png")
+    if args.figures:
+        plot_lyapunov(d, out / "lyapunov.png")
     d.save_npz(out / "lyapunov.npz")
     table = write_table(out / "lyapunov", d.exponent_table(), args.format)
     expected = np.array([system.jacobian_trace(p) for p in d.params]) if system.jacobian_trace else None
@@ -36,5 +37,5 @@ def run(args: argparse.Namespace) -> int:
         summary["sum_check_max_error"] = err
         print(f"sum check: max |λ1 + λ2 - trace| = {err:.2e}")
     write_json(out / "lyapunov.json", d.describe() | summary)
-    print(f"wrote {out / 'lyapunov.png'}, {table}")
+    print(f"wrote {out / 'lyapunov.png' if args.figures else out / 'lyapunov.npz'}, {table}")
     return 0

@@ -74,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     wall = time.monotonic() - t0
-    plot_parameter_map(m, out / "map.png")
+    if args.figures:
+        plot_parameter_map(m, out / "map.png")
     table = write_csv(m, out / "map", args.format)
     motion = np.asarray(m.motion)
     print(f"{len(v1)} x {len(v2)} map of {system.name} over ({args.p1}, {args.p2}) in {wall:.2f} s: "
@@ -88,5 +89,5 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "map_run.json", dict(wall_s=wall, backend=backend.describe(), tiles=m.tiles_total,
                                           tiles_computed=m.tiles_computed, tiles_reused=m.tiles_reused,
                                           rk4_steps=m.rk4_steps))
-    print(f"wrote {out / 'map.png'}, {out / 'map.npz'}, {table}")
+    print(f"wrote {str(out / 'map.png') + ', ' if args.figures else ''}{out / 'map.npz'}, {table}")
     return 0

@@ -12,7 +12,7 @@ from gear_sim.analysis.branches import orbit_branches, save_branches
 from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
 from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
-from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, positive_float, positive_int
 from gear_sim.cli.sweepargs import backend_of
 from gear_sim.execution import Backend, add_backend_arguments
 from gear_sim.params import ParameterError
@@ -63,6 +63,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a finished 'gear-sim map' folder over the same two parameters to draw the curves over")
     add_backend_arguments(p)
     p.add_argument("--out", default="results", help="output folder (default ./results)")
+    add_figures_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -138,11 +139,13 @@ def run(args: argparse.Namespace) -> int:
             progress(f"brute-force orbit diagram: {args.diagram} values")
         diagram = orbit_diagram(system, name, np.linspace(lo, hi, args.diagram), base=base,
                                 steps_per_period=args.steps_per_period, n_transient=200, n_record=30, workers=1)
-    from gear_sim.orbitplot import plot_branches
-    plot_branches(branches, out / "orbits.png", diagram=diagram, state_name=system.state_names[0])
-    print(f"wrote {out / 'orbits.csv'}, orbits_bifurcations.csv, orbits.npz, orbits.json, orbits.png")
+    if args.figures:
+        from gear_sim.orbitplot import plot_branches
+        plot_branches(branches, out / "orbits.png", diagram=diagram, state_name=system.state_names[0])
+    print(f"wrote {out / 'orbits.csv'}, orbits_bifurcations.csv, orbits.npz, orbits.json"
+          f"{', orbits.png' if args.figures else ''}")
     if curve_spec is not None:
-        _curves(system, name, branches, curve_spec, args.curve_points, out, param_map, backend)
+        _curves(system, name, branches, curve_spec, args.curve_points, out, param_map, backend, args.figures)
     return 0
 
 
@@ -168,11 +171,10 @@ def _curve_spec(args: argparse.Namespace, system, name: str, base: dict) -> tupl
     return other, lo, hi
 
 
-def _curves(system, name: str, branches, spec, n: int, out, param_map, backend) -> None:
+def _curves(system, name: str, branches, spec, n: int, out, param_map, backend, figures: bool = True) -> None:
     import csv
 
     from gear_sim.analysis.branches import two_parameter_curves
-    from gear_sim.orbitplot import plot_curves
     other, lo, hi = spec
     t0 = time.monotonic()
     curves, notes = two_parameter_curves(system, branches, other, (lo, hi), n=n, backend=backend)
@@ -184,6 +186,8 @@ def _curves(system, name: str, branches, spec, n: int, out, param_map, backend) 
         w = csv.DictWriter(fh, fieldnames=["curve", "kind", "detail", other, name])
         w.writeheader()
         w.writerows(rows)
-    plot_curves(curves, out / "curves.png", param_map=param_map)
+    if figures:
+        from gear_sim.orbitplot import plot_curves
+        plot_curves(curves, out / "curves.png", param_map=param_map)
     print(f"{len(curves)} two-parameter curve(s) over {other} in [{lo:g}, {hi:g}], {len(rows)} points, "
-          f"{time.monotonic() - t0:.2f} s; wrote {out / 'curves.csv'}, curves.png")
+          f"{time.monotonic() - t0:.2f} s; wrote {out / 'curves.csv'}{', curves.png' if figures else ''}")

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from gear_sim.cli.common import Progress, UsageError, output_dir, positive_int
+from gear_sim.cli.common import Progress, UsageError, add_figures_argument, output_dir, positive_int
 from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
@@ -113,6 +113,7 @@ def add_format_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=FORMATS, default="csv",
                    help="result tables as csv (default) or parquet (the float64 values unrounded, with types: "
                         "smaller and faster to load for large results)")
+    add_figures_argument(p)
 
 
 @dataclass
