@@ -17,7 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 #: marker and short label of each bifurcation kind
-MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G")}
+MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G"),
+           "branch point": ("v", "BP")}
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 

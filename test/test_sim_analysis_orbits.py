@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from gear_sim.analysis.orbits import (ContinuationSettings, continue_orbit, find_orbit, indicators,
-                                      switch_period_doubling)
+from gear_sim.analysis.orbits import ContinuationSettings, continue_orbit, find_orbit, indicators
 from gear_sim.analysis.shooting import ShootingSettings, shoot
+from gear_sim.analysis.switching import switch_period_doubling
 from gear_sim.kernels import kernels_for
 from gear_sim.model import GEAR_PAIR
 from gear_sim.params import ParameterError

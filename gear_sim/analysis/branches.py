@@ -6,7 +6,9 @@ from a grid of initial conditions) or takes the user's point, solves each orbit 
 shooting and follows it both ways (:func:`~gear_sim.analysis.orbits.continue_orbit`);
 a seed whose orbit already lies on a branch found before starts no new one (the two
 attractors of the gear pair at ω = 0.66 lie on one S-shaped branch).  Optionally
-the period-2n branch of every period doubling found is followed too.
+the period-2n branch of every period doubling found is followed too, and the two
+branches born at every branch point (the asymmetric orbits of a symmetry-breaking
+pitchfork), each one task.
 """
 from __future__ import annotations
 
@@ -20,8 +22,9 @@ import numpy as np
 
 from gear_sim.analysis.catalog import resolve_system, system_ref
 from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
-from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit, switch_period_doubling
+from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
+from gear_sim.analysis.switching import switch_branch_point, switch_period_doubling
 from gear_sim.execution import Backend, map_tasks
 from gear_sim.params import ParameterError
 
@@ -77,15 +80,16 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
                    params: Mapping[str, float] | Any = None, x0: Sequence[float] | None = None, period: int = 1,
                    seeds: Sequence[Seed] | None = None, settings: ContinuationSettings = ContinuationSettings(),
                    shooting: ShootingSettings = ShootingSettings(), switch_doublings: bool = False,
-                   settle_periods: int = 0, progress: Callable[[str], None] | None = None,
+                   switch_branch_points: bool = False, settle_periods: int = 0, progress: Callable[[str], None] | None = None,
                    backend: Any = None) -> list[Branch]:
     """Every branch through the seeds at ``params``, followed in ``param`` over ``bounds``.
 
     x0, period : one seed (the user's point); else ``seeds``; else the periodic attractors.
     switch_doublings : also follow the period-2n branch born at each period doubling found.
+    switch_branch_points : also follow both branches born at each branch point found.
     settle_periods : forward periods from each seed before Newton (for a rough point).
-    backend : where the period-2n branches run, one task each (serial by default); the seeds'
-        branches run here, one after the other, as each must know the ones before it.
+    backend : where the switched-onto branches run, one task each (serial by default); the
+        seeds' branches run here, one after the other, as each must know the ones before it.
     """
     if param not in system.param_names:
         raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
@@ -106,21 +110,28 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
             progress(f"branch {len(branches)}: period-{o.period} orbit from {seed.source}, "
                      f"multipliers {np.round(o.multipliers, 4)}")
         branches.append(continue_orbit(system, param, o, bounds, settings=settings, progress=progress))
-    if switch_doublings:
-        pds = [bif for b in branches for bif in b.bifurcations if bif.kind == "period doubling"]
-        if progress:
-            for k, bif in enumerate(pds):
-                progress(f"branch {len(branches) + k}: period-{2 * bif.orbit.period} from the period doubling at "
-                         f"{param} = {bif.value:.8g}")
+    kinds = {"period doubling": (1,)} if switch_doublings else {}
+    if switch_branch_points:
+        kinds["branch point"] = (1, -1)
+    todo = [(bif, d) for b in branches for bif in b.bifurcations if bif.kind in kinds for d in kinds[bif.kind]]
+    if progress:
+        for k, (bif, d) in enumerate(todo):
+            what = (f"period-{2 * bif.orbit.period}" if bif.kind == "period doubling"
+                    else f"direction {d:+d}")
+            progress(f"branch {len(branches) + k}: {what} from the {bif.kind} at {param} = {bif.value:.8g}")
+    if todo:
         ref = system_ref(system)
-        branches += map_tasks(_switch_task, [(ref, param, bif, bounds, settings) for bif in pds],
+        branches += map_tasks(_switch_task, [(ref, param, bif, bounds, settings, d) for bif, d in todo],
                               backend=backend or Backend("serial"))
     return branches
 
 
-def _switch_task(ref: str, param: str, bif: Any, bounds: tuple[float, float], settings: ContinuationSettings
-                 ) -> Branch:
-    return switch_period_doubling(resolve_system(ref), param, bif, bounds, settings=settings)
+def _switch_task(ref: str, param: str, bif: Any, bounds: tuple[float, float], settings: ContinuationSettings,
+                 direction: int) -> Branch:
+    system = resolve_system(ref)
+    if bif.kind == "period doubling":
+        return switch_period_doubling(system, param, bif, bounds, settings=settings)
+    return switch_branch_point(system, param, bif, bounds, settings=settings, directions=(direction,))[0]
 
 
 def _curve_task(ref: str, param: str, other: str, mu0: float, ends: tuple[float, float], n: int, bif: Any

@@ -29,6 +29,10 @@ from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSet
 from gear_sim.params import ParameterError
 
 POINT_KINDS = ("fold", "period doubling", "grazing")
+#: residual tolerance (max-norm) of Newton's method on the orbit's equations
+NEWTON_TOL = 1e-10
+#: relative step of the central differences in the parameter
+FD_STEP = 1e-6
 
 
 @dataclass
@@ -58,7 +62,7 @@ def _residual(system: Any, p0: np.ndarray, index: int, y: np.ndarray, period: in
 
 
 def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fold", *, side: str = "min",
-                 switching: float | None = None, tol: float = 1e-10, max_iter: int = 20, fd_step: float = 1e-6,
+                 switching: float | None = None, tol: float = NEWTON_TOL, max_iter: int = 20, fd_step: float = FD_STEP,
                  max_step: float = 0.05) -> Point:
     """The point of ``kind`` nearest ``orbit`` on its branch in parameter ``param``.
 
@@ -147,7 +151,7 @@ class PointCurve:
 
 
 def point_curve(system: Any, param: str, other: str, other_values: Sequence[float], start: Point, *,
-                side: str = "min", switching: float | None = None, tol: float = 1e-10,
+                side: str = "min", switching: float | None = None, tol: float = NEWTON_TOL,
                 progress: Callable[[str], None] | None = None) -> PointCurve:
     """Follow the located ``start`` (at ``other`` = other_values[0]) over ``other_values``."""
     if other not in system.param_names or other == param:

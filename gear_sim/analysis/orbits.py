@@ -1,12 +1,9 @@
 """Pseudo-arclength continuation of periodic orbits of any ForcedSystem, with their bifurcations.
 
-The unknowns are y = (x1, x2, λ): the orbit's section point and one parameter.  A
-branch is a curve of solutions of G(x, λ) = P^n(x; λ) - x = 0 (2 equations);
-each step predicts along the unit tangent τ (the null vector of [M - I | G_λ],
-the cross product of its two rows, M from the variational equation, G_λ by
-central differences) and corrects by Newton's method on G = 0 together with
-τ·(y - y_prev) = Δs.  So folds are passed, and stable and unstable orbits are
-followed alike.
+A branch is a curve of solutions (x1, x2, λ) of G(x, λ) = P^n(x; λ) - x = 0
+(:mod:`gear_sim.analysis.arclength`); each step predicts along its unit tangent and
+corrects on G = 0 and the arclength condition.  So folds are passed, and stable and
+unstable orbits are followed alike.
 
 Test functions, evaluated at every point, whose sign changes mark a bifurcation
 between two points.  It is then located by Newton's method on G = 0 and the test
@@ -14,7 +11,13 @@ function (:func:`gear_sim.analysis.locate.locate_point`) from the nearer point;
 should that fail, by the Illinois (regula falsi) method on the arclength until the
 parameter is known to ``locate_tol``:
 
-* fold:            det(M - I) = (1 - μ1)(1 - μ2)   (a multiplier through +1);
+* fold:            det(M - I) = (1 - μ1)(1 - μ2)   (a multiplier through +1, where the
+  branch turns back in λ: the tangent's λ component changes sign);
+* branch point:    the same sign change where the branch runs on in λ (the tangent's λ
+  component keeps its sign): another branch crosses this one, e.g. the symmetry-breaking
+  pitchfork of a symmetric orbit (:func:`gear_sim.analysis.switching.switch_branch_point`
+  follows the branches born there).  Newton on (G = 0, det(M - I) = 0) is singular at such a
+  point, so it is located by the Illinois method on λ, each iterate solved at fixed λ;
 * period doubling: det(M + I) = (1 + μ1)(1 + μ2)   (through -1);
 * Neimark-Sacker:  det M - 1 while the multipliers are a complex pair (for a
   planar system of constant divergence, such as the three built in, det M is
@@ -24,40 +27,44 @@ parameter is known to ``locate_tol``:
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from gear_sim.analysis.locate import locate_point
-from gear_sim.analysis.shooting import (PeriodicOrbit, ShootingError, ShootingSettings, flow, orbit_from_flow,
-                                        shoot)
+from gear_sim.analysis.arclength import BranchProblem, null_vector
+from gear_sim.analysis.locate import FD_STEP, NEWTON_TOL, locate_point
+from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
 from gear_sim.params import ParameterError
 
-KINDS = ("fold", "period doubling", "neimark-sacker", "grazing")
+KINDS = ("fold", "period doubling", "neimark-sacker", "grazing", "branch point")
 
 
 @dataclass(frozen=True)
 class ContinuationSettings:
-    """How a branch is followed.
+    """How a branch is followed (arclength in (x1, x2, λ) space).
 
-    ds : first arclength step (in (x1, x2, λ) space); ds_min, ds_max : its bounds.
-    max_points : points per direction before stopping.
-    newton_tol : corrector tolerance on |G| (max-norm); max_newton : corrector iterations.
-    locate_tol : bifurcations are located until λ is known to this and the test function
-        (a multiplier's distance from ±1, times the other's from it) is below it.
-    fd_step : relative step of the central difference G_λ.
+    The step grows by 1.3 after a corrector of at most 3 iterations and shrinks by 0.7 after a
+    longer one, within [ds_min, ds_max]; a corrector that fails halves it.
     """
 
     ds: float = 0.01
+    """first arclength step"""
     ds_min: float = 1e-6
+    """smallest step: the corrector failing below it ends the direction"""
     ds_max: float = 0.05
+    """largest step"""
     max_points: int = 2000
-    newton_tol: float = 1e-10
+    """points per direction before stopping"""
+    newton_tol: float = NEWTON_TOL
+    """corrector tolerance on |G| (max-norm)"""
     max_newton: int = 8
+    """corrector iterations per step"""
     locate_tol: float = 1e-8
-    fd_step: float = 1e-6
+    """bifurcations are located until λ is known to this and the multiplier crossing ±1 (or the
+    test function) is within it"""
+    fd_step: float = FD_STEP
+    """relative step of the central difference G_λ"""
 
     def __post_init__(self) -> None:
         if not 0 < self.ds_min <= self.ds <= self.ds_max:
@@ -142,79 +149,15 @@ def _kind_of(k: int, switching: Sequence[float]) -> tuple[str, str]:
     return "grazing", f"{'min' if (k - 3) % 2 == 0 else 'max'} x1 = {s:g}"
 
 
-def _null_vector(A: np.ndarray) -> np.ndarray:
-    """The unit null vector of a 2 x 3 matrix: the cross product of its rows."""
-    a, b = A[0], A[1]
-    t = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-    return t / math.sqrt(t @ t)
+def _closeness(o: PeriodicOrbit, k: int, g: float) -> float:
+    """How far the orbit is from test function k's zero: the nearest multiplier's distance from
+    +1 (fold, branch point) or -1 (period doubling), else |g|."""
+    if k < 2:
+        return float(np.min(np.abs(o.multipliers - (1.0 if k == 0 else -1.0))))
+    return abs(g)
 
 
-class _Problem:
-    """G(x, λ) and its Jacobian for one system, parameter and period."""
-
-    def __init__(self, system: Any, base: np.ndarray, index: int, period: int, shooting: ShootingSettings,
-                 fd_step: float) -> None:
-        self.system, self.base, self.index, self.period = system, base, index, period
-        self.shooting, self.fd_step = shooting, fd_step
-        self.newton = 0
-
-    def params(self, lam: float) -> np.ndarray:
-        p = self.base.copy()
-        p[self.index] = lam
-        return p
-
-    def g_lambda(self, y: np.ndarray) -> np.ndarray:
-        """G_λ (2,) at y by central differences."""
-        lam = float(y[2])
-        d = self.fd_step * (1.0 + abs(lam))
-        fp = flow(self.system, self.params(lam + d), y[:2], self.period, self.shooting).x
-        fm = flow(self.system, self.params(lam - d), y[:2], self.period, self.shooting).x
-        return (fp - fm) / (2 * d)
-
-    def evaluate(self, y: np.ndarray, g_lam: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, Any]:
-        """G (2,), the 2 x 3 Jacobian [M - I | G_λ] (G_λ as given, else fresh), and the flow at y."""
-        f = flow(self.system, self.params(float(y[2])), y[:2], self.period, self.shooting)
-        g_lam = self.g_lambda(y) if g_lam is None else g_lam
-        return f.x - y[:2], np.column_stack([f.monodromy - np.eye(2), g_lam]), f
-
-    def orbit(self, y: np.ndarray, f: Any, iterations: int, residual: float) -> PeriodicOrbit:
-        o = orbit_from_flow(self.system, self.params(float(y[2])), y[:2], self.period, f, iterations, residual,
-                            self.shooting)
-        o.extra.update(value=float(y[2]), shooting=self.shooting)
-        return o
-
-    def correct(self, y0: np.ndarray, tau: np.ndarray, anchor: np.ndarray, ds: float, tol: float,
-                max_iter: int) -> tuple[np.ndarray, np.ndarray, PeriodicOrbit] | None:
-        """Newton on (G = 0, τ·(y - anchor) = ds) from y0; returns (y, tangent, orbit) or None."""
-        y = y0.copy()
-        g_lam = None  # G_λ of the first iterate serves the later ones (a chord in λ); fresh once converged
-        for it in range(max_iter + 1):
-            G, A, f = self.evaluate(y, g_lam)
-            g_lam = A[:, 2]
-            self.newton += 1
-            res = float(np.max(np.abs(G)))
-            if not np.isfinite(res):
-                return None
-            arc = float(tau @ (y - anchor)) - ds
-            if res <= tol * (1.0 + float(np.max(np.abs(y[:2])))) and abs(arc) <= 1e-9 * (1.0 + abs(ds)):
-                if it:
-                    A[:, 2] = self.g_lambda(y)
-                t = _null_vector(A)
-                if t @ tau < 0:
-                    t = -t
-                return y, t, self.orbit(y, f, it, res)
-            if it == max_iter:
-                return None
-            J = np.vstack([A, tau])
-            try:
-                dy = np.linalg.solve(J, -np.concatenate([G, [arc]]))
-            except np.linalg.LinAlgError:
-                return None
-            y = y + dy
-        return None
-
-
-def _locate(prob: _Problem, ya: np.ndarray, ta: np.ndarray, sa: float, gb: float, s_b: float, k: int,
+def _locate(prob: BranchProblem, ya: np.ndarray, ta: np.ndarray, sa: float, gb: float, s_b: float, k: int,
             settings: ContinuationSettings, switching: Sequence[float]) -> PeriodicOrbit | None:
     """Illinois iteration on the arclength σ from point a for the zero of test function k."""
     lo, hi = 0.0, s_b
@@ -234,7 +177,8 @@ def _locate(prob: _Problem, ya: np.ndarray, ta: np.ndarray, sa: float, gb: float
         best = o
         if not np.isfinite(g):
             return best
-        if abs(g) <= settings.locate_tol and abs(y[2] - lam_lo) < settings.locate_tol \
+        near = _closeness(o, k, g) <= settings.locate_tol
+        if near and abs(y[2] - lam_lo) < settings.locate_tol \
                 and not abs(y[2] - lam_hi) >= settings.locate_tol:
             return best
         if (g > 0) == (glo > 0):
@@ -247,8 +191,45 @@ def _locate(prob: _Problem, ya: np.ndarray, ta: np.ndarray, sa: float, gb: float
             if side == 1:
                 glo *= 0.5
             side = 1
-        if (abs(lam_hi - lam_lo) < settings.locate_tol and abs(g) <= settings.locate_tol) or g == 0.0 \
+        if (abs(lam_hi - lam_lo) < settings.locate_tol and near) or g == 0.0 \
                 or abs(hi - lo) < 1e-14:
+            return best
+    return best
+
+
+def _locate_branch_point(prob: BranchProblem, ya: np.ndarray, yb: np.ndarray, ga: float, gb: float,
+                         settings: ContinuationSettings) -> PeriodicOrbit | None:
+    """Illinois iteration on λ between branch points a and b whose det(M - I) differ in sign.
+
+    Each iterate is solved at fixed λ by Newton in x (:func:`shoot`) from the secant between the
+    bracket's two orbits: the branch runs on in λ there, and the secant's error, quadratic in the
+    bracket's width, stays inside the shrinking region where Newton keeps to this branch (a
+    corrector along the arclength is singular at the point itself)."""
+    lo, hi = (ya, ga), (yb, gb)
+    best = None
+    side = 0
+    for _ in range(60):
+        (y0, g0), (y1, g1) = lo, hi
+        lam = y1[2] - g1 * (y1[2] - y0[2]) / (g1 - g0) if g1 != g0 else 0.5 * (y0[2] + y1[2])
+        if not min(y0[2], y1[2]) < lam < max(y0[2], y1[2]):
+            lam = 0.5 * (y0[2] + y1[2])
+        x = y0[:2] + (lam - y0[2]) / (y1[2] - y0[2]) * (y1[:2] - y0[:2])
+        try:
+            o = shoot(prob.system, prob.params(lam), x, period=prob.period, settings=prob.shooting)
+        except ShootingError:
+            return best
+        o.extra.update(value=float(lam), shooting=prob.shooting)
+        best = o
+        g = float(indicators(o, ())[0])
+        y = np.array([o.x[0], o.x[1], lam])
+        if (g > 0) == (g0 > 0):
+            lo, hi = (y, g), (y1, g1 * 0.5 if side == -1 else g1)
+            side = -1
+        else:
+            lo, hi = (y0, g0 * 0.5 if side == 1 else g0), (y, g)
+            side = 1
+        if g == 0.0 or (_closeness(o, 0, g) <= settings.locate_tol
+                        and abs(hi[0][2] - lo[0][2]) < settings.locate_tol):
             return best
     return best
 
@@ -279,7 +260,9 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
     orbit : a solved orbit (:func:`gear_sim.analysis.shooting.shoot`); its period and shooting
         settings (``orbit.extra['shooting']``, else the defaults) are kept.
     tangent : the first direction (x1, x2, λ) (e.g. the eigenvector at a period doubling);
-        default the branch's own tangent, oriented so that direction +1 increases λ.
+        default the branch's own tangent, oriented so that direction +1 increases λ.  With a
+        tangent (a branch switched onto at a bifurcation point) the test functions that vanish
+        at the start mark no bifurcation on the first step.
     Returns a :class:`Branch` with the located bifurcations.
     """
     if param not in system.param_names:
@@ -289,11 +272,11 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
         raise ParameterError(f"bounds must be two finite, different numbers, got {bounds!r}")
     index = system.param_names.index(param)
     shooting = orbit.extra.get("shooting", ShootingSettings())
-    prob = _Problem(system, orbit.params.copy(), index, orbit.period, shooting, settings.fd_step)
+    prob = BranchProblem(system, orbit.params.copy(), index, orbit.period, shooting, settings.fd_step)
     sw = tuple(sorted(system.switching))
     y0 = np.array([orbit.x[0], orbit.x[1], orbit.params[index]])
     G, A, f = prob.evaluate(y0)
-    t0 = _null_vector(A) if tangent is None else np.asarray(tangent, float)
+    t0 = null_vector(A) if tangent is None else np.asarray(tangent, float)
     t0 = t0 / np.linalg.norm(t0)
     if tangent is None and t0[2] < 0:
         t0 = -t0
@@ -304,6 +287,8 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
         pts, bifs = [], []
         y, tau, o = y0.copy(), direction * t0, first
         g = indicators(o, sw)
+        if tangent is not None:
+            g[np.abs(g) <= 10 * settings.locate_tol] = np.nan
         ds = settings.ds
         while len(pts) < settings.max_points:
             r = prob.correct(y + ds * tau, tau, y, ds, settings.newton_tol, settings.max_newton)
@@ -316,12 +301,17 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
             yn, tn, on = r
             gn = indicators(on, sw)
             for k in np.flatnonzero(np.isfinite(g) & np.isfinite(gn) & (np.sign(g) * np.sign(gn) < 0)):
-                b = _locate_direct(system, param, o if abs(g[k]) < abs(gn[k]) else on, (y[2], yn[2]), int(k), sw,
-                                   settings)
+                kind, detail = _kind_of(int(k), sw)
+                b = None
+                if k == 0 and tau[2] * tn[2] > 0:  # a multiplier through +1, the branch runs on in λ
+                    kind = "branch point"
+                    b = _locate_branch_point(prob, y, yn, g[0], gn[0], settings)
+                else:
+                    b = _locate_direct(system, param, o if abs(g[k]) < abs(gn[k]) else on, (y[2], yn[2]), int(k),
+                                       sw, settings)
                 if b is None:
                     b = _locate(prob, y, tau, g[k], gn[k], ds, int(k), settings, sw)
                 if b is not None:
-                    kind, detail = _kind_of(int(k), sw)
                     bifs.append(Bifurcation(kind, b.extra["value"], b, detail, len(pts), prob.newton))
                     if progress:
                         progress(f"{kind} at {param} = {b.extra['value']:.8g} {detail}".rstrip())
@@ -358,33 +348,5 @@ def find_orbit(system: Any, params: Mapping[str, float] | Any = None, x0: Sequen
     return o
 
 
-def switch_period_doubling(system: Any, param: str, bif: Bifurcation, bounds: tuple[float, float], *,
-                           settings: ContinuationSettings = ContinuationSettings(),
-                           progress: Callable[[str], None] | None = None) -> Branch:
-    """The period-2n branch born at a located period doubling, followed from there.
-
-    The new branch leaves the period-n one along the eigenvector of the multiplier -1
-    (a pitchfork of P^2n); that is the first predictor's direction.
-    """
-    if bif.kind != "period doubling":
-        raise ParameterError(f"bif must be a period doubling, got {bif.kind!r}")
-    o = bif.orbit
-    w, v = np.linalg.eig(o.monodromy)
-    e = np.real(v[:, int(np.argmin(np.abs(w + 1.0)))])
-    shooting = o.extra.get("shooting", ShootingSettings())
-    index = system.param_names.index(param)
-    seed = replace(o, period=2 * o.period, extra=dict(o.extra, shooting=shooting))
-    seed.params = o.params.copy()
-    seed.params[index] = bif.value
-    tangent = np.array([e[0], e[1], 0.0])
-    # one direction: the other half of the pitchfork is the same orbit shifted by n periods
-    return continue_orbit(system, param, seed, bounds, settings=settings, directions=(1,), tangent=tangent,
-                          progress=progress)
-
-
-def stderr_progress(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
-
-
 __all__ = ["Bifurcation", "Branch", "ContinuationSettings", "ShootingError", "continue_orbit", "find_orbit",
-           "switch_period_doubling", "indicators", "stderr_progress"]
+           "indicators"]

@@ -22,6 +22,19 @@ def add_system_arguments(p: argparse.ArgumentParser) -> None:
                    f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS)})")
 
 
+def add_param_argument(p: argparse.ArgumentParser, what: str = "varied") -> None:
+    """``--param``: the parameter the verb varies; :func:`param_of` reads it."""
+    p.add_argument("--param", default=None, help=f"parameter {what} (default: the forcing frequency, omega)")
+
+
+def param_of(args: argparse.Namespace, system: Any) -> str:
+    """The name given by ``--param`` (default the system's forcing frequency), checked."""
+    name = args.param or system.frequency_param
+    if name not in system.param_names:
+        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+    return name
+
+
 def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial conditions") -> None:
     d = SearchSettings()
     p.add_argument("--box", type=float, nargs=4, default=list(DEFAULT_BOX), metavar=("X1MIN", "X1MAX", "X2MIN", "X2MAX"),

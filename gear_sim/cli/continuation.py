@@ -8,8 +8,8 @@ import numpy as np
 
 from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
 from gear_sim.analysis.table import write_rows
-from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
-                                        resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_output_arguments, add_param_argument, add_search_arguments,
+                                        add_system_arguments, box_of, param_of, resolve_params, settings_of)
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
 from gear_sim.params import ParameterError
@@ -24,7 +24,7 @@ DESCRIPTION = ("Global continuation: at every value of a parameter, the attracto
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_system_arguments(p)
-    p.add_argument("--param", default=None, help="parameter varied (default: the forcing frequency, omega)")
+    add_param_argument(p)
     p.add_argument("--start", type=float, default=0.1, help="first value (default 0.1)")
     p.add_argument("--stop", type=float, default=2.0, help="last value (default 2.0)")
     p.add_argument("--num", type=positive_int("--num", 2), default=200, help="number of values (default 200)")
@@ -39,9 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
-    name = args.param or system.frequency_param
-    if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+    name = param_of(args, system)
     if not (np.isfinite(args.start) and np.isfinite(args.stop)):
         raise UsageError(f"--start and --stop must be finite, got {args.start:g}, {args.stop:g}")
     if not args.stop > args.start:

@@ -11,7 +11,7 @@ import numpy as np
 from gear_sim.analysis.branches import orbit_branches, save_branches
 from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
-from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
+from gear_sim.cli.attractorargs import add_param_argument, add_system_arguments, param_of, resolve_params
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
 from gear_sim.cli.sweepargs import backend_of
 from gear_sim.execution import Backend, add_backend_arguments
@@ -19,15 +19,15 @@ from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with the monodromy matrix, kink "
                "crossings located within each RK4 step), followed in one parameter by pseudo-arclength "
-               "continuation both ways, stable and unstable alike, with folds, period doublings, Neimark-Sacker "
-               "and grazing points located. Seeds: the periodic attractors at the start parameters, or --x0. "
+               "continuation both ways, stable and unstable alike, with folds, branch points (symmetry-breaking "
+               "pitchforks), period doublings, Neimark-Sacker and grazing points located. Seeds: the periodic attractors at the start parameters, or --x0. "
                "Writes orbits.csv (branch table), orbits_bifurcations.csv, orbits.npz, orbits.json and "
                "orbits.png (frequency response: stable solid, unstable dashed, bifurcations marked) in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_system_arguments(p)
-    p.add_argument("--param", default=None, help="parameter continued (default: the forcing frequency, omega)")
+    add_param_argument(p, "continued")
     p.add_argument("--to", type=float, nargs=2, required=True, metavar=("LO", "HI"),
                    help="the branches are followed until the parameter leaves [LO, HI]")
     p.add_argument("--start-omega", type=positive_float("--start-omega"), default=None,
@@ -40,18 +40,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settle", type=positive_int("--settle", 0), default=0,
                    help="forward periods from --x0 before Newton (default 0)")
     d, s = ContinuationSettings(), ShootingSettings()
-    p.add_argument("--steps-per-period", type=positive_int("--steps-per-period", 4), default=s.steps_per_period,
-                   help=f"RK4 steps per forcing period (default {s.steps_per_period})")
+    for flag, kind, default, what in (
+            ("--steps-per-period", positive_int("--steps-per-period", 4), s.steps_per_period,
+             "RK4 steps per forcing period"),
+            ("--ds", positive_float("--ds"), d.ds, "first arclength step"),
+            ("--ds-max", positive_float("--ds-max"), d.ds_max, "largest arclength step"),
+            ("--max-points", positive_int("--max-points"), d.max_points, "points per direction of a branch"),
+            ("--locate-tol", positive_float("--locate-tol"), d.locate_tol,
+             "bifurcations located to this in the parameter and the critical multiplier")):
+        p.add_argument(flag, type=kind, default=default, help=f"{what} (default {default:g})")
     p.add_argument("--no-kinks", action="store_true", help="fixed RK4 steps over the kinks (not located)")
-    p.add_argument("--ds", type=positive_float("--ds"), default=d.ds, help=f"first arclength step (default {d.ds:g})")
-    p.add_argument("--ds-max", type=positive_float("--ds-max"), default=d.ds_max,
-                   help=f"largest arclength step (default {d.ds_max:g})")
-    p.add_argument("--max-points", type=positive_int("--max-points"), default=d.max_points,
-                   help=f"points per direction of a branch (default {d.max_points})")
-    p.add_argument("--locate-tol", type=positive_float("--locate-tol"), default=d.locate_tol,
-                   help=f"bifurcations located to this in the parameter (default {d.locate_tol:g})")
     p.add_argument("--switch-doublings", action="store_true",
                    help="also follow the period-2n branch of every period doubling found")
+    p.add_argument("--switch-branch-points", action="store_true",
+                   help="also follow both branches born at every branch point found (e.g. the two asymmetric "
+                        "orbits of a symmetry-breaking pitchfork)")
     p.add_argument("--diagram", type=positive_int("--diagram", 0), default=200,
                    help="values of the brute-force orbit diagram drawn beneath the branches (default 200; 0: none)")
     p.add_argument("--fold-curve", nargs=3, default=None, metavar=("NAME", "LO", "HI"),
@@ -74,9 +77,7 @@ def _progress(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
-    name = args.param or system.frequency_param
-    if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+    name = param_of(args, system)
     lo, hi = args.to
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise UsageError(f"--to: need two finite values LO < HI, got {lo:g} {hi:g}")
@@ -114,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         branches = orbit_branches(system, name, (lo, hi), params=base, x0=args.x0, period=args.period,
                                   settings=settings, shooting=shooting, switch_doublings=args.switch_doublings,
-                                  settle_periods=args.settle, progress=progress, backend=backend)
+                                  switch_branch_points=args.switch_branch_points, settle_periods=args.settle, progress=progress, backend=backend)
     except ShootingError as exc:
         print(f"gear-sim orbits: {exc}", file=sys.stderr)
         return 1
