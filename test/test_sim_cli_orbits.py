@@ -74,6 +74,32 @@ def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(tmp_
         assert (tmp_path / "serial" / name).read_text() == (tmp_path / "pool" / name).read_text()
 
 
+def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(tmp_path):
+    """The symmetric double well (see test_sim_analysis_switching): its branch point labelled, both new
+    branches followed as tasks, the same files from a Dask cluster as from this process."""
+    common = ("orbits", "--system", "duffing", "--set", "delta=0.3", "--set", "alpha=-1", "--set", "beta=1",
+              "--set", "omega=1", "--set", "gamma=1.24", "--x0", "-0.82", "0.19", "--param", "gamma",
+              "--to", "1.1", "1.3", "--switch-branch-points", "--diagram", "0")
+    serial = run_cli(*common, "--out", str(tmp_path / "serial"))
+    dask = run_cli(*common, "--dask", "local", "--workers", "2", "--quiet", "--out", str(tmp_path / "dask"))
+    assert serial.returncode == 0 and dask.returncode == 0, serial.stderr + dask.stderr
+    assert serial.stdout.startswith("3 branch(es) of duffing over gamma in [1.1, 1.3]")
+    bp = [line for line in serial.stdout.splitlines() if "branch point" in line]
+    assert len(bp) == 1 and "branch 0 (period 1)" in bp[0] and "multipliers 1.000000+0.000000i" in bp[0]
+    # progress on stderr: the point as found, then the two branches started from it
+    assert "orbits: branch point at gamma = 1.21627" in serial.stderr
+    assert serial.stderr.count("from the branch point at gamma = 1.21627") == 2
+    with open(tmp_path / "serial" / "orbits_bifurcations.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    kinds = {k: sorted(r["kind"] for r in rows if r["branch"] == k) for k in ("0", "1", "2")}
+    assert kinds == {"0": ["branch point", "fold"], "1": ["period doubling"], "2": ["period doubling"]}
+    pd = [float(r["gamma"]) for r in rows if r["kind"] == "period doubling"]
+    assert pd[0] == pytest.approx(pd[1], abs=1e-8)   # the mirror images double their period together
+    for name in ("orbits.csv", "orbits_bifurcations.csv"):
+        assert (tmp_path / "serial" / name).read_text() == (tmp_path / "dask" / name).read_text()
+    assert (tmp_path / "serial" / "orbits.png").stat().st_size > 20_000
+
+
 def test_orbits_says_where_newton_failed(tmp_path):
     r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
                 "--diagram", "0", "--out", str(tmp_path))
