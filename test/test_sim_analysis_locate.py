@@ -5,7 +5,7 @@ import pytest
 
 from gear_sim.analysis.locate import locate_fold, locate_point, point_curve
 from gear_sim.analysis.orbits import continue_orbit, find_orbit
-from gear_sim.analysis.shooting import ShootingError
+from gear_sim.analysis.shooting import ShootingError, shoot
 from gear_sim.model import GEAR_PAIR
 from gear_sim.params import ParameterError
 from gear_sim.systems import DUFFING
@@ -20,6 +20,16 @@ def test_fold_from_a_point_0_01_away_in_a_few_newton_iterations():
     assert f.orbit.params[GEAR_PAIR.frequency_index] == f.value
     again = find_orbit(GEAR_PAIR, f.orbit.params, f.orbit.x + 1e-9)
     assert again.x == pytest.approx(f.orbit.x, abs=1e-7)
+    # located to better than 1e-6 in omega: by the fold's own property, the upper orbit exists 1e-7
+    # below it (next to the fold's point) and not 1e-7 above it
+    below = shoot(GEAR_PAIR, dict(omega=f.value - 1e-7), f.orbit.x)
+    assert np.max(np.abs(below.x - f.orbit.x)) < 1e-3
+    try:
+        above = shoot(GEAR_PAIR, dict(omega=f.value + 1e-7), f.orbit.x)
+    except ShootingError:
+        pass
+    else:
+        assert np.max(np.abs(above.x - f.orbit.x)) > 0.05
 
 
 def test_grazing_point_touches_the_switching_value():

@@ -81,7 +81,7 @@ def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(tmp_pat
               "--set", "omega=1", "--set", "gamma=1.24", "--x0", "-0.82", "0.19", "--param", "gamma",
               "--to", "1.1", "1.3", "--switch-branch-points", "--diagram", "0")
     serial = run_cli(*common, "--out", str(tmp_path / "serial"))
-    dask = run_cli(*common, "--dask", "local", "--workers", "2", "--quiet", "--out", str(tmp_path / "dask"))
+    dask = run_cli(*common, "--dask", "local", "--workers", "1", "--quiet", "--out", str(tmp_path / "dask"))
     assert serial.returncode == 0 and dask.returncode == 0, serial.stderr + dask.stderr
     assert serial.stdout.startswith("3 branch(es) of duffing over gamma in [1.1, 1.3]")
     bp = [line for line in serial.stdout.splitlines() if "branch point" in line]

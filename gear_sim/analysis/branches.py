@@ -80,7 +80,8 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
                    params: Mapping[str, float] | Any = None, x0: Sequence[float] | None = None, period: int = 1,
                    seeds: Sequence[Seed] | None = None, settings: ContinuationSettings = ContinuationSettings(),
                    shooting: ShootingSettings = ShootingSettings(), switch_doublings: bool = False,
-                   switch_branch_points: bool = False, settle_periods: int = 0, progress: Callable[[str], None] | None = None,
+                   switch_branch_points: bool = False, settle_periods: int = 0,
+                   progress: Callable[[str], None] | None = None,
                    backend: Any = None) -> list[Branch]:
     """Every branch through the seeds at ``params``, followed in ``param`` over ``bounds``.
 

@@ -31,7 +31,8 @@ def param_of(args: argparse.Namespace, system: Any) -> str:
     """The name given by ``--param`` (default the system's forcing frequency), checked."""
     name = args.param or system.frequency_param
     if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        raise UsageError(f"--param {name}: unknown parameter of {system.name}; "
+                         f"known: {list(system.param_names)}")
     return name
 
 

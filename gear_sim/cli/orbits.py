@@ -20,7 +20,8 @@ from gear_sim.params import ParameterError
 DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with the monodromy matrix, kink "
                "crossings located within each RK4 step), followed in one parameter by pseudo-arclength "
                "continuation both ways, stable and unstable alike, with folds, branch points (symmetry-breaking "
-               "pitchforks), period doublings, Neimark-Sacker and grazing points located. Seeds: the periodic attractors at the start parameters, or --x0. "
+               "pitchforks), period doublings, Neimark-Sacker and grazing points located. Seeds: the periodic "
+               "attractors at the start parameters, or --x0. "
                "Writes orbits.csv (branch table), orbits_bifurcations.csv, orbits.npz, orbits.json and "
                "orbits.png (frequency response: stable solid, unstable dashed, bifurcations marked) in --out.")
 
@@ -115,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         branches = orbit_branches(system, name, (lo, hi), params=base, x0=args.x0, period=args.period,
                                   settings=settings, shooting=shooting, switch_doublings=args.switch_doublings,
-                                  switch_branch_points=args.switch_branch_points, settle_periods=args.settle, progress=progress, backend=backend)
+                                  switch_branch_points=args.switch_branch_points, settle_periods=args.settle,
+                                  progress=progress, backend=backend)
     except ShootingError as exc:
         print(f"gear-sim orbits: {exc}", file=sys.stderr)
         return 1
