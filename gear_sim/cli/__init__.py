@@ -30,6 +30,7 @@ VERBS: dict[str, str] = {
     "recover": "gear_sim.cli.recover",
     "live": "gear_sim.cli.live",
     "orbits": "gear_sim.cli.orbits",
+    "speed-sweep": "gear_sim.cli.speed_sweep",
 }
 #: what ``gear-sim --help`` says first
 DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session tools."
