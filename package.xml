@@ -20,6 +20,7 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-pint</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

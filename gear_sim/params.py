@@ -6,7 +6,8 @@ Dimensionless model (paper eq. 4), time τ = ω0 t written t::
 
 :class:`GearParams` holds (ξ, k1, fe, fav, ω), its fields generated from
 :data:`GEAR_PARAMETERS`; :func:`from_physical` builds it
-from the dimensional quantities and returns ω0 and the time scale too.
+from the dimensional quantities and returns ω0 and the time scale too (through
+:func:`nondimensionalise`, which :mod:`gear_sim.gearpair` uses as well).
 """
 from __future__ import annotations
 
@@ -98,6 +99,12 @@ class GearParams:
         return cls(**dict(values))
 
 
+def equivalent_mass(Ip: float, Ig: float, Rp: float, Rg: float) -> float:
+    """Equivalent mass along the line of action me = Ip Ig / (Ip Rg² + Ig Rp²) [kg] of inertias
+    Ip, Ig [kg m²] on base radii Rp, Rg [m]."""
+    return Ip * Ig / (Ip * Rg ** 2 + Ig * Rp ** 2)
+
+
 @dataclass(frozen=True)
 class PhysicalGearParams:
     """Dimensional gear pair quantities (SI units), paper eq. 1-3.
@@ -136,7 +143,7 @@ class PhysicalGearParams:
     @property
     def equivalent_mass(self) -> float:
         """me = Ip Ig / (Ip Rg² + Ig Rp²) [kg]."""
-        return self.Ip * self.Ig / (self.Ip * self.Rg ** 2 + self.Ig * self.Rp ** 2)
+        return equivalent_mass(self.Ip, self.Ig, self.Rp, self.Rg)
 
     @property
     def mean_force(self) -> float:
@@ -172,25 +179,33 @@ class Nondimensionalisation:
         return u * self.length_scale
 
 
+def nondimensionalise(*, me: float, k0: float, k1: float, C: float, b: float, em: float, force: float,
+                      omega_h: float) -> Nondimensionalisation:
+    """The dimensionless set and the scales from the equivalent-mass quantities (the one converter).
+
+    me [kg], k0 and k1 [N/m], C [N s/m], b [m] half backlash, em [m], force Fav [N], omega_h [rad/s]:
+    ω0 = sqrt(k0/me), ξ = C/(2 me ω0), k1 -> k1/k0, fe = em/b, fav = Fav/(b k0), ω = ωh/ω0.
+    """
+    omega0 = math.sqrt(k0 / me)
+    params = GearParams(
+        xi=C / (2.0 * me * omega0),
+        k1=k1 / k0,
+        fe=em / b,
+        fav=force / (b * k0),
+        omega=omega_h / omega0,
+    )
+    return Nondimensionalisation(params=params, omega0=omega0, time_scale=1.0 / omega0,
+                                 length_scale=b, equivalent_mass=me, mean_force=force)
+
+
 def from_physical(phys: PhysicalGearParams | None = None, **quantities: float) -> Nondimensionalisation:
     """Dimensionless parameters, ω0 and the time scale from the physical quantities.
 
-    Either pass a :class:`PhysicalGearParams` or its fields as keywords.
-    ξ = C/(2 me ω0), k1 -> k1/k0, fe = em/b, fav = Fav/(b k0), ω = ωh/ω0.
+    Either pass a :class:`PhysicalGearParams` or its fields as keywords; see :func:`nondimensionalise`.
     """
     if phys is None:
         phys = PhysicalGearParams(**quantities)
     elif quantities:
         raise TypeError("pass either a PhysicalGearParams or keyword quantities, not both")
-    me = phys.equivalent_mass
-    omega0 = math.sqrt(phys.k0 / me)
-    fav_force = phys.mean_force
-    params = GearParams(
-        xi=phys.C / (2.0 * me * omega0),
-        k1=phys.k1 / phys.k0,
-        fe=phys.em / phys.b,
-        fav=fav_force / (phys.b * phys.k0),
-        omega=phys.omega_h / omega0,
-    )
-    return Nondimensionalisation(params=params, omega0=omega0, time_scale=1.0 / omega0,
-                                 length_scale=phys.b, equivalent_mass=me, mean_force=fav_force)
+    return nondimensionalise(me=phys.equivalent_mass, k0=phys.k0, k1=phys.k1, C=phys.C, b=phys.b, em=phys.em,
+                             force=phys.mean_force, omega_h=phys.omega_h)
