@@ -67,7 +67,7 @@ def plot_speed_sweep(r: Any, path: str | Path, axes_spec: SpeedAxes = SpeedAxes(
     for k, v in r.resonances:
         for axis in ax:
             axis.axvline(a.speed(np.array(v)), color="0.5", ls=":", lw=1)
-        ax[0].annotate(f"{k}× mesh = f_n" if k > 1 else "mesh = f_n", (a.speed(np.array(v)), 1.0),
+        ax[0].annotate(f"{k}× mesh = f_n" if k > 1 else "mesh = f_n", (a.speed(np.array(v)), 0.97),
                        xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top", ha="right", color="0.4")
     if r.band is not None:
         for axis in ax:

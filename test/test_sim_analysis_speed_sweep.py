@@ -65,11 +65,11 @@ def test_quantities_match_a_dense_trajectory_of_the_orbit(paper):
         p = GEAR_PAIR.param_vector(paper.base, omega=float(run.values[i]))
         x = traj(p, run.points[i, -1].copy(), N, 0, paper.n_record)[1:]  # the samples after each step
         u = x[:, 1]
-        force = (1.0 + p[1] * np.cos(p[4] * x[:, 0])) * backlash_array(u)
+        force = (1.0 + p[1] * np.cos(p[4] * x[:, 0])) * backlash_array(u) + 2.0 * p[0] * x[:, 2]
         assert run.dte_ptp[i] == pytest.approx(np.ptp(u), abs=1e-6)
         assert run.dte_rms[i] == pytest.approx(np.std(u), abs=1e-6)
         assert run.dte_mean[i] == pytest.approx(np.mean(u), abs=1e-6)
-        assert run.dynamic_factor[i] == pytest.approx(force.max() / force.mean(), rel=1e-5)
+        assert run.dynamic_factor[i] == pytest.approx(np.abs(force).max() / force.mean(), rel=1e-5)
         assert run.out_of_contact[i] == pytest.approx(np.mean(np.abs(u) <= 1.0), abs=1.5 / u.size)
 
 
@@ -128,3 +128,42 @@ def test_cli_prints_the_jumps_and_writes_figure_table_and_json(tmp_path):
 def test_cli_refuses_a_reversed_range():
     r = run_cli("--omega", "0.9", "0.5", "--num", "4", "--quiet")
     assert r.returncode == 2 and "--omega" in r.stderr and "STOP must be > START" in r.stderr
+
+
+def test_cli_with_a_gear_file_speaks_rpm_hz_um_and_newton(tmp_path):
+    from gear_sim.gearpair import load_gear_pair
+    gear = "msg_configs/gears/nasa_spur.yaml"
+    gp = load_gear_pair(gear)
+    r = run_cli("--gear", gear, "--rpm", "6000", "11000", "--num", "21", "--settle", "60", "--record", "20",
+                "--out", str(tmp_path), "--quiet")
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "speed_sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 42 and float(rows[0]["rpm"]) == 6000 and float(rows[20]["rpm"]) == 11000
+    for row in rows[:21]:
+        rpm = float(row["rpm"])
+        assert float(row["mesh_frequency_Hz"]) == pytest.approx(28 * rpm / 60, rel=1e-9)
+        assert float(row["omega"]) == pytest.approx(gp.omega_at(rpm), rel=1e-9)
+        # DTE in µm: u times the half backlash of 20 µm, in mesh about the static deflection u = 1 + fav;
+        # the mean mesh force is the static T / r_b
+        if row["regime"] == "in mesh":
+            assert float(row["dte_mean_um"]) == pytest.approx(20.0 * (1 + gp.fav_at()), rel=0.01)
+        assert float(row["dte_ptp_um"]) > 0
+        assert float(row["force_mean_N"]) == pytest.approx(21.2 / 0.04177, rel=1e-3)
+    data = json.loads((tmp_path / "speed_sweep.json").read_text())
+    assert data["gear"]["name"] == "nasa_spur" and data["torque_Nm"] == 21.2
+    jumps = {j["direction"]: j for j in data["jumps_rpm"]}
+    assert set(jumps) == {"up", "down"} and jumps["up"]["cause"] == jumps["down"]["cause"] == "fold"
+    for j in jumps.values():  # the jump brackets the fold it was caused by, in rpm
+        assert min(j["before"], j["after"]) < j["cause_rpm"] < max(j["before"], j["after"])
+    assert 7600 < jumps["down"]["cause_rpm"] < 7800 and 9150 < jumps["up"]["cause_rpm"] < 9350
+    assert data["resonances_rpm"][0]["k"] == 2 and data["resonances_rpm"][0]["rpm"] == pytest.approx(gp.rpm_at(0.5))
+    assert "jump up: " in r.stdout and " rpm (" in r.stdout and "Hz mesh" in r.stdout
+
+
+@pytest.mark.parametrize("args, message", [(["--rpm", "500", "800"], "--rpm needs --gear FILE"),
+                                           (["--gear", "msg_configs/gears/nasa_spur.yaml"], "--gear needs --rpm"),
+                                           (["--gear", "nope.yaml", "--rpm", "500", "800"], "nope.yaml")])
+def test_cli_refuses_mixed_or_missing_physical_input(args, message):
+    r = run_cli(*args, "--num", "4", "--quiet")
+    assert r.returncode == 2 and message in r.stderr

@@ -8,8 +8,9 @@ carrying the state, and returns per row the section points and the window statis
 (:data:`STATS`).  Each row starts at forcing
 phase 0, which is where the previous row ended (whole periods), so the forcing is continuous.
 
-The restoring force is the system's own: R(x1, t) = a(0, 0, t) - a(x1, 0, t), with a the
-field's acceleration; for the gear pair that is the elastic mesh force (1 + k1 cos ωt) f(u).
+The force is the system's own: F(x1, x2, t) = a(0, 0, t) - a(x1, x2, t), with a the field's
+acceleration, the part of it the state drives; for the gear pair that is the dynamic mesh force
+(1 + k1 cos ωt) f(u) + 2ξ u' (elastic and damping).  ``force_max`` is the largest |F|.
 """
 from __future__ import annotations
 
@@ -68,8 +69,8 @@ def speed_chain(P, x0, N, n_first, n_transient, n_record, lo, hi):
                 u = x1[j]; v = x2[j]
                 s1 += u; s2 += u * u
                 umin = min(umin, u); umax = max(umax, u); vmin = min(vmin, v); vmax = max(vmax, v)
-                r = _field(0.0, 0.0, c0, c1, 0.0, p)[1] - _field(u, 0.0, c0, c1, 0.0, p)[1]
-                rmax = max(rmax, r); rsum += r
+                r = _field(0.0, 0.0, c0, c1, 0.0, p)[1] - _field(u, v, c0, c1, 0.0, p)[1]
+                rmax = max(rmax, abs(r)); rsum += r
                 if lo <= u <= hi:
                     nout += 1
                 if u < lo:

@@ -7,9 +7,9 @@ run-up ended.  It settles ``n_first`` periods at the first speed, then at each s
 response x1 (for the gear pair u, the dynamic transmission error over the backlash b) gives
 
 * ``dte_rms`` (RMS of x1 about its mean) and ``dte_ptp`` (max - min);
-* ``dynamic_factor``: the largest restoring force over the static one (for the gear pair the
-  elastic mesh force (1 + k1 cos ωt) f(u) over fav; the static force is the mean restoring force
-  of the window, which equals fav in a steady motion);
+* ``dynamic_factor``: the largest |force| over the static force (:mod:`~gear_sim.analysis.speed_kernel`:
+  for the gear pair the dynamic mesh force (1 + k1 cos ωt) f(u) + 2ξ u' over fav; the static force
+  is ``static_force`` if given, else the mean force of the window, which equals fav in a steady motion);
 * ``out_of_contact``: the fraction of samples inside the system's switching band ([-1, 1]:
   teeth separated); ``back_impacts``: entries into the back side (x1 < -1) per forcing period;
 * the motion class of the section points (:func:`gear_sim.analysis.classify.classify_motion`).
@@ -45,7 +45,7 @@ class SpeedRun:
     """One direction of the sweep, in ascending speed order (whatever order it ran in).
 
     values (S,); points (S, n_record, 2): the section points; the :data:`QUANTITIES` (S,) each;
-    force_max, force_mean (S,): the restoring force's largest and mean value; classes: S motion classes.
+    force_max, force_mean (S,): the force's largest |value| and mean; classes: S motion classes.
     """
 
     direction: str

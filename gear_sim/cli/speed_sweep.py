@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -18,13 +19,22 @@ DESCRIPTION = ("Run-up / run-down speed sweep as a test rig does it: the forcing
                "and peak-to-peak, dynamic factor, fraction of time out of contact, back-side impacts per period, "
                "motion class. Marks the jumps of each direction with their cause (the fold or grazing met by "
                "continuing the last orbit before the jump), the hysteresis band between them and the speeds "
-               "where a mesh harmonic meets the natural frequency. Writes speed_sweep.png, speed_sweep.csv "
+               "where a mesh harmonic meets the natural frequency. With --gear FILE --rpm START STOP the speeds "
+               "are in rpm and the results in Hz, µm and N. Writes speed_sweep.png, speed_sweep.csv "
                "(or .parquet) and speed_sweep.json in --out.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--omega", type=positive_float("--omega"), nargs=2, metavar=("START", "STOP"),
-                   default=(0.5, 0.9), help="dimensionless speed range ω = ω_h/ω0 (default 0.5 0.9)")
+    p.add_argument("--omega", type=positive_float("--omega"), nargs=2, metavar=("START", "STOP"), default=None,
+                   help="dimensionless speed range ω = ω_h/ω0 (default 0.5 0.9)")
+    p.add_argument("--gear", metavar="FILE", default=None,
+                   help="a gear file (YAML/TOML, docs/units.md): sweep in rpm, results in Hz, µm and N")
+    p.add_argument("--rpm", type=positive_float("--rpm"), nargs=2, metavar=("START", "STOP"), default=None,
+                   help="pinion speed range [rpm] (with --gear)")
+    p.add_argument("--torque", type=float, default=None, metavar="NM",
+                   help="input torque [N m] (with --gear; default the file's)")
+    p.add_argument("--backlash-um", type=positive_float("--backlash-um"), default=None, metavar="UM",
+                   help="total backlash [µm] (with --gear; default the file's)")
     p.add_argument("--num", type=positive_int("--num", 2), default=400, help="number of speeds (default 400)")
     add_system_arguments(p)
     p.add_argument("--settle", type=positive_int("--settle", 0), default=100,
@@ -57,16 +67,90 @@ def sweep_columns(r: SpeedSweep) -> list[Column]:
     return cols
 
 
-def _check_range(args: argparse.Namespace) -> np.ndarray:
-    start, stop = args.omega
+def _check_range(name: str, pair: tuple[float, float], num: int) -> np.ndarray:
+    start, stop = pair
     if not stop > start:
-        raise UsageError(f"--omega: STOP must be > START, got {start:g} {stop:g}")
-    return np.linspace(start, stop, args.num)
+        raise UsageError(f"{name}: STOP must be > START, got {start:g} {stop:g}")
+    return np.linspace(start, stop, num)
 
 
-def report(r: SpeedSweep, fmt: Any = lambda w: f"ω = {w:.6g}") -> list[str]:
-    """The lines printed: each jump with its cause, the band, the resonances, the time taken."""
-    lines = [j.text for j in r.jumps] or ["no jump found"]
+@dataclass
+class Physical:
+    """A gear file's pair at the sweep's torque and backlash: the speeds in rpm and the scales back."""
+
+    pair: Any
+    rpm: np.ndarray
+    torque_Nm: float
+    backlash_um: float | None
+
+    @property
+    def dte_um(self) -> float:
+        """µm of DTE per unit u (the half backlash b)."""
+        return float(self.pair.dte_um(1.0, self.backlash_um))
+
+    @property
+    def force_N(self) -> float:
+        """N of mesh force per unit of the dimensionless force (b k0)."""
+        return self.dte_um * 1e-6 * self.pair.stiffness_N_per_m
+
+    def at(self, w: float) -> str:
+        n = float(self.pair.rpm_at(w))
+        return f"{n:.1f} rpm ({float(self.pair.mesh_frequency_hz(n)):.1f} Hz mesh, ω = {w:.5g})"
+
+    def axes(self) -> SpeedAxes:
+        gp = self.pair
+        return SpeedAxes("pinion speed [rpm]", gp.rpm_at, self.dte_um, "DTE [µm]",
+                         ("mesh frequency [Hz]", gp.mesh_frequency_hz, lambda hz: hz * 60.0 / gp.teeth))
+
+
+def _physical(args: argparse.Namespace) -> Physical | None:
+    """The --gear form's pair and speeds (UsageError for a mix of the two forms), or None."""
+    if args.gear is None:
+        for name in ("rpm", "torque", "backlash_um"):
+            if getattr(args, name) is not None:
+                raise UsageError(f"--{name.replace('_', '-')} needs --gear FILE")
+        return None
+    from gear_sim.gearpair import load_gear_pair
+    if args.omega is not None:
+        raise UsageError("--omega and --gear: give the speeds as --rpm with a gear file")
+    if args.rpm is None:
+        raise UsageError("--gear needs --rpm START STOP (the pinion speeds)")
+    if args.sets or args.system != "gear_pair":
+        raise UsageError("--gear sets the gear pair's parameters: --set and --system do not apply")
+    try:
+        gp = load_gear_pair(args.gear)
+        torque = gp.torque_Nm if args.torque is None else float(args.torque)
+        gp.params_at(torque_Nm=torque, backlash_um=args.backlash_um)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    return Physical(gp, _check_range("--rpm", args.rpm, args.num), torque, args.backlash_um)
+
+
+def physical_columns(r: SpeedSweep, ph: Physical) -> list[Column]:
+    """The table of :func:`sweep_columns` with the speeds in rpm and Hz, DTE in µm and forces in N."""
+    cols = sweep_columns(r)
+    rpm = np.concatenate([ph.pair.rpm_at(run.values) for run in (r.up, r.down)])
+    scale = {"dte_mean": ("dte_mean_um", ph.dte_um), "dte_rms": ("dte_rms_um", ph.dte_um),
+             "dte_ptp": ("dte_ptp_um", ph.dte_um), "force_max": ("force_max_N", ph.force_N),
+             "force_mean": ("force_mean_N", ph.force_N)}
+    out = [cols[0], Column("rpm", rpm, ".10g"), Column("mesh_frequency_Hz", ph.pair.mesh_frequency_hz(rpm), ".10g")]
+    for c in cols[1:]:
+        name, k = scale.get(c.name, (c.name, None))
+        out.append(c if k is None else Column(name, np.asarray(c.values) * k, c.fmt))
+    return out
+
+
+def _jump_line(j: Any, fmt: Callable[[float], str]) -> str:
+    arrow = "->" if j.direction == "up" else "<-"
+    cause = f"{j.cause} at {fmt(j.cause_value)} {j.detail}".rstrip() if j.cause else f"cause not found: {j.note}"
+    return f"jump {j.direction}: {fmt(j.before)} {arrow} {fmt(j.after)} ({j.motion_before} -> {j.motion_after}); {cause}"
+
+
+def report(r: SpeedSweep, fmt: Callable[[float], str] | None = None) -> list[str]:
+    """The lines printed: each jump with its cause, the band, the resonances, the time taken
+    (speeds as ``fmt(ω)``; default the jumps' own text in ω)."""
+    lines = [j.text if fmt is None else _jump_line(j, fmt) for j in r.jumps] or ["no jump found"]
+    fmt = fmt or (lambda w: f"ω = {w:.6g}")
     if r.band is not None:
         lines.append(f"hysteresis band: {fmt(r.band[0])} .. {fmt(r.band[1])}")
     lines += [f"mesh harmonic {k} meets the natural frequency at {fmt(v)}" for k, v in r.resonances]
@@ -77,19 +161,43 @@ def report(r: SpeedSweep, fmt: Any = lambda w: f"ω = {w:.6g}") -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_system(args)
-    values = _check_range(args)
+    ph = _physical(args)
+    if ph is None:
+        values = _check_range("--omega", args.omega or (0.5, 0.9), args.num)
+    else:
+        values = ph.pair.omega_at(ph.rpm)
+        base = ph.pair.params_at(torque_Nm=ph.torque_Nm, backlash_um=ph.backlash_um).to_dict()
     out = output_dir(args.out)
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     try:
         r = speed_sweep(system, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
                         n_first=args.transient, n_transient=args.settle, n_record=args.record,
-                        jump_fraction=args.jump_fraction, causes=not args.no_causes, progress=progress)
+                        jump_fraction=args.jump_fraction, causes=not args.no_causes, progress=progress,
+                        static_force=base.get("fav") if system.name == "gear_pair" else None)
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
-    for line in report(r):
+    for line in report(r, None if ph is None else ph.at):
         print(line)
-    png = plot_speed_sweep(r, out / "speed_sweep.png", SpeedAxes())
-    table = write_table(out / "speed_sweep", sweep_columns(r), args.format)
-    write_json(out / "speed_sweep.json", r.summary())
+    summary = r.summary()
+    if ph is None:
+        png = plot_speed_sweep(r, out / "speed_sweep.png", SpeedAxes())
+        table = write_table(out / "speed_sweep", sweep_columns(r), args.format)
+    else:
+        gp = ph.pair
+        title = (f"{gp.name}: run-up / run-down {ph.rpm[0]:g}-{ph.rpm[-1]:g} rpm at {ph.torque_Nm:g} N m "
+                 f"(static force {gp.static_force_N(ph.torque_Nm):.4g} N, f_n = {gp.natural_frequency_hz:.1f} Hz)")
+        png = plot_speed_sweep(r, out / "speed_sweep.png", ph.axes(), title=title)
+        table = write_table(out / "speed_sweep", physical_columns(r, ph), args.format)
+        hz = lambda w: float(gp.mesh_frequency_hz(gp.rpm_at(w)))  # noqa: E731
+        summary.update(gear=gp.describe(), torque_Nm=ph.torque_Nm, backlash_um=ph.backlash_um,
+                       rpm=[float(ph.rpm[0]), float(ph.rpm[-1])],
+                       band_rpm=None if r.band is None else [float(gp.rpm_at(w)) for w in r.band],
+                       resonances_rpm=[dict(k=k, rpm=float(gp.rpm_at(w)), mesh_frequency_Hz=hz(w))
+                                       for k, w in r.resonances],
+                       jumps_rpm=[dict(direction=j.direction, before=float(gp.rpm_at(j.before)),
+                                       after=float(gp.rpm_at(j.after)), cause=j.cause,
+                                       cause_rpm=float(gp.rpm_at(j.cause_value)) if j.cause else None)
+                                  for j in r.jumps])
+    write_json(out / "speed_sweep.json", summary)
     print(f"wrote {png}, {table}, {out / 'speed_sweep.json'}")
     return 0
