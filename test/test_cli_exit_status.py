@@ -32,6 +32,7 @@ OFFLINE = [
     ("gear-sim map", SIM + ["map", "--num1", "0"], "--num1 must be >= 2"),
     ("gear-sim orbits", SIM + ["orbits", "--start-omega", "-1", "--param", "omega", "--to", "0.5", "0.8"],
      "--start-omega must be"),
+    ("gear-sim speed-sweep", SIM + ["speed-sweep", "--num", "0"], "--num must be >= 2"),
     ("gear-sim recover", SIM + ["recover", "nosuch.mcap.part"], "nosuch.mcap.part: no such file"),
     ("gear-sim live", SIM + ["live", "--port", "-5"], "--port must be in 0..65535"),
     ("gear-sim report", SIM + ["report", "nosuch.mcap"], "nosuch.mcap: no such file"),

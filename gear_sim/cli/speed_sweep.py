@@ -143,7 +143,8 @@ def physical_columns(r: SpeedSweep, ph: Physical) -> list[Column]:
 def _jump_line(j: Any, fmt: Callable[[float], str]) -> str:
     arrow = "->" if j.direction == "up" else "<-"
     cause = f"{j.cause} at {fmt(j.cause_value)} {j.detail}".rstrip() if j.cause else f"cause not found: {j.note}"
-    return f"jump {j.direction}: {fmt(j.before)} {arrow} {fmt(j.after)} ({j.motion_before} -> {j.motion_after}); {cause}"
+    return (f"jump {j.direction}: {fmt(j.before)} {arrow} {fmt(j.after)} ({j.motion_before} -> {j.motion_after}); "
+            f"{cause}")
 
 
 def report(r: SpeedSweep, fmt: Callable[[float], str] | None = None) -> list[str]:
