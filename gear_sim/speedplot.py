@@ -36,27 +36,27 @@ class SpeedAxes:
 def plot_speed_sweep(r: Any, path: str | Path, axes_spec: SpeedAxes = SpeedAxes(), *, title: str | None = None,
                      overlay: Any = None, overlay_label: str = "controlled") -> Path:
     """Draw the sweep ``r`` (:class:`~gear_sim.analysis.speed_sweep.SpeedSweep`) to ``path``; ``overlay``: a
-    second sweep over the same speeds drawn thin (e.g. with the loop closed)."""
+    further :class:`~gear_sim.analysis.speed_sweep.SpeedRun` over the same speeds (e.g. with the loop closed),
+    drawn in green with the label ``overlay_label`` (its NaN quantities are left out)."""
     a = axes_spec
     fig, ax = plt.subplots(4, 1, figsize=(10, 11), sharex=True, gridspec_kw=dict(height_ratios=[3, 2, 2, 1.4]))
-    sweeps = [(r, "", 1.6)] + ([(overlay, f" ({overlay_label})", 0.8)] if overlay is not None else [])
+    runs = [(r.up, dict(STYLE["up"], lw=1.6)), (r.down, dict(STYLE["down"], lw=1.6))]
+    if overlay is not None:
+        runs.append((overlay, dict(color="tab:green", ls="-", lw=1.2, label=overlay_label)))
     motions: list[str] = []
-    for s, suffix, lw in sweeps:
-        for run in (s.up, s.down):
-            st = dict(STYLE[run.direction], lw=lw)
-            st["label"] += suffix
-            x = a.speed(run.values)
-            ax[0].plot(x, run.dte_ptp * a.dte_scale, **st)
-            ax[0].plot(x, run.dte_rms * a.dte_scale, **dict(st, lw=lw * 0.6, alpha=0.7, label=None))
-            ax[1].plot(x, run.dynamic_factor, **st)
-            ax[2].plot(x, run.out_of_contact, **st)
-            ax[2].plot(x, run.back_impacts, **dict(st, marker=".", ms=3, lw=0.6, label=None))
-            for lab in run.labels:
-                if lab not in motions:
-                    motions.append(lab)
-    for run, off in ((r.up, 0.15), (r.down, -0.15)):
+    for run, st in runs:
+        x = a.speed(run.values)
+        ax[0].plot(x, run.dte_ptp * a.dte_scale, **st)
+        ax[0].plot(x, run.dte_rms * a.dte_scale, **dict(st, lw=st["lw"] * 0.6, alpha=0.7, label=None))
+        ax[1].plot(x, run.dynamic_factor, **st)
+        ax[2].plot(x, run.out_of_contact, **st)
+        ax[2].plot(x, run.back_impacts, **dict(st, marker=".", ms=3, lw=0.6, label=None))
+        for lab in run.labels:
+            if lab not in motions:
+                motions.append(lab)
+    for (run, st), off in zip(runs, (0.15, -0.15, 0.0)):
         code = np.array([motions.index(lab) for lab in run.labels]) + off
-        ax[3].plot(a.speed(run.values), code, "|", ms=6, color=STYLE[run.direction]["color"])
+        ax[3].plot(a.speed(run.values), code, "|", ms=6, color=st["color"])
     ax[3].set_yticks(range(len(motions)), motions, fontsize=7)
     ax[3].set_ylim(-0.6, len(motions) - 0.4)
     ax[0].set_ylabel(f"{a.dte_label}\npeak-to-peak (thick), RMS (thin)")

@@ -17,6 +17,7 @@ VERBS: dict[str, str] = {
     "map": "gear_adrc.cli.map",
     "robustness": "gear_adrc.cli.robustness",
     "tune": "gear_adrc.cli.tune",
+    "speed-sweep": "gear_adrc.cli.speed_sweep",
 }
 #: what ``gear-adrc --help`` says first
 DESCRIPTION = "ADRC of the gear pair: offline closed loop, figures and metrics."

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
-from typing import Any, Callable
+from pathlib import Path
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_sim.analysis.speed_sweep import QUANTITIES, SpeedSweep, speed_sweep
+from gear_sim.analysis.speed_sweep import QUANTITIES, SpeedRun, SpeedSweep, speed_sweep
 from gear_sim.analysis.table import Column, write_table
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
 from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, resolve_system, write_json
@@ -50,15 +51,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def sweep_columns(r: SpeedSweep) -> list[Column]:
-    """The result table: one row per direction and speed (ascending in each direction)."""
-    runs = (r.up, r.down)
+def sweep_columns(param: str, runs: Sequence[SpeedRun]) -> list[Column]:
+    """The result table: one row per run (direction) and speed (ascending in each)."""
     cat = lambda xs: (lambda labs: (np.array([labs.index(x) for x in xs]), labs))(sorted(set(xs)))  # noqa: E731
     direction, dlabels = cat([run.direction for run in runs for _ in run.values])
     motion, mlabels = cat([c.kind for run in runs for c in run.classes])
     regime, rlabels = cat([c.regime for run in runs for c in run.classes])
     join = lambda name: np.concatenate([getattr(run, name) for run in runs])  # noqa: E731
-    cols = [Column("direction", direction, labels=dlabels), Column(r.param, join("values"), ".10g")]
+    cols = [Column("direction", direction, labels=dlabels), Column(param, join("values"), ".10g")]
     cols += [Column(q, join(q), ".8g") for q in QUANTITIES]
     cols += [Column("force_max", join("force_max"), ".8g"), Column("force_mean", join("force_mean"), ".8g"),
              Column("motion", motion, labels=mlabels),
@@ -126,10 +126,10 @@ def _physical(args: argparse.Namespace) -> Physical | None:
     return Physical(gp, _check_range("--rpm", args.rpm, args.num), torque, args.backlash_um)
 
 
-def physical_columns(r: SpeedSweep, ph: Physical) -> list[Column]:
+def physical_columns(param: str, runs: Sequence[SpeedRun], ph: Physical) -> list[Column]:
     """The table of :func:`sweep_columns` with the speeds in rpm and Hz, DTE in µm and forces in N."""
-    cols = sweep_columns(r)
-    rpm = np.concatenate([ph.pair.rpm_at(run.values) for run in (r.up, r.down)])
+    cols = sweep_columns(param, runs)
+    rpm = np.concatenate([ph.pair.rpm_at(run.values) for run in runs])
     scale = {"dte_mean": ("dte_mean_um", ph.dte_um), "dte_rms": ("dte_rms_um", ph.dte_um),
              "dte_ptp": ("dte_ptp_um", ph.dte_um), "force_max": ("force_max_N", ph.force_N),
              "force_mean": ("force_mean_N", ph.force_N)}
@@ -160,7 +160,8 @@ def report(r: SpeedSweep, fmt: Callable[[float], str] | None = None) -> list[str
     return lines
 
 
-def run(args: argparse.Namespace) -> int:
+def compute(args: argparse.Namespace) -> tuple[SpeedSweep, Physical | None, Path]:
+    """The open-loop sweep of the verb's arguments, its gear pair (or None) and the output folder."""
     system, base = resolve_system(args)
     ph = _physical(args)
     if ph is None:
@@ -179,16 +180,25 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     for line in report(r, None if ph is None else ph.at):
         print(line)
-    summary = r.summary()
+    return r, ph, out
+
+
+def write(args: argparse.Namespace, r: SpeedSweep, ph: Physical | None, out: Path, overlay: SpeedRun | None = None,
+          label: str = "controlled", extra: dict | None = None) -> list[Path]:
+    """speed_sweep.png, the table (the runs of ``r`` and ``overlay``, one row per run and speed) and
+    speed_sweep.json (the marks, with ``extra``) in ``out``."""
+    summary = dict(r.summary(), **(extra or {}))
+    runs = (r.up, r.down) + ((overlay,) if overlay is not None else ())
     if ph is None:
-        png = plot_speed_sweep(r, out / "speed_sweep.png", SpeedAxes())
-        table = write_table(out / "speed_sweep", sweep_columns(r), args.format)
+        png = plot_speed_sweep(r, out / "speed_sweep.png", SpeedAxes(), overlay=overlay, overlay_label=label)
+        table = write_table(out / "speed_sweep", sweep_columns(r.param, runs), args.format)
     else:
         gp = ph.pair
         title = (f"{gp.name}: run-up / run-down {ph.rpm[0]:g}-{ph.rpm[-1]:g} rpm at {ph.torque_Nm:g} N m "
                  f"(static force {gp.static_force_N(ph.torque_Nm):.4g} N, f_n = {gp.natural_frequency_hz:.1f} Hz)")
-        png = plot_speed_sweep(r, out / "speed_sweep.png", ph.axes(), title=title)
-        table = write_table(out / "speed_sweep", physical_columns(r, ph), args.format)
+        png = plot_speed_sweep(r, out / "speed_sweep.png", ph.axes(), title=title, overlay=overlay,
+                               overlay_label=label)
+        table = write_table(out / "speed_sweep", physical_columns(r.param, runs, ph), args.format)
         hz = lambda w: float(gp.mesh_frequency_hz(gp.rpm_at(w)))  # noqa: E731
         summary.update(gear=gp.describe(), torque_Nm=ph.torque_Nm, backlash_um=ph.backlash_um,
                        rpm=[float(ph.rpm[0]), float(ph.rpm[-1])],
@@ -201,4 +211,10 @@ def run(args: argparse.Namespace) -> int:
                                   for j in r.jumps])
     write_json(out / "speed_sweep.json", summary)
     print(f"wrote {png}, {table}, {out / 'speed_sweep.json'}")
+    return [png, table, out / "speed_sweep.json"]
+
+
+def run(args: argparse.Namespace) -> int:
+    r, ph, out = compute(args)
+    write(args, r, ph, out)
     return 0
