@@ -47,6 +47,26 @@ OFFLINE = [
     ("gear-record", ["-m", "gear_sim.cli.record", "--queue-depth", "-1", "-o", "x.mcap"], "--queue-depth must be"),
     ("gear-replay", ["-m", "gear_sim.cli.replay", "nosuch.mcap"], "nosuch.mcap: no such file"),
 ]
+#: --gear FILE and the physical axes (docs/units.md)
+GEAR = str(REPO / "msg_configs" / "gears" / "nasa_spur.yaml")
+OFFLINE += [
+    ("bifurcation --rpm", SIM + ["bifurcation", "--gear", GEAR, "--rpm", "-5", "100"], "--rpm must be > 0"),
+    ("lyapunov --rpm without --gear", SIM + ["lyapunov", "--rpm", "1000", "2000"], "--rpm needs --gear FILE"),
+    ("bifurcation --rpm and --param", SIM + ["bifurcation", "--gear", GEAR, "--param", "fe", "--rpm", "1e3", "2e3"],
+     "cannot be combined with --param fe"),
+    ("response --rpm", SIM + ["response", "--gear", GEAR, "--rpm", "0"], "--rpm must be > 0"),
+    ("basins --gear missing", SIM + ["basins", "--gear", "nosuch.yaml"], "'nosuch.yaml': cannot read"),
+    ("continuation --torque", SIM + ["continuation", "--gear", GEAR, "--torque", "10", "5"],
+     "--torque: STOP must be > START"),
+    ("map --p1 rpm", SIM + ["map", "--gear", GEAR, "--p1", "rpm", "--p2", "torque", "--range2", "1", "2"],
+     "--p1 rpm needs --range1"),
+    ("map --p1 rpm without --gear", SIM + ["map", "--p1", "rpm", "--range1", "1000", "2000"],
+     "--p1 rpm needs --gear FILE"),
+    ("orbits two axes", SIM + ["orbits", "--gear", GEAR, "--rpm", "1e3", "2e3", "--torque", "1", "2"],
+     "give one sweep axis"),
+    ("physical --backlash-um", SIM + ["physical", "--gear", GEAR, "--backlash-um", "-3"],
+     "--backlash-um must be > 0"),
+]
 #: the nodes: each starts rclpy before it reads its parameters, so each gets a ROS domain of its own
 NODES = [
     ("gear-plant", ["-m", "gear_sim.nodes.plant", "--ros-args", "-p", "omega:=-1.0"], "'omega' must be > 0"),

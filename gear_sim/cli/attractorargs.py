@@ -5,6 +5,7 @@ import argparse
 from typing import Any
 
 from gear_sim.analysis.attractors import Box, SearchSettings
+from gear_sim.cli.gearargs import add_gear_arguments
 from gear_sim.cli.common import UsageError, finite_float, positive_float, positive_int
 from gear_sim.cli.sweepargs import add_format_argument, parse_assignment
 from gear_sim.execution import add_backend_arguments
@@ -15,11 +16,14 @@ from gear_sim.spec import defaults_text
 DEFAULT_BOX = (-3.0, 3.0, -3.0, 3.0)
 
 
-def add_system_arguments(p: argparse.ArgumentParser) -> None:
+def add_system_arguments(p: argparse.ArgumentParser, *, gear_axes: bool = True) -> None:
+    """--system, --set and the gear pair's --gear/--rpm/--torque/--backlash-um (``gear_axes``: the
+    physical flags may take START STOP)."""
     p.add_argument("--system", default="gear_pair", help="gear_pair (default), duffing or linear_oscillator")
     p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[],
                    metavar="NAME=VALUE", help="a parameter, e.g. --set omega=0.65 "
                    f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS)})")
+    add_gear_arguments(p, axes=gear_axes)
 
 
 def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial conditions") -> None:

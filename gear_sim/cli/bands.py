@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     text = table.format()
     print(text)
     (out / "bands.txt").write_text(text + "\n")
-    write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1, "base": s.base})
+    write_json(out / "bands.json", table.to_dict() | {"sweep_s": t1 - t0, "refine_s": t2 - t1} | s.meta())
     edges = write_table(out / "bands", table.edge_table(), args.format)
     plot_orbit_diagram(d, out / "bands.png", table=table)
     plot_lyapunov(d, out / "lyapunov.png", table=table)

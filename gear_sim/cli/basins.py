@@ -8,6 +8,7 @@ from gear_sim.analysis.basins import DEFAULT_PILOT, attractor_row, basins_of_att
 from gear_sim.analysis.table import write_rows, write_table
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
                                         resolve_params, settings_of)
+from gear_sim.cli.gearargs import gear_context
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
 from gear_sim.params import ParameterError
@@ -20,7 +21,7 @@ DESCRIPTION = ("Basins of attraction: the attractor of every initial condition o
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_system_arguments(p)
+    add_system_arguments(p, gear_axes=False)
     p.add_argument("--grid", type=positive_int("--grid", 2), nargs=2, default=[200, 200], metavar=("N1", "N2"),
                    help="initial conditions along u0 and u0' (default 200 200; each >= 2)")
     p.add_argument("--pilot", type=positive_int("--pilot", 0), default=DEFAULT_PILOT,
@@ -59,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     b.save_npz(out / "basins.npz")
     grid = write_table(out / "basins", b.table(), args.format)
     atts = write_rows(out / "attractors", [attractor_row(a, b.fractions) for a in b.attractors], args.format)
-    write_json(out / "basins.json", b.describe() | {"wall_s": wall, "backend": backend.describe()})
+    gear = gear_context(args, system.name)
+    write_json(out / "basins.json", b.describe() | {"wall_s": wall, "backend": backend.describe()}
+               | ({"gear": gear.describe()} if gear else {}))
     print(f"wrote {out / 'basins.png'}, {out / 'basins.npz'}, {grid}, {atts}")
     return 0

@@ -29,10 +29,10 @@ def run(args: argparse.Namespace) -> int:
                       n_transient=args.transient, n_record=args.record, lyapunov=args.lyapunov,
                       n_lyap=max(args.periods, args.record), backend=s.backend, progress=cb)
     wall = time.monotonic() - t0
-    png = plot_orbit_diagram(d, out / "bifurcation.png")
+    png = plot_orbit_diagram(s.view(d), out / "bifurcation.png")
     d.save_npz(out / "bifurcation.npz")
-    table = write_table(out / "bifurcation", d.table(), args.format)
-    write_json(out / "bifurcation.json", d.describe() | {"wall_s": wall, "base": s.base})
+    table = write_table(out / "bifurcation", s.columns(d.table()), args.format)
+    write_json(out / "bifurcation.json", d.describe() | {"wall_s": wall} | s.meta())
     print(f"{len(values)} values of {name} in [{values[0]:g}, {values[-1]:g}] in {wall:.2f} s")
     print(f"wrote {png}, {out / 'bifurcation.npz'}, {table}")
     return 0

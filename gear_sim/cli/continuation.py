@@ -10,6 +10,7 @@ from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
 from gear_sim.analysis.table import write_rows
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
                                         resolve_params, settings_of)
+from gear_sim.cli.gearargs import gear_context, physical_axis
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
 from gear_sim.params import ParameterError
@@ -39,14 +40,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
-    name = args.param or system.frequency_param
+    gear = gear_context(args, system.name)
+    axis = physical_axis(args, gear, args.param, args.num)
+    name = axis[0] if axis else args.param or system.frequency_param
     if name not in system.param_names:
         raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
     if not (np.isfinite(args.start) and np.isfinite(args.stop)):
         raise UsageError(f"--start and --stop must be finite, got {args.start:g}, {args.stop:g}")
     if not args.stop > args.start:
         raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
-    values = np.linspace(args.start, args.stop, args.num)
+    values = axis[1] if axis else np.linspace(args.start, args.stop, args.num)
     try:
         for v in (values[0], values[-1]):
             system.param_vector(base, **{name: float(v)})
@@ -71,12 +74,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{len(values)} values of {name} x {args.ics} initial conditions in {wall:.2f} s "
           f"({r.rk4_steps:,} RK4 steps in the searches)")
     (out / "coexistence.txt").write_text(text + "\n")
-    plot_continuation(r, out / "continuation.png")
+    plot_continuation(gear.view(r) if gear else r, out / "continuation.png")
     r.save_npz(out / "continuation.npz")
-    table = write_rows(out / "continuation", r.rows(), args.format, empty=("direction",))
+    rows = gear.rows(r.rows(), "value", name) if gear else r.rows()
+    table = write_rows(out / "continuation", rows, args.format, empty=("direction",))
     write_json(out / "continuation.json", dict(
         system=system.name, param=name, base=base, n_ics=args.ics, wall_s=wall, rk4_steps=r.rk4_steps,
-        backend=backend.describe(),
+        backend=backend.describe(), **({"gear": gear.describe()} if gear else {}),
         events={d: [dict(kind=e.kind, ids=list(e.ids), start=e.start, stop=e.stop, text=e.text) for e in t.events]
                 for d, t in tables.items()}))
     print(f"wrote {out / 'continuation.png'}, {out / 'continuation.npz'}, {table}, "

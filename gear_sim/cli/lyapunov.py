@@ -22,9 +22,9 @@ def run(args: argparse.Namespace) -> int:
     s = sweep_of(args)
     system, name, values, out = s.system, s.name, s.values, s.out
     d, wall = timed_lyapunov_sweep(args, s, "lyapunov")
-    plot_lyapunov(d, out / "lyapunov.png")
+    plot_lyapunov(s.view(d), out / "lyapunov.png")
     d.save_npz(out / "lyapunov.npz")
-    table = write_table(out / "lyapunov", d.exponent_table(), args.format)
+    table = write_table(out / "lyapunov", s.columns(d.exponent_table()), args.format)
     expected = np.array([system.jacobian_trace(p) for p in d.params]) if system.jacobian_trace else None
     summary = {"wall_s": wall, "n": len(values), "lambda1_max": float(d.exponents[:, 0].max()),
                "chaotic_fraction": float(np.mean(d.exponents[:, 0] > 5e-3))}
@@ -35,6 +35,6 @@ def run(args: argparse.Namespace) -> int:
         err = float(np.max(np.abs(d.exponents.sum(axis=1) - expected)))
         summary["sum_check_max_error"] = err
         print(f"sum check: max |λ1 + λ2 - trace| = {err:.2e}")
-    write_json(out / "lyapunov.json", d.describe() | summary)
+    write_json(out / "lyapunov.json", d.describe() | summary | s.meta())
     print(f"wrote {out / 'lyapunov.png'}, {table}")
     return 0

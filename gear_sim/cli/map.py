@@ -6,10 +6,12 @@ import time
 
 import numpy as np
 
-from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, parameter_map, write_csv
+from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, map_blocks, parameter_map, write_csv
+from gear_sim.analysis.table import write_blocks
 from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
                                         finite_float, resolve_params, settings_of)
+from gear_sim.cli.gearargs import AXIS_FLAGS, gear_context
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
 from gear_sim.params import ParameterError
@@ -22,12 +24,18 @@ DESCRIPTION = ("Two-parameter map (e.g. omega x fe): per cell the motion class (
                "map.json and the arrays as .npy in --out.")
 
 
+#: the map's default axes: (parameter, low, high, values)
+DEFAULT_AXES = (("omega", 0.1, 2.0, 64), ("fe", 0.0, 0.5, 64))
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_system_arguments(p)
-    for k, (name, lo, hi, num) in enumerate((("omega", 0.1, 2.0, 64), ("fe", 0.0, 0.5, 64)), start=1):
-        p.add_argument(f"--p{k}", default=name, help=f"parameter along {'x' if k == 1 else 'y'} (default {name})")
-        p.add_argument(f"--range{k}", type=finite_float(f"--range{k}"), nargs=2, default=[lo, hi],
-                       metavar=("LOW", "HIGH"), help=f"its range (default {lo:g} {hi:g})")
+    add_system_arguments(p, gear_axes=False)
+    for k, (name, lo, hi, num) in enumerate(DEFAULT_AXES, start=1):
+        p.add_argument(f"--p{k}", default=name, help=f"parameter along {'x' if k == 1 else 'y'} (default {name}; "
+                       "with --gear also rpm or torque, the pinion speed or the input torque)")
+        p.add_argument(f"--range{k}", type=finite_float(f"--range{k}"), nargs=2, default=None,
+                       metavar=("LOW", "HIGH"), help=f"its range (default {lo:g} {hi:g}; in rpm or N m for "
+                       "rpm or torque, required then)")
         p.add_argument(f"--num{k}", type=positive_int(f"--num{k}", 2), default=num,
                        help=f"its number of values (default {num}; >= 2)")
     p.add_argument("--transient", type=positive_int("--transient", 0), default=300,
@@ -47,8 +55,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
+    gear = gear_context(args, system.name)
     for k in (1, 2):
         name = getattr(args, f"p{k}")
+        if getattr(args, f"range{k}") is None:
+            if name in AXIS_FLAGS:
+                raise UsageError(f"--p{k} {name} needs --range{k} LOW HIGH (in {'rpm' if name == 'rpm' else 'N m'})")
+            setattr(args, f"range{k}", list(DEFAULT_AXES[k - 1][1:3]))
+        if name in AXIS_FLAGS:
+            if gear is None:
+                raise UsageError(f"--p{k} {name} needs --gear FILE (a physical gear pair)")
+            lo, hi = getattr(args, f"range{k}")
+            if name == "rpm" and not lo > 0:
+                raise UsageError(f"--range{k}: the speed must be > 0 rpm, got LOW = {lo:g}")
+            if not hi > lo:
+                raise UsageError(f"--range{k}: HIGH must be > LOW, got {lo:g} {hi:g} (the range is empty)")
+            conv = gear.pair.omega_at if name == "rpm" else (lambda t: gear.pair.fav_at(t, gear.backlash_um))
+            setattr(args, f"range{k}", [float(conv(lo)), float(conv(hi))])
+            setattr(args, f"p{k}", AXIS_FLAGS[name])
+            name = AXIS_FLAGS[name]
         if name not in system.param_names:
             raise UsageError(f"--p{k} {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
         lo, hi = getattr(args, f"range{k}")
@@ -74,8 +99,11 @@ def run(args: argparse.Namespace) -> int:
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     wall = time.monotonic() - t0
-    plot_parameter_map(m, out / "map.png")
-    table = write_csv(m, out / "map", args.format)
+    plot_parameter_map(gear.view(m) if gear else m, out / "map.png")
+    if gear:
+        table = write_blocks(out / "map", (gear.columns(cols) for cols in map_blocks(m)), args.format)
+    else:
+        table = write_csv(m, out / "map", args.format)
     motion = np.asarray(m.motion)
     print(f"{len(v1)} x {len(v2)} map of {system.name} over ({args.p1}, {args.p2}) in {wall:.2f} s: "
           f"{m.tiles_computed} tiles computed, {m.tiles_reused} reused, {m.rk4_steps:,} RK4 steps "
@@ -87,6 +115,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"  at most {int(np.max(m.attractors))} coexisting attractors in a cell")
     write_json(out / "map_run.json", dict(wall_s=wall, backend=backend.describe(), tiles=m.tiles_total,
                                           tiles_computed=m.tiles_computed, tiles_reused=m.tiles_reused,
-                                          rk4_steps=m.rk4_steps))
+                                          rk4_steps=m.rk4_steps, **({"gear": gear.describe()} if gear else {})))
     print(f"wrote {out / 'map.png'}, {out / 'map.npz'}, {table}")
     return 0

@@ -12,6 +12,7 @@ from gear_sim.analysis.branches import orbit_branches, save_branches
 from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
 from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
+from gear_sim.cli.gearargs import gear_context, physical_axis
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
 from gear_sim.cli.sweepargs import backend_of
 from gear_sim.execution import Backend, add_backend_arguments
@@ -28,8 +29,9 @@ DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_system_arguments(p)
     p.add_argument("--param", default=None, help="parameter continued (default: the forcing frequency, omega)")
-    p.add_argument("--to", type=float, nargs=2, required=True, metavar=("LO", "HI"),
-                   help="the branches are followed until the parameter leaves [LO, HI]")
+    p.add_argument("--to", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="the branches are followed until the parameter leaves [LO, HI] (required unless "
+                        "--gear with --rpm or --torque LO HI gives the range)")
     p.add_argument("--start-omega", type=positive_float("--start-omega"), default=None,
                    help="forcing frequency of the start orbits (same as --set omega=...)")
     p.add_argument("--start", type=float, default=None, help="value of --param of the start orbits")
@@ -74,10 +76,14 @@ def _progress(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
-    name = args.param or system.frequency_param
+    gear = gear_context(args, system.name)
+    axis = physical_axis(args, gear, args.param, 2)
+    name = axis[0] if axis else args.param or system.frequency_param
     if name not in system.param_names:
         raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
-    lo, hi = args.to
+    if axis is None and args.to is None:
+        raise UsageError("--to LO HI is required (or --gear FILE with --rpm or --torque LO HI)")
+    lo, hi = (float(v) for v in (axis[1] if axis else args.to))
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise UsageError(f"--to: need two finite values LO < HI, got {lo:g} {hi:g}")
     if args.start_omega is not None:
@@ -128,7 +134,9 @@ def run(args: argparse.Namespace) -> int:
     for k, b in enumerate(branches):
         for bif in b.bifurcations:
             mu = ", ".join(f"{m.real:.6f}{m.imag:+.6f}i" for m in bif.orbit.multipliers)
-            print(f"  branch {k} (period {b.period}): {bif.kind:<15} at {name} = {bif.value:.8f}"
+            at = gear.axis(name) if gear else None
+            phys = f" ({at.extra[0][0]} {at.to_physical(bif.value):.6g})" if at else ""
+            print(f"  branch {k} (period {b.period}): {bif.kind:<15} at {name} = {bif.value:.8f}{phys}"
                   f"{'  ' + bif.detail if bif.detail else ''}  multipliers {mu}")
     save_branches(branches, out)
     diagram = None

@@ -3,10 +3,14 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_responses
 from gear_sim.analysis.table import write_rows
 from gear_sim.cli.common import UsageError, output_dir, positive_int
+from gear_sim.cli.gearargs import add_gear_arguments, gear_context
 from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, progress_for, resolve_system, write_json
+from gear_sim.params import GearParams
 from gear_sim.plotting import plot_response, plot_responses
 
 DESCRIPTION = ("Steady response at one or more values of omega (default: the paper's 0.5 0.8 1.0 1.2 1.4 "
@@ -21,13 +25,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="forcing frequencies (default: the paper's representative values)")
     p.add_argument("--periods", type=positive_int("--periods"), default=100,
                    help="periods recorded after the transient (default 100)")
+    add_gear_arguments(p)
     p.add_argument("--out", default="results/response", help="output folder")
     add_format_argument(p)
     p.add_argument("--quiet", action="store_true")
 
 
 def run(args: argparse.Namespace) -> int:
+    gear = gear_context(args, args.system, rpm_list=True)
     system, base = resolve_system(args)
+    if gear is not None and args.rpm:
+        args.omega = [float(gear.pair.omega_at(n)) for n in args.rpm]
     for w in args.omega:
         if not w > 0:
             raise UsageError(f"--omega must be > 0, got {w:g}")
@@ -44,11 +52,29 @@ def run(args: argparse.Namespace) -> int:
         rows.append(dict(omega=r.omega, motion=r.motion.label, lambda1=float(r.exponents[0]),
                          lambda2=float(r.exponents[1]), u_min=float(r.x[:, 0].min()),
                          u_max=float(r.x[:, 0].max()), u_rms=float((r.x[:, 0] ** 2).mean() ** 0.5)))
+        if gear is not None:
+            rows[-1] |= physical_row(gear, r)
     plot_responses(rs, out / "responses.png")
     write_rows(out / "responses", rows, args.format)
-    write_json(out / "responses.json", rows)
+    write_json(out / "responses.json", rows if gear is None else dict(responses=rows, gear=gear.describe()))
     print(f"{'omega':>6}  {'motion':<34} {'lambda1':>8} {'u min':>7} {'u max':>7}")
     for r in rows:
         print(f"{r['omega']:6.3f}  {r['motion']:<34} {r['lambda1']:+8.4f} {r['u_min']:7.3f} {r['u_max']:7.3f}")
+    if gear is not None:
+        print(f"{'rpm':>8}  {'f_m Hz':>8}  {'DTE rms um':>10}  {'DTE p-p um':>10}  {'K_v':>6}")
+        for r in rows:
+            print(f"{r['speed_rpm']:8.0f}  {r['mesh_frequency_hz']:8.1f}  {r['dte_rms_um']:10.3f}  "
+                  f"{r['dte_pp_um']:10.3f}  {r['dynamic_factor']:6.3f}")
     print(f"wrote {out / 'responses.png'} and one PNG/NPZ per omega in {out}")
     return 0
+
+
+def physical_row(gear, r) -> dict[str, float]:
+    """A steady response in physical units: speed, mesh frequency, DTE [µm], peak mesh force [N], K_v."""
+    p = GearParams(**{k: float(v) for k, v in zip(r.param_names, r.params)})
+    dte = gear.pair.dte_um(r.x[:, 0], gear.backlash_um)
+    force = gear.pair.mesh_force_N(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um)
+    return dict(speed_rpm=float(gear.pair.rpm_at(r.omega)), mesh_frequency_hz=float(gear.pair.hz_at(r.omega)),
+                dte_rms_um=float(np.sqrt(np.mean(dte ** 2))), dte_pp_um=float(np.ptp(dte)),
+                mesh_force_max_N=float(np.max(np.abs(force))),
+                dynamic_factor=gear.pair.dynamic_factor(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um))

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, output_dir, positive_int
+from gear_sim.cli.gearargs import GearContext, add_gear_arguments, gear_context, physical_axis
 from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
@@ -52,6 +53,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) 
                    help=f"number of values (default {default_num})")
     p.add_argument("--record", type=positive_int("--record"), default=100,
                    help="periods recorded on the section (default 100)")
+    add_gear_arguments(p)
     add_backend_arguments(p)
     p.add_argument("--out", default="results", help="output folder (default ./results)")
     add_format_argument(p)
@@ -78,6 +80,9 @@ def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     base = dict(zip(system.param_names, system.defaults))
+    gear = gear_context(args, system.name)
+    if gear is not None:
+        base.update(gear.params.to_dict())
     for name, value in args.sets:
         if name not in system.param_names:
             raise UsageError(f"--set {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
@@ -90,7 +95,20 @@ def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
     return system, base
 
 
-def sweep_values(args: argparse.Namespace, system: Any) -> tuple[str, np.ndarray]:
+def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] | None = None
+                 ) -> tuple[str, np.ndarray]:
+    """The swept parameter and its values: ``--param/--start/--stop/--num``, or a physical axis
+    (``--rpm``/``--torque`` START STOP with ``--gear``); UsageError naming a bad one."""
+    base = dict(zip(system.param_names, system.defaults)) if base is None else base
+    axis = physical_axis(args, gear_context(args, system.name), args.param, args.num)
+    if axis is not None:
+        name, values = axis
+        for v in (values[0], values[-1]):
+            try:
+                GearParams(**{**base, name: float(v)})
+            except ParameterError as exc:
+                raise UsageError(f"--{'rpm' if name == 'omega' else 'torque'}: {exc}") from None
+        return name, values
     name = args.param or system.frequency_param
     if name not in system.param_names:
         raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
@@ -102,7 +120,7 @@ def sweep_values(args: argparse.Namespace, system: Any) -> tuple[str, np.ndarray
     if system.name == "gear_pair":
         for v in (values[0], values[-1]):
             try:
-                GearParams(**{**dict(zip(system.param_names, system.defaults)), name: float(v)})
+                GearParams(**{**base, name: float(v)})
             except ParameterError as exc:
                 raise UsageError(f"--start/--stop: {exc}") from None
     return name, values
@@ -126,13 +144,26 @@ class Sweep:
     values: np.ndarray
     backend: Backend
     out: Path
+    gear: GearContext | None = None
+
+    def view(self, result: Any) -> Any:
+        """``result`` for plotting: against the physical axis with ``--gear``, else itself."""
+        return self.gear.view(result) if self.gear else result
+
+    def columns(self, cols: list[Any]) -> list[Any]:
+        """The table's columns, with the physical ones beside with ``--gear``."""
+        return self.gear.columns(cols) if self.gear else cols
+
+    def meta(self) -> dict[str, Any]:
+        """What the JSON beside the results says of the parameters (and of the gear pair)."""
+        return {"base": self.base} | ({"gear": self.gear.describe()} if self.gear else {})
 
 
 def sweep_of(args: argparse.Namespace) -> Sweep:
     """The sweep of a sweep verb's arguments (UsageError if they are inconsistent); creates --out."""
     system, base = resolve_system(args)
-    name, values = sweep_values(args, system)
-    return Sweep(system, base, name, values, backend_of(args), output_dir(args.out))
+    name, values = sweep_values(args, system, base)
+    return Sweep(system, base, name, values, backend_of(args), output_dir(args.out), gear_context(args, system.name))
 
 
 def timed_lyapunov_sweep(args: argparse.Namespace, s: Sweep, label: str) -> tuple[OrbitDiagram, float]:

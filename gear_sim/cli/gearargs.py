@@ -1,0 +1,199 @@
+"""``--gear FILE`` and the physical axes ``--rpm``, ``--torque``, ``--backlash-um`` of the analysis verbs.
+
+With a gear file (docs/units.md) the dimensionless parameters come from the pair at its operating point
+(``--rpm``, ``--torque``, ``--backlash-um`` with one value each move that point); two values of ``--rpm``
+or ``--torque`` are the sweep's axis (omega or fav), spaced evenly in rpm or N m.  Results keep their
+dimensionless columns and gain physical ones beside them (:meth:`GearContext.columns`), and figures are
+drawn against the physical axis (:meth:`GearContext.view`).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from gear_sim.analysis.table import Column
+from gear_sim.cli.common import UsageError
+from gear_sim.gearpair import GearPair, load_gear_pair
+from gear_sim.params import ParameterError
+
+#: physical axis flag -> the dimensionless parameter it moves
+AXIS_FLAGS = {"rpm": "omega", "torque": "fav"}
+
+
+def add_gear_arguments(p: argparse.ArgumentParser, *, axes: bool = True) -> None:
+    """``--gear FILE``, ``--rpm``, ``--torque`` (one value, or START STOP with ``axes``), ``--backlash-um``."""
+    g = p.add_argument_group("physical gear pair (docs/units.md)")
+    g.add_argument("--gear", metavar="FILE", default=None,
+                   help="a gear file (YAML or TOML): parameters from its operating point, results also in "
+                        "physical units (rpm, N m, µm, N, Hz)")
+    nargs, meta = ("+", "RPM") if axes else (None, "RPM")
+    g.add_argument("--rpm", type=float, nargs=nargs, default=None, metavar=meta,
+                   help="pinion speed [rpm] (with --gear)" + ("; START STOP: the sweep over speed" if axes else ""))
+    g.add_argument("--torque", type=float, nargs=nargs, default=None, metavar="NM",
+                   help="input torque [N m] (with --gear)" + ("; START STOP: the sweep over torque" if axes else ""))
+    g.add_argument("--backlash-um", dest="backlash_um", type=float, default=None, metavar="UM",
+                   help="total backlash [µm] (with --gear; default: the file's)")
+
+
+def _values(args: argparse.Namespace, name: str) -> list[float]:
+    v = getattr(args, name, None)
+    if v is None:
+        return []
+    return list(v) if isinstance(v, (list, tuple)) else [v]
+
+
+@dataclass(frozen=True)
+class PhysicalAxis:
+    """A dimensionless parameter's physical counterpart: columns (name, function of the values) and a label."""
+
+    param: str
+    label: str
+    to_physical: Callable[[Any], Any]
+    extra: tuple[tuple[str, Callable[[Any], Any]], ...]
+
+
+@dataclass(frozen=True)
+class GearContext:
+    """The gear pair of ``--gear``, its operating point and the conversions of results."""
+
+    pair: GearPair
+    rpm: float
+    torque_Nm: float
+    backlash_um: float
+
+    @property
+    def params(self):
+        return self.pair.params_at(self.rpm, self.torque_Nm, self.backlash_um)
+
+    def axis(self, param: str) -> PhysicalAxis | None:
+        g, bl = self.pair, self.backlash_um
+        if param == "omega":
+            return PhysicalAxis("omega", "pinion speed [rpm]", g.rpm_at,
+                                (("speed_rpm", g.rpm_at), ("mesh_frequency_hz", g.hz_at)))
+        if param == "fav":
+            return PhysicalAxis("fav", "input torque [N m]", lambda v: g.torque_at(v, bl),
+                                (("torque_Nm", lambda v: g.torque_at(v, bl)),))
+        if param == "fe":
+            return PhysicalAxis("fe", "STE amplitude [µm]", lambda v: v * bl / 2,
+                                (("ste_um", lambda v: v * bl / 2),))
+        return None
+
+    def columns(self, cols: Sequence[Column]) -> list[Column]:
+        """The columns with physical ones beside: after each swept parameter its rpm/Hz, N m or µm;
+        after x1, x1_min, x1_max the dynamic transmission error in µm."""
+        dte = {"x1": "dte_um", "x1_min": "dte_min_um", "x1_max": "dte_max_um"}
+        out: list[Column] = []
+        for c in cols:
+            out.append(c)
+            a = self.axis(c.name)
+            extra = a.extra if a else ((dte[c.name], lambda v: self.pair.dte_um(v, self.backlash_um)),) \
+                if c.name in dte else ()
+            for name, f in extra:
+                out.append(Column(name, f(np.asarray(c.values, dtype=np.float64)), ".10g", c.every))
+        return out
+
+    def rows(self, rows: Sequence[dict[str, Any]], key: str, param: str) -> list[dict[str, Any]]:
+        """Dict rows with the physical columns of ``param`` (whose value is ``row[key]``) after ``key``."""
+        a = self.axis(param)
+        if a is None:
+            return list(rows)
+        out = []
+        for r in rows:
+            new: dict[str, Any] = {}
+            for k, v in r.items():
+                new[k] = v
+                if k == key:
+                    new.update({n: float(f(v)) for n, f in a.extra})
+            out.append(new)
+        return out
+
+    def view(self, result: Any, pairs: Sequence[tuple[str, str]] = (("values", "param_name"),)) -> Any:
+        """A copy of a result dataclass for plotting: each (values field, name field) against the
+        physical axis of that parameter, labelled in its unit."""
+        changes: dict[str, Any] = {}
+        names = {f.name for f in fields(result)}
+        for vals, name in pairs:
+            if name in names:  # one name field
+                a = self.axis(getattr(result, name))
+                if a:
+                    changes[vals], changes[name] = a.to_physical(np.asarray(getattr(result, vals))), a.label
+        if "names" in names:  # a map: names (p1, p2), values1, values2
+            labels = list(result.names)
+            for k, vals in enumerate(("values1", "values2")):
+                a = self.axis(result.names[k])
+                if a:
+                    changes[vals], labels[k] = a.to_physical(np.asarray(getattr(result, vals))), a.label
+            changes["names"] = tuple(labels)
+        return replace(result, **changes) if changes else result
+
+    def describe(self) -> dict[str, Any]:
+        """The pair and the operating point, for the JSON beside results."""
+        return self.pair.describe() | dict(operating_point=dict(speed_rpm=self.rpm, torque_Nm=self.torque_Nm,
+                                                                backlash_um=self.backlash_um),
+                                           params=self.params.to_dict())
+
+
+def gear_context(args: argparse.Namespace, system_name: str = "gear_pair", *,
+                 rpm_list: bool = False) -> GearContext | None:
+    """The gear pair of ``--gear`` at the operating point of the one-valued physical flags, or None
+    without ``--gear``; UsageError naming the flag and its bound (or the file and its key).
+    ``rpm_list``: ``--rpm`` is a list of speeds (not the operating point).  Cached on ``args``."""
+    if "_gear_context" in vars(args):
+        return vars(args)["_gear_context"]
+    ctx = _gear_context(args, system_name, rpm_list)
+    vars(args)["_gear_context"] = ctx
+    return ctx
+
+
+def _gear_context(args: argparse.Namespace, system_name: str, rpm_list: bool) -> GearContext | None:
+    path = getattr(args, "gear", None)
+    given = [f"--{n.replace('_', '-')}" for n in ("rpm", "torque", "backlash_um") if _values(args, n)]
+    if path is None:
+        if given:
+            raise UsageError(f"{given[0]} needs --gear FILE (a physical gear pair)")
+        return None
+    if system_name != "gear_pair":
+        raise UsageError(f"--gear describes a gear pair, not the system {system_name!r}")
+    try:
+        pair = load_gear_pair(path)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    for flag, name, low in (("--rpm", "rpm", 0.0), ("--torque", "torque", None), ("--backlash-um", "backlash_um", 0.0)):
+        vs = _values(args, name)
+        if len(vs) > 2 and not (rpm_list and name == "rpm"):
+            raise UsageError(f"{flag} takes one value or START STOP, got {len(vs)} values")
+        for v in vs:
+            if not math.isfinite(v) or (low is not None and not v > low):
+                raise UsageError(f"{flag} must be {'> 0' if low is not None else 'finite'}, got {v:g}")
+        if len(vs) == 2 and not vs[1] > vs[0] and not (rpm_list and name == "rpm"):
+            raise UsageError(f"{flag}: STOP must be > START, got {vs[0]:g} {vs[1]:g}")
+    rpm, torque, bl = (_values(args, n) for n in ("rpm", "torque", "backlash_um"))
+    ctx = GearContext(pair, rpm[0] if len(rpm) == 1 and not rpm_list else pair.speed_rpm,
+                      torque[0] if len(torque) == 1 else pair.torque_Nm,
+                      bl[0] if bl else pair.backlash_m * 1e6)
+    try:
+        ctx.params  # noqa: B018 -- validates the operating point
+    except ParameterError as exc:
+        raise UsageError(f"--gear {path}: {exc}") from None
+    return ctx
+
+
+def physical_axis(args: argparse.Namespace, ctx: GearContext | None, param: str | None,
+                  num: int) -> tuple[str, np.ndarray] | None:
+    """The sweep of a two-valued ``--rpm`` or ``--torque``: (parameter name, dimensionless values), or None."""
+    swept = [(flag, _values(args, flag)) for flag in AXIS_FLAGS if len(_values(args, flag)) == 2]
+    if not swept:
+        return None
+    if len(swept) > 1:
+        raise UsageError("give one sweep axis: --rpm START STOP or --torque START STOP, not both")
+    flag, (lo, hi) = swept[0]
+    name = AXIS_FLAGS[flag]
+    if param is not None and param != name:
+        raise UsageError(f"--{flag} START STOP sweeps {name}; it cannot be combined with --param {param}")
+    phys = np.linspace(lo, hi, num)
+    values = ctx.pair.omega_at(phys) if name == "omega" else ctx.pair.fav_at(phys, ctx.backlash_um)
+    return name, np.asarray(values, dtype=np.float64)
