@@ -17,6 +17,7 @@ described in docs/units.md.  Public API::
     gp.seconds(tau), gp.dte_um(u)                  # time [s], dynamic transmission error [µm]
     gp.mesh_force_N(u, du, tau, params=None)       # dynamic mesh force [N]
     gp.dynamic_factor(u, du, tau, params=None)     # K_v = max |F_dyn| / F_static
+    gp.sampling(h, omega) -> Sampling              # a sample h of scaled time in Hz, against f_m
 
 Unset arguments mean the file's operating point (``operating.speed``, ``operating.torque``,
 ``mesh.backlash``).  Backlash is the total clearance 2b along the line of action; the model's
@@ -53,6 +54,8 @@ GEAR_FILE_FIELDS: dict[str, UnitSpec] = {
     "operating.torque": UnitSpec("N*m", None, False),
     "operating.speed": UnitSpec("rpm", 0.0, True),
 }
+#: fewer samples per mesh period than this cannot resolve the excitation (a warning says so)
+MIN_SAMPLES_PER_MESH_PERIOD = 10.0
 _POSITIVE = ("base_radius_m", "equivalent_mass_kg", "stiffness_N_per_m", "backlash_m", "speed_rpm")
 _SECTIONS = ("name", "source", "pinion", "gear", "mesh", "operating")
 
@@ -250,6 +253,14 @@ class GearPair:
             raise ParameterError("dynamic_factor: the static mesh force is 0 (torque = 0 N m)")
         return float(np.max(np.abs(self.mesh_force_N(u, du, tau, p, backlash_um))) / abs(static))
 
+    def sampling(self, h: float, omega: float | None = None) -> "Sampling":
+        """What a sample h of scaled time is for this pair at the mesh frequency ω (default: the
+        operating speed's): f_s = ω0 / h against f_m and its harmonics."""
+        omega = float(self.omega_at()) if omega is None else float(omega)
+        h = check_range("h", h, 0.0, low_open=True)
+        fs, fm = self.omega0 / h, float(self.hz_at(omega))
+        return Sampling(h, omega, fs, fm, float(self.rpm_at(omega)), tuple(fs / (k * fm) for k in (1, 2, 3)))
+
     def describe(self) -> dict[str, Any]:
         """The pair's quantities and derived scales (for JSON next to results)."""
         nd = self.scales_at()
@@ -274,6 +285,44 @@ class GearPair:
         if not (backlash_um > 0 and math.isfinite(backlash_um)):
             raise ParameterError(f"backlash must be > 0 µm, got {backlash_um:g}")
         return backlash_um * 1e-6 / 2.0
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """A controller's sample in physical time (docs/units.md, "Sampling in physical time").
+
+    h : the sample of scaled time; omega : the dimensionless mesh frequency.
+    sample_rate_hz : f_s = ω0 / h [Hz]; mesh_frequency_hz : f_m [Hz]; speed_rpm : the pinion speed.
+    ratios : f_s / (k f_m) for k = 1, 2, 3 (samples per period of the k-th mesh harmonic).
+    """
+
+    h: float
+    omega: float
+    sample_rate_hz: float
+    mesh_frequency_hz: float
+    speed_rpm: float
+    ratios: tuple[float, float, float]
+
+    @property
+    def resolves(self) -> bool:
+        """At least :data:`MIN_SAMPLES_PER_MESH_PERIOD` samples per mesh period."""
+        return self.ratios[0] >= MIN_SAMPLES_PER_MESH_PERIOD
+
+    def text(self) -> str:
+        """One line: the sample rate, the mesh frequency and the ratios."""
+        harm = ", ".join(f"f_s/{k}f_m = {r:.4g}" for k, r in zip((1, 2, 3), self.ratios))
+        return (f"h = {self.h:g} at omega = {self.omega:g} ({self.speed_rpm:.6g} rpm): sample rate "
+                f"{self.sample_rate_hz:.6g} Hz = {self.ratios[0]:.4g} samples per mesh period "
+                f"(f_m = {self.mesh_frequency_hz:.6g} Hz; {harm})")
+
+    def warning(self) -> str | None:
+        """The warning of a rate that cannot resolve the excitation, else None."""
+        if self.resolves:
+            return None
+        nyquist = " (below the Nyquist rate 2 f_m: the mesh excitation aliases)" if self.ratios[0] < 2 else ""
+        return (f"the sample rate {self.sample_rate_hz:.6g} Hz gives {self.ratios[0]:.3g} samples per mesh period "
+                f"of {self.mesh_frequency_hz:.6g} Hz, fewer than {MIN_SAMPLES_PER_MESH_PERIOD:g}{nyquist}: "
+                f"it cannot resolve the excitation; use h <= {2 * math.pi / (self.omega * MIN_SAMPLES_PER_MESH_PERIOD):.3g}")
 
 
 def _absolute(value: tuple[float, bool], scale: float) -> float:

@@ -167,3 +167,25 @@ def test_direct_construction_is_validated():
                  stiffness_variation_N_per_m=0.0, damping_Ns_per_m=1.0, backlash_m=1e-5, ste_amplitude_m=0.0,
                  torque_Nm=1.0, speed_rpm=100.0)
     assert isinstance(load_gear_pair(EXAMPLE).params_at(rpm=500.0), GearParams)
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/units.md"])
+def test_the_worked_example_as_written_in_the_docs(doc):
+    """The numbers the README and docs/units.md print for the example file, each recomputed by hand."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    assert "nasa_spur.yaml" in text
+    I, rb, z = 3.06e-4, 41.77e-3, 28
+    me = I / (2 * rb ** 2)
+    k0 = 20.0 * 6.35 * 1e6                  # 20 N/(mm µm) x 6.35 mm, in N/m
+    w0 = math.sqrt(k0 / me)
+    fn = w0 / (2 * math.pi)
+    n = 60 * fn / z
+    g = load_gear_pair(EXAMPLE)
+    thousands = lambda x: f"{x:,.0f}".replace(",", " ")  # noqa: E731 -- 38 056
+    for written, value, mine in [(f"{me:.4f} kg", me, g.equivalent_mass_kg),
+                                 (f"{k0 / 1e6:.0f} N/µm", k0, g.stiffness_N_per_m),
+                                 (f"{thousands(w0)} rad/s", w0, g.omega0),
+                                 (f"{fn:.0f} Hz", fn, g.natural_frequency_hz),
+                                 (f"{thousands(n)} rpm", n, g.resonance_rpm)]:
+        assert written in text, f"{doc} should say {written!r}"
+        assert rel(mine, value) < 1e-12, written

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
 from gear_sim.cli.common import Progress, UsageError, output_dir, parse_control_on, positive_float, positive_int
+from gear_sim.cli.gearargs import sampling_lines
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS
 from gear_sim.spec import defaults_text
@@ -95,6 +97,9 @@ def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_o
                    help="controller parameters from a YAML mapping (plain, or a ROS parameter file "
                         "'<node>: {ros__parameters: {...}}'); --observer/--set override it")
     o = p.add_argument_group("output")
+    o.add_argument("--gear", default=None, metavar="FILE",
+                   help="a gear file (docs/units.md): also print the real sample rate of h for that gear pair "
+                        "and its ratio to the mesh frequency and its harmonics (a warning if it cannot resolve them)")
     o.add_argument("--out", default=None, help="output folder")
     o.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -173,6 +178,8 @@ def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on
         raise UsageError(f"--actuator-limit must be > 0 (inf: none), got {args.actuator_limit:g}")
     sim = dict(x0=tuple(args.x0), substeps=args.substeps, noise_std=args.noise_std, noise_seed=args.noise_seed,
                actuator_limit=args.actuator_limit, delay_samples=args.delay, control_on_time=on)
+    for line in sampling_lines(args.gear, config.h, args.omega):
+        print(line, file=sys.stderr if line.startswith("warning:") else sys.stdout)
     out = output_dir(args.out or default_out)
     return LoopSettings(config, plant, [float(w) for w in args.omega], n, float(settle), sim, out)
 

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from gear_sim.cli.common import UsageError, output_dir, parse_control_on, positive_float
+from gear_sim.cli.gearargs import sampling_lines
 
 DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
                "(RMS, peak-to-peak and mean of u, time in mesh, separations, back-side impacts, control "
@@ -36,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
     p.add_argument("--span", type=positive_float("--span"), default=40.0,
                    help="time units shown in the zoomed figures (default 40)")
+    p.add_argument("--gear", default=None, metavar="FILE",
+                   help="a gear file (docs/units.md): also say what real sample rate the session's h is for that "
+                        "gear pair, and its ratio to the mesh frequency and its harmonics")
     p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -81,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
     if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
         raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
     on = parse_control_on(args.control_on)
+    if args.gear is not None:
+        sampling_lines(args.gear, 0.01, [])  # a bad gear file is bad input: before any file is written
     target = Path(args.out or session.parent / "report")
     created = _missing_folders(target)
     before = set(target.iterdir()) if not created and target.is_dir() else set()
@@ -96,5 +102,11 @@ def run(args: argparse.Namespace) -> int:
         raise
     for line in rep.summary_lines():
         print(line)
+    physical = sampling_lines(args.gear, rep.samples.h, [rep.metrics.plant_params.omega])
+    for line in physical:
+        print(line)
+    if physical:
+        with open(rep.files["summary"], "a") as fh:
+            fh.write("\n## Physical time\n\n" + "".join(f"- {line.strip()}\n" for line in physical))
     print(f"wrote {len(rep.files)} files to {out}: " + ", ".join(f.name for f in rep.files.values()))
     return 0

@@ -81,8 +81,18 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "continuation.json", dict(
         system=system.name, param=name, base=base, n_ics=args.ics, wall_s=wall, rk4_steps=r.rk4_steps,
         backend=backend.describe(), **({"gear": gear.describe()} if gear else {}),
-        events={d: [dict(kind=e.kind, ids=list(e.ids), start=e.start, stop=e.stop, text=e.text) for e in t.events]
-                for d, t in tables.items()}))
+        events={d: [dict(kind=e.kind, ids=list(e.ids), start=e.start, stop=e.stop, text=e.text)
+                    | _physical_edges(gear, name, e) for e in t.events] for d, t in tables.items()}))
     print(f"wrote {out / 'continuation.png'}, {out / 'continuation.npz'}, {table}, "
           f"{out / 'coexistence.txt'}")
     return 0
+
+
+def _physical_edges(gear, name: str, event) -> dict[str, float]:
+    """An event's edges in the physical unit of ``name`` with --gear (e.g. start_speed_rpm), else {}."""
+    axis = gear.axis(name) if gear else None
+    if axis is None:
+        return {}
+    col, f = axis.extra[0]
+    return {f"{edge}_{col}": float(f(getattr(event, edge))) for edge in ("start", "stop")
+            if getattr(event, edge) is not None}

@@ -197,3 +197,22 @@ def physical_axis(args: argparse.Namespace, ctx: GearContext | None, param: str 
     phys = np.linspace(lo, hi, num)
     values = ctx.pair.omega_at(phys) if name == "omega" else ctx.pair.fav_at(phys, ctx.backlash_um)
     return name, np.asarray(values, dtype=np.float64)
+
+
+def sampling_lines(path: str | None, h: float, omegas: Sequence[float]) -> list[str]:
+    """With a gear file: per mesh frequency ω, the real sample rate of h and its ratio to the mesh
+    frequency and its harmonics, and a 'warning: ...' line for a rate that cannot resolve it; [] without."""
+    if path is None:
+        return []
+    try:
+        pair = load_gear_pair(path)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    lines = [f"physical time ({pair.name}, omega0 = {pair.omega0:.6g} rad/s): a sample h = {h:g} is "
+             f"{h / pair.omega0:.4g} s"]
+    for w in omegas:
+        s = pair.sampling(h, w)
+        lines.append("  " + s.text())
+        if s.warning():
+            lines.append(f"warning: {s.warning()}")
+    return lines
