@@ -163,6 +163,8 @@ def test_cli_with_a_gear_file_speaks_rpm_hz_um_and_newton(tmp_path):
 
 @pytest.mark.parametrize("args, message", [(["--rpm", "500", "800"], "--rpm needs --gear FILE"),
                                            (["--gear", "msg_configs/gears/nasa_spur.yaml"], "--gear needs --rpm"),
+                                           (["--gear", "msg_configs/gears/nasa_spur.yaml", "--rpm", "500", "800",
+                                             "--torque", "10", "20"], "--torque: one value"),
                                            (["--gear", "nope.yaml", "--rpm", "500", "800"], "nope.yaml")])
 def test_cli_refuses_mixed_or_missing_physical_input(args, message):
     r = run_cli(*args, "--num", "4", "--quiet")

@@ -11,6 +11,7 @@ import numpy as np
 from gear_sim.analysis.speed_sweep import QUANTITIES, SpeedRun, SpeedSweep, speed_sweep
 from gear_sim.analysis.table import Column, write_table
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.gearargs import add_gear_arguments, gear_context
 from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, resolve_system, write_json
 from gear_sim.params import ParameterError
 from gear_sim.speedplot import SpeedAxes, plot_speed_sweep
@@ -28,14 +29,7 @@ DESCRIPTION = ("Run-up / run-down speed sweep as a test rig does it: the forcing
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--omega", type=positive_float("--omega"), nargs=2, metavar=("START", "STOP"), default=None,
                    help="dimensionless speed range ω = ω_h/ω0 (default 0.5 0.9)")
-    p.add_argument("--gear", metavar="FILE", default=None,
-                   help="a gear file (YAML/TOML, docs/units.md): sweep in rpm, results in Hz, µm and N")
-    p.add_argument("--rpm", type=positive_float("--rpm"), nargs=2, metavar=("START", "STOP"), default=None,
-                   help="pinion speed range [rpm] (with --gear)")
-    p.add_argument("--torque", type=float, default=None, metavar="NM",
-                   help="input torque [N m] (with --gear; default the file's)")
-    p.add_argument("--backlash-um", type=positive_float("--backlash-um"), default=None, metavar="UM",
-                   help="total backlash [µm] (with --gear; default the file's)")
+    add_gear_arguments(p)
     p.add_argument("--num", type=positive_int("--num", 2), default=400, help="number of speeds (default 400)")
     add_system_arguments(p)
     p.add_argument("--settle", type=positive_int("--settle", 0), default=100,
@@ -81,7 +75,7 @@ class Physical:
     pair: Any
     rpm: np.ndarray
     torque_Nm: float
-    backlash_um: float | None
+    backlash_um: float
 
     @property
     def dte_um(self) -> float:
@@ -103,27 +97,20 @@ class Physical:
                          ("mesh frequency [Hz]", gp.mesh_frequency_hz, lambda hz: hz * 60.0 / gp.teeth))
 
 
-def _physical(args: argparse.Namespace) -> Physical | None:
-    """The --gear form's pair and speeds (UsageError for a mix of the two forms), or None."""
-    if args.gear is None:
-        for name in ("rpm", "torque", "backlash_um"):
-            if getattr(args, name) is not None:
-                raise UsageError(f"--{name.replace('_', '-')} needs --gear FILE")
+def _physical(args: argparse.Namespace, system: Any) -> Physical | None:
+    """The --gear form's pair and speeds (gear_sim.cli.gearargs; UsageError for a mix of the two forms),
+    or None without --gear."""
+    ctx = gear_context(args, system.name)
+    if ctx is None:
         return None
-    from gear_sim.gearpair import load_gear_pair
     if args.omega is not None:
-        raise UsageError("--omega and --gear: give the speeds as --rpm with a gear file")
-    if args.rpm is None:
-        raise UsageError("--gear needs --rpm START STOP (the pinion speeds)")
-    if args.sets or args.system != "gear_pair":
-        raise UsageError("--gear sets the gear pair's parameters: --set and --system do not apply")
-    try:
-        gp = load_gear_pair(args.gear)
-        torque = gp.torque_Nm if args.torque is None else float(args.torque)
-        gp.params_at(torque_Nm=torque, backlash_um=args.backlash_um)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    return Physical(gp, _check_range("--rpm", args.rpm, args.num), torque, args.backlash_um)
+        raise UsageError("--omega and --gear: give the speeds as --rpm START STOP with a gear file")
+    if len(args.rpm or ()) != 2:
+        raise UsageError("--gear needs --rpm START STOP (the pinion speeds of the sweep)")
+    if len(args.torque or ()) == 2:
+        raise UsageError("--torque: one value (the sweep is over speed), got START STOP")
+    rpm = np.linspace(args.rpm[0], args.rpm[1], args.num)
+    return Physical(ctx.pair, rpm, ctx.torque_Nm, ctx.backlash_um)
 
 
 def physical_columns(param: str, runs: Sequence[SpeedRun], ph: Physical) -> list[Column]:
@@ -162,13 +149,9 @@ def report(r: SpeedSweep, fmt: Callable[[float], str] | None = None) -> list[str
 
 def compute(args: argparse.Namespace) -> tuple[SpeedSweep, Physical | None, Path]:
     """The open-loop sweep of the verb's arguments, its gear pair (or None) and the output folder."""
-    system, base = resolve_system(args)
-    ph = _physical(args)
-    if ph is None:
-        values = _check_range("--omega", args.omega or (0.5, 0.9), args.num)
-    else:
-        values = ph.pair.omega_at(ph.rpm)
-        base = ph.pair.params_at(torque_Nm=ph.torque_Nm, backlash_um=ph.backlash_um).to_dict()
+    system, base = resolve_system(args)  # with --gear: the pair's parameters at its operating point
+    ph = _physical(args, system)
+    values = _check_range("--omega", args.omega or (0.5, 0.9), args.num) if ph is None else ph.pair.omega_at(ph.rpm)
     out = output_dir(args.out)
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     try:
