@@ -3,8 +3,9 @@ and an independent structure check of a written file (not a test module).
 
 ``write_session`` writes three topics with known values (``_samples``) and the QoS a
 Jazzy rosbag2 writes for a publisher seen through the graph (``GRAPH_QOS``, whose YAML
-is ``ROSBAG2_QOS_TEXT``). ``check_file_crcs`` reads a file back with ``mcap``'s stream
-reader with CRC validation (chunks, data section) plus a summary CRC computed here.
+is ``ROSBAG2_QOS_TEXT``, the example in ``gear_sim.qos``'s docstring). ``check_file_crcs``
+reads a file back with ``mcap``'s stream reader with CRC validation (chunks, data section)
+plus a summary CRC computed here.
 ``check_bag_folder`` opens a recording's folder as a rosbag2 bag with rosbags and checks
 its ``metadata.yaml`` against the file.
 """
@@ -16,26 +17,25 @@ from pathlib import Path
 from mcap.records import Chunk, DataEnd, Footer, Header, MessageIndex, Statistics
 from mcap.stream_reader import StreamReader
 
+from gear_sim import qos
 from gear_sim.qos import INFINITE_NS, QosRecord, to_yaml
 from gear_sim.storage.writer import McapSessionWriter
 
 
+def _documented_qos_text() -> str:
+    """The example block of ``gear_sim.qos``'s docstring: what a Jazzy rosbag2 writes for a publisher
+    seen through the graph (metadata version 9), so the test holds the documented text to the writer."""
+    doc = qos.__doc__.split("::\n\n", 1)[1]
+    block = []
+    for line in doc.splitlines():
+        if not line.startswith("    "):
+            break
+        block.append(line[4:])
+    return "\n".join(block)
+
+
 #: what a Jazzy rosbag2 writes for a publisher seen through the graph (metadata version 9)
-ROSBAG2_QOS_TEXT = """- history: unknown
-  depth: 0
-  reliability: reliable
-  durability: volatile
-  deadline:
-    sec: 9223372036
-    nsec: 854775807
-  lifespan:
-    sec: 9223372036
-    nsec: 854775807
-  liveliness: automatic
-  liveliness_lease_duration:
-    sec: 9223372036
-    nsec: 854775807
-  avoid_ros_namespace_conventions: false"""
+ROSBAG2_QOS_TEXT = _documented_qos_text()
 
 
 GRAPH_QOS = QosRecord(history="unknown", depth=0, reliability="reliable", durability="volatile",
