@@ -10,14 +10,13 @@ with the recorded truth x1, x2, x3.  Prints a table, writes
 from __future__ import annotations
 
 import argparse
-import math
-from pathlib import Path
 
 import numpy as np
 from typing import Any
 
 from gear_adrc.cli.table import _assignment, _controller_value, _load_yaml
 from gear_adrc.config import ConfigError
+from gear_loop.cli.recorded import add_recording_arguments, recorded_session
 from gear_sim import contract as C
 from gear_sim.cli.common import UsageError, output_dir, positive_float
 
@@ -38,17 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="parameters to change from a YAML mapping (plain or a ROS parameter file); "
                         "--observer/--set override it")
     s = p.add_argument_group("the recording")
-    s.add_argument("--omega", type=positive_float("--omega"), default=None,
-                   help="mesh frequency of the plant (default: from the session's scenario)")
-    s.add_argument("--scenario", default=None, metavar="YAML",
-                   help="the session's scenario file (default: found in or beside the recording)")
-    s.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
+    add_recording_arguments(s, omega_help="mesh frequency of the plant (default: from the session's scenario)",
+                            settle_help="time units skipped at the start of each segment for the segment "
+                                        "windows (default: half of the segment)")
     s.add_argument("--feed", choices=("applied", "commanded"), default="applied",
                    help="control passed to the observer as v_applied: the plant's applied v (default) or the "
                         "recorded controller's own previous output")
-    s.add_argument("--settle", type=float, default=None, metavar="T",
-                   help="time units skipped at the start of each segment for the segment windows "
-                        "(default: half of the segment)")
     o = p.add_argument_group("output")
     o.add_argument("--out", default=None, help="output folder (default: <session folder>/evaluation)")
     o.add_argument("--span", type=positive_float("--span"), default=20.0,
@@ -68,11 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from gear_loop.errors import ReportError
     from gear_loop.evaluate import EvaluationError, evaluate_recording, plot_evaluation
 
-    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
-        raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
-    session = Path(args.session)
-    if not session.is_file():
-        raise UsageError(f"SESSION {session}: no such file")
+    session = recorded_session(args)
     changes = _changes(args)
     out = output_dir(args.out or session.parent / "evaluation")
     try:

@@ -6,11 +6,11 @@ aligned sample by sample.
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import sys
 from pathlib import Path
 
+from gear_loop.cli.recorded import add_recording_arguments, recorded_session
 from gear_sim.cli.common import UsageError, output_dir, parse_control_on, positive_float
 
 DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
@@ -22,18 +22,13 @@ DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontroll
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", metavar="SESSION.mcap", help="a finished recording (a .part: run 'gear-sim recover' first)")
-    p.add_argument("--omega", type=positive_float("--omega"), default=None,
-                   help="mesh frequency ω of the plant, for the Poincaré section T = 2π/ω and the band "
-                        "(default: from the session's scenario)")
+    add_recording_arguments(p, omega_help="mesh frequency ω of the plant, for the Poincaré section T = 2π/ω and "
+                                          "the band (default: from the session's scenario)",
+                            settle_help="time units skipped at the start of each segment before its metrics "
+                                        "window (default: half of the segment)")
     p.add_argument("--control-on", default=None, metavar="T",
                    help="simulation time the control switched on, or 'never' (default: from the scenario, else "
                         "the first non-zero control)")
-    p.add_argument("--settle", type=float, default=None, metavar="T",
-                   help="time units skipped at the start of each segment before its metrics window "
-                        "(default: half of the segment)")
-    p.add_argument("--scenario", default=None, metavar="YAML",
-                   help="the session's scenario file (default: found in or beside the recording)")
-    p.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
     p.add_argument("--span", type=positive_float("--span"), default=40.0,
                    help="time units shown in the zoomed figures (default 40)")
     p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
@@ -71,15 +66,7 @@ def run(args: argparse.Namespace) -> int:
     from gear_loop.errors import ReportError
     from gear_loop.report.make import make_report
 
-    session = Path(args.session)
-    if not session.is_file():
-        hint = ""
-        part = session.with_name(session.name + ".part")
-        if part.is_file():
-            hint = f" (there is {part.name}: turn it into a valid file with 'gear-sim recover {part}')"
-        raise UsageError(f"SESSION {session}: no such file{hint}")
-    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
-        raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
+    session = recorded_session(args)
     on = parse_control_on(args.control_on)
     target = Path(args.out or session.parent / "report")
     created = _missing_folders(target)
