@@ -51,13 +51,16 @@ def han_update_numpy(z: np.ndarray, y: float, v: float, config: ControllerConfig
     return z + c.h * (a @ z + corr)
 
 
-def bench_controller(ys: list[float], cfg: ControllerConfig) -> float:
-    ctl = Controller(cfg)
-    step = ctl.step
+def _us_per_step(step, ys: list[float]) -> float:
+    """Mean µs per call of ``step(y)`` over the sequence."""
     t0 = time.perf_counter_ns()
     for y in ys:
         step(y)
     return (time.perf_counter_ns() - t0) / len(ys) / 1e3
+
+
+def bench_controller(ys: list[float], cfg: ControllerConfig) -> float:
+    return _us_per_step(Controller(cfg).step, ys)
 
 
 def bench_observer(ys: list[float], cfg: ControllerConfig) -> float:
@@ -95,12 +98,7 @@ class NumbaStep:
 def bench_numba(ys: list[float], cfg: ControllerConfig) -> float:
     s = NumbaStep(cfg)
     s.step(ys[0])  # compile / load outside the timing
-    s = NumbaStep(cfg)
-    step = s.step
-    t0 = time.perf_counter_ns()
-    for y in ys:
-        step(y)
-    return (time.perf_counter_ns() - t0) / len(ys) / 1e3
+    return _us_per_step(NumbaStep(cfg).step, ys)
 
 
 def bench_numpy(ys: list[float], cfg: ControllerConfig) -> float:
