@@ -18,7 +18,7 @@ import numpy as np
 
 from gear_sim.params import GEAR_PARAMETERS, GearParams
 from gear_sim.spec import ParamSpec, names
-from gear_sim.systems import ForcedSystem
+from gear_sim.systems import ForcedSystem, harmonic_forcing
 from gear_sim.ufunc import LazyUfunc
 
 #: the order of the parameter tuple p: that of :data:`gear_sim.params.GEAR_PARAMETERS`
@@ -59,8 +59,7 @@ def backlash_slope(u):
 @nb.njit(cache=True)
 def gear_forcing(t, p):
     """Forcing channels of the gear pair at time t: (cos ωt, sin ωt)."""
-    wt = p[4] * t
-    return math.cos(wt), math.sin(wt)
+    return harmonic_forcing(p[4], t)
 
 
 @nb.njit(cache=True, inline="always")

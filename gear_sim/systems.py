@@ -96,12 +96,18 @@ class ForcedSystem:
         return 2.0 * math.pi / float(p[self.frequency_index])
 
 
+@nb.njit(cache=True, inline="always")
+def harmonic_forcing(omega, t):
+    """The forcing channels (cos ωt, sin ωt) of a system forced at frequency ω, at time t."""
+    wt = omega * t
+    return math.cos(wt), math.sin(wt)
+
+
 # --- forced Duffing oscillator: x'' + δ x' + α x + β x³ = γ cos ωt -------------
 
 @nb.njit(cache=True)
 def duffing_forcing(t, p):
-    wt = p[4] * t
-    return math.cos(wt), math.sin(wt)
+    return harmonic_forcing(p[4], t)
 
 
 @nb.njit(cache=True, inline="always")
@@ -131,8 +137,7 @@ DUFFING = ForcedSystem(
 
 @nb.njit(cache=True)
 def linear_forcing(t, p):
-    wt = p[3] * t
-    return math.cos(wt), math.sin(wt)
+    return harmonic_forcing(p[3], t)
 
 
 @nb.njit(cache=True, inline="always")
