@@ -12,45 +12,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
-import numpy as np
-
 from gear_loop.errors import ReportError
 from gear_loop.scenario import find_scenario, read_scenario_file
 from gear_sim import contract as C
+from gear_sim.storage.reader import BagReadError, TopicColumns, read_columns, read_summary
 
 
-@dataclass
-class TopicData:
-    """All messages of one topic, in log-time order.
-
-    Attributes
-    ----------
-    topic, type_name : the recorded topic and ``pkg/msg/Type``.
-    log_ns : int64 (n,), receive times at the recorder, ns since the Unix epoch.
-    pub_ns : int64 (n,), source times (publisher side), ns since the Unix epoch.
-    seq : int64 (n,), publisher sequence numbers (0 when the middleware gave none).
-    values : float64 (n, m); Float64 -> m = 1, Clock -> seconds (m = 1),
-        Float64MultiArray -> its data (rows shorter than the longest are NaN-padded).
-    labels : the column names (from the array's first layout dimension label, comma-separated).
-    """
-
-    topic: str
-    type_name: str
-    log_ns: np.ndarray
-    pub_ns: np.ndarray
-    seq: np.ndarray
-    values: np.ndarray
-    labels: tuple[str, ...]
-
-    def __len__(self) -> int:
-        return len(self.log_ns)
-
-    def column(self, label: str) -> np.ndarray:
-        """The column called ``label``, shape (n,); KeyError naming the labels if absent."""
-        try:
-            return self.values[:, self.labels.index(label)]
-        except ValueError:
-            raise KeyError(f"{self.topic} has no column {label!r}; columns: {list(self.labels)}") from None
+#: all messages of one topic, in log-time order, as arrays (``values`` rows shorter than the longest
+#: are NaN-padded; ``labels`` the column names, ``column(label)`` one column)
+TopicData = TopicColumns
 
 
 @dataclass
@@ -100,8 +70,6 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
     ------
     ReportError : the file is missing, unreadable or has no summary.
     """
-    from gear_sim.storage.reader import BagReadError, read_columns, read_summary
-
     p = Path(path)
     try:
         summary = read_summary(p)
@@ -114,14 +82,7 @@ def load_session(path: str | os.PathLike, *, namespace: str = "", scenario: Opti
         columns = read_columns(p, wanted)  # CDR decoded vectorised, per topic in log-time order
     except BagReadError as exc:
         raise ReportError(str(exc)) from None
-    topics: dict[str, TopicData] = {}
-    for t, c in columns.items():
-        width = c.values.shape[1]
-        if c.label:
-            labels = tuple(s.strip() for s in c.label.split(","))
-        else:
-            labels = ("data",) if width == 1 else tuple(f"c{i}" for i in range(width))
-        topics[t] = TopicData(t, c.type_name, c.log_ns, c.pub_ns, c.seq, c.values, labels)
+    topics: dict[str, TopicData] = dict(columns)
     if scenario is not None:
         scn, source = dict(scenario), "given"
     elif scenario_path is not None:

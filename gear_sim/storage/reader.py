@@ -231,10 +231,13 @@ class TopicColumns:
     Attributes
     ----------
     topic, type_name : the recorded topic and ``pkg/msg/Type``.
-    log_ns, pub_ns : int64 (n,), log and publish times, ns since the Unix epoch.
-    seq : int64 (n,), publisher sequence numbers.
-    values : float64 (n, m), see :mod:`gear_sim.storage.cdr` (NaN-padded to the longest row).
+    log_ns : int64 (n,), receive times at the recorder, ns since the Unix epoch.
+    pub_ns : int64 (n,), source times (publisher side), ns since the Unix epoch.
+    seq : int64 (n,), publisher sequence numbers (0 when the middleware gave none).
+    values : float64 (n, m); Float64 -> m = 1, Clock -> seconds (m = 1), Float64MultiArray -> its
+        data (see :mod:`gear_sim.storage.cdr`; rows shorter than the longest are NaN-padded).
     label : the layout label of the first Float64MultiArray message that has one, else None.
+    labels : the column names (``label`` split at its commas).
     """
 
     topic: str
@@ -247,6 +250,22 @@ class TopicColumns:
 
     def __len__(self) -> int:
         return len(self.log_ns)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The column names: ``label`` split at its commas, else ``data`` (one column) or ``c0, c1, ...``."""
+        if self.label:
+            return tuple(s.strip() for s in self.label.split(","))
+        width = self.values.shape[1]
+        return ("data",) if width == 1 else tuple(f"c{i}" for i in range(width))
+
+    def column(self, label: str) -> np.ndarray:
+        """The column called ``label``, shape (n,); KeyError naming the labels if absent."""
+        labels = self.labels
+        try:
+            return self.values[:, labels.index(label)]
+        except ValueError:
+            raise KeyError(f"{self.topic} has no column {label!r}; columns: {list(labels)}") from None
 
 
 def read_columns(path: str | os.PathLike, topics: Optional[Iterable[str]] = None) -> dict[str, TopicColumns]:
