@@ -77,18 +77,23 @@ def finish(procs) -> None:
             p.wait()
 
 
+def replayed(where: Path, rep: subprocess.Popen, sub: subprocess.Popen) -> dict:
+    """Wait for the replay and the subscriber to exit with 0 (killing what is left), then what it received."""
+    try:
+        assert rep.wait(timeout=60) == 0, text_of(where, "rep")
+        assert sub.wait(timeout=30) == 0, text_of(where, "sub")
+    finally:
+        finish([rep, sub])
+    return received(where)
+
+
 @pytest.mark.realtime
 @pytest.mark.ros
 def test_replay_keeps_original_timing_and_values(tmp_path, ros_env, recording):
     topics = ["/gear/displacement", "/gear/plant_state", "/clock"]
     sub = subscriber(tmp_path, ros_env, topics, count=3 * N)
     rep = start(replay_cmd(recording, "--quiet"), ros_env, tmp_path, "rep")
-    try:
-        assert rep.wait(timeout=60) == 0, text_of(tmp_path, "rep")
-        assert sub.wait(timeout=30) == 0, text_of(tmp_path, "sub")
-    finally:
-        finish([rep, sub])
-    got = received(tmp_path)
+    got = replayed(tmp_path, rep, sub)
     assert [v for _, v in got["/gear/displacement"]] == [float(k) for k in range(N)]
     assert [v[0] for _, v in got["/gear/plant_state"]] == [[k * 0.01, float(k), 2.0 * k, 0.0, -1.0] for k in range(N)]
     assert [v for _, v in got["/clock"]] == [list(divmod(k * 10_000_000, 1_000_000_000)) for k in range(N)]
@@ -107,12 +112,7 @@ def test_replay_rate_start_offset_and_topic_filter(tmp_path, ros_env, recording)
     sub = subscriber(tmp_path, ros_env, ["/gear/displacement", "/gear/plant_state"], count=N // 2)
     rep = start(replay_cmd(recording, "--rate", "2", "--start-offset", "1.0", "--topics", "/gear/displacement"),
                 ros_env, tmp_path, "rep")
-    try:
-        assert rep.wait(timeout=60) == 0, text_of(tmp_path, "rep")
-        assert sub.wait(timeout=30) == 0, text_of(tmp_path, "sub")
-    finally:
-        finish([rep, sub])
-    got = received(tmp_path)
+    got = replayed(tmp_path, rep, sub)
     # from 1.0 s into the recording: samples 200..399, only the chosen topic
     assert [v for _, v in got["/gear/displacement"]] == [float(k) for k in range(N // 2, N)]
     assert got["/gear/plant_state"] == []
@@ -121,8 +121,7 @@ def test_replay_rate_start_offset_and_topic_filter(tmp_path, ros_env, recording)
     assert abs(span - (N // 2 - 1) * PERIOD_NS * 1e-9 / 2) < 0.1  # twice as fast: ~0.5 s, not ~1 s
 
 
-# the /clock it publishes at 50 Hz must stay within each pass's recorded times: a loaded machine
-# (four parallel workers, CI) once made one tick land past the end of a pass; it runs alone
+# the /clock it publishes at 50 Hz must stay within each pass's recorded times: a timing test, run alone
 @pytest.mark.realtime
 @pytest.mark.ros
 def test_replay_loops_and_drives_clock(tmp_path, ros_env, recording):
@@ -292,11 +291,6 @@ def test_replay_in_the_order_sent_or_received(tmp_path, ros_env):
         where.mkdir()
         sub = subscriber(where, ros_env, ["/gear/displacement"], count=n)
         rep = start(replay_cmd(path, "--message-order", how), ros_env, where, "rep")
-        try:
-            assert rep.wait(timeout=60) == 0, text_of(where, "rep")
-            assert sub.wait(timeout=30) == 0, text_of(where, "sub")
-        finally:
-            finish([rep, sub])
-        assert [int(v) for _, v in received(where)["/gear/displacement"]] == want, how
+        assert [int(v) for _, v in replayed(where, rep, sub)["/gear/displacement"]] == want, how
         out, err = text_of(where, "rep")
         assert f"published {n} messages on 1 topics" in out and "out of their publish-time order" not in err, how
