@@ -23,6 +23,7 @@ import re
 import signal
 import sys
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -113,22 +114,29 @@ def switch_time(text: str, what: str, count: int = 1) -> float:
     return float(found[count - 1])
 
 
-def _stop_all(*procs) -> None:
-    for p in procs:
-        if p is not None:
+@contextmanager
+def controller_and_plant(env, python_exe, tmp_path, ctl_params: dict, ctl_ready: str, plant_params: dict):
+    """A controller (waited for until it logs ``ctl_ready``), then a plant writing its trajectory to
+    ``tmp_path/run.npz``: yields (controller, plant) and kills what is still running at the end."""
+    started = []
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, ctl_params), env, tmp_path)
+        started.append(ctl)
+        ctl.wait_for(ctl_ready, 30)
+        plant_params = {**plant_params, "trajectory_file": str(tmp_path / "run.npz")}
+        plant = NodeProcess("plant", plant_cmd(python_exe, plant_params), env, tmp_path)
+        started.append(plant)
+        yield ctl, plant
+    finally:
+        for p in reversed(started):
             p.kill()
 
 
 @pytest.mark.realtime
 def test_controller_deactivate_switches_the_compensation_off_and_activate_on_again_live(ros2, env, python_exe,
                                                                                     tmp_path):
-    traj = tmp_path / "run.npz"
-    ctl = plant = None
-    try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"omega_o": 50.0}), env, tmp_path)
-        ctl.wait_for(r"active: compensation on", 30)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "rate_hz": 200.0, "wait_for_controller": True,
-                                                            "trajectory_file": str(traj)}), env, tmp_path)
+    with controller_and_plant(env, python_exe, tmp_path, {"omega_o": 50.0}, r"active: compensation on",
+                              {"omega": 1.6, "rate_hz": 200.0, "wait_for_controller": True}) as (ctl, plant):
         plant.wait_for(r"controller connected", 60)
         assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "active [3]"
         assert lifecycle(ros2, env, tmp_path, "get", "/plant") == "active [3]"
@@ -143,11 +151,9 @@ def test_controller_deactivate_switches_the_compensation_off_and_activate_on_aga
         assert plant.stop() == 0 and ctl.proc.poll() is None
         assert ctl.stop(signal.SIGTERM) == 0
         ptext, ctext = plant.text(), ctl.text()
-    finally:
-        _stop_all(plant, ctl)
     off, on = switch_time(ctext, "inactive"), switch_time(ctext, "active", count=2)
     assert on - off > 1.5, (off, on)
-    d = np.load(traj)
+    d = np.load(tmp_path / "run.npz")
     t, v = d["t"], d["v"]
     assert np.allclose(np.diff(t), H)  # one row per sample, no gap
     margin = 10 * H  # real time: a late answer is held for a few samples around a switch
@@ -164,16 +170,11 @@ def test_controller_deactivate_switches_the_compensation_off_and_activate_on_aga
 
 
 def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_going(ros2, env, python_exe, tmp_path):
-    traj = tmp_path / "run.npz"
-    ctl = plant = None
-    try:
-        # both with the single-threaded executor here (the others use the default, the EventsExecutor)
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"autostart": False, "executor": "single"}),
-                          env, tmp_path)
-        ctl.wait_for(r"autostart false: unconfigured", 30)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True, "executor": "single",
-                                                            "lockstep_max_rate_hz": 200.0,
-                                                            "trajectory_file": str(traj)}), env, tmp_path)
+    # both with the single-threaded executor here (the others use the default, the EventsExecutor)
+    with controller_and_plant(env, python_exe, tmp_path, {"autostart": False, "executor": "single"},
+                              r"autostart false: unconfigured",
+                              {"omega": 1.6, "lockstep": True, "executor": "single",
+                               "lockstep_max_rate_hz": 200.0}) as (ctl, plant):
         plant.wait_for(r"controller connected", 60)
         assert lifecycle(ros2, env, tmp_path, "get", "/controller") == "unconfigured [1]"
         time.sleep(1.5)
@@ -185,9 +186,7 @@ def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_goin
         assert plant.stop() == 0, plant.text()[-3000:]
         assert ctl.stop(signal.SIGTERM) == 0
         ptext, ctext = plant.text(), ctl.text()
-    finally:
-        _stop_all(plant, ctl)
-    d = np.load(traj)
+    d = np.load(tmp_path / "run.npz")
     t, v = d["t"], d["v"]
     n = len(t)
     # lockstep: every sample answered in every state, none by the plant's fail-safe
@@ -207,14 +206,9 @@ def test_an_unconfigured_controller_answers_zero_and_keeps_a_lockstep_plant_goin
 
 @pytest.mark.realtime
 def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, env, python_exe, tmp_path):
-    traj = tmp_path / "run.npz"
-    ctl = plant = None
-    try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"measurement_timeout": 0.3}), env, tmp_path)
-        ctl.wait_for(r"active: compensation on", 30)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "rate_hz": 200.0, "autostart": False,
-                                                            "wait_for_controller": True,
-                                                            "trajectory_file": str(traj)}), env, tmp_path)
+    with controller_and_plant(env, python_exe, tmp_path, {"measurement_timeout": 0.3}, r"active: compensation on",
+                              {"omega": 1.6, "rate_hz": 200.0, "autostart": False,
+                               "wait_for_controller": True}) as (ctl, plant):
         plant.wait_for(r"autostart false: unconfigured", 30)
         assert lifecycle(ros2, env, tmp_path, "get", "/plant") == "unconfigured [1]"
         assert lifecycle(ros2, env, tmp_path, "set", "/plant", "configure") == "Transitioning successful"
@@ -236,13 +230,11 @@ def test_plant_deactivate_pauses_the_simulation_and_activate_resumes_it(ros2, en
         assert plant.wait(30) == 0, plant.text()[-3000:]
         assert ctl.stop(signal.SIGTERM) == 0
         ptext, ctext = plant.text(), ctl.text()
-    finally:
-        _stop_all(plant, ctl)
     assert "stopped (lifecycle shutdown)" in ptext
     paused = float(re.search(r"paused at t = ([\d.e+-]+)", ptext).group(1))
     resumed = re.search(r"resumed at t = ([\d.e+-]+) after a pause of ([\d.e+-]+) s", ptext)
     assert float(resumed.group(1)) == paused and 1.5 < float(resumed.group(2)) <= pause + 1.0, resumed.group(0)
-    d = np.load(traj)
+    d = np.load(tmp_path / "run.npz")
     t, v = d["t"], d["v"]
     assert np.allclose(np.diff(t), H)  # the simulation time stood still: no jump over the pause
     s = final_stats(ptext)
@@ -279,15 +271,10 @@ def test_a_paused_lockstep_loop_equals_the_offline_loop_bit_for_bit(ros2, env, p
     from gear_sim.params import GearParams
 
     n, on = 6000, 5.0
-    traj = tmp_path / "run.npz"
-    ctl = plant = None
-    try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {"enable_time": on, "measurement_timeout": 0.3}),
-                          env, tmp_path)
-        ctl.wait_for(r"active: compensation on", 30)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {"omega": 1.6, "lockstep": True, "max_samples": n,
-                                                            "lockstep_max_rate_hz": 300.0,
-                                                            "trajectory_file": str(traj)}), env, tmp_path)
+    with controller_and_plant(env, python_exe, tmp_path, {"enable_time": on, "measurement_timeout": 0.3},
+                              r"active: compensation on",
+                              {"omega": 1.6, "lockstep": True, "max_samples": n,
+                               "lockstep_max_rate_hz": 300.0}) as (ctl, plant):
         plant.wait_for(r"controller connected", 60)
         assert lifecycle(ros2, env, tmp_path, "set", "/plant", "deactivate") == "Transitioning successful"
         plant.wait_for(r"paused at t = ", 10)
@@ -296,13 +283,11 @@ def test_a_paused_lockstep_loop_equals_the_offline_loop_bit_for_bit(ros2, env, p
         assert plant.wait(90) == 0, plant.text()[-3000:]
         assert ctl.stop(signal.SIGTERM) == 0
         ptext, ctext = plant.text(), ctl.text()
-    finally:
-        _stop_all(plant, ctl)
     paused = float(re.search(r"paused at t = ([\d.e+-]+)", ptext).group(1))
     assert 0.0 < paused < n * H - 1.0, paused  # paused mid-run
     assert "the observer carries on" in ctext
     ref = simulate(GearParams(omega=1.6), ControllerConfig(enable_time=on), n)
-    got = np.load(traj)
+    got = np.load(tmp_path / "run.npz")
     assert len(got["t"]) == n
     for c in ("t", "y", "x1", "x2", "x3", "v"):
         diff = np.max(np.abs(got[c] - getattr(ref, c)[:n]))
