@@ -456,18 +456,23 @@ def test_a_waiting_plant_starts_its_clock_with_the_first_answer(ros_env, python_
     assert "(0 matched)" in text, text[-3000:]  # the wait is not a round trip of the loop
 
 
+def measuring_probe(*actions: dict) -> dict:
+    """A probe standing in for the plant before a controller: it records the control and the observer
+    state, publishes measurements, and runs ``actions`` once both sides are matched."""
+    return {"record": {"gear/control": "float", "gear/observer_state": "array"},
+            "publish_topics": ["gear/displacement"],
+            "actions": [{"do": "wait_publishers", "topics": ["gear/control", "gear/observer_state"]},
+                        {"do": "wait_subscribers", "topic": "gear/displacement"}, *actions]}
+
+
 def test_garbage_measurements_are_rejected_and_the_last_control_held(ros_env, python_exe, tmp_path):
     ctl = probe = None
     values = [1.2, 1.21, float("nan"), 1.22, float("inf"), 5e6, -float("inf"), 1.23, 1.24]
     try:
         ctl = NodeProcess("controller", controller_cmd(python_exe, {}), ros_env, tmp_path)
-        probe = NodeProcess("probe", probe_cmd(python_exe, {
-            "record": {"gear/control": "float", "gear/observer_state": "array"},
-            "publish_topics": ["gear/displacement"],
-            "actions": [{"do": "wait_publishers", "topics": ["gear/control", "gear/observer_state"]},
-                        {"do": "wait_subscribers", "topic": "gear/displacement"},
-                        {"do": "publish", "topic": "gear/displacement", "values": values, "gap": 0.05},
-                        {"do": "wait_messages", "topic": "gear/control", "n": len(values), "timeout": 10}]},
+        probe = NodeProcess("probe", probe_cmd(python_exe, measuring_probe(
+            {"do": "publish", "topic": "gear/displacement", "values": values, "gap": 0.05},
+            {"do": "wait_messages", "topic": "gear/control", "n": len(values), "timeout": 10}),
             tmp_path), ros_env, tmp_path)
         assert probe.wait(60) == 0, probe.text()
         time.sleep(0.2)
@@ -513,18 +518,14 @@ def test_lost_measurements_do_not_shift_the_observer_time(ros_env, python_exe, t
                                                                     "measurement_timeout": 60.0,
                                                                     "executor": executor}),
                           ros_env, tmp_path)
-        probe = NodeProcess("probe", probe_cmd(python_exe, {
-            "record": {"gear/control": "float", "gear/observer_state": "array"},
-            "publish_topics": ["gear/displacement"],
-            "actions": [{"do": "wait_publishers", "topics": ["gear/control", "gear/observer_state"]},
-                        {"do": "wait_subscribers", "topic": "gear/displacement"},
-                        {"do": "publish", "topic": "gear/displacement", "values": first, "gap": 0.1},
-                        {"do": "wait_messages", "topic": "gear/observer_state", "n": 3, "timeout": 10},
-                        {"do": "say", "text": "first answered"},
-                        {"do": "sleep", "s": 1.0},
-                        {"do": "publish", "topic": "gear/displacement", "values": burst, "gap": 0.002},
-                        {"do": "wait_messages", "topic": "gear/observer_state", "n": 5, "timeout": 15,
-                         "idle": 8.0}]}, tmp_path), ros_env, tmp_path)
+        probe = NodeProcess("probe", probe_cmd(python_exe, measuring_probe(
+            {"do": "publish", "topic": "gear/displacement", "values": first, "gap": 0.1},
+            {"do": "wait_messages", "topic": "gear/observer_state", "n": 3, "timeout": 10},
+            {"do": "say", "text": "first answered"},
+            {"do": "sleep", "s": 1.0},
+            {"do": "publish", "topic": "gear/displacement", "values": burst, "gap": 0.002},
+            {"do": "wait_messages", "topic": "gear/observer_state", "n": 5, "timeout": 15, "idle": 8.0}),
+            tmp_path), ros_env, tmp_path)
         probe.wait_for("first answered", 60)
         ctl.proc.send_signal(signal.SIGSTOP)  # descheduled while the burst is published
         time.sleep(2.5)
