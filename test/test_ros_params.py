@@ -102,22 +102,28 @@ def test_shipped_parameter_files_cover_both_nodes_and_the_five_bands():
     assert [omegas[f"band{i}"] for i in range(1, 6)] == [0.5, 0.8, 1.4, 1.6, 2.0]
 
 
-@pytest.mark.parametrize("name", ["band4", "paper_default"])
-def test_shipped_parameter_file_runs_the_loop(ros_env, python_exe, tmp_path, name):
-    """A shipped file loads in both nodes (every key known and in range) and runs a lockstep loop."""
-    f = str(CONFIGS / f"{name}.yaml")
+def lockstep_loop(ros_env, python_exe, tmp_path, plant_file: str, controller_file: str) -> tuple[str, str]:
+    """A controller and a lockstep plant of 300 samples, each from its parameter file: (plant's, controller's output)."""
     ctl = plant = None
     try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, "--params-file", f), ros_env, tmp_path)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {}, "--params-file", f, "-p", "lockstep:=true",
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, "--params-file", controller_file),
+                          ros_env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {}, "--params-file", plant_file, "-p", "lockstep:=true",
                                                "-p", "max_samples:=300"), ros_env, tmp_path)
         assert plant.wait(60) == 0, plant.text()[-3000:]
         assert ctl.stop(signal.SIGINT) == 0
-        text = plant.text()
+        return plant.text(), ctl.text()
     finally:
         for p in (plant, ctl):
             if p is not None:
                 p.kill()
+
+
+@pytest.mark.parametrize("name", ["band4", "paper_default"])
+def test_shipped_parameter_file_runs_the_loop(ros_env, python_exe, tmp_path, name):
+    """A shipped file loads in both nodes (every key known and in range) and runs a lockstep loop."""
+    f = str(CONFIGS / f"{name}.yaml")
+    text, _ = lockstep_loop(ros_env, python_exe, tmp_path, f, f)
     omega = yaml.safe_load(Path(f).read_text())["/**/plant"]["ros__parameters"]["omega"]
     assert f"omega = {omega:g}" in text
     s = final_stats(text)
@@ -132,20 +138,9 @@ def test_tuned_gains_file_loads_into_the_real_controller_node(ros_env, python_ex
                       "--out", str(out), "--quiet", "--workers", "1"]) in (0, 1)
     tuned = out / "tuned.yaml"
     gains = yaml.safe_load(tuned.read_text())["controller"]["ros__parameters"]
-    ctl = plant = None
-    try:
-        ctl = NodeProcess("controller", controller_cmd(python_exe, {}, "--params-file", str(tuned)), ros_env, tmp_path)
-        plant = NodeProcess("plant", plant_cmd(python_exe, {}, "--params-file", str(CONFIGS / "band5.yaml"),
-                                               "-p", "lockstep:=true", "-p", "max_samples:=300"), ros_env, tmp_path)
-        assert plant.wait(60) == 0, plant.text()[-3000:]
-        assert ctl.stop(signal.SIGINT) == 0
-        text = ctl.text()
-    finally:
-        for p in (plant, ctl):
-            if p is not None:
-                p.kill()
+    plant_text, text = lockstep_loop(ros_env, python_exe, tmp_path, str(CONFIGS / "band5.yaml"), str(tuned))
     m = re.search(r"controller ready: observer han, h = 0\.01, gains \(([^)]*)\)", text)
     assert m, text[-3000:]
     b = [float(v) for v in m.group(1).split(",")]
     assert b == pytest.approx([gains["beta1"], gains["beta2"], gains["beta3"]], rel=1e-12)
-    assert final_stats(plant.text())["controls_received"] == 300
+    assert final_stats(plant_text)["controls_received"] == 300
