@@ -28,7 +28,7 @@ import numpy as np
 
 from gear_adrc.closed_loop import _json_safe
 from gear_adrc.config import ControllerConfig
-from gear_loop.report.figures import pyplot
+from gear_loop.report.figures import pyplot, save_figure
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
 from gear_loop.report.samples import assemble_samples
@@ -246,7 +246,6 @@ def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, tit
             shifted[1:] = zi[:-1]
             ax.plot(t[m], shifted[m], color=col, lw=1.1, ls=ls, label=r.name)
         ax.set_ylabel(names[i])
-        ax.grid(alpha=0.25, lw=0.5)
         if i == 0:
             ax.legend(fontsize=7.5, loc="upper right")
             ax.set_title(f"estimates against the truth, last {span:g} time units", fontsize=9.5)
@@ -262,12 +261,8 @@ def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, tit
             ax2.set_title(f"estimation error over the session (max over blocks of {block} samples)", fontsize=9.5)
     axes[2, 0].set_xlabel("t")
     axes[2, 1].set_xlabel("t")
-    fig.suptitle(title or f"offline re-evaluation on the recorded measurements (control fed: {ev.feed})",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, title or f"offline re-evaluation on the recorded measurements (control fed: "
+                       f"{ev.feed})", top=0.96)
 
 
 def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, omega: Optional[float] = None,

@@ -14,13 +14,32 @@ from gear_loop.report.samples import SessionSamples, aligned_estimates
 from gear_sim.analysis.section import PoincareSection
 
 
-def _mesh_lines(ax: Any, u_min: float) -> None:
-    ax.axhline(1.0, color="tab:red", lw=0.6, ls="--")
+def _mesh_lines(ax: Any, u_min: float, *, vertical: bool = False) -> None:
+    """u = 1 (contact) dashed, and u = -1 (back-side contact) dotted if the motion comes near it."""
+    line = ax.axvline if vertical else ax.axhline
+    line(1.0, color="tab:red", lw=0.6, ls="--")
     if u_min < -0.5:
-        ax.axhline(-1.0, color="tab:red", lw=0.6, ls=":")
+        line(-1.0, color="tab:red", lw=0.6, ls=":")
 
 
 _UC, _C, _TRUE, _EST = "0.45", "tab:blue", "k", "tab:orange"
+
+
+def _colour(segment: str) -> str:
+    return _UC if segment == "uncontrolled" else _C
+
+
+def save_figure(fig: Any, path: str | os.PathLike, suptitle: str = "", top: float = 1.0) -> Path:
+    """A grid on every panel, ``suptitle`` above them (``top``: the panels' fraction of the height),
+    written at 120 dpi and closed."""
+    for ax in fig.axes:
+        ax.grid(alpha=0.25, lw=0.5)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, top))
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)
+    return Path(path)
 
 
 def pyplot():
@@ -39,14 +58,19 @@ def _seg_mask(samples: SessionSamples, w: SegmentWindow, *, window_only: bool) -
     return (samples.t >= a - eps) & (samples.t <= w.stop + eps)
 
 
+def _last_span(samples: SessionSamples, start: float, stop: float, span: float) -> tuple[float, np.ndarray]:
+    """The start of the last ``span`` time units of [start, stop], and the mask of its samples."""
+    a = max(start, stop - span)
+    return a, (samples.t >= a - 1e-9) & (samples.t <= stop + 1e-9)
+
+
 def plot_time_history(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,
                       title: str = "") -> Path:
     """u(t) and the applied v(t) over the whole session; switch-on and metrics windows marked."""
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True)
+    fig, (a1, a2) = pyplot().subplots(2, 1, figsize=(10, 5.6), sharex=True)
     for name, w in windows.items():
         m = _seg_mask(samples, w, window_only=False)
-        col = _UC if name == "uncontrolled" else _C
+        col = _colour(name)
         a1.plot(samples.t[m], samples.x1[m], color=col, lw=0.7, label=f"u, {name}")
         a2.plot(samples.t[m], samples.v[m], color=col, lw=0.7)
         for ax in (a1, a2):
@@ -61,48 +85,34 @@ def plot_time_history(samples: SessionSamples, windows: Mapping[str, SegmentWind
     a2.set_ylabel("v applied")
     a2.set_xlabel("t (dimensionless)")
     a1.legend(loc="upper right", fontsize=8)
-    for ax in (a1, a2):
-        ax.grid(alpha=0.25, lw=0.5)
     a1.set_title(title or "time history (shaded: metrics windows)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path)
 
 
 def plot_phase(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,
                sections: Mapping[str, PoincareSection] | None = None) -> Path:
     """Phase diagram (u, u') of each segment's metrics window, Poincaré points on top."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    fig, ax = pyplot().subplots(figsize=(6.4, 5.2))
     for name, w in windows.items():
         m = _seg_mask(samples, w, window_only=True)
-        col = _UC if name == "uncontrolled" else _C
-        ax.plot(samples.x1[m], samples.x2[m], color=col, lw=0.6, label=name)
+        ax.plot(samples.x1[m], samples.x2[m], color=_colour(name), lw=0.6, label=name)
         if sections and name in sections and len(sections[name].u):
             s = sections[name]
             ax.plot(s.u, s.du, "o", ms=3.5, color="tab:red" if name == "uncontrolled" else "tab:purple",
                     label=f"u(nT), {name}")
-    ax.axvline(1.0, color="tab:red", lw=0.6, ls="--")
-    if np.nanmin(samples.x1) < -0.5:
-        ax.axvline(-1.0, color="tab:red", lw=0.6, ls=":")
+    _mesh_lines(ax, float(np.nanmin(samples.x1)), vertical=True)
     ax.set_xlabel("u")
     ax.set_ylabel("u'")
     ax.set_title("phase diagram over the metrics windows", fontsize=10)
     ax.legend(fontsize=8)
-    ax.grid(alpha=0.25, lw=0.5)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path)
 
 
 def plot_poincare(sections: Mapping[str, PoincareSection], path: str | os.PathLike) -> Path:
     """Poincaré section: (u(nT), u'(nT)) per segment and u(nT) against n."""
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, (a1, a2) = pyplot().subplots(1, 2, figsize=(10, 4.2))
     for name, s in sections.items():
-        col = _UC if name == "uncontrolled" else _C
+        col = _colour(name)
         a1.plot(s.u, s.du, "o", ms=3.5, color=col, label=f"{name} ({len(s.u)} points)")
         a2.plot(s.n, s.u, "o", ms=3.0, color=col, label=name)
     omega = next(iter(sections.values())).omega if sections else float("nan")
@@ -114,23 +124,17 @@ def plot_poincare(sections: Mapping[str, PoincareSection], path: str | os.PathLi
     a2.axhline(1.0, color="tab:red", lw=0.6, ls="--")
     a2.set_title("stroboscopic samples over time", fontsize=10)
     for ax in (a1, a2):
-        ax.grid(alpha=0.25, lw=0.5)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path)
 
 
 def plot_segments(samples: SessionSamples, windows: Mapping[str, SegmentWindow], metrics: SessionMetrics,
                   path: str | os.PathLike, span: float = 40.0) -> Path:
     """Uncontrolled against controlled: the last ``span`` time units of each segment on one time axis."""
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.6), sharex=True)
+    fig, (a1, a2) = pyplot().subplots(2, 1, figsize=(9, 5.6), sharex=True)
     for name, w in windows.items():
-        a = max(w.window_start, w.stop - span)
-        m = (samples.t >= a - 1e-9) & (samples.t <= w.stop + 1e-9)
-        col = _UC if name == "uncontrolled" else _C
+        a, m = _last_span(samples, w.window_start, w.stop, span)
+        col = _colour(name)
         mm = getattr(metrics, name)
         label = f"{name}: t = {a:.0f}..{w.stop:.0f}"
         if mm is not None:
@@ -148,12 +152,7 @@ def plot_segments(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
     a2.set_ylabel("v applied")
     a2.set_xlabel("time since the start of the shown span")
     a1.legend(fontsize=8, loc="upper right")
-    for ax in (a1, a2):
-        ax.grid(alpha=0.25, lw=0.5)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path)
 
 
 def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,
@@ -163,16 +162,14 @@ def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
     One column per segment, its last ``span`` time units; ``extended`` replaces x3 as the
     truth of z3 (for the 'plain' observer: the whole right-hand side).
     """
-    plt = pyplot()
     names = list(windows)
-    fig, axes = plt.subplots(3, max(len(names), 1), figsize=(5.0 * max(len(names), 1), 7.2), squeeze=False)
+    fig, axes = pyplot().subplots(3, max(len(names), 1), figsize=(5.0 * max(len(names), 1), 7.2), squeeze=False)
     est = aligned_estimates(samples)
     truth = (samples.x1, samples.x2, samples.x3 if extended is None else extended)
     labels = (("x1 = u", "z1"), ("x2 = u'", "z2"), ("x3", "z3"))
     for j, name in enumerate(names):
         w = windows[name]
-        a = max(w.start, w.stop - span)
-        m = (samples.t >= a - 1e-9) & (samples.t <= w.stop + 1e-9)
+        _, m = _last_span(samples, w.start, w.stop, span)
         for i in range(3):
             ax = axes[i, j]
             ax.plot(samples.t[m], truth[i][m], color=_TRUE, lw=1.5, label=f"true {labels[i][0]}")
@@ -187,20 +184,14 @@ def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
                 ax.legend(fontsize=7, loc="upper right")
             if j == 0:
                 ax.set_ylabel(labels[i][0])
-            ax.grid(alpha=0.25, lw=0.5)
         axes[2, j].set_xlabel("t (dimensionless)")
-    fig.suptitle("observer estimates against the plant's truth (recorded)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, "observer estimates against the plant's truth (recorded)", top=0.96)
 
 
 def plot_latency(lat: LatencyStats, path: str | os.PathLike) -> Path:
     """Histograms of the loop latency, microseconds: from the source times (left; the loop's own
     latency) and from the recorder's receive times (right; includes the recorder's queueing)."""
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = pyplot().subplots(1, 2, figsize=(11, 4.2))
     panels = ((lat.source_s, "tab:blue", "source times: y_k published -> v_k published"),
               (lat.receive_s, "tab:orange", "recorder receive times of y_k and v_k"))
     for ax, (arr, col, name) in zip(axes, panels):
@@ -216,10 +207,6 @@ def plot_latency(lat: LatencyStats, path: str | os.PathLike) -> Path:
         else:
             ax.set_title(f"{name}: no matched samples", fontsize=9)
         ax.set_xlabel("µs (values above the 99.5th percentile in the last bin)")
-        ax.grid(alpha=0.25, lw=0.5)
     axes[0].set_ylabel("samples")
-    fig.suptitle(f"loop latency per sample ({len(lat.k)} controls matched to their measurement)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, f"loop latency per sample ({len(lat.k)} controls matched to their measurement)",
+                       top=0.95)
