@@ -121,10 +121,6 @@ class Problem:
     x0: tuple[float, float] | None = None
     backend: Backend | None = None
 
-    def with_base(self, base: DesignPoint) -> "Problem":
-        """The same problem around another base point."""
-        return replace(self, base=base)
-
 
 def apply_settings(base: DesignPoint, values: dict[str, float]) -> DesignPoint:
     """``base`` with the named settings changed (validated: ConfigError/ParameterError if the result

@@ -25,7 +25,6 @@ RK4_C = np.array([0.0, 0.5, 0.5, 1.0])
 RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0])
 RK4_DENOMINATOR = 6.0
 RK4_B = RK4_WEIGHTS / RK4_DENOMINATOR
-RK4_ORDER = 4
 
 
 def _coef(c: float) -> str:

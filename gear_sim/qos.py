@@ -142,11 +142,6 @@ def to_yaml(profiles: Iterable[QosRecord]) -> str:
     return "\n".join(blocks) if blocks else "[]"
 
 
-def offered_qos_yaml(profiles: Iterable[Any]) -> str:
-    """:func:`to_yaml` of rclpy profiles (e.g. ``TopicEndpointInfo.qos_profile`` of each publisher)."""
-    return to_yaml(from_profile(p) for p in profiles)
-
-
 def parse_offered_qos(text: str) -> list[QosRecord]:
     """Read an ``offered_qos_profiles`` string (version 9 strings or version <= 8 integers).
 

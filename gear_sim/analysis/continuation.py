@@ -168,7 +168,7 @@ def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tupl
     steps = 0
     for vi in order:
         p = P[vi]
-        f_labels, f_atts = fresh[vi]
+        _, f_atts = fresh[vi]
         prev_ids = list(prev)
         seeds, owner = _seed_points([prev[i] for i in prev_ids])
         atts = list(f_atts)
