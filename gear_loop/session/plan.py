@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Optional, Sequence
 
 from gear_loop import REPO_ROOT
+from gear_loop.paramfiles import yaml_value
 from gear_loop.scenario import ScenarioFile, read_scenario, resolve_scenario
 from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, LoopWiring, loop_wiring  # noqa: F401 (re-export)
 from gear_sim.cli.common import UsageError, parse_control_on
@@ -79,14 +80,6 @@ class SessionPlan:
             env["PYTHONPATH"] = os.pathsep.join([pkg_root] + parts)
         return env
 
-    @staticmethod
-    def _ros_value(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return repr(v) if math.isfinite(v) else (".inf" if v > 0 else "-.inf")
-        return str(v)
-
     @property
     def n_samples(self) -> int:
         """Plant samples in the session: t = 0, h, ..., duration (like closed_loop.simulate's rows)."""
@@ -111,7 +104,7 @@ class SessionPlan:
         def node(module: str, params: dict[str, Any]) -> list[str]:
             argv = [self.python, "-m", module, "--ros-args", "--params-file", params_file]
             for k, v in params.items():
-                argv += ["-p", f"{k}:={self._ros_value(v)}"]
+                argv += ["-p", f"{k}:={yaml_value(v)}"]
             return argv
 
         return {
