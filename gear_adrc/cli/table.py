@@ -131,15 +131,20 @@ class LoopSettings:
     out: Path | None = None
 
 
-def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
-    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
+def controller_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The controller parameters ``--config``, ``--set`` and ``--observer`` give (in that order of precedence)."""
     values: dict[str, Any] = _load_yaml(args.config) if args.config else {}
     for name, text in args.ctl_sets:
         values[name] = _controller_value(name, text)
     if args.observer:
         values["observer"] = args.observer
+    return values
+
+
+def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
+    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
     try:
-        config = ControllerConfig.from_mapping(values)
+        config = ControllerConfig.from_mapping(controller_changes(args))
     except ConfigError as exc:
         raise UsageError(f"controller: {exc}") from None
     plant_values: dict[str, float] = {}

@@ -12,9 +12,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from typing import Any
 
-from gear_adrc.cli.table import _assignment, _controller_value, _load_yaml
+from gear_adrc.cli.table import _assignment, controller_changes
 from gear_adrc.config import ConfigError
 from gear_loop.cli.recorded import add_recording_arguments, recorded_session
 from gear_sim import contract as C
@@ -49,21 +48,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="time units shown in the estimates panel (default 20)")
 
 
-def _changes(args: argparse.Namespace) -> dict[str, Any]:
-    values: dict[str, Any] = _load_yaml(args.config) if args.config else {}
-    for name, text in args.ctl_sets:
-        values[name] = _controller_value(name, text)
-    if args.observer:
-        values["observer"] = args.observer
-    return values
-
-
 def run(args: argparse.Namespace) -> int:
     from gear_loop.errors import ReportError
     from gear_loop.evaluate import EvaluationError, evaluate_recording, plot_evaluation
 
     session = recorded_session(args)
-    changes = _changes(args)
+    changes = controller_changes(args)
     out = output_dir(args.out or session.parent / "evaluation")
     try:
         ev = evaluate_recording(session, changes, omega=args.omega, feed=args.feed, settle=args.settle,
