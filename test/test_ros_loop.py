@@ -387,11 +387,9 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
         assert p1.wait(30) == 0, p1.text()
         ctl.wait_for(r"no measurement for", 5)
         # a plant started within a second or two of the last one leaving is often matched both ways but
-        # gets no control for about 1.1 s more (Fast DDS here, with the default transports and with UDP
-        # alone; it takes the participant ID of the plant that left; docs/ros.md): with its 300 samples it
-        # used to run fail-safe throughout (13 of 24 runs with 0.3 s between the plants); with
-        # wait_for_controller it now waits for the answer to y_0 before its clock starts, so it is served
-        # from sample 0
+        # gets no control for about 1.1 s more (Fast DDS, with the default transports and with UDP alone:
+        # it takes the participant ID of the plant that left; docs/ros.md); with wait_for_controller it
+        # waits for the answer to y_0 before its clock starts, so it is served from sample 0
         time.sleep(0.3)
         p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 300,
                                                           "wait_for_controller": True}), ros_env, tmp_path)
