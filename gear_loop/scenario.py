@@ -56,11 +56,7 @@ def scenario_dirs() -> list[Path]:
     out = [REPO_ROOT / "msg_configs"]
     prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]
     out += [Path(p) / "share" / "gear_sim" / "msg_configs" for p in prefixes]
-    seen: list[Path] = []
-    for d in out:
-        if d not in seen:
-            seen.append(d)
-    return seen
+    return list(dict.fromkeys(out))  # each once, in order
 
 
 def available_scenarios() -> list[str]:
@@ -96,14 +92,11 @@ class ScenarioFile:
     path : the file.
     plant, controller : the ``ros__parameters`` of the plant's and the controller's section
         (a section for ``/**`` applies to both).
-    plant_key, controller_key : the section names found (None: not present).
     """
 
     path: Path
     plant: dict[str, Any]
     controller: dict[str, Any]
-    plant_key: Optional[str]
-    controller_key: Optional[str]
 
 
 def _is_plant_section(key: str, params: dict) -> bool:
@@ -126,7 +119,6 @@ def read_scenario(path: Path) -> ScenarioFile:
     doc = _load_mapping(path, UsageError, _OPTION_MESSAGES)
     plant: dict[str, Any] = {}
     controller: dict[str, Any] = {}
-    pk = ck = None
     for key, sec in doc.items():
         if not (isinstance(sec, dict) and isinstance(sec.get("ros__parameters"), dict)):
             raise UsageError(f"--scenario {path}: section {key!r} has no 'ros__parameters' mapping")
@@ -138,11 +130,9 @@ def read_scenario(path: Path) -> ScenarioFile:
             continue
         if _is_plant_section(key, params):
             plant.update(params)
-            pk = key
         elif _is_controller_section(key, params):
             controller.update(params)
-            ck = key
-    return ScenarioFile(path, plant, controller, pk, ck)
+    return ScenarioFile(path, plant, controller)
 
 
 # =========================================================================== the session's record

@@ -57,7 +57,6 @@ def run(args: argparse.Namespace) -> int:
           f"noise std {base.noise_std:g}, delay {base.delay}+U(0..{args.delay_max}), actuator limit "
           f"{base.actuator_limit:g}; observer {s.config.observer}; on {backend.describe()}")
     bar = None if args.quiet else Progress(total, "robustness")
-    on = s.sim["control_on_time"]
     try:
         r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max, omegas=s.omegas,
                         progress=None if bar is None else bar.update)

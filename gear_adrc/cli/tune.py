@@ -5,15 +5,11 @@ import argparse
 import json
 from dataclasses import replace
 
-import numpy as np
 
 from gear_adrc.closed_loop import BAND_OMEGAS
+from gear_adrc.config import ControllerConfig
 from gear_adrc.plotting import plot_tradeoff
-from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
-from gear_sim.spec import by_name
-
-CONFIG_SPECS = by_name(CONFIG_PARAMETERS)
 from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
@@ -39,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"delay margin: samples of delay that keep the mesh (default {Targets.delay})")
     s = p.add_argument_group("search")
     s.add_argument("--observer", choices=("han", "linear"), default=None,
-                   help=f"the observer whose gains are tuned (default {CONFIG_SPECS['observer'].default})")
+                   help=f"the observer whose gains are tuned (default {ControllerConfig().observer})")
     s.add_argument("--tune-fal", action="store_true", help="han: also tune alpha (alpha1 = alpha2), delta1, delta2")
     s.add_argument("--seed", type=positive_int("--seed", 0), default=0)
     s.add_argument("--popsize", type=positive_int("--popsize", 2), default=10, help="DE population per parameter")

@@ -10,7 +10,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_sim.execution import Backend, as_backend, default_workers, map_tasks
+from gear_sim.execution import Backend, as_backend, map_tasks
 from gear_sim.kernels import kernel_spec, load_kernels
 
 LANES = 16
