@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from gear_sim import contract as C
+from gear_sim.cli.common import positive_float, positive_int
 from gear_sim.storage.partfile import OutputExistsError, RecordingError
 from gear_sim.storage.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapSessionWriter
 
@@ -36,30 +37,11 @@ from gear_sim.storage.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S
 MAX_FLUSH_INTERVAL_S = 0.25
 
 
-def _positive_float(name: str, upper: Optional[float] = None):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (v > 0 and v < float("inf")):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
-        if upper is not None and v > upper:
-            raise argparse.ArgumentTypeError(f"{name} must be <= {upper}, got {text}")
-        return v
-    return conv
-
-
-def _positive_int(name: str):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
-        return v
-    return conv
+def _flush_interval(text: str) -> float:
+    v = positive_float("--flush-interval")(text)
+    if v > MAX_FLUSH_INTERVAL_S:
+        raise argparse.ArgumentTypeError(f"--flush-interval must be <= {MAX_FLUSH_INTERVAL_S}, got {text}")
+    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,21 +55,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("topics", nargs="*", metavar="TOPIC",
                    help="topics to record (default: %s)" % " ".join(C.TOPIC_NAMES))
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT / OUTPUT.part")
-    p.add_argument("--flush-interval", type=_positive_float("--flush-interval", MAX_FLUSH_INTERVAL_S),
+    p.add_argument("--flush-interval", type=_flush_interval,
                    default=DEFAULT_FLUSH_INTERVAL_S, metavar="S",
                    help=f"longest time a message waits in memory before it is written to disk, s "
                         f"(0 < S <= {MAX_FLUSH_INTERVAL_S}; default {DEFAULT_FLUSH_INTERVAL_S})")
-    p.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=DEFAULT_CHUNK_SIZE,
+    p.add_argument("--chunk-size", type=positive_int("--chunk-size"), default=DEFAULT_CHUNK_SIZE,
                    metavar="BYTES", help=f"close a chunk early above this size (default {DEFAULT_CHUNK_SIZE})")
     p.add_argument("--compression", choices=("zstd", "none"), default="zstd", help="chunk compression")
-    p.add_argument("--queue-depth", type=_positive_int("--queue-depth"), default=1000, metavar="N",
+    p.add_argument("--queue-depth", type=positive_int("--queue-depth"), default=1000, metavar="N",
                    help="subscription queue depth per topic (keep-last; default 1000)")
     p.add_argument("--no-preallocate", dest="preallocate", action="store_false",
                    help="let the middleware's sample pools grow on demand instead of holding --queue-depth "
                         "samples per topic from the start (Fast DDS; see docs/recording.md, 'Memory')")
-    p.add_argument("--duration", type=_positive_float("--duration"), default=None, metavar="S",
+    p.add_argument("--duration", type=positive_float("--duration"), default=None, metavar="S",
                    help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
-    p.add_argument("--status-interval", type=_positive_float("--status-interval"), default=5.0, metavar="S",
+    p.add_argument("--status-interval", type=positive_float("--status-interval"), default=5.0, metavar="S",
                    help="print a status line every S seconds (default 5)")
     p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
     return p
