@@ -149,6 +149,11 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
                 max_exponent=exps[:, 0].reshape(n2, n1).copy(), attractors=natt.reshape(n2, n1), steps=steps)
 
 
+def _array_property(name: str, what: str) -> property:
+    """A read-only attribute that reads the map array ``name`` (shape (n2, n1))."""
+    return property(lambda self: self.array(name), doc=f"{what}, shape (n2, n1), memory-mapped")
+
+
 @dataclass
 class ParameterMap:
     """A finished map in ``folder``; the arrays are read from its ``.npy`` files (memory-mapped).
@@ -174,21 +179,10 @@ class ParameterMap:
             raise KeyError(f"no map array {name!r}; known: {list(FIELDS)}")
         return np.load(self.folder / f"{name}.npy", mmap_mode="r")
 
-    @property
-    def motion(self) -> np.ndarray:
-        return self.array("motion")
-
-    @property
-    def max_exponent(self) -> np.ndarray:
-        return self.array("max_exponent")
-
-    @property
-    def attractors(self) -> np.ndarray:
-        return self.array("attractors")
-
-    @property
-    def period(self) -> np.ndarray:
-        return self.array("period")
+    motion = _array_property("motion", "index into ``labels`` of each cell's motion")
+    max_exponent = _array_property("max_exponent", "maximal Lyapunov exponent")
+    attractors = _array_property("attractors", "coexisting attractors found (-1: not counted)")
+    period = _array_property("period", "period of the motion in forcing periods (0: not periodic)")
 
 
 def _digest(spec: dict[str, Any]) -> str:
