@@ -69,6 +69,14 @@ def signal_group(proc: subprocess.Popen, sig: int) -> None:
         pass
 
 
+def finish(procs) -> None:
+    """Kill (SIGKILL to the process group) and reap each process still running."""
+    for p in procs:
+        if p.poll() is None:
+            signal_group(p, signal.SIGKILL)
+            p.wait()
+
+
 def recorder_cmd(output: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "gear_sim.cli.record", "-o", str(output), *extra]
 
@@ -115,10 +123,7 @@ def run_session(tmp_path: Path, env: dict, rate: float, samples: int, stop_signa
         signal_group(rec, stop_signal)
         rc = rec.wait(timeout=30)
     finally:
-        for p in (rec, pub):
-            if p.poll() is None:
-                signal_group(p, signal.SIGKILL)
-                p.wait()
+        finish([rec, pub])
     out, err = text_of(tmp_path, "rec")
     return subprocess.CompletedProcess(rec.args, rc, out, err), json.loads((tmp_path / "pub.json").read_text()), output
 
@@ -219,10 +224,7 @@ def test_sigkill_loses_at_most_the_last_flush_interval(tmp_path, ros_env):
         pub.communicate(timeout=60)
         assert pub.returncode == 0
     finally:
-        for p in (rec, pub):
-            if p.poll() is None:
-                signal_group(p, signal.SIGKILL)
-                p.wait()
+        finish([rec, pub])
     assert part.exists() and not output.exists()
     with pytest.raises(BagReadError):
         read_summary(part)  # no summary: seeking readers refuse it
@@ -380,10 +382,7 @@ def test_reader_pools_hold_the_queue_depth_from_the_start(tmp_path, ros_env):
         for name, rec in recs.items():
             assert rec.wait(timeout=30) == 0, text_of(tmp_path, name)
     finally:
-        for p in (*recs.values(), pub):
-            if p.poll() is None:
-                signal_group(p, signal.SIGKILL)
-                p.wait()
+        finish([*recs.values(), pub])
     pooled_out, pooled_err = text_of(tmp_path, "pooled")
     growing_out, _ = text_of(tmp_path, "growing")
     assert f"reader pools preallocated: {depth} samples for each of 1 topics" in pooled_out, pooled_out

@@ -19,7 +19,7 @@ from gear_sim.transport.playback import in_sent_order, play_pass
 from gear_sim.storage.reader import RecordedMessage
 
 from recording_files import GRAPH_QOS
-from test_recording_ros import PEERS, signal_group, start, text_of
+from test_recording_ros import PEERS, finish, signal_group, start, text_of
 from ros_peers import run_or_dump
 
 T0 = 1_700_000_000_000_000_000  # first log time, ns since the epoch
@@ -68,13 +68,6 @@ def subscriber(tmp_path: Path, env: dict, topics, count: int = 0, timeout: float
 
 def received(tmp_path: Path) -> dict:
     return json.loads((tmp_path / "sub.json").read_text())
-
-
-def finish(procs) -> None:
-    for p in procs:
-        if p.poll() is None:
-            signal_group(p, signal.SIGKILL)
-            p.wait()
 
 
 def replayed(where: Path, rep: subprocess.Popen, sub: subprocess.Popen) -> dict:
