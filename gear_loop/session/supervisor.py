@@ -7,6 +7,7 @@ SIGINT to its group and escalates to SIGTERM, then SIGKILL, saying so;
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -39,18 +40,14 @@ class Child:
         preexec: Optional[Callable[[], None]] = None
         if cpus:
             def pin() -> None:  # in the child, before exec: all its threads inherit it
-                try:
+                with contextlib.suppress(OSError):
                     os.sched_setaffinity(0, cpus)
-                except OSError:
-                    pass
             preexec = pin
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd,
                                      start_new_session=True, preexec_fn=preexec)
         if nice > 0:
-            try:
+            with contextlib.suppress(OSError):
                 os.setpriority(os.PRIO_PROCESS, self.proc.pid, os.getpriority(os.PRIO_PROCESS, 0) + nice)
-            except OSError:
-                pass
 
     @property
     def pid(self) -> int:
@@ -62,10 +59,8 @@ class Child:
     def signal_group(self, sig: int) -> None:
         if self.proc is None or self.proc.poll() is not None:
             return
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(self.proc.pid, sig)
-        except ProcessLookupError:
-            pass
 
     def tail(self, n: int = 8) -> str:
         try:

@@ -53,6 +53,7 @@ so in its note.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -220,9 +221,7 @@ def write_bag_metadata(mcap_path: str | os.PathLike, info: BagInfo) -> tuple[Opt
             os.fsync(f.fileno())
         os.replace(tmp, target)
     except OSError as exc:
-        try:
+        with contextlib.suppress(OSError):
             tmp.unlink()
-        except OSError:
-            pass
         return None, f"cannot write {target}: {exc.strerror or exc}; the recording itself is complete"
     return target, ""

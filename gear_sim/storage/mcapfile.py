@@ -20,6 +20,7 @@ the length of the recording (a day at 5 chunks a second: 60 MB).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import tempfile
@@ -278,7 +279,5 @@ class McapBatchWriter:
     def close(self) -> None:
         """Drop the chunk indexes' temporary file (done by :meth:`finish`; for a writer given up, see
         ``McapSessionWriter.abort``).  Idempotent."""
-        try:
+        with contextlib.suppress(OSError):
             self._chunk_indexes.close()
-        except OSError:
-            pass

@@ -29,6 +29,7 @@ another file (the result's ``notes`` say so).
 """
 from __future__ import annotations
 
+import contextlib
 import mmap
 import os
 import zlib
@@ -148,14 +149,10 @@ def recover(source: str | os.PathLike, output: Optional[str | os.PathLike] = Non
 
 
 def _discard(fout, tmp: Path) -> None:
-    try:
+    with contextlib.suppress(OSError):
         fout.close()
-    except OSError:
-        pass
-    try:
+    with contextlib.suppress(OSError):
         tmp.unlink()
-    except OSError:
-        pass
 
 
 def _copy_records(fin, size: int, fout, result: RecoveryResult,

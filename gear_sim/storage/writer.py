@@ -22,6 +22,7 @@ Not thread-safe: call it from one thread (the recorder node's executor).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass, field
@@ -381,10 +382,8 @@ class McapSessionWriter:
                     self._writer.flush()
                 except OSError:
                     pass
-            try:
+            with contextlib.suppress(OSError):
                 self._stream.close()
-            except OSError:
-                pass
             self._writer.close()
         for p in self._channels.values():
             self.stats.per_topic[p.topic] = p.message_count

@@ -7,6 +7,7 @@ The command line is :mod:`gear_sim.cli.replay`.
 """
 from __future__ import annotations
 
+import contextlib
 import argparse
 import sys
 import time
@@ -167,10 +168,8 @@ class ReplayNode(Node):
             if not args.loop or res.stopped or not res.published:
                 break
         for pub in publishers.values():  # let reliable subscribers get the last messages
-            try:
+            with contextlib.suppress(Exception):
                 pub.wait_for_all_acked(Duration(seconds=1.0))
-            except Exception:
-                pass
         n = sum(totals.values())
         print(f"gear-replay: published {n} messages on {sum(1 for v in totals.values() if v)} topics "
               f"in {passes} pass(es), {time.monotonic() - t0:.2f} s"

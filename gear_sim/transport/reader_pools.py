@@ -28,6 +28,7 @@ is the only setting added (and ``max_samples``, raised to it if lower).
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import os
 import tempfile
@@ -220,10 +221,8 @@ class InstalledPools:
                     self._environ[var] = value
             self._environ = None
         for path in self.files:
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(path)
-            except OSError:
-                pass
         self.files = ()
 
 
