@@ -6,8 +6,8 @@ import argparse
 from gear_adrc.design import SETTINGS, SettingError
 from gear_adrc.gainmap import MAP_METRICS, axis_values, gain_map
 from gear_adrc.plotting import plot_map
-from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings
-from gear_sim.cli.common import Progress, UsageError
+from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings, progress_bar
+from gear_sim.cli.common import UsageError
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -64,14 +64,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"map of {xn} ({len(xs)}) x {yn} ({len(ys)}) = {cells} closed loops of {s.n_samples} samples, "
           f"observer {s.config.observer}, omega = {s.omegas[0]:g}, metrics over t >= {s.settle_time:g}, "
           f"on {backend.describe()}")
-    bar = None if args.quiet else Progress(cells, "map")
-    try:
-        gm = gain_map(problem, xn, xs, yn, ys, progress=None if bar is None else bar.update)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(args, cells, "map") as bar:
+        try:
+            gm = gain_map(problem, xn, xs, yn, ys, progress=None if bar is None else bar.update)
+        except ParameterError as exc:
+            raise UsageError(str(exc)) from None
     paths = [gm.save_npz(s.out / "map.npz"), gm.save_csv(s.out / "map.csv")]
     for name, label in MAP_METRICS:
         paths.append(plot_map(gm, name, label, s.out / f"map_{name}.png", log_x=args.log_x, log_y=args.log_y))

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import argparse
 
-from gear_adrc.cli.table import _assignment, add_loop_arguments, design_problem, loop_settings
+from gear_adrc.cli.table import _assignment, add_loop_arguments, design_problem, loop_settings, progress_bar
 from gear_adrc.design import SettingError
 from gear_adrc.plotting import plot_histograms
 from gear_adrc.robustness import MISMATCH_PARAMS, SUMMARY_METRICS, format_summary, monte_carlo
-from gear_sim.cli.common import Progress, UsageError, positive_int
+from gear_sim.cli.common import UsageError, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -56,15 +56,12 @@ def run(args: argparse.Namespace) -> int:
           f"seed {args.seed}, mismatch {' '.join(f'{k}=±{100 * v:g}%' for k, v in mismatch.items())}, "
           f"noise std {base.noise_std:g}, delay {base.delay}+U(0..{args.delay_max}), actuator limit "
           f"{base.actuator_limit:g}; observer {s.config.observer}; on {backend.describe()}")
-    bar = None if args.quiet else Progress(total, "robustness")
-    try:
-        r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max, omegas=s.omegas,
-                        progress=None if bar is None else bar.update)
-    except (SettingError, ParameterError) as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(args, total, "robustness") as bar:
+        try:
+            r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max,
+                            omegas=s.omegas, progress=None if bar is None else bar.update)
+        except (SettingError, ParameterError) as exc:
+            raise UsageError(str(exc)) from None
     print(format_summary(r))
     labels = {"ptp_reduction": "peak-to-peak reduction", "mesh_fraction": "time in mesh", "v_rms": "v RMS",
               "u_min": "min u (mesh: > 1)", "err_max_3": "max |z3 - x3|", "err_rms_3": "RMS z3 - x3",

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import argparse
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Optional
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
@@ -193,18 +194,25 @@ def design_problem(s: LoopSettings, backend: Any, omega: float | None = None) ->
                    x0=s.sim["x0"], backend=backend)
 
 
-def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
-    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
-    bar = None if args.quiet else Progress(2 * (s.n_samples + 1) * len(s.omegas), label)
+@contextmanager
+def progress_bar(args: argparse.Namespace, total: int, label: str) -> Iterator[Optional[Progress]]:
+    """Progress lines on stderr for the block (None with ``--quiet``), the bar closed at its end."""
+    bar = None if args.quiet else Progress(total, label)
     try:
-        runs = run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
-                         progress=bar, **s.sim)
-    except (ParameterError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        yield bar
     finally:
         if bar is not None:
             bar.close()
-    return runs
+
+
+def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
+    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
+    with progress_bar(args, 2 * (s.n_samples + 1) * len(s.omegas), label) as bar:
+        try:
+            return run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
+                             progress=bar, **s.sim)
+        except (ParameterError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
 
 
 def describe(s: LoopSettings) -> str:

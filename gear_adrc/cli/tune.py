@@ -6,11 +6,12 @@ import json
 from dataclasses import replace
 
 
+from gear_adrc.cli.table import progress_bar
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import ControllerConfig
 from gear_adrc.plotting import plot_tradeoff
 from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
-from gear_sim.cli.common import Progress, UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -81,17 +82,14 @@ def run(args: argparse.Namespace) -> int:
           f"amplification <= {args.noise_bound:g} at noise std {args.probe_noise_std:g}, in mesh with {args.delay} "
           f"samples of delay; DE seed {args.seed}, population {args.popsize * n_par}, up to {args.maxiter} "
           f"generations; on {backend.describe()}")
-    bar = None if args.quiet else Progress(total, "tune (gain sets)")
-    try:
-        problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
-        r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
-                 popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
-                 progress=None if bar is None else bar.update)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(args, total, "tune (gain sets)") as bar:
+        try:
+            problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
+            r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
+                     popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
+                     progress=None if bar is None else bar.update)
+        except ParameterError as exc:
+            raise UsageError(str(exc)) from None
     c = r.config
     gains = (f"beta1 = {c.beta1:.6g}, beta2 = {c.beta2:.6g}, beta3 = {c.beta3:.6g}"
              + (f", alpha = {c.alpha1:.4g}, delta1 = {c.delta1:.4g}, delta2 = {c.delta2:.4g}" if args.tune_fal else "")
