@@ -8,9 +8,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Optional
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
@@ -136,15 +137,20 @@ class LoopSettings:
     out: Path | None = None
 
 
-def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
-    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
+def controller_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The controller parameters ``--config``, ``--set`` and ``--observer`` give (in that order of precedence)."""
     values: dict[str, Any] = _load_yaml(args.config) if args.config else {}
     for name, text in args.ctl_sets:
         values[name] = _controller_value(name, text)
     if args.observer:
         values["observer"] = args.observer
+    return values
+
+
+def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
+    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
     try:
-        config = ControllerConfig.from_mapping(values)
+        config = ControllerConfig.from_mapping(controller_changes(args))
     except ConfigError as exc:
         raise UsageError(f"controller: {exc}") from None
     plant_values: dict[str, float] = {}
@@ -195,18 +201,25 @@ def design_problem(s: LoopSettings, backend: Any, omega: float | None = None) ->
                    x0=s.sim["x0"], backend=backend)
 
 
-def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
-    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
-    bar = None if args.quiet else Progress(2 * (s.n_samples + 1) * len(s.omegas), label)
+@contextmanager
+def progress_bar(args: argparse.Namespace, total: int, label: str) -> Iterator[Optional[Progress]]:
+    """Progress lines on stderr for the block (None with ``--quiet``), the bar closed at its end."""
+    bar = None if args.quiet else Progress(total, label)
     try:
-        runs = run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
-                         progress=bar, **s.sim)
-    except (ParameterError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        yield bar
     finally:
         if bar is not None:
             bar.close()
-    return runs
+
+
+def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
+    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
+    with progress_bar(args, 2 * (s.n_samples + 1) * len(s.omegas), label) as bar:
+        try:
+            return run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
+                             progress=bar, **s.sim)
+        except (ParameterError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
 
 
 def describe(s: LoopSettings) -> str:
