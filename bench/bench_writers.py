@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import json
 import os
 import subprocess
@@ -47,6 +48,7 @@ VERBS: dict[str, tuple] = {
                ["--start-omega", "0.66", "--to", "0.5", "0.8", "--diagram", "100"],
                ["orbit_branches", "orbit_diagram"], ["--start-omega", "0.66", "--to", "0.6", "0.7", "--diagram", "4"],
                ["gear_sim.analysis.orbit"]),
+    "speed-sweep": ("gear_sim.cli.speed_sweep", [], ["--num", "100"], ["speed_sweep"], ["--num", "4", "--no-causes"], []),
     "adrc table": ("gear_adrc.cli.table", [], ["--duration", "100", "--settle", "50"], ["run_loops", "run_bands"],
                    ["--omega", "1.0", "--duration", "4", "--settle", "1"], []),
     "adrc observer-figure": ("gear_adrc.cli.observer_figure", [], ["--duration", "100", "--settle", "50"], ["run_loops"],
@@ -165,6 +167,7 @@ def png_floor() -> float:
 
 
 def measure(plan: dict[str, tuple], quick: bool, fmt: list[str]) -> dict[str, dict]:
+    plan = {k: v for k, v in plan.items() if importlib.util.find_spec(v[0]) is not None}  # verbs of this checkout
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, spec in plan.items():  # warm the compiled kernels, matplotlib and the writers first

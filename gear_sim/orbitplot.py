@@ -15,7 +15,8 @@ import numpy as np
 from gear_sim.figure import pyplot, save
 
 #: marker and short label of each bifurcation kind
-MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G")}
+MARKERS = {"fold": ("o", "F"), "period doubling": ("s", "PD"), "neimark-sacker": ("D", "NS"), "grazing": ("^", "G"),
+           "branch point": ("v", "BP")}
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 

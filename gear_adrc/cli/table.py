@@ -7,15 +7,18 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Optional
 
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
 from gear_sim.cli.common import Progress, UsageError, output_dir, parse_control_on, positive_float, positive_int
+from gear_sim.cli.gearargs import sampling_lines
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS
 from gear_sim.spec import defaults_text
@@ -95,6 +98,9 @@ def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_o
                    help="controller parameters from a YAML mapping (plain, or a ROS parameter file "
                         "'<node>: {ros__parameters: {...}}'); --observer/--set override it")
     o = p.add_argument_group("output")
+    o.add_argument("--gear", default=None, metavar="FILE",
+                   help="a gear file (docs/units.md): also print the real sample rate of h for that gear pair "
+                        "and its ratio to the mesh frequency and its harmonics (a warning if it cannot resolve them)")
     o.add_argument("--out", default=None, help="output folder")
     o.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -131,15 +137,20 @@ class LoopSettings:
     out: Path | None = None
 
 
-def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
-    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
+def controller_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The controller parameters ``--config``, ``--set`` and ``--observer`` give (in that order of precedence)."""
     values: dict[str, Any] = _load_yaml(args.config) if args.config else {}
     for name, text in args.ctl_sets:
         values[name] = _controller_value(name, text)
     if args.observer:
         values["observer"] = args.observer
+    return values
+
+
+def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on: float = 100.0) -> LoopSettings:
+    """Validate the shared options into a :class:`LoopSettings` (UsageError naming the option)."""
     try:
-        config = ControllerConfig.from_mapping(values)
+        config = ControllerConfig.from_mapping(controller_changes(args))
     except ConfigError as exc:
         raise UsageError(f"controller: {exc}") from None
     plant_values: dict[str, float] = {}
@@ -173,6 +184,8 @@ def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on
         raise UsageError(f"--actuator-limit must be > 0 (inf: none), got {args.actuator_limit:g}")
     sim = dict(x0=tuple(args.x0), substeps=args.substeps, noise_std=args.noise_std, noise_seed=args.noise_seed,
                actuator_limit=args.actuator_limit, delay_samples=args.delay, control_on_time=on)
+    for line in sampling_lines(args.gear, config.h, args.omega):
+        print(line, file=sys.stderr if line.startswith("warning:") else sys.stdout)
     out = output_dir(args.out or default_out)
     return LoopSettings(config, plant, [float(w) for w in args.omega], n, float(settle), sim, out)
 
@@ -188,18 +201,25 @@ def design_problem(s: LoopSettings, backend: Any, omega: float | None = None) ->
                    x0=s.sim["x0"], backend=backend)
 
 
-def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
-    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
-    bar = None if args.quiet else Progress(2 * (s.n_samples + 1) * len(s.omegas), label)
+@contextmanager
+def progress_bar(args: argparse.Namespace, total: int, label: str) -> Iterator[Optional[Progress]]:
+    """Progress lines on stderr for the block (None with ``--quiet``), the bar closed at its end."""
+    bar = None if args.quiet else Progress(total, label)
     try:
-        runs = run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
-                         progress=bar, **s.sim)
-    except (ParameterError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        yield bar
     finally:
         if bar is not None:
             bar.close()
-    return runs
+
+
+def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
+    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
+    with progress_bar(args, 2 * (s.n_samples + 1) * len(s.omegas), label) as bar:
+        try:
+            return run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
+                             progress=bar, **s.sim)
+        except (ParameterError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
 
 
 def describe(s: LoopSettings) -> str:

@@ -5,16 +5,13 @@ import argparse
 import json
 from dataclasses import replace
 
-import numpy as np
 
+from gear_adrc.cli.table import progress_bar
 from gear_adrc.closed_loop import BAND_OMEGAS
+from gear_adrc.config import ControllerConfig
 from gear_adrc.plotting import plot_tradeoff
-from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
-from gear_sim.spec import by_name
-
-CONFIG_SPECS = by_name(CONFIG_PARAMETERS)
-from gear_sim.cli.common import Progress, UsageError, add_figures_argument, output_dir, positive_float, positive_int
+from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, positive_float, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -39,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"delay margin: samples of delay that keep the mesh (default {Targets.delay})")
     s = p.add_argument_group("search")
     s.add_argument("--observer", choices=("han", "linear"), default=None,
-                   help=f"the observer whose gains are tuned (default {CONFIG_SPECS['observer'].default})")
+                   help=f"the observer whose gains are tuned (default {ControllerConfig().observer})")
     s.add_argument("--tune-fal", action="store_true", help="han: also tune alpha (alpha1 = alpha2), delta1, delta2")
     s.add_argument("--seed", type=positive_int("--seed", 0), default=0)
     s.add_argument("--popsize", type=positive_int("--popsize", 2), default=10, help="DE population per parameter")
@@ -86,17 +83,14 @@ def run(args: argparse.Namespace) -> int:
           f"amplification <= {args.noise_bound:g} at noise std {args.probe_noise_std:g}, in mesh with {args.delay} "
           f"samples of delay; DE seed {args.seed}, population {args.popsize * n_par}, up to {args.maxiter} "
           f"generations; on {backend.describe()}")
-    bar = None if args.quiet else Progress(total, "tune (gain sets)")
-    try:
-        problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
-        r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
-                 popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
-                 progress=None if bar is None else bar.update)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(args, total, "tune (gain sets)") as bar:
+        try:
+            problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
+            r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
+                     popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
+                     progress=None if bar is None else bar.update)
+        except ParameterError as exc:
+            raise UsageError(str(exc)) from None
     c = r.config
     gains = (f"beta1 = {c.beta1:.6g}, beta2 = {c.beta2:.6g}, beta3 = {c.beta3:.6g}"
              + (f", alpha = {c.alpha1:.4g}, delta1 = {c.delta1:.4g}, delta2 = {c.delta2:.4g}" if args.tune_fal else "")
