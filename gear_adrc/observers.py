@@ -21,7 +21,7 @@ right-hand sides taken at the old estimates (paper eq. 10)::
 
 Each update is defined once, as a pure function of floats and the gains tuple
 ``g`` (:data:`GAINS`, :func:`observer_gains_tuple`) calling the one :func:`gear_adrc.fal.fal_zoned`
-and the one backlash :func:`gear_sim.model.unit_backlash`.  The observer classes call
+and the one backlash :func:`gear_sim.plain.unit_backlash`.  The observer classes call
 them per sample (pure Python: a call into compiled code would cost more than the update,
 see bench/bench_eso.py); the batched kernel calls the same functions compiled with
 numba (:mod:`gear_adrc.compiled`).
@@ -32,7 +32,7 @@ from typing import Callable
 
 from gear_adrc.config import ControllerConfig
 from gear_adrc.fal import fal_slope, fal_zoned
-from gear_sim.model import unit_backlash
+from gear_sim.plain import unit_backlash
 
 #: the gains tuple ``g`` every update takes, in this order: sample time, β1..β3, fal exponents,
 #: linear zones and zone slopes δ^(α-1), the observer model's 2ξ and fav, the input gain b0

@@ -17,32 +17,13 @@ import numba as nb
 import numpy as np
 
 from gear_sim.params import GEAR_PARAMETERS, GearParams
-from gear_sim.spec import ParamSpec, names
+from gear_sim.plain import INITIAL_STATE, unit_backlash  # noqa: F401 (defined there, numba-free)
+from gear_sim.spec import names
 from gear_sim.systems import ForcedSystem
 from gear_sim.ufunc import LazyUfunc
 
 #: the order of the parameter tuple p: that of :data:`gear_sim.params.GEAR_PARAMETERS`
 PARAM_NAMES = names(GEAR_PARAMETERS)
-
-#: the gear pair's default initial state (u, u'): teeth in mesh, at rest (the plant's initial_u, initial_du)
-INITIAL_STATE: tuple[ParamSpec, ParamSpec] = (
-    ParamSpec("initial_u", float, 1.2, None, None, read_only=True, description="initial displacement u(0)"),
-    ParamSpec("initial_du", float, 0.0, None, None, read_only=True, description="initial velocity u'(0)"),
-)
-
-
-def unit_backlash(u: float) -> float:
-    """The backlash function f(u) (docs/model.md), defined once: u-1 (u>1), 0 (|u|<=1), u+1 (u<-1).
-
-    Pure Python floats (what a per-sample observer calls); :data:`backlash` is the
-    same function compiled for the kernels, :data:`backlash_array` as a numpy ufunc.
-    """
-    if u > 1.0:
-        return u - 1.0
-    if u < -1.0:
-        return u + 1.0
-    return 0.0
-
 
 #: :func:`unit_backlash` compiled (numba njit, inlined into the field and the kernels)
 backlash = nb.njit(cache=True, inline="always")(unit_backlash)

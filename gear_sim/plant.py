@@ -16,9 +16,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from gear_sim.kernels import kernels_for
-from gear_sim.model import GEAR_PAIR, INITIAL_STATE, gear_disturbance
+from gear_sim import plain
 from gear_sim.params import GearParams, ParameterError, check_finite
+from gear_sim.plain import INITIAL_STATE
 from gear_sim.spec import INF, ParamSpec, by_name, coerce, defaults
 
 
@@ -78,13 +78,16 @@ class GearPlant:
     actuator_limit : |v| is clamped to this before it is applied (inf: no limit), > 0.
     control_enable_time : actuator interlock: while t_k < control_enable_time the plant
         applies v = 0 whatever it is given (counted in ``interlocked_count`` when v != 0).
+    compiled : True: step with the compiled kernel (numba, :mod:`gear_sim.kernels`); False: with the
+        same arithmetic in plain Python (:func:`gear_sim.plain.held_step`, bit for bit the same
+        states), so that a process stepping one sample at a time never loads numba.
     """
 
     def __init__(self, params: GearParams | None = None, h: float = _D["h"], substeps: int = _D["substeps"],
                  x0: Sequence[float] = (_D["initial_u"], _D["initial_du"]), t0: float = 0.0,
                  noise_std: float = _D["noise_std"], noise_seed: int = _D["noise_seed"],
                  actuator_limit: float = _D["actuator_limit"],
-                 control_enable_time: float = _D["control_enable_time"]) -> None:
+                 control_enable_time: float = _D["control_enable_time"], *, compiled: bool = True) -> None:
         self.params = params if params is not None else GearParams()
         self.h = _check("h", h)
         self.substeps = _check("substeps", substeps)
@@ -96,8 +99,15 @@ class GearPlant:
         self.t = self.t0
         self.k = 0
         self.v_applied = 0.0
-        self._held_step = kernels_for(GEAR_PAIR).rk4_held
-        self._p = self.params.as_array()  # the parameter vector the compiled functions take
+        self.compiled = bool(compiled)
+        if self.compiled:
+            from gear_sim.kernels import kernels_for
+            from gear_sim.model import GEAR_PAIR, gear_disturbance
+
+            self._held_step, self._disturbance = kernels_for(GEAR_PAIR).rk4_held, gear_disturbance
+        else:
+            self._held_step, self._disturbance = plain.held_step, plain.disturbance
+        self._p = self._param_vector(self.params)
         self.noise_std = _check("noise_std", noise_std)
         self.noise_seed = _check("noise_seed", noise_seed)
         self._rng = np.random.default_rng(self.noise_seed)
@@ -109,12 +119,16 @@ class GearPlant:
         self.interlocked_count = 0
 
     @classmethod
-    def from_settings(cls, params: GearParams, settings: Mapping[str, Any]) -> "GearPlant":
+    def from_settings(cls, params: GearParams, settings: Mapping[str, Any], *, compiled: bool = True) -> "GearPlant":
         """A plant from a mapping holding every :data:`PLANT_SETTINGS` name (other keys are ignored)."""
         s = settings
         return cls(params, h=s["h"], substeps=s["substeps"], x0=(s["initial_u"], s["initial_du"]),
                    noise_std=s["noise_std"], noise_seed=s["noise_seed"], actuator_limit=s["actuator_limit"],
-                   control_enable_time=s["control_enable_time"])
+                   control_enable_time=s["control_enable_time"], compiled=compiled)
+
+    def _param_vector(self, params: GearParams) -> Any:
+        """The parameters as the step takes them: a float64 array (compiled) or a tuple of floats (plain)."""
+        return params.as_array() if self.compiled else tuple(float(x) for x in params.as_array())
 
     def set_actuator_limit(self, limit: float) -> None:
         self.actuator_limit = _check("actuator_limit", limit)
@@ -126,7 +140,7 @@ class GearPlant:
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
         self.params = params
-        self._p = params.as_array()
+        self._p = self._param_vector(params)
 
     def measure(self) -> float:
         """The measured displacement y_k = u(t_k) + noise_k (the same value if asked twice in a sample)."""
@@ -162,7 +176,7 @@ class GearPlant:
 
     def disturbance(self) -> float:
         """The lumped disturbance x3 at the current time and state."""
-        return float(gear_disturbance(self.x1, self.t, self._p))
+        return float(self._disturbance(self.x1, self.t, self._p))
 
     def truth(self) -> PlantTruth:
         return PlantTruth(self.t, self.x1, self.x2, self.disturbance(), self.v_applied)

@@ -61,7 +61,7 @@ class PlantNode(LifecycleNode):
         self.p = p = declare_parameters(self, PLANT_PARAMETERS, "plant")
         try:
             gear = GearParams(**{k: p[k] for k in GEAR_FIELDS})
-            self.plant = GearPlant.from_settings(gear, p)
+            self.plant = GearPlant.from_settings(gear, p, compiled=False)  # no numba in the node
         except ParameterError as exc:
             raise StartupError(str(exc)) from None
         self._warm_up()
@@ -112,9 +112,10 @@ class PlantNode(LifecycleNode):
             f"publishing {self.resolve_topic_name(C.DISPLACEMENT.name)}, subscribed to {self._topic_control}")
 
     def _warm_up(self) -> None:
-        """Load/compile the numba kernels now, not in the middle of the first sample."""
+        """Run the step and the message types once now, not in the middle of the first sample."""
         p = self.plant
-        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0)
+        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0,
+                         compiled=p.compiled)
         twin.measure()
         twin.disturbance()
         twin.step(0.5)
