@@ -50,6 +50,7 @@ from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES
 from gear_adrc.controller_loop import ControllerLoop
 from gear_sim import contract as C
+from gear_sim.loop.budget import Budget
 from gear_sim.loop.stats import ControllerLoopStats, stats_json_line
 from gear_sim.storage.cdr import CdrError, parse_one
 from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
@@ -120,6 +121,14 @@ class ControllerNode(LifecycleNode):
         self._candidate = config
         self._sub_applied = None
         self._applied_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
+        self._budget = Budget.from_env()
+        if self._budget is not None:  # before the subscriptions take the callbacks
+            b = self._budget
+            self._on_measurement = b.wrap("control + observer_state: build", self._on_measurement)
+            self._on_applied_input = b.wrap("take applied_input news", self._on_applied_input)
+            self.loop.measure = b.wrap("observer + law", self.loop.measure)
+            self.stats.compute.add = b.wrap("statistics", self.stats.compute.add)
+            self.stats.fields = b.wrap("diagnostics", self.stats.fields)
 
         pub = self.create_publisher
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
@@ -138,6 +147,11 @@ class ControllerNode(LifecycleNode):
         self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics, clock=steady)
         self._msg_v = Float64()
         self._msg_obs = labelled_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
+        if self._budget is not None:
+            b = self._budget
+            self._pub_v.publish = b.wrap("control: publish", self._pub_v.publish)
+            self._pub_obs.publish = b.wrap("observer_state: publish", self._pub_obs.publish)
+            self._diag.publish = b.wrap("diagnostics", self._diag.publish)
         warm_up_messages()  # type support loaded now, not at the first diagnostics period
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -210,6 +224,8 @@ class ControllerNode(LifecycleNode):
     # ------------------------------------------------------------------ topics in
     def start(self, executor: Any) -> None:
         start_up(self, self.p["autostart"])
+        if self._budget is not None:
+            self._budget.start()
 
     def _subscribe_applied_input(self, config: ControllerConfig) -> None:
         if config.observer_input == "applied" and self._sub_applied is None:
@@ -293,6 +309,8 @@ class ControllerNode(LifecycleNode):
         self._diag.publish(self.stats.fields(), state_label(self))
 
     def finish(self, reason: str) -> None:
+        if self._budget is not None:
+            self._budget.stop()
         if self.context.ok():
             self._publish_diagnostics()
             # the last controls and estimates reach a recorder that is behind before this writer is gone
@@ -300,6 +318,8 @@ class ControllerNode(LifecycleNode):
         self.loop.take_counters()
         print(f"controller: stopped ({reason}); final statistics:\n{self.stats.report()}\n"
               + stats_json_line(PROG, self.stats.fields(), reason=reason), flush=True)
+        if self._budget is not None:
+            print(self._budget.json_line(PROG, self.stats.measurements_received), flush=True)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

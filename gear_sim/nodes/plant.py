@@ -31,6 +31,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from gear_sim import contract as C
 from gear_sim.loop.answers import spin_for
+from gear_sim.loop.budget import Budget
 from gear_sim.loop.flow import RecorderFlow
 from gear_sim.loop.plant_loop import PlantLoop
 from gear_sim.loop.settings import PendingChanges
@@ -106,10 +107,38 @@ class PlantNode(LifecycleNode):
                               stopped=stop.is_set, active=lambda: self._active, boundary=self._apply_pending,
                               flow_wait=None if flow is None else (lambda: flow.wait(self.spin_once, stop.is_set)),
                               trajectory=Trajectory() if p["trajectory_file"] else None)
+        self._budget = Budget.from_env()
+        if self._budget is not None:
+            self._time_parts(self._budget)
         self.get_logger().info(
             f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
             f"publishing {self.resolve_topic_name(C.DISPLACEMENT.name)}, subscribed to {self._topic_control}")
+
+    def _time_parts(self, b: Budget) -> None:
+        """``GEAR_LOOP_BUDGET``: each part of a sample timed (:mod:`gear_sim.loop.budget`)."""
+        loop, st = self.loop, self.stats
+        loop.on_control = b.wrap("take control: match, policy", loop.on_control)
+        loop._emit_measurement = b.wrap("sample bookkeeping", loop._emit_measurement)
+        loop._finish_sample = b.wrap("sample bookkeeping", loop._finish_sample)
+        loop.policy.realtime = b.wrap("sample bookkeeping", loop.policy.realtime)
+        loop.policy.lockstep = b.wrap("sample bookkeeping", loop.policy.lockstep)
+        self.plant.step = b.wrap("integrate", self.plant.step)
+        self.measurement = b.wrap("displacement + /clock: build", self.measurement)
+        self._pub_y.publish = b.wrap("displacement: publish", self._pub_y.publish)
+        if self._pub_clock is not None:
+            self._pub_clock.publish = b.wrap("/clock: publish", self._pub_clock.publish)
+        self.state = b.wrap("plant_state: build", self.state)
+        self._pub_state.publish = b.wrap("plant_state: publish", self._pub_state.publish)
+        self.applied = b.wrap("applied_input: build", self.applied)
+        self._pub_applied.publish = b.wrap("applied_input: publish", self._pub_applied.publish)
+        for h in (st.jitter, st.round_trip, st.work):
+            h.add = b.wrap("statistics", h.add)
+        st.tick = b.wrap("statistics", st.tick)
+        st.fields = b.wrap("diagnostics", st.fields)
+        self._diag.publish = b.wrap("diagnostics", self._diag.publish)
+        if loop.trajectory is not None:
+            loop.trajectory.add = b.wrap("trajectory file", loop.trajectory.add)
 
     def _warm_up(self) -> None:
         """Run the step and the message types once now, not in the middle of the first sample."""
@@ -229,6 +258,8 @@ class PlantNode(LifecycleNode):
                         self._spin_for(CLOCK_DISCOVERY_S)  # see another /clock publisher before the check
                     if self.p["publish_clock"] and not self._clock_is_free():
                         return
+                if self._budget is not None and not self.loop.started:
+                    self._budget.start()
                 if self.loop.run():  # until stopped, finished or deactivated
                     # the run is over: say so at once (a session then stops the controller before the silence
                     # looks like a lost plant to its watchdog), then let the subscribers acknowledge
@@ -276,6 +307,8 @@ class PlantNode(LifecycleNode):
             return
         self._finished = True
         self._stop.set(reason)
+        if self._budget is not None:
+            self._budget.stop()
         self.loop.take_answer_counts()
         if self.context.ok():
             if self.loop.state_due:  # stopped between samples: the last integrated sample's state too
@@ -291,6 +324,8 @@ class PlantNode(LifecycleNode):
         print(f"plant: stopped ({reason}); final statistics:\n{report}\n"
               + stats_json_line(PROG, self.stats.fields(), reason=reason, mode=self.mode,
                                 applied_news=self.loop.applied_published), flush=True)
+        if self._budget is not None:
+            print(self._budget.json_line(PROG, self.stats.samples), flush=True)
         if self.loop.trajectory is not None:
             path = self.p["trajectory_file"]
             try:

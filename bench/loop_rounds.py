@@ -1,0 +1,127 @@
+"""Paired rounds, the rate sweep and the per-sample budget of the loop benchmark: the loop against the bare
+ping-pong, run by run."""
+from __future__ import annotations
+
+import statistics
+from pathlib import Path
+
+from loop_runs import run_baseline, run_loop
+
+def paired_rounds(python: str, env: dict, out: Path, rate: float, seconds: float, rounds: int) -> dict:
+    """``rounds`` rounds of: the bare ping-pong, the loop, and a ping-pong doing the loop's work, at ``rate``.
+
+    The machine's background noise drifts over minutes; a ping-pong run next to each loop run
+    (rather than one before all) compares the two under the same noise.  The third run, the
+    work-matched ping-pong, spends per sample the CPU the loop's plant and controller used
+    beyond the bare ping and echo (busy, before each publication): what the loop's latency
+    would be if its work cost nothing but CPU time.  Returns each round's figures and ratios,
+    and their medians (misses: the rounds' sums)."""
+    n = int(rate * seconds)
+    rows = []
+    for i in range(rounds):
+        print(f"[paired {i + 1}/{rounds}] {rate:g} Hz: ping-pong, the loop, the work-matched ping-pong, "
+              f"{n} samples each", flush=True)
+        base = run_baseline(python, env, out, rate, n)
+        loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                        f"paired{i + 1}")
+        work = (max(loop["cpu_plant_us_per_sample"] - base["cpu_ping_us_per_sample"], 0.0),
+                max(loop["cpu_controller_us_per_sample"] - base["cpu_echo_us_per_sample"], 0.0))
+        matched = run_baseline(python, env, out, rate, n, work)
+        rows.append({"baseline": base, "loop": loop, "matched": matched,
+                     "ratio_p50": loop["rtt_p50_us"] / base["rtt_p50_us"],
+                     "ratio_p99": loop["rtt_p99_us"] / base["rtt_p99_us"],
+                     "ratio_p99_matched": loop["rtt_p99_us"] / matched["rtt_p99_us"]})
+    print(f"\n{'round':>5} {'rtt p99 (us): loop / bare / matched':>36} {'loop/bare':>10} {'loop/matched':>13} "
+          f"{'misses loop / bare / matched':>29} {'work us (plant, ctl)':>21}")
+    for i, r in enumerate(rows):
+        b, lp, m = r["baseline"], r["loop"], r["matched"]
+        print(f"{i + 1:5d} {lp['rtt_p99_us']:16.0f} / {b['rtt_p99_us']:<6.0f} / {m['rtt_p99_us']:<7.0f} "
+              f"{r['ratio_p99']:10.2f} {r['ratio_p99_matched']:13.2f} "
+              f"{lp['deadline_misses']:13.0f} / {b['deadline_misses']:<5d} / {m['deadline_misses']:<6d} "
+              f"{m['work_us'][0]:11.0f}, {m['work_us'][1]:<8.0f}")
+
+    def ratio(a: float, b: float) -> float:
+        return a / b if b else float("inf") if a else 1.0
+
+    summary = {key: statistics.median([r[key] for r in rows]) for key in ("ratio_p50", "ratio_p99", "ratio_p99_matched")}
+    # misses are few per round (tens): the rounds' sums compare them, not a median of noisy ratios
+    miss = {k: sum(r[k]["deadline_misses"] for r in rows) for k in ("loop", "baseline", "matched")}
+    summary["ratio_misses"] = ratio(miss["loop"], miss["baseline"])
+    summary["ratio_misses_matched"] = ratio(miss["loop"], miss["matched"])
+    print(f"over {rounds} rounds (medians): rtt p50 loop/bare {summary['ratio_p50']:.2f}; rtt p99 loop/bare "
+          f"{summary['ratio_p99']:.2f} (range {min(r['ratio_p99'] for r in rows):.2f}-"
+          f"{max(r['ratio_p99'] for r in rows):.2f}), loop/matched {summary['ratio_p99_matched']:.2f}; misses "
+          f"{miss['loop']:.0f} / {miss['baseline']} / {miss['matched']} (loop / bare / matched)")
+    for name, ok in (("paired: round trip p99 <= 1.2x the bare ping-pong's", summary["ratio_p99"] <= 1.2),
+                     ("paired: deadline misses <= 1.0x the bare ping-pong's", summary["ratio_misses"] <= 1.0),
+                     ("paired: round trip p99 <= 1.2x the work-matched ping-pong's",
+                      summary["ratio_p99_matched"] <= 1.2),
+                     ("paired: deadline misses <= 1.0x the work-matched ping-pong's",
+                      summary["ratio_misses_matched"] <= 1.0)):
+        print(f"[{'ok' if ok else 'NO'}] {name}")
+    return {"rate_hz": rate, "seconds": seconds, "rounds": rows, **summary}
+
+
+SWEEP_RATES = (200.0, 500.0, 1000.0, 2000.0)
+
+
+def rate_sweep(python: str, env: dict, out: Path, seconds: float) -> list[dict]:
+    """Plant + controller and the bare ping-pong at each of :data:`SWEEP_RATES`, ``seconds`` each."""
+    rows = []
+    for rate in SWEEP_RATES:
+        n = int(rate * seconds)
+        print(f"[sweep] {rate:g} Hz: ping-pong and loop, {n} samples each", flush=True)
+        base = run_baseline(python, env, out, rate, n)
+        loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                        f"sweep{rate:g}")
+        rows.append({"rate_hz": rate, "baseline": base, "loop": loop})
+    print(f"\n{'rate (Hz)':>9} {'loop rate':>10} {'misses loop / ping-pong (%)':>28} {'rtt p99 loop / ping-pong (us)':>30} "
+          f"{'ratio p99':>10}")
+    for r in rows:
+        b, lp = r["baseline"], r["loop"]
+        print(f"{r['rate_hz']:9.0f} {lp['rate_hz']:10.1f} {lp['miss_percent']:13.3f} / {b['miss_percent']:<12.3f} "
+              f"{lp['rtt_p99_us']:14.0f} / {b['rtt_p99_us']:<13.0f} {lp['rtt_p99_us'] / b['rtt_p99_us']:10.2f}")
+    return rows
+
+
+
+
+#: the parts of each node's budget in the order of the table (gear_sim.loop.budget; missing ones print '-')
+BUDGET_ROWS = ("take control: match, policy", "take applied_input news", "sample bookkeeping", "integrate",
+               "observer + law", "displacement + /clock: build", "displacement: publish", "/clock: publish",
+               "control + observer_state: build", "control: publish", "plant_state: build", "plant_state: publish",
+               "observer_state: publish", "applied_input: build", "applied_input: publish", "statistics",
+               "diagnostics", "trajectory file", "executor and the rest", "timer", "middleware threads")
+
+
+def budget_table(python: str, env: dict, out: Path, rate: float, seconds: float) -> dict:
+    """The loop with ``GEAR_LOOP_BUDGET=1`` and the bare ping-pong at ``rate`` for ``seconds`` each: µs of
+    CPU per sample of each part of each node, their totals against the bare ping's and echo's, RSS."""
+    n = int(rate * seconds)
+    print(f"[budget] {rate:g} Hz: ping-pong and the loop with its parts timed, {n} samples each", flush=True)
+    base = run_baseline(python, env, out, rate, n)
+    loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                    f"budget{rate:g}", budget=True)
+    bp, bc = loop["budget_plant"], loop["budget_controller"]
+
+    def cell(d: dict, key: str) -> str:
+        return f"{d[key]:.1f}" if key in d else "-"
+    print(f"\nper-sample CPU budget at {rate:g} Hz, us per sample (thread CPU time of each part)")
+    print(f"| {'part':<34} | {'plant':>8} | {'controller':>10} |")
+    print(f"|{'-' * 36}|{'-' * 10}|{'-' * 12}|")
+    for key in BUDGET_ROWS:
+        if key in bp or key in bc:
+            print(f"| {key:<34} | {cell(bp, key):>8} | {cell(bc, key):>10} |")
+    bare = {"plant": base["cpu_ping_us_per_sample"], "controller": base["cpu_echo_us_per_sample"]}
+    totals = {"plant": bp.get("total", float("nan")), "controller": bc.get("total", float("nan"))}
+    print(f"| {'total (process CPU)':<34} | {totals['plant']:8.1f} | {totals['controller']:10.1f} |")
+    print(f"| {'bare ping / echo (process CPU)':<34} | {bare['plant']:8.1f} | {bare['controller']:10.1f} |")
+    beyond = {k: totals[k] - bare[k] for k in totals}
+    print(f"| {'beyond the bare ping / echo':<34} | {beyond['plant']:8.1f} | {beyond['controller']:10.1f} |")
+    print(f"| {'RSS while running (MB)':<34} | {loop['rss_plant_mb']:8.1f} | {loop['rss_controller_mb']:10.1f} |")
+    for name, ok in (("budget: plant <= 60 us per sample beyond the bare ping", beyond["plant"] <= 60.0),
+                     ("budget: controller <= 40 us per sample beyond the bare echo", beyond["controller"] <= 40.0),
+                     ("RSS: plant <= 110 MB", loop["rss_plant_mb"] <= 110.0),
+                     ("RSS: controller <= 80 MB", loop["rss_controller_mb"] <= 80.0)):
+        print(f"[{'ok' if ok else 'NO'}] {name}")
+    return {"rate_hz": rate, "samples": n, "baseline": base, "loop": loop, "beyond_bare_us": beyond}
