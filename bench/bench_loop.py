@@ -29,9 +29,15 @@ rate, round trip p50/p99/max, deadline misses, fail-safe samples, and of the
 controlled segment the time in mesh, the observer error e3_rel and the
 peak-to-peak reduction; then the loaded figures against the quiet ones (the
 targets of issue 13: 100 % in mesh, e3_rel <= 2x, reduction >= 90 % of the
-quiet run's).  ``--rate-sweep`` runs the plant and controller and the bare
-ping-pong at 200, 500, 1000 and 2000 Hz and reports misses and round trip
-against the ping-pong at each rate.  ``--rounds R`` runs R rounds at ``--rate``
+quiet run's).  ``--rate-sweep`` runs, at 500, 1000 and 2000 Hz, ``--sweep-rounds``
+(default 5) paired rounds of the bare ping-pong and the loop (``--sweep-seconds``
+each) and prints per rate the median round-trip p99 ratio, the summed deadline
+misses and their ratio, the median CPU per sample of each node beside the bare
+ping's and echo's, and each node's RSS (the targets of issue 26: at 1 kHz misses
+<= 1.0x and p99 <= 1.2x, at 2 kHz <= 1.5x and <= 1.3x the ping-pong's);
+``--sweep-only`` skips the other runs.  ``--budget`` runs only the per-sample
+budget: the loop with each part of each node timed (``GEAR_LOOP_BUDGET=1``,
+:mod:`gear_sim.loop.budget`) beside the bare ping-pong.  ``--rounds R`` runs R rounds at ``--rate``
 (``--round-seconds`` each) of the bare ping-pong, the loop, and a work-matched
 ping-pong (it spends per sample, busy, the CPU the loop's two nodes used beyond
 the bare ping and echo), and reports each round's ratios and their medians:
@@ -118,7 +124,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--load-duration", type=float, default=300.0,
                     help="length of the --load sessions in time units (default 300, as the main job: control on "
                          "at 100, the controlled window from 200, past the switch-on transient)")
-    ap.add_argument("--rate-sweep", action="store_true", help="also the loop and the ping-pong at 200..2000 Hz")
+    ap.add_argument("--rate-sweep", action="store_true",
+                    help="also, at 500, 1000 and 2000 Hz, --sweep-rounds paired rounds of the bare ping-pong and the "
+                         "loop: median ratios, CPU per sample and RSS of each node")
+    ap.add_argument("--sweep-rounds", type=int, default=5, help="paired rounds per rate of --rate-sweep (default 5)")
+    ap.add_argument("--sweep-only", action="store_true", help="with --rate-sweep: skip the other runs")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="wall seconds per rate of the sweep (default 5)")
     ap.add_argument("--rounds", type=int, default=0, metavar="R",
                     help="also R rounds of the bare ping-pong, the loop and the work-matched ping-pong at --rate, "
@@ -133,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--load must be >= 0, got {a.load}")
     if a.rounds < 0:
         ap.error(f"--rounds must be >= 0, got {a.rounds}")
+    if a.sweep_rounds < 1:
+        ap.error(f"--sweep-rounds must be >= 1, got {a.sweep_rounds}")
     if a.round_seconds <= 0:
         ap.error(f"--round-seconds must be > 0, got {a.round_seconds:g}")
     a.out.mkdir(parents=True, exist_ok=True)
@@ -153,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = {"rclpy": rclpy_version, "cpus": os.cpu_count()}
     if a.budget:
         results["budget"] = budget_table(python, env, a.out, a.rate, a.budget_seconds)
+        (a.out / "bench_loop.json").write_text(json.dumps(results, indent=2))
+        return 0
+    if a.rate_sweep and a.sweep_only:
+        results["rate_sweep"] = rate_sweep(python, env, a.out, a.sweep_seconds, a.sweep_rounds)
         (a.out / "bench_loop.json").write_text(json.dumps(results, indent=2))
         return 0
     if not a.skip_baseline:
@@ -200,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         results["paired"] = paired_rounds(python, env, a.out, a.rate, a.round_seconds, a.rounds)
     if a.rate_sweep:
         print()
-        results["rate_sweep"] = rate_sweep(python, env, a.out, a.sweep_seconds)
+        results["rate_sweep"] = rate_sweep(python, env, a.out, a.sweep_seconds, a.sweep_rounds)
     if a.load:
         print()
         results["load"] = load_comparison(python, env, a.out, a.load, a.load_rate, a.load_duration)

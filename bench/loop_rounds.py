@@ -62,28 +62,58 @@ def paired_rounds(python: str, env: dict, out: Path, rate: float, seconds: float
     return {"rate_hz": rate, "seconds": seconds, "rounds": rows, **summary}
 
 
-SWEEP_RATES = (200.0, 500.0, 1000.0, 2000.0)
+SWEEP_RATES = (500.0, 1000.0, 2000.0)
+#: issue 26's targets per rate: (misses, round-trip p99) of the loop at most this many times the bare ping-pong's
+SWEEP_TARGETS = {1000.0: (1.0, 1.2), 2000.0: (1.5, 1.3)}
 
 
-def rate_sweep(python: str, env: dict, out: Path, seconds: float) -> list[dict]:
-    """Plant + controller and the bare ping-pong at each of :data:`SWEEP_RATES`, ``seconds`` each."""
+def rate_sweep(python: str, env: dict, out: Path, seconds: float, rounds: int = 5,
+               rates: tuple[float, ...] = SWEEP_RATES) -> list[dict]:
+    """At each rate, ``rounds`` paired rounds of the bare ping-pong and the loop, ``seconds`` each.
+
+    Per rate: the median over the rounds of the round-trip p99 ratio (loop / ping-pong), the summed
+    deadline misses of each and their ratio, the median CPU per sample of each node and of the bare ping
+    and echo (µs; the difference is the loop's own work), and the largest RSS of each node (MB)."""
     rows = []
-    for rate in SWEEP_RATES:
+    for rate in rates:
         n = int(rate * seconds)
-        print(f"[sweep] {rate:g} Hz: ping-pong and loop, {n} samples each", flush=True)
-        base = run_baseline(python, env, out, rate, n)
-        loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
-                        f"sweep{rate:g}")
-        rows.append({"rate_hz": rate, "baseline": base, "loop": loop})
-    print(f"\n{'rate (Hz)':>9} {'loop rate':>10} {'misses loop / ping-pong (%)':>28} {'rtt p99 loop / ping-pong (us)':>30} "
-          f"{'ratio p99':>10}")
+        runs = []
+        for i in range(rounds):
+            print(f"[sweep {rate:g} Hz, round {i + 1}/{rounds}] ping-pong and loop, {n} samples each", flush=True)
+            base = run_baseline(python, env, out, rate, n)
+            loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
+                            f"sweep{rate:g}_{i + 1}")
+            runs.append((base, loop))
+        med = statistics.median
+        miss_loop = sum(lp["deadline_misses"] for _, lp in runs)
+        miss_bare = sum(b["deadline_misses"] for b, _ in runs)
+        rows.append({
+            "rate_hz": rate, "rounds": rounds, "samples": n, "runs": [{"baseline": b, "loop": lp} for b, lp in runs],
+            "loop_rate_hz": med(lp["rate_hz"] for _, lp in runs),
+            "ratio_p99": med(lp["rtt_p99_us"] / b["rtt_p99_us"] for b, lp in runs),
+            "misses_loop": miss_loop, "misses_bare": miss_bare,
+            "ratio_misses": miss_loop / miss_bare if miss_bare else (float("inf") if miss_loop else 1.0),
+            "cpu_plant_us": med(lp["cpu_plant_us_per_sample"] for _, lp in runs),
+            "cpu_controller_us": med(lp["cpu_controller_us_per_sample"] for _, lp in runs),
+            "cpu_ping_us": med(b["cpu_ping_us_per_sample"] for b, _ in runs),
+            "cpu_echo_us": med(b["cpu_echo_us_per_sample"] for b, _ in runs),
+            "rss_plant_mb": max(lp["rss_plant_mb"] for _, lp in runs),
+            "rss_controller_mb": max(lp["rss_controller_mb"] for _, lp in runs)})
+    print(f"\n{'rate':>6} {'loop rate':>9} {'p99 loop/bare':>13} {'misses loop / bare':>19} {'ratio':>6} "
+          f"{'CPU us/sample plant, ctl / ping, echo':>38} {'RSS MB plant, ctl':>18}   (median of {rounds} paired rounds)")
     for r in rows:
-        b, lp = r["baseline"], r["loop"]
-        print(f"{r['rate_hz']:9.0f} {lp['rate_hz']:10.1f} {lp['miss_percent']:13.3f} / {b['miss_percent']:<12.3f} "
-              f"{lp['rtt_p99_us']:14.0f} / {b['rtt_p99_us']:<13.0f} {lp['rtt_p99_us'] / b['rtt_p99_us']:10.2f}")
+        print(f"{r['rate_hz']:6.0f} {r['loop_rate_hz']:9.1f} {r['ratio_p99']:13.2f} {r['misses_loop']:9.0f} / "
+              f"{r['misses_bare']:<7.0f} {r['ratio_misses']:6.2f} {r['cpu_plant_us']:11.0f}, {r['cpu_controller_us']:<5.0f}"
+              f" / {r['cpu_ping_us']:5.0f}, {r['cpu_echo_us']:<8.0f} {r['rss_plant_mb']:9.0f}, {r['rss_controller_mb']:<6.0f}")
+    for r in rows:
+        target = SWEEP_TARGETS.get(r["rate_hz"])
+        if target:
+            for name, ok in ((f"{r['rate_hz']:g} Hz: deadline misses <= {target[0]:g}x the bare ping-pong's",
+                              r["ratio_misses"] <= target[0]),
+                             (f"{r['rate_hz']:g} Hz: round trip p99 <= {target[1]:g}x the bare ping-pong's",
+                              r["ratio_p99"] <= target[1])):
+                print(f"[{'ok' if ok else 'NO'}] {name}")
     return rows
-
-
 
 
 #: the parts of each node's budget in the order of the table (gear_sim.loop.budget; missing ones print '-')

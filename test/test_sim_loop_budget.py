@@ -8,18 +8,16 @@ import pytest
 from gear_sim.loop.budget import ENV, REST, THREADS, TIMER, Budget
 
 
-class FakeClock:
-    """A clock that advances only when told (ns)."""
-
-    def __init__(self) -> None:
-        self.now = 0
-
-    def __call__(self) -> int:
-        return self.now
+def fake_clock():
+    """A clock (ns) that advances only when told: ``clock.now += ns``."""
+    def clock() -> int:
+        return clock.now
+    clock.now = 0
+    return clock
 
 
 def test_nested_parts_count_their_exclusive_time_and_the_rest_is_the_executors():
-    thread, proc = FakeClock(), FakeClock()
+    thread, proc = fake_clock(), fake_clock()
     b = Budget(clock=thread, process_clock=proc)
     assert b._clock_ns == 0.0  # the fake clock costs nothing
 
@@ -48,7 +46,7 @@ def test_nested_parts_count_their_exclusive_time_and_the_rest_is_the_executors()
 
 
 def test_calls_before_start_and_from_other_threads_pass_through():
-    thread = FakeClock()
+    thread = fake_clock()
     b = Budget(clock=thread, process_clock=thread)
     f = b.wrap("part", lambda: 7)
     assert f() == 7 and b.calls["part"] == 0

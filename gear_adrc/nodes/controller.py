@@ -31,7 +31,6 @@ so a lockstep plant never waits for a controller that is not active:
 """
 from __future__ import annotations
 
-import array
 import struct
 import sys
 import time
@@ -54,8 +53,8 @@ from gear_sim.loop.budget import Budget
 from gear_sim.loop.stats import ControllerLoopStats, stats_json_line
 from gear_sim.storage.cdr import CdrError, parse_one
 from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, labelled_array, measurement_qos, publisher_qos,
-                                   qos_profile, wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, measurement_qos, packed_array, packed_float64,
+                                   publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
 from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 from gear_sim.spec import ParamSpec, join, names
@@ -145,8 +144,9 @@ class ControllerNode(LifecycleNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self.loop.watchdog, clock=steady)
         self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics, clock=steady)
-        self._msg_v = Float64()
-        self._msg_obs = labelled_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
+        # the control and the estimates go out as their CDR bytes, packed in place (gear_sim.ros.messages.Packed)
+        self._pack_v = packed_float64()
+        self._pack_obs = packed_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
         if self._budget is not None:
             b = self._budget
             self._pub_v.publish = b.wrap("control: publish", self._pub_v.publish)
@@ -294,14 +294,12 @@ class ControllerNode(LifecycleNode):
             v = self.loop.measure(msg.data, info.get("publication_sequence_number"), behind)
         else:
             v = self.loop.measure(msg.data, None)
-        self._msg_v.data = 0.0 if v is None else v
-        self._pub_v.publish(self._msg_v)
+        self._pub_v.publish(self._pack_v(0.0 if v is None else v))
         self.stats.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
         if v is not None:  # unconfigured: no observer, no observer state
             ctl = self.ctl
             z1, z2, z3 = ctl.z
-            self._msg_obs.data = array.array("d", (ctl.t_last, z1, z2, z3, v))
-            self._pub_obs.publish(self._msg_obs)
+            self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:

@@ -16,7 +16,6 @@ controller's silence nor loop time.  Parameters: :data:`gear_sim.nodes.params.PL
 """
 from __future__ import annotations
 
-import array
 import ctypes
 import os
 import sys
@@ -44,8 +43,8 @@ from gear_sim.plant import GearPlant
 from gear_sim.loop.progress import RecorderLag
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, labelled_array, publisher_qos, qos_profile, time_msg,
-                                   wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, packed_array, packed_clock, packed_float64, publisher_qos,
+                                   qos_profile, wait_for_acks, warm_up_messages)
 from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -97,9 +96,10 @@ class PlantNode(LifecycleNode):
                 qos_profile(C.RECORDER_PROGRESS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=steady)
-        self._msg_y, self._msg_clock = Float64(), ClockMsg()
-        self._msg_state = labelled_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
-        self._msg_applied = labelled_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
+        # every per-sample message goes out as its CDR bytes, packed in place (gear_sim.ros.messages.Packed)
+        self._pack_y, self._pack_clock = packed_float64(), packed_clock()
+        self._pack_state = packed_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
+        self._pack_applied = packed_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(lambda params: self._changes.accept({p.name: p.value for p in params}))
         guard_change_state(self)
@@ -148,7 +148,6 @@ class PlantNode(LifecycleNode):
         twin.measure()
         twin.disturbance()
         twin.step(0.5)
-        time_msg(0.5)
         warm_up_messages()
 
     # ------------------------------------------------------------------ parameters (gear_sim.loop.settings)
@@ -165,28 +164,27 @@ class PlantNode(LifecycleNode):
             self.get_logger().info("in force from sample %d (t = %g): %s" % (
                 self.plant.k, self.plant.t, ", ".join(f"{k} = {v!r}" for k, v in changes.items())))
 
-    # ------------------------------------------------------------------ topics in
     # ------------------------------------------------------------------ lifecycle (docs/ros.md, "Managed nodes")
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.get_logger().info(f"configured (inactive): the simulation stands at t = {self.plant.t:.10g} until "
-                               f"activated")
+    def _entered(self, message: str) -> TransitionCallbackReturn:
+        self.get_logger().info(message)
         return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._entered(f"configured (inactive): the simulation stands at t = {self.plant.t:.10g} until "
+                             f"activated")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
-        self.get_logger().info(f"active: the simulation runs from t = {self.plant.t:.10g}")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered(f"active: the simulation runs from t = {self.plant.t:.10g}")
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
-        self.get_logger().info("inactive: the simulation pauses at the next sample boundary (nothing is published "
-                               "but the diagnostics; activate resumes it where it stopped)")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered("inactive: the simulation pauses at the next sample boundary (nothing is published "
+                             "but the diagnostics; activate resumes it where it stopped)")
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.get_logger().info(f"unconfigured: the simulation stands at t = {self.plant.t:.10g} (its state is kept: "
-                               f"the controller and the recorder number the samples; a fresh start is a new process)")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered(f"unconfigured: the simulation stands at t = {self.plant.t:.10g} (its state is kept: "
+                             f"the controller and the recorder number the samples; a fresh start is a new process)")
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
@@ -273,22 +271,18 @@ class PlantNode(LifecycleNode):
 
     # ------------------------------------------------------------------ topics out (the loop's ports)
     def measurement(self, y: float, t: float) -> None:
-        self._msg_y.data = y
-        self._pub_y.publish(self._msg_y)
+        self._pub_y.publish(self._pack_y(y))
         self._published[self._topic_y] += 1
         if self._pub_clock is not None:
-            self._msg_clock.clock = time_msg(t)
-            self._pub_clock.publish(self._msg_clock)
+            self._pub_clock.publish(self._pack_clock(t))
             self._published[self._topic_clock] += 1
 
     def state(self, row: tuple) -> None:
-        self._msg_state.data = array.array("d", row)
-        self._pub_state.publish(self._msg_state)
+        self._pub_state.publish(self._pack_state(*row))
         self._published[self._topic_state] += 1
 
     def applied(self, t: float, v: float) -> None:
-        self._msg_applied.data = array.array("d", (t, v))
-        self._pub_applied.publish(self._msg_applied)
+        self._pub_applied.publish(self._pack_applied(t, v))
 
     def spin_once(self, timeout_sec: float) -> None:
         self._executor.spin_once(timeout_sec=timeout_sec)

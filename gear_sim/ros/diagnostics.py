@@ -113,11 +113,29 @@ class _Judge:
     def add(self, level: int, reason: str) -> None:
         self.items.append((level, reason))
 
+    def counts(self, delta: Mapping[str, float], rules: "tuple[tuple[str, int, str], ...]") -> None:
+        """For each (key, level, reason with ``{}`` for the count) whose count grew in the period: add it."""
+        for key, level, reason in rules:
+            if delta.get(key, 0.0) > 0:
+                self.add(level, reason.format(format_value(delta[key])))
+
     def result(self, ok_message: str) -> tuple[int, str]:
         if not self.items:
             return OK, ok_message
         top = max(lvl for lvl, _ in self.items)
         return top, "; ".join(r for lvl, r in self.items if lvl == top)
+
+
+#: (counter, level, reason) of the rules that only count, in the order their reasons are listed
+_PLANT_FAILSAFE = (("failsafe_samples", ERROR,
+                    "fail-safe: zero control for {} samples (no control from the controller)"),)
+_PLANT_WARNINGS = (("decayed_samples", WARN, "stale control decayed over {} samples"),
+                   ("controls_rejected", WARN, "{} non-finite controls rejected"),
+                   ("lost_answers", WARN, "{} controls lost"),
+                   ("overruns", WARN, "{} schedule overruns (the loop stalled)"))
+_CONTROLLER_WARNINGS = (("measurements_lost", WARN, "{} measurements lost (predicted through)"),
+                        ("late_corrections", WARN, "{} applied-input corrections too late to replay"),
+                        ("observer_resets", WARN, "observer re-initialised {} times"))
 
 
 @dataclass
@@ -164,9 +182,7 @@ class LoopDiagnostics:
     def _plant(self, now: dict[str, float], d: dict[str, float], lifecycle: str) -> tuple[int, str]:
         th, j = self.thresholds, _Judge()
         n = d.get("samples", 0.0)
-        if d.get("failsafe_samples", 0.0) > 0:
-            j.add(ERROR, f"fail-safe: zero control for {format_value(d['failsafe_samples'])} samples "
-                         "(no control from the controller)")
+        j.counts(d, _PLANT_FAILSAFE)
         misses = d.get("deadline_misses", 0.0)
         if n > 0 and misses > 0:
             frac = misses / n
@@ -174,14 +190,7 @@ class LoopDiagnostics:
                 j.add(ERROR, f"deadline misses in {100 * frac:.3g} % of the samples (> {100 * th.miss_error:g} %)")
             elif frac > th.miss_warn:
                 j.add(WARN, f"deadline misses in {100 * frac:.3g} % of the samples (> {100 * th.miss_warn:g} %)")
-        if d.get("decayed_samples", 0.0) > 0:
-            j.add(WARN, f"stale control decayed over {format_value(d['decayed_samples'])} samples")
-        if d.get("controls_rejected", 0.0) > 0:
-            j.add(WARN, f"{format_value(d['controls_rejected'])} non-finite controls rejected")
-        if d.get("lost_answers", 0.0) > 0:
-            j.add(WARN, f"{format_value(d['lost_answers'])} controls lost")
-        if d.get("overruns", 0.0) > 0:
-            j.add(WARN, f"{format_value(d['overruns'])} schedule overruns (the loop stalled)")
+        j.counts(d, _PLANT_WARNINGS)
         if n <= 0 and lifecycle == "active":
             j.add(WARN, "no sample in the last period")
         rate = now.get("rate_hz_achieved", float("nan"))
@@ -200,12 +209,7 @@ class LoopDiagnostics:
             frac = rejected / received if received > 0 else 1.0
             j.add(ERROR if frac > th.reject_error else WARN,
                   f"{format_value(rejected)} of {format_value(received)} measurements rejected")
-        if d.get("measurements_lost", 0.0) > 0:
-            j.add(WARN, f"{format_value(d['measurements_lost'])} measurements lost (predicted through)")
-        if d.get("late_corrections", 0.0) > 0:
-            j.add(WARN, f"{format_value(d['late_corrections'])} applied-input corrections too late to replay")
-        if d.get("observer_resets", 0.0) > 0:
-            j.add(WARN, f"observer re-initialised {format_value(d['observer_resets'])} times")
+        j.counts(d, _CONTROLLER_WARNINGS)
         answered = d.get("measurements_received" if lifecycle == "unconfigured" else "samples", 0.0)
         if answered <= 0 and not d.get("watchdog_trips", 0.0) > 0:
             j.add(WARN, "no measurement in the last period")

@@ -1,10 +1,13 @@
-"""rclpy objects for the topic contract (:mod:`gear_sim.contract`): QoS profiles, labelled arrays, times."""
+"""rclpy objects for the topic contract (:mod:`gear_sim.contract`): QoS profiles, labelled arrays, times,
+and the loop's messages pre-serialized (:class:`Packed`: CDR bytes that a publisher sends as they are).
+"""
 from __future__ import annotations
 
 import array
 import math
+import struct
 from dataclasses import replace
-from typing import Any
+from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -57,14 +60,69 @@ def labelled_array(label: str, n: int) -> Float64MultiArray:
     return msg
 
 
-def time_msg(t: float) -> Time:
-    """builtin_interfaces/Time for a (non-negative) simulation time in seconds."""
+def time_parts(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of a (non-negative) simulation time in seconds, as builtin_interfaces/Time holds it."""
     sec = math.floor(t)
     nsec = int(round((t - sec) * 1e9))
     if nsec >= 1_000_000_000:
         sec += 1
         nsec -= 1_000_000_000
-    return Time(sec=int(sec), nanosec=nsec)
+    return int(sec), nsec
+
+
+def time_msg(t: float) -> Time:
+    """builtin_interfaces/Time for a (non-negative) simulation time in seconds."""
+    sec, nsec = time_parts(t)
+    return Time(sec=sec, nanosec=nsec)
+
+
+class Packed:
+    """One message type with fixed-size contents, pre-serialized: ``packed(*values)`` is the CDR bytes
+    rclpy would serialize for the message, which ``Publisher.publish`` sends as they are.
+
+    Building a message object and letting rclpy convert it costs more than the sample's arithmetic;
+    the bytes are the template message's, serialized once by rclpy, with the values (its last fields,
+    ``fmt`` in :mod:`struct` notation without the byte order) packed in place.  The byte order is the
+    template's (its CDR encapsulation header).
+
+    Parameters
+    ----------
+    template : a message of the type, whose serialization ends with the values.
+    fmt : the values' struct format, e.g. ``"d"`` (a float64), ``"5d"``, ``"iI"`` (a Time).
+    """
+
+    def __init__(self, template: Any, fmt: str) -> None:
+        from rclpy.serialization import serialize_message
+
+        raw = serialize_message(template)
+        order = "<" if raw[1] & 1 else ">"  # encapsulation 0x0001: CDR little-endian
+        self._pack = struct.Struct(order + fmt).pack
+        size = struct.calcsize(order + fmt)
+        self.prefix = bytes(raw[:len(raw) - size])
+        self.msg_type = type(template)
+
+    def __call__(self, *values: Any) -> bytes:
+        return self.prefix + self._pack(*values)
+
+
+def packed_array(label: str, n: int) -> Packed:
+    """:class:`Packed` ``Float64MultiArray`` of ``n`` values with one labelled dimension (:func:`labelled_array`)."""
+    msg = labelled_array(label, n)
+    msg.data = array.array("d", [0.0] * n)
+    return Packed(msg, f"{n}d")
+
+
+def packed_float64() -> Packed:
+    """:class:`Packed` ``std_msgs/Float64``."""
+    return Packed(Float64(), "d")
+
+
+def packed_clock() -> Callable[[float], bytes]:
+    """``rosgraph_msgs/Clock`` of a simulation time in seconds, pre-serialized (:func:`time_parts`)."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    pack = Packed(ClockMsg(), "iI")
+    return lambda t: pack(*time_parts(t))
 
 
 def diagnostic_array(statuses: "list[Status] | tuple[Status, ...]", stamp: Any) -> DiagnosticArray:

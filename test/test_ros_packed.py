@@ -1,0 +1,37 @@
+"""Pre-serialized messages (gear_sim.ros.messages.Packed): the same bytes as rclpy's serialization."""
+from __future__ import annotations
+
+import array
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from gear_sim import contract as C  # noqa: E402
+from gear_sim.ros.messages import (labelled_array, packed_array, packed_clock, packed_float64,  # noqa: E402
+                                   time_msg)
+
+VALUES = [0.0, -0.0, 1.2, -3.5e-300, 1e300, float("inf"), 0.1 + 0.2, 123456.789]
+
+
+@pytest.mark.parametrize("topic", [C.PLANT_STATE, C.APPLIED_INPUT, C.OBSERVER_STATE])
+def test_packed_array_equals_rclpys_serialization(topic):
+    n = len(topic.labels)
+    pack = packed_array(topic.label, n)
+    rng = np.random.default_rng(n)
+    for row in [VALUES[:n], *(rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8) for _ in range(50))]:
+        msg = labelled_array(topic.label, n)
+        msg.data = array.array("d", [float(x) for x in row])
+        assert pack(*[float(x) for x in row]) == bytes(serialize_message(msg))
+
+
+def test_packed_float64_and_clock_equal_rclpys_serialization():
+    pack_y, pack_clock = packed_float64(), packed_clock()
+    for v in VALUES + [float(x) for x in np.random.default_rng(1).standard_normal(50)]:
+        assert pack_y(v) == bytes(serialize_message(Float64(data=v)))
+    for t in (0.0, 0.01, 0.99999999999, 1.5, 79.99, 1234.5678901, 2.0 ** 30):
+        assert pack_clock(t) == bytes(serialize_message(ClockMsg(clock=time_msg(t))))
