@@ -21,14 +21,22 @@ Definitions (docs/ros.md):
 """
 from __future__ import annotations
 
+import array
 import json
 import math
 from dataclasses import dataclass, field
 from typing import Optional
 
+import numpy as np
+
 
 class LatencyHistogram:
     """Histogram of durations (µs) with log-spaced bins.
+
+    :meth:`add` only stores the value in a buffer (a few tens of ns, the loop calls it every sample);
+    the buffer is binned, vectorised, when any figure is read (:attr:`count`, :meth:`percentile`, ...: the
+    diagnostics period) or when it holds :data:`FOLD_AT` values.  The bins, maximum, minimum and total are
+    those that adding the values one by one gives, bit for bit.
 
     Parameters
     ----------
@@ -37,6 +45,9 @@ class LatencyHistogram:
     bins_per_decade : resolution; 200 per decade gives bins 1.16 % wide.
     """
 
+    #: values buffered before they are binned at the latest
+    FOLD_AT = 4096
+
     def __init__(self, lowest_us: float = 0.1, highest_us: float = 1e8, bins_per_decade: int = 200) -> None:
         if not (0 < lowest_us < highest_us):
             raise ValueError(f"need 0 < lowest_us < highest_us, got {lowest_us!r}, {highest_us!r}")
@@ -44,31 +55,70 @@ class LatencyHistogram:
         self.bins_per_decade = int(bins_per_decade)
         self._log_lo = math.log10(self.lowest_us)
         self._n_bins = int(math.ceil((math.log10(highest_us) - self._log_lo) * self.bins_per_decade)) + 1
-        self._counts = [0] * self._n_bins
-        self.count = 0
-        self.total = 0.0
-        self.max = float("nan")
-        self.min = float("nan")
+        self._counts = np.zeros(self._n_bins, dtype=np.int64)
+        self._count = 0
+        self._total = 0.0
+        self._max = float("nan")
+        self._min = float("nan")
+        self._pending = array.array("d")
 
     def add(self, value_us: float) -> None:
         """Record one duration in µs (negative values count as 0)."""
-        v = value_us if value_us > 0.0 else 0.0
-        if v <= self.lowest_us:
-            i = 0
+        pending = self._pending
+        pending.append(value_us)
+        if len(pending) >= self.FOLD_AT:
+            self._fold()
+
+    def _bin(self, v: float) -> int:
+        """The bin of one value (> lowest_us), as math gives it."""
+        i = int((math.log10(v) - self._log_lo) * self.bins_per_decade) + 1
+        return i if i < self._n_bins else self._n_bins - 1
+
+    def _fold(self) -> None:
+        if not self._pending:
+            return
+        v = np.frombuffer(self._pending, dtype=np.float64).copy()
+        self._pending = array.array("d")
+        v[~(v > 0.0)] = 0.0  # negative (and nan) count as 0
+        above = np.flatnonzero(v > self.lowest_us)
+        idx = np.zeros(len(v), dtype=np.int64)
+        if len(above):
+            with np.errstate(over="ignore", invalid="ignore"):
+                x = (np.log10(v[above]) - self._log_lo) * self.bins_per_decade
+                i = np.minimum(np.floor(x), self._n_bins - 2).astype(np.int64) + 1
+            idx[above] = i
+            # where numpy's log10 might round to the other side of a bin edge than math's: math decides
+            for j in np.flatnonzero(np.abs(x - np.rint(x)) < 1e-6):
+                idx[above[j]] = self._bin(float(v[above[j]]))
+        self._counts += np.bincount(idx, minlength=self._n_bins)
+        vmax, vmin = float(v.max()), float(v.min())
+        if self._count == 0:
+            self._max, self._min = vmax, vmin
         else:
-            i = int((math.log10(v) - self._log_lo) * self.bins_per_decade) + 1
-            if i >= self._n_bins:
-                i = self._n_bins - 1
-        self._counts[i] += 1
-        if self.count == 0:
-            self.max = self.min = v
-        else:
-            if v > self.max:
-                self.max = v
-            if v < self.min:
-                self.min = v
-        self.count += 1
-        self.total += v
+            self._max, self._min = max(self._max, vmax), min(self._min, vmin)
+        self._count += len(v)
+        # one by one, as a running sum adds them (accumulate adds in order; sum would pair them)
+        self._total = float(np.add.accumulate(np.concatenate(([self._total], v)))[-1])
+
+    @property
+    def count(self) -> int:
+        self._fold()
+        return self._count
+
+    @property
+    def total(self) -> float:
+        self._fold()
+        return self._total
+
+    @property
+    def max(self) -> float:
+        self._fold()
+        return self._max
+
+    @property
+    def min(self) -> float:
+        self._fold()
+        return self._min
 
     def _upper_edge(self, i: int) -> float:
         return 10.0 ** (self._log_lo + i / self.bins_per_decade)
@@ -79,19 +129,15 @@ class LatencyHistogram:
             raise ValueError(f"q must be in (0, 100], got {q!r}")
         if self.count == 0:
             return float("nan")
-        rank = math.ceil(q / 100.0 * self.count)
-        seen = 0
-        for i, c in enumerate(self._counts):
-            seen += c
-            if seen >= rank:
-                if i == self._n_bins - 1:  # the overflow bin: no upper edge
-                    return self.max
-                return min(self._upper_edge(i), self.max)
-        return self.max  # pragma: no cover - the loop always returns
+        rank = math.ceil(q / 100.0 * self._count)
+        i = int(np.searchsorted(np.cumsum(self._counts), rank))  # the first bin with rank values up to it
+        if i >= self._n_bins - 1:  # the overflow bin: no upper edge
+            return self._max
+        return min(self._upper_edge(i), self._max)
 
     @property
     def mean(self) -> float:
-        return self.total / self.count if self.count else float("nan")
+        return self.total / self._count if self.count else float("nan")
 
     def merge(self, other: "LatencyHistogram") -> None:
         """Add another histogram with the same binning."""
@@ -99,12 +145,12 @@ class LatencyHistogram:
             raise ValueError("histograms have different binning")
         if other.count == 0:
             return
-        for i, c in enumerate(other._counts):
-            self._counts[i] += c
-        self.max = other.max if self.count == 0 else max(self.max, other.max)
-        self.min = other.min if self.count == 0 else min(self.min, other.min)
-        self.count += other.count
-        self.total += other.total
+        self._fold()
+        self._counts += other._counts
+        self._max = other._max if self._count == 0 else max(self._max, other._max)
+        self._min = other._min if self._count == 0 else min(self._min, other._min)
+        self._count += other._count
+        self._total += other._total
 
 
 #: what precedes the JSON object on a node's statistics line
