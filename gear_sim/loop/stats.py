@@ -2,7 +2,7 @@
 
 :class:`LatencyHistogram`
     durations in microseconds into log-spaced bins: percentiles with a
-    relative resolution of about 1 % and O(1) memory, however long the run;
+    relative resolution of about 1 % and bounded memory, however long the run;
     the exact maximum and mean are kept beside.
 :class:`PlantLoopStats`, :class:`ControllerLoopStats`
     the counters and histograms each node keeps, with :meth:`fields` (the
@@ -100,25 +100,14 @@ class LatencyHistogram:
         # one by one, as a running sum adds them (accumulate adds in order; sum would pair them)
         self._total = float(np.add.accumulate(np.concatenate(([self._total], v)))[-1])
 
-    @property
-    def count(self) -> int:
+    def _folded(self) -> "LatencyHistogram":
         self._fold()
-        return self._count
+        return self
 
-    @property
-    def total(self) -> float:
-        self._fold()
-        return self._total
-
-    @property
-    def max(self) -> float:
-        self._fold()
-        return self._max
-
-    @property
-    def min(self) -> float:
-        self._fold()
-        return self._min
+    count = property(lambda self: self._folded()._count, doc="values recorded")
+    total = property(lambda self: self._folded()._total, doc="their sum, µs (one by one)")
+    max = property(lambda self: self._folded()._max, doc="the largest, µs (nan if none)")
+    min = property(lambda self: self._folded()._min, doc="the smallest, µs (nan if none)")
 
     def _upper_edge(self, i: int) -> float:
         return 10.0 ** (self._log_lo + i / self.bins_per_decade)
