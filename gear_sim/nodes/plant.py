@@ -16,7 +16,6 @@ controller's silence nor loop time.  Parameters: :data:`gear_sim.nodes.params.PL
 """
 from __future__ import annotations
 
-import array
 import ctypes
 import os
 import sys
@@ -31,6 +30,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from gear_sim import contract as C
 from gear_sim.loop.answers import spin_for
+from gear_sim.loop.budget import Budget
 from gear_sim.loop.flow import RecorderFlow
 from gear_sim.loop.plant_loop import PlantLoop
 from gear_sim.loop.settings import PendingChanges
@@ -43,8 +43,8 @@ from gear_sim.plant import GearPlant
 from gear_sim.loop.progress import RecorderLag
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, labelled_array, publisher_qos, qos_profile, time_msg,
-                                   wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, packed_array, packed_clock, packed_float64, publisher_qos,
+                                   qos_profile, wait_for_acks, warm_up_messages)
 from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -61,7 +61,7 @@ class PlantNode(LifecycleNode):
         self.p = p = declare_parameters(self, PLANT_PARAMETERS, "plant")
         try:
             gear = GearParams(**{k: p[k] for k in GEAR_FIELDS})
-            self.plant = GearPlant.from_settings(gear, p)
+            self.plant = GearPlant.from_settings(gear, p, compiled=False)  # no numba in the node
         except ParameterError as exc:
             raise StartupError(str(exc)) from None
         self._warm_up()
@@ -96,9 +96,10 @@ class PlantNode(LifecycleNode):
                 qos_profile(C.RECORDER_PROGRESS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=steady)
-        self._msg_y, self._msg_clock = Float64(), ClockMsg()
-        self._msg_state = labelled_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
-        self._msg_applied = labelled_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
+        # every per-sample message goes out as its CDR bytes, packed in place (gear_sim.ros.messages.Packed)
+        self._pack_y, self._pack_clock = packed_float64(), packed_clock()
+        self._pack_state = packed_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
+        self._pack_applied = packed_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(lambda params: self._changes.accept({p.name: p.value for p in params}))
         guard_change_state(self)
@@ -106,19 +107,47 @@ class PlantNode(LifecycleNode):
                               stopped=stop.is_set, active=lambda: self._active, boundary=self._apply_pending,
                               flow_wait=None if flow is None else (lambda: flow.wait(self.spin_once, stop.is_set)),
                               trajectory=Trajectory() if p["trajectory_file"] else None)
+        self._budget = Budget.from_env()
+        if self._budget is not None:
+            self._time_parts(self._budget)
         self.get_logger().info(
             f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
             f"publishing {self.resolve_topic_name(C.DISPLACEMENT.name)}, subscribed to {self._topic_control}")
 
+    def _time_parts(self, b: Budget) -> None:
+        """``GEAR_LOOP_BUDGET``: each part of a sample timed (:mod:`gear_sim.loop.budget`)."""
+        loop, st = self.loop, self.stats
+        loop.on_control = b.wrap("take control: match, policy", loop.on_control)
+        loop._emit_measurement = b.wrap("sample bookkeeping", loop._emit_measurement)
+        loop._finish_sample = b.wrap("sample bookkeeping", loop._finish_sample)
+        loop.policy.realtime = b.wrap("sample bookkeeping", loop.policy.realtime)
+        loop.policy.lockstep = b.wrap("sample bookkeeping", loop.policy.lockstep)
+        self.plant.step = b.wrap("integrate", self.plant.step)
+        self.measurement = b.wrap("displacement + /clock: build", self.measurement)
+        self._pub_y.publish = b.wrap("displacement: publish", self._pub_y.publish)
+        if self._pub_clock is not None:
+            self._pub_clock.publish = b.wrap("/clock: publish", self._pub_clock.publish)
+        self.state = b.wrap("plant_state: build", self.state)
+        self._pub_state.publish = b.wrap("plant_state: publish", self._pub_state.publish)
+        self.applied = b.wrap("applied_input: build", self.applied)
+        self._pub_applied.publish = b.wrap("applied_input: publish", self._pub_applied.publish)
+        for h in (st.jitter, st.round_trip, st.work):
+            h.add = b.wrap("statistics", h.add)
+        st.tick = b.wrap("statistics", st.tick)
+        st.fields = b.wrap("diagnostics", st.fields)
+        self._diag.publish = b.wrap("diagnostics", self._diag.publish)
+        if loop.trajectory is not None:
+            loop.trajectory.add = b.wrap("trajectory file", loop.trajectory.add)
+
     def _warm_up(self) -> None:
-        """Load/compile the numba kernels now, not in the middle of the first sample."""
+        """Run the step and the message types once now, not in the middle of the first sample."""
         p = self.plant
-        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0)
+        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0,
+                         compiled=p.compiled)
         twin.measure()
         twin.disturbance()
         twin.step(0.5)
-        time_msg(0.5)
         warm_up_messages()
 
     # ------------------------------------------------------------------ parameters (gear_sim.loop.settings)
@@ -135,28 +164,27 @@ class PlantNode(LifecycleNode):
             self.get_logger().info("in force from sample %d (t = %g): %s" % (
                 self.plant.k, self.plant.t, ", ".join(f"{k} = {v!r}" for k, v in changes.items())))
 
-    # ------------------------------------------------------------------ topics in
     # ------------------------------------------------------------------ lifecycle (docs/ros.md, "Managed nodes")
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.get_logger().info(f"configured (inactive): the simulation stands at t = {self.plant.t:.10g} until "
-                               f"activated")
+    def _entered(self, message: str) -> TransitionCallbackReturn:
+        self.get_logger().info(message)
         return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._entered(f"configured (inactive): the simulation stands at t = {self.plant.t:.10g} until "
+                             f"activated")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
-        self.get_logger().info(f"active: the simulation runs from t = {self.plant.t:.10g}")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered(f"active: the simulation runs from t = {self.plant.t:.10g}")
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
-        self.get_logger().info("inactive: the simulation pauses at the next sample boundary (nothing is published "
-                               "but the diagnostics; activate resumes it where it stopped)")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered("inactive: the simulation pauses at the next sample boundary (nothing is published "
+                             "but the diagnostics; activate resumes it where it stopped)")
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.get_logger().info(f"unconfigured: the simulation stands at t = {self.plant.t:.10g} (its state is kept: "
-                               f"the controller and the recorder number the samples; a fresh start is a new process)")
-        return TransitionCallbackReturn.SUCCESS
+        return self._entered(f"unconfigured: the simulation stands at t = {self.plant.t:.10g} (its state is kept: "
+                             f"the controller and the recorder number the samples; a fresh start is a new process)")
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
@@ -228,6 +256,8 @@ class PlantNode(LifecycleNode):
                         self._spin_for(CLOCK_DISCOVERY_S)  # see another /clock publisher before the check
                     if self.p["publish_clock"] and not self._clock_is_free():
                         return
+                if self._budget is not None and not self.loop.started:
+                    self._budget.start()
                 if self.loop.run():  # until stopped, finished or deactivated
                     # the run is over: say so at once (a session then stops the controller before the silence
                     # looks like a lost plant to its watchdog), then let the subscribers acknowledge
@@ -241,22 +271,18 @@ class PlantNode(LifecycleNode):
 
     # ------------------------------------------------------------------ topics out (the loop's ports)
     def measurement(self, y: float, t: float) -> None:
-        self._msg_y.data = y
-        self._pub_y.publish(self._msg_y)
+        self._pub_y.publish(self._pack_y(y))
         self._published[self._topic_y] += 1
         if self._pub_clock is not None:
-            self._msg_clock.clock = time_msg(t)
-            self._pub_clock.publish(self._msg_clock)
+            self._pub_clock.publish(self._pack_clock(t))
             self._published[self._topic_clock] += 1
 
     def state(self, row: tuple) -> None:
-        self._msg_state.data = array.array("d", row)
-        self._pub_state.publish(self._msg_state)
+        self._pub_state.publish(self._pack_state(*row))
         self._published[self._topic_state] += 1
 
     def applied(self, t: float, v: float) -> None:
-        self._msg_applied.data = array.array("d", (t, v))
-        self._pub_applied.publish(self._msg_applied)
+        self._pub_applied.publish(self._pack_applied(t, v))
 
     def spin_once(self, timeout_sec: float) -> None:
         self._executor.spin_once(timeout_sec=timeout_sec)
@@ -275,6 +301,8 @@ class PlantNode(LifecycleNode):
             return
         self._finished = True
         self._stop.set(reason)
+        if self._budget is not None:
+            self._budget.stop()
         self.loop.take_answer_counts()
         if self.context.ok():
             if self.loop.state_due:  # stopped between samples: the last integrated sample's state too
@@ -290,6 +318,8 @@ class PlantNode(LifecycleNode):
         print(f"plant: stopped ({reason}); final statistics:\n{report}\n"
               + stats_json_line(PROG, self.stats.fields(), reason=reason, mode=self.mode,
                                 applied_news=self.loop.applied_published), flush=True)
+        if self._budget is not None:
+            print(self._budget.json_line(PROG, self.stats.samples), flush=True)
         if self.loop.trajectory is not None:
             path = self.p["trajectory_file"]
             try:
