@@ -9,11 +9,11 @@ measurement noise.  Lanes that share the sample time and ω advance in lock-step
 compiled kernel (:mod:`gear_adrc.batch_kernel`): the forcing channel cos ωt is evaluated
 once per stage for all of them and the RK4 loop over the lanes vectorises.  The kernel
 calls the observers' and the law's own functions compiled, so a lane computes what
-``simulate`` computes (``test/test_adrc_batch.py`` holds them to 1e-12).  The per-run
+``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  The per-run
 inputs are built by :func:`gear_adrc.lanes.lane_settings`.
 
-Metrics are accumulated in the kernel over t_k >= ``settle_time`` (as
-:func:`gear_adrc.metrics.compute_metrics` defines them), so memory holds one
+Metrics are accumulated in the kernel over t_k >= ``settle_time`` by :mod:`gear_adrc.window`'s
+functions, the ones :func:`gear_adrc.metrics.compute_metrics` runs over a trace, so memory holds one
 row of numbers per run; the full sample table is kept only with ``record=True``.
 A lane whose measurement, estimates or control become non-finite, or whose |u|
 exceeds ``blowup``, is marked diverged and frozen (``simulate`` would raise).

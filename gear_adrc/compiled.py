@@ -19,6 +19,7 @@ import numba as nb
 from gear_adrc import fal as _fal
 from gear_adrc import law as _law
 from gear_adrc import observers as _obs
+from gear_adrc import window as _win
 from gear_sim.model import backlash, unit_backlash
 
 
@@ -36,9 +37,10 @@ COMPILED_CALLEES: dict[Callable[..., Any], Any] = {_fal.fal: fal_nb, _fal.fal_zo
                                                    unit_backlash: backlash}
 
 
-def jit(fn: Callable[..., Any]) -> Any:
+def jit(fn: Callable[..., Any], cache: bool = False) -> Any:
     """``fn`` compiled (numba njit, inlined into its callers), with the callees it names globally
-    (:data:`COMPILED_CALLEES`) bound to their compiled forms; ``fn`` itself is left as it is."""
+    (:data:`COMPILED_CALLEES`) bound to their compiled forms; ``fn`` itself is left as it is.
+    ``cache``: keep the machine code on disk (for a function called from Python)."""
     glb = dict(fn.__globals__)
     for name in fn.__code__.co_names:
         target = glb.get(name)
@@ -47,7 +49,15 @@ def jit(fn: Callable[..., Any]) -> Any:
     twin = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
     twin.__qualname__ = fn.__qualname__
     twin.__module__ = fn.__module__
+    if cache:
+        return nb.njit(cache=True)(twin)
     return nb.njit(inline="always")(twin)
+
+
+def _jit_callee(fn: Callable[..., Any]) -> Any:
+    """:func:`jit`, and ``fn``'s compiled form registered for the functions compiled after it."""
+    COMPILED_CALLEES[fn] = jit(fn)
+    return COMPILED_CALLEES[fn]
 
 
 #: the observer updates compiled, by kind
@@ -56,9 +66,19 @@ plain_update = jit(_obs.plain_update)
 #: the law compiled
 control_law = jit(_law.control_law)
 
+#: the window statistics compiled (:mod:`gear_adrc.window`): per sample in the kernels,
+#: and over a recorded trace for :func:`gear_adrc.metrics.compute_metrics`
+for _fn in (_win._error, _win._ratio):
+    _jit_callee(_fn)
+window_start = _jit_callee(_win.window_start)
+window_add = _jit_callee(_win.window_add)
+window_finish = _jit_callee(_win.window_finish)
+window_of_trace = jit(_win.window_of_trace, cache=True)
+
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
 SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.plain_update,
-           _law.control_law)
+           _law.control_law, _win._error, _win._ratio, _win.window_start, _win.window_add,
+           _win.window_finish)
 
 
 def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
@@ -71,4 +91,4 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
 
 
 __all__ = ["COMPILED_CALLEES", "control_law", "fal_nb", "fal_zoned_nb", "han_update", "jit", "plain_update",
-           "source_digest"]
+           "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any, Iterable, Sequence
 import numpy as np
 
 from gear_adrc.closed_loop import ClosedLoopResult, _json_safe, band_of, simulate_pair
+from gear_adrc.compiled import window_of_trace
+from gear_adrc.window import STATISTICS
 from gear_sim.params import GearParams
 
 if TYPE_CHECKING:
@@ -106,15 +108,11 @@ class RunMetrics:
         return _json_safe(d)
 
 
-def _crossings_down(u: np.ndarray, level: float) -> int:
-    """Number of k with u[k-1] > level >= u[k]."""
-    return int(np.count_nonzero((u[:-1] > level) & (u[1:] <= level)))
-
-
 def compute_metrics(result: ClosedLoopResult, settle_time: float,
                     baseline: ClosedLoopResult | None = None) -> RunMetrics:
     """Metrics of ``result`` over t >= settle_time, with ratios against ``baseline`` if given.
 
+    The statistics are :mod:`gear_adrc.window`'s, the batched kernel's (compiled, run over the trace).
     Raises ValueError if the window holds fewer than 2 samples or the baseline's
     time grid differs.
     """
@@ -126,21 +124,18 @@ def compute_metrics(result: ClosedLoopResult, settle_time: float,
     if nw < 2:
         raise ValueError(f"settle_time = {st:g} leaves {nw} sample(s) of a run lasting {result.t[-1]:g}; "
                          f"use a smaller settle_time or a longer run")
-    u = result.x1[w]
-    v = result.v[w]
-    e = result.errors()
-    err_max = tuple(float(np.nanmax(np.abs(ei[w]))) for ei in e)
-    err_rms = tuple(float(np.sqrt(np.nanmean(ei[w] ** 2))) for ei in e)
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    s = dict(zip(STATISTICS, window_of_trace(f64(result.x1), f64(result.v), f64(result.extended_state()),
+                                             *(f64(e) for e in result.errors()), np.ascontiguousarray(w))))
     omega = result.plant_params.omega
     m = RunMetrics(
         omega=omega, band=band_of(omega), observer=result.config.observer,
         settle_time=st, duration=float(result.t[-1]), control_on_time=result.control_on_time, n_window=nw,
-        u_mean=float(u.mean()), u_rms=float(np.sqrt(np.mean(u ** 2))), u_rms_vib=float(u.std()),
-        u_min=float(u.min()), u_max=float(u.max()), u_ptp=float(np.ptp(u)),
-        mesh_fraction=float(np.mean(u > 1.0)), separations=_crossings_down(u, 1.0),
-        backside_impacts=_crossings_down(u, -1.0), backside_fraction=float(np.mean(u < -1.0)),
-        v_rms=float(np.sqrt(np.mean(v ** 2))), v_max_abs=float(np.max(np.abs(v))),
-        err_max=err_max, err_rms=err_rms, x3_max_abs=float(np.max(np.abs(result.extended_state()[w]))),
+        u_mean=s["u_mean"], u_rms=s["u_rms"], u_rms_vib=s["u_rms_vib"], u_min=s["u_min"], u_max=s["u_max"],
+        u_ptp=s["u_max"] - s["u_min"], mesh_fraction=s["mesh_fraction"], separations=int(s["separations"]),
+        backside_impacts=int(s["backside_impacts"]), backside_fraction=s["backside_fraction"],
+        v_rms=s["v_rms"], v_max_abs=s["v_max_abs"], err_max=(s["err_max_1"], s["err_max_2"], s["err_max_3"]),
+        err_rms=(s["err_rms_1"], s["err_rms_2"], s["err_rms_3"]), x3_max_abs=s["x3_max_abs"],
     )
     if baseline is not None:
         if baseline.t.shape != result.t.shape or not np.allclose(baseline.t, result.t):

@@ -65,7 +65,7 @@ def test_every_run_equals_simulate_sample_for_sample(batched, name):
     table = ref.table()
     assert res.traces.shape == (len(names), N + 1, 10)
     err = np.max(np.abs(res.traces[i] - table))
-    assert err <= 1e-12, f"{name}: max |batch - simulate| = {err:g}"
+    assert err == 0.0, f"{name}: max |batch - simulate| = {err:g}"
     # the options acted: the control was off before the switch-on, the clamp and noise were used
     on = opts.get("control_on_time", 0.0)
     assert np.all(table[table[:, 0] < on - 1e-9, 6] == 0.0)
@@ -84,11 +84,29 @@ def test_streamed_metrics_equal_compute_metrics(batched, name):
     m = compute_metrics(simulate(plant, config, N, **opts), SETTLE)
     assert res.n_window[i] == m.n_window
     for key in ("u_mean", "u_rms", "u_rms_vib", "u_min", "u_max", "u_ptp", "mesh_fraction", "backside_fraction",
-                "v_rms", "v_max_abs", "x3_max_abs"):
-        assert res.metric(key)[i] == pytest.approx(getattr(m, key), rel=1e-10, abs=1e-13), key
-    assert res.separations[i] == m.separations and res.backside_impacts[i] == m.backside_impacts
-    np.testing.assert_allclose(res.err_max[i], m.err_max, rtol=1e-10)
-    np.testing.assert_allclose(res.err_rms[i], m.err_rms, rtol=1e-10)
+                "v_rms", "v_max_abs", "x3_max_abs", "separations", "backside_impacts"):
+        assert res.metric(key)[i] == getattr(m, key), key      # one implementation: bit for bit
+    assert tuple(res.err_max[i]) == m.err_max and tuple(res.err_rms[i]) == m.err_rms
+
+
+def test_the_window_statistics_follow_their_definitions():
+    # compute_metrics against numpy's own reductions of the recorded arrays (an independent evaluation),
+    # on an uncontrolled run that leaves the mesh, with the 'plain' observer (x3: the whole right-hand side)
+    plant, config, opts = CASES["plain"]
+    r = simulate(plant, config, N, **{**opts, "control_on_time": math.inf})
+    m = compute_metrics(r, SETTLE)
+    w = r.t + 1e-9 * r.h >= SETTLE
+    u, v, e = r.x1[w], r.v[w], [ei[w] for ei in r.errors()]
+    for got, want in ((m.u_mean, u.mean()), (m.u_rms, np.sqrt(np.mean(u ** 2))), (m.u_rms_vib, u.std()),
+                      (m.v_rms, np.sqrt(np.mean(v ** 2)))):
+        assert got == pytest.approx(want, rel=1e-12)
+    assert (m.u_min, m.u_max, m.u_ptp) == (u.min(), u.max(), np.ptp(u))
+    assert m.mesh_fraction == np.mean(u > 1.0) and m.backside_fraction == np.mean(u < -1.0)
+    assert m.separations == np.count_nonzero((u[:-1] > 1.0) & (u[1:] <= 1.0)) > 0
+    assert m.backside_impacts == np.count_nonzero((u[:-1] > -1.0) & (u[1:] <= -1.0))
+    assert m.v_max_abs == np.max(np.abs(v)) and m.x3_max_abs == np.max(np.abs(r.extended_state()[w]))
+    assert m.err_max == tuple(np.nanmax(np.abs(ei)) for ei in e)
+    np.testing.assert_allclose(m.err_rms, [np.sqrt(np.nanmean(ei ** 2)) for ei in e], rtol=1e-12)
 
 
 def test_the_pre_generated_noise_is_the_plants():

@@ -100,7 +100,10 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert abs(w0 - (30.0 + t[-1]) / 2) <= 0.01          # the second half of the controlled segment
     w = (t >= w0 - 1e-9) & np.isfinite(x1)
     assert doc["controlled"]["u_ptp"] == float(np.ptp(x1[w]))
-    assert doc["controlled"]["u_mean"] == float(np.mean(x1[w]))
+    mean = 0.0                                       # the mean as gear_adrc.window defines it: Welford's update
+    for i, u in enumerate(x1[w], start=1):
+        mean += (u - mean) / i
+    assert doc["controlled"]["u_mean"] == mean
     assert doc["controlled"]["mesh_fraction"] == float(np.mean(x1[w] > 1.0))
     pair = w[1:] & np.isfinite(z["z1"][:-1])        # estimate made at t_k (row k) of x(t_{k+1})
     assert doc["controlled"]["err_max"][0] == float(np.max(np.abs(z["z1"][:-1][pair] - x1[1:][pair])))
