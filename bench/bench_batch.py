@@ -7,9 +7,12 @@ Measured in the same run:
 2. the batched loop in this process (one core): ``--lanes`` runs of ``--samples`` samples at the
    same settings: ns per closed-loop sample per run (10 RK4 substeps), and the ratio to 1;
    the first run is checked against ``simulate`` over the baseline's samples;
-3. ``--loops`` closed loops (default 10 000, the five bands' omega in turn) of ``--samples``
+3. a speed axis, in this process: ``--omega-lanes`` runs (default 10 000) of ``--omega-samples``
+   samples, once all at one omega (1.6) and once each at its own omega (spread evenly over
+   0.5-2.0): ns per sample per run of each and their ratio (target: <= 100 ns with distinct omegas);
+4. ``--loops`` closed loops (default 10 000, the five bands' omega in turn) of ``--samples``
    samples (default 30 000) on the process pool (``--workers``, default all CPUs): wall time;
-4. with ``--tune``: ``gear-adrc tune`` over the five bands (its default settings): wall time.
+5. with ``--tune``: ``gear-adrc tune`` over the five bands (its default settings): wall time.
 
 The machine may be shared: the CPU that other processes used meanwhile is reported beside each
 figure (from /proc/stat, 100 % = one core).  Targets: ratio >= 300, 10 000 loops of
@@ -28,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+if not os.environ.get("PYTHONPATH"):       # PYTHONPATH=/work/baseline: the same figures of another checkout
+    sys.path.insert(0, str(REPO))
 
 from gear_adrc.batch import simulate_batch  # noqa: E402
 from gear_adrc.closed_loop import BAND_OMEGAS, simulate  # noqa: E402
@@ -70,6 +74,8 @@ def main(argv=None) -> int:
     ap.add_argument("--py-samples", type=int, default=3000)
     ap.add_argument("--lanes", type=int, default=256)
     ap.add_argument("--samples", type=int, default=30000)
+    ap.add_argument("--omega-lanes", type=int, default=10000)
+    ap.add_argument("--omega-samples", type=int, default=300)
     ap.add_argument("--loops", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--tune", action="store_true", help="also time gear-adrc tune (five bands)")
@@ -90,6 +96,16 @@ def main(argv=None) -> int:
     check = simulate_batch(plant, cfg, a.py_samples, record=True)
     dev = float(np.max(np.abs(check.traces[0] - ref.table())))
 
+    n_om = a.omega_samples
+    simulate_batch([GearParams(omega=w) for w in (0.7, 1.9)], cfg, 20)
+    with Meter() as m_one:
+        simulate_batch([plant] * a.omega_lanes, cfg, n_om)
+    spread = [GearParams(omega=float(w)) for w in np.linspace(0.5, 2.0, a.omega_lanes)]
+    with Meter() as m_many:
+        simulate_batch(spread, cfg, n_om)
+    ns_one = m_one.wall / (a.omega_lanes * (n_om + 1)) * 1e9
+    ns_many = m_many.wall / (a.omega_lanes * (n_om + 1)) * 1e9
+
     workers = a.workers or default_workers()
     omegas = np.array([BAND_OMEGAS[i % 5] for i in range(a.loops)])
     plants = [GearParams(omega=float(w)) for w in omegas]
@@ -100,6 +116,9 @@ def main(argv=None) -> int:
     fig = dict(python_ns_per_sample=ns_py, python_others_cores=m_py.others,
                batch_ns_per_sample_per_run=ns_b, batch_lanes=a.lanes, batch_samples=a.samples,
                batch_others_cores=m_b.others, ratio=ns_py / ns_b, batch_vs_simulate_max_abs=dev,
+               omega_lanes=a.omega_lanes, omega_samples=n_om, shared_omega_ns_per_sample_per_run=ns_one,
+               shared_omega_others_cores=m_one.others, distinct_omega_ns_per_sample_per_run=ns_many,
+               distinct_omega_others_cores=m_many.others, distinct_over_shared=ns_many / ns_one,
                loops=a.loops, loop_samples=a.samples, workers=workers, loops_wall_s=m_l.wall,
                loops_others_cores=m_l.others, loops_ns_per_sample_per_run_per_worker=
                m_l.wall * workers / (a.loops * (a.samples + 1)) * 1e9,
@@ -113,11 +132,17 @@ def main(argv=None) -> int:
         fig.update(tune_wall_s=m_t.wall, tune_exit=rc.returncode, tune_others_cores=m_t.others)
         print(rc.stdout[-3000:])
 
+    print(f"code: {Path(sys.modules['gear_adrc.batch'].__file__).parents[1]}")
     print(f"python simulate        : {ns_py:10.0f} ns per sample            (others used {m_py.others:.2f} cores)")
     print(f"batched, 1 process     : {ns_b:10.1f} ns per sample per run    ({a.lanes} runs x {a.samples} samples, "
           f"others used {m_b.others:.2f} cores)")
     print(f"  ratio                : {ns_py / ns_b:10.0f} x   [{'ok' if ns_py / ns_b >= 300 else 'NO'}] target >= 300 x")
     print(f"  max |batch - simulate| over {a.py_samples} samples: {dev:.3g}")
+    print(f"{a.omega_lanes} runs x {n_om} samples, one omega : {ns_one:8.1f} ns per sample per run "
+          f"(others used {m_one.others:.2f} cores)")
+    print(f"{a.omega_lanes} runs x {n_om} samples, own omegas: {ns_many:8.1f} ns per sample per run "
+          f"[{'ok' if ns_many <= 100 else 'NO'}] target <= 100 ns  (others used {m_many.others:.2f} cores)")
+    print(f"  own omegas / one omega: {ns_many / ns_one:6.2f}")
     print(f"{a.loops} loops x {a.samples} samples on {workers} workers: {m_l.wall:.2f} s wall "
           f"[{'ok' if m_l.wall <= 15 else 'NO'}] target <= 15 s  (others used {m_l.others:.2f} cores; "
           f"{fig['loops_ns_per_sample_per_run_per_worker']:.1f} ns per sample per run per worker; "

@@ -5,9 +5,10 @@ Every run ("lane") is an independent closed loop: the sampled plant (docs/model.
 (``han``, ``linear``, ``plain`` + PD) and its law, the switch-on time, the controller's
 rate/output limits, the plant's interlock and actuator clamp, a transport delay of n
 samples, model mismatch (the plant's xi, fav, ... differ from the observer's) and
-measurement noise.  Lanes that share the sample time and ω advance in lock-step inside one
-compiled kernel (:mod:`gear_adrc.batch_kernel`): the forcing channel cos ωt is evaluated
-once per stage for all of them and the RK4 loop over the lanes vectorises.  The kernel
+measurement noise.  Lanes that share the sample time advance in lock-step inside one
+compiled kernel (:mod:`gear_adrc.batch_kernel`), each at its own ω: the forcing channel
+cos ωt of every lane is evaluated per RK4 stage node into an array, then the RK4 loop
+over the lanes vectorises.  The kernel
 calls the observers' and the law's own functions compiled, so a lane computes what
 ``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  The per-run
 inputs are built by :func:`gear_adrc.lanes.lane_settings`.
@@ -140,7 +141,7 @@ def _empty_result(n_samples: int, settle_time: float) -> BatchResult:
 
 def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: float, record: bool = False,
               blowup: float = BLOWUP, noise: np.ndarray | None = None) -> BatchResult:
-    """Run the kernel for ``lanes`` in this process (grouped by h and ω); results in lane order.
+    """Run the kernel for ``lanes`` in this process (grouped by h); results in lane order.
 
     ``noise``: a pre-generated array (R, n_samples + 1) to use instead of the seeded one.
     """
@@ -153,13 +154,12 @@ def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: f
     if noise is not None and noise.shape != (R, n + 1):
         raise ParameterError(f"noise must have shape (runs, n_samples + 1) = {(R, n + 1)}, got {noise.shape}")
     fn = kernel()
-    keys = np.stack([lanes.h, lanes.PL[:, 4]], axis=1)
-    for key in np.unique(keys, axis=0):
-        idx = np.flatnonzero((keys[:, 0] == key[0]) & (keys[:, 1] == key[1]))
+    for h in np.unique(lanes.h):
+        idx = np.flatnonzero(lanes.h == h)
         Mg = np.empty((len(idx), len(M_COLUMNS)))
         Rg = np.empty((len(idx), n + 1 if record else 0, len(TRACE_COLUMNS)))
         ng = np.empty((len(idx), 0)) if noise is None else np.ascontiguousarray(noise[idx])
-        fn(n, int(substeps), float(key[0]), float(key[1]), np.ascontiguousarray(lanes.PL[idx]),
+        fn(n, int(substeps), float(h), np.ascontiguousarray(lanes.PL[idx]),
            np.ascontiguousarray(lanes.G[idx]), np.ascontiguousarray(lanes.K[idx]), ng, float(settle_time),
            float(blowup), Mg, Rg)
         M[idx] = Mg

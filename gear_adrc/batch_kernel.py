@@ -3,7 +3,11 @@
 The generated module (kept on disk so that numba's cache works for it) holds the loop over
 samples and lanes, the plant's RK4 step generated from the one tableau
 (:func:`gear_sim.integrate.rk4_step_source`, stage times and forcing of the plant's
-held-input step).  The observer updates, the law and the window statistics are not written
+held-input step).  Every lane has its own omega: the forcing channel cos(omega t) is computed
+per lane at each stage node into an array (one cos for all lanes when they share omega), then
+the RK4 loop over the lanes vectorises.  The cos per lane and node is the cost that remains
+with distinct omegas: it is libm's, the one the plant calls, so a lane equals ``simulate``
+bit for bit.  The observer updates, the law and the window statistics are not written
 here: the kernel calls :mod:`gear_adrc.observers`', :mod:`gear_adrc.law`'s and
 :mod:`gear_adrc.window`'s functions, compiled by :mod:`gear_adrc.compiled`, the ones the
 Python ``Controller`` and :func:`gear_adrc.metrics.compute_metrics` call.
@@ -15,6 +19,7 @@ written by name (``G_KP``, ``M_U_MEAN``, ... are generated from the tuples below
 """
 from __future__ import annotations
 
+import re
 from typing import Callable
 
 from gear_adrc.law import LAW
@@ -37,7 +42,7 @@ _TEMPLATE = '''\
 import math
 import numba as nb
 import numpy as np
-from gear_sim.model import gear_field as _field, gear_forcing as _forcing
+from gear_sim.model import gear_field as _field
 from gear_sim.model import backlash as _backlash, gear_disturbance_cos as _disturbance
 from gear_adrc.compiled import han_update as _han, plain_update as _plain
 from gear_adrc.compiled import control_law as _control_law
@@ -47,9 +52,20 @@ from gear_adrc.compiled import window_start as _window_start
 {constants}
 
 
+@nb.njit(cache=True, inline="always")
+def _cos_lanes(W, shared, t, out):
+    """out[j] = cos(W[j] t), channel 0 of gear_sim.model.gear_forcing (the one gear_field reads);
+    one cos for all lanes when they share omega."""
+    if shared:
+        out[:] = math.cos(W[0] * t)
+    else:
+        for j in range(W.shape[0]):
+            out[j] = math.cos(W[j] * t)
+
+
 @nb.njit(cache=True)
-def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
-    """Lanes sharing h and omega; PL (L, 5) plant parameters, G (L, NG) settings, K (L, NK);
+def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
+    """Lanes sharing h; PL (L, 5) plant parameters (omega too), G (L, NG) settings, K (L, NK);
     noise (L, n + 1) or (L, 0); fills M (L, NM) and, if R.shape[1] > 0, R (L, n + 1, 10)."""
     L = PL.shape[0]
     PT = np.ascontiguousarray(PL.T)
@@ -73,10 +89,17 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
     rec = R.shape[1] > 0
     tol = 1e-9 * h
     dt = h / substeps
-    pw = (0.0, 0.0, 0.0, 0.0, omega)
+    W = PT[4].copy()
+    shared = True
+    for j in range(L):
+        shared = shared and W[j] == W[0]
+    # cos ωt per lane: at the sample time (CT), at the RK4 stage nodes of a substep (F*)
+    CT = np.empty(L)
+{node_arrays}
+    t_end = np.nan
     for k in range(n + 1):
         t = k * h
-        c_t = math.cos(omega * t)
+        _cos_lanes(W, shared, t, CT)
         in_win = t + tol >= settle
         for j in range(L):
             if dead[j]:
@@ -85,7 +108,7 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
             p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
             x1 = X1[j]; x2 = X2[j]
             y = x1 + noise[j, k] if has_noise else x1
-            x3 = _disturbance(x1, c_t, p)
+            x3 = _disturbance(x1, CT[j], p)
             if not (-1e300 < y < 1e300) or not (-blowup < x1 < blowup):
                 dead[j] = True; dtime[j] = t; VA[j] = 0.0
                 continue
@@ -146,8 +169,9 @@ def closed_loop(n, substeps, h, omega, PL, G, K, noise, settle, blowup, M, R):
             ts = t + s * dt
 {forcing}
             for j in range(L):
-                p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
+                p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], W[j])
                 x1 = X1[j]; x2 = X2[j]; va = VA[j]
+{node_reads}
 {step}
                 X1[j] = x1; X2[j] = x2
     for j in range(L):
@@ -173,15 +197,29 @@ def kernel_source() -> str:
     from gear_adrc.compiled import source_digest
     from gear_sim.integrate import rk4_step_source
     from gear_sim.kernels import forcing_at_nodes, node_name
-    # the stage times and forcing of GearPlant's held-input step, once per stage for all lanes
-    forcing = [line.replace(", p)", ", pw)") for line in forcing_at_nodes("ts", "dt", " " * 12)]
-    rate = lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, {node_name(i)}1, va, p)"  # noqa: E731
+    # channel 0 of gear_sim.model.gear_forcing, cos(omega t) (the one gear_field reads), per lane at
+    # the stage nodes of GearPlant's held-input step; the first node (the substep's start) is the
+    # sample time at s = 0 and the last node of the substep before when the two times agree
+    nodes = re.findall(r"(\w)0, \w1 = _forcing\((.*), p\)", "\n".join(forcing_at_nodes("ts", "dt", "")))
+    if nodes[0][1] != "ts" or nodes[-1][1] != "ts + dt":
+        raise RuntimeError(f"the kernel expects RK4 nodes at ts .. ts + dt, got {nodes}")
+    (first, _), (last, _) = nodes[0], nodes[-1]
+    ind = " " * 12
+    forcing = [f"{ind}t{n} = {when}" for n, when in nodes]
+    forcing += [f"{ind}if s == 0:", f"{ind}    F{first}[:] = CT", f"{ind}elif t{first} == t_end:",
+                f"{ind}    F{first}[:] = F{last}", f"{ind}else:", f"{ind}    _cos_lanes(W, shared, t{first}, F{first})"]
+    forcing += [f"{ind}_cos_lanes(W, shared, t{n}, F{n})" for n, _ in nodes[1:]]
+    forcing.append(f"{ind}t_end = t{last}")
+    node_arrays = "\n".join(f"    F{n} = np.empty(L)" for n, _ in nodes)
+    node_reads = "\n".join(f"                {n}0 = F{n}[j]" for n, _ in nodes)
+    rate = lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, 0.0, va, p)"  # noqa: E731
     step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 16)
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     acc = ", ".join(f"A[j, {i}]" for i in range(len(ACCUMULATOR)))
     store = "; ".join(f"A[j, {i}] = a[{i}]" for i in range(len(ACCUMULATOR)))
     return _TEMPLATE.format(digest=source_digest(), constants="\n".join(_constants()), gains=row(GAINS),
                             law=row(LAW), forcing="\n".join(forcing), step="\n".join(step), acc=acc,
+                            node_arrays=node_arrays, node_reads=node_reads,
                             acc_store=" " * 16 + store)
 
 

@@ -109,6 +109,15 @@ def test_the_window_statistics_follow_their_definitions():
     np.testing.assert_allclose(m.err_rms, [np.sqrt(np.nanmean(ei ** 2)) for ei in e], rtol=1e-12)
 
 
+def test_lanes_sharing_omega_and_lanes_each_at_its_own_equal_simulate():
+    # the kernel computes cos(omega t) once for lanes that share omega, per lane otherwise
+    cfgs = [ControllerConfig(), ControllerConfig(beta3=6e4), ControllerConfig(observer="plain")]
+    for omegas in ((1.4, 1.4, 1.4), (0.7, 1.4, 1.9)):
+        res = simulate_batch([GearParams(omega=w) for w in omegas], cfgs, 1500, record=True)
+        for i, (w, c) in enumerate(zip(omegas, cfgs)):
+            assert np.array_equal(res.traces[i], simulate(GearParams(omega=w), c, 1500).table()), (omegas, i)
+
+
 def test_the_pre_generated_noise_is_the_plants():
     plant = GearPlant(GearParams(), noise_std=0.01, noise_seed=42)
     seq = []
