@@ -35,8 +35,24 @@ if TYPE_CHECKING:
 
 
 @dataclass
-class RunMetrics:
-    """Statistics of one run over t >= settle_time (dimensionless units)."""
+class EstimationStats:
+    """The estimation over a window: max and RMS of ẑ_i - x_i, i = 1, 2, 3 (ẑ aligned to the time it
+    estimates), max |x3| of what z3 estimates, and the RMS of the control."""
+
+    err_max: tuple[float, float, float]
+    err_rms: tuple[float, float, float]
+    x3_max_abs: float
+    v_rms: float
+
+    @property
+    def x3_err_max_rel(self) -> float:
+        """max |ẑ3 - x3| / max |x3| over the window."""
+        return self.err_max[2] / self.x3_max_abs if self.x3_max_abs > 0 else math.inf
+
+
+@dataclass
+class RunMetrics(EstimationStats):
+    """Statistics of one run over t >= settle_time (dimensionless units), the estimation's included."""
 
     omega: float
     band: int
@@ -55,11 +71,7 @@ class RunMetrics:
     separations: int
     backside_impacts: int
     backside_fraction: float
-    v_rms: float
     v_max_abs: float
-    err_max: tuple[float, float, float]
-    err_rms: tuple[float, float, float]
-    x3_max_abs: float
     # against the uncontrolled run (None without a baseline)
     baseline_u_ptp: float | None = None
     baseline_u_rms_vib: float | None = None
@@ -80,11 +92,6 @@ class RunMetrics:
         return None if self.rms_vib_ratio is None else 1.0 - self.rms_vib_ratio
 
     @property
-    def x3_err_max_rel(self) -> float:
-        """max |ẑ3 - x3| / max |x3| over the window."""
-        return self.err_max[2] / self.x3_max_abs if self.x3_max_abs > 0 else math.inf
-
-    @property
     def always_in_mesh(self) -> bool:
         return self.mesh_fraction == 1.0
 
@@ -99,7 +106,12 @@ class RunMetrics:
         self.rms_vib_ratio = self.u_rms_vib / baseline.u_rms_vib if baseline.u_rms_vib > 0 else math.inf
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields (the estimation's after the control effort, as the CSV columns read) and the ratios."""
         d = asdict(self)
+        keys = [k for k in d if k not in ("err_max", "err_rms", "x3_max_abs", "v_rms")]
+        at = keys.index("v_max_abs")
+        keys[at:at + 1] = ["v_rms", "v_max_abs", "err_max", "err_rms", "x3_max_abs"]
+        d = {k: d[k] for k in keys}
         d["err_max"] = list(self.err_max)
         d["err_rms"] = list(self.err_rms)
         d["ptp_reduction"] = self.ptp_reduction

@@ -23,6 +23,7 @@ import numpy as np
 from gear_adrc.closed_loop import ClosedLoopResult
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
+from gear_adrc.metrics import EstimationStats
 from gear_sim.params import GearParams
 
 
@@ -136,21 +137,17 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
 
 
 @dataclass
-class ErrorStats:
-    """max and RMS of |ẑ_i - x_i| over one window, i = 1, 2, 3 (ẑ aligned to the time it estimates)."""
+class ErrorStats(EstimationStats):
+    """:class:`gear_adrc.metrics.EstimationStats` over one window of a recording (rows start <= t <= stop)."""
 
     window: str
     start: float
     stop: float
     n: int
-    err_max: tuple[float, float, float]
-    err_rms: tuple[float, float, float]
-    x3_max_abs: float
-    v_rms: float
 
     @property
     def e3_rel(self) -> float:
-        return self.err_max[2] / self.x3_max_abs if self.x3_max_abs > 0 else math.inf
+        return self.x3_err_max_rel
 
 
 def as_result(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
@@ -178,12 +175,13 @@ def error_stats(errors: Sequence[np.ndarray], t: np.ndarray, truth3: np.ndarray,
     ok = m & np.isfinite(errors[0])
     if not np.any(ok):
         nan = (math.nan, math.nan, math.nan)
-        return ErrorStats(window, start, stop, 0, nan, nan, math.nan, math.nan)
+        return ErrorStats(nan, nan, math.nan, math.nan, window=window, start=start, stop=stop, n=0)
     emax = tuple(float(np.nanmax(np.abs(e[ok]))) for e in errors)
     erms = tuple(float(np.sqrt(np.nanmean(e[ok] ** 2))) for e in errors)
     vv = v_cmd[ok][np.isfinite(v_cmd[ok])]
-    return ErrorStats(window, float(start), float(stop), int(np.count_nonzero(ok)), emax, erms,
-                      float(np.max(np.abs(truth3[ok]))), float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan)
+    return ErrorStats(emax, erms, float(np.max(np.abs(truth3[ok]))),
+                      float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan,
+                      window=window, start=float(start), stop=float(stop), n=int(np.count_nonzero(ok)))
 
 
 
