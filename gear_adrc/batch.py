@@ -7,8 +7,8 @@ rate/output limits, the plant's interlock and actuator clamp, a transport delay 
 samples, model mismatch (the plant's xi, fav, ... differ from the observer's) and
 measurement noise.  Lanes that share the sample time advance in lock-step inside one
 compiled kernel (:mod:`gear_adrc.batch_kernel`), each at its own ω: the forcing channel
-cos ωt of every lane is evaluated per RK4 stage node into an array, then the RK4 loop
-over the lanes vectorises.  The kernel
+cos ωt is evaluated per RK4 stage node once per distinct ω into an array over the lanes,
+then the RK4 loop over the lanes vectorises.  The kernel
 calls the observers' and the law's own functions compiled, so a lane computes what
 ``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  The per-run
 inputs are built by :func:`gear_adrc.lanes.lane_settings`.

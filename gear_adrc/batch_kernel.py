@@ -4,7 +4,7 @@ The generated module (kept on disk so that numba's cache works for it) holds the
 samples and lanes, the plant's RK4 step generated from the one tableau
 (:func:`gear_sim.integrate.rk4_step_source`, stage times and forcing of the plant's
 held-input step).  Every lane has its own omega: the forcing channel cos(omega t) is computed
-per lane at each stage node into an array (one cos for all lanes when they share omega), then
+per lane at each stage node into an array (one cos per distinct omega of the lanes), then
 the RK4 loop over the lanes vectorises.  The cos per lane and node is the cost that remains
 with distinct omegas: it is libm's, the one the plant calls, so a lane equals ``simulate``
 bit for bit.  The observer updates, the law and the window statistics are not written
@@ -53,14 +53,13 @@ from gear_adrc.compiled import window_start as _window_start
 
 
 @nb.njit(cache=True, inline="always")
-def _cos_lanes(W, shared, t, out):
-    """out[j] = cos(W[j] t), channel 0 of gear_sim.model.gear_forcing (the one gear_field reads);
-    one cos for all lanes when they share omega."""
-    if shared:
-        out[:] = math.cos(W[0] * t)
-    else:
-        for j in range(W.shape[0]):
-            out[j] = math.cos(W[j] * t)
+def _cos_lanes(U, OI, t, CU, out):
+    """out[j] = cos(U[OI[j]] t), channel 0 of gear_sim.model.gear_forcing (the one gear_field reads):
+    one cos per distinct omega U[i], CU its scratch."""
+    for i in range(U.shape[0]):
+        CU[i] = math.cos(U[i] * t)
+    for j in range(OI.shape[0]):
+        out[j] = CU[OI[j]]
 
 
 @nb.njit(cache=True)
@@ -90,16 +89,16 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     tol = 1e-9 * h
     dt = h / substeps
     W = PT[4].copy()
-    shared = True
-    for j in range(L):
-        shared = shared and W[j] == W[0]
+    U = np.unique(W)                   # the distinct omegas, and each lane's
+    OI = np.searchsorted(U, W)
+    CU = np.empty(U.shape[0])
     # cos ωt per lane: at the sample time (CT), at the RK4 stage nodes of a substep (F*)
     CT = np.empty(L)
 {node_arrays}
     t_end = np.nan
     for k in range(n + 1):
         t = k * h
-        _cos_lanes(W, shared, t, CT)
+        _cos_lanes(U, OI, t, CU, CT)
         in_win = t + tol >= settle
         for j in range(L):
             if dead[j]:
@@ -167,6 +166,15 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
         # -- the plant: substeps RK4 steps with the actuation held (gear_sim.kernels rk4_held) --
         for s in range(substeps):
             ts = t + s * dt
+{node_times}
+            if U.shape[0] == 1:    # one omega: its cos at the nodes held in registers for all lanes
+{node_scalars}
+                for j in range(L):
+                    p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], W[j])
+                    x1 = X1[j]; x2 = X2[j]; va = VA[j]
+{step_scalar}
+                    X1[j] = x1; X2[j] = x2
+                continue
 {forcing}
             for j in range(L):
                 p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], W[j])
@@ -205,21 +213,24 @@ def kernel_source() -> str:
         raise RuntimeError(f"the kernel expects RK4 nodes at ts .. ts + dt, got {nodes}")
     (first, _), (last, _) = nodes[0], nodes[-1]
     ind = " " * 12
-    forcing = [f"{ind}t{n} = {when}" for n, when in nodes]
-    forcing += [f"{ind}if s == 0:", f"{ind}    F{first}[:] = CT", f"{ind}elif t{first} == t_end:",
-                f"{ind}    F{first}[:] = F{last}", f"{ind}else:", f"{ind}    _cos_lanes(W, shared, t{first}, F{first})"]
-    forcing += [f"{ind}_cos_lanes(W, shared, t{n}, F{n})" for n, _ in nodes[1:]]
+    node_times = "\n".join(f"{ind}t{n} = {when}" for n, when in nodes)
+    node_scalars = "\n".join(f"{ind}    {n}0 = math.cos(U[0] * t{n})" for n, _ in nodes)
+    forcing = [f"{ind}if s == 0:", f"{ind}    F{first}[:] = CT", f"{ind}elif t{first} == t_end:",
+                f"{ind}    F{first}[:] = F{last}", f"{ind}else:", f"{ind}    _cos_lanes(U, OI, t{first}, CU, F{first})"]
+    forcing += [f"{ind}_cos_lanes(U, OI, t{n}, CU, F{n})" for n, _ in nodes[1:]]
     forcing.append(f"{ind}t_end = t{last}")
     node_arrays = "\n".join(f"    F{n} = np.empty(L)" for n, _ in nodes)
     node_reads = "\n".join(f"                {n}0 = F{n}[j]" for n, _ in nodes)
     rate = lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, 0.0, va, p)"  # noqa: E731
     step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 16)
+    step_scalar = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 20)
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     acc = ", ".join(f"A[j, {i}]" for i in range(len(ACCUMULATOR)))
     store = "; ".join(f"A[j, {i}] = a[{i}]" for i in range(len(ACCUMULATOR)))
     return _TEMPLATE.format(digest=source_digest(), constants="\n".join(_constants()), gains=row(GAINS),
                             law=row(LAW), forcing="\n".join(forcing), step="\n".join(step), acc=acc,
-                            node_arrays=node_arrays, node_reads=node_reads,
+                            node_arrays=node_arrays, node_reads=node_reads, node_times=node_times,
+                            node_scalars=node_scalars, step_scalar="\n".join(step_scalar),
                             acc_store=" " * 16 + store)
 
 

@@ -110,9 +110,9 @@ def test_the_window_statistics_follow_their_definitions():
 
 
 def test_lanes_sharing_omega_and_lanes_each_at_its_own_equal_simulate():
-    # the kernel computes cos(omega t) once for lanes that share omega, per lane otherwise
+    # the kernel computes cos(omega t) once per distinct omega and hands it to the lanes at that omega
     cfgs = [ControllerConfig(), ControllerConfig(beta3=6e4), ControllerConfig(observer="plain")]
-    for omegas in ((1.4, 1.4, 1.4), (0.7, 1.4, 1.9)):
+    for omegas in ((1.4, 1.4, 1.4), (0.7, 1.4, 1.9), (1.9, 0.7, 1.9)):
         res = simulate_batch([GearParams(omega=w) for w in omegas], cfgs, 1500, record=True)
         for i, (w, c) in enumerate(zip(omegas, cfgs)):
             assert np.array_equal(res.traces[i], simulate(GearParams(omega=w), c, 1500).table()), (omegas, i)
