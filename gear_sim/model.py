@@ -18,7 +18,7 @@ import numpy as np
 
 from gear_sim.params import GEAR_PARAMETERS, GearParams
 from gear_sim.plain import INITIAL_STATE, unit_backlash  # noqa: F401 (defined there, numba-free)
-from gear_sim.spec import ParamSpec, names
+from gear_sim.spec import names
 from gear_sim.systems import ForcedSystem, harmonic_forcing
 from gear_sim.ufunc import LazyUfunc
 
