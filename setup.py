@@ -20,6 +20,7 @@ data_files = [
     ("share/gear_adrc", ["resource/gear_adrc/package.xml"]),
     ("share/gear_sim/msg_configs", sorted(glob("msg_configs/*.yaml"))),
     ("share/gear_sim/msg_configs/gears", sorted(glob("msg_configs/gears/*.yaml"))),
+    ("share/gear_sim/msg_configs/tables", sorted(glob("msg_configs/tables/*.csv"))),
     ("share/gear_sim/launch", sorted(glob("launch/*.py"))),
     ("share/gear_sim/foxglove", sorted(glob("layouts/*.json"))),
     ("lib/gear_sim", sorted(glob("launchers/gear_sim/*"))),

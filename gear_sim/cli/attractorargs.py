@@ -7,6 +7,7 @@ from typing import Any
 from gear_sim.analysis.attractors import Box, SearchSettings
 from gear_sim.cli.gearargs import add_gear_arguments
 from gear_sim.cli.common import UsageError, finite_float, positive_float, positive_int
+from gear_sim.cli.meshargs import add_table_arguments
 from gear_sim.cli.sweepargs import add_format_argument, parse_assignment
 from gear_sim.execution import add_backend_arguments
 from gear_sim.params import GEAR_PARAMETERS, ParameterError
@@ -24,6 +25,7 @@ def add_system_arguments(p: argparse.ArgumentParser, *, gear_axes: bool = True) 
                    metavar="NAME=VALUE", help="a parameter, e.g. --set omega=0.65 "
                    f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS)})")
     add_gear_arguments(p, axes=gear_axes)
+    add_table_arguments(p)
 
 
 def add_param_argument(p: argparse.ArgumentParser, what: str = "varied") -> None:

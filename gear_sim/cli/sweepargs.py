@@ -12,6 +12,7 @@ import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, output_dir, positive_int
 from gear_sim.cli.gearargs import GearContext, add_gear_arguments, gear_context, physical_axis
+from gear_sim.cli.meshargs import add_table_arguments, resolve_table_system, tables_given
 from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
@@ -42,6 +43,7 @@ def add_system_arguments(p: argparse.ArgumentParser) -> None:
                    help="RK4 steps per forcing period (default 400)")
     p.add_argument("--transient", type=positive_int("--transient", 0), default=300,
                    help="forcing periods discarded (default 300)")
+    add_table_arguments(p)
 
 
 def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) -> None:
@@ -75,6 +77,8 @@ def backend_of(args: argparse.Namespace) -> Backend:
 
 
 def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
+    if tables_given(args):
+        return resolve_table_system(args)
     try:
         system = get_system(args.system)
     except ParameterError as exc:
