@@ -1,13 +1,14 @@
 """Benchmark of the table-driven gear pair against the cosine kernel, in the same run.
 
-Reports ns per RK4 step per core of
-  * the batched section kernel (``poincare``, what the sweeps, maps and Lyapunov runs use: the forcing
-    tabulated once per period), and
-  * the dense trajectory kernel (``trajectory``: the forcing evaluated at every step, as shooting and the
-    held-input plant step do),
+Reports ns per RK4 step per core (CPU time of this process) of
+  * the batched section kernel (``poincare``, what the sweeps, maps and Lyapunov runs use), over
+    300 transient + 100 recorded periods of 400 steps, 16 lanes, and
+  * the dense trajectory kernel (``trajectory``, one lane, 400 periods),
 for the built-in cosine gear pair and for tables: the Fourier form with 1, 16 and 32 harmonics and the
-resampled form (periodic spline) on 64 points, each table the square wave of a contact ratio of 1.6
-(the cosine for the 1-harmonic form).  Target: a kernel with a table <= 1.5x the cosine kernel's ns per step.
+resampled form (periodic spline) on 64 points, the stiffness table the square wave of a contact ratio
+of 1.6 (the cosine for the 1-harmonic form), the STE a cosine.  Both kernels tabulate the forcing once
+per period, so a table costs its tabulation (once per period and lane) and nothing per step.
+Target: a kernel with a table <= 1.5x the cosine kernel's ns per step.
 
 Usage: python bench/bench_tables.py [--json out.json] [--repeat 3]
 """
@@ -25,7 +26,7 @@ from gear_sim.kernels import kernels_for
 from gear_sim.mesh import MeshTable, mesh_model
 from gear_sim.model import GEAR_PAIR
 
-N, TRANS, REC, LANES = 400, 40, 20, 16
+N, TRANS, REC, LANES = 400, 300, 100, 16  # the settings of bench_sweep.py and the sweep verbs
 TRAJ_PERIODS = 400
 
 
@@ -42,13 +43,17 @@ def cosine(amplitude: float, kind: str, n: int = 128) -> MeshTable:
                      values=(1.0 if kind == "stiffness" else 0.0) + amplitude * np.cos(2 * np.pi * phase))
 
 
-def timed(fn, repeat: int) -> float:
-    fn()  # compile or load, and warm
-    best = np.inf
+def interleaved_best(fns: list, repeat: int) -> list[float]:
+    """Best CPU time of each function over ``repeat`` rounds, the functions taking turns within a round
+    (CPU time, not wall time, and taking turns: the machine is shared, and its load changes)."""
+    for fn in fns:
+        fn()  # compile or load, and warm
+    best = [np.inf] * len(fns)
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+        for i, fn in enumerate(fns):
+            t0 = time.process_time()
+            fn()
+            best[i] = min(best[i], time.process_time() - t0)
     return best
 
 
@@ -66,15 +71,19 @@ def main() -> int:
                      ("spline, 64 points", mesh_model(square_wave(), ste, points=64))):
         cases.append((label, m.system, m.param_vector()))
     omegas = np.linspace(0.5, 1.9, LANES)
-    rows = []
+    section, dense = [], []
     for label, system, p in cases:
         K = kernels_for(system)
         P = np.tile(p, (LANES, 1))
         P[:, system.frequency_index] = omegas
         X0 = np.tile([1.2, 0.0], (LANES, 1))
-        sec = timed(lambda: K.poincare(P, X0, N, TRANS, REC), args.repeat) / (LANES * N * (TRANS + REC)) * 1e9
-        traj = timed(lambda: K.trajectory(p, np.array([1.2, 0.0]), N, 0, TRAJ_PERIODS), args.repeat)
-        rows.append(dict(case=label, section_ns=sec, trajectory_ns=traj / (N * TRAJ_PERIODS) * 1e9))
+        section.append(lambda K=K, P=P, X0=X0: K.poincare(P, X0, N, TRANS, REC))
+        dense.append(lambda K=K, p=p: K.trajectory(p, np.array([1.2, 0.0]), N, 0, TRAJ_PERIODS))
+    sec = interleaved_best(section, args.repeat)
+    traj = interleaved_best(dense, args.repeat)
+    rows = [dict(case=label, section_ns=s_ / (LANES * N * (TRANS + REC)) * 1e9,
+                 trajectory_ns=t_ / (N * TRAJ_PERIODS) * 1e9)
+            for (label, _, _), s_, t_ in zip(cases, sec, traj)]
     base = rows[0]
     print(f"{'case':38s} {'section ns/step':>16s} {'ratio':>6s} {'trajectory ns/step':>19s} {'ratio':>6s}")
     ok = True
@@ -83,8 +92,8 @@ def main() -> int:
         r["trajectory_ratio"] = r["trajectory_ns"] / base["trajectory_ns"]
         print(f"{r['case']:38s} {r['section_ns']:16.2f} {r['section_ratio']:6.2f} {r['trajectory_ns']:19.2f} "
               f"{r['trajectory_ratio']:6.2f}")
-        ok &= r["section_ratio"] <= 1.5
-    print("target (section kernel with a table <= 1.5x the cosine kernel): " + ("met" if ok else "NOT MET"))
+        ok &= r["section_ratio"] <= 1.5 and r["trajectory_ratio"] <= 1.5
+    print("target (a kernel with a table <= 1.5x the cosine kernel): " + ("met" if ok else "NOT MET"))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(rows=rows, load_average=os.getloadavg()[0]), fh, indent=2)

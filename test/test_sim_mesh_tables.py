@@ -183,3 +183,13 @@ def test_cli_runs_a_sweep_with_a_table(tmp_path):
     assert r.returncode == 0, r.stderr
     with np.load(out / "bifurcation.npz") as z:
         assert z["points"].shape == (4, 4, 2) and np.all(np.isfinite(z["points"]))
+
+
+def test_trajectory_kernel_steps_as_the_section_kernel(tmp_path):
+    # both tabulate the forcing once per period: the trajectory's section points are poincare's
+    m = mesh_model(read_table(EXAMPLE, "stiffness"), harmonics=8)
+    for system, p in ((GEAR_PAIR, GEAR_PAIR.param_vector(omega=0.9)), (m.system, m.param_vector(omega=0.9))):
+        K = kernels_for(system)
+        traj = K.trajectory(p, np.array([1.2, 0.0]), 200, 5, 4)
+        pts, _ = K.poincare(p[None, :], np.array([[1.2, 0.0]]), 200, 5, 4)
+        assert np.array_equal(traj[200::200, 1:3], pts[0])

@@ -48,8 +48,7 @@ def kernel_steps() -> dict[str, str]:
         tangent.append(f"{ind}# column {col + 1}")
         tangent.append(f"{ind}u1 = {wa}[j]; u2 = {wb}[j]")
         tangent += rk4_step_source(("u1", "u2"), (f"{wa}[j]", f"{wb}[j]"), "hj", jrate, "l", ind)
-    traj = forcing_at_nodes("t", "h", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "h", _field_rate("0.0"),
-                                                              "", ind)
+    traj = tab + rk4_step_source(("x1", "x2"), ("x1", "x2"), "h", _field_rate("0.0"), "", ind)
     held = forcing_at_nodes("ts", "dt", ind) + rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", _field_rate("v"),
                                                                 "", ind)
     return dict(tabulated_forcing="\n".join(tab),

@@ -157,10 +157,21 @@ def poincare(P, X0, N, n_transient, n_record):
 @nb.njit(cache=True)
 def trajectory(p_row, x0, N, n_transient, n_periods):
     """Dense steady response: after n_transient periods, n_periods * N + 1 samples
-    of (t, x1, x2) at step h = T/N, t measured from the start (0). Returns (M, 3)."""
+    of (t, x1, x2) at step h = T/N, t measured from the start (0). Returns (M, 3).
+
+    The forcing is tabulated once per period at the stage nodes, as in the section kernels, so a
+    step costs the same whatever the forcing (a cosine or a mesh table) and the section points of
+    the trajectory are those of ``poincare``."""
     p = ({ptuple_row})
     T = 2.0 * math.pi / p_row[W]
     h = T / N
+    q0 = np.empty((2 * N + 1, 1))
+    q1 = np.empty((2 * N + 1, 1))
+    for k in range(2 * N + 1):
+        a, b = _forcing(0.5 * k * h, p)
+        q0[k, 0] = a
+        q1[k, 0] = b
+    j = 0
     x1 = x0[0]; x2 = x0[1]
     M = n_periods * N + 1
     out = np.empty((M, 3))
@@ -173,7 +184,7 @@ def trajectory(p_row, x0, N, n_transient, n_periods):
             out[i - start, 2] = x2
         if i == total:
             break
-        t = i * h
+        k = i % N
 {trajectory_step}
     return out
 
