@@ -126,7 +126,7 @@ def _rows(n, value=lambda i: 1.0 + 0.1 * i, header="phase,k", end=None):
     (_rows(10, end=5.0), 13, "not periodic: the value at the end of the cycle must equal the first"),
     (_rows(10).replace("0.9,", "1.3,"), 12, "not periodic: phase must lie within one mesh cycle"),
     (_rows(7), None, "at least 8 points over the cycle, got 7"),
-])
+], ids=["nan", "negative", "zero", "closing-row-differs", "beyond-one-cycle", "seven-points"])
 def test_bad_tables_name_the_file_the_line_and_the_bound(tmp_path, text, line, bound):
     path = _write(tmp_path, "# comment\n" + text)  # line numbers count the comment line too
     with pytest.raises(TableError) as exc:
