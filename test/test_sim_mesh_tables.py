@@ -174,6 +174,9 @@ def test_cli_bad_table_exits_2_naming_file_line_and_bound(tmp_path):
     assert f"{EXAMPLE}: line 6: the STE column must be one of ['e', 'e_um'], got 'k_n_per_m'" in r.stderr
     r = run_cli("continuation", "--mesh-table", str(EXAMPLE), "--set", "k1=0.1", "--out", str(tmp_path / "c"))
     assert r.returncode == 2 and "--set k1: --mesh-table gives it" in r.stderr
+    gear = next((REPO / "msg_configs" / "gears").glob("*.yaml"))
+    r = run_cli("bifurcation", "--mesh-table", str(EXAMPLE), "--gear", str(gear), "--out", str(tmp_path / "d"))
+    assert r.returncode == 2 and "do not combine with --gear yet" in r.stderr
 
 
 def test_cli_runs_a_sweep_with_a_table(tmp_path):

@@ -34,6 +34,9 @@ def resolve_table_system(args: argparse.Namespace) -> tuple[Any, dict[str, float
     """The table-driven system and its parameters (defaults, the tables, --set): UsageError naming a bad one."""
     if args.system != "gear_pair":
         raise UsageError(f"--mesh-table/--ste-table drive the gear pair; --system is {args.system!r}")
+    if getattr(args, "gear", None) is not None:
+        raise UsageError("--mesh-table/--ste-table take the dimensionless parameters (--set); "
+                         "they do not combine with --gear yet")
     sets = dict(args.sets)
     for name, flag in (("k1", "--mesh-table"), ("fe", "--ste-table")):
         if name in sets and getattr(args, flag[2:].replace("-", "_")) is not None:
