@@ -67,6 +67,8 @@ OFFLINE += [
      "give one sweep axis"),
     ("physical --backlash-um", SIM + ["physical", "--gear", GEAR, "--backlash-um", "-3"],
      "--backlash-um must be > 0"),
+    ("gear-adrc table --gear", ADRC + ["table", "--gear", "nosuch.yaml"], "'nosuch.yaml': cannot read"),
+    ("gear-adrc tune --gear", ADRC + ["tune", "--gear", "nosuch.toml"], "'nosuch.toml': cannot read"),
 ]
 #: the nodes: each starts rclpy before it reads its parameters, so each gets a ROS domain of its own
 NODES = [

@@ -12,6 +12,7 @@ from gear_adrc.config import ControllerConfig
 from gear_adrc.plotting import plot_tradeoff
 from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.gearargs import sampling_lines
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -46,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--settle", type=float, default=100.0, help="metrics over t >= T (default 100)")
     o = p.add_argument_group("output")
     o.add_argument("--out", default="results/adrc_tune")
+    o.add_argument("--gear", default=None, metavar="FILE",
+                   help="a gear file (docs/units.md): also print the real sample rate of the tuned h for that "
+                        "gear pair in each band, against the mesh frequency and its harmonics")
     o.add_argument("--quiet", action="store_true")
     add_backend_arguments(p)
 
@@ -72,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--settle must be >= 0 and < --duration = {args.duration:g}, got {args.settle:g}")
     if args.tune_fal and args.observer != "han":
         raise UsageError("--tune-fal is for --observer han (the linear observer has no fal)")
+    sampling_lines(args.gear, 0.01, [])  # a bad gear file is bad input: before the search
     targets = Targets(args.reduction, args.probe_noise_std, args.noise_bound, args.delay)
     backend = backend_from_args(args)
     out = output_dir(args.out)
@@ -96,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
              if c.observer == "han" else f"omega_o = {c.omega_o:.6g}")
     print(f"{'TUNED' if r.feasible else 'BEST FOUND (targets not met)'}: {c.observer}: {gains} "
           f"({r.evaluations} gain sets evaluated)")
+    for line in sampling_lines(args.gear, c.h, BAND_OMEGAS):
+        print(line)
     print(_table(r.bands, "per band, batched loop:"))
     print(_table(r.recheck, "per band, re-checked with simulate:"))
     h = r.history

@@ -5,12 +5,13 @@ import argparse
 
 import numpy as np
 
+from gear_sim.analysis.catalog import get_system
 from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_responses
 from gear_sim.analysis.table import write_rows
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.gearargs import add_gear_arguments, gear_context
 from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, progress_for, resolve_system, write_json
-from gear_sim.params import GearParams
+from gear_sim.params import GearParams, ParameterError
 from gear_sim.plotting import plot_response, plot_responses
 
 DESCRIPTION = ("Steady response at one or more values of omega (default: the paper's 0.5 0.8 1.0 1.2 1.4 "
@@ -32,7 +33,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    gear = gear_context(args, args.system, rpm_list=True)
+    try:
+        name = get_system(args.system).name
+    except ParameterError:
+        name = args.system  # resolve_system names the error
+    gear = gear_context(args, name, rpm_list=True)
     system, base = resolve_system(args)
     if gear is not None and args.rpm:
         args.omega = [float(gear.pair.omega_at(n)) for n in args.rpm]

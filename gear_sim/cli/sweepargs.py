@@ -102,27 +102,22 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
     base = dict(zip(system.param_names, system.defaults)) if base is None else base
     axis = physical_axis(args, gear_context(args, system.name), args.param, args.num)
     if axis is not None:
-        name, values = axis
-        for v in (values[0], values[-1]):
-            try:
-                GearParams(**{**base, name: float(v)})
-            except ParameterError as exc:
-                raise UsageError(f"--{'rpm' if name == 'omega' else 'torque'}: {exc}") from None
-        return name, values
-    name = args.param or system.frequency_param
-    if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
-    if not args.stop > args.start:
-        raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
-    if name == system.frequency_param and args.start <= 0:
-        raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
-    values = np.linspace(args.start, args.stop, args.num)
+        (name, values), flags = axis, f"--{'rpm' if axis[0] == 'omega' else 'torque'}"
+    else:
+        name, flags = args.param or system.frequency_param, "--start/--stop"
+        if name not in system.param_names:
+            raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        if not args.stop > args.start:
+            raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
+        if name == system.frequency_param and args.start <= 0:
+            raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
+        values = np.linspace(args.start, args.stop, args.num)
     if system.name == "gear_pair":
         for v in (values[0], values[-1]):
             try:
                 GearParams(**{**base, name: float(v)})
             except ParameterError as exc:
-                raise UsageError(f"--start/--stop: {exc}") from None
+                raise UsageError(f"{flags}: {exc}") from None
     return name, values
 
 
