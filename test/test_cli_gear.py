@@ -77,3 +77,15 @@ def test_physical_verb_reads_the_gear_file(capsys, pair):
     assert out["omega"] == pytest.approx(1.0, rel=1e-12)
     assert out["omega0"] == pytest.approx(pair.omega0, rel=1e-12)
     assert out["resonance_rpm"] == pytest.approx(12978.78, abs=0.01)
+
+
+def test_orbits_over_an_rpm_range_give_bifurcations_in_rpm(tmp_path, capsys, pair):
+    """The start (10 000 rpm) is outside the range: the branch starts at its low end."""
+    assert main(["orbits", "--gear", str(GEAR), "--rpm", "8800", "9400", "--x0", "1.2", "0", "--settle", "100",
+                 "--diagram", "0", "--max-points", "30", "--quiet", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    fold = [line for line in out.splitlines() if " fold " in line]
+    assert fold, out
+    omega = float(fold[0].split("at omega = ")[1].split()[0])
+    rpm = float(fold[0].split("(speed_rpm ")[1].split(")")[0])
+    assert 8800 < rpm < 9400 and rpm == pytest.approx(pair.rpm_at(omega), rel=1e-5)

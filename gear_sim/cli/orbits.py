@@ -32,7 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_param_argument(p, "continued")
     p.add_argument("--to", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="the branches are followed until the parameter leaves [LO, HI] (required unless "
-                        "--gear with --rpm or --torque LO HI gives the range)")
+                        "--gear with --rpm or --torque LO HI gives the range; the start is then the operating point "
+                        "of the gear file, or LO if that is outside)")
     p.add_argument("--start-omega", type=positive_float("--start-omega"), default=None,
                    help="forcing frequency of the start orbits (same as --set omega=...)")
     p.add_argument("--start", type=float, default=None, help="value of --param of the start orbits")
@@ -92,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
         base[system.frequency_param] = args.start_omega
     if args.start is not None:
         base[name] = args.start
+    if axis and args.start is None and args.start_omega is None and not lo <= base[name] <= hi:
+        base[name] = lo  # the gear file's operating point is outside the physical range: start at its low end
     if not lo <= base[name] <= hi:
         raise UsageError(f"the start value {name} = {base[name]:g} is outside --to [{lo:g}, {hi:g}]")
     if args.ds > args.ds_max:
