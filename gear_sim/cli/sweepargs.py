@@ -12,6 +12,7 @@ import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, add_figures_argument, output_dir, positive_int
 from gear_sim.cli.gearargs import GearContext, add_gear_arguments, gear_context, physical_axis
+from gear_sim.cli.meshargs import add_table_arguments, resolve_table_system, tables_given
 from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
@@ -42,6 +43,7 @@ def add_system_arguments(p: argparse.ArgumentParser) -> None:
                    help="RK4 steps per forcing period (default 400)")
     p.add_argument("--transient", type=positive_int("--transient", 0), default=300,
                    help="forcing periods discarded (default 300)")
+    add_table_arguments(p)
 
 
 def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) -> None:
@@ -75,6 +77,8 @@ def backend_of(args: argparse.Namespace) -> Backend:
 
 
 def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
+    if tables_given(args):
+        return resolve_table_system(args)
     try:
         system = get_system(args.system)
     except ParameterError as exc:
@@ -102,27 +106,22 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
     base = dict(zip(system.param_names, system.defaults)) if base is None else base
     axis = physical_axis(args, gear_context(args, system.name), args.param, args.num)
     if axis is not None:
-        name, values = axis
-        for v in (values[0], values[-1]):
-            try:
-                GearParams(**{**base, name: float(v)})
-            except ParameterError as exc:
-                raise UsageError(f"--{'rpm' if name == 'omega' else 'torque'}: {exc}") from None
-        return name, values
-    name = args.param or system.frequency_param
-    if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
-    if not args.stop > args.start:
-        raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
-    if name == system.frequency_param and args.start <= 0:
-        raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
-    values = np.linspace(args.start, args.stop, args.num)
+        (name, values), flags = axis, f"--{'rpm' if axis[0] == 'omega' else 'torque'}"
+    else:
+        name, flags = args.param or system.frequency_param, "--start/--stop"
+        if name not in system.param_names:
+            raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        if not args.stop > args.start:
+            raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
+        if name == system.frequency_param and args.start <= 0:
+            raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
+        values = np.linspace(args.start, args.stop, args.num)
     if system.name == "gear_pair":
         for v in (values[0], values[-1]):
             try:
                 GearParams(**{**base, name: float(v)})
             except ParameterError as exc:
-                raise UsageError(f"--start/--stop: {exc}") from None
+                raise UsageError(f"{flags}: {exc}") from None
     return name, values
 
 
