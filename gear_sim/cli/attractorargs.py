@@ -6,7 +6,7 @@ from typing import Any
 
 from gear_sim.analysis.attractors import Box, SearchSettings
 from gear_sim.cli.gearargs import add_gear_arguments
-from gear_sim.cli.common import UsageError, finite_float, positive_float, positive_int
+from gear_sim.cli.common import UsageError, positive_float, positive_int
 from gear_sim.cli.meshargs import add_table_arguments
 from gear_sim.cli.sweepargs import add_format_argument, parse_assignment
 from gear_sim.execution import add_backend_arguments
@@ -26,20 +26,6 @@ def add_system_arguments(p: argparse.ArgumentParser, *, gear_axes: bool = True) 
                    f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS)})")
     add_gear_arguments(p, axes=gear_axes)
     add_table_arguments(p)
-
-
-def add_param_argument(p: argparse.ArgumentParser, what: str = "varied") -> None:
-    """``--param``: the parameter the verb varies; :func:`param_of` reads it."""
-    p.add_argument("--param", default=None, help=f"parameter {what} (default: the forcing frequency, omega)")
-
-
-def param_of(args: argparse.Namespace, system: Any) -> str:
-    """The name given by ``--param`` (default the system's forcing frequency), checked."""
-    name = args.param or system.frequency_param
-    if name not in system.param_names:
-        raise UsageError(f"--param {name}: unknown parameter of {system.name}; "
-                         f"known: {list(system.param_names)}")
-    return name
 
 
 def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial conditions") -> None:

@@ -8,11 +8,11 @@ import numpy as np
 
 from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
 from gear_sim.analysis.table import write_rows
-from gear_sim.cli.attractorargs import (add_output_arguments, add_param_argument, add_search_arguments,
-                                        add_system_arguments, box_of, param_of, resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
+                                        resolve_params, settings_of)
 from gear_sim.cli.gearargs import gear_context, physical_axis
 from gear_sim.cli.common import UsageError, output_dir, positive_int
-from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
+from gear_sim.cli.sweepargs import add_param_argument, backend_of, param_of, progress_for, write_json
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_continuation
 

@@ -10,9 +10,9 @@ from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, map_blocks, parame
 from gear_sim.analysis.table import write_blocks
 from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
-                                        finite_float, resolve_params, settings_of)
+                                        resolve_params, settings_of)
 from gear_sim.cli.gearargs import AXIS_FLAGS, gear_context
-from gear_sim.cli.common import UsageError, output_dir, positive_int
+from gear_sim.cli.common import UsageError, finite_float, output_dir, positive_int
 from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_parameter_map

@@ -11,10 +11,10 @@ import numpy as np
 from gear_sim.analysis.branches import orbit_branches, save_branches
 from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
-from gear_sim.cli.attractorargs import add_param_argument, add_system_arguments, param_of, resolve_params
+from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
 from gear_sim.cli.gearargs import gear_context, physical_axis
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
-from gear_sim.cli.sweepargs import backend_of
+from gear_sim.cli.sweepargs import add_param_argument, backend_of, param_of
 from gear_sim.execution import Backend, add_backend_arguments
 from gear_sim.params import ParameterError
 

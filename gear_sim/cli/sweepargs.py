@@ -48,7 +48,7 @@ def add_system_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) -> None:
     add_system_arguments(p)
-    p.add_argument("--param", default=None, help="parameter swept (default: the forcing frequency, omega)")
+    add_param_argument(p, "swept")
     p.add_argument("--start", type=float, default=0.1, help="first value (default 0.1)")
     p.add_argument("--stop", type=float, default=2.0, help="last value (default 2.0)")
     p.add_argument("--num", type=positive_int("--num", 2), default=default_num,
@@ -108,9 +108,7 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
     if axis is not None:
         (name, values), flags = axis, f"--{'rpm' if axis[0] == 'omega' else 'torque'}"
     else:
-        name, flags = args.param or system.frequency_param, "--start/--stop"
-        if name not in system.param_names:
-            raise UsageError(f"--param {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
+        name, flags = param_of(args, system), "--start/--stop"
         if not args.stop > args.start:
             raise UsageError(f"--stop must be > --start, got start={args.start:g} stop={args.stop:g}")
         if name == system.frequency_param and args.start <= 0:
@@ -123,6 +121,20 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
             except ParameterError as exc:
                 raise UsageError(f"{flags}: {exc}") from None
     return name, values
+
+
+def add_param_argument(p: argparse.ArgumentParser, what: str = "varied") -> None:
+    """``--param``: the parameter the verb varies; :func:`param_of` reads it."""
+    p.add_argument("--param", default=None, help=f"parameter {what} (default: the forcing frequency, omega)")
+
+
+def param_of(args: argparse.Namespace, system: Any) -> str:
+    """The name given by ``--param`` (default the system's forcing frequency), checked."""
+    name = args.param or system.frequency_param
+    if name not in system.param_names:
+        raise UsageError(f"--param {name}: unknown parameter of {system.name}; "
+                         f"known: {list(system.param_names)}")
+    return name
 
 
 def add_format_argument(p: argparse.ArgumentParser) -> None:
