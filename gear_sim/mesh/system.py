@@ -109,18 +109,25 @@ def _system(name: str, forcing, names: tuple[str, ...], defaults: tuple[float, .
                         regime=contact_regime, switching=GEAR_PAIR.switching)
 
 
+def _cached(key: str, make) -> ForcedSystem:
+    """The module attribute ``key`` (a system made once per size, so worker processes can name it)."""
+    if key not in globals():
+        globals()[key] = make()
+    return globals()[key]
+
+
 def fourier_system(harmonics: int) -> ForcedSystem:
     """The Fourier-form system of ``harmonics`` harmonics (``FOURIER_<H>``; defaults: the paper's cosines)."""
-    key = f"FOURIER_{int(harmonics)}"
-    if key not in globals():
-        if harmonics < 1:
-            raise ValueError(f"harmonics must be >= 1, got {harmonics}")
+    if harmonics < 1:
+        raise ValueError(f"harmonics must be >= 1, got {harmonics}")
+
+    def make() -> ForcedSystem:
         g = GearParams()
         coef = np.zeros((2, harmonics, 2))
         coef[0, 0, 0], coef[1, 0, 0] = g.k1, g.fe
-        globals()[key] = _system(f"gear_mesh_fourier{harmonics}", fourier_forcing, fourier_names(harmonics),
-                                 _base_defaults() + tuple(coef.ravel()), f"Fourier series, {harmonics} harmonics")
-    return globals()[key]
+        return _system(f"gear_mesh_fourier{harmonics}", fourier_forcing, fourier_names(harmonics),
+                       _base_defaults() + tuple(coef.ravel()), f"Fourier series, {harmonics} harmonics")
+    return _cached(f"FOURIER_{int(harmonics)}", make)
 
 
 def cosine_knots(amplitude: float, points: int) -> tuple[np.ndarray, np.ndarray]:
@@ -138,15 +145,15 @@ def spline_params(k_knots: tuple[np.ndarray, np.ndarray], e_second: np.ndarray) 
 
 def spline_system(points: int) -> ForcedSystem:
     """The resampled-form system of ``points`` knots (``SPLINE_<M>``; defaults: the paper's cosines)."""
-    key = f"SPLINE_{int(points)}"
-    if key not in globals():
-        if points < 8:
-            raise ValueError(f"points must be >= 8, got {points}")
+    if points < 8:
+        raise ValueError(f"points must be >= 8, got {points}")
+
+    def make() -> ForcedSystem:
         g = GearParams()
         coef = spline_params(cosine_knots(g.k1, points), cosine_knots(g.fe, points)[1])
-        globals()[key] = _system(f"gear_mesh_spline{points}", spline_forcing, spline_names(points),
-                                 _base_defaults() + coef, f"periodic cubic spline, {points} points")
-    return globals()[key]
+        return _system(f"gear_mesh_spline{points}", spline_forcing, spline_names(points),
+                       _base_defaults() + coef, f"periodic cubic spline, {points} points")
+    return _cached(f"SPLINE_{int(points)}", make)
 
 
 def __getattr__(name: str) -> ForcedSystem:
