@@ -220,7 +220,10 @@ def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonito
         monitor.poll(0.05)
         sim_t = monitor.t
         now = time.monotonic()
-        plant_rc = children["plant"].poll()
+        # one poll of every process per pass: the plant may exit between two polls, and a
+        # second poll would then see a plant that ran its max_samples as one that died
+        status = {name: c.poll() for name, c in children.items()}
+        plant_rc = status["plant"]
         if not controller_stopped and (plant_rc == 0 or monitor.diagnostics.get("samples", 0.0) >= plan.n_samples):
             # the plant ran its max_samples (its final statistics say so, or it has exited): no
             # measurement comes any more, so stop the controller now, before its watchdog
@@ -233,12 +236,12 @@ def watch(plan: SessionPlan, children: dict[str, Child], monitor: ProgressMonito
             while time.monotonic() < t_end:  # its final diagnostics
                 monitor.poll(0.05)
             return True, monitor.t
-        dead = [c for c in children.values() if c.poll() is not None
-                and not (controller_stopped and c.name == "controller")]
+        dead = [(c, rc) for name, c in children.items() if (rc := status[name]) is not None
+                and not (controller_stopped and name == "controller")]
         if dead:
-            for c in dead:
-                problems.append(f"{c.name} exited early with status {c.poll()} (log: {c.log_path})")
-                say(f"session: error: {c.name} exited early with status {c.poll()}; last lines of "
+            for c, rc in dead:
+                problems.append(f"{c.name} exited early with status {rc} (log: {c.log_path})")
+                say(f"session: error: {c.name} exited early with status {rc}; last lines of "
                     f"{c.log_path}:\n{c.tail()}")
             return False, sim_t
         if interrupts.interrupted:
