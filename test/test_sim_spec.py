@@ -66,11 +66,31 @@ def _is_literal(node: ast.AST) -> bool:
     return False
 
 
+def _generated_specs(node: ast.GeneratorExp | ast.ListComp):
+    """(name, line, "spec") of rows written as ``ParamSpec(f"beta{i}", ...) for i in (2, 3)`` (or
+    ``for i, beta in ((2, 1200.0), ...)``) over a literal tuple: one declaration per element."""
+    call = node.elt
+    if not (isinstance(call, ast.Call) and call.args and isinstance(call.args[0], ast.JoinedStr)
+            and len(node.generators) == 1):
+        return
+    f = call.func
+    if (f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else "") not in _SPEC_CALLS:
+        return
+    gen = node.generators[0]
+    targets = [gen.target] if isinstance(gen.target, ast.Name) else list(getattr(gen.target, "elts", []))
+    for item in ast.literal_eval(gen.iter):
+        values = dict(zip((t.id for t in targets), item if len(targets) > 1 else (item,)))
+        yield "".join(str(v.value) if isinstance(v, ast.Constant) else str(values[v.value.id])
+                      for v in call.args[0].values), call.lineno, "spec"
+
+
 def _declarations(tree: ast.AST):
     """(name, line, kind) of every literal default in a module: spec rows ``ParamSpec("name", ...)``,
     annotated fields ``name: float = 0.06``, function defaults ``name=0.06`` and ``--name`` options."""
     for node in ast.walk(tree):
-        if isinstance(node, ast.Call):
+        if isinstance(node, (ast.GeneratorExp, ast.ListComp)):
+            yield from _generated_specs(node)
+        elif isinstance(node, ast.Call):
             f = node.func
             fname = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
             if (fname in _SPEC_CALLS and node.args and isinstance(node.args[0], ast.Constant)
@@ -117,8 +137,10 @@ def test_the_scan_sees_every_kind_of_declaration():
            "class C:\n    b: float = 0.06\n"
            "def f(c=2, *, d=float('inf')): pass\n"
            "p.add_argument('--e-f', default=(1.2, 0.0))\n"
-           "def g(h=None, k=X): pass\n")
-    assert sorted(n for n, _, _ in _declarations(ast.parse(src))) == ["a", "b", "c", "d", "e_f"]
+           "def g(h=None, k=X): pass\n"
+           "S = (*(ParamSpec(f'g{i}', float, v) for i, v in ((1, 0.5), (2, 0.7))),\n"
+           "     *[ParamSpec(f'm{i}x', float, 1.0) for i in (3,)])\n")
+    assert sorted(n for n, _, _ in _declarations(ast.parse(src))) == ["a", "b", "c", "d", "e_f", "g1", "g2", "m3x"]
 
 
 # --------------------------------------------------------------------------- tables -> dataclasses, ROS
