@@ -139,6 +139,27 @@ def _empty_result(n_samples: int, settle_time: float) -> BatchResult:
     return BatchResult(**kw, n_samples=n_samples, settle_time=settle_time)
 
 
+#: lanes per distinct omega from which those lanes run as a kernel call of their own: one omega
+#: keeps its cos at the RK4 nodes in registers, faster than the per-lane copies of a mixed call
+#: (results are the same either way: each lane equals ``simulate``)
+LANES_PER_OMEGA_CALL = 32
+
+
+def _kernel_groups(lanes: LaneSettings) -> list[tuple[float, np.ndarray]]:
+    """(h, lane indices) of each kernel call: lanes share h; a few omegas shared by many lanes
+    (band sweeps, Monte Carlo) get a call each, many distinct omegas (a speed axis) share one."""
+    groups = []
+    for h in np.unique(lanes.h):
+        idx = np.flatnonzero(lanes.h == h)
+        omegas = lanes.PL[idx, 4]
+        distinct = np.unique(omegas)
+        if len(idx) >= LANES_PER_OMEGA_CALL * len(distinct) > LANES_PER_OMEGA_CALL:
+            groups.extend((h, idx[omegas == w]) for w in distinct)
+        else:
+            groups.append((h, idx))
+    return groups
+
+
 def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: float, record: bool = False,
               blowup: float = BLOWUP, noise: np.ndarray | None = None) -> BatchResult:
     """Run the kernel for ``lanes`` in this process (grouped by h); results in lane order.
@@ -154,8 +175,7 @@ def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: f
     if noise is not None and noise.shape != (R, n + 1):
         raise ParameterError(f"noise must have shape (runs, n_samples + 1) = {(R, n + 1)}, got {noise.shape}")
     fn = kernel()
-    for h in np.unique(lanes.h):
-        idx = np.flatnonzero(lanes.h == h)
+    for h, idx in _kernel_groups(lanes):
         Mg = np.empty((len(idx), len(M_COLUMNS)))
         Rg = np.empty((len(idx), n + 1 if record else 0, len(TRACE_COLUMNS)))
         ng = np.empty((len(idx), 0)) if noise is None else np.ascontiguousarray(noise[idx])
