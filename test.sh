@@ -10,7 +10,9 @@
 #      conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2 workers in the
 #      idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the CPU the loops leave
 #      and send nothing over DDS; their output follows the real-time part's;
-#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel;
+#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel, and but the
+#      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
+#      tested by the other session tests);
 #   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
@@ -71,7 +73,8 @@ cat "$offline_log"
 echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
 keep $offline_status
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
-  "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" test "$@"
+  "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
+  --deselect test/test_loop_session.py::test_readme_session_examples_as_written test "$@"
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
   "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 exit $status
