@@ -153,7 +153,7 @@ def _kernel_groups(lanes: LaneSettings) -> list[tuple[float, np.ndarray]]:
         idx = np.flatnonzero(lanes.h == h)
         omegas = lanes.PL[idx, 4]
         distinct = np.unique(omegas)
-        if len(idx) >= LANES_PER_OMEGA_CALL * len(distinct) > LANES_PER_OMEGA_CALL:
+        if len(distinct) > 1 and len(idx) >= LANES_PER_OMEGA_CALL * len(distinct):
             groups.extend((h, idx[omegas == w]) for w in distinct)
         else:
             groups.append((h, idx))
