@@ -35,7 +35,7 @@ class UnitSpec:
 def registry():
     """The one pint unit registry (built on first use: importing pint takes a while)."""
     import pint
-    return pint.UnitRegistry(cache_folder=":auto:")
+    return pint.UnitRegistry()
 
 
 #: units of a rotational speed pint would read as cycles per second but convert through radians
