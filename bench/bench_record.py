@@ -46,7 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_loop import cpu_seconds
+from loop_runs import cpu_seconds
 from gear_sim import contract as C
 
 TARGET_MSGS_PER_S = 50_000

@@ -1,8 +1,8 @@
 """The messages of an MCAP file's chunks as numpy arrays, chunk by chunk, CRC checked (no ROS imports).
 
 :func:`iter_blocks` reads the chunks the summary's chunk indexes list, each
-with one read: the chunk record is decompressed once (zstd, lz4 or none), its
-CRC (crc32 of the uncompressed records) is checked, and the message records
+with one read: the chunk record is decompressed once and its CRC checked
+(mcap's ``get_chunk_data_stream``, :func:`.records.chunk_data`), and the message records
 are found from the chunk's message-index records and then *verified* against
 the records themselves: every found offset must hold a message record, and
 the records must tile the chunk (opcode, length, next record) from its first
@@ -18,13 +18,12 @@ blocks, one after another, are in log-time order.
 from __future__ import annotations
 
 import struct
-import zlib
 from dataclasses import dataclass
 from typing import Iterator, Mapping, Optional
 
 import numpy as np
 
-from gear_sim.storage.records import RecordCut, walk
+from gear_sim.storage.records import RecordCut, chunk_data, read_record, walk
 
 _MESSAGE = 0x05
 _MESSAGE_INDEX = 0x07
@@ -62,20 +61,6 @@ class Block:
     def take(self, idx: np.ndarray) -> "Block":
         return Block(self.buf, self.channel_id[idx], self.seq[idx], self.log_ns[idx], self.pub_ns[idx],
                      self.data_start[idx], self.data_end[idx])
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise ValueError(f"unknown chunk compression {compression!r}")
 
 
 def _walk(raw: bytes, lo: int, hi: int, where: str) -> list[int]:
@@ -121,20 +106,9 @@ def read_chunk(f, ci) -> Block:
     if len(rec) != length or rec[0] != _CHUNK or struct.unpack_from("<Q", rec, 1)[0] != length - 9:
         raise ChunkDamage(f"the chunk record at byte {start} is not where the index says")
     try:
-        _, _, usize, crc, clen = struct.unpack_from("<QQQII", rec, 9)
-        compression = rec[41:41 + clen].decode("ascii")
-        rlen = struct.unpack_from("<Q", rec, 41 + clen)[0]
-        body = rec[49 + clen:49 + clen + rlen]
-        if len(body) != rlen:
-            raise ValueError(f"its records length {rlen} runs past the record")
-        raw = _decompress(compression, body, usize)
-    except Exception as exc:
+        raw = chunk_data(read_record(_CHUNK, memoryview(rec)[9:]))
+    except Exception as exc:  # a field that does not parse, the decompressor's own error, the CRC
         raise ChunkDamage(f"{where} ({type(exc).__name__}: {exc})") from None
-    if len(raw) != usize:
-        raise ChunkDamage(f"{where} (decompressed to {len(raw)} bytes, the chunk says {usize})")
-    if crc and zlib.crc32(raw) != crc:
-        raise ChunkDamage(f"{where} (CRC of the uncompressed records {zlib.crc32(raw):#010x} does not match "
-                          f"the stored {crc:#010x})")
     arr = np.frombuffer(raw, np.uint8)
     offs = _index_offsets(f, ci)
     if offs is not None and len(offs) and (offs[-1] + _MSG_HEAD > len(raw) or offs[0] < 0):

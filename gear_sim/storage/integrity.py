@@ -3,10 +3,10 @@
 :func:`check_complete` finds the footer and the closing magic, or else walks
 the records (:mod:`.records`) to name the byte where the file is cut off or
 damaged.  :func:`check_summary_crc` checks the footer's summary CRC, which
-mcap's reader does not check.  :func:`damaged_chunk` names the first indexed
-chunk that fails to decompress or its CRC (mcap's ``breakup_chunk`` with CRC
-validation).  Every error is a :class:`BagReadError` with the command that
-rebuilds a valid file from the intact chunks (no ROS imports).
+mcap's reader does not check (``mcap.reader`` 1.6 reads the footer's
+``summary_crc`` and never compares it).  Every error is a
+:class:`BagReadError` with the command that rebuilds a valid file from the
+intact chunks (no ROS imports).
 """
 from __future__ import annotations
 
@@ -15,12 +15,9 @@ import os
 import struct
 import zlib
 from pathlib import Path
-from typing import Optional
 
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Chunk
-from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
+from mcap.stream_reader import MAGIC_SIZE
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from gear_sim.storage.records import RecordCut, is_record_type, opcode_name, walk
@@ -128,19 +125,3 @@ def check_summary_crc(p: Path, f) -> None:
     if crc != stored:
         raise BagReadError(f"{p}: damaged: the summary section (bytes {summary_start}-{footer_at + _FOOTER_SIZE}) "
                            f"fails its CRC check (stored {stored:#010x}, computed {crc:#010x}); {recover_hint(p)}")
-
-
-def damaged_chunk(p: Path, f, summary) -> Optional[str]:
-    """Which indexed chunk fails to decompress or its CRC, as text with its byte offset (None if none)."""
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        f.seek(ci.chunk_start_offset)
-        try:
-            opcode = f.read(1)[0]
-            length = struct.unpack("<Q", f.read(8))[0]
-            if opcode != Opcode.CHUNK or length != ci.chunk_length - 9:
-                return f"the chunk record at byte {ci.chunk_start_offset} is not where the index says"
-            chunk = Chunk.read(ReadDataStream(f))
-            breakup_chunk(chunk, validate_crc=True)
-        except Exception as exc:
-            return f"the chunk at bytes {ci.chunk_start_offset}-{ci.chunk_start_offset + ci.chunk_length} ({exc})"
-    return None

@@ -25,9 +25,8 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader, make_reader
 
 from gear_sim.storage.chunks import Block, ChunkDamage, iter_blocks
-from gear_sim.storage.integrity import BagReadError, check_complete, check_summary_crc, damaged_chunk, recover_hint
+from gear_sim.storage.integrity import BagReadError, check_complete, check_summary_crc, recover_hint
 from gear_sim.qos import QosRecord, parse_offered_qos
-from gear_sim.storage.partfile import PART_SUFFIX
 
 
 # mcap 1.6 renamed the inclusive lower time bound from start_time to starting_at
@@ -96,20 +95,10 @@ def read_summary(path: str | os.PathLike) -> BagSummary:
     """
     p, f = _open(path)
     with f:
-        check_complete(p, f)
-        check_summary_crc(p, f)
-        try:
-            reader = make_reader(f, validate_crcs=True)
-            header = reader.get_header()
-            summary = reader.get_summary()
-        except (McapError, ValueError, EOFError) as exc:
-            hint = ""
-            if p.name.endswith(PART_SUFFIX) or "footer" in str(exc).lower() or "magic" in str(exc).lower():
-                hint = " (if it is a recording that was cut off, run 'gear-sim recover' on it)"
-            raise BagReadError(f"{p}: cannot read the MCAP summary: {exc}{hint}") from None
-        if summary is None or summary.statistics is None:
-            raise BagReadError(f"{p}: the file has no summary with statistics "
-                               "(if it is a recording that was cut off, run 'gear-sim recover' on it)")
+        summary = _summary_of(p, f)
+        if summary.statistics is None:
+            raise BagReadError(f"{p}: the file has no summary with statistics; {recover_hint(p)}")
+        header = _header_of(p, f)
         stats = summary.statistics
         topics: dict[str, TopicSummary] = {}
         for cid, ch in summary.channels.items():
@@ -146,15 +135,7 @@ def _legacy_iter(p: Path, f, wanted, start_ns, log_time_order) -> Iterator[Recor
             yield RecordedMessage(channel.topic, schema.name if schema else "", message.log_time,
                                   message.publish_time, message.sequence, message.data)
     except Exception as exc:  # McapError, a decompressor's own error (zstandard.ZstdError), EOFError, ...
-        where = None
-        try:
-            summary = reader.get_summary() if isinstance(reader, SeekingReader) else None
-            where = damaged_chunk(p, f, summary) if summary is not None else None
-        except Exception:
-            pass
-        if where is not None:
-            raise BagReadError(f"{p}: damaged: {where}; {recover_hint(p)}") from None
-        raise BagReadError(f"{p}: cannot read messages: {exc}") from None
+        raise BagReadError(f"{p}: cannot read messages: {exc}; {recover_hint(p)}") from None
 
 
 def _blocks(p: Path, f, summary, channels, *, start_ns=None, log_time_order=True):
@@ -178,6 +159,14 @@ def _summary_of(p: Path, f):
     if summary is None:
         raise BagReadError(f"{p}: the file has no summary section; {recover_hint(p)}")
     return summary
+
+
+def _header_of(p: Path, f):
+    """The header record of a checked file (mcap's reader)."""
+    try:
+        return make_reader(f).get_header()
+    except (McapError, ValueError, EOFError, struct.error) as exc:
+        raise BagReadError(f"{p}: cannot read the MCAP header: {exc}; {recover_hint(p)}") from None
 
 
 def _wanted_channels(summary, topics: Optional[Iterable[str]]) -> dict[int, tuple[str, str]]:

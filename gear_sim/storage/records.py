@@ -1,18 +1,34 @@
-"""The one walk over MCAP record headers (opcode, length) that the checks and recovery share (no ROS imports).
+"""The one walk over MCAP records, and the one way to open a chunk, that the reader, the checks and
+recovery share (no ROS imports).
 
 MCAP is a sequence of records, each an opcode byte, a uint64 length and that
 many bytes; a chunk's records are the same inside.  :func:`walk` steps from
 header to header over a bytes-like buffer (bytes, mmap), the file's records or
 a chunk's, and :class:`RecordCut` says where a header or a record runs past
 the end, so that every caller names the same byte.  Parsing the records'
-fields is the mcap library's (``mcap.records``); this only finds them.
+fields is the mcap library's (``mcap.records``, through :func:`read_record`,
+which insists that the fields use exactly the record's length), and so is
+opening a chunk (``mcap.stream_reader.get_chunk_data_stream``: decompression
+and the CRC check, through :func:`chunk_data`).
+
+mcap's own readers (``StreamReader``, ``SeekingReader``) also walk records,
+but stop at the first damaged one and make a Python object of every message:
+``bench/bench_record.py`` reads a session with ``make_reader`` 7.3x slower
+than :mod:`.chunks` does on this walk, and recovery must go on past damage.
 """
 from __future__ import annotations
 
+import io
 import struct
+import sys
 from typing import Iterator, Optional
 
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex, Schema,
+                          Statistics)
+from mcap.stream_reader import get_chunk_data_stream
 
 #: a record's header: opcode u8, length u64
 HEADER = struct.Struct("<BQ")
@@ -83,3 +99,53 @@ def walk(buf, lo: int, hi: int) -> Iterator[tuple[int, int, int]]:
         opcode, length = record_at(buf, pos, hi)
         yield pos, opcode, length
         pos += HEADER.size + length
+
+
+class _StrictStream(ReadDataStream):
+    """A ReadDataStream that refuses short reads (mcap's returns fewer bytes silently)."""
+
+    def read(self, length: int) -> bytes:
+        if length < 0 or length > sys.maxsize:
+            raise EndOfFile()
+        data = super().read(length)
+        if len(data) != length:
+            raise EndOfFile()
+        return data
+
+
+_RECORD_TYPES = {Opcode.HEADER: Header, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk,
+                 Opcode.MESSAGE_INDEX: MessageIndex, Opcode.STATISTICS: Statistics, Opcode.FOOTER: Footer,
+                 Opcode.DATA_END: DataEnd, Opcode.CHUNK_INDEX: ChunkIndex}
+#: the record types :func:`read_record` parses (the others are skipped or rebuilt by their users)
+PARSED = frozenset(_RECORD_TYPES) | {Opcode.MESSAGE}
+
+
+def read_record(opcode: int, body) -> object:
+    """One record body parsed by ``mcap.records``; its fields must use exactly ``len(body)`` bytes.
+
+    Raises
+    ------
+    ValueError, EndOfFile, KeyError, ... : the body does not parse as that record type.
+    """
+    stream = _StrictStream(io.BytesIO(body))
+    if opcode == Opcode.MESSAGE:
+        rec = Message.read(stream, len(body))
+    else:
+        rec = _RECORD_TYPES[opcode].read(stream)
+    if stream.count != len(body):
+        raise ValueError(f"its fields use {stream.count} of its {len(body)} bytes")
+    return rec
+
+
+def chunk_data(chunk: Chunk) -> bytes:
+    """The records of ``chunk``, decompressed and CRC-checked by mcap (a chunk with CRC 0 is not checked).
+
+    Raises
+    ------
+    ValueError : it decompresses to another size than its header says.
+    mcap's CRCValidationError, or the decompressor's own error : damaged data.
+    """
+    stream, n = get_chunk_data_stream(chunk, validate_crc=True)
+    if n != chunk.uncompressed_size:
+        raise ValueError(f"decompresses to {n} bytes, not the {chunk.uncompressed_size} its header says")
+    return stream.read(n) if n else b""

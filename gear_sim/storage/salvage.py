@@ -10,25 +10,21 @@ The record headers are walked by :mod:`.records`, as everywhere else.
 """
 from __future__ import annotations
 
-import io
 import re
 import struct
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile, McapError
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex,
-                          Schema, Statistics)
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.records import Chunk, Message
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from gear_sim.storage.bag import BagTopic
 from gear_sim.storage.records import HEADER as _RECORD_HEADER
-from gear_sim.storage.records import RecordCut, is_record_type, opcode_name, record_at, walk
+from gear_sim.storage.records import (PARSED, RecordCut, chunk_data, is_record_type, opcode_name, read_record,
+                                      record_at, walk)
 
 #: a message record's fields before its data: channel id, sequence, log time, publish time
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
@@ -137,18 +133,6 @@ class Damage(Exception):
         self.end = end
 
 
-class _StrictStream(ReadDataStream):
-    """A ReadDataStream that refuses short reads (mcap's returns fewer bytes silently)."""
-
-    def read(self, length: int) -> bytes:
-        if length < 0 or length > sys.maxsize:
-            raise EndOfFile()
-        data = super().read(length)
-        if len(data) != length:
-            raise EndOfFile()
-        return data
-
-
 @dataclass
 class Item:
     opcode: int
@@ -172,20 +156,6 @@ def _is_decompressor_error(exc: BaseException) -> bool:
     return type(exc).__module__.startswith(("zstandard", "lz4")) or "zstd" in type(exc).__name__.lower()
 
 
-def _read_exact(opcode: int, body: bytes):
-    """Parse one record body; the fields must use exactly ``len(body)`` bytes."""
-    stream = _StrictStream(io.BytesIO(body))
-    if opcode == Opcode.MESSAGE:
-        rec = Message.read(stream, len(body))
-    else:
-        rec = {Opcode.HEADER: Header, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk,
-               Opcode.MESSAGE_INDEX: MessageIndex, Opcode.STATISTICS: Statistics, Opcode.FOOTER: Footer,
-               Opcode.DATA_END: DataEnd, Opcode.CHUNK_INDEX: ChunkIndex}[opcode].read(stream)
-    if stream.count != len(body):
-        raise ValueError(f"its fields use {stream.count} of its {len(body)} bytes")
-    return rec
-
-
 def _chunk_records(chunk: Chunk) -> tuple[list, bool]:
     """The records of a chunk, and whether its CRC was checked (raises if it is not usable).
 
@@ -198,14 +168,8 @@ def _chunk_records(chunk: Chunk) -> tuple[list, bool]:
         raise ValueError(f"unknown compression {chunk.compression!r}")
     if chunk.uncompressed_size > _MAX_CHUNK or chunk.message_start_time > chunk.message_end_time:
         raise ValueError("implausible chunk header")
-    if chunk.compression == "none":
-        chunk = Chunk(compression="", data=chunk.data, message_start_time=chunk.message_start_time,
-                      message_end_time=chunk.message_end_time, uncompressed_crc=chunk.uncompressed_crc,
-                      uncompressed_size=chunk.uncompressed_size)
-    stream, n = get_chunk_data_stream(chunk, validate_crc=True)
-    if n != chunk.uncompressed_size:
-        raise ValueError(f"decompresses to {n} bytes, not the {chunk.uncompressed_size} its header says")
-    data = stream.read(n) if n else b""
+    data = chunk_data(chunk)  # ("none" is uncompressed to mcap too)
+    n = len(data)
     verified = chunk.uncompressed_crc != 0
     records = []
     try:
@@ -232,7 +196,7 @@ def _chunk_record(records: list, data: bytes, pos: int, opcode: int, length: int
             raise ValueError(f"a message at byte {pos} of its data is outside the chunk's time range")
         records.append(rec)
     elif opcode in _CHUNK_KINDS:  # schemas and channels
-        records.append(_read_exact(opcode, data[body_at:body_at + length]))
+        records.append(read_record(opcode, data[body_at:body_at + length]))
     elif not verified:
         raise ValueError(f"{opcode_name(opcode)} record at byte {pos} of its data (not allowed in a chunk)")
 
@@ -253,12 +217,10 @@ def parse_at(mm, pos: int, size: int) -> Item:
         raise Damage(f"incomplete {name} record at byte {pos} "
                       f"({size - pos - _RECORD_HEADER.size} of {length} bytes on disk)")
     item = Item(opcode, pos, end)
-    if opcode not in (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK,
-                      Opcode.MESSAGE_INDEX, Opcode.STATISTICS, Opcode.FOOTER, Opcode.DATA_END,
-                      Opcode.CHUNK_INDEX):
+    if opcode not in PARSED:
         return item  # indexes, attachments, metadata, user records: rebuilt or not needed
     try:
-        item.record = _read_exact(opcode, mm[pos + _RECORD_HEADER.size:end])
+        item.record = read_record(opcode, mm[pos + _RECORD_HEADER.size:end])
         if opcode == Opcode.CHUNK:
             item.records, item.verified = _chunk_records(item.record)
     except (McapError, ValueError, struct.error, EOFError, KeyError, UnicodeDecodeError, OverflowError) as exc:
