@@ -226,8 +226,19 @@ def bench_read_vs_rosbags(folder: Path, repeat: int) -> dict[str, float]:
     def ours_rclpy():
         return sum(1 for _ in iter_decoded(path))
 
+    def ours_walked():  # read_columns finding the messages by walking every record, not from the message indexes
+        from gear_sim.storage import chunks
+
+        found = chunks._index_offsets
+        chunks._index_offsets = lambda f, ci: None
+        try:
+            return ours_decoded()
+        finally:
+            chunks._index_offsets = found
+
     cases = {"rosbags raw": rosbags_raw, "mcap raw": mcap_raw, "ours raw": ours_raw,
-             "rosbags decoded": rosbags_decoded, "ours decoded": ours_decoded, "ours rclpy objects": ours_rclpy}
+             "rosbags decoded": rosbags_decoded, "ours decoded": ours_decoded, "ours walked": ours_walked,
+             "ours rclpy objects": ours_rclpy}
     try:
         import mcap_ros2.decoder  # noqa: F401 - optional: mcap-ros2-support
         cases["mcap decoded"] = mcap_decoded
@@ -258,6 +269,37 @@ def bench_recover(path: Path, workdir: Path) -> tuple[float, int]:
     start = time.perf_counter()
     res = recover(part, out)
     return res.message_count / (time.perf_counter() - start), res.message_count
+
+
+def bench_bit_flip(path: Path, workdir: Path) -> dict[str, int]:
+    """Messages kept from a copy with one flipped byte in the middle chunk: by ``recover``, and by mcap's
+    ``StreamReader`` (CRCs checked; what a copy through the library alone can keep: it stops at the
+    damaged record)."""
+    from mcap.reader import make_reader
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    from gear_sim.storage.recover import recover
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    mid = chunks[len(chunks) // 2]
+    data = bytearray(path.read_bytes())
+    data[mid.chunk_start_offset + mid.chunk_length - 20] ^= 0xFF
+    bad = workdir / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    out = workdir / "flipped.fixed.mcap"
+    out.unlink(missing_ok=True)
+    ours = recover(bad, out, bag_metadata=False).message_count
+    library = 0
+    try:
+        with open(bad, "rb") as f:
+            for rec in StreamReader(f, validate_crcs=True).records:
+                library += isinstance(rec, Message)
+    except Exception:  # the damaged chunk: the library's reader stops there
+        pass
+    return {"messages": summary.statistics.message_count, "recover": ours, "mcap StreamReader": library}
 
 
 def bench_ros(rates: list[float], seconds: float, workdir: Path) -> list[dict]:
@@ -332,6 +374,39 @@ def bench_lockstep_sessions(duration: float, workdir: Path) -> list[dict]:
               f"{rows[-1]['messages_per_s']:6.0f} msg/s into the recorder, {n} recorded, {missing} missing",
               flush=True)
     return rows
+
+
+#: the loop's recorded topics at 1 kHz (5 per-sample topics and 2 diagnostics, here at the per-sample rate)
+SESSION_MSGS_PER_S = 1000 * len(C.TOPICS)
+#: the session the report reads: 10 minutes at that rate
+REPORT_MESSAGES = 600 * SESSION_MSGS_PER_S
+
+
+def library_vs_ours(mcap_write: float, ours_write: float, rt: dict, flip: dict) -> dict[str, float]:
+    """The figures that decide, per hand-written piece, whether the library does the project's job:
+    the recorder's CPU at the loop's rate, the report's read of a 10-minute session, recovery."""
+    per = REPORT_MESSAGES / rt["messages"]
+    fig = {"recorder_cpu_mcap_writer": SESSION_MSGS_PER_S / mcap_write,
+           "recorder_cpu_ours": SESSION_MSGS_PER_S / ours_write,
+           "report_read_s_ours": rt["ours decoded"] * per, "report_read_s_ours_walked": rt["ours walked"] * per,
+           "report_read_s_rosbags": rt["rosbags decoded"] * per, "report_read_s_rclpy": rt["ours rclpy objects"] * per,
+           "raw_read_s_ours": rt["ours raw"] * per, "raw_read_s_mcap": rt["mcap raw"] * per}
+    if "mcap decoded" in rt:
+        fig["report_read_s_mcap_ros2"] = rt["mcap decoded"] * per
+    print(f"the library against ours, on the project's use ({len(C.TOPICS)} topics at 1 kHz = "
+          f"{SESSION_MSGS_PER_S} msg/s; a 10-minute session = {REPORT_MESSAGES / 1e6:.1f} M messages):")
+    print(f"  recorder writing, share of one CPU: mcap.writer.Writer {fig['recorder_cpu_mcap_writer']:.0%}, "
+          f"McapBatchWriter {fig['recorder_cpu_ours']:.0%} "
+          f"({fig['recorder_cpu_mcap_writer'] / fig['recorder_cpu_ours']:.1f}x)")
+    lib = (f", mcap-ros2-support {fig['report_read_s_mcap_ros2']:.0f} s" if "report_read_s_mcap_ros2" in fig else "")
+    print(f"  report's read (decoded), projected: read_columns {fig['report_read_s_ours']:.0f} s "
+          f"(walking every record instead of the message indexes {fig['report_read_s_ours_walked']:.0f} s), "
+          f"rosbags {fig['report_read_s_rosbags']:.0f} s{lib}, rclpy per message {fig['report_read_s_rclpy']:.0f} s")
+    print(f"  raw read (replay), projected: iter_messages {fig['raw_read_s_ours']:.0f} s, "
+          f"mcap make_reader {fig['raw_read_s_mcap']:.0f} s ({fig['raw_read_s_mcap'] / fig['raw_read_s_ours']:.1f}x)")
+    print(f"  one flipped byte in the middle chunk of {flip['messages']} messages: recover keeps {flip['recover']}, "
+          f"mcap's StreamReader reads {flip['mcap StreamReader']} before it stops")
+    return fig
 
 
 def main(argv=None) -> int:
@@ -409,6 +484,9 @@ def main(argv=None) -> int:
               f"= {rt['mcap raw'] / rt['ours raw']:.1f}x ours{mcap_dec}")
         print(f"read target (ours <= rosbags, raw and decoded): {'PASS' if read_ok else 'FAIL'}")
         results["read_vs_rosbags_s"] = rt
+        flip = bench_bit_flip(work / "s2.mcap", work)
+        results["bit_flip"] = flip
+        results["library_vs_ours"] = library_vs_ours(best[cases[0][0]], best[cases[2][0]], rt, flip)
         session = best[cases[2][0]]
         verdict = "PASS" if session >= TARGET_MSGS_PER_S else "FAIL"
         print(f"target >= {TARGET_MSGS_PER_S} msg/s with 1 kHz chunks: {session:.0f} msg/s "

@@ -6,7 +6,9 @@ damaged.  :func:`check_summary_crc` checks the footer's summary CRC, which
 mcap's reader does not check (``mcap.reader`` 1.6 reads the footer's
 ``summary_crc`` and never compares it).  Every error is a
 :class:`BagReadError` with the command that rebuilds a valid file from the
-intact chunks (no ROS imports).
+intact chunks (no ROS imports).  On a cut-off file mcap's ``SeekingReader``
+reads the last bytes as a footer and reports a record length out of range;
+:func:`check_complete` names the byte instead (``test_sim_storage_reader``).
 """
 from __future__ import annotations
 

@@ -5,6 +5,8 @@ rosbag2 looks interface definitions up through the ament index
 here without importing ROS: the prefixes in ``AMENT_PREFIX_PATH`` first (a
 sourced workspace), then the running Python's own prefix (a virtual
 environment holding the ROS 2 wheels, which do not set ``AMENT_PREFIX_PATH``).
+``ament_index_python`` and ``rosidl_runtime_py.get_interface_path`` raise
+``OSError`` there when ``AMENT_PREFIX_PATH`` is unset, hence this search.
 """
 from __future__ import annotations
 

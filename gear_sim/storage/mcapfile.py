@@ -5,9 +5,11 @@ all indexes, statistics, summary offsets, repeated schemas and channels and
 CRCs (chunk, data section, summary), for the same calls; but
 :meth:`McapBatchWriter.add_messages` builds a whole batch of message records
 with one ``struct`` pack and one ``join`` per chunk, and its message indexes
-with numpy, instead of mcap's per-message record objects.  mcap's writer
-spends some 20 us per message in Python; at a lockstep loop's rate that was
-most of the recorder's time (see ``bench/bench_record.py --ros``).
+with numpy, instead of mcap's per-message record objects.  Kept because
+``bench/bench_record.py`` measures it 2.5-3.1x mcap's ``Writer`` with the
+1 kHz recorder's chunks: at the loop's 8 topics at 1 kHz the writing takes
+9-18 % of one CPU with it and 24-44 % with mcap's ``Writer``, on a 2-core
+machine that the plant and the controller nearly fill.
 
 Records other than messages (header, schemas, channels, chunk, indexes,
 statistics, footer) are few and written with ``mcap.records``.

@@ -27,6 +27,9 @@ A message that arrives older than one already on disk is still written, first
 in its chunk, and counted (:func:`sort_batch`): that is the only way chunk N+1
 can start before chunk N ends.
 
+mcap's ``Writer`` writes messages in the order it is given them; it has no
+ordering of its own to use here.
+
 A buffered message is a tuple ``(log_time_ns, arrival_s, channel_id, data,
 publish_time_ns, sequence)``; ``arrival_s`` is the writer's monotonic clock.
 """

@@ -1,8 +1,11 @@
 """Reading recorded sessions back: summary, raw messages, decoded messages.
 
-Built on ``mcap.reader`` with CRC validation: the chunk CRCs (mcap checks
-them as it reads each chunk) and the summary CRC (mcap's reader does not check
-it: :func:`check_summary_crc` does, before the summary is believed).  Damage
+The summary and header come from ``mcap.reader`` once :mod:`.integrity` has
+checked that the file is whole and its summary CRC holds (mcap's reader does
+not check that CRC); messages come chunk by chunk from :mod:`.chunks` (each
+chunk CRC-checked by mcap's ``get_chunk_data_stream``; see there for why not
+through ``mcap.reader``), or from mcap's own reader for a file without chunk
+indexes.  Damage
 raises :class:`BagReadError` naming the record and its byte offset, with the
 command that rebuilds a valid file from the intact chunks.  Decoding uses rclpy's
 ``deserialize_message`` with the Python class of the recorded type, so it

@@ -7,6 +7,11 @@ with its messages inside its time range).  :func:`scan` finds the next
 plausible record to resynchronise on after damage.  What a recovery found is
 a :class:`RecoveryResult`, with a :class:`SkippedRange` per damaged stretch.
 The record headers are walked by :mod:`.records`, as everywhere else.
+
+Kept because mcap's ``StreamReader`` stops at the first damaged record: in
+``bench/bench_record.py``, one flipped byte in the middle chunk of a
+100 000-message session leaves it 50 000 messages, and ``recover`` 98 750
+(all but that chunk's 1 250).
 """
 from __future__ import annotations
 

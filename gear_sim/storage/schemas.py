@@ -15,6 +15,11 @@ as they are written in the file (a bare ``Type`` becomes ``pkg/Type`` in the
 package of the file that uses it).  Files are taken byte for byte, comments
 included.  If some ``.msg`` file is missing, the whole text is rebuilt from
 the ``.idl`` files with ``IDL:`` delimiters and schema encoding ``ros2idl``.
+
+Hand-written because no package on the index builds it: rosbag2's own code is
+C++ (``rosbag2_py`` is not a PyPI wheel), mcap-ros2-support takes the schema text
+as given, and rosbags' ``generate_msgdef`` writes its type store's definitions, not
+the installed files byte for byte.
 """
 from __future__ import annotations
 

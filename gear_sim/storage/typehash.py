@@ -4,6 +4,8 @@ rosidl (Iron and later) installs, beside each ``.msg``, a JSON file with the
 type description and ``type_hashes``: a list of ``{"type_name", "hash_string"}``
 for the type and each type it refers to.  rosbag2 writes the hash of the
 topic's type as channel metadata ``topic_type_hash`` (``RIHS01_<64 hex>``).
+rclpy's message classes do not carry it (only the ROS graph's endpoint info
+does, for a live publisher), so the writer reads the installed file.
 """
 from __future__ import annotations
 
