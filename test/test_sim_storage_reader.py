@@ -94,3 +94,37 @@ def test_a_cut_off_finished_file_names_the_byte_and_the_command(tmp_path):
     (tmp_path / "hello.mcap").write_bytes(b"hello, world, not mcap")
     with pytest.raises(BagReadError, match="not an MCAP file"):
         read_summary(tmp_path / "hello.mcap")
+
+
+def test_a_file_without_chunks_reads_as_the_same_messages_and_columns(tmp_path):
+    """A file another tool wrote without chunks (mcap's Writer, use_chunking=False, so no chunk index):
+    read through mcap's own reader, it gives the same messages and the same columns as the recording."""
+    from mcap.writer import Writer
+
+    from gear_sim.storage.reader import read_columns
+
+    src = tmp_path / "chunked.mcap"
+    write_session(src, n=300).close()
+    with open(src, "rb") as f:
+        summary = make_reader(f).get_summary()
+    flat = tmp_path / "flat.mcap"
+    with open(flat, "wb") as out:
+        w = Writer(out, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        ids = {}
+        for cid, ch in summary.channels.items():
+            s = summary.schemas[ch.schema_id]
+            ids[ch.topic] = w.register_channel(ch.topic, ch.message_encoding,
+                                               w.register_schema(s.name, s.encoding, s.data), ch.metadata)
+        for m in iter_messages(src):
+            w.add_message(ids[m.topic], m.log_time_ns, m.data, m.publish_time_ns, m.sequence)
+        w.finish()
+    with open(flat, "rb") as f:
+        assert not make_reader(f).get_summary().chunk_indexes
+    key = lambda m: (m.topic, m.log_time_ns, m.publish_time_ns, m.sequence, m.data)  # noqa: E731
+    assert [key(m) for m in iter_messages(flat)] == [key(m) for m in iter_messages(src)]
+    a, b = read_columns(src), read_columns(flat)
+    assert sorted(a) == sorted(b) and len(a) == 3
+    for topic in a:
+        assert (a[topic].values == b[topic].values).all() and (a[topic].log_ns == b[topic].log_ns).all()
+        assert a[topic].label == b[topic].label

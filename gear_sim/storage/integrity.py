@@ -95,6 +95,12 @@ def _where_cut(f, size: int) -> str:
     return f"at byte {size}: the file ends after a complete record but has no footer"
 
 
+def summary_crc(buf, summary_start: int, footer_at: int) -> int:
+    """What the footer at ``footer_at`` of ``buf`` (bytes, mmap) should hold as its summary CRC: crc32 of
+    the summary section and of the footer up to that field."""
+    return zlib.crc32(buf[summary_start:footer_at + _FOOTER_SIZE - 4])
+
+
 def check_summary_crc(p: Path, f) -> None:
     """Check the footer's summary CRC (crc32 of the summary section and the footer up to the CRC).
 
@@ -120,10 +126,8 @@ def check_summary_crc(p: Path, f) -> None:
     if not MAGIC_SIZE <= summary_start <= footer_at:
         raise BagReadError(f"{p}: damaged footer at byte {footer_at}: summary start {summary_start} is outside "
                            f"the file; {recover_hint(p)}")
-    f.seek(summary_start)
-    crc = zlib.crc32(f.read(footer_at - summary_start))
-    f.seek(0)
-    crc = zlib.crc32(footer[:_FOOTER_SIZE - 4], crc)
+    with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        crc = summary_crc(mm, summary_start, footer_at)
     if crc != stored:
         raise BagReadError(f"{p}: damaged: the summary section (bytes {summary_start}-{footer_at + _FOOTER_SIZE}) "
                            f"fails its CRC check (stored {stored:#010x}, computed {crc:#010x}); {recover_hint(p)}")

@@ -6,10 +6,10 @@ CRCs (chunk, data section, summary), for the same calls; but
 :meth:`McapBatchWriter.add_messages` builds a whole batch of message records
 with one ``struct`` pack and one ``join`` per chunk, and its message indexes
 with numpy, instead of mcap's per-message record objects.  Kept because
-``bench/bench_record.py`` measures it 2.5-3.1x mcap's ``Writer`` with the
+``bench/bench_record.py`` measures it 2.5-2.7x mcap's ``Writer`` with the
 1 kHz recorder's chunks: at the loop's 8 topics at 1 kHz the writing takes
-9-18 % of one CPU with it and 24-44 % with mcap's ``Writer``, on a 2-core
-machine that the plant and the controller nearly fill.
+18 % of one CPU with it and 44-49 % with mcap's ``Writer`` (a loaded run), on
+a 2-core machine that the plant and the controller nearly fill.
 
 Records other than messages (header, schemas, channels, chunk, indexes,
 statistics, footer) are few and written with ``mcap.records``.

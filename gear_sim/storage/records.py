@@ -13,7 +13,7 @@ and the CRC check, through :func:`chunk_data`).
 
 mcap's own readers (``StreamReader``, ``SeekingReader``) also walk records,
 but stop at the first damaged one and make a Python object of every message:
-``bench/bench_record.py`` reads a session with ``make_reader`` 7.3x slower
+``bench/bench_record.py`` reads a session with ``make_reader`` 6.3-7.2x slower
 than :mod:`.chunks` does on this walk, and recovery must go on past damage.
 """
 from __future__ import annotations

@@ -37,7 +37,6 @@ from __future__ import annotations
 import contextlib
 import mmap
 import os
-import zlib
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -49,6 +48,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from gear_sim import __version__
 from gear_sim.storage.bag import BagInfo, BagTopic, write_bag_metadata
+from gear_sim.storage.integrity import summary_crc
 from gear_sim.storage.salvage import Damage, Item, RecoveryResult, SkippedRange, indexed_messages, parse_at, scan
 from gear_sim.storage.partfile import PART_SUFFIX
 from gear_sim.storage.partfile import describe as _describe
@@ -320,8 +320,7 @@ def _copy_records(fin, size: int, fout, result: RecoveryResult,
                 result.complete = True
                 footer = item.record
                 if footer.summary_crc != 0 and MAGIC_SIZE <= footer.summary_start <= item.start:
-                    crc = zlib.crc32(mm[footer.summary_start:item.end - 4])
-                    summary_ok = crc == footer.summary_crc
+                    summary_ok = summary_crc(mm, footer.summary_start, item.start) == footer.summary_crc
                 reason = "footer (the file was complete)"
                 break
             offset = item.end

@@ -83,7 +83,6 @@ class Recorder:
         #: per channel id, the highest publisher sequence number taken (the progress report)
         self.last_seq: dict[int, int] = {}
         self.topic_of: dict[int, str] = {}
-        self.batching = True
         self._warned: set[str] = set()
         #: per subscription: (subscription, message class, the function that writes one taken message)
         self._takers: list[tuple[object, type, object]] = []
@@ -146,8 +145,6 @@ class Recorder:
         callback, record = self._make_callback(channel_id)
         created_ns = time.time_ns()  # no message of the new subscription was received before
         sub = self.node.create_subscription(msg_class, topic, callback, request, raw=True)
-        if not hasattr(sub.handle, "take_message"):  # an rclpy without it: the executor delivers each message
-            self.batching = False
         self._takers.append((sub, msg_class, record))
         self._horizons.append(created_ns)
         self.writer.horizon_ns = min(self._horizons)
@@ -194,7 +191,7 @@ class Recorder:
         taken until its queue was empty gets no message received before that turn began; one that
         still has messages queued gets none older than the last taken (a queue holds its messages in
         the order they were received).  So a flush holds back what a lagging queue may still precede."""
-        if self.failure is not None or not self.batching:
+        if self.failure is not None:
             return 0
         n = 0
         horizons, writer, time_ns = self._horizons, self.writer, time.time_ns
@@ -221,12 +218,12 @@ class Recorder:
 
     def serve(self, executor, now: float) -> None:
         """One turn of a recording loop at monotonic time ``now``: the executor when due (every
-        ``SPIN_PERIOD_S``, for the node's services; every turn, waiting up to 0.01 s, for an rclpy without
-        ``take_message``), then :meth:`take_all`, then a sleep of ``POLL_PERIOD_S`` if nothing was queued."""
-        if now >= self._next_spin or not self.batching:
-            executor.spin_once(timeout_sec=0.0 if self.batching else 0.01)
+        ``SPIN_PERIOD_S``, for the node's services), then :meth:`take_all`, then a sleep of
+        ``POLL_PERIOD_S`` if nothing was queued."""
+        if now >= self._next_spin:
+            executor.spin_once(timeout_sec=0.0)
             self._next_spin = now + SPIN_PERIOD_S
-        if self.take_all() == 0 and self.batching:
+        if self.take_all() == 0:
             time.sleep(POLL_PERIOD_S)
 
     def progress(self):
