@@ -17,6 +17,7 @@ import os
 import struct
 import zlib
 from pathlib import Path
+from typing import Optional
 
 from mcap.opcode import Opcode
 from mcap.stream_reader import MAGIC_SIZE
@@ -36,6 +37,20 @@ _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
 def recover_hint(p: Path) -> str:
     """The command that makes a valid file of every intact chunk of ``p``."""
     return f"'gear-sim recover {p} -o FIXED.mcap' writes a valid file of every intact chunk, skipping the damaged ones"
+
+
+def _footer(f, size: int) -> Optional[bytes]:
+    """The footer record that ends at the closing magic of the ``size``-byte file ``f``, if one is there."""
+    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
+    if footer_at < MAGIC_SIZE:
+        return None
+    f.seek(footer_at)
+    footer = f.read(_FOOTER_SIZE)
+    f.seek(0)
+    if (len(footer) == _FOOTER_SIZE and footer[0] == Opcode.FOOTER
+            and struct.unpack_from("<Q", footer, 1)[0] == _FOOTER_SIZE - 9):
+        return footer
+    return None
 
 
 def check_complete(p: Path, f) -> None:
@@ -63,14 +78,7 @@ def check_complete(p: Path, f) -> None:
                            "not a usable recording")
     f.seek(size - MAGIC_SIZE)
     tail = f.read(MAGIC_SIZE)
-    footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
-    footer = b""
-    if footer_at >= MAGIC_SIZE:
-        f.seek(footer_at)
-        footer = f.read(_FOOTER_SIZE)
-    if (tail == MCAP_MAGIC and len(footer) == _FOOTER_SIZE and footer[0] == Opcode.FOOTER
-            and struct.unpack_from("<Q", footer, 1)[0] == _FOOTER_SIZE - 9):
-        f.seek(0)
+    if tail == MCAP_MAGIC and _footer(f, size) is not None:
         return
     f.seek(0)
     raise BagReadError(f"{p}: cut off or damaged {_where_cut(f, size)}; {recover_hint(p)}")
@@ -113,12 +121,8 @@ def check_summary_crc(p: Path, f) -> None:
     """
     size = os.fstat(f.fileno()).st_size
     footer_at = size - MAGIC_SIZE - _FOOTER_SIZE
-    if footer_at < MAGIC_SIZE:
-        return
-    f.seek(footer_at)
-    footer = f.read(_FOOTER_SIZE)
-    f.seek(0)
-    if len(footer) != _FOOTER_SIZE or footer[0] != Opcode.FOOTER:
+    footer = _footer(f, size)
+    if footer is None:
         return
     summary_start, _, stored = struct.unpack_from("<QQI", footer, 9)
     if stored == 0 or summary_start == 0:
