@@ -18,7 +18,14 @@ displacement and control Float64, plant and observer state Float64MultiArray of
    ``iter_messages``) and decoded (CDR to values; rosbags: ``deserialize`` per
    message; ours: ``read_columns``, per topic arrays, vectorised), best of --repeat,
    with the ratio rosbags time / our time (> 1: ours is faster).  rclpy's
-   per-message ``iter_decoded`` is shown beside them for reference.
+   per-message ``iter_decoded`` is shown beside them for reference;
+6. the library against ours on the project's own use, the figures that keep each
+   hand-written piece of ``gear_sim.storage`` (docs/recording.md): the recorder's
+   share of one CPU at the loop's topics at 1 kHz with mcap's ``Writer`` and with
+   ours, the report's read of a 10-minute session projected from 5. (also with the
+   block reader walking every record instead of using the message indexes), and a
+   copy with one flipped byte in its middle chunk through ``recover`` and through
+   mcap's ``StreamReader``.
 
 Prints messages per second (best of --repeat), bytes per message on disk and
 the ratio to the baseline.  With ``--ros`` it also runs the real recorder
