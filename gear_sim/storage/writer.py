@@ -56,7 +56,6 @@ class ChannelRecord:
     type_name: str
     schema_id: int
     metadata: dict[str, str]
-    message_count: int = 0
 
 
 @dataclass
@@ -67,6 +66,7 @@ class WriterStats:
     flush_count: int = 0
     first_log_time_ns: Optional[int] = None
     last_log_time_ns: Optional[int] = None
+    #: messages taken per topic (every registered topic, 0 until its first message)
     per_topic: dict[str, int] = field(default_factory=dict)
     #: messages written with a log time older than one already on disk (arrived too late to sort)
     late_messages: int = 0
@@ -246,8 +246,8 @@ class McapSessionWriter:
         self._check_open()
         now = self._clock()
         self._pending.append((log_time_ns, now, channel_id, data, publish_time_ns, sequence & 0xFFFFFFFF))
-        ch.message_count += 1
         st = self.stats
+        st.per_topic[ch.topic] += 1
         st.message_count += 1
         if st.first_log_time_ns is None or log_time_ns < st.first_log_time_ns:
             st.first_log_time_ns = log_time_ns
@@ -336,8 +336,6 @@ class McapSessionWriter:
             if self._failed is not None:
                 raise self._failed
             return self.path
-        for p in self._channels.values():
-            self.stats.per_topic[p.topic] = p.message_count
 
         def finish():
             batch, self._pending = self._pending, []
@@ -365,7 +363,8 @@ class McapSessionWriter:
 
     def bag_info(self) -> BagInfo:
         """What ``metadata.yaml`` says about this recording (counts of the messages taken so far)."""
-        topics = [BagTopic.of_channel(c.topic, c.type_name, MESSAGE_ENCODING, c.metadata, c.message_count)
+        topics = [BagTopic.of_channel(c.topic, c.type_name, MESSAGE_ENCODING, c.metadata,
+                                    self.stats.per_topic[c.topic])
                   for c in self._channels.values()]
         return BagInfo.from_times(self.path.name, topics, self.stats.first_log_time_ns,
                                   self.stats.last_log_time_ns)
@@ -385,8 +384,6 @@ class McapSessionWriter:
             with contextlib.suppress(OSError):
                 self._stream.close()
             self._writer.close()
-        for p in self._channels.values():
-            self.stats.per_topic[p.topic] = p.message_count
         return self.part_path
 
     def __enter__(self) -> "McapSessionWriter":
