@@ -9,12 +9,9 @@ the end, so that every caller names the same byte.  Parsing the records'
 fields is the mcap library's (``mcap.records``, through :func:`read_record`,
 which insists that the fields use exactly the record's length), and so is
 opening a chunk (``mcap.stream_reader.get_chunk_data_stream``: decompression
-and the CRC check, through :func:`chunk_data`).
-
-mcap's own readers (``StreamReader``, ``SeekingReader``) also walk records,
-but stop at the first damaged one and make a Python object of every message:
-``bench/bench_record.py`` reads a session with ``make_reader`` 6.3-7.2x slower
-than :mod:`.chunks` does on this walk, and recovery must go on past damage.
+and the CRC check, through :func:`chunk_data`).  mcap's own readers walk
+records too, but stop at the first damaged one and make an object of every
+message (the figures are in :mod:`.chunks` and :mod:`.salvage`).
 """
 from __future__ import annotations
 

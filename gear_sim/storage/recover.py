@@ -19,10 +19,8 @@ indexes tell (those after a damaged chunk, or those the chunk indexes of a
 summary whose CRC checks point to), are in :class:`RecoveryResult`. Channels defined only inside a
 damaged chunk are taken from the summary section of a finished file.
 
-Parsing records, opening chunks and writing the new file are the mcap
-library's (``mcap.records``, ``get_chunk_data_stream``, ``mcap.writer.Writer``);
-the walk that goes on past damage (:mod:`.salvage`) is not in the library (see
-there for the figure).
+Records are parsed, chunks opened and the new file written by the mcap library;
+the walk that goes on past damage (:mod:`.salvage`) is not in it.
 
 The messages are written into a new file with the same schemas, channel
 metadata, times, sequence numbers and chunk boundaries, plus message indexes
