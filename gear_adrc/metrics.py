@@ -220,7 +220,6 @@ class BandRun:
     controlled: ClosedLoopResult
     baseline: ClosedLoopResult
     metrics: RunMetrics
-    baseline_metrics: RunMetrics
 
 
 def run_bands(omegas: Sequence[float], config: "ControllerConfig", n_samples: int, *, settle_time: float,
@@ -236,5 +235,5 @@ def run_bands(omegas: Sequence[float], config: "ControllerConfig", n_samples: in
     for om in omegas:
         params = base.with_(omega=float(om))
         c, b = simulate_pair(params, config, n_samples, progress=progress, **sim)
-        out.append(BandRun(float(om), c, b, compute_metrics(c, settle_time, b), compute_metrics(b, settle_time)))
+        out.append(BandRun(float(om), c, b, compute_metrics(c, settle_time, b)))
     return out

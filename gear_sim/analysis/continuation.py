@@ -62,9 +62,6 @@ class Branch:
                 out.append(lab)
         return out
 
-    def regimes(self) -> set[str]:
-        return {a.motion.regime for a in self.members.values()}
-
 
 @dataclass
 class Continuation:
@@ -75,10 +72,6 @@ class Continuation:
     direction: str
     values: np.ndarray
     branches: list[Branch]
-
-    def coexisting(self) -> np.ndarray:
-        """Number of attractors at each value, shape (n,)."""
-        return np.sum([b.present for b in self.branches], axis=0) if self.branches else np.zeros(len(self.values), int)
 
 
 @dataclass(frozen=True)

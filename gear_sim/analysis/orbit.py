@@ -102,17 +102,6 @@ class OrbitDiagram:
         return [Column(self.param_name, self.values, ".10g"), Column("lambda1", e[:, 0], ".8g"),
                 Column("lambda2", e[:, 1], ".8g"), Column("sum", e[:, 0] + e[:, 1], ".8g")]
 
-    @classmethod
-    def load_npz(cls, path: str | Path) -> "OrbitDiagram":
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            settings = SweepSettings(**meta.pop("settings"))
-            return cls(system=meta.pop("system"), param_name=meta.pop("param_name"), values=z["values"],
-                       points=z["points"], extremes=z["extremes"], params=z["params"],
-                       param_names=tuple(meta.pop("param_names")), settings=settings,
-                       exponents=z["exponents"] if "exponents" in z else None,
-                       x0=tuple(meta.pop("x0")), meta=meta)
-
 
 def _x0_rows(system: Any, x0: Sequence[float] | np.ndarray | None, n: int) -> np.ndarray:
     if x0 is None:

@@ -187,11 +187,6 @@ def _kernel(spec_items: tuple) -> Any:
 _by_system: dict[int, tuple[Any, Any, np.ndarray]] = {}
 
 
-def shooting_kernel(system: Any) -> Any:
-    """The compiled ``flow`` kernel of a system (see the template's docstring)."""
-    return _kernel_and_switching(system)[0]
-
-
 def _kernel_and_switching(system: Any) -> tuple[Any, np.ndarray]:
     hit = _by_system.get(id(system))
     if hit is None or hit[0] is not system:  # keyed by id, checked by identity

@@ -10,7 +10,6 @@ from pathlib import Path
 from types import ModuleType
 from typing import Optional, Sequence
 
-from gear_sim.params import ParameterError
 
 
 class UsageError(Exception):
@@ -95,10 +94,6 @@ def output_dir(path: str | os.PathLike) -> Path:
     if not os.access(p, os.W_OK):
         raise UsageError(f"output folder {str(p)!r} is not writable")
     return p
-
-
-def param_error_to_usage(exc: ParameterError) -> UsageError:
-    return UsageError(str(exc))
 
 
 class Progress:
