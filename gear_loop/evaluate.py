@@ -33,8 +33,7 @@ from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
 from gear_loop.report.samples import assemble_samples
-from gear_loop.rerun import (ErrorStats, ObserverRun, as_result, error_stats, estimation_errors,
-                             fill_measurements, rerun_observer)
+from gear_loop.rerun import ErrorStats, ObserverRun, as_result, error_stats, fill_measurements, rerun_observer
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
 from gear_sim import contract as C
 from gear_sim.params import GearParams
@@ -198,9 +197,9 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     stats: dict[str, list[ErrorStats]] = {}
     for r in runs:
-        e = estimation_errors(r, t, x1, x2, x3, plant_params)
-        errors[r.name] = e
-        truth3 = as_result(r, t, x1, x2, x3, plant_params).extended_state()
+        res = as_result(r, t, x1, x2, x3, plant_params)
+        e = errors[r.name] = res.errors()
+        truth3 = res.extended_state()
         stats[r.name] = [error_stats(e, t, truth3, r.v_cmd, name, a, b) for name, (a, b) in windows.items()]
     both = np.isfinite(rz1) & np.isfinite(same.z1)
     repro = tuple(float(np.max(np.abs(a[both] - b[both]))) if np.any(both) else math.nan

@@ -7,8 +7,7 @@ as the controller node calls it::
     v = controller.step(y_k, v_applied=v_{k-1})     # v_{k-1}: applied over [t_{k-1}, t_k)
 
 After ``step(y_k)`` the estimates refer to t_{k+1} (docs/adrc.md); errors are
-taken against the truth at t_{k+1} (:func:`estimation_errors`,
-:func:`error_stats`).  :func:`fill_measurements` restores the measurements a
+taken against the truth at t_{k+1} (:func:`as_result`, :func:`error_stats`).  :func:`fill_measurements` restores the measurements a
 noise-free recording lost, from the plant's truth.  :mod:`gear_loop.evaluate`
 compares such runs on a session.
 """
@@ -23,7 +22,9 @@ import numpy as np
 from gear_adrc.closed_loop import ClosedLoopResult
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
+from gear_adrc.compiled import window_of_trace
 from gear_adrc.metrics import EstimationStats
+from gear_adrc.window import STATISTICS
 from gear_sim.params import GearParams
 
 
@@ -151,38 +152,27 @@ class ErrorStats(EstimationStats):
 
 
 def as_result(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
-               plant_params: GearParams) -> ClosedLoopResult:
-    """A run as a :class:`ClosedLoopResult` over the recorded truth (for its errors and extended state)."""
+              plant_params: GearParams) -> ClosedLoopResult:
+    """A run as a :class:`ClosedLoopResult` over the recorded truth, for its errors ẑ_i(t_k) - x_i(t_k)
+    (``errors()``) and the truth of z3 (``extended_state()``)."""
     return ClosedLoopResult(t=t, y=x1, x1=x1, x2=x2, x3=x3, v=np.zeros_like(t), v_cmd=run.v_cmd,
                             z1=run.z1, z2=run.z2, z3=run.z3, plant_params=plant_params, config=run.config,
                             control_on_time=math.inf)
 
 
-def estimation_errors(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
-                      plant_params: GearParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ẑ_i(t_k) - x_i(t_k) per row (row k compares the estimate made from y_{k-1}), shape (n,) each.
-
-    The truth of z3 is x3 for the model-assisted observers and the whole right-hand side
-    for 'plain' (:meth:`ClosedLoopResult.extended_state`).
-    """
-    return as_result(run, t, x1, x2, x3, plant_params).errors()
-
-
 def error_stats(errors: Sequence[np.ndarray], t: np.ndarray, truth3: np.ndarray, v_cmd: np.ndarray,
                 window: str, start: float, stop: float) -> ErrorStats:
-    """:class:`ErrorStats` of rows with start <= t <= stop (NaN rows ignored)."""
-    m = (t >= start - 1e-9) & (t <= stop + 1e-9)
-    ok = m & np.isfinite(errors[0])
-    if not np.any(ok):
-        nan = (math.nan, math.nan, math.nan)
-        return ErrorStats(nan, nan, math.nan, math.nan, window=window, start=start, stop=stop, n=0)
-    emax = tuple(float(np.nanmax(np.abs(e[ok]))) for e in errors)
-    erms = tuple(float(np.sqrt(np.nanmean(e[ok] ** 2))) for e in errors)
-    vv = v_cmd[ok][np.isfinite(v_cmd[ok])]
-    return ErrorStats(emax, erms, float(np.max(np.abs(truth3[ok]))),
-                      float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan,
-                      window=window, start=float(start), stop=float(stop), n=int(np.count_nonzero(ok)))
-
+    """:class:`ErrorStats` of the rows with start <= t <= stop that have an estimate (finite first error),
+    by :mod:`gear_adrc.window`'s definitions; the RMS of ``v_cmd`` over its finite rows among them."""
+    ok = (t >= start - 1e-9) & (t <= stop + 1e-9) & np.isfinite(errors[0])
+    n = int(np.count_nonzero(ok))
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    zero = np.zeros(len(t))
+    s = dict(zip(STATISTICS, window_of_trace(zero, zero, f64(truth3), *(f64(e) for e in errors), ok)))
+    vv = v_cmd[ok & np.isfinite(v_cmd)]
+    return ErrorStats(tuple(s[f"err_max_{i}"] for i in (1, 2, 3)), tuple(s[f"err_rms_{i}"] for i in (1, 2, 3)),
+                      s["x3_max_abs"] if n else math.nan, float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan,
+                      window=window, start=float(start), stop=float(stop), n=n)
 
 
 def fill_measurements(t: np.ndarray, y: np.ndarray, x1: np.ndarray,
