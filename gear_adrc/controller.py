@@ -1,47 +1,17 @@
 """The ADRC controller: observer + control law, one :meth:`Controller.step` per sample (no ROS).
 
-Sampling semantics (docs/model.md): at sample k the controller receives y_k,
-updates the observer with y_k and the control v_{k-1} it returned at the
-previous sample (held over [t_{k-1}, t_k)), then computes v_k from the new
-estimates; the caller holds v_k over [t_k, t_k + h).
+At sample k the controller takes y_k, updates the observer (one explicit-Euler step, so the
+estimates ``z`` then refer to t_{k+1}) with y_k and the input held over [t_{k-1}, t_k), and
+returns v_k from the law (:mod:`gear_adrc.law`), then rate- and output-limited; the caller holds
+v_k over [t_k, t_k + h) (docs/model.md, docs/adrc.md).
 
-Control laws (:mod:`gear_adrc.law`):
-
-* ``observer="han"`` / ``"linear"``: active compensation ``v = -z3 / b0``;
-  with the disturbance cancelled the gear obeys u'' + 2ξu' + f(u) = fav,
-  rest point u = 1 + fav (in mesh).
-* ``observer="plain"``: ``v = (kp (setpoint - z1) - kd z2 - z3) / b0``.
-
-The observer update is one explicit-Euler step, so after ``step(y_k)`` the
-estimates ``z`` refer to the next sample time t_{k+1} (= :attr:`Controller.t`): ``v_k = -z3/b0`` uses the predicted
-disturbance at the end of the hold interval.
-
-The input the observer integrates (``observer_input``): with ``"applied"``
-(the default) it is the v the plant really applied over each interval when
-that is known (:meth:`Controller.correct_input`, fed from the plant's
-``gear/plant/applied_input``; ``v_applied`` of :meth:`Controller.step`), else the
-control returned last; a correction that arrives after the interval was
-consumed rolls the observer back to that sample and replays the samples
-since (their measurements and inputs are kept for :data:`HISTORY` samples),
-so the estimates become exactly those the right input gives.  Controls
-already returned are not changed.  With ``"commanded"`` the observer always
-integrates the control it returned (the plant's clamp, hold or fail-safe
-are unknown to it).
-
-A sample without a usable measurement (lost, or rejected as garbage) is
-:meth:`Controller.predict`: the observer runs its model over the interval
-(the correction terms are zero), its time advances, and the last control is
-held.
-
-Then the optional rate limit ``|v_k - v_{k-1}| <= rate_limit*h`` and output
-limit ``|v_k| <= output_limit``.  Before ``enable_time``, with
-``enabled=False`` or while :attr:`Controller.engaged` is False the output is 0
-and the observer is told 0 was applied.  ``engaged`` is the run-time switch
-of whoever drives the controller (the ROS node's lifecycle: active or not),
-apart from the configuration: disengaged, the observer keeps tracking, so
-engaging again starts the compensation from converged estimates (a
-controller disengaged for samples 0..K-1 computes what one with
-``enable_time = K*h`` computes).
+The input the observer integrates (``observer_input``): ``"applied"`` takes what the plant
+really applied where known (``v_applied``, :meth:`Controller.correct_input`; a correction for an
+interval already integrated rolls the observer back and replays the :data:`HISTORY` samples
+since), else the control returned last; ``"commanded"`` always the control returned.
+A sample without a usable measurement is :meth:`Controller.predict`: the model runs without
+correction and the last control is held.  Before ``enable_time``, with ``enabled=False`` or
+while :attr:`Controller.engaged` is False the output is 0 and the observer keeps tracking.
 """
 from __future__ import annotations
 
@@ -230,9 +200,6 @@ class Controller:
         if self._future_news:
             self._take_news(k)
         return self.v
-
-    #: the former name of :meth:`predict`
-    skip = predict
 
     def _entry(self, k: int) -> int:
         """Position of sample k in the history, or -1."""

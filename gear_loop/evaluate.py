@@ -1,20 +1,9 @@
 """Offline re-evaluation of an observer on a recorded session (no ROS in the numerical part).
 
-A session records the measurement stream y_k (``/gear/displacement``), the
-truth x1, x2, x3 and the control v applied over each interval
-(``/gear/plant_state``) and the recorded controller's estimates
-(``/gear/observer_state``).  :func:`evaluate` re-runs the recorded gains and a
-re-tuned configuration over that stream (:mod:`gear_loop.rerun`, as the
-controller node calls the controller), so their estimates are comparable with
-the recorded ones even though the re-tuned controller is not in the loop
-(open-loop re-evaluation of a closed-loop recording: the plant motion is the
-recorded one).
-
-With the recorded configuration and the control the recorded controller
-assumed (``feed="commanded"``: its own previous output, which is what the
-node passes) the re-run reproduces the recorded estimates; in a lockstep
-session the applied and the commanded control are the same numbers, so the
-default ``feed="applied"`` reproduces them too.
+:func:`evaluate` re-runs the recorded gains and a re-tuned configuration over the recorded
+measurement stream (:mod:`gear_loop.rerun`) and compares their estimates with the recorded
+controller's and the recorded truth: an open-loop re-evaluation, the plant motion is the
+recorded one (docs/session.md).
 """
 from __future__ import annotations
 

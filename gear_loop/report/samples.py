@@ -1,16 +1,9 @@
 """One row per plant sample k: truth, measurement, estimates and controls of a recorded session.
 
-:func:`assemble_samples` gives t_k, the truth x1, x2, x3 and the control v
-applied over [t_k, t_k + h) (from the plant_state topic), the measured y_k
-(displacement), the estimates z after the observer's update with y_k
-(observer_state) and the control v_k the controller published (control), in
-the row layout of :class:`gear_adrc.closed_loop.ClosedLoopResult` so that
-:func:`gear_adrc.metrics.compute_metrics` applies unchanged.
-
-Sample alignment (docs/model.md, sampling; docs/adrc.md): the observer update is one explicit
-Euler step, so the estimates published after processing y_k refer to
-t_{k+1}; the metrics compare them with the truth at t_{k+1}
-(:meth:`ClosedLoopResult.estimates`, :func:`aligned_estimates`).
+:func:`assemble_samples` lays the plant_state, displacement, observer_state and control topics
+out in the rows of :class:`gear_adrc.closed_loop.ClosedLoopResult`, so that
+:func:`gear_adrc.metrics.compute_metrics` applies unchanged.  The estimates published after y_k
+refer to t_{k+1} (docs/adrc.md; :func:`aligned_estimates` lines them up).
 """
 from __future__ import annotations
 
@@ -69,9 +62,7 @@ class SessionSamples:
     control_on_source: str
     gaps: int
     matched: dict[str, int] = field(default_factory=dict)
-    #: how the controller's messages were matched to samples (see :func:`controller_rows`)
     controller_match: str = "t column"
-    #: rows whose measurement the controller never processed (it missed them), shape (n,)
     unseen: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     def __len__(self) -> int:
