@@ -8,7 +8,6 @@ valid controller (e.g. an unstable observer) are marked invalid with the reason.
 """
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gear_adrc.design import Problem, SettingError, evaluate, setting, try_points
+from gear_sim.analysis.table import Column, write_table
 
 #: the metrics a map holds, (name, label)
 MAP_METRICS: tuple[tuple[str, str], ...] = (
@@ -62,18 +62,13 @@ class GainMap:
 
     def save_csv(self, path: str | Path) -> Path:
         """One row per cell: x, y, the metrics, stable, valid, reason."""
-        path = Path(path)
-        names = list(self.metrics)
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow([self.x_name, self.y_name, *names, "stable", "valid", "reason"])
-            for iy, yv in enumerate(self.y):
-                for ix, xv in enumerate(self.x):
-                    k = iy * len(self.x) + ix
-                    w.writerow([repr(float(xv)), repr(float(yv)),
-                                *(repr(float(self.metrics[n][iy, ix])) for n in names),
-                                int(self.stable[iy, ix]), int(self.valid[iy, ix]), self.reasons[k]])
-        return path
+        flat = lambda a: np.asarray(a, float).ravel().tolist()  # noqa: E731  (row-major: x fastest)
+        return write_table(path, [Column(self.x_name, flat(self.x)),
+                                  Column(self.y_name, flat(self.y), every=len(self.x)),
+                                  *(Column(n, flat(m)) for n, m in self.metrics.items()),
+                                  Column("stable", np.asarray(self.stable, np.int64).ravel(), "d"),
+                                  Column("valid", np.asarray(self.valid, np.int64).ravel(), "d"),
+                                  Column("reason", list(self.reasons))])
 
 
 def axis_values(name: str, start: float, stop: float, count: int, log: bool = False, label: str = "") -> np.ndarray:

@@ -10,7 +10,6 @@ each metric and the worst case with its draw.
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ import numpy as np
 
 from gear_adrc.closed_loop import BAND_OMEGAS, band_of
 from gear_adrc.design import DesignPoint, Problem, SettingError, evaluate
+from gear_sim.analysis.table import Column, write_table
 
 #: the plant parameters a Monte Carlo study may perturb (relative, ± fraction)
 MISMATCH_PARAMS = ("xi", "fav", "k1", "fe")
@@ -43,16 +43,12 @@ class Robustness:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def save_csv(self, path: str | Path) -> Path:
-        path = Path(path)
-        keys = ["band", *self.draws, *self.metrics, "in_mesh", "diverged"]
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(keys)
-            for i in range(len(self.band)):
-                w.writerow([int(self.band[i]), *(repr(float(self.draws[k][i])) for k in self.draws),
-                            *(repr(float(self.metrics[k][i])) for k in self.metrics),
-                            int(self.in_mesh[i]), int(self.diverged[i])])
-        return path
+        """One row per run: band, the draws, the metrics, in_mesh, diverged."""
+        floats = [Column(k, np.asarray(v, float).tolist())
+                  for d in (self.draws, self.metrics) for k, v in d.items()]
+        return write_table(path, [Column("band", np.asarray(self.band, np.int64), "d"), *floats,
+                                  *(Column(k, np.asarray(getattr(self, k), np.int64), "d")
+                                    for k in ("in_mesh", "diverged"))])
 
     def save_npz(self, path: str | Path) -> Path:
         path = Path(path)
