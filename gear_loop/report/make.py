@@ -1,7 +1,6 @@
 """A whole report: load a session, compute its metrics, write figures, numbers and ``report.md``."""
 from __future__ import annotations
 
-import csv
 import json
 import os
 from pathlib import Path
@@ -23,15 +22,13 @@ from gear_loop.report.recording import load_session
 from gear_loop.report.samples import assemble_samples
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
 from gear_sim.analysis.section import sampled_poincare_section
+from gear_sim.analysis.table import Column, write_table
 
 
 def _write_csv(path: Path, header: Sequence[str], columns: Sequence[np.ndarray]) -> Path:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for row in zip(*columns):
-            w.writerow([f"{x:.10g}" if isinstance(x, (float, np.floating)) else x for x in row])
-    return path
+    """Columns under ``header``, floats to 10 significant digits."""
+    return write_table(path, [Column(h, c, ".10g" if np.asarray(c).dtype.kind == "f" else "r")
+                              for h, c in zip(header, columns)])
 
 
 def _write_figures(files: dict[str, Path], out: Path, session: Any, samples: Any, metrics: Any, sections: Any,

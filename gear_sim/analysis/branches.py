@@ -12,7 +12,6 @@ pitchfork), each one task.
 """
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
 from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
 from gear_sim.analysis.switching import switch_branch_point, switch_period_doubling
+from gear_sim.analysis.table import write_rows
 from gear_sim.execution import Backend, map_tasks
 from gear_sim.params import ParameterError
 
@@ -201,12 +201,7 @@ def save_branches(branches: Sequence[Branch], folder: str | Path, stem: str = "o
     rows, bifs = branch_table(branches), bifurcation_table(branches)
     paths = []
     for name, table in ((f"{stem}.csv", rows), (f"{stem}_bifurcations.csv", bifs)):
-        path = folder / name
-        with open(path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(table[0]) if table else ["branch"])
-            w.writeheader()
-            w.writerows(table)
-        paths.append(path)
+        paths.append(write_rows(folder / name, table, empty=("branch",)))
     arrays = {}
     for k, b in enumerate(branches):
         arrays[f"b{k}_values"] = b.values

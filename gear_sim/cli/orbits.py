@@ -186,9 +186,8 @@ def _curve_spec(args: argparse.Namespace, system, name: str, base: dict) -> tupl
 
 
 def _curves(system, name: str, branches, spec, n: int, out, param_map, backend, figures: bool = True) -> None:
-    import csv
-
     from gear_sim.analysis.branches import two_parameter_curves
+    from gear_sim.analysis.table import write_rows
     other, lo, hi = spec
     t0 = time.monotonic()
     curves, notes = two_parameter_curves(system, branches, other, (lo, hi), n=n, backend=backend)
@@ -196,10 +195,7 @@ def _curves(system, name: str, branches, spec, n: int, out, param_map, backend, 
         print(f"gear-sim orbits: {note}", file=sys.stderr)
     rows = [{"curve": k, "kind": c.kind, "detail": c.detail, other: mu, name: lam}
             for k, c in enumerate(curves) for mu, lam in zip(c.other_values, c.values)]
-    with open(out / "curves.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["curve", "kind", "detail", other, name])
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(out / "curves.csv", rows, empty=("curve", "kind", "detail", other, name))
     if figures:
         from gear_sim.orbitplot import plot_curves
         plot_curves(curves, out / "curves.png", param_map=param_map)
