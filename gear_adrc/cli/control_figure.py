@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from gear_adrc.cli.table import add_loop_arguments, claims, describe, loop_settings, run_loops
+from gear_adrc.cli.table import add_loop_arguments, describe, loop_settings, print_claims, run_loops, run_meta
 from gear_adrc.metrics import format_table, save_csv, save_json
 from gear_adrc.plotting import plot_control_figure
 from gear_sim.cli.common import positive_float
@@ -34,11 +34,7 @@ def run(args: argparse.Namespace) -> int:
         r.baseline.save_npz(s.out / f"{stem}_uncontrolled.npz")
     ms = [r.metrics for r in runs]
     print(format_table(ms))
-    checks = claims(runs)
-    for text, ok, detail in checks:
-        print(f"  [{'ok' if ok else 'NO'}] {text}  ({detail})")
-    save_json(ms, s.out / "control_metrics.json", settings=describe(s), controller=s.config.to_dict(),
-              plant=s.plant.to_dict(), sim=s.sim, claims=[dict(claim=t, holds=ok, detail=d) for t, ok, d in checks])
+    save_json(ms, s.out / "control_metrics.json", **run_meta(s), claims=print_claims(runs))
     save_csv(ms, s.out / "control_metrics.csv")
     print(f"wrote {png}, control_metrics.json/.csv and per-omega NPZ in {s.out}")
     return 0

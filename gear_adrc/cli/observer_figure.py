@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
-from gear_adrc.cli.table import add_loop_arguments, describe, loop_settings, run_loops
+from gear_adrc.cli.table import add_loop_arguments, describe, loop_settings, run_loops, run_meta
+from gear_adrc.closed_loop import COLUMNS
 from gear_adrc.metrics import save_csv, save_json
 from gear_adrc.plotting import plot_observer_figure
 from gear_sim.cli.common import positive_float
@@ -34,14 +36,10 @@ def run(args: argparse.Namespace) -> int:
         stem = f"observer_omega_{r.plant_params.omega:g}"
         r.save_npz(s.out / f"{stem}.npz")
         w = r.t >= r.t[-1] - args.window - 1e-9
-        sub = type(r)(**{**{k: getattr(r, k)[w] for k in ("t", "y", "x1", "x2", "x3", "v", "v_cmd", "z1", "z2", "z3")},
-                         "plant_params": r.plant_params, "config": r.config,
-                         "control_on_time": r.control_on_time, "meta": r.meta})
-        sub.save_csv(s.out / f"{stem}.csv")
+        replace(r, **{k: getattr(r, k)[w] for k in COLUMNS}).save_csv(s.out / f"{stem}.csv")
         print(f"{m.omega:6.2f} {m.band:4d}  {m.err_max[0]:9.2e} {m.err_max[1]:9.2e} {m.err_max[2]:9.2e} "
               f"{m.err_rms[2]:9.2e} {m.x3_max_abs:8.3f} {100 * m.x3_err_max_rel:6.1f}%")
-    save_json(ms, s.out / "observer_metrics.json", settings=describe(s), controller=s.config.to_dict(),
-              plant=s.plant.to_dict(), sim=s.sim)
+    save_json(ms, s.out / "observer_metrics.json", **run_meta(s))
     save_csv(ms, s.out / "observer_metrics.csv")
     print("estimates aligned to the time they estimate (z after the update with y_k refers to t_k + h)")
     print(f"wrote {png}, observer_metrics.json/.csv and per-omega NPZ/CSV in {s.out}")

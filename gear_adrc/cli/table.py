@@ -232,18 +232,26 @@ def describe(s: LoopSettings) -> str:
             f"metrics over t >= {s.settle_time:g}")
 
 
-def claims(runs: list[BandRun]) -> list[tuple[str, bool, str]]:
-    """The paper's claims as checks: (statement, holds, detail) per band."""
-    out = []
+def run_meta(s: LoopSettings) -> dict[str, Any]:
+    """The settings of a closed-loop verb, for its JSON."""
+    return dict(settings=describe(s), controller=s.config.to_dict(), plant=s.plant.to_dict(), sim=s.sim)
+
+
+def print_claims(runs: list[BandRun]) -> list[dict[str, Any]]:
+    """Print the paper's claims per band as checks; returns them (claim, holds, detail) for the JSON."""
+    checks = []
     for r in runs:
         m = r.metrics
         detail = (f"u_min = {m.u_min:.4f}, ptp reduction = "
                   f"{'-' if m.ptp_reduction is None else f'{100 * m.ptp_reduction:.1f} %'}, "
                   f"max|z3-x3|/max|x3| = {100 * m.x3_err_max_rel:.1f} %")
-        out.append((f"omega = {r.omega:g}: in mesh throughout", m.mesh_fraction == 1.0, detail))
-        out.append((f"omega = {r.omega:g}: peak-to-peak >= 90 % smaller",
-                    m.ptp_reduction is not None and m.ptp_reduction >= 0.9, detail))
-    return out
+        checks.append(dict(claim=f"omega = {r.omega:g}: in mesh throughout", holds=m.mesh_fraction == 1.0,
+                           detail=detail))
+        checks.append(dict(claim=f"omega = {r.omega:g}: peak-to-peak >= 90 % smaller",
+                           holds=m.ptp_reduction is not None and m.ptp_reduction >= 0.9, detail=detail))
+    for c in checks:
+        print(f"  [{'ok' if c['holds'] else 'NO'}] {c['claim']}  ({c['detail']})")
+    return checks
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -262,15 +270,10 @@ def run(args: argparse.Namespace) -> int:
     print("columns: _c controlled, _uc uncontrolled; ptp = peak-to-peak of u, rms = RMS of u about its mean; "
           "mesh = time with u > 1; sep = tooth separations (u crossing 1 downwards); back = back-side "
           "impacts (u entering u < -1); e_i = max |z_i - x_i|, e3_rel relative to max |x3|")
-    checks = claims(runs)
-    for text, ok, detail in checks:
-        print(f"  [{'ok' if ok else 'NO'}] {text}  ({detail})")
-    meta = dict(settings=describe(s), controller=s.config.to_dict(), plant=s.plant.to_dict(),
-                n_samples=s.n_samples, settle_time=s.settle_time, sim=s.sim,
-                claims=[dict(claim=t, holds=ok, detail=d) for t, ok, d in checks])
-    jpath = save_json(ms, s.out / "metrics.json", **meta)
+    checks = print_claims(runs)
+    jpath = save_json(ms, s.out / "metrics.json", settings=describe(s), controller=s.config.to_dict(),
+                      plant=s.plant.to_dict(), n_samples=s.n_samples, settle_time=s.settle_time, sim=s.sim,
+                      claims=checks)
     cpath = save_csv(ms, s.out / "metrics.csv")
     print(f"wrote {jpath} and {cpath}")
-    if args.check and not all(ok for _, ok, _ in checks):
-        return 1
-    return 0
+    return 1 if args.check and not all(c["holds"] for c in checks) else 0
