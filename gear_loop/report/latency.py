@@ -42,9 +42,9 @@ class LatencyStats:
         a = a[np.isfinite(a)]
         if not len(a):
             return {"count": 0}
-        return {"count": int(len(a)), "mean_s": float(a.mean()), "p50_s": float(np.percentile(a, 50)),
-                "p95_s": float(np.percentile(a, 95)), "p99_s": float(np.percentile(a, 99)),
-                "max_s": float(a.max()), "min_s": float(a.min())}
+        p50, p95, p99 = np.percentile(a, (50, 95, 99))
+        return {"count": int(len(a)), "mean_s": float(a.mean()), "p50_s": float(p50), "p95_s": float(p95),
+                "p99_s": float(p99), "max_s": float(a.max()), "min_s": float(a.min())}
 
 
 def _last_row(d: Optional[TopicData]) -> dict[str, float]:
