@@ -1,23 +1,9 @@
-"""Discrete extended state observers, one update per sample (equations: docs/model.md).
+"""Discrete extended state observers, one explicit-Euler update per sample (equations: docs/model.md,
+the observers ``han``, ``linear`` and ``plain``: docs/adrc.md).
 
-State (z1, z2, z3) estimates (x1, x2, x3) = (u, u', disturbance).  Each
-update is one explicit-Euler step of the observer with sample time h, all
-right-hand sides taken at the old estimates (paper eq. 10)::
-
-    e  = z1 - y
-    z1 <- z1 + h (z2 - β1 e)
-    z2 <- z2 + h (z3 - β2 fal(e, α1, δ1) - 2ξ z2 - f(z1) + fav + b0 v)
-    z3 <- z3 + h (-β3 fal(e, α2, δ2))
-
-``v`` is the control applied over the interval that just ended (v_{k-1}).
-
-* ``han`` (:func:`han_update`, :class:`HanESO`): the paper's model-assisted nonlinear observer above.
-* ``linear`` (:class:`LinearESO`): the same model-assisted structure, linear error feedback
-  (fal -> e) with Gao's bandwidth gains β = 3ωo, 3ωo², ωo³: :func:`han_update` with
-  α1 = α2 = 1, where fal(e, 1, δ) = e exactly.
-* ``plain`` (:func:`plain_update`, :class:`PlainESO`): Han's nonlinear observer without the
-  plant model (``z2 <- z2 + h (z3 - β2 fal(e, α1, δ1) + b0 v)``): z3 then estimates the
-  whole right-hand side ``-2ξ x2 - f(x1) + fav + x3``.
+State (z1, z2, z3) estimates (x1, x2, x3) = (u, u', disturbance); ``v`` is the control applied
+over the interval that just ended (v_{k-1}).  ``linear`` is :func:`han_update` with
+α1 = α2 = 1 (fal(e, 1, δ) = e exactly) and Gao's bandwidth gains.
 
 Each update is defined once, as a pure function of floats and the gains tuple
 ``g`` (:data:`GAINS`, :func:`observer_gains_tuple`) calling the one :func:`gear_adrc.fal.fal_zoned`
