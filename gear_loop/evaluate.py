@@ -1,20 +1,9 @@
 """Offline re-evaluation of an observer on a recorded session (no ROS in the numerical part).
 
-A session records the measurement stream y_k (``/gear/displacement``), the
-truth x1, x2, x3 and the control v applied over each interval
-(``/gear/plant_state``) and the recorded controller's estimates
-(``/gear/observer_state``).  :func:`evaluate` re-runs the recorded gains and a
-re-tuned configuration over that stream (:mod:`gear_loop.rerun`, as the
-controller node calls the controller), so their estimates are comparable with
-the recorded ones even though the re-tuned controller is not in the loop
-(open-loop re-evaluation of a closed-loop recording: the plant motion is the
-recorded one).
-
-With the recorded configuration and the control the recorded controller
-assumed (``feed="commanded"``: its own previous output, which is what the
-node passes) the re-run reproduces the recorded estimates; in a lockstep
-session the applied and the commanded control are the same numbers, so the
-default ``feed="applied"`` reproduces them too.
+:func:`evaluate` re-runs the recorded gains and a re-tuned configuration over the recorded
+measurement stream (:mod:`gear_loop.rerun`) and compares their estimates with the recorded
+controller's and the recorded truth: an open-loop re-evaluation, the plant motion is the
+recorded one (docs/session.md).
 """
 from __future__ import annotations
 
@@ -33,8 +22,7 @@ from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
 from gear_loop.report.samples import assemble_samples
-from gear_loop.rerun import (ErrorStats, ObserverRun, as_result, error_stats, estimation_errors,
-                             fill_measurements, rerun_observer)
+from gear_loop.rerun import ErrorStats, ObserverRun, as_result, error_stats, fill_measurements, rerun_observer
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
 from gear_sim import contract as C
 from gear_sim.params import GearParams
@@ -198,9 +186,9 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     stats: dict[str, list[ErrorStats]] = {}
     for r in runs:
-        e = estimation_errors(r, t, x1, x2, x3, plant_params)
-        errors[r.name] = e
-        truth3 = as_result(r, t, x1, x2, x3, plant_params).extended_state()
+        res = as_result(r, t, x1, x2, x3, plant_params)
+        e = errors[r.name] = res.errors()
+        truth3 = res.extended_state()
         stats[r.name] = [error_stats(e, t, truth3, r.v_cmd, name, a, b) for name, (a, b) in windows.items()]
     both = np.isfinite(rz1) & np.isfinite(same.z1)
     repro = tuple(float(np.max(np.abs(a[both] - b[both]))) if np.any(both) else math.nan
