@@ -6,14 +6,14 @@
 #      discovery), handed out one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST),
 #      but the modules that share an expensive fixture, which one worker runs together (marker xdist_group);
 #   2. Kilted, the real-time loops (marker 'realtime'), one at a time: their assertions depend on
-#      the loop getting the CPU when it asks.  Beside them, the offline tests (marker 'offline', set by
-#      conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2 workers in the
-#      idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the CPU the loops leave
-#      and send nothing over DDS; their output follows the real-time part's;
+#      the loop getting the CPU when it asks; then, still alone, Jazzy's real-time tests of
+#      test_ros_loop.py and test_ros_tools.py.  Beside them both, the offline tests (marker 'offline',
+#      set by conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2
+#      workers in the idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the
+#      CPU the loops leave and send nothing over DDS; their output follows the real-time parts';
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel, and but the
 #      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
-#      tested by the other session tests);
-#   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time.
+#      tested by the other session tests).
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -33,15 +33,18 @@ offline_run=""
 trap 'kill -- -"$jazzy_setup" 2>/dev/null || true; [ -z "$offline_run" ] || kill -- -"$offline_run" 2>/dev/null || true
       rm -f "$jazzy_log" "$jazzy_log.out" "$offline_log"' EXIT
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
+echo "=== setup: Kilted's environment after $SECONDS s ==="
 # the caches every test process reads (numba kernels: 40 s of CPU; bytecode; fonts), filled once while
 # Jazzy's setup goes on, not by each of the parallel part's processes at once (both venvs share them)
 "$kilted/bin/python" scripts/warm_caches.py
+echo "=== setup: caches filled after $SECONDS s ==="
 jazzy_status=0
 wait "$jazzy_setup" || jazzy_status=$?
 cat "$jazzy_log" >&2
 jazzy="$(tail -n 1 "$jazzy_log.out")"
 rm -f "$jazzy_log" "$jazzy_log.out"
 if [ "$jazzy_status" -ne 0 ]; then echo "test.sh: setting up ROS 2 Jazzy failed (exit $jazzy_status)" >&2; exit "$jazzy_status"; fi
+echo "=== setup: Jazzy's environment (set up beside) after $SECONDS s ==="
 status=0
 keep() {  # keep STATUS: the first failure's status; 5 (no test selected) is fine
   if [ "$1" -ne 0 ] && [ "$1" -ne 5 ] && [ $status -eq 0 ]; then status=$1; fi
@@ -65,6 +68,9 @@ setsid "$kilted/bin/python" scripts/idle.py "$kilted/bin/python" -m pytest -p no
 offline_run=$!
 run "ROS 2 Kilted: the real-time loops, one at a time (the offline tests beside them, idle class)" \
   "$kilted/bin/python" -m realtime test "$@"
+# the offline part outlasts Kilted's real-time loops: Jazzy's take the time it has left, with the same quiet
+run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time (the offline tests beside them, idle class)" \
+  "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 offline_status=0
 wait "$offline_run" || offline_status=$?
 offline_run=""
@@ -74,7 +80,6 @@ echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS
 keep $offline_status
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
   "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
-  --deselect test/test_loop_session.py::test_readme_session_examples_as_written test "$@"
-run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
-  "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
+  --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
+  --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
 exit $status

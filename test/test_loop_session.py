@@ -381,23 +381,48 @@ README_COMMANDS = {"gear-session": ["-m", "gear_loop.cli.session"], "gear-sim": 
                    "gear-adrc": ["-m", "gear_loop.cli.adrc"]}
 
 
-def test_readme_session_examples_as_written(ros_env, tmp_path):
-    """The README's session, report and evaluate lines, in that order, in a fresh folder: each exits 0 and
-    leaves what it says (a recording with every sample, a report, an evaluation); no settling warning."""
+def _readme_session_lines() -> list[str]:
+    """The README's session, report and evaluate lines, in its order: lockstep, real time, report, evaluate."""
     from conftest import readme_commands
 
     lines = [*readme_commands("gear-session "), *readme_commands("gear-sim report "),
              *readme_commands("gear-adrc evaluate ")]
     assert len(lines) == 4 and "--realtime" in lines[1], lines
+    return lines
+
+
+def _run_readme_lines(lines: list[str], ros_env: dict[str, str], cwd: Path) -> None:
+    """Each line as written, from ``cwd``: it exits 0 and warns of no unsettled window."""
     env = dict(ros_env, PYTHONPATH=str(REPO))
     for line in lines:
         words = line.split()
-        r = run_or_dump([sys.executable, *README_COMMANDS[words[0]], *words[1:]], env=env, cwd=tmp_path, timeout=400)
+        r = run_or_dump([sys.executable, *README_COMMANDS[words[0]], *words[1:]], env=env, cwd=cwd, timeout=400)
         assert r.returncode == 0, (line, r.stderr[-3000:])
         assert "not settled" not in r.stdout + r.stderr, (line, r.stdout[-2000:])
-    # 300 time units, t = 0, h, ..., 300: lockstep records every sample; real time at least the most of them
-    counts = {out: read_summary(tmp_path / out / "session.mcap").topics["/gear/plant_state"].message_count
-              for out in ("results/b2", "results/rt")}
-    assert counts["results/b2"] == 30001 and counts["results/rt"] > 0.9 * 30001, counts
+
+
+def _plant_states(recording: Path) -> int:
+    return read_summary(recording).topics["/gear/plant_state"].message_count
+
+
+# The README's two sessions are independent (each its own folder), so they are two tests, which the
+# parallel part runs on two workers at once: the lockstep one with the lines that read its recording,
+# and the real-time one.
+def test_readme_lockstep_session_report_and_evaluate_as_written(ros_env, tmp_path):
+    """The README's lockstep session, then its report and evaluate lines on that recording, in a fresh
+    folder: each exits 0 and leaves what it says (a recording with every sample, the session's report and
+    the report line's); no settling warning."""
+    lockstep, _, report, evaluate = _readme_session_lines()
+    _run_readme_lines([lockstep, report, evaluate], ros_env, tmp_path)
+    # 300 time units, t = 0, h, ..., 300: lockstep records every sample
+    assert _plant_states(tmp_path / "results/b2/session.mcap") == 30001
     assert (tmp_path / "results/b2/report2/report.md").is_file()
     assert (tmp_path / "results/b2/report/report.md").is_file()
+
+
+def test_readme_realtime_session_as_written(ros_env, tmp_path):
+    """The README's real-time session line in a fresh folder: it exits 0, with no settling warning, and
+    records the most of the 300 time units' samples."""
+    _run_readme_lines([_readme_session_lines()[1]], ros_env, tmp_path)
+    count = _plant_states(tmp_path / "results/rt/session.mcap")
+    assert count > 0.9 * 30001, count
