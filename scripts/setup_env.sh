@@ -89,10 +89,14 @@ fi
 echo "[setup] installing gear_sim and gear_adrc from $root" >&2
 if [ -n "$uv" ]; then
   flock "$root/setup.py" "$uv" pip install --quiet --python "$venv/bin/python" --no-deps --reinstall "$root" >&2
-  # byte-compiled as pip does, on every core, but for the packages' own test folders: 20 s of CPU
-  # against 34 s for everything (uv --compile-bytecode)
+  # byte-compiled as pip does, on every core, but for the packages' own test folders and the packages
+  # that neither the package nor its tests import at run time (the installers, docutils, pygments, and
+  # fontTools, of which matplotlib imports four small modules): 25 % of the 75 MB of sources that are
+  # left, which each venv compiled for nothing.  What they leave is compiled when first imported.
   echo "[setup] byte-compiling $venv" >&2
-  "$venv/bin/python" -m compileall -q -j 0 -x '/tests?/' "$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_path("purelib"))')" >/dev/null
+  "$venv/bin/python" -m compileall -q -j 0 \
+    -x '/tests?/|/site-packages/(pip|setuptools|pkg_resources|_distutils_hack|docutils|pygments|fontTools)/' \
+    "$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_path("purelib"))')" >/dev/null
 else
   flock "$root/setup.py" "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps --force-reinstall "$root" >&2
 fi
