@@ -11,7 +11,8 @@
 #      set by conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2
 #      workers in the idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the
 #      CPU the loops leave and send nothing over DDS; their output follows the real-time parts';
-#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, in parallel, and but the
+#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, on GEAR_TEST_JAZZY_WORKERS
+#      workers (default: one more than GEAR_TEST_WORKERS), and but the
 #      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
 #      tested by the other session tests).
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
@@ -23,6 +24,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # checkout, and each compiled every module it imports again without them (0.4 s of CPU a process)
 unset PYTHONDONTWRITEBYTECODE
 workers="${GEAR_TEST_WORKERS:-4}"
+# Jazzy's parallel part has one more: it leaves out the README's sessions, the CPU-heaviest tests of the
+# Kilted part (130 s of the 410 s of CPU its tests use), and its tests use about 18 % of a core for
+# each second they run against 22 % for Kilted's, so 5 of them load the machine as Kilted's 4 do
+jazzy_workers="${GEAR_TEST_JAZZY_WORKERS:-$((workers + 1))}"
 # both environments at once; Jazzy's setup log is shown after Kilted's
 jazzy_log="$(mktemp)"
 # (a process group of its own, so that the trap stops its installers too when Kilted's setup fails)
@@ -78,8 +83,8 @@ echo "=== ROS 2 Kilted: the offline tests (2 workers, idle class, beside the rea
 cat "$offline_log"
 echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
 keep $offline_status
-run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($workers workers)" \
-  "$jazzy/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
+run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($jazzy_workers workers)" \
+  "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
   --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
   --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
 exit $status
