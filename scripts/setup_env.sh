@@ -32,15 +32,19 @@ fi
 if [ -z "$wheels" ] && ls "$root/../shared/wheels/ros2cli"/ros2cli-*.whl >/dev/null 2>&1; then
   wheels="$(cd "$root/../shared/wheels/ros2cli" && pwd)"
 fi
-# The installs go through uv (itself installed from the package index by pip, into $root/.venv-tools):
-# the same packages as pip resolves, in about half the time. GEAR_SETUP_PIP=1, or uv failing to
-# install, uses pip.
+# The installs go through uv (itself installed from the package index by pip, once per user, into
+# ${XDG_CACHE_HOME:-~/.cache}/gear_sim/setup-tools, beside uv's own cache of the packages: a fresh
+# checkout reuses it instead of waiting 10-20 s for pip to fetch it again): the same packages as pip
+# resolves, in about half the time. GEAR_SETUP_PIP=1, or uv failing to install, uses pip.
 uv=""
 if [ -z "${GEAR_SETUP_PIP:-}" ]; then
-  tools="$root/.venv-tools/uv"
-  # one bootstrap at a time (test.sh sets up Kilted and Jazzy at once), by a lock on this script
-  if flock "${BASH_SOURCE[0]}" bash -c '[ -x "$1/bin/uv" ] || "$2" -m pip install --quiet --disable-pip-version-check --target "$1" uv' \
-       _ "$tools" "$py" >&2; then
+  tools="${XDG_CACHE_HOME:-$HOME/.cache}/gear_sim/setup-tools/uv"
+  mkdir -p "$(dirname "$tools")" 2>/dev/null || true
+  # one bootstrap at a time (test.sh sets up Kilted and Jazzy at once; other checkouts share it), into a
+  # folder of its own that is moved into place whole, so that an interrupted one leaves nothing half-made
+  if flock "$tools.lock" bash -c '[ -x "$1/bin/uv" ] || { rm -rf "$1.new" &&
+         "$2" -m pip install --quiet --disable-pip-version-check --target "$1.new" uv && mv "$1.new" "$1"; }' \
+       _ "$tools" "$py" >&2 && "$tools/bin/uv" --version >/dev/null 2>&1; then
     uv="$tools/bin/uv"
   else
     echo "[setup] could not install uv into $tools: using pip" >&2
