@@ -115,6 +115,10 @@ def scenario(tmp_path):
 #: for the one shared installation, installed_package.shared_installation.)
 LONG_MODULES_FIRST = ("test_replay_control.py", "test_ros_lifecycle.py", "test_loop_session.py", "test_ros_tools.py",
                       "test_ros_params.py", "test_install.py")
+#: the longest single tests, before even those modules: the README's lockstep session with its report and
+#: evaluate lines (the CPU-heaviest test of the parallel part) and its real-time session
+LONG_TESTS_FIRST = ("test_readme_lockstep_session_report_and_evaluate_as_written",
+                    "test_readme_realtime_session_as_written")
 
 
 def _is_offline(item) -> bool:
@@ -129,8 +133,14 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _is_offline(item):
             item.add_marker(pytest.mark.offline)
-    rank = {name: i for i, name in enumerate(LONG_MODULES_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
+    first = {name: i for i, name in enumerate(LONG_TESTS_FIRST)}
+    rank = {name: len(first) + i for i, name in enumerate(LONG_MODULES_FIRST)}
+    rest = len(first) + len(rank)
+
+    def order(item) -> int:
+        return first.get(getattr(item, "originalname", item.name), rank.get(item.path.name, rest))
+
+    items.sort(key=order)  # stable: the rest keep their order
 
 
 @pytest.hookimpl(hookwrapper=True, optionalhook=True)
