@@ -27,12 +27,17 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Callable, Mapping, Optional
+from typing import Any, Callable, Mapping, MutableMapping, Optional
 
-from gear_adrc.config import ControllerConfig
+from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
+from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller import Controller, MeasurementError, ObserverDivergedError
 from gear_sim.loop.policy import Log
 from gear_sim.loop.stats import ControllerLoopStats
+from gear_sim.spec import ParamSpec, check_change, names
+
+#: the node's parameters that are :class:`ControllerConfig` fields
+CONFIG_FIELDS = frozenset(names(CONFIG_PARAMETERS))
 
 
 class ControllerLoop:
@@ -50,7 +55,8 @@ class ControllerLoop:
     on_config : called with a configuration once it is in force.
     """
 
-    def __init__(self, config: ControllerConfig, settings: Mapping[str, Any], stats: ControllerLoopStats, log: Log,
+    def __init__(self, config: ControllerConfig, settings: MutableMapping[str, Any], stats: ControllerLoopStats,
+                 log: Log,
                  *, take_news: Callable[[], None] = lambda: None,
                  on_config: Callable[[ControllerConfig], None] = lambda config: None) -> None:
         self.config, self.p, self.stats, self.log = config, settings, stats, log
@@ -59,6 +65,7 @@ class ControllerLoop:
         self.ctl.engaged = False  # until activated (lifecycle)
         self.configured = False
         self.pending_config: Optional[ControllerConfig] = None
+        self._candidate = config  # checked, not yet set (:meth:`check`, :meth:`accept`)
         self.need_init = True
         self.stale = False
         self.last_meas = time.monotonic()
@@ -77,6 +84,31 @@ class ControllerLoop:
         self.configured = False
         self.need_init = True
         self.ctl.engaged = False
+
+    # ------------------------------------------------------------------ run-time parameter changes
+    def check(self, specs: Mapping[str, ParamSpec], changes: Mapping[str, Any]) -> Optional[str]:
+        """Why these parameter changes are refused (naming the parameter and the bound), or None.  The
+        configuration fields among them are checked as a whole configuration, with the changes already waiting
+        (e.g. the observer's stability check)."""
+        for name, value in changes.items():
+            reason = check_change(specs, name, value)
+            if reason is not None:
+                return reason
+        fields = {k: v for k, v in changes.items() if k in CONFIG_FIELDS}
+        if fields:
+            try:
+                self._candidate = (self.pending_config or self.config).replace(**fields)
+            except ConfigError as exc:
+                return str(exc)
+        return None
+
+    def accept(self, changes: Mapping[str, Any]) -> None:
+        """Changes that were checked and set: the node's settings now, the configuration from the next measurement."""
+        if any(k in CONFIG_FIELDS for k in changes):
+            self.pending_config = self._candidate
+        self.p.update({k: v for k, v in changes.items() if k in self.p})
+        self.log.info("accepted, in force from the next sample: "
+                      + ", ".join(f"{k} = {v!r}" for k, v in changes.items()))
 
     # ------------------------------------------------------------------ inputs
     def news(self, t_j: float, v: float) -> None:

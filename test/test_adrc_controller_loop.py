@@ -7,6 +7,7 @@ pauses), news and faults one measurement at a time.
 """
 from __future__ import annotations
 
+import json
 import logging
 from collections import deque
 
@@ -84,6 +85,21 @@ def test_lockstep_of_the_two_loops_is_bit_identical_to_the_offline_closed_loop()
     assert ctl.stats.samples == n and ctl.stats.measurements_lost == 0 and ctl.ctl.input_corrections == 0
     # the interlock (before control_enable_time) and the clamp are told as news; lockstep applies what was sent
     assert loop.applied_published == 0
+    text = loop.final_statistics("plant", "done", "/gear/plant/applied_input")
+    assert text.startswith("plant: stopped (done); final statistics:\n")
+    assert "0 sample(s), sent on /gear/plant/applied_input\n" in text  # lockstep: no note of every other sample
+    row = json.loads(text.rsplit("plant: final statistics (JSON): ", 1)[1])
+    assert row["samples"] == n and row["applied_news"] == 0 and row["mode"] == "lockstep" and row["reason"] == "done"
+
+
+def test_the_warm_up_runs_the_step_on_a_twin_and_leaves_the_plant_as_it_was():
+    settings = {s.name: s.default for s in PLANT_PARAMETERS}
+    plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
+    before = (plant.t, plant.k, plant.x1, plant.x2)
+    loop = PlantLoop(plant, settings, PlantLoopStats(), Wire(controller_loop()), LOG, lockstep=True,
+                     stopped=lambda: False)
+    loop.warm_up()
+    assert (plant.t, plant.k, plant.x1, plant.x2) == before and plant.clamped_count == 0
 
 
 def test_lockstep_fails_safe_for_a_sample_never_answered_and_closes_again():
@@ -200,3 +216,27 @@ def test_a_configuration_change_comes_into_force_at_the_next_measurement():
     loop.measure(1.0, 2)
     assert loop.ctl.config.setpoint == 1.1 and loop.config.setpoint == 1.1 and loop.pending_config is None
     assert [c.setpoint for c in seen] == [1.1]
+
+
+def test_parameter_changes_are_checked_as_a_whole_and_set_in_force_at_the_next_measurement():
+    from gear_adrc.nodes.params import CONTROLLER_NODE_PARAMETERS
+
+    specs = {s.name: s for s in CONTROLLER_NODE_PARAMETERS}
+    settings = {**CTL_SETTINGS, "measurement_timeout": 0.5}
+    loop = ControllerLoop(ControllerConfig(), settings, ControllerLoopStats(), LOG)
+    loop.configure()
+    loop.measure(1.0, 1)
+    assert "measurement_timeout" in loop.check(specs, {"measurement_timeout": -1.0})  # out of its range
+    assert "read-only" in loop.check(specs, {"measurement_queue_depth": 3})
+    assert loop.check(specs, {"use_sim_time": True}) is None  # not the node's own: rclpy's to check
+    # each value in range, but the linear observer is unstable with omega_o h >= 2: refused as a whole
+    reason = loop.check(specs, {"observer": "linear", "omega_o": 500.0})
+    assert reason is not None and "omega_o" in reason and loop.pending_config is None
+    assert loop.check(specs, {"setpoint": 1.1, "measurement_timeout": 2.0}) is None
+    assert loop.pending_config is None  # checked, not yet set
+    loop.accept({"setpoint": 1.1, "measurement_timeout": 2.0})
+    assert settings["measurement_timeout"] == 2.0 and loop.config.setpoint == 1.2
+    loop.measure(1.0, 2)
+    assert loop.config.setpoint == 1.1 and loop.ctl.config.setpoint == 1.1
+    loop.accept({"measurement_timeout": 3.0})  # a node setting only: no configuration change waits
+    assert loop.pending_config is None and settings["measurement_timeout"] == 3.0

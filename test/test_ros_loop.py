@@ -10,6 +10,7 @@ statistics.
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import signal
@@ -669,3 +670,35 @@ def _longest_run(flags: np.ndarray) -> int:
         run = run + 1 if f else 0
         best = max(best, run)
     return best
+
+
+def test_the_per_sample_budget_times_every_part_of_both_nodes_and_changes_nothing(ros_env, python_exe, tmp_path):
+    """GEAR_LOOP_BUDGET=1: each node prints its per-sample budget with every part of its table
+    (gear_sim.loop.budget), and the timed loop is still the offline loop's."""
+    from gear_sim.loop.budget import CONTROLLER_PARTS, JSON_MARK, PLANT_PARTS, REST, THREADS
+
+    n = 400
+    traj = tmp_path / "b.npz"
+    env = dict(ros_env, GEAR_LOOP_BUDGET="1")
+    ctl = plant = None
+    try:
+        ctl = NodeProcess("controller", controller_cmd(python_exe, {}), env, tmp_path)
+        plant = NodeProcess("plant", plant_cmd(python_exe, {"lockstep": True, "omega": 1.6, "max_samples": n,
+                                                           "trajectory_file": str(traj)}), env, tmp_path)
+        assert plant.wait(60) == 0, plant.text()[-3000:]
+        assert ctl.stop() == 0
+        texts = {"plant": plant.text(), "controller": ctl.text()}
+    finally:
+        _kill_all(plant, ctl)
+    ref = simulate(GearParams(omega=1.6), ControllerConfig(), n)
+    got = np.load(traj)
+    for c in ("x1", "x2", "v"):
+        np.testing.assert_array_equal(got[c], getattr(ref, c)[:n], err_msg=c)
+    for node, table in (("plant", PLANT_PARTS), ("controller", CONTROLLER_PARTS)):
+        lines = [line.split(JSON_MARK, 1)[1] for line in texts[node].splitlines() if f"{node}{JSON_MARK}" in line]
+        assert len(lines) == 1, texts[node][-2000:]
+        budget = json.loads(lines[0])
+        assert budget["samples"] == n
+        assert {part for _, part in table} <= set(budget), set(budget)
+        assert budget[REST] >= 0.0 and budget[THREADS] >= 0.0
+        assert 0.0 < sum(v for k, v in budget.items() if k not in ("total", "samples")) <= budget["total"] * 1.05

@@ -35,3 +35,24 @@ def test_packed_float64_and_clock_equal_rclpys_serialization():
         assert pack_y(v) == bytes(serialize_message(Float64(data=v)))
     for t in (0.0, 0.01, 0.99999999999, 1.5, 79.99, 1234.5678901, 2.0 ** 30):
         assert pack_clock(t) == bytes(serialize_message(ClockMsg(clock=time_msg(t))))
+
+
+def test_the_row_reader_reads_back_rclpys_bytes_of_every_loop_row_and_refuses_others():
+    from gear_sim.loop.rows import RowReader
+
+    read_y = RowReader(C.DISPLACEMENT.type, 1)
+    for v in VALUES[:5] + [float(x) for x in np.random.default_rng(2).standard_normal(20)]:
+        assert read_y(bytes(serialize_message(Float64(data=v)))) == (v,)
+    for topic in (C.PLANT_STATE, C.APPLIED_INPUT, C.OBSERVER_STATE):
+        n = len(topic.labels)
+        read = RowReader(topic.type, n)
+        for row in (VALUES[:n], [float(i) * 0.5 for i in range(n)]):
+            msg = labelled_array(topic.label, n)
+            msg.data = array.array("d", row)
+            assert read(bytes(serialize_message(msg))) == tuple(row)
+        short = labelled_array(topic.label, n - 1)
+        short.data = array.array("d", [1.0] * (n - 1))
+        assert read(bytes(serialize_message(short))) is None  # fewer values than a row has
+    assert RowReader(C.APPLIED_INPUT.type, 2)(b"\x00\x01\x00\x00\x05") is None  # not CDR of the type
+    with pytest.raises(ValueError, match="count must be >= 1"):
+        RowReader(C.DISPLACEMENT.type, 0)

@@ -67,3 +67,24 @@ def test_from_env(monkeypatch):
     assert Budget.from_env() is None
     monkeypatch.setenv(ENV, "1")
     assert isinstance(Budget.from_env(), Budget)
+
+
+def test_time_parts_wraps_each_path_and_skips_missing_owners():
+    thread = fake_clock()
+    b = Budget(clock=thread, process_clock=thread)
+
+    class Box:
+        pass
+
+    root, pub = Box(), Box()
+    root.pub, root.absent = pub, None
+    pub.publish = lambda x: (setattr(thread, "now", thread.now + 2000), x)[1]
+    root.build = lambda: thread.__setattr__("now", thread.now + 1000)
+    b.time_parts(root, (("pub.publish", "publish"), ("build", "build"), ("absent.publish", "never")))
+    assert "never" not in b.ns
+    b.start()
+    assert root.pub.publish(5) == 5
+    root.build()
+    r = b.report(1)
+    assert r["publish"] == pytest.approx(2.0) and r["build"] == pytest.approx(1.0)
+

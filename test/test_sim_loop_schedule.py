@@ -59,3 +59,21 @@ def test_a_rate_change_takes_the_new_period_from_the_next_deadline():
     s.start(0)
     assert not s.advance(500.0)
     assert s.deadline == MS + 2 * MS and s.period_ns == period_ns(500.0) == 2 * MS
+
+
+def test_tune_thread_sets_the_timer_slack_and_warns_when_fifo_is_refused(monkeypatch):
+    import ctypes
+    import os
+
+    from gear_sim.loop.schedule import tune_thread
+
+    warned = []
+    tune_thread(0, warned.append)
+    assert warned == []
+    assert ctypes.CDLL(None).prctl(30, 0, 0, 0, 0) == 1  # PR_GET_TIMERSLACK of this thread: 1 ns
+
+    def refuse(*args):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    tune_thread(5, warned.append)
+    assert len(warned) == 1 and "realtime_priority = 5" in warned[0] and "normal scheduling" in warned[0]

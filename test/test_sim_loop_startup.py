@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 
-from gear_sim.loop.startup import PeerCounts, StartGate, wait_connected
+from gear_sim.loop.startup import PeerCounts, StartGate, connect, wait_connected
 
 SESSION = StartGate(wait_for_subscriptions=2, wait_for_state_subscriptions=1, wait_for_recorder=False)
 LAUNCH = StartGate(wait_for_subscriptions=2, wait_for_state_subscriptions=0, wait_for_recorder=True)
@@ -55,3 +55,25 @@ def test_wait_connected_settles_notes_by_role_and_times_out():
                           limit_s=0.1, poll_s=0.01) is False
     assert time.monotonic() - t0 < 1.0
     assert wait_connected(SESSION, lambda: PeerCounts(0, 0, 0), lambda s: None, lambda: True, notes.append) is None
+
+
+def test_connect_says_what_it_waits_for_and_names_the_missing_role_on_timeout():
+    class Log:
+        def __init__(self):
+            self.lines = []
+
+        def info(self, m):
+            self.lines.append(("info", m))
+
+        def error(self, m):
+            self.lines.append(("error", m))
+
+    log = Log()
+    assert connect(SESSION, lambda: PeerCounts(1, 1, 0), lambda s: time.sleep(s), lambda: False, log,
+                   topic="/gear/control", limit_s=0.05) is False
+    assert log.lines[0] == ("info", "waiting for a controller on /gear/control")
+    level, text = log.lines[-1]
+    assert level == "error" and "startup_timeout = 0.05 s: missing the recorder" in text
+    log = Log()
+    assert connect(SESSION, lambda: PeerCounts(1, 2, 1), lambda s: None, lambda: False, log, topic="c") is True
+    assert log.lines[-1][1].startswith("controller connected after ")

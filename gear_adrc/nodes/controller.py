@@ -31,7 +31,6 @@ so a lockstep plant never waits for a controller that is not active:
 """
 from __future__ import annotations
 
-import struct
 import sys
 import time
 from typing import Any, Optional, Sequence
@@ -44,53 +43,21 @@ from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray
 
-from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.config import ConfigError, ControllerConfig
-from gear_adrc.controller import MAX_PREDICTION_SAMPLES
 from gear_adrc.controller_loop import ControllerLoop
+from gear_adrc.nodes.params import CONFIG_FIELDS, CONTROLLER_NODE_PARAMETERS, NODE_PARAMETERS  # noqa: F401
 from gear_sim import contract as C
-from gear_sim.loop.budget import Budget
+from gear_sim.loop.budget import CONTROLLER_PARTS, Budget
+from gear_sim.loop.rows import RowReader
 from gear_sim.loop.stats import ControllerLoopStats, stats_json_line
-from gear_sim.storage.cdr import CdrError, parse_one
-from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, state_label
+from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.messages import (LoopDiagnosticsPublisher, measurement_qos, packed_array, packed_float64,
                                    publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
-from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, StartupError, check_change, declare_parameters
+from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
-from gear_sim.spec import ParamSpec, join, names
 
 PROG = "controller"
 
-#: settings of the node itself (the ControllerConfig fields come from gear_adrc.config.PARAMETERS)
-NODE_PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("measurement_timeout", float, 0.5, 0.0, 3600.0, min_inclusive=False,
-              description="watchdog: wall seconds without a measurement before the plant counts as gone "
-                          "(no control is published; the observer re-initialises when measurements return)"),
-    ParamSpec("measurement_queue_depth", int, 10, 0, 100000, read_only=True,
-              description="queue of the gear/displacement subscription: keep the last this many unprocessed "
-                          "measurements (10: an overloaded real-time controller answers at most 10 samples "
-                          "late, but loses older ones while it is descheduled); 0: keep all, nothing is ever "
-                          "dropped (use it when the measurements come from a replay, which sends bursts)"),
-    ParamSpec("max_prediction_samples", int, MAX_PREDICTION_SAMPLES, 0, 100000,
-              description="measurements lost in a row (gaps in the plant's sequence numbers) that the observer "
-                          "predicts through with its model; a longer gap re-initialises it (0: always re-initialise)"),
-    ParamSpec("max_abs_measurement", float, 1000.0, 0.0, None, min_inclusive=False,
-              description="measurements with |y| above this (or not finite) are rejected before the observer"),
-    ParamSpec("sync_time_to_clock", bool, False, read_only=True,
-              description="subscribe to /clock and at (re)initialisation take the observer's time t0 from it, so "
-                          "that enable_time and observer_state t are the plant's simulation time even when the "
-                          "controller starts late (costs one more message per sample; false: t0 = 0)"),
-    DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.CONTROLLER_DIAGNOSTICS.name}"),
-    ParamSpec("busy_poll", bool, False, read_only=True,
-              description="poll for measurements without sleeping: lower and steadier latency for one busy CPU "
-                          "core"),
-    EXECUTOR,
-    AUTOSTART,
-)
-
-#: the node's ROS parameters: every ControllerConfig field, then the node's own settings
-CONTROLLER_NODE_PARAMETERS: tuple[ParamSpec, ...] = join(CONFIG_PARAMETERS, NODE_PARAMETERS)
-CONFIG_FIELDS = names(CONFIG_PARAMETERS)
 _WATCHDOG_PERIOD_S = 0.05
 #: a measurement taken this long (wall ns) after the plant published it means this controller is behind:
 #: the plant's news of the samples meanwhile are taken first (:meth:`ControllerNode._take_waiting_news`)
@@ -117,22 +84,15 @@ class ControllerNode(LifecycleNode):
         self.loop = ControllerLoop(config, self.p, self.stats, self.get_logger(), take_news=self._take_waiting_news,
                                    on_config=self._subscribe_applied_input)
         self.ctl = self.loop.ctl
-        self._candidate = config
         self._sub_applied = None
-        self._applied_layout: Optional[tuple] = None  # (bytes, CDR header, offset of the doubles, unpacker)
-        self._budget = Budget.from_env()
-        if self._budget is not None:  # before the subscriptions take the callbacks
-            b = self._budget
-            self._on_measurement = b.wrap("control + observer_state: build", self._on_measurement)
-            self._on_applied_input = b.wrap("take applied_input news", self._on_applied_input)
-            self.loop.measure = b.wrap("observer + law", self.loop.measure)
-            self.stats.compute.add = b.wrap("statistics", self.stats.compute.add)
-            self.stats.fields = b.wrap("diagnostics", self.stats.fields)
-
+        self._applied_row = RowReader(C.APPLIED_INPUT.type, 2)  # (t_j, v applied)
         pub = self.create_publisher
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
         self._pub_obs = pub(Float64MultiArray, C.OBSERVER_STATE.name, publisher_qos(C.OBSERVER_STATE))
         self._diag = LoopDiagnosticsPublisher(self, C.CONTROLLER_DIAGNOSTICS, ControllerLoopStats.LABELS, "controller")
+        self._budget = Budget.from_env()
+        if self._budget is not None:  # GEAR_LOOP_BUDGET: each part timed, before the subscriptions take the callbacks
+            self._budget.time_parts(self, CONTROLLER_PARTS)
         self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
                                                measurement_qos(self.p["measurement_queue_depth"]))
         # with the message info (see _on_measurement): its signature alone would make it message-only
@@ -147,14 +107,9 @@ class ControllerNode(LifecycleNode):
         # the control and the estimates go out as their CDR bytes, packed in place (gear_sim.ros.messages.Packed)
         self._pack_v = packed_float64()
         self._pack_obs = packed_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
-        if self._budget is not None:
-            b = self._budget
-            self._pub_v.publish = b.wrap("control: publish", self._pub_v.publish)
-            self._pub_obs.publish = b.wrap("observer_state: publish", self._pub_obs.publish)
-            self._diag.publish = b.wrap("diagnostics", self._diag.publish)
         warm_up_messages()  # type support loaded now, not at the first diagnostics period
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.add_post_set_parameters_callback(lambda params: self.loop.accept({p.name: p.value for p in params}))
         guard_change_state(self)
         c = config
         self.get_logger().info(
@@ -169,28 +124,8 @@ class ControllerNode(LifecycleNode):
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        changes = {}
-        for prm in params:
-            reason = check_change(self._specs, prm.name, prm.value)
-            if reason is not None:
-                return SetParametersResult(successful=False, reason=reason)
-            if prm.name in CONFIG_FIELDS:
-                changes[prm.name] = prm.value
-        if changes:
-            try:
-                self._candidate = (self.loop.pending_config or self.loop.config).replace(**changes)
-            except ConfigError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _on_parameters_set(self, params: list) -> None:
-        if any(p.name in CONFIG_FIELDS for p in params):
-            self.loop.pending_config = self._candidate
-        for prm in params:
-            if prm.name in self.p:
-                self.p[prm.name] = prm.value
-        self.get_logger().info("accepted, in force from the next sample: "
-                               + ", ".join(f"{p.name} = {p.value!r}" for p in params))
+        reason = self.loop.check(self._specs, {prm.name: prm.value for prm in params})
+        return SetParametersResult(successful=reason is None, reason=reason or "")
 
     # ------------------------------------------------------------------ lifecycle (docs/ros.md, "Managed nodes")
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -234,21 +169,6 @@ class ControllerNode(LifecycleNode):
             self._sub_applied = self.create_subscription(Float64MultiArray, C.APPLIED_INPUT.name,
                                                          self._on_applied_input, qos_profile(C.APPLIED_INPUT),
                                                          raw=True)
-
-    def _applied_row(self, data: bytes) -> Optional[tuple[float, float]]:
-        """(t_j, v applied) of a gear/plant/applied_input message's CDR bytes; None if it is not such a row."""
-        layout = self._applied_layout
-        if layout is None or len(data) != layout[0] or data[:4] != layout[1]:
-            try:
-                parsed = parse_one(C.APPLIED_INPUT.type, data)
-            except CdrError:
-                return None
-            if parsed.count < 2:
-                return None
-            layout = self._applied_layout = (len(data), bytes(data[:4]), parsed.offset,
-                                             struct.Struct(("<" if parsed.little else ">") + "dd"))
-        _, _, off, dd = layout
-        return dd.unpack_from(data, off)
 
     def _on_applied_input(self, data: bytes) -> None:
         """[t_j, v applied over [t_j, t_j + h)] from the plant (:meth:`ControllerLoop.news`)."""

@@ -11,7 +11,9 @@ process's other threads spend is the middleware's (``middleware threads``).  The
 measured and taken off each call (``timer``: what the measurement itself still cost).
 
 At the end :meth:`Budget.report` gives µs per sample for each part (docs/benchmarks.md, "Per-sample
-budget"), and the node prints it as one line ``NODE: per-sample budget (JSON): {...}``.
+budget"), and the node prints it as one line ``NODE: per-sample budget (JSON): {...}``.  Which
+callables of a node make which part is a table of attribute paths (:data:`PLANT_PARTS`,
+:data:`CONTROLLER_PARTS`), applied by :meth:`Budget.time_parts`.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ import json
 import os
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterable, Optional
 
 #: the environment variable that switches the budget on
 ENV = "GEAR_LOOP_BUDGET"
@@ -28,6 +30,30 @@ ENV = "GEAR_LOOP_BUDGET"
 JSON_MARK = ": per-sample budget (JSON): "
 #: the part of the node's thread that no wrapper covers, and that of the process's other threads
 REST, THREADS, TIMER = "executor and the rest", "middleware threads", "timer"
+_BOOK, _STATS, _DIAG = "sample bookkeeping", "statistics", "diagnostics"
+
+#: the plant node's parts: (attribute path from the node, part); a path whose owner is None is skipped
+PLANT_PARTS: tuple[tuple[str, str], ...] = (
+    ("loop.on_control", "take control: match, policy"),
+    ("loop._emit_measurement", _BOOK), ("loop._finish_sample", _BOOK),
+    ("loop.policy.realtime", _BOOK), ("loop.policy.lockstep", _BOOK),
+    ("plant.step", "integrate"),
+    ("measurement", "displacement + /clock: build"), ("_pub_y.publish", "displacement: publish"),
+    ("_pub_clock.publish", "/clock: publish"),
+    ("state", "plant_state: build"), ("_pub_state.publish", "plant_state: publish"),
+    ("applied", "applied_input: build"), ("_pub_applied.publish", "applied_input: publish"),
+    ("stats.jitter.add", _STATS), ("stats.round_trip.add", _STATS), ("stats.work.add", _STATS),
+    ("stats.tick", _STATS),
+    ("stats.fields", _DIAG), ("_diag.publish", _DIAG),
+    ("loop.trajectory.add", "trajectory file"),
+)
+#: the controller node's parts (its callbacks are wrapped before the subscriptions take them)
+CONTROLLER_PARTS: tuple[tuple[str, str], ...] = (
+    ("_on_measurement", "control + observer_state: build"), ("_on_applied_input", "take applied_input news"),
+    ("loop.measure", "observer + law"),
+    ("_pub_v.publish", "control: publish"), ("_pub_obs.publish", "observer_state: publish"),
+    ("stats.compute.add", _STATS), ("stats.fields", _DIAG), ("_diag.publish", _DIAG),
+)
 
 
 def _clock_cost_ns(clock: Callable[[], int], n: int = 2000) -> float:
@@ -93,6 +119,19 @@ class Budget:
                 calls[part] += 1
                 child[-1] += total
         return timed
+
+    def time_parts(self, root: Any, parts: Iterable[tuple[str, str]]) -> None:
+        """Replace each callable at a dotted attribute path from ``root`` (``"loop.policy.realtime"``) by
+        itself :meth:`wrapped <wrap>` into its part; paths through an attribute that is None are skipped."""
+        for path, part in parts:
+            *owners, name = path.split(".")
+            owner = root
+            for attr in owners:
+                owner = getattr(owner, attr)
+                if owner is None:
+                    break
+            else:
+                setattr(owner, name, self.wrap(part, getattr(owner, name)))
 
     def report(self, samples: int) -> dict[str, float]:
         """µs per sample of each part, of :data:`REST`, :data:`THREADS` and :data:`TIMER`, and ``total``

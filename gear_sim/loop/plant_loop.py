@@ -27,7 +27,7 @@ from gear_sim.loop.answers import MAX_OUTSTANDING_ANSWERS, AnswerMatcher, spin_u
 from gear_sim.loop.policy import ControlPolicy, Log
 from gear_sim.loop.schedule import DeadlineSchedule
 from gear_sim.loop.startup import FIRST_ANSWER_TIMEOUT_S
-from gear_sim.loop.stats import PlantLoopStats
+from gear_sim.loop.stats import PlantLoopStats, stats_json_line
 from gear_sim.loop.trajectory import Trajectory
 from gear_sim.plant import GearPlant
 
@@ -87,6 +87,15 @@ class PlantLoop:
         self._news_due = False  # real time: its v applied goes out with it
         self._y = 0.0
 
+    def warm_up(self) -> None:
+        """Run the measurement and the step once now (on a twin of the plant), not in the middle of the first sample."""
+        p = self.plant
+        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0,
+                         compiled=p.compiled)
+        twin.measure()
+        twin.disturbance()
+        twin.step(0.5)
+
     # ------------------------------------------------------------------ callbacks
     def on_control(self, v: float) -> None:
         """A control arrived (the executor's callback)."""
@@ -103,6 +112,17 @@ class PlantLoop:
         """The matcher's lost and surplus answers into the statistics (before they are reported)."""
         with self.lock:
             self.stats.lost_answers, self.stats.surplus_answers = self.matcher.lost, self.matcher.surplus
+
+    def final_statistics(self, prog: str, reason: str, applied_topic: str) -> str:
+        """What the node prints at its end: the statistics as text (with the applied input sent on
+        ``applied_topic``), then as one JSON line (:func:`~gear_sim.loop.stats.stats_json_line`)."""
+        mode = "lockstep" if self.lockstep else "real-time"
+        report = self.stats.report(mode) + (
+            f"\n  applied input other than the control received: {self.applied_published} sample(s), sent on "
+            f"{applied_topic}" + ("" if self.lockstep else " (with the v applied at every other sample)"))
+        return (f"{prog}: stopped ({reason}); final statistics:\n{report}\n"
+                + stats_json_line(prog, self.stats.fields(), reason=reason, mode=mode,
+                                  applied_news=self.applied_published))
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> bool:

@@ -8,6 +8,8 @@ the schedule restart from now (an overrun), so that it does not race through hun
 """
 from __future__ import annotations
 
+import ctypes
+import os
 import time
 from typing import Callable, Optional
 
@@ -15,6 +17,24 @@ from gear_sim.loop.answers import SpinOnce
 
 #: behind schedule by more than this (s), the schedule restarts (an overrun)
 MAX_CATCH_UP_S = 0.05
+
+
+#: Linux prctl option: the calling thread's timer slack in ns
+PR_SET_TIMERSLACK = 29
+
+
+def tune_thread(priority: int, warn: Callable[[str], None]) -> None:
+    """Make the calling (tick) thread's sleeps end close to their deadline (Linux timer slack 1 ns) and, with
+    ``priority`` > 0, schedule it SCHED_FIFO at that priority (``warn`` says so where that is not allowed)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(1), 0, 0, 0)
+    except Exception:  # not Linux: the default slack
+        pass
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, AttributeError) as exc:
+            warn(f"realtime_priority = {priority}: cannot set SCHED_FIFO ({exc}); running with normal scheduling")
 
 
 def period_ns(rate_hz: float) -> int:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 #: after discovery, before the first sample: let both directions of the loop match (s)
 SETTLE_S = 1.0
@@ -117,3 +117,19 @@ def wait_connected(gate: StartGate, counts: Callable[[], PeerCounts], spin_for: 
             next_note = now + note_period_s
         spin_for(poll_s)
     return None
+
+
+def connect(gate: StartGate, counts: Callable[[], PeerCounts], spin_for: Callable[[float], None],
+            stopped: Callable[[], bool], log: Any, *, topic: str, limit_s: float = 0.0) -> Optional[bool]:
+    """:func:`wait_connected`, telling ``log`` (info / error) what it waits for on ``topic`` (the control),
+    when the loop connected, or, after ``limit_s`` (the plant's ``startup_timeout``), which roles are missing."""
+    t0 = time.monotonic()
+    log.info(f"waiting for a controller on {topic}")
+    ok = wait_connected(gate, counts, spin_for, stopped, log.info, limit_s=limit_s)
+    if ok:
+        log.info(f"controller connected after {time.monotonic() - t0:.2f} s")
+    elif ok is False:
+        c = counts()
+        log.error(f"the loop did not connect within startup_timeout = {limit_s:g} s: missing "
+                  f"{' and '.join(gate.missing(c))} ({gate.counts(c)})")
+    return ok

@@ -16,10 +16,7 @@ controller's silence nor loop time.  Parameters: :data:`gear_sim.nodes.params.PL
 """
 from __future__ import annotations
 
-import ctypes
-import os
 import sys
-import time
 from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
@@ -30,12 +27,13 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from gear_sim import contract as C
 from gear_sim.loop.answers import spin_for
-from gear_sim.loop.budget import Budget
+from gear_sim.loop.budget import PLANT_PARTS, Budget
 from gear_sim.loop.flow import RecorderFlow
 from gear_sim.loop.plant_loop import PlantLoop
+from gear_sim.loop.schedule import tune_thread
 from gear_sim.loop.settings import PendingChanges
-from gear_sim.loop.stats import PlantLoopStats, stats_json_line
-from gear_sim.loop.startup import CLOCK_DISCOVERY_S, PeerCounts, StartGate, wait_connected
+from gear_sim.loop.stats import PlantLoopStats
+from gear_sim.loop.startup import CLOCK_DISCOVERY_S, PeerCounts, StartGate, connect
 from gear_sim.loop.trajectory import Trajectory
 from gear_sim.nodes.params import GEAR_FIELDS, PLANT_PARAMETERS
 from gear_sim.params import GearParams, ParameterError
@@ -64,7 +62,6 @@ class PlantNode(LifecycleNode):
             self.plant = GearPlant.from_settings(gear, p, compiled=False)  # no numba in the node
         except ParameterError as exc:
             raise StartupError(str(exc)) from None
-        self._warm_up()
         self.executor_kind = p["executor"]
         self.lockstep = bool(p["lockstep"])
         self.mode = "lockstep" if self.lockstep else "real-time"
@@ -107,48 +104,15 @@ class PlantNode(LifecycleNode):
                               stopped=stop.is_set, active=lambda: self._active, boundary=self._apply_pending,
                               flow_wait=None if flow is None else (lambda: flow.wait(self.spin_once, stop.is_set)),
                               trajectory=Trajectory() if p["trajectory_file"] else None)
+        self.loop.warm_up()
+        warm_up_messages()
         self._budget = Budget.from_env()
-        if self._budget is not None:
-            self._time_parts(self._budget)
+        if self._budget is not None:  # GEAR_LOOP_BUDGET: each part of a sample timed
+            self._budget.time_parts(self, PLANT_PARTS)
         self.get_logger().info(
             f"plant ready: {self.mode}" + ("" if self.lockstep else f" at {p['rate_hz']:g} samples/s")
             + f", h = {p['h']:g}, omega = {gear.omega:g}, x0 = ({p['initial_u']:g}, {p['initial_du']:g}); "
             f"publishing {self.resolve_topic_name(C.DISPLACEMENT.name)}, subscribed to {self._topic_control}")
-
-    def _time_parts(self, b: Budget) -> None:
-        """``GEAR_LOOP_BUDGET``: each part of a sample timed (:mod:`gear_sim.loop.budget`)."""
-        loop, st = self.loop, self.stats
-        loop.on_control = b.wrap("take control: match, policy", loop.on_control)
-        loop._emit_measurement = b.wrap("sample bookkeeping", loop._emit_measurement)
-        loop._finish_sample = b.wrap("sample bookkeeping", loop._finish_sample)
-        loop.policy.realtime = b.wrap("sample bookkeeping", loop.policy.realtime)
-        loop.policy.lockstep = b.wrap("sample bookkeeping", loop.policy.lockstep)
-        self.plant.step = b.wrap("integrate", self.plant.step)
-        self.measurement = b.wrap("displacement + /clock: build", self.measurement)
-        self._pub_y.publish = b.wrap("displacement: publish", self._pub_y.publish)
-        if self._pub_clock is not None:
-            self._pub_clock.publish = b.wrap("/clock: publish", self._pub_clock.publish)
-        self.state = b.wrap("plant_state: build", self.state)
-        self._pub_state.publish = b.wrap("plant_state: publish", self._pub_state.publish)
-        self.applied = b.wrap("applied_input: build", self.applied)
-        self._pub_applied.publish = b.wrap("applied_input: publish", self._pub_applied.publish)
-        for h in (st.jitter, st.round_trip, st.work):
-            h.add = b.wrap("statistics", h.add)
-        st.tick = b.wrap("statistics", st.tick)
-        st.fields = b.wrap("diagnostics", st.fields)
-        self._diag.publish = b.wrap("diagnostics", self._diag.publish)
-        if loop.trajectory is not None:
-            loop.trajectory.add = b.wrap("trajectory file", loop.trajectory.add)
-
-    def _warm_up(self) -> None:
-        """Run the step and the message types once now, not in the middle of the first sample."""
-        p = self.plant
-        twin = GearPlant(p.params, h=p.h, substeps=p.substeps, x0=(p.x1, p.x2), actuator_limit=1.0,
-                         compiled=p.compiled)
-        twin.measure()
-        twin.disturbance()
-        twin.step(0.5)
-        warm_up_messages()
 
     # ------------------------------------------------------------------ parameters (gear_sim.loop.settings)
     def _on_set_parameters(self, params: list) -> SetParametersResult:
@@ -207,15 +171,9 @@ class PlantNode(LifecycleNode):
                           self.count_subscribers(self.resolve_topic_name(C.OBSERVER_STATE.name)) if rec else None)
 
     def _wait_for_peers(self) -> bool:
-        t0, limit, log = time.monotonic(), self.p["startup_timeout"], self.get_logger()
-        log.info(f"waiting for a controller on {self._topic_control}")
-        ok = wait_connected(self._gate, self._counts, self._spin_for, self._stop.is_set, log.info, limit_s=limit)
-        if ok:
-            log.info(f"controller connected after {time.monotonic() - t0:.2f} s")
-        elif ok is False:
-            c = self._counts()
-            log.error(f"the loop did not connect within startup_timeout = {limit:g} s: missing "
-                      f"{' and '.join(self._gate.missing(c))} ({self._gate.counts(c)})")
+        ok = connect(self._gate, self._counts, self._spin_for, self._stop.is_set, self.get_logger(),
+                     topic=self._topic_control, limit_s=self.p["startup_timeout"])
+        if ok is False:
             self.exit_status = 1
             self._stop.set("startup_timeout")
         return bool(ok)
@@ -236,14 +194,7 @@ class PlantNode(LifecycleNode):
     def run(self) -> None:
         """The sample loop; runs in the main thread and spins the node's executor while it waits."""
         try:
-            _set_timer_slack_ns(1)
-            prio = self.p["realtime_priority"]
-            if prio > 0:
-                try:
-                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-                except (OSError, AttributeError) as exc:
-                    self.get_logger().warning(f"realtime_priority = {prio}: cannot set SCHED_FIFO ({exc}); "
-                                              f"running with normal scheduling")
+            tune_thread(self.p["realtime_priority"], self.get_logger().warning)
             while not self._stop.is_set():
                 if not self._active:  # lifecycle unconfigured or inactive: the simulation stands still
                     self._spin_for(0.02)
@@ -311,13 +262,7 @@ class PlantNode(LifecycleNode):
                 except Exception:
                     pass
             self._publish_diagnostics()
-        report = self.stats.report(self.mode) + (
-            f"\n  applied input other than the control received: {self.loop.applied_published} sample(s), sent on "
-            f"{self.resolve_topic_name(C.APPLIED_INPUT.name)}"
-            + ("" if self.lockstep else " (with the v applied at every other sample)"))
-        print(f"plant: stopped ({reason}); final statistics:\n{report}\n"
-              + stats_json_line(PROG, self.stats.fields(), reason=reason, mode=self.mode,
-                                applied_news=self.loop.applied_published), flush=True)
+        print(self.loop.final_statistics(PROG, reason, self.resolve_topic_name(C.APPLIED_INPUT.name)), flush=True)
         if self._budget is not None:
             print(self._budget.json_line(PROG, self.stats.samples), flush=True)
         if self.loop.trajectory is not None:
@@ -328,14 +273,6 @@ class PlantNode(LifecycleNode):
             except OSError as exc:
                 print(f"plant: error: cannot write trajectory_file {path!r}: {exc}", file=sys.stderr, flush=True)
                 self.exit_status = 1
-
-
-def _set_timer_slack_ns(ns: int) -> None:
-    """Linux: make sleeps of this thread wake up closer to their deadline (PR_SET_TIMERSLACK)."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(29, ctypes.c_ulong(ns), 0, 0, 0)
-    except Exception:
-        pass
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
