@@ -31,6 +31,7 @@ so a lockstep plant never waits for a controller that is not active:
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any, Optional, Sequence
@@ -86,6 +87,7 @@ class ControllerNode(LifecycleNode):
         self.ctl = self.loop.ctl
         self._sub_applied = None
         self._applied_row = RowReader(C.APPLIED_INPUT.type, 2)  # (t_j, v applied)
+        self._read_y = RowReader(C.DISPLACEMENT.type, 1)
         pub = self.create_publisher
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
         self._pub_obs = pub(Float64MultiArray, C.OBSERVER_STATE.name, publisher_qos(C.OBSERVER_STATE))
@@ -93,8 +95,9 @@ class ControllerNode(LifecycleNode):
         self._budget = Budget.from_env()
         if self._budget is not None:  # GEAR_LOOP_BUDGET: each part timed, before the subscriptions take the callbacks
             self._budget.time_parts(self, CONTROLLER_PARTS)
+        # raw, as the applied input: y is read from its CDR bytes, no message object is built
         self._sub_y = self.create_subscription(Float64, C.DISPLACEMENT.name, self._on_measurement,
-                                               measurement_qos(self.p["measurement_queue_depth"]))
+                                               measurement_qos(self.p["measurement_queue_depth"]), raw=True)
         # with the message info (see _on_measurement): its signature alone would make it message-only
         self._sub_y._callback_type = Subscription.CallbackType.WithMessageInfo
         self._subscribe_applied_input(config)
@@ -201,19 +204,22 @@ class ControllerNode(LifecycleNode):
         self.loop.clock_t = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def _on_measurement(self, msg: Any, info: Any = None) -> None:
-        """A measurement with its message info (the publisher's sequence number): answered at once.
+        """A measurement's CDR bytes with its message info (the publisher's sequence number): answered at once.
 
         rclpy's executors pass (msg, info) as two arguments; the EventsExecutor of these wheels passes the
-        (msg, info) tuple as one (asking for two raises SystemError there), so both forms are taken.
+        (msg, info) tuple as one (asking for two raises SystemError there), so both forms are taken.  Bytes
+        that are no Float64 count as a measurement that is not finite (rejected).
         """
         if info is None and isinstance(msg, tuple):
             msg, info = msg
         t_in = time.perf_counter_ns()
+        row = self._read_y(msg)
+        y = row[0] if row is not None else math.nan
         if info:
             behind = time.time_ns() - info.get("source_timestamp", 0) > _BEHIND_NS
-            v = self.loop.measure(msg.data, info.get("publication_sequence_number"), behind)
+            v = self.loop.measure(y, info.get("publication_sequence_number"), behind)
         else:
-            v = self.loop.measure(msg.data, None)
+            v = self.loop.measure(y, None)
         self._pub_v.publish(self._pack_v(0.0 if v is None else v))
         self.stats.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
         if v is not None:  # unconfigured: no observer, no observer state

@@ -16,6 +16,7 @@ controller's silence nor loop time.  Parameters: :data:`gear_sim.nodes.params.PL
 """
 from __future__ import annotations
 
+import math
 import sys
 from typing import Any, Optional, Sequence
 
@@ -30,6 +31,7 @@ from gear_sim.loop.answers import spin_for
 from gear_sim.loop.budget import PLANT_PARTS, Budget
 from gear_sim.loop.flow import RecorderFlow
 from gear_sim.loop.plant_loop import PlantLoop
+from gear_sim.loop.rows import RowReader
 from gear_sim.loop.schedule import tune_thread
 from gear_sim.loop.settings import PendingChanges
 from gear_sim.loop.stats import PlantLoopStats
@@ -77,8 +79,10 @@ class PlantNode(LifecycleNode):
         # no /clock publisher at all without publish_clock: another loop's plant may then be the clock
         self._pub_clock = pub(ClockMsg, C.CLOCK_TOPIC.name, publisher_qos(C.CLOCK_TOPIC)) if p["publish_clock"] else None
         self._diag = LoopDiagnosticsPublisher(self, C.PLANT_DIAGNOSTICS, PlantLoopStats.LABELS, "plant")
-        self._sub_v = self.create_subscription(Float64, C.CONTROL.name, lambda msg: self.loop.on_control(msg.data),
-                                              qos_profile(C.CONTROL))
+        # raw: v is read from the control's CDR bytes, no message object is built (gear_sim.loop.rows)
+        self._read_v = RowReader(C.CONTROL.type, 1)
+        self._sub_v = self.create_subscription(Float64, C.CONTROL.name, self._on_control, qos_profile(C.CONTROL),
+                                              raw=True)
         self._published = {self.resolve_topic_name(t.name): 0 for t in (C.DISPLACEMENT, C.PLANT_STATE, C.CLOCK_TOPIC)}
         self._topic_y, self._topic_state, self._topic_clock = self._published
         self._topic_control = self.resolve_topic_name(C.CONTROL.name)
@@ -234,6 +238,10 @@ class PlantNode(LifecycleNode):
 
     def applied(self, t: float, v: float) -> None:
         self._pub_applied.publish(self._pack_applied(t, v))
+
+    def _on_control(self, data: bytes) -> None:
+        row = self._read_v(data)
+        self.loop.on_control(row[0] if row is not None else math.nan)  # bytes that are no Float64: rejected
 
     def spin_once(self, timeout_sec: float) -> None:
         self._executor.spin_once(timeout_sec=timeout_sec)
