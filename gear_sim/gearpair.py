@@ -238,11 +238,9 @@ class GearPair:
         return u * self._b(backlash_um) * 1e6
 
     def mesh_force_N(self, u, du, tau, params: GearParams | None = None, backlash_um: float | None = None):
-        """Dynamic mesh force k(t) f(x) + C x' [N] = b k0 [(1 + k1 cos ωτ) f(u) + 2ξ u'], any shape."""
+        """Dynamic mesh force k(t) f(x) + C x' [N] = b k0 :func:`mesh_force`, any shape."""
         p = params if params is not None else self.params_at(backlash_um=backlash_um)
-        u, du, tau = (np.asarray(a, dtype=np.float64) for a in (u, du, tau))
-        scaled = (1.0 + p.k1 * np.cos(p.omega * tau)) * backlash_array(u) + 2.0 * p.xi * du
-        return self._b(backlash_um) * self.stiffness_N_per_m * scaled
+        return self._b(backlash_um) * self.stiffness_N_per_m * mesh_force(u, du, tau, p)
 
     def dynamic_factor(self, u, du, tau, params: GearParams | None = None,
                        backlash_um: float | None = None) -> float:
@@ -323,6 +321,13 @@ class Sampling:
         return (f"the sample rate {self.sample_rate_hz:.6g} Hz gives {self.ratios[0]:.3g} samples per mesh period "
                 f"of {self.mesh_frequency_hz:.6g} Hz, fewer than {MIN_SAMPLES_PER_MESH_PERIOD:g}{nyquist}: "
                 f"it cannot resolve the excitation; use h <= {2 * math.pi / (self.omega * MIN_SAMPLES_PER_MESH_PERIOD):.3g}")
+
+
+def mesh_force(u, du, tau, params: GearParams) -> np.ndarray:
+    """The dimensionless dynamic mesh force (1 + k1 cos ωτ) f(u) + 2ξ u' (elastic and damping, in units
+    of b k0), any shape: what the speed sweeps' dynamic factor takes the maximum of."""
+    u, du, tau = (np.asarray(a, dtype=np.float64) for a in (u, du, tau))
+    return (1.0 + params.k1 * np.cos(params.omega * tau)) * backlash_array(u) + 2.0 * params.xi * du
 
 
 def _absolute(value: tuple[float, bool], scale: float) -> float:

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.speed_sweep import controlled_run
 from gear_sim.cli import speed_sweep as open_loop
@@ -13,7 +15,7 @@ from gear_sim.params import ParameterError
 DESCRIPTION = ("The run-up / run-down speed sweep of 'gear-sim speed-sweep' (the same options), and over the "
                "same speeds the closed loop of the controller in --controlled CONFIG (one batched lane per "
                "speed, the control on from the start), overlaid in the figure and added to the table as "
-               "direction 'controlled'.")
+               "direction 'controlled', with its dynamic factor from the same mesh force as the open loop's.")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,5 +50,8 @@ def run(args: argparse.Namespace) -> int:
     open_loop.write(args, r, ph, out, overlay=run_, label="ADRC on",
                     extra=dict(controlled=dict(config=args.controlled, lanes=lanes, n_samples=batch.n_samples,
                                                wall_s=wall, in_mesh=int(batch.in_mesh.sum()),
-                                               diverged=int(batch.diverged.sum()))))
+                                               diverged=int(batch.diverged.sum()),
+                                               dynamic_factor=[float(k) for k in run_.dynamic_factor],
+                                               dynamic_factor_max=float(np.nanmax(run_.dynamic_factor))
+                                               if np.isfinite(run_.dynamic_factor).any() else None)))
     return 0
