@@ -32,6 +32,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from gear_sim.mesh.physical import TABLE_KEYS, mean_stiffness, read_physical_table, table_paths
+from gear_sim.mesh.reading import MeshTable
 from gear_sim.model import backlash_array
 from gear_sim.params import (GearParams, Nondimensionalisation, ParameterError, check_range, equivalent_mass,
                               nondimensionalise)
@@ -56,6 +58,8 @@ GEAR_FILE_FIELDS: dict[str, UnitSpec] = {
 }
 #: fewer samples per mesh period than this cannot resolve the excitation (a warning says so)
 MIN_SAMPLES_PER_MESH_PERIOD = 10.0
+#: the keys a stiffness or an STE table replaces
+REPLACED_BY_TABLE = {"stiffness": ("mesh.stiffness", "mesh.stiffness_variation"), "ste": ("mesh.ste_amplitude",)}
 _POSITIVE = ("base_radius_m", "equivalent_mass_kg", "stiffness_N_per_m", "backlash_m", "speed_rpm")
 _SECTIONS = ("name", "source", "pinion", "gear", "mesh", "operating")
 
@@ -73,6 +77,8 @@ class GearPair:
     torque_Nm : input torque [N m].  speed_rpm : pinion speed [rpm].
     teeth_gear, base_radius_gear_m, inertia_pinion_kgm2, inertia_gear_kgm2 : as given (else None).
     name, source : labels (the file's name and its source citation).
+    stiffness_table : k(θ) over one mesh cycle in N/m (then k0 is its mean and k1 is 0), or None.
+    ste_table : e(θ) over one mesh cycle in m (then em is 0), or None (:mod:`gear_sim.mesh.physical`).
     """
 
     teeth: int
@@ -91,6 +97,8 @@ class GearPair:
     inertia_gear_kgm2: float | None = None
     name: str = "gear pair"
     source: str = "<arguments>"
+    stiffness_table: MeshTable | None = None
+    ste_table: MeshTable | None = None
 
     def __post_init__(self) -> None:
         for name in _POSITIVE:
@@ -108,9 +116,11 @@ class GearPair:
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "<mapping>") -> "GearPair":
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "<mapping>",
+                     tables: Mapping[str, Path] | None = None) -> "GearPair":
         """Build from a parsed gear file (sections pinion, gear, mesh, operating); errors name the
-        file, the key and the bound."""
+        file, the key and the bound.  ``tables``: kind ('stiffness', 'ste') -> a table replacing the
+        file's (and the keys it replaces); the file's own table paths are relative to its folder."""
         if not isinstance(data, Mapping):
             raise ParameterError(f"{source}: a gear file holds a mapping of sections {list(_SECTIONS)}")
         unknown = sorted(set(data) - set(_SECTIONS))
@@ -123,11 +133,24 @@ class GearPair:
                 raise ParameterError(f"{source}: section {section!r} must be a mapping, got {body!r}")
             for key, value in body.items():
                 full = f"{section}.{key}"
-                if full not in GEAR_FILE_FIELDS:
-                    ok = sorted(k for k in GEAR_FILE_FIELDS if k.startswith(section + "."))
+                if full not in GEAR_FILE_FIELDS and full not in TABLE_KEYS:
+                    ok = sorted(k for k in (*GEAR_FILE_FIELDS, *TABLE_KEYS) if k.startswith(section + "."))
                     raise ParameterError(f"{source}: unknown key {full!r}; known in {section}: {ok}")
                 raw[full] = value
-        missing = [k for k, spec in GEAR_FILE_FIELDS.items() if not spec.optional and k not in raw]
+        paths = table_paths({k.split(".", 1)[1]: raw.pop(k) for k in TABLE_KEYS if k in raw}, Path(source).parent,
+                            source)
+        for kind, keys in REPLACED_BY_TABLE.items():
+            clash = [k for k in keys if k in raw]
+            if kind in paths and clash:
+                raise ParameterError(f"{source}: give mesh.{kind}_table or {' and '.join(clash)}, not both "
+                                     f"(the table {'s mean is k0' if kind == 'stiffness' else 'is the STE'})")
+            if tables and kind in tables:
+                paths[kind] = Path(tables[kind])
+                for k in clash:
+                    raw.pop(k)
+        replaced = {k for kind in paths for k in REPLACED_BY_TABLE[kind]}
+        missing = [k for k, spec in GEAR_FILE_FIELDS.items() if not spec.optional and k not in raw
+                   and k not in replaced]
         if missing:
             raise ParameterError(f"{source}: missing {missing}")
         v = {k: read_quantity(f"{source}: {k}", raw[k], spec) for k, spec in GEAR_FILE_FIELDS.items() if k in raw}
@@ -144,18 +167,21 @@ class GearPair:
             if need:
                 raise ParameterError(f"{source}: missing {need} (or give mesh.equivalent_mass)")
             me = equivalent_mass(ip, ig, rp, rg)
-        k0 = v["mesh.stiffness"]
-        k1 = _absolute(v["mesh.stiffness_variation"], k0)
+        k_tab = read_physical_table(paths["stiffness"], "stiffness") if "stiffness" in paths else None
+        e_tab = read_physical_table(paths["ste"], "ste") if "ste" in paths else None
+        k0 = mean_stiffness(k_tab) if k_tab is not None else v["mesh.stiffness"]
+        k1 = 0.0 if k_tab is not None else _absolute(v["mesh.stiffness_variation"], k0)
         c = _absolute(v["mesh.damping"], 2.0 * math.sqrt(k0 * me))
         teeth = v["pinion.teeth"]
         gear_teeth = v.get("gear.teeth")
         name = str(data.get("name", Path(source).stem))
         return cls(teeth=int(teeth), base_radius_m=rp, equivalent_mass_kg=me, stiffness_N_per_m=k0,
                        stiffness_variation_N_per_m=k1, damping_Ns_per_m=c, backlash_m=v["mesh.backlash"],
-                       ste_amplitude_m=v["mesh.ste_amplitude"], torque_Nm=v["operating.torque"],
+                       ste_amplitude_m=0.0 if e_tab is not None else v["mesh.ste_amplitude"],
+                       torque_Nm=v["operating.torque"],
                        speed_rpm=v["operating.speed"], teeth_gear=None if gear_teeth is None else int(gear_teeth),
                        base_radius_gear_m=rg, inertia_pinion_kgm2=ip, inertia_gear_kgm2=ig, name=name,
-                   source=source)
+                   source=source, stiffness_table=k_tab, ste_table=e_tab)
 
     # -- scales -------------------------------------------------------------------------------
     @property
@@ -237,19 +263,21 @@ class GearPair:
         """Dynamic transmission error b u [µm] of the dimensionless displacement u."""
         return u * self._b(backlash_um) * 1e6
 
-    def mesh_force_N(self, u, du, tau, params: GearParams | None = None, backlash_um: float | None = None):
-        """Dynamic mesh force k(t) f(x) + C x' [N] = b k0 :func:`mesh_force`, any shape."""
+    def mesh_force_N(self, u, du, tau, params: GearParams | None = None, backlash_um: float | None = None,
+                     kappa=None):
+        """Dynamic mesh force k(t) f(x) + C x' [N] = b k0 :func:`mesh_force`, any shape (``kappa``: a table's
+        k(θ)/k0 at the samples)."""
         p = params if params is not None else self.params_at(backlash_um=backlash_um)
-        return self._b(backlash_um) * self.stiffness_N_per_m * mesh_force(u, du, tau, p)
+        return self._b(backlash_um) * self.stiffness_N_per_m * mesh_force(u, du, tau, p, kappa)
 
     def dynamic_factor(self, u, du, tau, params: GearParams | None = None,
-                       backlash_um: float | None = None) -> float:
+                       backlash_um: float | None = None, kappa=None) -> float:
         """K_v = max |F_dyn| / F_static over the samples, F_static = fav b k0 (= T / r_b)."""
         p = params if params is not None else self.params_at(backlash_um=backlash_um)
         static = p.fav * self._b(backlash_um) * self.stiffness_N_per_m
         if static == 0.0:
             raise ParameterError("dynamic_factor: the static mesh force is 0 (torque = 0 N m)")
-        return float(np.max(np.abs(self.mesh_force_N(u, du, tau, p, backlash_um))) / abs(static))
+        return float(np.max(np.abs(self.mesh_force_N(u, du, tau, p, backlash_um, kappa))) / abs(static))
 
     def sampling(self, h: float, omega: float | None = None) -> "Sampling":
         """What a sample h of scaled time is for this pair at the mesh frequency ω (default: the
@@ -267,7 +295,9 @@ class GearPair:
                     equivalent_mass_kg=self.equivalent_mass_kg, stiffness_N_per_m=self.stiffness_N_per_m,
                     omega0_rad_s=self.omega0, natural_frequency_hz=self.natural_frequency_hz,
                     mesh_frequency_hz=self.mesh_frequency_hz(), resonance_rpm=self.resonance_rpm,
-                    static_force_N=self.static_force_N(), params=nd.params.to_dict())
+                    static_force_N=self.static_force_N(), params=nd.params.to_dict(),
+                    stiffness_table=self.stiffness_table.path if self.stiffness_table else None,
+                    ste_table=self.ste_table.path if self.ste_table else None)
 
     # -- defaults -----------------------------------------------------------------------------
     def _rpm(self, rpm):
@@ -323,11 +353,13 @@ class Sampling:
                 f"it cannot resolve the excitation; use h <= {2 * math.pi / (self.omega * MIN_SAMPLES_PER_MESH_PERIOD):.3g}")
 
 
-def mesh_force(u, du, tau, params: GearParams) -> np.ndarray:
-    """The dimensionless dynamic mesh force (1 + k1 cos ωτ) f(u) + 2ξ u' (elastic and damping, in units
-    of b k0), any shape: what the speed sweeps' dynamic factor takes the maximum of."""
+def mesh_force(u, du, tau, params: GearParams, kappa=None) -> np.ndarray:
+    """The dimensionless dynamic mesh force κ f(u) + 2ξ u' (elastic and damping, in units of b k0), any
+    shape: what the speed sweeps' dynamic factor takes the maximum of.  κ = 1 + k1 cos ωτ, or ``kappa``
+    (a mesh table's k(θ)/k0 at the samples)."""
     u, du, tau = (np.asarray(a, dtype=np.float64) for a in (u, du, tau))
-    return (1.0 + params.k1 * np.cos(params.omega * tau)) * backlash_array(u) + 2.0 * params.xi * du
+    k = 1.0 + params.k1 * np.cos(params.omega * tau) if kappa is None else np.asarray(kappa, dtype=np.float64)
+    return k * backlash_array(u) + 2.0 * params.xi * du
 
 
 def _absolute(value: tuple[float, bool], scale: float) -> float:
@@ -336,8 +368,9 @@ def _absolute(value: tuple[float, bool], scale: float) -> float:
     return x * scale if is_ratio else x
 
 
-def load_gear_pair(path: str | Path) -> GearPair:
-    """Read a gear file (YAML: .yaml/.yml, TOML: .toml); ParameterError naming the file and the key."""
+def load_gear_pair(path: str | Path, tables: Mapping[str, Path] | None = None) -> GearPair:
+    """Read a gear file (YAML: .yaml/.yml, TOML: .toml); ParameterError naming the file and the key.
+    ``tables``: kind -> a mesh table replacing the file's (:meth:`GearPair.from_mapping`)."""
     p = Path(path)
     try:
         text = p.read_text()
@@ -355,4 +388,4 @@ def load_gear_pair(path: str | Path) -> GearPair:
             data = yaml.safe_load(text)
     except Exception as exc:  # the parsers' own errors, with line numbers
         raise ParameterError(f"{p}: not valid {'TOML' if p.suffix.lower() == '.toml' else 'YAML'}: {exc}") from None
-    return GearPair.from_mapping(data or {}, source=str(p))
+    return GearPair.from_mapping(data or {}, source=str(p), tables=tables)

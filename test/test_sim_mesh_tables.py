@@ -174,9 +174,13 @@ def test_cli_bad_table_exits_2_naming_file_line_and_bound(tmp_path):
     assert f"{EXAMPLE}: line 6: the STE column must be one of ['e', 'e_um'], got 'k_n_per_m'" in r.stderr
     r = run_cli("continuation", "--mesh-table", str(EXAMPLE), "--set", "k1=0.1", "--out", str(tmp_path / "c"))
     assert r.returncode == 2 and "--set k1: --mesh-table gives it" in r.stderr
-    gear = next((REPO / "msg_configs" / "gears").glob("*.yaml"))
-    r = run_cli("bifurcation", "--mesh-table", str(EXAMPLE), "--gear", str(gear), "--out", str(tmp_path / "d"))
-    assert r.returncode == 2 and "do not combine with --gear yet" in r.stderr
+    # with a gear pair the stiffness is physical: its column must name the unit
+    gear = REPO / "msg_configs" / "gears" / "nasa_spur.yaml"
+    rel = _write(tmp_path, _rows(10), "relative.csv")
+    r = run_cli("bifurcation", "--mesh-table", str(rel), "--gear", str(gear), "--out", str(tmp_path / "d"))
+    assert r.returncode == 2, r.stderr
+    assert (f"{rel}: line 1: a gear pair's stiffness table names its unit: the value column must be one of "
+            "['k_n_per_m', 'k_n_per_um'], got 'k'") in r.stderr
 
 
 def test_cli_runs_a_sweep_with_a_table(tmp_path):

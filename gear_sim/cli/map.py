@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_system_arguments(p, gear_axes=False)
     for k, (name, lo, hi, num) in enumerate(DEFAULT_AXES, start=1):
         p.add_argument(f"--p{k}", default=name, help=f"parameter along {'x' if k == 1 else 'y'} (default {name}; "
-                       "with --gear also rpm or torque, the pinion speed or the input torque)")
+                       "with --gear also rpm, torque or backlash_um: the pinion speed, the input torque or the backlash)")
         p.add_argument(f"--range{k}", type=finite_float(f"--range{k}"), nargs=2, default=None,
                        metavar=("LOW", "HIGH"), help=f"its range (default {lo:g} {hi:g}; in rpm or N m for "
                        "rpm or torque, required then)")
@@ -58,22 +58,24 @@ def run(args: argparse.Namespace) -> int:
     gear = gear_context(args, system.name)
     for k in (1, 2):
         name = getattr(args, f"p{k}")
+        physical = name in AXIS_FLAGS or name == "backlash_um"
         if getattr(args, f"range{k}") is None:
-            if name in AXIS_FLAGS:
-                raise UsageError(f"--p{k} {name} needs --range{k} LOW HIGH (in {'rpm' if name == 'rpm' else 'N m'})")
+            if physical:
+                unit = {"rpm": "rpm", "torque": "N m"}.get(name, "µm")
+                raise UsageError(f"--p{k} {name} needs --range{k} LOW HIGH (in {unit})")
             setattr(args, f"range{k}", list(DEFAULT_AXES[k - 1][1:3]))
-        if name in AXIS_FLAGS:
+        if physical:
             if gear is None:
                 raise UsageError(f"--p{k} {name} needs --gear FILE (a physical gear pair)")
             lo, hi = getattr(args, f"range{k}")
-            if name == "rpm" and not lo > 0:
-                raise UsageError(f"--range{k}: the speed must be > 0 rpm, got LOW = {lo:g}")
+            if name in ("rpm", "backlash_um") and not lo > 0:
+                raise UsageError(f"--range{k}: the {'speed' if name == 'rpm' else 'backlash'} must be > 0 "
+                                 f"{'rpm' if name == 'rpm' else 'µm'}, got LOW = {lo:g}")
             if not hi > lo:
                 raise UsageError(f"--range{k}: HIGH must be > LOW, got {lo:g} {hi:g} (the range is empty)")
-            conv = gear.pair.omega_at if name == "rpm" else (lambda t: gear.pair.fav_at(t, gear.backlash_um))
-            setattr(args, f"range{k}", [float(conv(lo)), float(conv(hi))])
-            setattr(args, f"p{k}", AXIS_FLAGS[name])
-            name = AXIS_FLAGS[name]
+            name, ends = gear.model_values(name, [lo, hi])
+            setattr(args, f"range{k}", sorted(float(v) for v in ends))
+            setattr(args, f"p{k}", name)
         if name not in system.param_names:
             raise UsageError(f"--p{k} {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
         lo, hi = getattr(args, f"range{k}")

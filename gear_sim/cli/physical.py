@@ -37,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
         extra = {"mesh_frequency_hz": gear.pair.mesh_frequency_hz(gear.rpm),
                  "natural_frequency_hz": gear.pair.natural_frequency_hz, "resonance_rpm": gear.pair.resonance_rpm,
                  "speed_rpm": gear.rpm, "torque_Nm": gear.torque_Nm, "backlash_um": gear.backlash_um}
+        extra |= {f"{kind}_table": t.path for kind, t in (("stiffness", gear.pair.stiffness_table),
+                                                           ("ste", gear.pair.ste_table)) if t is not None}
     else:
         missing = [f"--{name}" for name, _ in FIELDS if getattr(args, name) is None]
         if missing:
@@ -52,5 +54,5 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         for k, v in out.items():
-            print(f"{k:>20} = {v:.6g}")
+            print(f"{k:>20} = {v:.6g}" if not isinstance(v, str) else f"{k:>20} = {v}")
     return 0

@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                          lambda2=float(r.exponents[1]), u_min=float(r.x[:, 0].min()),
                          u_max=float(r.x[:, 0].max()), u_rms=float((r.x[:, 0] ** 2).mean() ** 0.5)))
         if gear is not None:
-            rows[-1] |= physical_row(gear, r)
+            rows[-1] |= physical_row(gear, r, system)
     if args.figures:
         plot_responses(rs, out / "responses.png", each=pngs)
     write_rows(out / "responses", rows, args.format)
@@ -75,12 +75,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def physical_row(gear, r) -> dict[str, float]:
+def physical_row(gear, r, system) -> dict[str, float]:
     """A steady response in physical units: speed, mesh frequency, DTE [µm], peak mesh force [N], K_v."""
-    p = GearParams(**{k: float(v) for k, v in zip(r.param_names, r.params)})
+    named = {k: float(v) for k, v in zip(r.param_names, r.params)}
+    kappa = None
+    if "k_scale" in named:  # driven by mesh tables: k(θ)/k0 is the system's first forcing channel
+        pt = tuple(float(v) for v in r.params)
+        kappa = np.array([system.forcing(float(t), pt)[0] for t in r.t])
+        named = {k: named[k] for k in ("xi", "fav", "omega")} | dict(k1=0.0, fe=0.0)
+    p = GearParams(**named)
     dte = gear.pair.dte_um(r.x[:, 0], gear.backlash_um)
-    force = gear.pair.mesh_force_N(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um)
+    force = gear.pair.mesh_force_N(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um, kappa)
     return dict(speed_rpm=float(gear.pair.rpm_at(r.omega)), mesh_frequency_hz=float(gear.pair.hz_at(r.omega)),
                 dte_rms_um=float(np.sqrt(np.mean(dte ** 2))), dte_pp_um=float(np.ptp(dte)),
                 mesh_force_max_N=float(np.max(np.abs(force))),
-                dynamic_factor=gear.pair.dynamic_factor(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um))
+                dynamic_factor=gear.pair.dynamic_factor(r.x[:, 0], r.x[:, 1], r.t, p, gear.backlash_um, kappa))

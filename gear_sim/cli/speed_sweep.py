@@ -109,6 +109,8 @@ def _physical(args: argparse.Namespace, system: Any) -> Physical | None:
         raise UsageError("--gear needs --rpm START STOP (the pinion speeds of the sweep)")
     if len(args.torque or ()) == 2:
         raise UsageError("--torque: one value (the sweep is over speed), got START STOP")
+    if len(args.backlash_um or ()) == 2:
+        raise UsageError("--backlash-um: one value (the sweep is over speed), got START STOP")
     rpm = np.linspace(args.rpm[0], args.rpm[1], args.num)
     return Physical(ctx.pair, rpm, ctx.torque_Nm, ctx.backlash_um)
 
@@ -158,7 +160,7 @@ def compute(args: argparse.Namespace) -> tuple[SpeedSweep, Physical | None, Path
         r = speed_sweep(system, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
                         n_first=args.transient, n_transient=args.settle, n_record=args.record,
                         jump_fraction=args.jump_fraction, causes=not args.no_causes, progress=progress,
-                        static_force=base.get("fav") if system.name == "gear_pair" else None)
+                        static_force=base.get("fav"))  # the gear pair's, with or without tables
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     for line in report(r, None if ph is None else ph.at):

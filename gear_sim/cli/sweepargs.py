@@ -17,6 +17,7 @@ from gear_sim.execution import Backend, BackendError, add_backend_arguments, bac
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
 from gear_sim.analysis.catalog import get_system
+from gear_sim.backlash_axis import GEAR_PAIR_BACKLASH, params_of
 from gear_sim.analysis.lyapunov import lyapunov_sweep
 from gear_sim.analysis.orbit import OrbitDiagram
 from gear_sim.analysis.table import FORMATS
@@ -77,8 +78,17 @@ def backend_of(args: argparse.Namespace) -> Backend:
 
 
 def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
-    if tables_given(args):
-        return resolve_table_system(args)
+    """The system and its parameters of ``--system``, ``--gear`` (its operating point), the mesh tables
+    (of the flags or of the gear file) and ``--set``: UsageError naming a bad one."""
+    gear = gear_context(args, args.system) if getattr(args, "gear", None) is not None else None
+    tabled = tables_given(args) or (gear is not None and (gear.pair.stiffness_table or gear.pair.ste_table))
+    if gear is not None and gear.backlash_sweep and gear.backlash_param == "fe":
+        if tabled:
+            raise UsageError("--backlash-um as an axis moves fe and fav together; with mesh tables it is not "
+                             "supported: give one backlash value (or sweep --torque or --rpm)")
+        return _with_sets(args, GEAR_PAIR_BACKLASH, params_of(gear.params.to_dict(), gear.load_ratio))
+    if tabled:
+        return resolve_table_system(args, gear)
     try:
         system = get_system(args.system)
     except ParameterError as exc:
@@ -87,16 +97,31 @@ def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
     gear = gear_context(args, system.name)
     if gear is not None:
         base.update(gear.params.to_dict())
+    return _with_sets(args, system, base)
+
+
+def _with_sets(args: argparse.Namespace, system: Any, base: dict[str, float]) -> tuple[Any, dict[str, float]]:
+    """``base`` with the ``--set`` values, checked against the system's parameters and the gear pair's bounds."""
     for name, value in args.sets:
         if name not in system.param_names:
             raise UsageError(f"--set {name}: unknown parameter of {system.name}; known: {list(system.param_names)}")
         base[name] = value
-    if system.name == "gear_pair":
-        try:
-            GearParams(**base)
-        except ParameterError as exc:
-            raise UsageError(f"--set: {exc}") from None
+    try:
+        gear_params(system, base)
+    except ParameterError as exc:
+        raise UsageError(f"--set: {exc}") from None
     return system, base
+
+
+def gear_params(system: Any, values: dict[str, float]) -> GearParams | None:
+    """The gear pair's parameters of ``values`` (validated) for the gear pair and the gear pair over its
+    backlash (fav = load_ratio * fe), None for another system."""
+    if system.name == "gear_pair":
+        return GearParams(**values)
+    if system is GEAR_PAIR_BACKLASH:
+        v = dict(values)
+        return GearParams(fav=v.pop("load_ratio") * v["fe"], **v)
+    return None
 
 
 def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] | None = None
@@ -106,7 +131,7 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
     base = dict(zip(system.param_names, system.defaults)) if base is None else base
     axis = physical_axis(args, gear_context(args, system.name), args.param, args.num)
     if axis is not None:
-        (name, values), flags = axis, f"--{'rpm' if axis[0] == 'omega' else 'torque'}"
+        (name, values), flags = axis, "--rpm/--torque/--backlash-um"
     else:
         name, flags = param_of(args, system), "--start/--stop"
         if not args.stop > args.start:
@@ -114,12 +139,11 @@ def sweep_values(args: argparse.Namespace, system: Any, base: dict[str, float] |
         if name == system.frequency_param and args.start <= 0:
             raise UsageError(f"--start must be > 0 for {name} (a frequency), got {args.start:g}")
         values = np.linspace(args.start, args.stop, args.num)
-    if system.name == "gear_pair":
-        for v in (values[0], values[-1]):
-            try:
-                GearParams(**{**base, name: float(v)})
-            except ParameterError as exc:
-                raise UsageError(f"{flags}: {exc}") from None
+    for v in (values[0], values[-1]):
+        try:
+            gear_params(system, {**base, name: float(v)})
+        except ParameterError as exc:
+            raise UsageError(f"{flags}: {exc}") from None
     return name, values
 
 

@@ -47,7 +47,9 @@ class MeshTable:
     kind : 'stiffness' or 'ste'.
     phase : shape (n,), fraction of the mesh cycle of each point, 0 <= phase < 1, increasing.
     values : shape (n,), the values at those phases (the closing row, if any, dropped).
-    unit : the value column's unit: '' for a stiffness table, 'b' or 'um' for an STE table.
+    unit : the value column's unit: '' for a stiffness table, 'b' or 'um' for an STE table
+        (:mod:`gear_sim.mesh.physical` makes them SI: 'N/m', 'm').
+    value_name, header_line : the value column's name (lower case) and the header's line number.
     """
 
     path: str
@@ -55,6 +57,8 @@ class MeshTable:
     phase: np.ndarray
     values: np.ndarray
     unit: str = ""
+    value_name: str = ""
+    header_line: int = 0
 
     @property
     def n_points(self) -> int:
@@ -145,7 +149,8 @@ def read_table(path: str | Path, kind: str) -> MeshTable:
     if len(phase) < MIN_POINTS:
         raise TableError(f"{name}: a mesh table needs at least {MIN_POINTS} points over the cycle, "
                          f"got {len(phase)}")
-    return MeshTable(path=name, kind=kind, phase=np.array(phase), values=np.array(values), unit=unit)
+    return MeshTable(path=name, kind=kind, phase=np.array(phase), values=np.array(values), unit=unit,
+                     value_name=header[1], header_line=hline)
 
 
 def write_table(path: str | Path, phase: np.ndarray, values: np.ndarray, value_name: str,
