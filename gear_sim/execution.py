@@ -12,7 +12,7 @@ of workers:
 - ``Backend("dask", scheduler="tcp://HOST:PORT")``: an existing Dask
   distributed cluster, or ``scheduler="local"`` for a
   :class:`distributed.LocalCluster` of ``workers`` single-threaded processes
-  on this machine.  A worker that dies costs only the tasks it held: the
+  on this machine, forked like the pool's.  A worker that dies costs only the tasks it held: the
   scheduler runs them again elsewhere.
 
 Task functions must be importable module-level functions and their arguments
@@ -102,14 +102,24 @@ def _pool_context():
     return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
 
 
+def _worker_start_method() -> str:
+    """How a LocalCluster's nannies start their workers: forked where the platform can fork (like the
+    pool), so that each worker inherits this process's imports and loaded kernels instead of importing
+    and loading them again in a fresh interpreter; spawned otherwise."""
+    import multiprocessing as mp
+    return "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+
+
 def _dask_client(backend: Backend):
     try:
+        import dask
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - distributed is a dependency
         raise BackendError(f"the dask backend needs the 'distributed' package: {exc}") from None
     if backend.scheduler == "local":
-        cluster = LocalCluster(n_workers=backend.n_workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
+        with dask.config.set({"distributed.worker.multiprocessing-method": _worker_start_method()}):
+            cluster = LocalCluster(n_workers=backend.n_workers, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
         return Client(cluster), cluster
     try:
         client = Client(backend.scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")

@@ -41,9 +41,10 @@ def test_each_cell_is_the_sweep_at_its_parameters(serial_map):
     assert np.all(np.array(m.attractors) >= 1)
 
 
-def test_the_pool_gives_the_same_map_bit_for_bit(serial_map, tmp_path):
-    m = parameter_map(GEAR_PAIR, "omega", W, "fe", FE, folder=tmp_path, settings=SETTINGS,
-                      backend=Backend("pool", workers=2))
+@pytest.mark.parametrize("backend", [Backend("pool", workers=2), Backend("dask", workers=2, scheduler="local")],
+                         ids=["pool", "dask-local"])
+def test_the_pool_and_a_local_cluster_give_the_same_map_bit_for_bit(serial_map, tmp_path, backend):
+    m = parameter_map(GEAR_PAIR, "omega", W, "fe", FE, folder=tmp_path, settings=SETTINGS, backend=backend)
     a, b = _arrays(m), _arrays(serial_map)
     for k in FIELDS:
         np.testing.assert_array_equal(a[k], b[k])

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 import pytest
@@ -37,6 +38,21 @@ def test_dask_local_cluster_equals_the_pool_for_a_sweep():
     ref = orbit_diagram(GEAR_PAIR, "omega", values, workers=1, **kw).points
     got = orbit_diagram(GEAR_PAIR, "omega", values, backend=Backend("dask", workers=2, scheduler="local"), **kw).points
     np.testing.assert_array_equal(got, ref)
+
+
+def _parent_marker() -> object:
+    import gear_sim.execution as ex
+    return getattr(ex, "_parent_marker", None)
+
+
+def test_local_dask_workers_are_forked_with_this_process_s_modules(monkeypatch):
+    """A LocalCluster's workers inherit this process's loaded modules (and so its compiled kernels): a
+    value set here on a module is there in every worker, which a freshly spawned interpreter would not have."""
+    import gear_sim.execution as ex
+    marker = ("set in the parent", os.getpid())
+    monkeypatch.setattr(ex, "_parent_marker", marker, raising=False)
+    got = map_tasks(_parent_marker, [()] * 4, backend=Backend("dask", workers=2, scheduler="local"))
+    assert got == [marker] * 4
 
 
 def _args(*argv: str) -> argparse.Namespace:

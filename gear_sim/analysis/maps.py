@@ -39,7 +39,7 @@ from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERI
 from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.analysis.table import Column, write_blocks
 from gear_sim.analysis.sweep import run_sweep
-from gear_sim.execution import Backend, iter_results
+from gear_sim.execution import Backend, as_backend, iter_results
 from gear_sim.params import ParameterError
 
 #: the arrays of a map: name -> dtype
@@ -147,6 +147,20 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
             natt[k] = count_distinct(tuple(a[k * n:(k + 1) * n] for a in v), settings.search)
     return dict(labels=labels, motion=motion.reshape(n2, n1), period=period.reshape(n2, n1),
                 max_exponent=exps[:, 0].reshape(n2, n1).copy(), attractors=natt.reshape(n2, n1), steps=steps)
+
+
+def warm_up(ref: str, base: np.ndarray, i1: int, i2: int, settings: MapSettings) -> None:
+    """Load the compiled kernels a tile calls (numba loads cached machine code at the first call) by
+    computing one tiny cell with the same argument types."""
+    tiny = replace(settings, sweep=SweepSettings(4, 0, 1, 1), n_ics=min(settings.n_ics, 1),
+                   search=replace(settings.search, steps_per_period=4, max_periods=2))
+    compute_tile(ref, base, i1, i2, base[i1:i1 + 1], base[i2:i2 + 1], tiny)
+
+
+def _forks_workers(backend: Backend | None) -> bool:
+    """Whether the tiles run in worker processes forked from this one (the pool, a local Dask cluster)."""
+    b = as_backend(backend)
+    return (b.kind == "pool" and b.n_workers > 1) or (b.kind == "dask" and b.scheduler == "local")
 
 
 def _array_property(name: str, what: str) -> property:
@@ -301,6 +315,8 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
         else:
             todo.append(t)
     tasks = [(ref, basev, i1, i2, v1[t.c0:t.c1], v2[t.r0:t.r1], settings) for t in todo]
+    if todo and _forks_workers(backend):
+        warm_up(ref, basev, i1, i2, settings)  # loaded once here; the forked workers inherit the kernels
     for k, d in iter_results(compute_tile, tasks, backend=backend):
         t = todo[k]
         _write_atomic_npz(_tile_path(folder, t), labels=json.dumps(d["labels"]), steps=d["steps"],
