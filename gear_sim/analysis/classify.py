@@ -1,9 +1,11 @@
 """Classification of a steady motion: period-n, quasi-periodic, chaotic."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+import numba as nb
 import numpy as np
 
 #: kinds of motion
@@ -38,14 +40,47 @@ def detect_period(points: np.ndarray, max_period: int = 32, rtol: float = 1e-4, 
     points : section points, shape (m, 2); tolerance ``atol + rtol * scale`` with
     scale the size of the set of points (and of its location).
     """
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
     m = pts.shape[0]
     if m < 2:
         return 0
+    if pts.ndim == 2 and pts.shape[1] == 2:
+        n = _first_period(pts, int(max_period), float(rtol), float(atol))
+        if n >= 0:
+            return int(n)
+    # not finite (or not planar): numpy's rules for NaN and inf
     scale = float(np.max(np.ptp(pts, axis=0))) + float(np.max(np.abs(pts)))
     tol = atol + rtol * max(scale, 1.0)
     for n in range(1, min(max_period, m // 2) + 1):
         if np.max(np.abs(pts[n:] - pts[:-n])) <= tol:
+            return n
+    return 0
+
+
+@nb.njit(cache=True)
+def _first_period(pts, max_period, rtol, atol):
+    """:func:`detect_period` of finite points (m, 2), compiled (a map classifies thousands of cells):
+    the same tolerance and tests, in the same floating-point operations; -1 if a value is not finite."""
+    m = pts.shape[0]
+    lo0 = hi0 = pts[0, 0]
+    lo1 = hi1 = pts[0, 1]
+    big = 0.0
+    for k in range(m):
+        a = pts[k, 0]
+        b = pts[k, 1]
+        if not (math.isfinite(a) and math.isfinite(b)):
+            return -1
+        lo0 = min(lo0, a); hi0 = max(hi0, a); lo1 = min(lo1, b); hi1 = max(hi1, b)
+        big = max(big, abs(a), abs(b))
+    scale = max(hi0 - lo0, hi1 - lo1) + big
+    tol = atol + rtol * max(scale, 1.0)
+    for n in range(1, min(max_period, m // 2) + 1):
+        ok = True
+        for k in range(n, m):
+            if not (abs(pts[k, 0] - pts[k - n, 0]) <= tol and abs(pts[k, 1] - pts[k - n, 1]) <= tol):
+                ok = False
+                break
+        if ok:
             return n
     return 0
 
