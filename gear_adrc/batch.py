@@ -6,9 +6,8 @@ Every run ("lane") is an independent closed loop: the sampled plant (docs/model.
 rate/output limits, the plant's interlock and actuator clamp, a transport delay of n
 samples, model mismatch (the plant's xi, fav, ... differ from the observer's) and
 measurement noise.  Lanes that share the sample time advance in lock-step inside one
-compiled kernel (:mod:`gear_adrc.batch_kernel`), each at its own ω: the forcing channel
-cos ωt is evaluated per RK4 stage node once per distinct ω into an array over the lanes,
-then the RK4 loop over the lanes vectorises.  The kernel
+compiled kernel (:mod:`gear_adrc.batch_kernel`), each at its own ω, stepped as the plant steps
+(the excitation's phase carried by angle addition, :mod:`gear_sim.plain`).  The kernel
 calls the observers' and the law's own functions compiled, so a lane computes what
 ``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  The per-run
 inputs are built by :func:`gear_adrc.lanes.lane_settings`.
@@ -139,25 +138,9 @@ def _empty_result(n_samples: int, settle_time: float) -> BatchResult:
     return BatchResult(**kw, n_samples=n_samples, settle_time=settle_time)
 
 
-#: lanes per distinct omega from which those lanes run as a kernel call of their own: one omega
-#: keeps its cos at the RK4 nodes in registers, faster than the per-lane copies of a mixed call
-#: (results are the same either way: each lane equals ``simulate``)
-LANES_PER_OMEGA_CALL = 32
-
-
 def _kernel_groups(lanes: LaneSettings) -> list[tuple[float, np.ndarray]]:
-    """(h, lane indices) of each kernel call: lanes share h; a few omegas shared by many lanes
-    (band sweeps, Monte Carlo) get a call each, many distinct omegas (a speed axis) share one."""
-    groups = []
-    for h in np.unique(lanes.h):
-        idx = np.flatnonzero(lanes.h == h)
-        omegas = lanes.PL[idx, 4]
-        distinct = np.unique(omegas)
-        if len(distinct) > 1 and len(idx) >= LANES_PER_OMEGA_CALL * len(distinct):
-            groups.extend((h, idx[omegas == w]) for w in distinct)
-        else:
-            groups.append((h, idx))
-    return groups
+    """(h, lane indices) of each kernel call: the lanes that share h, whatever their omegas."""
+    return [(h, np.flatnonzero(lanes.h == h)) for h in np.unique(lanes.h)]
 
 
 def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: float, record: bool = False,

@@ -2,11 +2,11 @@
 
 The generated module (kept on disk so that numba's cache works for it) holds the loop over
 samples and lanes, the plant's RK4 step generated from the one tableau
-(:func:`gear_sim.integrate.rk4_step_source`, stage times and forcing of the plant's
-held-input step).  Every lane has its own omega: the forcing channel cos(omega t) is computed
-per lane at each stage node into an array (one cos per distinct omega of the lanes), then
-the RK4 loop over the lanes vectorises.  The cos per lane and node is the cost that remains
-with distinct omegas: it is libm's, the one the plant calls, so a lane equals ``simulate``
+(:func:`gear_sim.integrate.rk4_step_source`) with the excitation of the plant's held-input step
+(:func:`gear_sim.plain.held_step`): each lane carries its phase (cos ωt, sin ωt) from node to node
+by angle addition (:func:`gear_sim.plain.phase_source`) and re-anchors it exactly every
+``PHASE_ANCHOR_SAMPLES`` samples, so the RK4 loop over the lanes is arithmetic only, whatever the
+lanes' omegas, and a lane equals ``simulate``
 bit for bit.  The observer updates, the law and the window statistics are not written
 here: the kernel calls :mod:`gear_adrc.observers`', :mod:`gear_adrc.law`'s and
 :mod:`gear_adrc.window`'s functions, compiled by :mod:`gear_adrc.compiled`, the ones the
@@ -19,7 +19,6 @@ written by name (``G_KP``, ``M_U_MEAN``, ... are generated from the tuples below
 """
 from __future__ import annotations
 
-import re
 from typing import Callable
 
 from gear_adrc.law import LAW
@@ -48,18 +47,9 @@ from gear_adrc.compiled import han_update as _han, plain_update as _plain
 from gear_adrc.compiled import control_law as _control_law
 from gear_adrc.compiled import window_add as _window_add, window_finish as _window_finish
 from gear_adrc.compiled import window_start as _window_start
+from gear_adrc.compiled import phase_anchor as _phase_anchor, phase_rotation as _phase_rotation
 
 {constants}
-
-
-@nb.njit(cache=True, inline="always")
-def _cos_lanes(U, OI, t, CU, out):
-    """out[j] = cos(U[OI[j]] t), channel 0 of gear_sim.model.gear_forcing (the one gear_field reads):
-    one cos per distinct omega U[i], CU its scratch."""
-    for i in range(U.shape[0]):
-        CU[i] = math.cos(U[i] * t)
-    for j in range(OI.shape[0]):
-        out[j] = CU[OI[j]]
 
 
 @nb.njit(cache=True)
@@ -88,17 +78,14 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     rec = R.shape[1] > 0
     tol = 1e-9 * h
     dt = h / substeps
-    W = PT[4].copy()
-    U = np.unique(W)                   # the distinct omegas, and each lane's
-    OI = np.searchsorted(U, W)
-    CU = np.empty(U.shape[0])
-    # cos ωt per lane: at the sample time (CT), at the RK4 stage nodes of a substep (F*)
-    CT = np.empty(L)
-{node_arrays}
-    t_end = np.nan
+    # the excitation phase (cos ωt, sin ωt) of each lane at t_k and its half-substep rotation: the
+    # plant's recurrence (gear_sim.plain), re-anchored every PHASE_ANCHOR_SAMPLES samples
+    PC = np.empty(L); PS = np.empty(L); CR = np.empty(L); SR = np.empty(L)
+    for j in range(L):
+        PC[j], PS[j] = _phase_anchor(PT[4, j], 0.0)
+        CR[j], SR[j] = _phase_rotation(PT[4, j], h, substeps)
     for k in range(n + 1):
         t = k * h
-        _cos_lanes(U, OI, t, CU, CT)
         in_win = t + tol >= settle
         for j in range(L):
             if dead[j]:
@@ -107,7 +94,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
             p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
             x1 = X1[j]; x2 = X2[j]
             y = x1 + noise[j, k] if has_noise else x1
-            x3 = _disturbance(x1, CT[j], p)
+            x3 = _disturbance(x1, PC[j], p)
             if not (-1e300 < y < 1e300) or not (-blowup < x1 < blowup):
                 dead[j] = True; dtime[j] = t; VA[j] = 0.0
                 continue
@@ -163,25 +150,18 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
             P1[j] = z1; P2[j] = z2; P3[j] = z3
         if k == n:
             break
-        # -- the plant: substeps RK4 steps with the actuation held (gear_sim.kernels rk4_held) --
+        # -- the plant: substeps RK4 steps with the actuation held (gear_sim.plain.held_step) --
         for s in range(substeps):
-            ts = t + s * dt
-{node_times}
-            if U.shape[0] == 1:    # one omega: its cos at the nodes held in registers for all lanes
-{node_scalars}
-                for j in range(L):
-                    p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], W[j])
-                    x1 = X1[j]; x2 = X2[j]; va = VA[j]
-{step_scalar}
-                    X1[j] = x1; X2[j] = x2
-                continue
-{forcing}
             for j in range(L):
-                p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], W[j])
-                x1 = X1[j]; x2 = X2[j]; va = VA[j]
-{node_reads}
+                p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
+                x1 = X1[j]; x2 = X2[j]; va = VA[j]; pc = PC[j]; ps = PS[j]; cr = CR[j]; sr = SR[j]
+{phase}
 {step}
-                X1[j] = x1; X2[j] = x2
+                X1[j] = x1; X2[j] = x2; PC[j] = pc; PS[j] = ps
+        if (k + 1) % PHASE_ANCHOR_SAMPLES == 0:
+            t1 = (k + 1) * h
+            for j in range(L):
+                PC[j], PS[j] = _phase_anchor(PT[4, j], t1)
     for j in range(L):
         stats = _window_finish(({acc}))
         for i in range(NS):
@@ -204,33 +184,19 @@ def kernel_source() -> str:
     """The kernel module's source."""
     from gear_adrc.compiled import source_digest
     from gear_sim.integrate import rk4_step_source
-    from gear_sim.kernels import forcing_at_nodes, node_name
-    # channel 0 of gear_sim.model.gear_forcing, cos(omega t) (the one gear_field reads), per lane at
-    # the stage nodes of GearPlant's held-input step; the first node (the substep's start) is the
-    # sample time at s = 0 and the last node of the substep before when the two times agree
-    nodes = re.findall(r"(\w)0, \w1 = _forcing\((.*), p\)", "\n".join(forcing_at_nodes("ts", "dt", "")))
-    if nodes[0][1] != "ts" or nodes[-1][1] != "ts + dt":
-        raise RuntimeError(f"the kernel expects RK4 nodes at ts .. ts + dt, got {nodes}")
-    (first, _), (last, _) = nodes[0], nodes[-1]
-    ind = " " * 12
-    node_times = "\n".join(f"{ind}t{n} = {when}" for n, when in nodes)
-    node_scalars = "\n".join(f"{ind}    {n}0 = math.cos(U[0] * t{n})" for n, _ in nodes)
-    forcing = [f"{ind}if s == 0:", f"{ind}    F{first}[:] = CT", f"{ind}elif t{first} == t_end:",
-                f"{ind}    F{first}[:] = F{last}", f"{ind}else:", f"{ind}    _cos_lanes(U, OI, t{first}, CU, F{first})"]
-    forcing += [f"{ind}_cos_lanes(U, OI, t{n}, CU, F{n})" for n, _ in nodes[1:]]
-    forcing.append(f"{ind}t_end = t{last}")
-    node_arrays = "\n".join(f"    F{n} = np.empty(L)" for n, _ in nodes)
-    node_reads = "\n".join(f"                {n}0 = F{n}[j]" for n, _ in nodes)
+    from gear_sim.kernels import node_name
+    from gear_sim.plain import PHASE_ANCHOR_SAMPLES, phase_source
+    # the plant's step (gear_sim.plain.held_step): cos ωt at each distinct RK4 node from the carried phase
+    names = sorted(set(node_name(i) for i in range(4)))
+    phase = phase_source("pc", "ps", lambda i: f"{names[i]}0", " " * 16)
     rate = lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, 0.0, va, p)"  # noqa: E731
     step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 16)
-    step_scalar = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 20)
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     acc = ", ".join(f"A[j, {i}]" for i in range(len(ACCUMULATOR)))
     store = "; ".join(f"A[j, {i}] = a[{i}]" for i in range(len(ACCUMULATOR)))
-    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(_constants()), gains=row(GAINS),
-                            law=row(LAW), forcing="\n".join(forcing), step="\n".join(step), acc=acc,
-                            node_arrays=node_arrays, node_reads=node_reads, node_times=node_times,
-                            node_scalars=node_scalars, step_scalar="\n".join(step_scalar),
+    constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}"]
+    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), gains=row(GAINS),
+                            law=row(LAW), phase="\n".join(phase), step="\n".join(step), acc=acc,
                             acc_store=" " * 16 + store)
 
 

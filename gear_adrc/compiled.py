@@ -20,6 +20,7 @@ from gear_adrc import fal as _fal
 from gear_adrc import law as _law
 from gear_adrc import observers as _obs
 from gear_adrc import window as _win
+from gear_sim import plain as _plain
 from gear_sim.model import backlash, unit_backlash
 
 
@@ -74,11 +75,14 @@ window_start = _jit_callee(_win.window_start)
 window_add = _jit_callee(_win.window_add)
 window_finish = _jit_callee(_win.window_finish)
 window_of_trace = jit(_win.window_of_trace, cache=True)
+#: the plant's excitation phase (gear_sim.plain): its exact anchor and its half-substep rotation
+phase_anchor = jit(_plain.phase_anchor)
+phase_rotation = jit(_plain.phase_rotation)
 
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
 SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.plain_update,
            _law.control_law, _win._error, _win._ratio, _win.window_start, _win.window_add,
-           _win.window_finish)
+           _win.window_finish, _plain.phase_anchor, _plain.phase_rotation)
 
 
 def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
@@ -90,5 +94,5 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
     return h.hexdigest()[:12]
 
 
-__all__ = ["COMPILED_CALLEES", "control_law", "fal_nb", "fal_zoned_nb", "han_update", "jit", "plain_update",
-           "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]
+__all__ = ["COMPILED_CALLEES", "control_law", "fal_nb", "fal_zoned_nb", "han_update", "jit", "phase_anchor",
+           "phase_rotation", "plain_update", "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]

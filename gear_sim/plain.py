@@ -7,13 +7,26 @@ This module holds what such a node needs without it:
 * :func:`unit_backlash`, the backlash f(u) (docs/model.md), defined here once; :mod:`gear_sim.model`
   compiles it;
 * :data:`INITIAL_STATE`, the gear pair's default initial state (the plant's ``initial_u``, ``initial_du``);
-* :func:`disturbance`, the lumped disturbance x3 at (x1, t);
+* :func:`disturbance`, the lumped disturbance x3 at (x1, t), and :func:`disturbance_cos` the same given
+  cos ωt;
 * :func:`held_step`, the plant's held-input step (``substeps`` RK4 steps over [t, t + h) with v held),
-  generated from the one tableau (:func:`gear_sim.integrate.rk4_step_source`) like the compiled kernels.
+  generated from the one tableau (:func:`gear_sim.integrate.rk4_step_source`) like the compiled kernels,
+  with the excitation's phase carried as below.
+
+The plant's excitation phase.  The step takes the phase (cos ωt, sin ωt) at the start of the
+sample and advances it to each RK4 node by the angle addition
+``(c, s) <- (c cr - s sr, s cr + c sr)`` with (cr, sr) = (cos ωdt/2, sin ωdt/2) of the half substep
+(:func:`phase_rotation`, :func:`phase_source`), so a step costs arithmetic only: no cos per node.
+The plant re-anchors the phase exactly, (cos ωt_k, sin ωt_k) by libm (:func:`phase_anchor`), at
+every sample k with k % :data:`PHASE_ANCHOR_SAMPLES` == 0 and whenever ω changes; between anchors
+the carried phase stays within 1e-12 of the exact cos ωt (test/test_sim_phase.py).  Every path that
+steps the plant computes this same arithmetic: :class:`gear_sim.plant.GearPlant` (this function, or
+the same source compiled by numba, :func:`gear_sim.kernels.plant_step`), hence ``simulate`` and the
+plant node, and the batched closed loop (:mod:`gear_adrc.batch_kernel`, lanes in lock-step).
 
 :func:`disturbance` and :func:`held_step` are the same arithmetic, in the same order, as
-``gear_sim.model.gear_disturbance`` and the compiled ``rk4_held`` kernel (numba compiles without
-fast-math: no reassociation, no fused multiply-add), so they return the same doubles bit for bit;
+``gear_sim.model.gear_disturbance`` and the compiled step (numba compiles without fast-math: no
+reassociation, no fused multiply-add), so they return the same doubles bit for bit;
 test/test_sim_plain.py holds them to that.  Only products that the compiled code forms left to right
 from loop-invariant factors are computed once (``-2.0 * xi``, ``fe * omega * omega``, ``0.5 * dt``).
 """
@@ -31,6 +44,9 @@ INITIAL_STATE: tuple[ParamSpec, ParamSpec] = (
     ParamSpec("initial_du", float, 0.0, None, None, read_only=True, description="initial velocity u'(0)"),
 )
 
+#: the plant re-anchors its excitation phase exactly (libm cos and sin) every this many samples
+PHASE_ANCHOR_SAMPLES = 64
+
 
 def unit_backlash(u: float) -> float:
     """The backlash function f(u) (docs/model.md), defined once: u-1 (u>1), 0 (|u|<=1), u+1 (u<-1).
@@ -47,8 +63,45 @@ def unit_backlash(u: float) -> float:
 
 def disturbance(x1: float, t: float, p: Sequence[float]) -> float:
     """The lumped disturbance x3 = fe ω² cos ωt - k1 cos(ωt) f(x1); p = (xi, k1, fe, fav, omega)."""
-    c = math.cos(p[4] * t)
+    return disturbance_cos(x1, math.cos(p[4] * t), p)
+
+
+def disturbance_cos(x1: float, c: float, p: Sequence[float]) -> float:
+    """:func:`disturbance` given c = cos ωt (``gear_sim.model.gear_disturbance_cos``'s arithmetic)."""
     return p[2] * p[4] * p[4] * c - p[1] * c * unit_backlash(x1)
+
+
+def phase_anchor(omega: float, t: float) -> tuple[float, float]:
+    """The exact phase (cos ωt, sin ωt) by libm: what the plant re-anchors to."""
+    wt = omega * t
+    return math.cos(wt), math.sin(wt)
+
+
+def phase_rotation(omega: float, h: float, substeps: int) -> tuple[float, float]:
+    """(cos, sin) of ω dt/2, dt = h / substeps: the rotation that advances the phase by half a substep."""
+    hw = omega * (0.5 * (h / substeps))
+    return math.cos(hw), math.sin(hw)
+
+
+def _half_steps() -> list[int]:
+    """Half substeps from each distinct RK4 node to the next (the last: to the next substep's start)."""
+    nodes = sorted(set(float(c) for c in RK4_C))
+    ends = nodes[1:] + [1.0 + nodes[0]]
+    out = [2.0 * (b - a) for a, b in zip(nodes, ends)]
+    if nodes[0] != 0.0 or any(n != round(n) or n < 0 for n in out):
+        raise RuntimeError(f"the phase recurrence needs RK4 nodes at multiples of 1/2 from 0, got {nodes}")
+    return [int(n) for n in out]
+
+
+def phase_source(c: str, s: str, node: Callable[[int], str], indent: str) -> list[str]:
+    """Source lines that give each distinct RK4 node of a substep its cos ωt (``{node(i)} = {c}``),
+    advancing the phase ``c, s`` by the half-substep rotation ``cr, sr`` between nodes, and leave
+    ``c, s`` at the next substep's start: the one recurrence of every plant step."""
+    lines = []
+    for i, n in enumerate(_half_steps()):
+        lines.append(f"{indent}{node(i)} = {c}")
+        lines += [f"{indent}{c}, {s} = {c} * cr - {s} * sr, {s} * cr + {c} * sr"] * n
+    return lines
 
 
 def _backlash_expr(u: str) -> str:
@@ -61,12 +114,10 @@ def _held_source() -> str:
     nodes: dict[float, str] = {}
     for c in RK4_C:
         nodes.setdefault(float(c), "abcdefgh"[len(nodes)])
-    lines = []
-    for c, n in nodes.items():
-        when = "ts" if c == 0.0 else "ts + dt" if c == 1.0 else "ts + hdt" if c == 0.5 else f"ts + {c!r} * dt"
-        q = f"cos(w * ({when}))"
-        # the field's factors at this node: (1 + k1 q0) and fe w^2 q0 (the compiled code forms both so)
-        lines.append(f"{ind}{n}_q = {q}; {n}_g = 1.0 + k1 * {n}_q; {n}_f = a * {n}_q")
+    names = list(nodes.values())
+    lines = phase_source("pc", "ps", lambda i: f"{names[i]}_q", ind)
+    # the field's factors at each node: (1 + k1 q0) and fe w^2 q0 (the compiled code forms both so)
+    lines += [f"{ind}{n}_g = 1.0 + k1 * {n}_q; {n}_f = a * {n}_q" for n in names]
 
     def rate(i: int, s: Sequence[str]) -> str:
         n = nodes[float(RK4_C[i])]
@@ -76,7 +127,7 @@ def _held_source() -> str:
     # 0.5 * dt * k is (0.5 * dt) * k: the same double with 0.5 * dt formed once
     step = [line.replace("0.5 * dt * ", "hdt * ").replace("dt / 6.0 * ", "dt6 * ") for line in step]
     return "\n".join([
-        "def held_step(p, x1, x2, t, h, substeps, v):",
+        "def held_step(p, x1, x2, pc, ps, cr, sr, h, substeps, v):",
         "    xi, k1, fe, fav, w = p",
         "    m2xi = -2.0 * xi",
         "    a = fe * w * w",
@@ -84,15 +135,16 @@ def _held_source() -> str:
         "    hdt = 0.5 * dt",
         "    dt6 = dt / 6.0",
         "    for k in range(substeps):",
-        "        ts = t + k * dt",
         *lines, *step,
-        "    return x1, x2", ""])
+        "    return x1, x2, pc, ps", ""])
 
 
 HELD_STEP_SOURCE = _held_source()
-_ns: dict = {"cos": math.cos}
+_ns: dict = {}
 exec(compile(HELD_STEP_SOURCE, "<gear_sim.plain.held_step>", "exec"), _ns)
-#: ``held_step(p, x1, x2, t, h, substeps, v) -> (x1, x2)``: one interval [t, t + h) with v held,
-#: ``substeps`` RK4 steps; p = (xi, k1, fe, fav, omega) as floats (the compiled ``rk4_held``'s arguments)
-held_step: Callable[..., tuple[float, float]] = _ns["held_step"]
-held_step.__doc__ = "One interval [t, t + h) with v held, ``substeps`` RK4 steps; returns (x1, x2)."
+#: ``held_step(p, x1, x2, pc, ps, cr, sr, h, substeps, v) -> (x1, x2, pc, ps)``: one interval [t, t + h)
+#: with v held, ``substeps`` RK4 steps; p = (xi, k1, fe, fav, omega) as floats; (pc, ps) the phase
+#: (cos ωt, sin ωt) at t, returned at t + h; (cr, sr) = :func:`phase_rotation`
+held_step: Callable[..., tuple[float, float, float, float]] = _ns["held_step"]
+held_step.__doc__ = ("One interval [t, t + h) with v held, ``substeps`` RK4 steps, the phase (pc, ps) at t "
+                     "advanced by (cr, sr); returns (x1, x2, pc, ps) at t + h.")

@@ -2,8 +2,10 @@
 
 At sample k the plant is measured, y_k = u(t_k); the control v_k is then held
 constant over [t_k, t_k + h) while the plant integrates that interval with
-``substeps`` fixed RK4 steps (the generated held-input step of
-:mod:`gear_sim.kernels`, from the one tableau in :mod:`gear_sim.integrate`).
+``substeps`` fixed RK4 steps (:func:`gear_sim.plain.held_step`, from the one tableau in
+:mod:`gear_sim.integrate`, compiled by :func:`gear_sim.kernels.plant_step`).  The plant carries the
+excitation's phase (cos ωt, sin ωt) from node to node by angle addition and re-anchors it exactly
+every :data:`gear_sim.plain.PHASE_ANCHOR_SAMPLES` samples and when ω changes (see :mod:`gear_sim.plain`).
 Before ``control_enable_time`` (the actuator interlock) the plant applies
 v = 0 whatever it is given; otherwise |v| is clamped to ``actuator_limit``.
 The offline closed loop and the plant node both drive this class, so they
@@ -101,13 +103,12 @@ class GearPlant:
         self.v_applied = 0.0
         self.compiled = bool(compiled)
         if self.compiled:
-            from gear_sim.kernels import kernels_for
-            from gear_sim.model import GEAR_PAIR, gear_disturbance
+            from gear_sim.kernels import plant_step
 
-            self._held_step, self._disturbance = kernels_for(GEAR_PAIR).rk4_held, gear_disturbance
+            self._held_step = plant_step()
         else:
-            self._held_step, self._disturbance = plain.held_step, plain.disturbance
-        self._p = self._param_vector(self.params)
+            self._held_step = plain.held_step
+        self._set_phase(self.params)
         self.noise_std = _check("noise_std", noise_std)
         self.noise_seed = _check("noise_seed", noise_seed)
         self._rng = np.random.default_rng(self.noise_seed)
@@ -126,9 +127,12 @@ class GearPlant:
                    noise_std=s["noise_std"], noise_seed=s["noise_seed"], actuator_limit=s["actuator_limit"],
                    control_enable_time=s["control_enable_time"], compiled=compiled)
 
-    def _param_vector(self, params: GearParams) -> Any:
-        """The parameters as the step takes them: a float64 array (compiled) or a tuple of floats (plain)."""
-        return params.as_array() if self.compiled else tuple(float(x) for x in params.as_array())
+    def _set_phase(self, params: GearParams) -> None:
+        """Take ``params`` (the step's tuple of floats) and re-anchor the excitation phase at t."""
+        self._p = tuple(float(x) for x in params.as_array())
+        w = self._p[4]
+        self._rot = plain.phase_rotation(w, self.h, self.substeps)
+        self._pc, self._ps = plain.phase_anchor(w, self.t)
 
     def set_actuator_limit(self, limit: float) -> None:
         self.actuator_limit = _check("actuator_limit", limit)
@@ -140,7 +144,7 @@ class GearPlant:
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
         self.params = params
-        self._p = self._param_vector(params)
+        self._set_phase(params)
 
     def measure(self) -> float:
         """The measured displacement y_k = u(t_k) + noise_k (the same value if asked twice in a sample)."""
@@ -176,10 +180,15 @@ class GearPlant:
 
     def disturbance(self) -> float:
         """The lumped disturbance x3 at the current time and state."""
-        return float(self._disturbance(self.x1, self.t, self._p))
+        return plain.disturbance_cos(self.x1, self._pc, self._p)
 
     def truth(self) -> PlantTruth:
         return PlantTruth(self.t, self.x1, self.x2, self.disturbance(), self.v_applied)
+
+    @property
+    def phase(self) -> tuple[float, float]:
+        """The excitation phase (cos ωt, sin ωt) the plant carries at the current time t_k."""
+        return self._pc, self._ps
 
     @property
     def state(self) -> np.ndarray:
@@ -190,6 +199,10 @@ class GearPlant:
         [t_k, t_k + h) (it is :attr:`v_applied`), integrate; then t = t_{k+1}."""
         v = self._actuate(float(v), True)
         self.v_applied = v
-        self.x1, self.x2 = self._held_step(self._p, self.x1, self.x2, self.t, self.h, self.substeps, v)
+        cr, sr = self._rot
+        self.x1, self.x2, self._pc, self._ps = self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr,
+                                                               self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
+        if self.k % plain.PHASE_ANCHOR_SAMPLES == 0:
+            self._pc, self._ps = plain.phase_anchor(self._p[4], self.t)

@@ -118,16 +118,12 @@ def test_lanes_sharing_omega_and_lanes_each_at_its_own_equal_simulate():
             assert np.array_equal(res.traces[i], simulate(GearParams(omega=w), c, 1500).table()), (omegas, i)
 
 
-def test_lanes_of_a_few_shared_omegas_run_a_call_each_with_the_same_results():
-    # 2 omegas x LANES_PER_OMEGA_CALL lanes, shuffled: one kernel call per omega; every lane still
-    # equals simulate, as in a mixed call
-    from gear_adrc.batch import LANES_PER_OMEGA_CALL, _kernel_groups
-    omegas = np.tile([0.8, 1.6], LANES_PER_OMEGA_CALL)[np.random.default_rng(1).permutation(2 * LANES_PER_OMEGA_CALL)]
+def test_lanes_of_a_few_shared_omegas_in_one_call_equal_simulate():
+    # 2 omegas x 32 lanes, shuffled, in one kernel call: every lane equals simulate
+    from gear_adrc.batch import _kernel_groups
+    omegas = np.tile([0.8, 1.6], 32)[np.random.default_rng(1).permutation(64)]
     lanes = lane_settings([GearParams(omega=w) for w in omegas], ControllerConfig())
-    groups = _kernel_groups(lanes)
-    assert sorted(len(idx) for _, idx in groups) == [LANES_PER_OMEGA_CALL] * 2
-    assert all(len(np.unique(lanes.PL[idx, 4])) == 1 for _, idx in groups)
-    assert len(_kernel_groups(lanes.take(np.arange(LANES_PER_OMEGA_CALL)))) == 1   # too few lanes: one call
+    assert [len(idx) for _, idx in _kernel_groups(lanes)] == [64]
     res = simulate_batch([GearParams(omega=w) for w in omegas], ControllerConfig(), 300, record=True)
     for i in (0, 1, 2, len(omegas) - 1):
         assert np.array_equal(res.traces[i], simulate(GearParams(omega=omegas[i]), ControllerConfig(), 300).table())

@@ -1,6 +1,7 @@
 """gear_sim.plain (the plant's step in plain Python, no numba) against the compiled kernels, bit for bit."""
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -10,31 +11,44 @@ import numpy as np
 import pytest
 
 from gear_sim import plain
-from gear_sim.kernels import kernels_for
-from gear_sim.model import GEAR_PAIR, backlash, gear_disturbance
+from gear_sim.kernels import plant_step
+from gear_sim.model import backlash, gear_disturbance, gear_disturbance_cos
 from gear_sim.params import GearParams
 from gear_sim.plant import GearPlant
 
 
 @pytest.mark.parametrize("omega, fe, substeps", [(0.5, 0.25, 10), (1.6, 0.25, 10), (2.0, 0.6, 3), (1.4, 1.2, 1)])
 def test_held_step_equals_the_compiled_kernel_bit_for_bit(omega, fe, substeps):
-    """Every state of a long run with random held inputs (impacts on both sides included) is the same double."""
+    """Every state and phase of a long run with random held inputs (impacts on both sides included, the
+    phase re-anchored as the plant does) is the same double."""
     params = GearParams(omega=omega, fe=fe)
-    p_arr = params.as_array()
-    p_tup = tuple(float(x) for x in p_arr)
-    kernel = kernels_for(GEAR_PAIR).rk4_held
+    p_tup = tuple(float(x) for x in params.as_array())
+    kernel = plant_step()
     rng = np.random.default_rng(int(omega * 10) + substeps)
     vs = rng.standard_normal(3000) * 0.8
-    a = b = (1.2, 0.0)
     h, lows = 0.01 * 3, []
+    cr, sr = plain.phase_rotation(omega, h, substeps)
+    a = b = (1.2, 0.0, *plain.phase_anchor(omega, 0.0))
     for k, v in enumerate(vs):
         t = k * h
-        a = kernel(p_arr, a[0], a[1], t, h, substeps, float(v))
-        b = plain.held_step(p_tup, b[0], b[1], t, h, substeps, float(v))
+        if k % plain.PHASE_ANCHOR_SAMPLES == 0:
+            anchor = plain.phase_anchor(omega, t)
+            a, b = (*a[:2], *anchor), (*b[:2], *anchor)
+        assert gear_disturbance_cos(a[0], a[2], p_tup) == plain.disturbance_cos(b[0], b[2], p_tup)
+        a = kernel(p_tup, *a, cr, sr, h, substeps, float(v))
+        b = plain.held_step(p_tup, *b, cr, sr, h, substeps, float(v))
         assert a == b, f"sample {k}: compiled {a} != plain {b}"
-        assert gear_disturbance(a[0], t, p_arr) == plain.disturbance(b[0], t, p_tup)
         lows.append(a[0])
     assert min(lows) < 1.0  # the run left the mesh: the backlash branches were exercised
+    # the carried phase is cos/sin of omega t (to round-off)
+    assert abs(a[2] - np.cos(omega * len(vs) * h)) < 1e-12 and abs(a[3] - np.sin(omega * len(vs) * h)) < 1e-12
+
+
+def test_disturbance_is_the_compiled_one():
+    p = tuple(float(x) for x in GearParams(omega=1.3, fe=0.4).as_array())
+    for x1, t in ((1.3, 0.7), (0.2, 12.5), (-1.7, 301.01)):
+        assert gear_disturbance(x1, t, np.array(p)) == plain.disturbance(x1, t, p)
+        assert plain.disturbance(x1, t, p) == plain.disturbance_cos(x1, math.cos(p[4] * t), p)
 
 
 def test_unit_backlash_is_the_compiled_one():
