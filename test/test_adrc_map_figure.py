@@ -1,10 +1,8 @@
 """The gain map's figure: the stable region outlined along the cell edges, closed at the borders, percent bars."""
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
-from matplotlib.path import Path as MplPath
 
 from gear_adrc.gainmap import MAP_METRICS, GainMap
 from gear_adrc.plotting import cell_edges, map_axes
@@ -29,6 +27,11 @@ def _map(log_x: bool) -> GainMap:
 
 @pytest.mark.parametrize("log_x", [False, True])
 def test_the_outline_runs_along_cell_edges_and_is_closed_at_the_borders(log_x):
+    # matplotlib imported here, not when the module is collected: every pytest process of test.sh's
+    # parts collects every test file, and this was the only one that imported it
+    import matplotlib.pyplot as plt
+    from matplotlib.path import Path as MplPath
+
     gm = _map(log_x)
     fig, ax = map_axes(gm, "ptp_reduction", "peak-to-peak reduction of u", log_x=log_x)
     try:
