@@ -35,11 +35,11 @@ setsid scripts/setup_env.sh jazzy >"$jazzy_log.out" 2>"$jazzy_log" &
 jazzy_setup=$!
 offline_log="$(mktemp)"
 offline_run=""
-jazzy_install_log="$(mktemp)"
-jazzy_install=""
+installs_log="$(mktemp)"
+installs=""
 trap 'kill -- -"$jazzy_setup" 2>/dev/null || true; [ -z "$offline_run" ] || kill -- -"$offline_run" 2>/dev/null || true
-      [ -z "$jazzy_install" ] || kill -- -"$jazzy_install" 2>/dev/null || true
-      rm -f "$jazzy_log" "$jazzy_log.out" "$offline_log" "$jazzy_install_log"' EXIT
+      [ -z "$installs" ] || kill -- -"$installs" 2>/dev/null || true
+      rm -f "$jazzy_log" "$jazzy_log.out" "$offline_log" "$installs_log"' EXIT
 kilted="$(scripts/setup_env.sh kilted | tail -n 1)"
 echo "=== setup: Kilted's environment after $SECONDS s ==="
 # the caches every test process reads (numba kernels: 40 s of CPU; bytecode; fonts), filled once while
@@ -66,12 +66,14 @@ run() {  # run TITLE PYTHON PYTEST-ARGS...: keeps the first failure's status, tr
   echo "=== $title: exit $s after $((SECONDS - t0)) s ==="
   keep $s
 }
-# Jazzy's package installed as the README says (test/installed_package.py: shared_installation, a pip build
-# of 8-20 s of CPU), which the ros2 tools tests use: made now, beside the parallel part, and not by the first
-# of Jazzy's real-time tests to need it, in the real-time part (a failure shows again in that test)
-setsid "$jazzy/bin/python" -c 'import sys; sys.path.insert(0, "test")
-from installed_package import shared_installation; shared_installation()' >"$jazzy_install_log" 2>&1 &
-jazzy_install=$!
+# the package installed as the README says, for each venv (test/installed_package.py: shared_installation,
+# a pip build of 8-20 s of CPU), which the ros2 tools tests use: made now, Kilted's first, beside the
+# parallel part, and not by the first of those tests, which waited for it on a worker of the parallel part
+# or, for Jazzy, in the real-time part (a failure is printed, and shows again in those tests)
+setsid bash -c 'for py in "$@"; do "$py" -c "import sys; sys.path.insert(0, \"test\")
+from installed_package import shared_installation; shared_installation()" || echo "(for $py)"; done' \
+  _ "$kilted/bin/python" "$jazzy/bin/python" >"$installs_log" 2>&1 &
+installs=$!
 run "ROS 2 Kilted: the tests with ROS 2 nodes or participants without the real-time loops ($workers workers)" \
   "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime and not offline" test "$@"
 # (a process group of its own, for the trap; started only now: in the idle class beside the CPU-bound
@@ -80,9 +82,10 @@ offline_t0=$SECONDS
 setsid "$kilted/bin/python" scripts/idle.py "$kilted/bin/python" -m pytest -p no:cacheprovider -n 2 \
   --dist loadgroup --no-loadscope-reorder -m offline test "$@" >"$offline_log" 2>&1 &
 offline_run=$!
-if ! wait "$jazzy_install"; then echo "test.sh: installing the package for Jazzy's ros2 tools tests failed:" >&2
-  cat "$jazzy_install_log" >&2; fi
-jazzy_install=""
+wait "$installs"
+installs=""
+if [ -s "$installs_log" ]; then echo "test.sh: installing the package for the ros2 tools tests said:" >&2
+  cat "$installs_log" >&2; fi
 run "ROS 2 Kilted: the real-time loops, one at a time (the offline tests beside them, idle class)" \
   "$kilted/bin/python" -m realtime test "$@"
 # the offline part outlasts Kilted's real-time loops: Jazzy's take the time it has left, with the same quiet
