@@ -82,7 +82,7 @@ offline_t0=$SECONDS
 setsid "$kilted/bin/python" scripts/idle.py "$kilted/bin/python" -m pytest -p no:cacheprovider -n 2 \
   --dist loadgroup --no-loadscope-reorder -m offline test "$@" >"$offline_log" 2>&1 &
 offline_run=$!
-wait "$installs"
+wait "$installs" || true  # (its failures are printed below and show again in the tests)
 installs=""
 if [ -s "$installs_log" ]; then echo "test.sh: installing the package for the ros2 tools tests said:" >&2
   cat "$installs_log" >&2; fi
