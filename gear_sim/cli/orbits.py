@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     name = axis[0] if axis else param_of(args, system)
     if axis is None and args.to is None:
         raise UsageError("--to LO HI is required (or --gear FILE with --rpm or --torque LO HI)")
-    lo, hi = sorted(float(v) for v in (axis[1] if axis else args.to))
+    lo, hi = (float(v) for v in (sorted(axis[1]) if axis else args.to))  # fe descends over a backlash axis
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise UsageError(f"--to: need two finite values LO < HI, got {lo:g} {hi:g}")
     if args.start_omega is not None:
