@@ -14,10 +14,10 @@ in one gather.  A message that differs anywhere outside its values is parsed on
 its own, so the result never depends on the layout being fixed.
 
 Kept because ``bench/bench_record.py`` decodes a session this way (behind
-``read_columns``) 7.3-7.5x faster than rosbags' ``deserialize`` per message and
+``read_columns``) 6.7-7.5x faster than rosbags' ``deserialize`` per message and
 13-36x faster than mcap-ros2-support's decoder: the report's read of a
-10-minute session at 1 kHz (4.8 M messages) projects to 30-42 s, against
-228-308 s (rosbags), 639-680 s (rclpy's ``deserialize_message`` per message)
+10-minute session at 1 kHz (4.8 M messages) projects to 30-44 s, against
+228-308 s (rosbags), 639-772 s (rclpy's ``deserialize_message`` per message)
 and 535-1099 s (mcap-ros2-support).
 
 Values, per message: ``Float64`` -> ``[data]``; ``Clock`` -> ``[sec + nanosec * 1e-9]``

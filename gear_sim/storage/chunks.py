@@ -12,11 +12,11 @@ records do not tile is damaged.  The header fields of all messages of a chunk
 are then taken with one numpy gather.
 
 Kept because ``bench/bench_record.py`` reads a session with mcap's
-``make_reader`` (a record object per message) 6.3-7.2x slower than
+``make_reader`` (a record object per message) 5.1-7.2x slower than
 ``iter_messages`` does on these blocks: projected to a 10-minute session at
-1 kHz (4.8 M messages), 247-277 s against 34-44 s.  Finding the messages from
+1 kHz (4.8 M messages), 247-287 s against 34-49 s.  Finding the messages from
 the message indexes, rather than walking every record, makes the report's
-``read_columns`` 1.1-1.5x faster (30-42 s against 46-48 s projected).
+``read_columns`` 1.1-1.5x faster (30-44 s against 45-52 s projected).
 
 Chunks whose message time ranges overlap are merged into one :class:`Block`
 and sorted by log time (stable: file order among equal times), so that the

@@ -6,9 +6,9 @@ CRCs (chunk, data section, summary), for the same calls; but
 :meth:`McapBatchWriter.add_messages` builds a whole batch of message records
 with one ``struct`` pack and one ``join`` per chunk, and its message indexes
 with numpy, instead of mcap's per-message record objects.  Kept because
-``bench/bench_record.py`` measures it 2.5-2.7x mcap's ``Writer`` with the
+``bench/bench_record.py`` measures it 2.2-2.7x mcap's ``Writer`` with the
 1 kHz recorder's chunks: at the loop's 8 topics at 1 kHz the writing takes
-18 % of one CPU with it and 44-49 % with mcap's ``Writer`` (a loaded run), on
+14-18 % of one CPU with it and 36-49 % with mcap's ``Writer`` (loaded runs), on
 a 2-core machine that the plant and the controller nearly fill.
 
 Records other than messages (header, schemas, channels, chunk, indexes,
