@@ -54,11 +54,13 @@ def _number(name: str, text: str) -> float:
         raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
 
 
-def positive_float(name: str):
+def positive_float(name: str, inclusive: bool = False):
+    """An argparse type: a finite number > 0 (``inclusive``: >= 0), else an error naming ``name``."""
     def conv(text: str) -> float:
         v = _number(name, text)
-        if not v > 0 or v != v or v == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        if not (v >= 0 if inclusive else v > 0) or v != v or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number {'>=' if inclusive else '>'} 0, "
+                                             f"got {text}")
         return v
     return conv
 

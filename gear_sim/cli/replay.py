@@ -21,46 +21,33 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
+from gear_sim.cli.common import positive_float
 from gear_sim.storage.reader import BagReadError, read_summary
 from gear_sim.transport.playback import MESSAGE_ORDERS, READ_AHEAD
-
-
-def _finite(name: str, minimum: float, inclusive: bool):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        ok = (v >= minimum if inclusive else v > minimum) and v < float("inf")
-        if not ok:
-            raise argparse.ArgumentTypeError(
-                f"{name} must be a finite number {'>=' if inclusive else '>'} {minimum:g}, got {text}")
-        return v
-    return conv
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gear-replay",
                                 description="Republish the topics of a recorded MCAP session with their original timing.")
     p.add_argument("file", metavar="FILE", help="MCAP recording (a finished one; for a .part run 'gear-sim recover')")
-    p.add_argument("--rate", type=_finite("--rate", 0.0, False), default=1.0, metavar="R",
+    p.add_argument("--rate", type=positive_float("--rate"), default=1.0, metavar="R",
                    help="speed factor (> 0; 2 = twice as fast; default 1)")
-    p.add_argument("--start-offset", type=_finite("--start-offset", 0.0, True), default=0.0, metavar="S",
+    p.add_argument("--start-offset", type=positive_float("--start-offset", inclusive=True), default=0.0, metavar="S",
                    help="start S seconds into the recording (>= 0, less than its length; default 0)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
                    help="replay only these recorded topics (default: all)")
     p.add_argument("--loop", action="store_true", help="start again at the start offset when the end is reached")
-    p.add_argument("--clock", type=_finite("--clock", 0.0, False), nargs="?", const=40.0, default=None,
+    p.add_argument("--clock", type=positive_float("--clock"), nargs="?", const=40.0, default=None,
                    metavar="HZ", help="publish the recording time on /clock, HZ times per second "
                                       "(default 40 when given); the recorded /clock is then not replayed")
     p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
                    help="before playing, wait until every replayed topic has at least N matched "
                         "subscriptions (default 0: do not wait; DDS discovery can take a second or two)")
-    p.add_argument("--wait-timeout", type=_finite("--wait-timeout", 0.0, False), default=30.0, metavar="S",
+    p.add_argument("--wait-timeout", type=positive_float("--wait-timeout"), default=30.0, metavar="S",
                    help="give up waiting for subscribers after S seconds (exit status 1; default 30)")
-    p.add_argument("--delay", type=_finite("--delay", 0.0, True), default=0.5, metavar="S",
+    p.add_argument("--delay", type=positive_float("--delay", inclusive=True), default=0.5, metavar="S",
                    help="then wait S seconds more before the first message (default 0.5)")
-    p.add_argument("--status-interval", type=_finite("--status-interval", 0.0, False), default=5.0, metavar="S",
+    p.add_argument("--status-interval", type=positive_float("--status-interval"), default=5.0, metavar="S",
                    help="print a status line every S seconds (default 5)")
     p.add_argument("--message-order", choices=MESSAGE_ORDERS, default="received",
                    help="received (default): in the order and with the spacing of the log (receive) times, as "
