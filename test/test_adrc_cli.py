@@ -95,6 +95,18 @@ def test_yaml_config_and_argparse_errors(tmp_path, capsys):
     assert p.returncode == 2 and "--omega" in p.stderr
 
 
+def test_a_shipped_scenario_file_for_both_nodes_gives_the_controller_its_own_section(tmp_path):
+    from gear_adrc.cli.table import _load_yaml
+    from gear_sim.cli.common import UsageError
+    values = _load_yaml(str(REPO / "msg_configs" / "band4.yaml"))
+    assert "beta3" in values and "rate_hz" not in values and "lockstep" not in values
+    two = tmp_path / "two.yaml"
+    two.write_text("/**/plant:\n  ros__parameters:\n    omega: 1.0\n"
+                   "/**/other:\n  ros__parameters:\n    beta3: 1.0\n")
+    with pytest.raises(UsageError, match="'controller' section"):
+        _load_yaml(str(two))
+
+
 # -- map / robustness / tune --------------------------------------------------------------
 
 def test_map_writes_a_png_per_metric_and_the_numbers_the_same_on_any_backend(tmp_path, capsys):

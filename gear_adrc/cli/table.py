@@ -118,11 +118,19 @@ def _load_yaml(path: str) -> dict[str, Any]:
         return {}
     if not isinstance(doc, dict):
         raise UsageError(f"--config {path}: expected a mapping of controller parameters")
-    # ROS parameter file: {node: {ros__parameters: {...}}}
-    if len(doc) == 1:
-        (inner,) = doc.values()
-        if isinstance(inner, dict) and "ros__parameters" in inner:
-            doc = inner["ros__parameters"] or {}
+    # ROS parameter file: {node: {ros__parameters: {...}}}, one node's section, or the controller's
+    # section of a file for both nodes (msg_configs/*.yaml: '/**/plant', '/**/controller')
+    sections = {str(name).rsplit("/", 1)[-1]: inner for name, inner in doc.items()
+                if isinstance(inner, dict) and "ros__parameters" in inner}
+    if sections and len(sections) == len(doc):
+        if len(sections) == 1:
+            (inner,) = sections.values()
+        elif "controller" in sections:
+            inner = sections["controller"]
+        else:
+            raise UsageError(f"--config {path}: a parameter file of several nodes needs a 'controller' section, "
+                             f"got {sorted(doc)}")
+        doc = inner["ros__parameters"] or {}
     return dict(doc)
 
 
