@@ -84,6 +84,9 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     for j in range(L):
         PC[j], PS[j] = _phase_anchor(PT[4, j], 0.0)
         CR[j], SR[j] = _phase_rotation(PT[4, j], h, substeps)
+    shared = True
+    for j in range(L):
+        shared = shared and PT[4, j] == PT[4, 0]
     for k in range(n + 1):
         t = k * h
         in_win = t + tol >= settle
@@ -151,13 +154,24 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
         if k == n:
             break
         # -- the plant: substeps RK4 steps with the actuation held (gear_sim.plain.held_step) --
-        for s in range(substeps):
-            for j in range(L):
-                p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
-                x1 = X1[j]; x2 = X2[j]; va = VA[j]; pc = PC[j]; ps = PS[j]; cr = CR[j]; sr = SR[j]
+        if shared:   # one omega: the phase of every lane is the same, advanced once for all
+            pc = PC[0]; ps = PS[0]; cr = CR[0]; sr = SR[0]
+            for s in range(substeps):
+{phase_shared}
+                for j in range(L):
+                    p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
+                    x1 = X1[j]; x2 = X2[j]; va = VA[j]
+{step_shared}
+                    X1[j] = x1; X2[j] = x2
+            PC[:] = pc; PS[:] = ps
+        else:
+            for s in range(substeps):
+                for j in range(L):
+                    p = (PT[0, j], PT[1, j], PT[2, j], PT[3, j], PT[4, j])
+                    x1 = X1[j]; x2 = X2[j]; va = VA[j]; pc = PC[j]; ps = PS[j]; cr = CR[j]; sr = SR[j]
 {phase}
 {step}
-                X1[j] = x1; X2[j] = x2; PC[j] = pc; PS[j] = ps
+                    X1[j] = x1; X2[j] = x2; PC[j] = pc; PS[j] = ps
         if (k + 1) % PHASE_ANCHOR_SAMPLES == 0:
             t1 = (k + 1) * h
             for j in range(L):
@@ -188,15 +202,17 @@ def kernel_source() -> str:
     from gear_sim.plain import PHASE_ANCHOR_SAMPLES, phase_source
     # the plant's step (gear_sim.plain.held_step): cos ωt at each distinct RK4 node from the carried phase
     names = sorted(set(node_name(i) for i in range(4)))
-    phase = phase_source("pc", "ps", lambda i: f"{names[i]}0", " " * 16)
+    phase = phase_source("pc", "ps", lambda i: f"{names[i]}0", " " * 20)
+    phase_shared = phase_source("pc", "ps", lambda i: f"{names[i]}0", " " * 16)
     rate = lambda i, s: f"_field({s[0]}, {s[1]}, {node_name(i)}0, 0.0, va, p)"  # noqa: E731
-    step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 16)
+    step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", " " * 20)
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     acc = ", ".join(f"A[j, {i}]" for i in range(len(ACCUMULATOR)))
     store = "; ".join(f"A[j, {i}] = a[{i}]" for i in range(len(ACCUMULATOR)))
     constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}"]
     return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), gains=row(GAINS),
                             law=row(LAW), phase="\n".join(phase), step="\n".join(step), acc=acc,
+                            phase_shared="\n".join(phase_shared), step_shared="\n".join(step),
                             acc_store=" " * 16 + store)
 
 

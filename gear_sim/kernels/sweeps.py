@@ -5,7 +5,9 @@ The lanes of a batch advance in lock-step with the forcing tabulated once per pe
 (``_tables``); ``poincare`` records the stroboscopic section and the extremes,
 ``poincare_lyapunov`` also integrates two tangent vectors (RK4 on the variational equation,
 Gram-Schmidt once per period), ``trajectory`` returns a dense steady response and
-``rk4_held`` advances the plant over one interval with its input held.
+``rk4_held`` advances a system over one interval with its input held, the forcing evaluated at
+each RK4 node (the gear plant steps with :func:`gear_sim.plain.held_step`, which carries the
+excitation's phase instead: :func:`gear_sim.kernels.plant_step`).
 """
 
 #: imports and constants of a generated kernel module
