@@ -20,6 +20,8 @@ from {forcing_mod} import {forcing_name} as _forcing
 
 NP = {n_params}
 W = {freq_index}
+#: section states a sweep keeps to find a lane's exact cycle in its transient (periods up to RING - 1)
+RING = 33
 
 '''
 
@@ -89,10 +91,52 @@ def _start(P, X0, N, n_transient, n_record):
     ext = np.empty((L, 4))
     for j in range(L):
         ext[j, 0] = np.inf; ext[j, 1] = -np.inf; ext[j, 2] = np.inf; ext[j, 3] = -np.inf
-    for per in range(n_transient):
+    # A lane's state at the start of a period fixes all that follows (the forcing tables and the step are
+    # the same every period), so once every lane's section state repeats bit for bit the rest of the
+    # transient is known: each lane jumps to the state its cycle has after n_transient periods.
+    ring = np.empty((RING, L, 2))
+    cyc = np.zeros(L, np.int64)
+    found = 0
+    for j in range(L):
+        ring[0, j, 0] = x1[j]; ring[0, j, 1] = x2[j]
+    for per in range(1, n_transient + 1):
         for k in range(N):
             _advance(x1, x2, h, q0, q1, PT, k, L)
+        if per == n_transient:
+            break
+        found = _exact_cycles(x1, x2, ring, cyc, per, found, L)
+        if found == L:
+            for j in range(L):
+                r = (n_transient - per) % cyc[j]
+                m = per if r == 0 else per - cyc[j] + r
+                x1[j] = ring[m % RING, j, 0]; x2[j] = ring[m % RING, j, 1]
+            break
     return L, h, q0, q1, PT, x1, x2, out, ext
+
+
+@nb.njit(cache=True, inline="always")
+def _same(a, b):
+    """a and b are the same double, bit for bit (signed zeros told apart; NaN is never the same)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@nb.njit(cache=True, inline="always")
+def _exact_cycles(x1, x2, ring, cyc, per, found, L):
+    """Record the section states after ``per`` periods in ``ring`` (the last RING of them); a lane whose
+    state equals, bit for bit, its state p <= RING - 1 periods before is on an exact cycle: cyc[j] = p.
+    Returns the number of lanes on one."""
+    for j in range(L):
+        a = x1[j]; b = x2[j]
+        if cyc[j] == 0:
+            for p in range(1, min(per, RING - 1) + 1):
+                q = (per - p) % RING
+                if _same(a, ring[q, j, 0]) and _same(b, ring[q, j, 1]):
+                    cyc[j] = p
+                    found += 1
+                    break
+        q = per % RING
+        ring[q, j, 0] = a; ring[q, j, 1] = b
+    return found
 
 
 @nb.njit(cache=True)
