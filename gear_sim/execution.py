@@ -102,6 +102,13 @@ def _pool_context():
     return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
 
 
+#: a LocalCluster runs one command's tasks with no dashboard: no statistical profiling of the workers
+#: (a stack sample every 10 ms) and slower health and memory monitors, which an idle cluster of two
+#: workers otherwise spends about 0.2 CPU s per second on (0.04 with these)
+LOCAL_QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.interval": "2s",
+               "distributed.admin.tick.interval": "500ms", "distributed.worker.memory.monitor-interval": "1s"}
+
+
 def _worker_start_method() -> str:
     """How a LocalCluster's nannies start their workers: forked where the platform can fork (like the
     pool), so that each worker inherits this process's imports and loaded kernels instead of importing
@@ -117,7 +124,7 @@ def _dask_client(backend: Backend):
     except ImportError as exc:  # pragma: no cover - distributed is a dependency
         raise BackendError(f"the dask backend needs the 'distributed' package: {exc}") from None
     if backend.scheduler == "local":
-        with dask.config.set({"distributed.worker.multiprocessing-method": _worker_start_method()}):
+        with dask.config.set({"distributed.worker.multiprocessing-method": _worker_start_method(), **LOCAL_QUIET}):
             cluster = LocalCluster(n_workers=backend.n_workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=None)
         return Client(cluster), cluster
