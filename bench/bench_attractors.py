@@ -8,13 +8,17 @@ and the CPU-time rates, which other users' load does not inflate, are the ones h
     wall time and RK4 steps per second per core, against the 1-D Lyapunov sweep (the same kernel,
     same settings, same workers); target: the map's per-core rate >= 90 % of the sweep's;
   * the same map on a Dask LocalCluster of as many workers: throughput >= 0.9x the pool's;
+  * the rattle map of the NASA spur pair (msg_configs/gears/nasa_spur.yaml), rpm in [2000, 20000] x torque
+    in [5, 40] N m, 4 initial conditions per cell, the map's default settings, G x G cells (default 32) on
+    the pool: cells per CPU second and the 128 x 128 map's time on 2 cores at that rate (target <= 60 s);
   * peak memory (RSS of the coordinating process and of the largest worker) of a small and a
     1024 x 1024 map at reduced steps: must not grow with the map's size;
   * basins of attraction, 200 x 200 initial conditions at omega = 0.65 (<= 5 s), against the same
     without early stopping and against fixed-length runs (300 + 100 periods, timed on a subset);
   * global continuation, 200 values of omega x 64 initial conditions, up and down (<= 10 s).
 
-Usage: python bench/bench_attractors.py [--size 256] [--memory-sizes 128 1024] [--skip-dask] [--json out.json]
+Usage: python bench/bench_attractors.py [--size 256] [--gear-size 32] [--memory-sizes 128 1024] [--skip-dask]
+       [--maps-only] [--json out.json]
 """
 from __future__ import annotations
 
@@ -87,11 +91,31 @@ def map_run(size: int, backend: Backend, ics: int, folder: str) -> tuple[Timed, 
     return t, m.rk4_steps
 
 
+GEAR_FILE = Path(__file__).resolve().parents[1] / "msg_configs" / "gears" / "nasa_spur.yaml"
+#: the rattle map's axes: pinion speed (rpm) and input torque (N m)
+GEAR_RPM, GEAR_TORQUE = (2000.0, 20000.0), (5.0, 40.0)
+GEAR_TARGET_CELLS, GEAR_TARGET_S = 128 * 128, 60.0
+
+
+def gear_map_run(size: int, backend: Backend, folder: str) -> Timed:
+    """The rpm x torque map of the NASA spur pair, size x size cells, 4 initial conditions per cell."""
+    from gear_sim.gearpair import load_gear_pair
+    pair = load_gear_pair(GEAR_FILE)
+    w = pair.omega_at(np.linspace(*GEAR_RPM, size))
+    fav = pair.fav_at(np.linspace(*GEAR_TORQUE, size))
+    with Timed() as t:
+        parameter_map(GEAR_PAIR, "omega", w, "fav", fav, folder=folder, base=pair.params_at(),
+                      settings=MapSettings(n_ics=4), backend=backend, restart=True)
+    return t
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=256, help="map side (default 256)")
+    ap.add_argument("--gear-size", type=int, default=32, help="side of the rpm x torque map (default 32; 0: none)")
     ap.add_argument("--memory-sizes", type=int, nargs=2, default=[128, 1024])
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--maps-only", action="store_true", help="only the maps (no memory, basins or continuation)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     workers = default_workers()
@@ -153,6 +177,25 @@ def main() -> int:
             res.update(dask_wall_s=td.wall, dask_cpu_s=td.cpu, pool_after_wall_s=t2.wall,
                        dask_vs_pool_wall=pool_wall / td.wall, dask_vs_pool=pool_cpu / td.cpu)
 
+    if args.gear_size:
+        g = args.gear_size
+        with tempfile.TemporaryDirectory() as d:
+            tg = gear_map_run(g, Backend("pool", workers=workers), d)
+        rate = g * g / tg.cpu
+        est = GEAR_TARGET_CELLS / rate / 2
+        print(f"rattle map of nasa_spur, {g} x {g} (rpm {GEAR_RPM[0]:g}-{GEAR_RPM[1]:g} x torque {GEAR_TORQUE[0]:g}-"
+              f"{GEAR_TORQUE[1]:g} N m, --ics 4) on {workers} workers: {tg.wall:.2f} s wall, {tg.cpu:.1f} CPU s, "
+              f"{rate:.1f} cells per CPU second -> 128 x 128 on 2 cores: {est:.1f} s (target <= {GEAR_TARGET_S:g} s)")
+        res.update(gear_map_size=g, gear_map_wall_s=tg.wall, gear_map_cpu_s=tg.cpu, gear_map_cells_per_cpu_s=rate,
+                   gear_map_128_on_2_cores_s=est)
+
+    if args.maps_only:
+        ok = res["map_rate_ratio"] >= 0.9 and (args.skip_dask or res["dask_vs_pool"] >= 0.9) and (
+            not args.gear_size or res["gear_map_128_on_2_cores_s"] <= GEAR_TARGET_S)
+        print("map targets met" if ok else "MAP TARGETS NOT MET")
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2))
+        return 0
     mem = []
     for size in args.memory_sizes:
         out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(size), str(workers)], capture_output=True,
@@ -206,7 +249,8 @@ def main() -> int:
                 print(f"  {d}: {e.text}")
     res.update(continuation_wall_s=cw)
     ok = (res["map_rate_ratio"] >= 0.9 and bw <= 5 and cw <= 10
-          and (args.skip_dask or res["dask_vs_pool"] >= 0.9))
+          and (args.skip_dask or res["dask_vs_pool"] >= 0.9)
+          and (not args.gear_size or res["gear_map_128_on_2_cores_s"] <= GEAR_TARGET_S))
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
     print("targets met" if ok else "TARGETS NOT MET")
     if args.json:
