@@ -405,9 +405,11 @@ def _plant_states(recording: Path) -> int:
     return read_summary(recording).topics["/gear/plant_state"].message_count
 
 
-# The README's two sessions are independent (each its own folder), so they are two tests, which the
-# parallel part runs on two workers at once: the lockstep one with the lines that read its recording,
-# and the real-time one.
+# The README's two sessions are two tests (each its own folder): the lockstep one with the lines that
+# read its recording, and the real-time one.  Each takes most of the machine's CPU while it runs (the
+# lockstep loop runs as fast as it can, the 500 Hz loop uses about one core), so one worker runs them
+# one after the other (one xdist group) rather than two workers at once beside the other ROS tests.
+@pytest.mark.xdist_group("readme_sessions")
 def test_readme_lockstep_session_report_and_evaluate_as_written(ros_env, tmp_path):
     """The README's lockstep session, then its report and evaluate lines on that recording, in a fresh
     folder: each exits 0 and leaves what it says (a recording with every sample, the session's report and
@@ -420,6 +422,7 @@ def test_readme_lockstep_session_report_and_evaluate_as_written(ros_env, tmp_pat
     assert (tmp_path / "results/b2/report/report.md").is_file()
 
 
+@pytest.mark.xdist_group("readme_sessions")
 def test_readme_realtime_session_as_written(ros_env, tmp_path):
     """The README's real-time session line in a fresh folder: it exits 0, with no settling warning, and
     records the most of the 300 time units' samples."""
