@@ -6,15 +6,15 @@
 #      discovery), handed out one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST),
 #      but the modules that share an expensive fixture, which one worker runs together (marker xdist_group);
 #   2. Kilted, the real-time loops (marker 'realtime'), one at a time: their assertions depend on
-#      the loop getting the CPU when it asks; then, still alone, Jazzy's real-time tests of
-#      test_ros_loop.py and test_ros_tools.py.  Beside them both, the offline tests (marker 'offline',
+#      the loop getting the CPU when it asks.  Beside them, the offline tests (marker 'offline',
 #      set by conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2
 #      workers in the idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the
-#      CPU the loops leave and send nothing over DDS; their output follows the real-time parts';
+#      CPU the loops leave and send nothing over DDS; their output follows the real-time part's;
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, on GEAR_TEST_JAZZY_WORKERS
 #      workers (default: one more than GEAR_TEST_WORKERS), and but the
 #      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
-#      tested by the other session tests).
+#      tested by the other session tests);
+#   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time, alone.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -88,9 +88,6 @@ if [ -s "$installs_log" ]; then echo "test.sh: installing the package for the ro
   cat "$installs_log" >&2; fi
 run "ROS 2 Kilted: the real-time loops, one at a time (the offline tests beside them, idle class)" \
   "$kilted/bin/python" -m realtime test "$@"
-# the offline part outlasts Kilted's real-time loops: Jazzy's take the time it has left, with the same quiet
-run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time (the offline tests beside them, idle class)" \
-  "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 offline_status=0
 wait "$offline_run" || offline_status=$?
 offline_run=""
@@ -102,4 +99,8 @@ run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($jazzy_
   "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
   --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
   --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
+# alone, last: Jazzy's 1 kHz loop needs more CPU per sample than Kilted's (docs/benchmarks.md, the budget) and
+# takes most of both cores; beside the offline part, even in the idle class, it was not served
+run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
+  "$jazzy/bin/python" -m realtime test/test_ros_loop.py test/test_ros_tools.py "$@"
 exit $status
