@@ -32,8 +32,9 @@ def _system_kernels(name: str) -> None:
     from gear_sim.analysis.catalog import get_system
     from gear_sim.analysis.orbit import orbit_diagram
     from gear_sim.analysis.response import steady_response
+    from gear_sim.backlash_axis import GEAR_PAIR_BACKLASH
 
-    system = get_system(name)
+    system = GEAR_PAIR_BACKLASH if name == GEAR_PAIR_BACKLASH.name else get_system(name)
     param = system.frequency_param
     v = system.defaults[system.param_names.index(param)]
     small = dict(steps_per_period=40, n_transient=2, n_record=2)
@@ -69,7 +70,7 @@ def _kernels() -> None:
     """Every numba kernel, one task per system on every core (numba writes each kernel's cache once)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    systems = ("gear_pair", "duffing", "linear_oscillator")
+    systems = ("gear_pair", "duffing", "linear_oscillator", "gear_pair_backlash")  # the last: --backlash-um axes
     with ProcessPoolExecutor(max_workers=min(len(systems) + 1, os.cpu_count() or 1)) as pool:
         futures = [pool.submit(_system_kernels, name) for name in systems] + [pool.submit(_loop_kernels)]
         for done in futures:
