@@ -15,10 +15,11 @@ backlash moves fav alone: that sweep is one of the gear pair itself (:func:`back
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numba as nb
 
-from gear_sim.model import GEAR_PAIR, backlash, contact_regime, gear_forcing, gear_jacobian
-from gear_sim.systems import ForcedSystem
+from gear_sim.model import GEAR_PAIR, backlash
 
 #: the parameters, in tuple order
 PARAM_NAMES = ("xi", "k1", "fe", "load_ratio", "omega")
@@ -31,20 +32,15 @@ def backlash_axis_field(x1, x2, q0, q1, v, p):
                 + p[3] * p[2] + p[2] * p[4] * p[4] * q0 + v)
 
 
-GEAR_PAIR_BACKLASH = ForcedSystem(
+#: the gear pair's system with the backlash field and parameters: its Jacobian (xi and k1 are p[0], p[1] in
+#: both), forcing, regime, switching and states are the gear pair's own
+GEAR_PAIR_BACKLASH = dataclasses.replace(
+    GEAR_PAIR,
     name="gear_pair_backlash",
     field=backlash_axis_field,
-    jacobian=gear_jacobian,
-    forcing=gear_forcing,
     param_names=PARAM_NAMES,
     defaults=(0.06, 0.06, 0.25, 0.8, 0.5),
-    frequency_param="omega",
-    jacobian_trace=lambda p: -2.0 * p[0],
     description="gear pair over its backlash: fav = load_ratio * fe, both ∝ 1/b (docs/units.md)",
-    state_names=GEAR_PAIR.state_names,
-    default_x0=GEAR_PAIR.default_x0,
-    regime=contact_regime,
-    switching=GEAR_PAIR.switching,
 )
 
 
