@@ -125,6 +125,12 @@ class ControllerLoop:
         if k >= 0:
             ctl.correct_input(k, v)
 
+    def news_rows(self, rows: "tuple[float, ...]") -> None:
+        """Several rows of news in one message, ``(t_a, v_a, t_b, v_b, ...)`` (:meth:`news` for each)."""
+        news = self.news
+        for i in range(0, len(rows) - 1, 2):
+            news(rows[i], rows[i + 1])
+
     def watchdog(self) -> None:
         """Periodically: no measurement for ``measurement_timeout`` s means the plant is gone (reported once)."""
         if self.stale or self.stats.measurements_received == 0:

@@ -53,8 +53,8 @@ class Wire:
     def state(self, row) -> None:
         self.states.append(row)
 
-    def applied(self, t: float, v: float) -> None:
-        self.ctl.news(t, v)
+    def applied(self, rows) -> None:
+        self.ctl.news_rows(rows)
 
     def spin_once(self, timeout_sec: float) -> None:
         if self.queue:
@@ -240,3 +240,38 @@ def test_parameter_changes_are_checked_as_a_whole_and_set_in_force_at_the_next_m
     assert loop.config.setpoint == 1.1 and loop.ctl.config.setpoint == 1.1
     loop.accept({"measurement_timeout": 3.0})  # a node setting only: no configuration change waits
     assert loop.pending_config is None and settings["measurement_timeout"] == 3.0
+
+
+def test_real_time_tells_every_samples_applied_input_once_confirmations_in_blocks():
+    """Real time (a short run against the wall clock): each sample's v applied reaches the controller
+    exactly once, as news (a message before the next measurement) or as a confirmation; confirmations
+    go in blocks of CONFIRM_ROWS rows, so there are about n / CONFIRM_ROWS messages, not n."""
+    from gear_sim.loop.plant_loop import CONFIRM_ROWS
+
+    n = 203
+    settings = {s.name: s.default for s in PLANT_PARAMETERS}
+    settings.update(lockstep=False, omega=1.6, max_samples=n, rate_hz=2000.0, busy_wait_us=0)
+    plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
+
+    class Ports(Wire):
+        def __init__(self, ctl):
+            super().__init__(ctl)
+            self.messages = []
+
+        def applied(self, rows):
+            self.messages.append(rows)
+            super().applied(rows)
+
+    ports = Ports(controller_loop())
+    ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=2000.0), ports, LOG, lockstep=False,
+                                        stopped=lambda: False, trajectory=Trajectory())
+    assert loop.run() is True
+    traj = {c: np.frombuffer(a) for c, a in loop.trajectory._cols.items()}
+    told = [(m[i], m[i + 1]) for m in ports.messages for i in range(0, len(m), 2)]
+    assert sorted(t for t, _ in told) == list(traj["t"])  # every sample once
+    assert dict(told) == dict(zip(traj["t"], traj["v"]))  # with the v the plant applied
+    assert all(len(m) <= 2 * CONFIRM_ROWS + 2 for m in ports.messages)
+    news = loop.applied_published
+    assert len(ports.messages) <= -(-(n - news) // CONFIRM_ROWS) + news
+    assert len(ports.messages) < n // 2
+    assert ports.ctl.ctl.input_corrections == news  # a confirmation changes nothing

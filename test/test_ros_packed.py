@@ -9,11 +9,11 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from gear_sim import contract as C  # noqa: E402
 from gear_sim.ros.messages import (labelled_array, packed_array, packed_clock, packed_float64,  # noqa: E402
-                                   time_msg)
+                                   packed_rows, time_msg)
 
 VALUES = [0.0, -0.0, 1.2, -3.5e-300, 1e300, float("inf"), 0.1 + 0.2, 123456.789]
 
@@ -56,3 +56,25 @@ def test_the_row_reader_reads_back_rclpys_bytes_of_every_loop_row_and_refuses_ot
     assert RowReader(C.APPLIED_INPUT.type, 2)(b"\x00\x01\x00\x00\x05") is None  # not CDR of the type
     with pytest.raises(ValueError, match="count must be >= 1"):
         RowReader(C.DISPLACEMENT.type, 0)
+
+
+def test_blocks_of_applied_input_rows_are_rclpys_bytes_and_are_read_back_whole_at_every_size():
+    """The plant's confirmations go out as blocks of rows (two dimensions), its news as one row."""
+    from gear_sim.loop.rows import RowReader
+
+    width = len(C.APPLIED_INPUT.labels)
+    read = RowReader(C.APPLIED_INPUT.type, None)
+    rng = np.random.default_rng(3)
+    for rows in (1, 8, 3, 1, 9, 8, 2, 5, 4, 6, 7, 10, 8):  # more sizes than the reader keeps layouts of
+        values = [float(x) for x in rng.standard_normal(rows * width)]
+        msg = Float64MultiArray()
+        if rows == 1:
+            msg = labelled_array(C.APPLIED_INPUT.label, width)
+        else:
+            msg.layout.dim = [MultiArrayDimension(label="samples", size=rows, stride=rows * width),
+                              MultiArrayDimension(label=C.APPLIED_INPUT.label, size=width, stride=width)]
+        msg.data = array.array("d", values)
+        raw = packed_rows(C.APPLIED_INPUT.label, width, rows)(*values)
+        assert raw == bytes(serialize_message(msg)), rows
+        assert read(raw) == tuple(values), rows
+    assert read(b"\x00\x01\x00\x00\x05") is None

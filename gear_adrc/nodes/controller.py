@@ -86,7 +86,7 @@ class ControllerNode(LifecycleNode):
                                    on_config=self._subscribe_applied_input)
         self.ctl = self.loop.ctl
         self._sub_applied = None
-        self._applied_row = RowReader(C.APPLIED_INPUT.type, 2)  # (t_j, v applied)
+        self._applied_rows = RowReader(C.APPLIED_INPUT.type, None)  # (t_a, v_a, t_b, v_b, ...)
         self._read_y = RowReader(C.DISPLACEMENT.type, 1)
         pub = self.create_publisher
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
@@ -174,12 +174,12 @@ class ControllerNode(LifecycleNode):
                                                          raw=True)
 
     def _on_applied_input(self, data: bytes) -> None:
-        """[t_j, v applied over [t_j, t_j + h)] from the plant (:meth:`ControllerLoop.news`)."""
+        """Rows [t_j, v applied over [t_j, t_j + h)] from the plant (:meth:`ControllerLoop.news_rows`)."""
         if self.loop.need_init:
             return
-        row = self._applied_row(data)
-        if row is not None:
-            self.loop.news(*row)
+        rows = self._applied_rows(data)
+        if rows is not None:
+            self.loop.news_rows(rows)
 
     def _take_waiting_news(self) -> None:
         """Take the plant's applied-input news that wait in the queue, before the measurement that came after them.

@@ -11,8 +11,11 @@ so lockstep is bit-identical to it):
 3. ``plant.step(v_k)``; then y_{k+1} goes out, and the state row [t_k, x1, x2, x3, v applied] as soon as
    the control answering y_{k+1} has arrived (or before sample k+1 is integrated): outside the round
    trip.  The applied input [t_k, v applied] goes out before y_{k+1} where it is not the control that
-   answered y_k (clamped, interlocked, held, timed out); in real time also for every other sample, with
-   the state row, as the match by order is a guess there and a wrong guess must not hide a held control.
+   answered y_k (clamped, interlocked, held, timed out); in real time also for every other sample, as the
+   match by order is a guess there and a wrong guess must not hide a held control.  Those confirmations
+   go out in blocks of :data:`CONFIRM_ROWS` rows, with the state row that completes a block, or with the
+   next row that is news (one message: ``[t_a, v_a, t_b, v_b, ...]``), and whatever is left when the
+   loop pauses or ends: one message and one wake of the controller per block instead of per sample.
 
 The ports (publishers, the executor's ``spin_once``) are plain callables, so the whole loop runs in a
 test against a controller that answers inside ``spin_once`` (test/test_sim_loop_plant_loop.py).
@@ -31,6 +34,11 @@ from gear_sim.loop.stats import PlantLoopStats, stats_json_line
 from gear_sim.loop.trajectory import Trajectory
 from gear_sim.plant import GearPlant
 
+#: real time: the confirmations of the v applied (rows that are no news) sent per message; a wrong guess
+#: of which control answered which sample then reaches the controller at most this many samples late,
+#: well inside its replay window (the 64 samples of gear_adrc.controller.HISTORY)
+CONFIRM_ROWS = 8
+
 
 class PlantPorts(Protocol):
     """What the loop sends and how it waits (the node: its publishers and its executor)."""
@@ -41,8 +49,8 @@ class PlantPorts(Protocol):
     def state(self, row: tuple[float, float, float, float, float]) -> None:
         """Publish the state row [t_k, x1, x2, x3, v applied over [t_k, t_k + h)]."""
 
-    def applied(self, t: float, v: float) -> None:
-        """Publish the applied input [t_k, v applied]."""
+    def applied(self, rows: tuple[float, ...]) -> None:
+        """Publish applied-input rows ``(t_a, v_a, t_b, v_b, ...)``: the v applied over [t_a, t_a + h), ..."""
 
     def spin_once(self, timeout_sec: float) -> None:
         """Process at most one callback (e.g. a control: :meth:`PlantLoop.on_control`), waiting at most that long."""
@@ -84,7 +92,8 @@ class PlantLoop:
         self._paused_ns: Optional[int] = None
         self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.state_due = False  # the state row of the last integrated sample is not published yet
-        self._news_due = False  # real time: its v applied goes out with it
+        self._news_due = False  # real time: its v applied is a confirmation to send
+        self._confirm: list[float] = []  # real time: confirmations not sent yet, t_a, v_a, t_b, v_b, ...
         self._y = 0.0
 
     def warm_up(self) -> None:
@@ -119,7 +128,7 @@ class PlantLoop:
         mode = "lockstep" if self.lockstep else "real-time"
         report = self.stats.report(mode) + (
             f"\n  applied input other than the control received: {self.applied_published} sample(s), sent on "
-            f"{applied_topic}" + ("" if self.lockstep else " (with the v applied at every other sample)"))
+            f"{applied_topic}" + ("" if self.lockstep else f" (and the v applied at every other sample, {CONFIRM_ROWS} a message)"))
         return (f"{prog}: stopped ({reason}); final statistics:\n{report}\n"
                 + stats_json_line(prog, self.stats.fields(), reason=reason, mode=mode,
                                   applied_news=self.applied_published))
@@ -144,6 +153,7 @@ class PlantLoop:
             schedule.start(self._resume())
         while not stopped():
             if not self.active():  # deactivated: pause here, y_k out, v_k not yet applied
+                self.send_confirmations()
                 self._paused_ns = perf_ns()
                 self.log.info(f"paused at t = {plant.t:.10g} (sample {plant.k})")
                 return False
@@ -171,6 +181,7 @@ class PlantLoop:
             self._finish_sample(v)
             if p["max_samples"] and st.samples >= p["max_samples"]:
                 self.publish_state()
+                self.send_confirmations()
                 self.take_answer_counts()
                 return True
             self.boundary()
@@ -234,12 +245,21 @@ class PlantLoop:
         self.ports.measurement(y, plant.t)
 
     def publish_state(self) -> None:
-        """The state row of the sample last integrated (and, real time, its applied input)."""
+        """The state row of the sample last integrated (and, real time, the block of confirmations it completes)."""
         self.state_due = False
         if self._news_due:
             self._news_due = False
-            self.ports.applied(self._state_row[0], self._state_row[4])
+            confirm = self._confirm
+            confirm += (self._state_row[0], self._state_row[4])
+            if len(confirm) >= 2 * CONFIRM_ROWS:
+                self.send_confirmations()
         self.ports.state(self._state_row)
+
+    def send_confirmations(self) -> None:
+        """Send the confirmations not sent yet (at a pause, at the end, with a row of news)."""
+        if self._confirm:
+            rows, self._confirm = tuple(self._confirm), []
+            self.ports.applied(rows)
 
     def _finish_sample(self, v: float) -> None:
         """Apply v over [t_k, t_k + h) (the plant's interlock and clamp, integration); keep sample k's truth row."""
@@ -248,7 +268,10 @@ class PlantLoop:
         plant.step(v)
         v = plant.v_applied
         if not policy.answered or v != policy.v_received:
-            self.ports.applied(t, v)  # not the control that answered y_k: the observer hears it before y_{k+1}
+            # not the control that answered y_k: the observer hears it before y_{k+1}, with the
+            # confirmations waiting (one message)
+            self._confirm += (t, v)
+            self.send_confirmations()
             self.applied_published += 1
         elif not self.lockstep:
             self._news_due = True  # real time: with the state row, as the match by order is a guess

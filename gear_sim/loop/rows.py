@@ -20,25 +20,33 @@ class RowReader:
     Parameters
     ----------
     type_name : the ROS type (``std_msgs/msg/Float64``, ``std_msgs/msg/Float64MultiArray``).
-    count : values wanted (a message with fewer is not such a row).
+    count : values wanted (a message with fewer is not such a row); None: all of each message's
+        values (messages of a few sizes, e.g. blocks of rows: the layout of each size is kept).
     """
 
-    def __init__(self, type_name: str, count: int) -> None:
-        if count < 1:
-            raise ValueError(f"count must be >= 1, got {count!r}")
-        self.type_name, self.count = type_name, int(count)
-        self._layout: Optional[tuple[int, bytes, int, struct.Struct]] = None  # size, header, offset, unpacker
+    #: sizes whose layout a reader of all values keeps (more: the oldest is parsed again when it comes)
+    SIZES_KEPT = 8
+
+    def __init__(self, type_name: str, count: Optional[int]) -> None:
+        if count is not None and count < 1:
+            raise ValueError(f"count must be >= 1 or None, got {count!r}")
+        self.type_name, self.count = type_name, None if count is None else int(count)
+        # message size -> (header, offset, unpacker)
+        self._layouts: dict[int, tuple[bytes, int, struct.Struct]] = {}
 
     def __call__(self, data: bytes) -> Optional[tuple[float, ...]]:
         """The values of one message's CDR bytes; None if they are not such a message."""
-        layout = self._layout
-        if layout is None or len(data) != layout[0] or data[:4] != layout[1]:
+        layout = self._layouts.get(len(data))
+        if layout is None or data[:4] != layout[0]:
             try:
                 parsed = parse_one(self.type_name, data)
             except CdrError:
                 return None
-            if parsed.kind != "f8" or parsed.count < self.count:
+            count = parsed.count if self.count is None else self.count
+            if parsed.kind != "f8" or parsed.count < count or count < 1:
                 return None
-            layout = self._layout = (len(data), bytes(data[:4]), parsed.offset,
-                                     struct.Struct(("<" if parsed.little else ">") + f"{self.count}d"))
-        return layout[3].unpack_from(data, layout[2])
+            if len(self._layouts) >= self.SIZES_KEPT:
+                del self._layouts[next(iter(self._layouts))]
+            layout = self._layouts[len(data)] = (bytes(data[:4]), parsed.offset,
+                                                 struct.Struct(("<" if parsed.little else ">") + f"{count}d"))
+        return layout[2].unpack_from(data, layout[1])

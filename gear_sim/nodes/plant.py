@@ -30,7 +30,7 @@ from gear_sim import contract as C
 from gear_sim.loop.answers import spin_for
 from gear_sim.loop.budget import PLANT_PARTS, Budget
 from gear_sim.loop.flow import RecorderFlow
-from gear_sim.loop.plant_loop import PlantLoop
+from gear_sim.loop.plant_loop import CONFIRM_ROWS, PlantLoop
 from gear_sim.loop.rows import RowReader
 from gear_sim.loop.schedule import tune_thread
 from gear_sim.loop.settings import PendingChanges
@@ -43,8 +43,8 @@ from gear_sim.plant import GearPlant
 from gear_sim.loop.progress import RecorderLag
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, packed_array, packed_clock, packed_float64, publisher_qos,
-                                   qos_profile, wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, packed_array, packed_clock, packed_float64, packed_rows,
+                                   publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
 from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -100,7 +100,9 @@ class PlantNode(LifecycleNode):
         # every per-sample message goes out as its CDR bytes, packed in place (gear_sim.ros.messages.Packed)
         self._pack_y, self._pack_clock = packed_float64(), packed_clock()
         self._pack_state = packed_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
-        self._pack_applied = packed_array(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels))
+        # rows -> Packed: news, one row (with the confirmations waiting, more); confirmations, full blocks
+        self._pack_applied = {n: packed_rows(C.APPLIED_INPUT.label, len(C.APPLIED_INPUT.labels), n)
+                              for n in (1, CONFIRM_ROWS)}
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(lambda params: self._changes.accept({p.name: p.value for p in params}))
         guard_change_state(self)
@@ -236,8 +238,13 @@ class PlantNode(LifecycleNode):
         self._pub_state.publish(self._pack_state(*row))
         self._published[self._topic_state] += 1
 
-    def applied(self, t: float, v: float) -> None:
-        self._pub_applied.publish(self._pack_applied(t, v))
+    def applied(self, rows: tuple) -> None:
+        width = len(C.APPLIED_INPUT.labels)
+        n = len(rows) // width
+        pack = self._pack_applied.get(n)
+        if pack is None:
+            pack = self._pack_applied[n] = packed_rows(C.APPLIED_INPUT.label, width, n)
+        self._pub_applied.publish(pack(*rows))
 
     def _on_control(self, data: bytes) -> None:
         row = self._read_v(data)
@@ -269,6 +276,10 @@ class PlantNode(LifecycleNode):
                     self.loop.publish_state()
                 except Exception:
                     pass
+            try:
+                self.loop.send_confirmations()
+            except Exception:
+                pass
             self._publish_diagnostics()
         print(self.loop.final_statistics(PROG, reason, self.resolve_topic_name(C.APPLIED_INPUT.name)), flush=True)
         if self._budget is not None:

@@ -112,6 +112,19 @@ def packed_array(label: str, n: int) -> Packed:
     return Packed(msg, f"{n}d")
 
 
+def packed_rows(label: str, width: int, rows: int) -> Packed:
+    """:class:`Packed` ``Float64MultiArray`` of ``rows`` rows of ``width`` labelled values: one row as
+    :func:`packed_array`; more with two dimensions, ``samples`` (``rows``) over ``label`` (``width``)."""
+    if rows == 1:
+        return packed_array(label, width)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="samples", size=rows, stride=rows * width),
+                      MultiArrayDimension(label=label, size=width, stride=width)]
+    msg.layout.data_offset = 0
+    msg.data = array.array("d", [0.0] * (rows * width))
+    return Packed(msg, f"{rows * width}d")
+
+
 def packed_float64() -> Packed:
     """:class:`Packed` ``std_msgs/Float64``."""
     return Packed(Float64(), "d")
