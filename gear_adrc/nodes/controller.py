@@ -222,7 +222,8 @@ class ControllerNode(LifecycleNode):
             v = self.loop.measure(y, None)
         self._pub_v.publish(self._pack_v(0.0 if v is None else v))
         self.stats.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
-        if v is not None:  # unconfigured: no observer, no observer state
+        # unconfigured: no observer, no observer state; volatile, so written only while a reader is matched
+        if v is not None and self._pub_obs.get_subscription_count():
             ctl = self.ctl
             z1, z2, z3 = ctl.z
             self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))

@@ -227,16 +227,21 @@ class PlantNode(LifecycleNode):
             self._stop.set("error")
 
     # ------------------------------------------------------------------ topics out (the loop's ports)
+    # /clock and the state rows are volatile: a reader gets only what is written once it is matched, so
+    # they are built and written only while one is (a write no one reads costs the plant about 35 us a
+    # sample at 1 kHz; the check 2 us)
     def measurement(self, y: float, t: float) -> None:
         self._pub_y.publish(self._pack_y(y))
         self._published[self._topic_y] += 1
-        if self._pub_clock is not None:
-            self._pub_clock.publish(self._pack_clock(t))
+        clock = self._pub_clock
+        if clock is not None and clock.get_subscription_count():
+            clock.publish(self._pack_clock(t))
             self._published[self._topic_clock] += 1
 
     def state(self, row: tuple) -> None:
-        self._pub_state.publish(self._pack_state(*row))
-        self._published[self._topic_state] += 1
+        if self._pub_state.get_subscription_count():
+            self._pub_state.publish(self._pack_state(*row))
+            self._published[self._topic_state] += 1
 
     def applied(self, rows: tuple) -> None:
         width = len(C.APPLIED_INPUT.labels)
