@@ -13,8 +13,9 @@ compute the same numbers.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -118,6 +119,8 @@ class GearPlant:
         self.control_enable_time = _check("control_enable_time", control_enable_time)
         self.clamped_count = 0
         self.interlocked_count = 0
+        self._prepared: Optional[tuple] = None  # (k, command, integrated state) of :meth:`prepare`
+        self.prepared_steps = 0  # steps that took the result of :meth:`prepare`
 
     @classmethod
     def from_settings(cls, params: GearParams, settings: Mapping[str, Any], *, compiled: bool = True) -> "GearPlant":
@@ -129,6 +132,7 @@ class GearPlant:
 
     def _set_phase(self, params: GearParams) -> None:
         """Take ``params`` (the step's tuple of floats) and re-anchor the excitation phase at t."""
+        self._prepared = None
         self._p = tuple(float(x) for x in params.as_array())
         w = self._p[4]
         self._rot = plain.phase_rotation(w, self.h, self.substeps)
@@ -136,10 +140,12 @@ class GearPlant:
 
     def set_actuator_limit(self, limit: float) -> None:
         self.actuator_limit = _check("actuator_limit", limit)
+        self._prepared = None
 
     def set_control_enable_time(self, t: float) -> None:
         """Move the interlock; takes effect from the next :meth:`step`."""
         self.control_enable_time = _check("control_enable_time", t)
+        self._prepared = None
 
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
@@ -194,14 +200,36 @@ class GearPlant:
     def state(self) -> np.ndarray:
         return np.array([self.x1, self.x2])
 
+    def prepare(self, v: float) -> None:
+        """Integrate sample k under the command v ahead of time, changing nothing: :meth:`step` with the
+        same v (to the bit) at the same sample takes this result instead of integrating again.
+
+        A real-time plant prepares when the answer to y_k arrives, before the tick that applies it, so
+        that at the tick y_{k+1} goes out without waiting for the integration.  Changing the
+        parameters, the actuator limit or the interlock drops the prepared result.
+        """
+        v = float(v)
+        a = self._actuate(v, False)
+        cr, sr = self._rot
+        self._prepared = (self.k, v, self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr, self.h,
+                                                     self.substeps, a))
+
     def step(self, v: float = 0.0) -> None:
         """Apply the interlock and the actuator clamp to v (both counted), hold the result over
-        [t_k, t_k + h) (it is :attr:`v_applied`), integrate; then t = t_{k+1}."""
-        v = self._actuate(float(v), True)
+        [t_k, t_k + h) (it is :attr:`v_applied`), integrate (or take what :meth:`prepare` integrated for
+        this v); then t = t_{k+1}."""
+        command = float(v)
+        v = self._actuate(command, True)
         self.v_applied = v
-        cr, sr = self._rot
-        self.x1, self.x2, self._pc, self._ps = self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr,
-                                                               self.h, self.substeps, v)
+        pre, self._prepared = self._prepared, None
+        if (pre is not None and pre[0] == self.k and pre[1] == command
+                and math.copysign(1.0, pre[1]) == math.copysign(1.0, command)):
+            self.x1, self.x2, self._pc, self._ps = pre[2]
+            self.prepared_steps += 1
+        else:
+            cr, sr = self._rot
+            self.x1, self.x2, self._pc, self._ps = self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr,
+                                                                   sr, self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
         if self.k % plain.PHASE_ANCHOR_SAMPLES == 0:

@@ -275,3 +275,5 @@ def test_real_time_tells_every_samples_applied_input_once_confirmations_in_block
     assert len(ports.messages) <= -(-(n - news) // CONFIRM_ROWS) + news
     assert len(ports.messages) < n // 2
     assert ports.ctl.ctl.input_corrections == news  # a confirmation changes nothing
+    # every answered sample was integrated when its answer came, before its tick
+    assert plant.prepared_steps == n - news

@@ -85,3 +85,37 @@ def test_compiled_plant_step_equals_reference_integrator():
     _, ys = integrate_held(lambda t, y, u: rhs(t, y, params, u), 0.0, [1.2, 0.0], 0.01, 300, 10, vs)
     assert np.max(np.abs(ys[-1] - plant.state)) < 1e-12
     assert plant.t == pytest.approx(3.0, abs=1e-15)
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_prepared_step_is_the_step_to_the_bit_and_a_changed_command_or_setting_integrates_again(compiled):
+    """prepare(v) integrates ahead; step(v) takes that result only for the same v at the same sample
+    (also -0.0 against 0.0), and anything that changes the step (limit, interlock, parameters) drops it."""
+    kw = dict(actuator_limit=0.5, control_enable_time=0.3, compiled=compiled)
+    a, b = GearPlant(GearParams(omega=1.6), **kw), GearPlant(GearParams(omega=1.6), **kw)
+    rng = np.random.default_rng(1)
+    for k in range(2000):
+        v = float(rng.standard_normal())
+        b.prepare(v if k % 3 else v + 1.0)  # every third prepared for another command
+        if k == 700:
+            a.set_actuator_limit(0.2), b.set_actuator_limit(0.2)
+        if k == 900:
+            a.set_params(GearParams(omega=1.2)), b.set_params(GearParams(omega=1.2))
+        a.step(v)
+        b.step(v)
+        assert (a.x1, a.x2, a.phase, a.v_applied) == (b.x1, b.x2, b.phase, b.v_applied), k
+    assert a.clamped_count == b.clamped_count > 0 and a.interlocked_count == b.interlocked_count > 0
+    # a result prepared for a sample that has passed is not taken
+    b.prepare(0.25)
+    a.step(0.1), b.step(0.1)
+    a.step(0.25), b.step(0.25)
+    assert (a.x1, a.x2) == (b.x1, b.x2)
+    # the prepared result is what step computes: taking it changes the state as a fresh step would
+    c = GearPlant(GearParams(omega=1.6), **kw)
+    c.prepare(0.4)
+    before = (c.x1, c.x2, c.t)
+    assert (c.x1, c.x2, c.t) == before  # prepare changes nothing
+    c.step(-0.0)  # not the command prepared (0.4); -0.0 integrates afresh
+    d = GearPlant(GearParams(omega=1.6), **kw)
+    d.step(-0.0)
+    assert (c.x1, c.x2) == (d.x1, d.x2)

@@ -37,7 +37,7 @@ PLANT_PARTS: tuple[tuple[str, str], ...] = (
     ("loop.on_control", "take control: match, policy"),
     ("loop._emit_measurement", _BOOK), ("loop._finish_sample", _BOOK),
     ("loop.policy.realtime", _BOOK), ("loop.policy.lockstep", _BOOK),
-    ("plant.step", "integrate"),
+    ("plant.step", "integrate"), ("plant.prepare", "integrate"),
     ("measurement", "displacement + /clock: build"), ("_pub_y.publish", "displacement: publish"),
     ("_pub_clock.publish", "/clock: publish"),
     ("state", "plant_state: build"), ("_pub_state.publish", "plant_state: publish"),

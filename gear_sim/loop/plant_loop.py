@@ -8,7 +8,9 @@ so lockstep is bit-identical to it):
    ``lockstep_timeout``); real time takes what has arrived by the next deadline
    (:class:`~gear_sim.loop.schedule.DeadlineSchedule`), the policy deciding the rest
    (:class:`~gear_sim.loop.policy.ControlPolicy`);
-3. ``plant.step(v_k)``; then y_{k+1} goes out, and the state row [t_k, x1, x2, x3, v applied] as soon as
+3. ``plant.step(v_k)`` (in real time integrated ahead, when the answer to y_k arrives:
+   :meth:`GearPlant.prepare <gear_sim.plant.GearPlant.prepare>`; the tick takes that result if it
+   applies the same v); then y_{k+1} goes out, and the state row [t_k, x1, x2, x3, v applied] as soon as
    the control answering y_{k+1} has arrived (or before sample k+1 is integrated): outside the round
    trip.  The applied input [t_k, v applied] goes out before y_{k+1} where it is not the control that
    answered y_k (clamped, interlocked, held, timed out); in real time also for every other sample, as the
@@ -115,7 +117,11 @@ class PlantLoop:
             m = self.matcher.received(now)
             if m is not None and not self._first_answer_wait:
                 self.stats.round_trip.add(m[1] * 1e-3)
-            self.policy.received(v, now)
+            valid = self.policy.received(v, now)
+        if valid and not self.lockstep and m is not None and m[0] == self.plant.k:
+            # the answer to the outstanding y_k: integrate now, before the tick, which then sends y_{k+1}
+            # at once (the tick still decides what is applied; another v is integrated then)
+            self.plant.prepare(v)
 
     def take_answer_counts(self) -> None:
         """The matcher's lost and surplus answers into the statistics (before they are reported)."""
