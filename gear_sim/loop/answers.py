@@ -44,7 +44,6 @@ class AnswerMatcher:
         self._streak = 0
         self.realigned = 0
         self._pending: deque[tuple[int, int]] = deque()  # (sample k, publish time ns)
-        self.last_sent = -1
         self.last_answered = -1
         self.lost = 0
         self.surplus = 0
@@ -52,7 +51,6 @@ class AnswerMatcher:
     def sent(self, k: int, t_ns: int) -> None:
         """The displacement of sample k went out at wall time t_ns."""
         self._pending.append((k, t_ns))
-        self.last_sent = k
         while len(self._pending) > self.max_outstanding:
             self._pending.popleft()
             self.lost += 1

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -78,10 +77,3 @@ def mesh_model(stiffness: MeshTable | None = None, ste: MeshTable | None = None,
     values = (g.xi, g.fav, g.omega, 1.0, 1.0) + tuple(float(c) for c in coef)
     return MeshModel(system=system, params=dict(zip(system.param_names, values)), stiffness=stiffness, ste=ste,
                      form=form, size=size)
-
-
-def table_summary(model: MeshModel) -> dict[str, Any]:
-    """What a verb records about the tables it ran with (JSON-ready)."""
-    return dict(form=model.form, size=model.size, system=model.system.name,
-                stiffness_table=model.stiffness.path if model.stiffness else None,
-                ste_table=model.ste.path if model.ste else None)
