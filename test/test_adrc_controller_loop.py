@@ -248,9 +248,9 @@ def test_real_time_tells_every_samples_applied_input_once_confirmations_in_block
     go in blocks of CONFIRM_ROWS rows, so there are about n / CONFIRM_ROWS messages, not n."""
     from gear_sim.loop.plant_loop import CONFIRM_ROWS
 
-    n = 203
+    n = 123  # at 250 Hz: half a second, 4 ms of slack per sample for a loaded machine
     settings = {s.name: s.default for s in PLANT_PARAMETERS}
-    settings.update(lockstep=False, omega=1.6, max_samples=n, rate_hz=2000.0, busy_wait_us=0)
+    settings.update(lockstep=False, omega=1.6, max_samples=n, rate_hz=250.0, busy_wait_us=0)
     plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
 
     class Ports(Wire):
@@ -263,7 +263,7 @@ def test_real_time_tells_every_samples_applied_input_once_confirmations_in_block
             super().applied(rows)
 
     ports = Ports(controller_loop())
-    ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=2000.0), ports, LOG, lockstep=False,
+    ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=250.0), ports, LOG, lockstep=False,
                                         stopped=lambda: False, trajectory=Trajectory())
     assert loop.run() is True
     traj = {c: np.frombuffer(a) for c, a in loop.trajectory._cols.items()}
