@@ -301,7 +301,6 @@ class PlantNode(LifecycleNode):
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``gear-plant`` and ``ros2 run gear_sim plant``; returns the exit status."""
-    sys.setswitchinterval(1e-4)  # the tick thread gets the GIL back quickly from the executor thread
     return run_node(PROG, lambda args, stop, context: PlantNode(stop, context), argv)
 
 
