@@ -61,6 +61,17 @@ from gear_adrc.compiled import phase_anchor as _phase_anchor, phase_rotation as 
 {constants}
 
 
+@nb.njit(inline="always")
+def _backlash_clamped(u):
+    """gear_sim.model.backlash(u) as u - clamp(u, -1, 1), branch-free (min/max): for u > 1 the same
+    u - 1.0, for u < -1 u - (-1.0), the same double as u + 1.0, and for |u| <= 1 u - u = +0.0, so the
+    same value for every u but NaN (NaN here, 0.0 there: a NaN argument already makes the step's
+    x1 non-finite, so the lane is diverged at the next sample either way)."""
+    c = 1.0 if 1.0 < u else u
+    c = -1.0 if c < -1.0 else c
+    return u - c
+
+
 @nb.njit(cache=True)
 def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     """Lanes sharing h; PL (L, 5) plant parameters (omega too), G (L, NG) settings, K (L, NK);
@@ -227,7 +238,7 @@ def _block_source() -> tuple[list[str], list[str], list[str]]:
         phase = phase_source(f"pc{u}", f"ps{u}", lambda i: f"{names[i]}_q{u}", "")
         lines += [ln.replace("* cr", f"* cr{u}").replace("* sr", f"* sr{u}") for ln in phase]
         lines += [f"{m}_g{u} = 1.0 + k1{u} * {m}_q{u}; {m}_f{u} = af{u} * {m}_q{u}" for m in names]
-        rate = lambda i, st: (f"{st[1]}, (m2xi{u} * {st[1]} - {node_name(i)}_g{u} * _backlash({st[0]})"  # noqa: E731
+        rate = lambda i, st: (f"{st[1]}, (m2xi{u} * {st[1]} - {node_name(i)}_g{u} * _backlash_clamped({st[0]})"  # noqa: E731
                               f" + fav{u} + {node_name(i)}_f{u} + va{u})")
         lines += rk4_step_source((f"x1{u}", f"x2{u}"), (f"x1{u}", f"x2{u}"), "dt", rate, f"l{n}", "")
         lines += [f"{at(f)} = {f}{u}" for f in moved]
