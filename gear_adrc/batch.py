@@ -160,7 +160,7 @@ def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: f
     fn = kernel()
     for h, idx in _kernel_groups(lanes):
         Mg = np.empty((len(idx), len(M_COLUMNS)))
-        Rg = np.empty((len(idx), n + 1 if record else 0, len(TRACE_COLUMNS)))
+        Rg = np.full((len(idx), n + 1 if record else 0, len(TRACE_COLUMNS)), np.nan)   # NaN after a divergence
         ng = np.empty((len(idx), 0)) if noise is None else np.ascontiguousarray(noise[idx])
         fn(n, int(substeps), float(h), np.ascontiguousarray(lanes.PL[idx]),
            np.ascontiguousarray(lanes.G[idx]), np.ascontiguousarray(lanes.K[idx]), ng, float(settle_time),

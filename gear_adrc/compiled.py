@@ -38,15 +38,16 @@ COMPILED_CALLEES: dict[Callable[..., Any], Any] = {_fal.fal: fal_nb, _fal.fal_zo
                                                    unit_backlash: backlash}
 
 
-def jit(fn: Callable[..., Any], cache: bool = False) -> Any:
+def jit(fn: Callable[..., Any], cache: bool = False, callees: dict[Callable[..., Any], Any] | None = None) -> Any:
     """``fn`` compiled (numba njit, inlined into its callers), with the callees it names globally
-    (:data:`COMPILED_CALLEES`) bound to their compiled forms; ``fn`` itself is left as it is.
-    ``cache``: keep the machine code on disk (for a function called from Python)."""
+    (:data:`COMPILED_CALLEES`, then ``callees``) bound to their compiled forms; ``fn`` itself is left as
+    it is.  ``cache``: keep the machine code on disk (for a function called from Python)."""
     glb = dict(fn.__globals__)
+    table = {**COMPILED_CALLEES, **(callees or {})}
     for name in fn.__code__.co_names:
         target = glb.get(name)
-        if callable(target) and target in COMPILED_CALLEES:
-            glb[name] = COMPILED_CALLEES[target]
+        if callable(target) and target in table:
+            glb[name] = table[target]
     twin = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
     twin.__qualname__ = fn.__qualname__
     twin.__module__ = fn.__module__
@@ -64,6 +65,12 @@ def _jit_callee(fn: Callable[..., Any]) -> Any:
 #: the observer updates compiled, by kind
 han_update = jit(_obs.han_update)
 plain_update = jit(_obs.plain_update)
+#: the observer updates for errors inside both fal zones (fal_zoned's linear branch, :func:`gear_adrc.fal.fal_in_zone`):
+#: the same doubles as han_update / plain_update there, with no branch or power left, so that the
+#: batched kernel's loop over a block of lanes vectorises
+fal_in_zone_nb = _jit_plain(_fal.fal_in_zone)
+han_update_in_zone = jit(_obs.han_update, callees={_fal.fal_zoned: fal_in_zone_nb})
+plain_update_in_zone = jit(_obs.plain_update, callees={_fal.fal_zoned: fal_in_zone_nb})
 #: the law compiled
 control_law = jit(_law.control_law)
 
@@ -80,7 +87,7 @@ phase_anchor = jit(_plain.phase_anchor)
 phase_rotation = jit(_plain.phase_rotation)
 
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
-SOURCES = (_fal.fal, _fal.fal_zoned, unit_backlash, _obs.han_update, _obs.plain_update,
+SOURCES = (_fal.fal, _fal.fal_zoned, _fal.fal_in_zone, unit_backlash, _obs.han_update, _obs.plain_update,
            _law.control_law, _win._error, _win._ratio, _win.window_start, _win.window_add,
            _win.window_finish, _plain.phase_anchor, _plain.phase_rotation)
 
@@ -94,5 +101,5 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
     return h.hexdigest()[:12]
 
 
-__all__ = ["COMPILED_CALLEES", "control_law", "fal_nb", "fal_zoned_nb", "han_update", "jit", "phase_anchor",
-           "phase_rotation", "plain_update", "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]
+__all__ = ["COMPILED_CALLEES", "control_law", "fal_in_zone_nb", "fal_nb", "fal_zoned_nb", "han_update",
+           "han_update_in_zone", "jit", "phase_anchor", "phase_rotation", "plain_update", "plain_update_in_zone", "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]

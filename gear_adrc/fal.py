@@ -38,6 +38,13 @@ def fal_zoned(e: float, alpha: float, delta: float, slope: float) -> float:
     return -((-e) ** alpha)
 
 
+def fal_in_zone(e: float, alpha: float, delta: float, slope: float) -> float:
+    """:func:`fal_zoned` where the caller knows ``-delta <= e <= delta``: its linear-zone branch, ``e * slope``
+    (no power, no branch), so a compiled loop over lanes that are all in the zone vectorises
+    (:mod:`gear_adrc.batch_kernel`)."""
+    return e * slope
+
+
 def fal_slope(alpha: float, delta: float) -> float:
     """The slope δ^(α-1) of :func:`fal` inside its linear zone."""
     return delta ** (alpha - 1.0)
@@ -46,4 +53,4 @@ def fal_slope(alpha: float, delta: float) -> float:
 #: :func:`fal` as a numpy ufunc: fal_array(e, alpha, delta) element-wise, any shape
 fal_array = LazyUfunc(["float64(float64, float64, float64)"], fal)
 
-__all__ = ["fal", "fal_array", "fal_slope", "fal_zoned"]
+__all__ = ["fal", "fal_array", "fal_in_zone", "fal_slope", "fal_zoned"]

@@ -129,6 +129,42 @@ def test_lanes_of_a_few_shared_omegas_in_one_call_equal_simulate():
         assert np.array_equal(res.traces[i], simulate(GearParams(omega=omegas[i]), ControllerConfig(), 300).table())
 
 
+def test_blocks_of_lanes_in_and_out_of_the_fal_zones_equal_simulate():
+    # 40 lanes, so two blocks of 32 (the second padded): the first all han/linear, the second plain, no delay,
+    # so each block runs its vectorised stage at the samples where every live lane's error is inside both fal
+    # zones and lane by lane where some noisy lane's is not; limits, switch-on times, the commanded input,
+    # and one uncontrolled lane in each block that diverges (|u| beyond blowup) part-way
+    rng = np.random.default_rng(7)
+    n, R = 600, 40
+    omegas = rng.uniform(0.5, 2.0, R)
+    cfgs = [ControllerConfig(observer="linear" if i % 5 == 1 else "han", rate_limit=60.0 if i % 4 == 0 else math.inf,
+                             output_limit=0.8 if i % 7 == 0 else math.inf, enable_time=1.0 if i % 6 == 0 else 0.0,
+                             observer_input="commanded" if i % 9 == 0 else "applied") for i in range(32)]
+    cfgs += [ControllerConfig(observer="plain", alpha1=0.6, delta1=0.02 if i % 3 == 0 else 0.05) for i in range(8)]
+    plants = [GearParams(omega=float(w), fe={5: 1.5, 35: 4.0}.get(i, 0.25)) for i, w in enumerate(omegas)]
+    opts = dict(noise_std=np.where(np.isin(np.arange(R), (3, 37)), 0.02, 1e-3), noise_seed=np.arange(R),
+                actuator_limit=np.where(np.arange(R) % 5 == 2, 0.7, math.inf),
+                control_enable_time=np.where(np.arange(R) % 10 == 4, 0.5, 0.0),
+                control_on_time=np.array([math.inf if i in (5, 35) else c.enable_time for i, c in enumerate(cfgs)]))
+    res = simulate_batch(plants, cfgs, n, record=True, blowup=2.5, **opts)
+    assert res.diverged[5] and res.diverged[35] and np.count_nonzero(res.diverged) < 8
+    # the samples where some lane's error e_k = z1_{k-1} - y_k leaves a zone (delta1 <= delta2): a few, not most
+    e = np.abs(res.traces[:, :-1, 7] - res.traces[:, 1:, 1])
+    out = np.any(e > np.array([c.delta1 for c in cfgs])[:, None], axis=0)
+    assert 0 < np.count_nonzero(out) < n // 2
+    for i in range(R):
+        ref = simulate(plants[i], cfgs[i], n, noise_std=float(opts["noise_std"][i]), noise_seed=i,
+                       actuator_limit=float(opts["actuator_limit"][i]),
+                       control_enable_time=float(opts["control_enable_time"][i]),
+                       control_on_time=float(opts["control_on_time"][i])).table()
+        if res.diverged[i]:
+            k = int(round(res.diverged_time[i] / 0.01))
+            assert np.all(np.abs(ref[:k, 2]) < 2.5) and abs(ref[k, 2]) >= 2.5, i
+            assert np.array_equal(res.traces[i, :k], ref[:k]) and np.all(np.isnan(res.traces[i, k:])), i
+        else:
+            assert np.array_equal(res.traces[i], ref), i
+
+
 def test_the_pre_generated_noise_is_the_plants():
     plant = GearPlant(GearParams(), noise_std=0.01, noise_seed=42)
     seq = []
