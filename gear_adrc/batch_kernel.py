@@ -141,7 +141,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     # block by block, all samples of a block at once (its fields stay in the cache; lanes are independent)
     for b in range(NB):
         o = b * BLOCK
-        wp = 0      # the accumulator set (a_ 0, b_ 1) that holds the window so far (the other is written)
+        wp = 0      # the accumulator set (a_ 0, b_ 1) that holds the window so far (a window sample writes the other)
         for k in range(n + 1):
             t = k * h
             in_win = t + tol >= settle
@@ -165,18 +165,24 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                     slow += 0 if (inz or dead) else 1
                 if slow > 0:
                     kind = SCALAR
-            if kind == FAST_HAN and wp == 0:
+            if kind == FAST_HAN and in_win and wp == 0:
                 for i in range(BLOCK):
-{fast_han0}
+{fast_han_win0}
+            elif kind == FAST_HAN and in_win:
+                for i in range(BLOCK):
+{fast_han_win1}
             elif kind == FAST_HAN:
                 for i in range(BLOCK):
-{fast_han1}
-            elif kind == FAST_PLAIN and wp == 0:
+{fast_han}
+            elif kind == FAST_PLAIN and in_win and wp == 0:
                 for i in range(BLOCK):
-{fast_plain0}
+{fast_plain_win0}
+            elif kind == FAST_PLAIN and in_win:
+                for i in range(BLOCK):
+{fast_plain_win1}
             elif kind == FAST_PLAIN:
                 for i in range(BLOCK):
-{fast_plain1}
+{fast_plain}
             else:
                 for i in range(BLOCK):
 {scalar}
@@ -192,7 +198,8 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                         R[j, k, 3] = S[b, F_X2 + i]; R[j, k, 4] = S[b, F_X3 + i]; R[j, k, 5] = S[b, F_VA + i]
                         R[j, k, 6] = S[b, F_V + i]; R[j, k, 7] = S[b, F_Z1 + i]; R[j, k, 8] = S[b, F_Z2 + i]
                         R[j, k, 9] = S[b, F_Z3 + i]
-            wp = 1 - wp
+            if in_win:
+                wp = 1 - wp
             if k == n:
                 break
             # -- the plant: substeps RK4 steps with the actuation held (gear_sim.plain.held_step),
@@ -205,14 +212,15 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                 for i in range(BLOCK):
                     if o + i < L:
                         S[b, F_PC + i], S[b, F_PS + i] = _phase_anchor(PT[4, o + i], t1)
-    ca = F_A_N if (n + 1) % 2 == 0 else F_B_N
-    for j in range(L):
-        b = j // BLOCK; i = j % BLOCK
-        stats = _window_finish(({acc}))
-        for c in range(NS):
-            M[j, c] = stats[c]
-        M[j, M_DIVERGED] = 1.0 if S[b, F_DEAD + i] != 0.0 else 0.0
-        M[j, M_DIVERGED_TIME] = S[b, F_DTIME + i]
+        ca = F_A_N if wp == 0 else F_B_N
+        for i in range(BLOCK):
+            j = o + i
+            if j < L:
+                stats = _window_finish(({acc}))
+                for c in range(NS):
+                    M[j, c] = stats[c]
+                M[j, M_DIVERGED] = 1.0 if S[b, F_DEAD + i] != 0.0 else 0.0
+                M[j, M_DIVERGED_TIME] = S[b, F_DTIME + i]
 """
 
 
@@ -275,11 +283,12 @@ def kernel_source() -> str:
                                      ("plain", "_plain_z", "True",
                                       "S[b, F_M2XI + i] * x2 - _backlash(x1) + p[3] + x3")):
         body = FAST_STAGE.format(update=update, plain=plain, gains=lane(GAINS), law=lane(LAW))
+        fast[f"fast_{kind}"] = _indent(body + FAST_END, 20)
         for w, (src, dst) in enumerate((sets, sets[::-1])):
-            select = "\n".join(f"S[b, {d} + i] = a[{m}] if add else S[b, {r} + i]"
+            select = "\n".join(f"S[b, {d} + i] = a[{m}] if live else S[b, {r} + i]"
                                for m, (r, d) in enumerate(zip(src, dst)))
             win = FAST_WINDOW.format(ext=ext, acc=acc_of(src), acc_select=select)
-            fast[f"fast_{kind}{w}"] = _indent(body + win + FAST_END, 20)
+            fast[f"fast_{kind}_win{w}"] = _indent(body + win + FAST_END, 20)
     scalar = SCALAR_STAGE.format(gains=row(GAINS), law=row(LAW), acc=acc, acc_store=store)
     constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}"]
     return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc,

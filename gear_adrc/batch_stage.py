@@ -13,8 +13,9 @@ from __future__ import annotations
 #: delay, the plant's interlock and actuator clamp (gear_sim.plant), the record, the window statistics
 SCALAR_STAGE = """\
 j = o + i
-for c in range(NA):
-    S[b, na + c * BLOCK + i] = S[b, ca + c * BLOCK + i]
+if in_win:
+    for c in range(NA):
+        S[b, na + c * BLOCK + i] = S[b, ca + c * BLOCK + i]
 if S[b, F_DEAD + i] != 0.0:
     S[b, F_VA + i] = 0.0
     continue
@@ -74,8 +75,7 @@ S[b, F_P1 + i] = z1; S[b, F_P2 + i] = z2; S[b, F_P3 + i] = z3
 
 #: the same stage for a block of live or dead lanes without delay, every live error inside both fal zones:
 #: the same operations on every lane, the outcome chosen by selects (a lane that is dead, or dies here,
-#: keeps its accumulator, applies 0 and is not recorded; before the window every lane keeps it), so that
-#: the loop over the block vectorises
+#: keeps its accumulator, applies 0 and is not recorded), so that the loop over the block vectorises
 FAST_STAGE = """\
 x1 = S[b, F_X1 + i]; x2 = S[b, F_X2 + i]
 nz = NT[kn, o + i]
@@ -103,7 +103,6 @@ S[b, F_DIES + i] = 1.0 if dies else 0.0
 S[b, F_DEAD + i] = 0.0 if live else 1.0
 S[b, F_LIVE + i] = 1.0 if live else 0.0
 S[b, F_Y + i] = y; S[b, F_X3 + i] = x3; S[b, F_V + i] = v
-add = live and in_win
 """
 FAST_WINDOW = """\
 ext = {ext}
