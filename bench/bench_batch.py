@@ -8,8 +8,9 @@ Measured in the same run:
    same settings: ns per closed-loop sample per run (10 RK4 substeps), and the ratio to 1;
    the first run is checked against ``simulate`` over the baseline's samples;
 3. a speed axis, in this process: ``--omega-lanes`` runs (default 10 000) of ``--omega-samples``
-   samples, once all at one omega (1.6) and once each at its own omega (spread evenly over
-   0.5-2.0): ns per sample per run of each and their ratio (target: <= 100 ns with distinct omegas);
+   samples, all at one omega (1.6), each at its own omega (spread evenly over 0.5-2.0), and the five
+   bands' omegas in turn: ns per sample per run of each, the best of ``--repeat`` rounds (the three in
+   turn in each round), and their ratio (target: <= 100 ns with distinct omegas);
 4. ``--loops`` closed loops (default 10 000, the five bands' omega in turn) of ``--samples``
    samples (default 30 000) on the process pool (``--workers``, default all CPUs): wall time;
 5. with ``--tune``: ``gear-adrc tune`` over the five bands (its default settings): wall time.
@@ -77,6 +78,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=30000)
     ap.add_argument("--omega-lanes", type=int, default=10000)
     ap.add_argument("--omega-samples", type=int, default=500)
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of the speed-axis runs (best of)")
     ap.add_argument("--loops", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--tune", action="store_true", help="also time gear-adrc tune (five bands)")
@@ -99,16 +101,21 @@ def main(argv=None) -> int:
 
     n_om = a.omega_samples                                    # the kernel's time (the lanes' settings built before)
     simulate_batch([GearParams(omega=w) for w in (0.7, 1.9)], cfg, 20)
-    one = lane_settings([plant] * a.omega_lanes, cfg)
-    many = lane_settings([GearParams(omega=float(w)) for w in np.linspace(0.5, 2.0, a.omega_lanes)], cfg)
-    with Meter() as m_one:
-        run_lane_settings(one, n_om, settle_time=0.0)
-    with Meter() as m_many:
-        run_lane_settings(many, n_om, settle_time=0.0)
-    ns_one = m_one.wall / (a.omega_lanes * (n_om + 1)) * 1e9
-    ns_many = m_many.wall / (a.omega_lanes * (n_om + 1)) * 1e9
-    cpu_one = m_one.cpu / (a.omega_lanes * (n_om + 1)) * 1e9      # this process's CPU time: steadier when shared
-    cpu_many = m_many.cpu / (a.omega_lanes * (n_om + 1)) * 1e9
+    axes = {"one": lane_settings([plant] * a.omega_lanes, cfg),
+            "many": lane_settings([GearParams(omega=float(w)) for w in np.linspace(0.5, 2.0, a.omega_lanes)], cfg),
+            "bands": lane_settings([GearParams(omega=float(BAND_OMEGAS[i % 5])) for i in range(a.omega_lanes)], cfg)}
+    best: dict[str, Meter] = {}
+    for _ in range(max(1, a.repeat)):
+        for key, lanes in axes.items():
+            with Meter() as m:
+                run_lane_settings(lanes, n_om, settle_time=0.0)
+            if key not in best or m.cpu < best[key].cpu:
+                best[key] = m
+    m_one, m_many, m_bands = best["one"], best["many"], best["bands"]
+    per = a.omega_lanes * (n_om + 1) / 1e9
+    ns_one, ns_many = m_one.wall / per, m_many.wall / per
+    cpu_one, cpu_many = m_one.cpu / per, m_many.cpu / per      # this process's CPU time: steadier when shared
+    cpu_bands = m_bands.cpu / per
 
     workers = a.workers or default_workers()
     omegas = np.array([BAND_OMEGAS[i % 5] for i in range(a.loops)])
@@ -124,6 +131,7 @@ def main(argv=None) -> int:
                shared_omega_others_cores=m_one.others, distinct_omega_ns_per_sample_per_run=ns_many,
                distinct_omega_others_cores=m_many.others, distinct_over_shared=ns_many / ns_one,
                shared_omega_cpu_ns_per_sample_per_run=cpu_one, distinct_omega_cpu_ns_per_sample_per_run=cpu_many,
+               bands_cpu_ns_per_sample_per_run=cpu_bands, omega_repeat=a.repeat,
                loops=a.loops, loop_samples=a.samples, workers=workers, loops_wall_s=m_l.wall,
                loops_others_cores=m_l.others, loops_ns_per_sample_per_run_per_worker=
                m_l.wall * workers / (a.loops * (a.samples + 1)) * 1e9,
@@ -148,7 +156,8 @@ def main(argv=None) -> int:
     print(f"{a.omega_lanes} runs x {n_om} samples, own omegas: {ns_many:8.1f} ns per sample per run "
           f"[{'ok' if ns_many <= 100 else 'NO'}] target <= 100 ns  ({cpu_many:.1f} ns CPU; others used "
           f"{m_many.others:.2f} cores)")
-    print(f"  own omegas / one omega: {ns_many / ns_one:6.2f}  (CPU: {cpu_many / cpu_one:.2f})")
+    print(f"{a.omega_lanes} runs x {n_om} samples, the five bands: {cpu_bands:8.1f} ns CPU per sample per run")
+    print(f"  own omegas / one omega: {ns_many / ns_one:6.2f}  (CPU: {cpu_many / cpu_one:.2f}; best of {a.repeat})")
     print(f"{a.loops} loops x {a.samples} samples on {workers} workers: {m_l.wall:.2f} s wall "
           f"[{'ok' if m_l.wall <= 15 else 'NO'}] target <= 15 s  (others used {m_l.others:.2f} cores; "
           f"{fig['loops_ns_per_sample_per_run_per_worker']:.1f} ns per sample per run per worker; "
