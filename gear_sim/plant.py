@@ -119,7 +119,8 @@ class GearPlant:
         self.control_enable_time = _check("control_enable_time", control_enable_time)
         self.clamped_count = 0
         self.interlocked_count = 0
-        self._prepared: Optional[tuple] = None  # (k, command, integrated state) of :meth:`prepare`
+        # (k, step parameters, v applied, integrated state) of :meth:`prepare`: what held_step was given
+        self._prepared: Optional[tuple] = None
         self.prepared_steps = 0  # steps that took the result of :meth:`prepare`
 
     @classmethod
@@ -132,7 +133,6 @@ class GearPlant:
 
     def _set_phase(self, params: GearParams) -> None:
         """Take ``params`` (the step's tuple of floats) and re-anchor the excitation phase at t."""
-        self._prepared = None
         self._p = tuple(float(x) for x in params.as_array())
         w = self._p[4]
         self._rot = plain.phase_rotation(w, self.h, self.substeps)
@@ -140,12 +140,10 @@ class GearPlant:
 
     def set_actuator_limit(self, limit: float) -> None:
         self.actuator_limit = _check("actuator_limit", limit)
-        self._prepared = None
 
     def set_control_enable_time(self, t: float) -> None:
         """Move the interlock; takes effect from the next :meth:`step`."""
         self.control_enable_time = _check("control_enable_time", t)
-        self._prepared = None
 
     def set_params(self, params: GearParams) -> None:
         """Change the gear parameters; takes effect from the next :meth:`step`."""
@@ -201,30 +199,29 @@ class GearPlant:
         return np.array([self.x1, self.x2])
 
     def prepare(self, v: float) -> None:
-        """Integrate sample k under the command v ahead of time, changing nothing: :meth:`step` with the
-        same v (to the bit) at the same sample takes this result instead of integrating again.
+        """Integrate sample k under the command v ahead of time, changing nothing: :meth:`step` at the
+        same sample takes this result where the integration's inputs are the same (the gear parameters,
+        and the v applied after the interlock and the clamp, to the bit) instead of integrating again.
 
         A real-time plant prepares when the answer to y_k arrives, before the tick that applies it, so
-        that at the tick y_{k+1} goes out without waiting for the integration.  Changing the
-        parameters, the actuator limit or the interlock drops the prepared result.
+        that at the tick y_{k+1} goes out without waiting for the integration.
         """
-        v = float(v)
-        a = self._actuate(v, False)
+        a = self._actuate(float(v), False)
         cr, sr = self._rot
-        self._prepared = (self.k, v, self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr, self.h,
-                                                     self.substeps, a))
+        self._prepared = (self.k, self._p, a, self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr,
+                                                              self.h, self.substeps, a))
 
     def step(self, v: float = 0.0) -> None:
         """Apply the interlock and the actuator clamp to v (both counted), hold the result over
         [t_k, t_k + h) (it is :attr:`v_applied`), integrate (or take what :meth:`prepare` integrated for
         this v); then t = t_{k+1}."""
-        command = float(v)
-        v = self._actuate(command, True)
+        v = self._actuate(float(v), True)
         self.v_applied = v
         pre, self._prepared = self._prepared, None
-        if (pre is not None and pre[0] == self.k and pre[1] == command
-                and math.copysign(1.0, pre[1]) == math.copysign(1.0, command)):
-            self.x1, self.x2, self._pc, self._ps = pre[2]
+        # set_params replaces the parameter tuple (and re-anchors the phase): the same object, the same step
+        if (pre is not None and pre[0] == self.k and pre[1] is self._p and pre[2] == v
+                and math.copysign(1.0, pre[2]) == math.copysign(1.0, v)):
+            self.x1, self.x2, self._pc, self._ps = pre[3]
             self.prepared_steps += 1
         else:
             cr, sr = self._rot

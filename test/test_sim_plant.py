@@ -89,8 +89,9 @@ def test_compiled_plant_step_equals_reference_integrator():
 
 @pytest.mark.parametrize("compiled", [False, True])
 def test_a_prepared_step_is_the_step_to_the_bit_and_a_changed_command_or_setting_integrates_again(compiled):
-    """prepare(v) integrates ahead; step(v) takes that result only for the same v at the same sample
-    (also -0.0 against 0.0), and anything that changes the step (limit, interlock, parameters) drops it."""
+    """prepare(v) integrates ahead; step(v) takes that result only where the integration's inputs are
+    the same: the same sample, the same v applied after the interlock and the clamp (also -0.0 against
+    0.0), the same gear parameters (set_params re-anchors the phase)."""
     kw = dict(actuator_limit=0.5, control_enable_time=0.3, compiled=compiled)
     a, b = GearPlant(GearParams(omega=1.6), **kw), GearPlant(GearParams(omega=1.6), **kw)
     rng = np.random.default_rng(1)
