@@ -102,4 +102,5 @@ def source_digest(extra: tuple[Callable[..., Any], ...] = ()) -> str:
 
 
 __all__ = ["COMPILED_CALLEES", "control_law", "fal_in_zone_nb", "fal_nb", "fal_zoned_nb", "han_update",
-           "han_update_in_zone", "jit", "phase_anchor", "phase_rotation", "plain_update", "plain_update_in_zone", "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]
+           "han_update_in_zone", "jit", "phase_anchor", "phase_rotation", "plain_update", "plain_update_in_zone",
+           "source_digest", "window_add", "window_finish", "window_of_trace", "window_start"]

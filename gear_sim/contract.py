@@ -28,8 +28,8 @@ QoS (docs/ros.md, "QoS"):
   100, so that a recorder or a plotter that falls behind for up to 100 samples
   loses nothing, and one that falls further behind never slows the loop.
 * ``gear/plant/applied_input`` (not recorded; :data:`APPLIED_INPUT`): RELIABLE, TRANSIENT_LOCAL,
-  KEEP_LAST 256.  In real time the plant sends a row for every sample (in blocks of 8), so a controller that resumes after a
-  stall must still find, in the writer's history, the rows of every sample it predicts through (up to
+  KEEP_LAST 256.  In real time the plant sends a row for every sample (in blocks of 8), so a
+  controller that resumes after a stall must still find, in the writer's history, the rows of every sample it predicts through (up to
   max_prediction_samples = 50), of the measurements queued after them and of the samples the plant ran
   before the middleware's repair reached it: 64 rows lost the first ones of a 45-sample gap (a test
   that stops the controller, 400 Hz), and the observer stayed off for good.  TRANSIENT_LOCAL: a
@@ -161,8 +161,9 @@ DIAGNOSTICS = Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, DIAGNOSTICS
 #: control that answered it (a late or lost control held or decayed, the fail-safe, the clamp, the
 #: interlock); in real time also a row for every other sample, in blocks of 8 rows (two dimensions,
 #: ``samples`` over ``t,v``) sent with gear/plant_state after the round trip, not before the next
-#: measurement, where it would cost the round trip its tail (bench/bench_loop.py).  Depth: see the module docstring.  Not a recorded topic: gear/plant_state
-#: carries the applied v of every sample, and the control what was sent.
+#: measurement, where it would cost the round trip its tail (bench/bench_loop.py).  Depth: see the
+#: module docstring.  Not a recorded topic: gear/plant_state carries the applied v of every sample,
+#: and the control what was sent.
 APPLIED_INPUT_QOS = QosRecord(history="keep_last", depth=256, reliability="reliable", durability="transient_local")
 APPLIED_INPUT = Topic("applied_input", "gear/plant/applied_input", FLOAT64_ARRAY, APPLIED_INPUT_QOS, "plant",
                       labels=("t", "v"),

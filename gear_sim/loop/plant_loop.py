@@ -134,7 +134,8 @@ class PlantLoop:
         mode = "lockstep" if self.lockstep else "real-time"
         report = self.stats.report(mode) + (
             f"\n  applied input other than the control received: {self.applied_published} sample(s), sent on "
-            f"{applied_topic}" + ("" if self.lockstep else f" (and the v applied at every other sample, {CONFIRM_ROWS} a message)"))
+            f"{applied_topic}"
+            + ("" if self.lockstep else f" (and the v applied at every other sample, {CONFIRM_ROWS} a message)"))
         return (f"{prog}: stopped ({reason}); final statistics:\n{report}\n"
                 + stats_json_line(prog, self.stats.fields(), reason=reason, mode=mode,
                                   applied_news=self.applied_published))
