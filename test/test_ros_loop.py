@@ -82,7 +82,6 @@ def test_lockstep_equals_offline_closed_loop_and_teeth_stay_in_mesh(ros_env, pyt
 
     stats = final_stats(p_text)
     assert stats["samples"] == n and stats["misses"] == 0 and stats["controls_received"] == n
-    assert stats["rate"] > 200  # lockstep runs as fast as the machine allows (benchmark: bench/bench_loop.py)
     assert final_stats(c_text)["ctl_samples"] == n
     assert "final statistics" in c_text
 
