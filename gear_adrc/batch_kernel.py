@@ -3,14 +3,15 @@
 The generated module (kept on disk so that numba's cache works for it) holds the loop over
 samples and lanes, the plant's RK4 step generated from the one tableau
 (:func:`gear_sim.integrate.rk4_step_source`) with the excitation of the plant's held-input step
-(:func:`gear_sim.plain.held_step`): each lane carries its phase (cos ωt, sin ωt) from node to node
-by angle addition (:func:`gear_sim.plain.phase_source`) and re-anchors it exactly every
+(:func:`gear_sim.plain.held_step`): each lane carries its phase (cos ωt, sin ωt) from substep to
+substep by angle addition (:func:`gear_sim.plain.phase_source`) and re-anchors it exactly every
 ``PHASE_ANCHOR_SAMPLES`` samples, so the RK4 loop over the lanes is arithmetic only, whatever the
 lanes' omegas, and a lane equals ``simulate`` bit for bit.  Lanes run by blocks of ``BLOCK``,
 every field of a block's lanes in one array at fixed offsets (``S``, :data:`S_FIELDS`: nothing for the
 vectoriser to check for aliasing), all samples of one block before the next (its fields stay in the
 cache).  The RK4 step runs ``NI`` lanes per pass of its vectorised loop, written line by line
-interleaved, so that NI independent chains of dependent field evaluations are in flight at once.  The
+interleaved, so that NI independent chains of dependent field evaluations are in flight at once, and
+at the plant's default substep count it writes the substeps out (``UNROLLED_SUBSTEPS``).  The
 observer update, the law and the window statistics are not written here: the kernel calls
 :mod:`gear_adrc.observers`', :mod:`gear_adrc.law`'s and :mod:`gear_adrc.window`'s functions, compiled by
 :mod:`gear_adrc.compiled`, the ones the Python ``Controller`` and :func:`gear_adrc.metrics.compute_metrics`
@@ -27,10 +28,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gear_adrc.batch_stage import FAST_END, FAST_STAGE, FAST_WINDOW, SCALAR_STAGE
+from gear_adrc.batch_stage import FAST_STAGE, FAST_WINDOW, SCALAR_STAGE
 from gear_adrc.law import LAW
 from gear_adrc.observers import GAINS
 from gear_adrc.window import ACCUMULATOR, STATISTICS
+from gear_sim.plant import PLANT_DEFAULTS
 
 #: observer codes of the kernel
 OBSERVER_CODES = {"han": 0, "linear": 1, "plain": 2}
@@ -42,21 +44,23 @@ G_COLUMNS = (*GAINS, *LAW, "enable_time", "actuator_limit", "control_enable_time
 K_COLUMNS = ("observer", "delay", "applied")
 #: columns of the per-lane metrics M the kernel fills
 M_COLUMNS = (*STATISTICS, "diverged", "diverged_time")
-#: fields of the plant step, first in each lane's block fields: the state and phase, the held actuation,
-#: the phase rotation, the field's factors -2 xi, k1, fe w^2 and fav
-W_FIELDS = ("x1", "x2", "pc", "ps", "va", "cr", "sr", "m2xi", "k1", "af", "fav")
+#: fields of the plant step, first in each lane's block fields: the state and phase, the held forcing
+#: fav + v applied, the phase rotation and midpoint factor, the field's factors -2 xi, k1 and fe w^2
+W_FIELDS = ("x1", "x2", "pc", "ps", "fv", "cr", "sr", "hm", "m2xi", "k1", "af")
 #: every field of a lane in the block array S: the plant step's, the rest of the plant's parameters, the
-#: observer, law and window state, this sample's y, x3, v, live and dies flags (for the record and the
-#: divergence time), the settings G (``g_`` + column) and the window accumulator twice (``a_`` and ``b_`` +
-#: field): a window sample reads one and writes the other, so that keeping a dead lane's accumulator is a
-#: select and a store, not a masked store (slow on this machine's AMD cores)
-S_FIELDS = (*W_FIELDS, "xi", "fe", "w", "z1", "z2", "z3", "vc", "p1", "p2", "p3", "dead", "dtime", "live", "dies",
-            "y", "x3", "v", "applied", *(f"g_{c}" for c in G_COLUMNS), *(f"a_{c}" for c in ACCUMULATOR),
-            *(f"b_{c}" for c in ACCUMULATOR))
+#: observer, law and window state, the dead and dies flags (for the divergence time), the fal zone's half
+#: width min(d1, d2), the settings G (``g_`` + column), the window accumulator twice (``a_`` and ``b_`` +
+#: field: a window sample reads one and writes the other, so a lane that dies there keeps what it had) and
+#: the accumulator a lane had when it died (``f_`` + field, what its statistics are taken from)
+S_FIELDS = (*W_FIELDS, "va", "fav", "xi", "fe", "w", "z1", "z2", "z3", "vc", "dead", "dtime", "dies", "applied", "dz",
+            *(f"g_{c}" for c in G_COLUMNS), *(f"a_{c}" for c in ACCUMULATOR), *(f"b_{c}" for c in ACCUMULATOR),
+            *(f"f_{c}" for c in ACCUMULATOR))
 #: lanes interleaved per pass of the plant step's vectorised loop, and the pass count per block: the
 #: loop vectoriser runs one pass at a time, so NI independent chains of RK4 stages fill its latency
 NI, Q = 2, 16
 BLOCK = NI * Q
+#: the substep count the plant step is written out for (the plant's default); any other runs a loop of single substeps
+UNROLLED_SUBSTEPS = PLANT_DEFAULTS["substeps"]
 #: how a block's observer, law and window stage runs: vectorised for han/linear or plain lanes without a
 #: transport delay (at a sample where every live lane's error is inside both fal zones), else lane by lane
 FAST_HAN, FAST_PLAIN, SCALAR = 0, 1, 2
@@ -79,13 +83,12 @@ from gear_adrc.compiled import phase_anchor as _phase_anchor, phase_rotation as 
 
 @nb.njit(inline="always")
 def _backlash_clamped(u):
-    \"\"\"gear_sim.model.backlash(u) as u - clamp(u, -1, 1), branch-free (min/max): for u > 1 the same
-    u - 1.0, for u < -1 u - (-1.0), the same double as u + 1.0, and for |u| <= 1 u - u = +0.0, so the
-    same value for every u but NaN (NaN here, 0.0 there: a NaN argument already makes the step's
-    x1 non-finite, so the lane is diverged at the next sample either way).\"\"\"
-    c = 1.0 if 1.0 < u else u
-    c = -1.0 if c < -1.0 else c
-    return u - c
+    \"\"\"gear_sim.model.backlash(u) as u - clamp(u, -1, 1) (numba's min and max of floats compile to
+    single min/max instructions): for u > 1 the same u - 1.0, for u < -1 u - (-1.0), the same double
+    as u + 1.0, and for |u| <= 1 u - u = +0.0, so the same value for every u but NaN (NaN here, 0.0
+    there: a NaN argument already makes the step's x1 non-finite, so the lane is diverged at the next
+    sample either way).\"\"\"
+    return u - max(min(u, 1.0), -1.0)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -128,12 +131,15 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
         # recurrence (gear_sim.plain), re-anchored every PHASE_ANCHOR_SAMPLES samples
         S[b, F_PC + i], S[b, F_PS + i] = _phase_anchor(PT[4, j], 0.0)
         S[b, F_CR + i], S[b, F_SR + i] = _phase_rotation(PT[4, j], h, substeps)
+        cr = S[b, F_CR + i]
+        S[b, F_HM + i] = {mid_factor}
         S[b, F_X1 + i] = G[j, G_X10]; S[b, F_X2 + i] = G[j, G_X20]
         S[b, F_M2XI + i] = -2.0 * PT[0, j]; S[b, F_K1 + i] = PT[1, j]
         S[b, F_AF + i] = PT[2, j] * PT[4, j] * PT[4, j]; S[b, F_FAV + i] = PT[3, j]
         S[b, F_XI + i] = PT[0, j]; S[b, F_FE + i] = PT[2, j]; S[b, F_W + i] = PT[4, j]
-        S[b, F_P1 + i] = np.nan; S[b, F_P2 + i] = np.nan; S[b, F_P3 + i] = np.nan; S[b, F_DTIME + i] = np.nan
+        S[b, F_DTIME + i] = np.nan
         S[b, F_APPLIED + i] = 1.0 if K[j, K_APPLIED] == 1 else 0.0
+        S[b, F_DZ + i] = min(G[j, G_D1], G[j, G_D2])
         for c in range(NG):
             S[b, F_G_H + c * BLOCK + i] = G[j, c]
         for c in range(NA):
@@ -159,9 +165,8 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                     y = x1 + nz if has_noise else x1
                     z1o = S[b, F_Z1 + i]
                     e = (y if k == 0 else z1o) - y
-                    d1 = S[b, F_G_D1 + i]; d2 = S[b, F_G_D2 + i]
                     dead = S[b, F_DEAD + i] != 0.0
-                    inz = -d1 <= e and e <= d1 and -d2 <= e and e <= d2
+                    inz = abs(e) <= S[b, F_DZ + i]
                     slow += 0 if (inz or dead) else 1
                 if slow > 0:
                     kind = SCALAR
@@ -186,36 +191,50 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
             else:
                 for i in range(BLOCK):
 {scalar}
-            if kind != SCALAR and ndie > 0:
+            if ndie > 0:
                 for i in range(BLOCK):
                     if S[b, F_DIES + i] != 0.0:
                         S[b, F_DTIME + i] = t
+                        S[b, F_DIES + i] = 0.0
+                        for c in range(NA):
+                            S[b, F_F_N + c * BLOCK + i] = S[b, ca + c * BLOCK + i]
             if rec and kind != SCALAR:
                 for i in range(BLOCK):
                     j = o + i
-                    if j < L and S[b, F_LIVE + i] != 0.0:
-                        R[j, k, 0] = t; R[j, k, 1] = S[b, F_Y + i]; R[j, k, 2] = S[b, F_X1 + i]
-                        R[j, k, 3] = S[b, F_X2 + i]; R[j, k, 4] = S[b, F_X3 + i]; R[j, k, 5] = S[b, F_VA + i]
-                        R[j, k, 6] = S[b, F_V + i]; R[j, k, 7] = S[b, F_Z1 + i]; R[j, k, 8] = S[b, F_Z2 + i]
+                    if j < L and S[b, F_DEAD + i] == 0.0:
+                        # y and x3 formed again as the stage formed them (x1 and the phase are this sample's still)
+                        x1 = S[b, F_X1 + i]
+                        R[j, k, 0] = t; R[j, k, 1] = x1 + NT[kn, j] if has_noise else x1; R[j, k, 2] = x1
+                        R[j, k, 3] = S[b, F_X2 + i]
+                        R[j, k, 4] = _disturbance(x1, S[b, F_PC + i], (0.0, S[b, F_K1 + i], S[b, F_AF + i], 0.0, 1.0))
+                        R[j, k, 5] = S[b, F_VA + i]
+                        R[j, k, 6] = S[b, F_VC + i]; R[j, k, 7] = S[b, F_Z1 + i]; R[j, k, 8] = S[b, F_Z2 + i]
                         R[j, k, 9] = S[b, F_Z3 + i]
             if in_win:
                 wp = 1 - wp
             if k == n:
                 break
             # -- the plant: substeps RK4 steps with the actuation held (gear_sim.plain.held_step),
-            #    NI lanes interleaved per pass: NI dependency chains in flight at once --
-            for s in range(substeps):
+            #    NI lanes interleaved per pass: NI dependency chains in flight at once; at the
+            #    default count the substeps are written out, so a pass loads and stores its fields once --
+            for i in range(BLOCK):
+                S[b, F_FV + i] = S[b, F_FAV + i] + S[b, F_VA + i]
+            if substeps == UNROLLED_SUBSTEPS:
                 for j in range(Q):
+{block_unrolled}
+            else:
+                for s in range(substeps):
+                    for j in range(Q):
 {block_step}
             if (k + 1) % PHASE_ANCHOR_SAMPLES == 0:
                 t1 = (k + 1) * h
                 for i in range(BLOCK):
                     if o + i < L:
                         S[b, F_PC + i], S[b, F_PS + i] = _phase_anchor(PT[4, o + i], t1)
-        ca = F_A_N if wp == 0 else F_B_N
         for i in range(BLOCK):
             j = o + i
             if j < L:
+                ca = F_F_N if S[b, F_DEAD + i] != 0.0 else (F_A_N if wp == 0 else F_B_N)
                 stats = _window_finish(({acc}))
                 for c in range(NS):
                     M[j, c] = stats[c]
@@ -238,10 +257,10 @@ def _constants() -> list[str]:
     return out
 
 
-def _block_source() -> list[str]:
+def _block_source(substeps: int, indent: int) -> list[str]:
     """The blocked plant step: one pass of the lanes ``b * BLOCK + n * Q + j``, n < NI, interleaved
-    line by line.  Each lane computes
-    :func:`gear_sim.plain.held_step`'s arithmetic in its order (the field's factors formed as there)."""
+    line by line: their fields loaded, ``substeps`` RK4 steps written out, the state stored.  Each lane
+    computes :func:`gear_sim.plain.held_step`'s arithmetic in its order (the field's factors formed as there)."""
     from gear_sim.integrate import rk4_step_source
     from gear_sim.kernels import node_name
     from gear_sim.plain import phase_source
@@ -252,16 +271,16 @@ def _block_source() -> list[str]:
     for n in range(NI):
         u = f"_{n}"
         at = lambda f: f"S[b, {off[f] + n * Q} + j]"  # noqa: E731
-        lines = [f"{f}{u} = {at(f)}" for f in W_FIELDS]
+        loads = [f"{f}{u} = {at(f)}" for f in W_FIELDS]
         phase = phase_source(f"pc{u}", f"ps{u}", lambda i: f"{names[i]}_q{u}", "")
-        lines += [ln.replace("* cr", f"* cr{u}").replace("* sr", f"* sr{u}") for ln in phase]
-        lines += [f"{m}_g{u} = 1.0 + k1{u} * {m}_q{u}; {m}_f{u} = af{u} * {m}_q{u}" for m in names]
+        lines = [ln.replace("* cr", f"* cr{u}").replace("* sr", f"* sr{u}").replace("* hm", f"* hm{u}")
+                  for ln in phase]
+        lines += [f"{m}_g{u} = 1.0 + k1{u} * {m}_q{u}; {m}_f{u} = af{u} * {m}_q{u} + fv{u}" for m in names]
         rate = lambda i, st: (f"{st[1]}, (m2xi{u} * {st[1]} - {node_name(i)}_g{u} * _backlash_clamped({st[0]})"  # noqa: E731
-                              f" + fav{u} + {node_name(i)}_f{u} + va{u})")
+                              f" + {node_name(i)}_f{u})")
         lines += rk4_step_source((f"x1{u}", f"x2{u}"), (f"x1{u}", f"x2{u}"), "dt", rate, f"l{n}", "")
-        lines += [f"{at(f)} = {f}{u}" for f in moved]
-        lanes.append(lines)
-    return [" " * 20 + ln for group in zip(*lanes) for ln in group]
+        lanes.append(loads + lines * substeps + [f"{at(f)} = {f}{u}" for f in moved])
+    return [" " * indent + ln for group in zip(*lanes) for ln in group]
 
 
 def _indent(text: str, n: int) -> str:
@@ -271,7 +290,7 @@ def _indent(text: str, n: int) -> str:
 def kernel_source() -> str:
     """The kernel module's source."""
     from gear_adrc.compiled import source_digest
-    from gear_sim.plain import PHASE_ANCHOR_SAMPLES
+    from gear_sim.plain import MID_FACTOR_SOURCE, PHASE_ANCHOR_SAMPLES
     lane = lambda names: ", ".join(f"S[b, F_G_{c.upper()} + i]" for c in names)  # noqa: E731
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     sets = [[f"F_{x}_{c.upper()}" for c in ACCUMULATOR] for x in "AB"]
@@ -281,18 +300,19 @@ def kernel_source() -> str:
     fast = {}
     for kind, update, plain, ext in (("han", "_han_z", "False", "x3"),
                                      ("plain", "_plain_z", "True",
-                                      "S[b, F_M2XI + i] * x2 - _backlash(x1) + p[3] + x3")):
+                                      "S[b, F_M2XI + i] * x2 - _backlash(x1) + S[b, F_FAV + i] + x3")):
         body = FAST_STAGE.format(update=update, plain=plain, gains=lane(GAINS), law=lane(LAW))
-        fast[f"fast_{kind}"] = _indent(body + FAST_END, 20)
+        fast[f"fast_{kind}"] = _indent(body, 20)
         for w, (src, dst) in enumerate((sets, sets[::-1])):
-            select = "\n".join(f"S[b, {d} + i] = a[{m}] if live else S[b, {r} + i]"
-                               for m, (r, d) in enumerate(zip(src, dst)))
+            select = "\n".join(f"S[b, {d} + i] = a[{m}]" for m, d in enumerate(dst))
             win = FAST_WINDOW.format(ext=ext, acc=acc_of(src), acc_select=select)
-            fast[f"fast_{kind}_win{w}"] = _indent(body + win + FAST_END, 20)
+            fast[f"fast_{kind}_win{w}"] = _indent(body + win, 20)
     scalar = SCALAR_STAGE.format(gains=row(GAINS), law=row(LAW), acc=acc, acc_store=store)
-    constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}"]
-    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc,
-                            scalar=_indent(scalar, 20), block_step="\n".join(_block_source()), **fast)
+    constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}",
+                                f"UNROLLED_SUBSTEPS = {UNROLLED_SUBSTEPS}"]
+    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc, mid_factor=MID_FACTOR_SOURCE,
+                            scalar=_indent(scalar, 20), block_step="\n".join(_block_source(1, 24)),
+                            block_unrolled="\n".join(_block_source(UNROLLED_SUBSTEPS, 20)), **fast)
 
 
 _module = None

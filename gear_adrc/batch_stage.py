@@ -4,7 +4,7 @@ One sample of lane i of block b: the observer update with y_k and the input over
 the law, the transport delay, the plant's interlock and actuator clamp, the record and the window
 statistics, in :func:`gear_adrc.closed_loop.simulate`'s order; lane by lane (:data:`SCALAR_STAGE`), or as
 one vectorised loop over a block whose live lanes are all inside both fal zones (:data:`FAST_STAGE`,
-:data:`FAST_WINDOW`, :data:`FAST_END`).  Names: the kernel's (``S``, ``F_<field>``, ``G_<column>``, ...).
+:data:`FAST_WINDOW`).  Names: the kernel's (``S``, ``F_<field>``, ``G_<column>``, ...).
 """
 from __future__ import annotations
 
@@ -24,9 +24,13 @@ x1 = S[b, F_X1 + i]; x2 = S[b, F_X2 + i]
 y = x1 + noise[j, k] if has_noise else x1
 x3 = _disturbance(x1, S[b, F_PC + i], p)
 if not (-1e300 < y < 1e300) or not (-blowup < x1 < blowup):
-    S[b, F_DEAD + i] = 1.0; S[b, F_DTIME + i] = t; S[b, F_VA + i] = 0.0
+    S[b, F_DEAD + i] = 1.0; S[b, F_DIES + i] = 1.0; ndie += 1; S[b, F_VA + i] = 0.0
     continue
 code = K[j, K_OBSERVER]
+# the estimates of the last sample (none at k = 0): the one-step prediction errors of the window
+pz1 = S[b, F_Z1 + i] if k > 0 else np.nan
+pz2 = S[b, F_Z2 + i] if k > 0 else np.nan
+pz3 = S[b, F_Z3 + i] if k > 0 else np.nan
 if k == 0:
     S[b, F_Z1 + i] = y
 vin = S[b, F_VA + i] if K[j, K_APPLIED] == 1 else S[b, F_VC + i]
@@ -39,12 +43,12 @@ S[b, F_Z1 + i] = z1; S[b, F_Z2 + i] = z2; S[b, F_Z3 + i] = z3
 if not t + tol >= G[j, G_ENABLE_TIME]:
     v = 0.0
     if not (-1e300 < z3 < 1e300 and -1e300 < z2 < 1e300):
-        S[b, F_DEAD + i] = 1.0; S[b, F_DTIME + i] = t; S[b, F_VA + i] = 0.0
+        S[b, F_DEAD + i] = 1.0; S[b, F_DIES + i] = 1.0; ndie += 1; S[b, F_VA + i] = 0.0
         continue
 else:
     raw, v = _control_law(z1, z2, z3, S[b, F_VC + i], code == PLAIN, ({law}))
     if not (-1e300 < raw < 1e300):
-        S[b, F_DEAD + i] = 1.0; S[b, F_DTIME + i] = t; S[b, F_VA + i] = 0.0
+        S[b, F_DEAD + i] = 1.0; S[b, F_DIES + i] = 1.0; ndie += 1; S[b, F_VA + i] = 0.0
         continue
 S[b, F_VC + i] = v
 d = K[j, K_DELAY]
@@ -68,9 +72,8 @@ if in_win:
         ext = S[b, F_M2XI + i] * x2 - _backlash(x1) + p[3] + x3
     else:
         ext = x3
-    a = _window_add(({acc}), x1, va, ext, S[b, F_P1 + i] - x1, S[b, F_P2 + i] - x2, S[b, F_P3 + i] - ext)
+    a = _window_add(({acc}), x1, va, ext, pz1 - x1, pz2 - x2, pz3 - ext)
 {acc_store}
-S[b, F_P1 + i] = z1; S[b, F_P2 + i] = z2; S[b, F_P3 + i] = z3
 """
 
 #: the same stage for a block of live or dead lanes without delay, every live error inside both fal zones:
@@ -80,13 +83,13 @@ FAST_STAGE = """\
 x1 = S[b, F_X1 + i]; x2 = S[b, F_X2 + i]
 nz = NT[kn, o + i]
 y = x1 + nz if has_noise else x1
-p = (S[b, F_XI + i], S[b, F_K1 + i], S[b, F_FE + i], S[b, F_FAV + i], S[b, F_W + i])
-x3 = _disturbance(x1, S[b, F_PC + i], p)
+# the disturbance's p with fe w^2 formed as the plant step has it (af * 1.0 * 1.0 is af)
+x3 = _disturbance(x1, S[b, F_PC + i], (0.0, S[b, F_K1 + i], S[b, F_AF + i], 0.0, 1.0))
 alive = S[b, F_DEAD + i] == 0.0
 ok = -1e300 < y and y < 1e300 and -blowup < x1 and x1 < blowup
-z1o = S[b, F_Z1 + i]; vao = S[b, F_VA + i]; vco = S[b, F_VC + i]
+z1o = S[b, F_Z1 + i]; z2o = S[b, F_Z2 + i]; z3o = S[b, F_Z3 + i]; vao = S[b, F_VA + i]; vco = S[b, F_VC + i]
 vin = vao if S[b, F_APPLIED + i] == 1.0 else vco
-z1, z2, z3 = {update}((y if k == 0 else z1o), S[b, F_Z2 + i], S[b, F_Z3 + i], y, vin, ({gains}))
+z1, z2, z3 = {update}((y if k == 0 else z1o), z2o, z3o, y, vin, ({gains}))
 raw, vl = _control_law(z1, z2, z3, vco, {plain}, ({law}))
 on = t + tol >= S[b, F_G_ENABLE_TIME + i]
 v = vl if on else 0.0
@@ -101,14 +104,15 @@ dies = alive and not live
 ndie += 1 if dies else 0
 S[b, F_DIES + i] = 1.0 if dies else 0.0
 S[b, F_DEAD + i] = 0.0 if live else 1.0
-S[b, F_LIVE + i] = 1.0 if live else 0.0
-S[b, F_Y + i] = y; S[b, F_X3 + i] = x3; S[b, F_V + i] = v
 """
 FAST_WINDOW = """\
 ext = {ext}
-a = _window_add(({acc}), x1, va, ext, S[b, F_P1 + i] - x1, S[b, F_P2 + i] - x2, S[b, F_P3 + i] - ext)
+# the estimates of the last sample (none at k = 0): the one-step prediction errors
+pz1 = z1o if k > 0 else np.nan
+pz2 = z2o if k > 0 else np.nan
+pz3 = z3o if k > 0 else np.nan
+a = _window_add(({acc}), x1, va, ext, pz1 - x1, pz2 - x2, pz3 - ext)
 {acc_select}
 """
-FAST_END = "S[b, F_P1 + i] = z1; S[b, F_P2 + i] = z2; S[b, F_P3 + i] = z3\n"
 
-__all__ = ["FAST_END", "FAST_STAGE", "FAST_WINDOW", "SCALAR_STAGE"]
+__all__ = ["FAST_STAGE", "FAST_WINDOW", "SCALAR_STAGE"]

@@ -14,9 +14,11 @@ This module holds what such a node needs without it:
   with the excitation's phase carried as below.
 
 The plant's excitation phase.  The step takes the phase (cos ωt, sin ωt) at the start of the
-sample and advances it to each RK4 node by the angle addition
-``(c, s) <- (c cr - s sr, s cr + c sr)`` with (cr, sr) = (cos ωdt/2, sin ωdt/2) of the half substep
-(:func:`phase_rotation`, :func:`phase_source`), so a step costs arithmetic only: no cos per node.
+sample and advances it from substep to substep by the angle addition
+``(c, s) <- (c cr - s sr, s cr + c sr)`` with (cr, sr) = (cos ωdt, sin ωdt) (:func:`phase_rotation`);
+the cosine at the substep's midpoint, the RK4 nodes at dt/2, is (c0 + c1) / (2 cos ωdt/2) from
+the two ends, with 1 / (2 cos ωdt/2) = 0.5 / sqrt((1 + cr) / 2) (:data:`MID_FACTOR_SOURCE`,
+:func:`phase_source`).  So a step costs arithmetic only: no cos per node.
 The plant re-anchors the phase exactly, (cos ωt_k, sin ωt_k) by libm (:func:`phase_anchor`), at
 every sample k with k % :data:`PHASE_ANCHOR_SAMPLES` == 0 and whenever ω changes; between anchors
 the carried phase stays within 1e-12 of the exact cos ωt (test/test_sim_phase.py).  Every path that
@@ -27,8 +29,8 @@ plant node, and the batched closed loop (:mod:`gear_adrc.batch_kernel`, lanes in
 :func:`disturbance` and :func:`held_step` are the same arithmetic, in the same order, as
 ``gear_sim.model.gear_disturbance`` and the compiled step (numba compiles without fast-math: no
 reassociation, no fused multiply-add), so they return the same doubles bit for bit;
-test/test_sim_plain.py holds them to that.  Only products that the compiled code forms left to right
-from loop-invariant factors are computed once (``-2.0 * xi``, ``fe * omega * omega``, ``0.5 * dt``).
+test/test_sim_plain.py holds them to that.  Loop-invariant factors are formed once (``-2.0 * xi``,
+``fe * omega * omega``, ``fav + v``, ``0.5 * dt``, the midpoint factor), every path the same way.
 """
 from __future__ import annotations
 
@@ -78,30 +80,27 @@ def phase_anchor(omega: float, t: float) -> tuple[float, float]:
 
 
 def phase_rotation(omega: float, h: float, substeps: int) -> tuple[float, float]:
-    """(cos, sin) of ω dt/2, dt = h / substeps: the rotation that advances the phase by half a substep."""
-    hw = omega * (0.5 * (h / substeps))
-    return math.cos(hw), math.sin(hw)
+    """(cos, sin) of ω dt, dt = h / substeps: the rotation that advances the phase by one substep."""
+    w = omega * (h / substeps)
+    return math.cos(w), math.sin(w)
 
 
-def _half_steps() -> list[int]:
-    """Half substeps from each distinct RK4 node to the next (the last: to the next substep's start)."""
-    nodes = sorted(set(float(c) for c in RK4_C))
-    ends = nodes[1:] + [1.0 + nodes[0]]
-    out = [2.0 * (b - a) for a, b in zip(nodes, ends)]
-    if nodes[0] != 0.0 or any(n != round(n) or n < 0 for n in out):
-        raise RuntimeError(f"the phase recurrence needs RK4 nodes at multiples of 1/2 from 0, got {nodes}")
-    return [int(n) for n in out]
+#: the factor 1 / (2 cos ωdt/2) that turns the sum of a substep's end cosines into its midpoint's, from
+#: ``cr`` = cos ωdt (source text: every plant step forms it so)
+MID_FACTOR_SOURCE = "0.5 / math.sqrt(0.5 * (1.0 + cr))"
 
 
 def phase_source(c: str, s: str, node: Callable[[int], str], indent: str) -> list[str]:
-    """Source lines that give each distinct RK4 node of a substep its cos ωt (``{node(i)} = {c}``),
-    advancing the phase ``c, s`` by the half-substep rotation ``cr, sr`` between nodes, and leave
-    ``c, s`` at the next substep's start: the one recurrence of every plant step."""
-    lines = []
-    for i, n in enumerate(_half_steps()):
-        lines.append(f"{indent}{node(i)} = {c}")
-        lines += [f"{indent}{c}, {s} = {c} * cr - {s} * sr, {s} * cr + {c} * sr"] * n
-    return lines
+    """Source lines that give the RK4 nodes of a substep, t, t + dt/2 and t + dt (``node(0..2)``), their
+    cos ωt: the phase ``c, s`` advanced by the rotation ``cr, sr`` to the substep's end (where ``c, s``
+    stay, for the next substep) and the midpoint's from the two ends times ``hm``
+    (:data:`MID_FACTOR_SOURCE`): the one recurrence of every plant step."""
+    if sorted(set(float(x) for x in RK4_C)) != [0.0, 0.5, 1.0]:
+        raise RuntimeError(f"the phase recurrence needs the RK4 nodes 0, 1/2 and 1, got {RK4_C}")
+    return [f"{indent}{node(0)} = {c}",
+            f"{indent}{c}, {s} = {c} * cr - {s} * sr, {s} * cr + {c} * sr",
+            f"{indent}{node(2)} = {c}",
+            f"{indent}{node(1)} = ({node(0)} + {node(2)}) * hm"]
 
 
 def _backlash_expr(u: str) -> str:
@@ -116,12 +115,12 @@ def _held_source() -> str:
         nodes.setdefault(float(c), "abcdefgh"[len(nodes)])
     names = list(nodes.values())
     lines = phase_source("pc", "ps", lambda i: f"{names[i]}_q", ind)
-    # the field's factors at each node: (1 + k1 q0) and fe w^2 q0 (the compiled code forms both so)
-    lines += [f"{ind}{n}_g = 1.0 + k1 * {n}_q; {n}_f = a * {n}_q" for n in names]
+    # the field's factors at each node: the stiffness 1 + k1 q and the forcing fe w^2 q + (fav + v)
+    lines += [f"{ind}{n}_g = 1.0 + k1 * {n}_q; {n}_f = a * {n}_q + fv" for n in names]
 
     def rate(i: int, s: Sequence[str]) -> str:
         n = nodes[float(RK4_C[i])]
-        return f"{s[1]}, (m2xi * {s[1]} - {n}_g * {_backlash_expr(s[0])} + fav + {n}_f + v)"
+        return f"{s[1]}, (m2xi * {s[1]} - {n}_g * {_backlash_expr(s[0])} + {n}_f)"
 
     step = rk4_step_source(("x1", "x2"), ("x1", "x2"), "dt", rate, "", ind)
     # 0.5 * dt * k is (0.5 * dt) * k: the same double with 0.5 * dt formed once
@@ -131,6 +130,8 @@ def _held_source() -> str:
         "    xi, k1, fe, fav, w = p",
         "    m2xi = -2.0 * xi",
         "    a = fe * w * w",
+        "    fv = fav + v",
+        f"    hm = {MID_FACTOR_SOURCE}",
         "    dt = h / substeps",
         "    hdt = 0.5 * dt",
         "    dt6 = dt / 6.0",
@@ -140,7 +141,7 @@ def _held_source() -> str:
 
 
 HELD_STEP_SOURCE = _held_source()
-_ns: dict = {}
+_ns: dict = {"math": math}
 exec(compile(HELD_STEP_SOURCE, "<gear_sim.plain.held_step>", "exec"), _ns)
 #: ``held_step(p, x1, x2, pc, ps, cr, sr, h, substeps, v) -> (x1, x2, pc, ps)``: one interval [t, t + h)
 #: with v held, ``substeps`` RK4 steps; p = (xi, k1, fe, fav, omega) as floats; (pc, ps) the phase

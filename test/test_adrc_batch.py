@@ -118,6 +118,19 @@ def test_lanes_sharing_omega_and_lanes_each_at_its_own_equal_simulate():
             assert np.array_equal(res.traces[i], simulate(GearParams(omega=w), c, 1500).table()), (omegas, i)
 
 
+@pytest.mark.parametrize("substeps", [1, 3, 11])
+def test_a_substep_count_other_than_the_default_equals_simulate(substeps):
+    # the kernel writes the default count's substeps out; any other count runs its loop of single substeps
+    from gear_adrc.batch_kernel import UNROLLED_SUBSTEPS
+    assert substeps != UNROLLED_SUBSTEPS
+    omegas, cfgs = (0.7, 1.4, 1.9), [ControllerConfig(), ControllerConfig(observer="plain"), ControllerConfig()]
+    res = simulate_batch([GearParams(omega=w) for w in omegas], cfgs, 400, record=True, substeps=substeps)
+    for i, (w, c) in enumerate(zip(omegas, cfgs)):
+        ref = simulate(GearParams(omega=w), c, 400, substeps=substeps).table()
+        assert np.array_equal(res.traces[i], ref), (substeps, i)
+    assert not np.array_equal(res.traces[0], simulate_batch(GearParams(omega=0.7), cfgs[0], 400, record=True).traces[0])
+
+
 def test_lanes_of_a_few_shared_omegas_in_one_call_equal_simulate():
     # 2 omegas x 32 lanes, shuffled, in one kernel call: every lane equals simulate
     from gear_adrc.batch import _kernel_groups

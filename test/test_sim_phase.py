@@ -21,19 +21,20 @@ def test_the_recurrence_stays_within_1e_12_of_cos_over_a_million_samples(omega, 
     c0 = np.array([plain.phase_anchor(omega, t)[0] for t in ta])
     s0 = np.array([plain.phase_anchor(omega, t)[1] for t in ta])
     cr, sr = plain.phase_rotation(omega, h, substeps)
-    nodes = [None] * 4
-    ns = {"c": c0.copy(), "s": s0.copy(), "cr": cr, "sr": sr, "q": nodes}
+    nodes = [None] * 3
+    ns = {"c": c0.copy(), "s": s0.copy(), "cr": cr, "sr": sr, "hm": eval(plain.MID_FACTOR_SOURCE, {"math": math, "cr": cr}),
+          "q": nodes}
     step = compile("\n".join(plain.phase_source("c", "s", lambda i: f"q[{i}]", "")), "<phase>", "exec")
-    half = plain._half_steps()
-    delta = omega * h / (2 * substeps)                   # the half-substep angle
+    delta = omega * h / substeps                         # the substep's angle; the nodes at 0, 1/2 and 1 of it
     worst, m = 0.0, 0
     for _ in range(N * substeps):
         exec(step, ns)
-        for i, q in enumerate(nodes[:len(half)]):
-            exact = c0 * math.cos(m * delta) - s0 * math.sin(m * delta)
+        for i, q in enumerate(nodes):
+            a = (m + 0.5 * i) * delta
+            exact = c0 * math.cos(a) - s0 * math.sin(a)
             worst = max(worst, float(np.max(np.abs(q - exact))))
-            m += half[i]
-    assert m == 2 * N * substeps
+        m += 1
+    assert m == N * substeps
     assert worst <= 1e-12, worst
     # the carried sine stays on the circle too
     assert float(np.max(np.abs(ns["c"] ** 2 + ns["s"] ** 2 - 1.0))) < 1e-12
