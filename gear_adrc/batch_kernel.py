@@ -91,6 +91,13 @@ def _backlash_clamped(u):
     return u - max(min(u, 1.0), -1.0)
 
 
+@nb.njit(inline="always")
+def _lane_disturbance(x1, c, k1, af):
+    \"\"\"gear_sim.model.gear_disturbance_cos(x1, c, p) from a lane's fields: fe w^2 is the plant step's
+    factor af, given as p[2] with p[4] = 1.0 (af * 1.0 * 1.0 is af, the same double).\"\"\"
+    return _disturbance(x1, c, (0.0, k1, af, 0.0, 1.0))
+
+
 @nb.njit(cache=True, error_model="numpy")
 def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
     \"\"\"Lanes sharing h; PL (L, 5) plant parameters (omega too), G (L, NG) settings, K (L, NK);
@@ -130,9 +137,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
         # the excitation phase (cos wt, sin wt) at t_0 and its half-substep rotation: the plant's
         # recurrence (gear_sim.plain), re-anchored every PHASE_ANCHOR_SAMPLES samples
         S[b, F_PC + i], S[b, F_PS + i] = _phase_anchor(PT[4, j], 0.0)
-        S[b, F_CR + i], S[b, F_SR + i] = _phase_rotation(PT[4, j], h, substeps)
-        cr = S[b, F_CR + i]
-        S[b, F_HM + i] = {mid_factor}
+        S[b, F_CR + i], S[b, F_SR + i], S[b, F_HM + i] = _phase_rotation(PT[4, j], h, substeps)
         S[b, F_X1 + i] = G[j, G_X10]; S[b, F_X2 + i] = G[j, G_X20]
         S[b, F_M2XI + i] = -2.0 * PT[0, j]; S[b, F_K1 + i] = PT[1, j]
         S[b, F_AF + i] = PT[2, j] * PT[4, j] * PT[4, j]; S[b, F_FAV + i] = PT[3, j]
@@ -206,7 +211,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                         x1 = S[b, F_X1 + i]
                         R[j, k, 0] = t; R[j, k, 1] = x1 + NT[kn, j] if has_noise else x1; R[j, k, 2] = x1
                         R[j, k, 3] = S[b, F_X2 + i]
-                        R[j, k, 4] = _disturbance(x1, S[b, F_PC + i], (0.0, S[b, F_K1 + i], S[b, F_AF + i], 0.0, 1.0))
+                        R[j, k, 4] = _lane_disturbance(x1, S[b, F_PC + i], S[b, F_K1 + i], S[b, F_AF + i])
                         R[j, k, 5] = S[b, F_VA + i]
                         R[j, k, 6] = S[b, F_VC + i]; R[j, k, 7] = S[b, F_Z1 + i]; R[j, k, 8] = S[b, F_Z2 + i]
                         R[j, k, 9] = S[b, F_Z3 + i]
@@ -290,7 +295,7 @@ def _indent(text: str, n: int) -> str:
 def kernel_source() -> str:
     """The kernel module's source."""
     from gear_adrc.compiled import source_digest
-    from gear_sim.plain import MID_FACTOR_SOURCE, PHASE_ANCHOR_SAMPLES
+    from gear_sim.plain import PHASE_ANCHOR_SAMPLES
     lane = lambda names: ", ".join(f"S[b, F_G_{c.upper()} + i]" for c in names)  # noqa: E731
     row = lambda names: ", ".join(f"G[j, G_{c.upper()}]" for c in names)  # noqa: E731
     sets = [[f"F_{x}_{c.upper()}" for c in ACCUMULATOR] for x in "AB"]
@@ -310,7 +315,7 @@ def kernel_source() -> str:
     scalar = SCALAR_STAGE.format(gains=row(GAINS), law=row(LAW), acc=acc, acc_store=store)
     constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}",
                                 f"UNROLLED_SUBSTEPS = {UNROLLED_SUBSTEPS}"]
-    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc, mid_factor=MID_FACTOR_SOURCE,
+    return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc,
                             scalar=_indent(scalar, 20), block_step="\n".join(_block_source(1, 24)),
                             block_unrolled="\n".join(_block_source(UNROLLED_SUBSTEPS, 20)), **fast)
 

@@ -83,8 +83,7 @@ FAST_STAGE = """\
 x1 = S[b, F_X1 + i]; x2 = S[b, F_X2 + i]
 nz = NT[kn, o + i]
 y = x1 + nz if has_noise else x1
-# the disturbance's p with fe w^2 formed as the plant step has it (af * 1.0 * 1.0 is af)
-x3 = _disturbance(x1, S[b, F_PC + i], (0.0, S[b, F_K1 + i], S[b, F_AF + i], 0.0, 1.0))
+x3 = _lane_disturbance(x1, S[b, F_PC + i], S[b, F_K1 + i], S[b, F_AF + i])
 alive = S[b, F_DEAD + i] == 0.0
 ok = -1e300 < y and y < 1e300 and -blowup < x1 and x1 < blowup
 z1o = S[b, F_Z1 + i]; z2o = S[b, F_Z2 + i]; z3o = S[b, F_Z3 + i]; vao = S[b, F_VA + i]; vco = S[b, F_VC + i]

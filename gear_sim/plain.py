@@ -15,10 +15,10 @@ This module holds what such a node needs without it:
 
 The plant's excitation phase.  The step takes the phase (cos ωt, sin ωt) at the start of the
 sample and advances it from substep to substep by the angle addition
-``(c, s) <- (c cr - s sr, s cr + c sr)`` with (cr, sr) = (cos ωdt, sin ωdt) (:func:`phase_rotation`);
-the cosine at the substep's midpoint, the RK4 nodes at dt/2, is (c0 + c1) / (2 cos ωdt/2) from
-the two ends, with 1 / (2 cos ωdt/2) = 0.5 / sqrt((1 + cr) / 2) (:data:`MID_FACTOR_SOURCE`,
-:func:`phase_source`).  So a step costs arithmetic only: no cos per node.
+``(c, s) <- (c cr - s sr, s cr + c sr)`` with (cr, sr) = (cos ωdt, sin ωdt); the cosine at the
+substep's midpoint, the RK4 nodes at dt/2, is (c0 + c1) hm from the two ends, hm = 1 / (2 cos ωdt/2)
+(:func:`phase_rotation` gives all three, :func:`phase_source` the recurrence).  So a step costs
+arithmetic only: no cos per node.
 The plant re-anchors the phase exactly, (cos ωt_k, sin ωt_k) by libm (:func:`phase_anchor`), at
 every sample k with k % :data:`PHASE_ANCHOR_SAMPLES` == 0 and whenever ω changes; between anchors
 the carried phase stays within 1e-12 of the exact cos ωt (test/test_sim_phase.py).  Every path that
@@ -79,22 +79,20 @@ def phase_anchor(omega: float, t: float) -> tuple[float, float]:
     return math.cos(wt), math.sin(wt)
 
 
-def phase_rotation(omega: float, h: float, substeps: int) -> tuple[float, float]:
-    """(cos, sin) of ω dt, dt = h / substeps: the rotation that advances the phase by one substep."""
+def phase_rotation(omega: float, h: float, substeps: int) -> tuple[float, float, float]:
+    """(cr, sr, hm): cos and sin of ω dt, dt = h / substeps, the rotation that advances the phase by one
+    substep, and hm = 1 / (2 cos ωdt/2) = 0.5 / sqrt((1 + cr) / 2), which turns the sum of a substep's
+    end cosines into its midpoint's."""
     w = omega * (h / substeps)
-    return math.cos(w), math.sin(w)
-
-
-#: the factor 1 / (2 cos ωdt/2) that turns the sum of a substep's end cosines into its midpoint's, from
-#: ``cr`` = cos ωdt (source text: every plant step forms it so)
-MID_FACTOR_SOURCE = "0.5 / math.sqrt(0.5 * (1.0 + cr))"
+    cr = math.cos(w)
+    return cr, math.sin(w), 0.5 / math.sqrt(0.5 * (1.0 + cr))
 
 
 def phase_source(c: str, s: str, node: Callable[[int], str], indent: str) -> list[str]:
     """Source lines that give the RK4 nodes of a substep, t, t + dt/2 and t + dt (``node(0..2)``), their
     cos ωt: the phase ``c, s`` advanced by the rotation ``cr, sr`` to the substep's end (where ``c, s``
     stay, for the next substep) and the midpoint's from the two ends times ``hm``
-    (:data:`MID_FACTOR_SOURCE`): the one recurrence of every plant step."""
+    (:func:`phase_rotation`): the one recurrence of every plant step."""
     if sorted(set(float(x) for x in RK4_C)) != [0.0, 0.5, 1.0]:
         raise RuntimeError(f"the phase recurrence needs the RK4 nodes 0, 1/2 and 1, got {RK4_C}")
     return [f"{indent}{node(0)} = {c}",
@@ -126,12 +124,11 @@ def _held_source() -> str:
     # 0.5 * dt * k is (0.5 * dt) * k: the same double with 0.5 * dt formed once
     step = [line.replace("0.5 * dt * ", "hdt * ").replace("dt / 6.0 * ", "dt6 * ") for line in step]
     return "\n".join([
-        "def held_step(p, x1, x2, pc, ps, cr, sr, h, substeps, v):",
+        "def held_step(p, x1, x2, pc, ps, cr, sr, hm, h, substeps, v):",
         "    xi, k1, fe, fav, w = p",
         "    m2xi = -2.0 * xi",
         "    a = fe * w * w",
         "    fv = fav + v",
-        f"    hm = {MID_FACTOR_SOURCE}",
         "    dt = h / substeps",
         "    hdt = 0.5 * dt",
         "    dt6 = dt / 6.0",
@@ -141,11 +138,11 @@ def _held_source() -> str:
 
 
 HELD_STEP_SOURCE = _held_source()
-_ns: dict = {"math": math}
+_ns: dict = {}
 exec(compile(HELD_STEP_SOURCE, "<gear_sim.plain.held_step>", "exec"), _ns)
-#: ``held_step(p, x1, x2, pc, ps, cr, sr, h, substeps, v) -> (x1, x2, pc, ps)``: one interval [t, t + h)
+#: ``held_step(p, x1, x2, pc, ps, cr, sr, hm, h, substeps, v) -> (x1, x2, pc, ps)``: one interval [t, t + h)
 #: with v held, ``substeps`` RK4 steps; p = (xi, k1, fe, fav, omega) as floats; (pc, ps) the phase
-#: (cos ωt, sin ωt) at t, returned at t + h; (cr, sr) = :func:`phase_rotation`
+#: (cos ωt, sin ωt) at t, returned at t + h; (cr, sr, hm) = :func:`phase_rotation`
 held_step: Callable[..., tuple[float, float, float, float]] = _ns["held_step"]
 held_step.__doc__ = ("One interval [t, t + h) with v held, ``substeps`` RK4 steps, the phase (pc, ps) at t "
                      "advanced by (cr, sr); returns (x1, x2, pc, ps) at t + h.")

@@ -207,9 +207,8 @@ class GearPlant:
         that at the tick y_{k+1} goes out without waiting for the integration.
         """
         a = self._actuate(float(v), False)
-        cr, sr = self._rot
-        self._prepared = (self.k, self._p, a, self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr, sr,
-                                                              self.h, self.substeps, a))
+        self._prepared = (self.k, self._p, a, self._held_step(self._p, self.x1, self.x2, self._pc, self._ps,
+                                                              *self._rot, self.h, self.substeps, a))
 
     def step(self, v: float = 0.0) -> None:
         """Apply the interlock and the actuator clamp to v (both counted), hold the result over
@@ -224,9 +223,8 @@ class GearPlant:
             self.x1, self.x2, self._pc, self._ps = pre[3]
             self.prepared_steps += 1
         else:
-            cr, sr = self._rot
-            self.x1, self.x2, self._pc, self._ps = self._held_step(self._p, self.x1, self.x2, self._pc, self._ps, cr,
-                                                                   sr, self.h, self.substeps, v)
+            self.x1, self.x2, self._pc, self._ps = self._held_step(self._p, self.x1, self.x2, self._pc, self._ps,
+                                                                   *self._rot, self.h, self.substeps, v)
         self.k += 1
         self.t = self.t0 + self.k * self.h  # no accumulated round-off
         if self.k % plain.PHASE_ANCHOR_SAMPLES == 0:

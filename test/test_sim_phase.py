@@ -20,10 +20,9 @@ def test_the_recurrence_stays_within_1e_12_of_cos_over_a_million_samples(omega, 
     ta = np.arange(0, n, N) * h                          # the anchor times t_k = k h, k % N == 0
     c0 = np.array([plain.phase_anchor(omega, t)[0] for t in ta])
     s0 = np.array([plain.phase_anchor(omega, t)[1] for t in ta])
-    cr, sr = plain.phase_rotation(omega, h, substeps)
+    cr, sr, hm = plain.phase_rotation(omega, h, substeps)
     nodes = [None] * 3
-    ns = {"c": c0.copy(), "s": s0.copy(), "cr": cr, "sr": sr, "hm": eval(plain.MID_FACTOR_SOURCE, {"math": math, "cr": cr}),
-          "q": nodes}
+    ns = {"c": c0.copy(), "s": s0.copy(), "cr": cr, "sr": sr, "hm": hm, "q": nodes}
     step = compile("\n".join(plain.phase_source("c", "s", lambda i: f"q[{i}]", "")), "<phase>", "exec")
     delta = omega * h / substeps                         # the substep's angle; the nodes at 0, 1/2 and 1 of it
     worst, m = 0.0, 0

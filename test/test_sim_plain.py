@@ -27,7 +27,7 @@ def test_held_step_equals_the_compiled_kernel_bit_for_bit(omega, fe, substeps):
     rng = np.random.default_rng(int(omega * 10) + substeps)
     vs = rng.standard_normal(3000) * 0.8
     h, lows = 0.01 * 3, []
-    cr, sr = plain.phase_rotation(omega, h, substeps)
+    cr, sr, hm = plain.phase_rotation(omega, h, substeps)
     a = b = (1.2, 0.0, *plain.phase_anchor(omega, 0.0))
     for k, v in enumerate(vs):
         t = k * h
@@ -35,8 +35,8 @@ def test_held_step_equals_the_compiled_kernel_bit_for_bit(omega, fe, substeps):
             anchor = plain.phase_anchor(omega, t)
             a, b = (*a[:2], *anchor), (*b[:2], *anchor)
         assert gear_disturbance_cos(a[0], a[2], p_tup) == plain.disturbance_cos(b[0], b[2], p_tup)
-        a = kernel(p_tup, *a, cr, sr, h, substeps, float(v))
-        b = plain.held_step(p_tup, *b, cr, sr, h, substeps, float(v))
+        a = kernel(p_tup, *a, cr, sr, hm, h, substeps, float(v))
+        b = plain.held_step(p_tup, *b, cr, sr, hm, h, substeps, float(v))
         assert a == b, f"sample {k}: compiled {a} != plain {b}"
         lows.append(a[0])
     assert min(lows) < 1.0  # the run left the mesh: the backlash branches were exercised
