@@ -70,10 +70,14 @@ def _reliable(depth: int) -> QosRecord:
 
 #: the history a node's RELIABLE KEEP_LAST *writer* of a loop or state topic or /clock keeps (the
 #: readers keep their own depth, above): what it retransmits to a reader that fell behind, a
-#: recorder descheduled for a while.  A writer depth of 10 (or 1 for /clock) silently dropped
-#: 75 of 2001 samples from a lockstep recording on a loaded machine while the recorder, 1000
-#: deep, was stalled; this covers the lockstep flow control's lag (200) with room to spare
-PUBLISHER_HISTORY_DEPTH = 1000
+#: recorder descheduled for a while.  Lockstep flow control keeps a writer at most
+#: ``lockstep_recorder_lag`` + 2 messages ahead of what the recorder received, so the lag is bounded
+#: by this depth less :data:`LAG_MARGIN`.  Not deeper: Fast DDS does work proportional to the depth
+#: once every depth messages of a writer, in the publishing thread (about 6 ms at 1000 here, a stall
+#: of several 1 kHz deadlines every second; under 0.6 ms at 256)
+PUBLISHER_HISTORY_DEPTH = 256
+#: what a lockstep recorder's lag must stay below a writer's history by (the messages in flight)
+LAG_MARGIN = 8
 
 #: gear/displacement and gear/control
 LOOP_QOS = _reliable(10)
@@ -191,7 +195,7 @@ def topics_of(publisher: str) -> tuple[Topic, ...]:
 
 __all__ = ["Topic", "TOPICS", "TOPIC_NAMES", "BY_ROLE", "DISPLACEMENT", "CONTROL", "PLANT_STATE", "OBSERVER_STATE",
            "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "DIAGNOSTICS", "ANY_NODE",
-           "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS",
-           "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "APPLIED_INPUT", "APPLIED_INPUT_QOS", "FLOAT64",
+           "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS", "PUBLISHER_HISTORY_DEPTH",
+           "LAG_MARGIN", "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "APPLIED_INPUT", "APPLIED_INPUT_QOS", "FLOAT64",
            "FLOAT64_ARRAY", "CLOCK", "resolve_name",
            "topics_of"]

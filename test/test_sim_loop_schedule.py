@@ -1,7 +1,7 @@
 """gear_sim.loop.schedule: absolute deadlines, catch-up, and the restart after an overrun (no DDS, a fake clock)."""
 from __future__ import annotations
 
-from gear_sim.loop.schedule import DeadlineSchedule, period_ns
+from gear_sim.loop.schedule import DeadlineSchedule, SlackPublisher, period_ns
 
 MS = 1_000_000
 
@@ -77,3 +77,34 @@ def test_tune_thread_sets_the_timer_slack_and_warns_when_fifo_is_refused(monkeyp
     monkeypatch.setattr(os, "sched_setscheduler", refuse)
     tune_thread(5, warned.append)
     assert len(warned) == 1 and "realtime_priority = 5" in warned[0] and "normal scheduling" in warned[0]
+
+
+def test_the_diagnostics_go_step_by_step_in_the_slack_while_the_loop_runs_and_at_once_when_it_stands():
+    done, samples = [], [0]
+
+    def steps():
+        n = samples[0]
+        for part in ("a", "b"):
+            done.append((part, n))
+            yield
+        done.append(("end", n))
+
+    slot = SlackPublisher(steps, lambda: samples[0])
+    slot.period()  # the loop ran since start (the count moved from unknown): started, nothing done yet
+    assert done == [] and slot.due
+    samples[0] = 5
+    slot.slack()  # one step per sample's slack
+    assert done == [("a", 5)]
+    slot.slack()
+    slot.slack()
+    assert done == [("a", 5), ("b", 5), ("end", 5)] and not slot.due
+    slot.slack()  # nothing more until the next period
+    assert len(done) == 3
+    slot.period()  # it moved: started again
+    samples[0] = 6
+    slot.slack()
+    assert done[3:] == [("a", 6)] and slot.due
+    slot.period()  # it moved (5 -> 6): the unfinished one at once, a new one started
+    assert done[4:] == [("b", 6), ("end", 6)] and slot.due
+    slot.period()  # stood still for a whole period: the started one and a new one, at once
+    assert done[6:] == [("a", 6), ("b", 6), ("end", 6)] * 2 and not slot.due

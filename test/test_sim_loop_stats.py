@@ -24,6 +24,7 @@ def test_histogram_percentiles_match_numpy_within_bin_width():
         # the reported value is the upper edge of the bin holding the exact percentile: within 1.2 %
         assert exact <= h.percentile(q) <= exact * 1.0117, q
     assert h.percentile(100) == h.max
+    assert h.percentiles(50, 99, 100) == (h.percentile(50), h.percentile(99), h.max)
 
 
 def test_histogram_edges_and_merge():

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any, Optional, Sequence
+from typing import Any, Iterator, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
@@ -50,6 +50,7 @@ from gear_adrc.nodes.params import CONFIG_FIELDS, CONTROLLER_NODE_PARAMETERS, NO
 from gear_sim import contract as C
 from gear_sim.loop.budget import CONTROLLER_PARTS, Budget
 from gear_sim.loop.rows import RowReader
+from gear_sim.loop.schedule import SlackPublisher
 from gear_sim.loop.stats import ControllerLoopStats, stats_json_line
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
 from gear_sim.ros.messages import (LoopDiagnosticsPublisher, measurement_qos, packed_array, packed_float64,
@@ -92,6 +93,7 @@ class ControllerNode(LifecycleNode):
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
         self._pub_obs = pub(Float64MultiArray, C.OBSERVER_STATE.name, publisher_qos(C.OBSERVER_STATE))
         self._diag = LoopDiagnosticsPublisher(self, C.CONTROLLER_DIAGNOSTICS, ControllerLoopStats.LABELS, "controller")
+        self._diag_slot = SlackPublisher(self._diagnostics_steps, lambda: self.stats.measurements_received)
         self._budget = Budget.from_env()
         if self._budget is not None:  # GEAR_LOOP_BUDGET: each part timed, before the subscriptions take the callbacks
             self._budget.time_parts(self, CONTROLLER_PARTS)
@@ -106,7 +108,7 @@ class ControllerNode(LifecycleNode):
                                                        qos_profile(C.CLOCK_SUBSCRIPTION_QOS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self.loop.watchdog, clock=steady)
-        self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._publish_diagnostics, clock=steady)
+        self._diag_timer = self.create_timer(self.p["diagnostics_period"], self._diag_slot.period, clock=steady)
         # the control and the estimates go out as their CDR bytes, packed in place (gear_sim.ros.messages.Packed)
         self._pack_v = packed_float64()
         self._pack_obs = packed_array(C.OBSERVER_STATE.label, len(C.OBSERVER_STATE.labels))
@@ -227,11 +229,16 @@ class ControllerNode(LifecycleNode):
             ctl = self.ctl
             z1, z2, z3 = ctl.z
             self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))
+        self._diag_slot.slack()  # the control is out: the sample's slack
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
         self.loop.take_counters()
         self._diag.publish(self.stats.fields(), state_label(self))
+
+    def _diagnostics_steps(self) -> Iterator[None]:
+        self.loop.take_counters()
+        return self._diag.steps(self.stats, lambda: state_label(self))
 
     def finish(self, reason: str) -> None:
         if self._budget is not None:

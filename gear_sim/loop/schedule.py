@@ -11,7 +11,7 @@ from __future__ import annotations
 import ctypes
 import os
 import time
-from typing import Callable, Optional
+from typing import Callable, Iterator, Optional
 
 from gear_sim.loop.answers import SpinOnce
 
@@ -90,3 +90,51 @@ class DeadlineSchedule:
             self.deadline = self.clock() + period
             return True
         return False
+
+
+class SlackPublisher:
+    """A node's periodic publication (the diagnostics) moved out of its loop's time-critical work.
+
+    At 1 kHz the diagnostics take about a period; run at once wherever the timer falls, they held up
+    the control or the next tick.  The publication is a generator of steps, each a fraction of a
+    period.  While the loop runs (``progress()`` moved since the last period), :meth:`period` only
+    starts it, and the node runs one step per sample with :meth:`slack`, right after its
+    time-critical work (the plant: a control taken; the controller: a control sent).  A loop that
+    stands still gets the whole publication from :meth:`period` at once.
+
+    Parameters
+    ----------
+    steps : makes the publication's steps.
+    progress : a count the loop advances every sample (samples, measurements).
+    """
+
+    def __init__(self, steps: Callable[[], Iterator[None]], progress: Callable[[], int]) -> None:
+        self.steps, self.progress = steps, progress
+        self._running: Optional[Iterator[None]] = None
+        self._seen: Optional[int] = None
+
+    @property
+    def due(self) -> bool:
+        """A publication is started and not finished."""
+        return self._running is not None
+
+    def period(self) -> None:
+        """The timer's callback."""
+        self._finish()  # the last one, if the loop did not give it the samples to finish
+        n = self.progress()
+        if n != self._seen:
+            self._seen, self._running = n, self.steps()
+        else:
+            self._running = self.steps()
+            self._finish()
+
+    def slack(self) -> None:
+        """After the time-critical work of a sample: the next step, if one is due."""
+        if self._running is not None and next(self._running, StopIteration) is StopIteration:
+            self._running = None
+
+    def _finish(self) -> None:
+        if self._running is not None:
+            for _ in self._running:
+                pass
+            self._running = None

@@ -67,29 +67,28 @@ class LatencyHistogram:
         pending = self._pending
         pending.append(value_us)
         if len(pending) >= self.FOLD_AT:
-            self._fold()
+            self.fold()
 
     def _bin(self, v: float) -> int:
         """The bin of one value (> lowest_us), as math gives it."""
         i = int((math.log10(v) - self._log_lo) * self.bins_per_decade) + 1
         return i if i < self._n_bins else self._n_bins - 1
 
-    def _fold(self) -> None:
+    def fold(self) -> None:
+        """Bin the buffered values now (every figure read does; a loop can do it where it has time)."""
         if not self._pending:
             return
-        v = np.frombuffer(self._pending, dtype=np.float64).copy()
+        v = np.frombuffer(self._pending, dtype=np.float64)
         self._pending = array.array("d")
-        v[~(v > 0.0)] = 0.0  # negative (and nan) count as 0
-        above = np.flatnonzero(v > self.lowest_us)
-        idx = np.zeros(len(v), dtype=np.int64)
-        if len(above):
-            with np.errstate(over="ignore", invalid="ignore"):
-                x = (np.log10(v[above]) - self._log_lo) * self.bins_per_decade
-                i = np.minimum(np.floor(x), self._n_bins - 2).astype(np.int64) + 1
-            idx[above] = i
+        v = np.where(v > 0.0, v, 0.0)  # negative (and nan) count as 0
+        above = v > self.lowest_us
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            x = (np.log10(v) - self._log_lo) * self.bins_per_decade
+            idx = np.where(above, np.minimum(np.floor(x), self._n_bins - 2) + 1, 0).astype(np.int64)
             # where numpy's log10 might round to the other side of a bin edge than math's: math decides
-            for j in np.flatnonzero(np.abs(x - np.rint(x)) < 1e-6):
-                idx[above[j]] = self._bin(float(v[above[j]]))
+            near = np.flatnonzero(above & (np.abs(x - np.rint(x)) < 1e-6))
+        for j in near:
+            idx[j] = self._bin(float(v[j]))
         self._counts += np.bincount(idx, minlength=self._n_bins)
         vmax, vmin = float(v.max()), float(v.min())
         if self._count == 0:
@@ -101,7 +100,7 @@ class LatencyHistogram:
         self._total = float(np.add.accumulate(np.concatenate(([self._total], v)))[-1])
 
     def _folded(self) -> "LatencyHistogram":
-        self._fold()
+        self.fold()
         return self
 
     count = property(lambda self: self._folded()._count, doc="values recorded")
@@ -114,15 +113,19 @@ class LatencyHistogram:
 
     def percentile(self, q: float) -> float:
         """The q-th percentile (0 < q <= 100) in µs: the upper edge of its bin, capped at the maximum; nan if empty."""
-        if not 0.0 < q <= 100.0:
-            raise ValueError(f"q must be in (0, 100], got {q!r}")
+        return self.percentiles(q)[0]
+
+    def percentiles(self, *qs: float) -> tuple[float, ...]:
+        """:meth:`percentile` of each q, from one pass over the bins."""
+        for q in qs:
+            if not 0.0 < q <= 100.0:
+                raise ValueError(f"q must be in (0, 100], got {q!r}")
         if self.count == 0:
-            return float("nan")
-        rank = math.ceil(q / 100.0 * self._count)
-        i = int(np.searchsorted(np.cumsum(self._counts), rank))  # the first bin with rank values up to it
-        if i >= self._n_bins - 1:  # the overflow bin: no upper edge
-            return self._max
-        return min(self._upper_edge(i), self._max)
+            return tuple(float("nan") for _ in qs)
+        ranks = [math.ceil(q / 100.0 * self._count) for q in qs]
+        # the first bin with rank values up to it
+        found = np.searchsorted(np.cumsum(self._counts), ranks).tolist()
+        return tuple(self._max if i >= self._n_bins - 1 else min(self._upper_edge(i), self._max) for i in found)
 
     @property
     def mean(self) -> float:
@@ -134,7 +137,7 @@ class LatencyHistogram:
             raise ValueError("histograms have different binning")
         if other.count == 0:
             return
-        self._fold()
+        self.fold()
         self._counts += other._counts
         self._max = other._max if self._count == 0 else max(self._max, other._max)
         self._min = other._min if self._count == 0 else min(self._min, other._min)
@@ -215,6 +218,10 @@ class PlantLoopStats:
     def miss_fraction(self) -> float:
         return self.deadline_misses / self.samples if self.samples else float("nan")
 
+    @property
+    def histograms(self) -> tuple[LatencyHistogram, ...]:
+        return self.jitter, self.round_trip, self.work
+
     LABELS = ("samples", "sim_time", "rate_hz_target", "rate_hz_achieved",
               "jitter_p50_us", "jitter_p99_us", "jitter_max_us",
               "rtt_p50_us", "rtt_p99_us", "rtt_max_us",
@@ -225,16 +232,13 @@ class PlantLoopStats:
 
     def fields(self) -> dict[str, float]:
         """The diagnostics row, in :attr:`LABELS` order."""
-        j, r = self.jitter, self.round_trip
+        j, r, w = self.jitter, self.round_trip, self.work
         vals = (self.samples, self.sim_time, self.rate_hz, self.achieved_rate_hz,
-                j.percentile(50) if j.count else float("nan"), j.percentile(99) if j.count else float("nan"), j.max,
-                r.percentile(50) if r.count else float("nan"), r.percentile(99) if r.count else float("nan"), r.max,
+                *j.percentiles(50, 99), j.max, *r.percentiles(50, 99), r.max,
                 self.deadline_misses, self.controls_received, self.controls_rejected, self.controls_clamped,
                 self.failsafe_samples, self.failsafe_events, self.interlock_samples,
                 self.lost_answers, self.surplus_answers, self.overruns,
-                self.work.percentile(50) if self.work.count else float("nan"),
-                self.work.percentile(99) if self.work.count else float("nan"), self.work.max,
-                self.decayed_samples)
+                *w.percentiles(50, 99), w.max, self.decayed_samples)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 
     def report(self, mode: str) -> str:
@@ -298,6 +302,10 @@ class ControllerLoopStats:
     v: float = 0.0
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
 
+    @property
+    def histograms(self) -> tuple[LatencyHistogram, ...]:
+        return (self.compute,)
+
     LABELS = ("samples", "t", "v", "measurements_received", "measurements_rejected", "controls_published",
               "watchdog_trips", "observer_resets", "limited",
               "compute_p50_us", "compute_p99_us", "compute_max_us",
@@ -307,7 +315,7 @@ class ControllerLoopStats:
         c = self.compute
         vals = (self.samples, self.t, self.v, self.measurements_received, self.measurements_rejected,
                 self.controls_published, self.watchdog_trips, self.observer_resets, self.limited,
-                c.percentile(50) if c.count else float("nan"), c.percentile(99) if c.count else float("nan"), c.max,
+                *c.percentiles(50, 99), c.max,
                 self.measurements_lost, self.input_corrections, self.late_corrections)
         return {k: float(v) for k, v in zip(self.LABELS, vals)}
 

@@ -37,10 +37,11 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
       description="lockstep: wall seconds to wait for the control of one sample before fail-safe"),
     P("lockstep_max_rate_hz", float, 0.0, 0.0, 1.0e6,
       description="lockstep: at most this many samples per wall second (0: as fast as the machine allows)"),
-    P("lockstep_recorder_lag", int, 0, 0, 1_000_000, read_only=True,
+    P("lockstep_recorder_lag", int, 0, 0, C.PUBLISHER_HISTORY_DEPTH - C.LAG_MARGIN, read_only=True,
       description="lockstep: wait before a sample while one of the plant's topics (or the controls it received) "
                   "is more than this many messages ahead of what a recorder reports it took on "
-                  "gear/recorder/progress (0: do not wait for a recorder)"),
+                  "gear/recorder/progress (0: do not wait for a recorder; at most the writers' history less "
+                  "the messages in flight, so that the writers still hold every message the recorder lacks)"),
     P("lockstep_recorder_timeout", float, 5.0, 0.0, 3600.0, min_inclusive=False, read_only=True,
       description="lockstep: wall seconds a wait for the recorder may last without progress before the plant "
                   "stops waiting for it (and says so)"),

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Optional, Sequence
+from typing import Any, Iterator, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -32,7 +32,7 @@ from gear_sim.loop.budget import PLANT_PARTS, Budget
 from gear_sim.loop.flow import RecorderFlow
 from gear_sim.loop.plant_loop import CONFIRM_ROWS, PlantLoop
 from gear_sim.loop.rows import RowReader
-from gear_sim.loop.schedule import tune_thread
+from gear_sim.loop.schedule import SlackPublisher, tune_thread
 from gear_sim.loop.settings import PendingChanges
 from gear_sim.loop.stats import PlantLoopStats
 from gear_sim.loop.startup import CLOCK_DISCOVERY_S, PeerCounts, StartGate, connect
@@ -96,7 +96,8 @@ class PlantNode(LifecycleNode):
                 lambda m: flow.progress(m.layout.dim[0].label if len(m.layout.dim) else "", m.data),
                 qos_profile(C.RECORDER_PROGRESS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics, clock=steady)
+        self._diag_slot = SlackPublisher(self._diagnostics_steps, lambda: self.stats.samples)
+        self._diag_timer = self.create_timer(p["diagnostics_period"], self._diag_slot.period, clock=steady)
         # every per-sample message goes out as its CDR bytes, packed in place (gear_sim.ros.messages.Packed)
         self._pack_y, self._pack_clock = packed_float64(), packed_clock()
         self._pack_state = packed_array(C.PLANT_STATE.label, len(C.PLANT_STATE.labels))
@@ -254,6 +255,7 @@ class PlantNode(LifecycleNode):
     def _on_control(self, data: bytes) -> None:
         row = self._read_v(data)
         self.loop.on_control(row[0] if row is not None else math.nan)  # bytes that are no Float64: rejected
+        self._diag_slot.slack()  # the round trip is over: the sample's slack
 
     def spin_once(self, timeout_sec: float) -> None:
         self._executor.spin_once(timeout_sec=timeout_sec)
@@ -265,6 +267,10 @@ class PlantNode(LifecycleNode):
     def _publish_diagnostics(self) -> None:
         self.loop.take_answer_counts()
         self._diag.publish(self.stats.fields(), state_label(self))
+
+    def _diagnostics_steps(self) -> Iterator[None]:
+        self.loop.take_answer_counts()
+        return self._diag.steps(self.stats, lambda: state_label(self))
 
     # ------------------------------------------------------------------ the end
     def finish(self, reason: str) -> None:

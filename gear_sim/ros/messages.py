@@ -7,7 +7,7 @@ import array
 import math
 import struct
 from dataclasses import replace
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -185,9 +185,30 @@ class LoopDiagnosticsPublisher:
 
     def publish(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
         """Publish both; a failure (a context shutting down) is ignored: diagnostics never stop a loop."""
+        self._publish_row(fields)
+        self._publish_status(fields, lifecycle_state)
+
+    def steps(self, stats: Any, lifecycle_state: Callable[[], str]) -> Iterator[None]:
+        """:meth:`publish` of ``stats.fields()`` in steps of a fraction of a millisecond each (a histogram
+        binned, the row, the status), for a loop to run one per sample where it has time
+        (:class:`gear_sim.loop.schedule.SlackPublisher`)."""
+        for histogram in stats.histograms:
+            histogram.fold()
+            yield
+        fields = stats.fields()
+        self._publish_row(fields)
+        yield
+        self._publish_status(fields, lifecycle_state())
+
+    def _publish_row(self, fields: "dict[str, float]") -> None:
         self._msg.data = array.array("d", fields.values())
         try:
             self.row.publish(self._msg)
+        except Exception:
+            pass
+
+    def _publish_status(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
+        try:
             self.status.publish(diagnostic_array([self._judge.update(fields, lifecycle_state)],
                                                  self._node.get_clock().now().to_msg()))
         except Exception:
