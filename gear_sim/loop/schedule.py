@@ -99,8 +99,9 @@ class SlackPublisher:
     the control or the next tick.  The publication is a generator of steps, each a fraction of a
     period.  While the loop runs (``progress()`` moved since the last period), :meth:`period` only
     starts it, and the node runs one step per sample with :meth:`slack`, right after its
-    time-critical work (the plant: a control taken; the controller: a control sent).  A loop that
-    stands still gets the whole publication from :meth:`period` at once.
+    time-critical work (the plant: a control taken, or its next measurement sent when none came; the
+    controller: a control sent).  A loop that stands still gets the whole publication from
+    :meth:`period` at once.
 
     Parameters
     ----------

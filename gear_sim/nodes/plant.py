@@ -238,6 +238,8 @@ class PlantNode(LifecycleNode):
         if clock is not None and clock.get_subscription_count():
             clock.publish(self._pack_clock(t))
             self._published[self._topic_clock] += 1
+        if not self.loop.policy.answered:  # no control came for the last sample: no round trip to wait for
+            self._diag_slot.slack()
 
     def state(self, row: tuple) -> None:
         if self._pub_state.get_subscription_count():
