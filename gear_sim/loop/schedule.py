@@ -1,10 +1,13 @@
-"""Real time: the plant's ticks against absolute deadlines (no ROS).
+"""Real time: the plant's ticks against absolute deadlines, and periodic work kept off them (no ROS).
 
 Tick k is due at ``t_start + k / rate_hz``.  While it waits for a deadline, the loop spins the node's
 executor (callbacks: the control, parameter services, timers); the last ``busy_wait_ns`` before the
 deadline it polls without sleeping.  A late tick is caught up by running the next ones at once; only
 when the loop is far behind (a stall: more than ``max_catch_up_s`` and more than three periods) does
 the schedule restart from now (an overrun), so that it does not race through hundreds of samples.
+
+:class:`SlackPublisher` runs a node's periodic diagnostics in steps, each after a sample's
+time-critical work.
 """
 from __future__ import annotations
 
