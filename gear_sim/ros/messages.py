@@ -7,7 +7,7 @@ import array
 import math
 import struct
 from dataclasses import replace
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -189,16 +189,19 @@ class LoopDiagnosticsPublisher:
         self._publish_status(fields, lifecycle_state)
 
     def steps(self, stats: Any, lifecycle_state: Callable[[], str]) -> Iterator[None]:
-        """:meth:`publish` of ``stats.fields()`` in steps of a fraction of a millisecond each (a histogram
-        binned, the row, the status), for a loop to run one per sample where it has time
-        (:class:`gear_sim.loop.schedule.SlackPublisher`)."""
+        """:meth:`publish` of ``stats.fields()`` in steps of at most about 0.25 ms each (each histogram
+        binned, the fields, the row, the status built, the status published), for a loop to run one per
+        sample where it has time (:class:`gear_sim.loop.schedule.SlackPublisher`)."""
         for histogram in stats.histograms:
             histogram.fold()
             yield
         fields = stats.fields()
+        yield
         self._publish_row(fields)
         yield
-        self._publish_status(fields, lifecycle_state())
+        status = self._status(fields, lifecycle_state())
+        yield
+        self._send_status(status)
 
     def _publish_row(self, fields: "dict[str, float]") -> None:
         self._msg.data = array.array("d", fields.values())
@@ -208,8 +211,19 @@ class LoopDiagnosticsPublisher:
             pass
 
     def _publish_status(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
+        self._send_status(self._status(fields, lifecycle_state))
+
+    def _status(self, fields: "dict[str, float]", lifecycle_state: str) -> Optional[DiagnosticArray]:
         try:
-            self.status.publish(diagnostic_array([self._judge.update(fields, lifecycle_state)],
-                                                 self._node.get_clock().now().to_msg()))
+            return diagnostic_array([self._judge.update(fields, lifecycle_state)],
+                                    self._node.get_clock().now().to_msg())
+        except Exception:
+            return None
+
+    def _send_status(self, status: Optional[DiagnosticArray]) -> None:
+        if status is None:
+            return
+        try:
+            self.status.publish(status)
         except Exception:
             pass
