@@ -108,3 +108,21 @@ def test_the_diagnostics_go_step_by_step_in_the_slack_while_the_loop_runs_and_at
     assert done[4:] == [("b", 6), ("end", 6)] and slot.due
     slot.period()  # stood still for a whole period: the started one and a new one, at once
     assert done[6:] == [("a", 6), ("b", 6), ("end", 6)] * 2 and not slot.due
+
+
+def test_now_publishes_what_is_counted_now_and_drops_the_publication_under_way():
+    done, samples = [], [0]
+
+    def steps():
+        done.append(("start", samples[0]))
+        yield
+        done.append(("end", samples[0]))
+
+    slot = SlackPublisher(steps, lambda: samples[0])
+    slot.period()
+    slot.slack()  # started: its first step ran
+    samples[0] = 7
+    slot.now()  # the run's end: one whole publication of now, the half-done one not finished
+    assert done == [("start", 0), ("start", 7), ("end", 7)] and not slot.due
+    slot.slack()
+    assert len(done) == 3

@@ -233,8 +233,7 @@ class ControllerNode(LifecycleNode):
 
     # ------------------------------------------------------------------ diagnostics, end
     def _publish_diagnostics(self) -> None:
-        self.loop.take_counters()
-        self._diag.publish(self.stats.fields(), state_label(self))
+        self._diag_slot.now()
 
     def _diagnostics_steps(self) -> Iterator[None]:
         self.loop.take_counters()

@@ -44,7 +44,7 @@ PLANT_PARTS: tuple[tuple[str, str], ...] = (
     ("applied", "applied_input: build"), ("_pub_applied.publish", "applied_input: publish"),
     ("stats.jitter.add", _STATS), ("stats.round_trip.add", _STATS), ("stats.work.add", _STATS),
     ("stats.tick", _STATS),
-    ("stats.fields", _DIAG), ("_diag.publish", _DIAG), ("_diag_slot.slack", _DIAG),
+    ("stats.fields", _DIAG), ("_diag_slot.now", _DIAG), ("_diag_slot.slack", _DIAG),
     ("loop.trajectory.add", "trajectory file"),
 )
 #: the controller node's parts (its callbacks are wrapped before the subscriptions take them)
@@ -52,7 +52,7 @@ CONTROLLER_PARTS: tuple[tuple[str, str], ...] = (
     ("_on_measurement", "control + observer_state: build"), ("_on_applied_input", "take applied_input news"),
     ("loop.measure", "observer + law"),
     ("_pub_v.publish", "control: publish"), ("_pub_obs.publish", "observer_state: publish"),
-    ("stats.compute.add", _STATS), ("stats.fields", _DIAG), ("_diag.publish", _DIAG), ("_diag_slot.slack", _DIAG),
+    ("stats.compute.add", _STATS), ("stats.fields", _DIAG), ("_diag_slot.now", _DIAG), ("_diag_slot.slack", _DIAG),
 )
 
 

@@ -104,7 +104,7 @@ class SlackPublisher:
     starts it, and the node runs one step per sample with :meth:`slack`, right after its
     time-critical work (the plant: a control taken, or its next measurement sent when none came; the
     controller: a control sent).  A loop that stands still gets the whole publication from
-    :meth:`period` at once.
+    :meth:`period` at once, as :meth:`now` gives it.
 
     Parameters
     ----------
@@ -129,8 +129,13 @@ class SlackPublisher:
         if n != self._seen:
             self._seen, self._running = n, self.steps()
         else:
-            self._running = self.steps()
-            self._finish()
+            self.now()
+
+    def now(self) -> None:
+        """The whole publication at once, of what is counted now (a run's end, a node's last); one that
+        was started and not finished is dropped."""
+        self._running = self.steps()
+        self._finish()
 
     def slack(self) -> None:
         """After the time-critical work of a sample: the next step, if one is due."""

@@ -267,8 +267,7 @@ class PlantNode(LifecycleNode):
         wait_for_acks((self._pub_y, self._pub_state, self._pub_applied, self._pub_clock), timeout_s)
 
     def _publish_diagnostics(self) -> None:
-        self.loop.take_answer_counts()
-        self._diag.publish(self.stats.fields(), state_label(self))
+        self._diag_slot.now()
 
     def _diagnostics_steps(self) -> Iterator[None]:
         self.loop.take_answer_counts()

@@ -183,15 +183,11 @@ class LoopDiagnosticsPublisher:
         self._judge = LoopDiagnostics(role, node.get_fully_qualified_name())
         self._msg = labelled_array(",".join(labels), len(labels))
 
-    def publish(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
-        """Publish both; a failure (a context shutting down) is ignored: diagnostics never stop a loop."""
-        self._publish_row(fields)
-        self._publish_status(fields, lifecycle_state)
-
     def steps(self, stats: Any, lifecycle_state: Callable[[], str]) -> Iterator[None]:
-        """:meth:`publish` of ``stats.fields()`` in steps of at most about 0.25 ms each (each histogram
+        """Publish both for ``stats.fields()``, in steps of at most about 0.25 ms each (each histogram
         binned, the fields, the row, the status built, the status published), for a loop to run one per
-        sample where it has time (:class:`gear_sim.loop.schedule.SlackPublisher`)."""
+        sample where it has time (:class:`gear_sim.loop.schedule.SlackPublisher`).  A failure (a context
+        shutting down) is ignored: diagnostics never stop a loop."""
         for histogram in stats.histograms:
             histogram.fold()
             yield
@@ -209,9 +205,6 @@ class LoopDiagnosticsPublisher:
             self.row.publish(self._msg)
         except Exception:
             pass
-
-    def _publish_status(self, fields: "dict[str, float]", lifecycle_state: str) -> None:
-        self._send_status(self._status(fields, lifecycle_state))
 
     def _status(self, fields: "dict[str, float]", lifecycle_state: str) -> Optional[DiagnosticArray]:
         try:
