@@ -134,7 +134,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
         if K[j, K_DELAY] > 0 or (KIND[b] >= 0 and KIND[b] != kind):
             kind = SCALAR
         KIND[b] = kind if KIND[b] != SCALAR else SCALAR
-        # the excitation phase (cos wt, sin wt) at t_0 and its half-substep rotation: the plant's
+        # the excitation phase (cos wt, sin wt) at t_0 and its substep rotation and midpoint factor: the plant's
         # recurrence (gear_sim.plain), re-anchored every PHASE_ANCHOR_SAMPLES samples
         S[b, F_PC + i], S[b, F_PS + i] = _phase_anchor(PT[4, j], 0.0)
         S[b, F_CR + i], S[b, F_SR + i], S[b, F_HM + i] = _phase_rotation(PT[4, j], h, substeps)

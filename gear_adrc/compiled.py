@@ -82,7 +82,7 @@ window_start = _jit_callee(_win.window_start)
 window_add = _jit_callee(_win.window_add)
 window_finish = _jit_callee(_win.window_finish)
 window_of_trace = jit(_win.window_of_trace, cache=True)
-#: the plant's excitation phase (gear_sim.plain): its exact anchor and its half-substep rotation
+#: the plant's excitation phase (gear_sim.plain): its exact anchor, and its substep rotation with the midpoint factor
 phase_anchor = jit(_plain.phase_anchor)
 phase_rotation = jit(_plain.phase_rotation)
 

@@ -145,4 +145,4 @@ exec(compile(HELD_STEP_SOURCE, "<gear_sim.plain.held_step>", "exec"), _ns)
 #: (cos ωt, sin ωt) at t, returned at t + h; (cr, sr, hm) = :func:`phase_rotation`
 held_step: Callable[..., tuple[float, float, float, float]] = _ns["held_step"]
 held_step.__doc__ = ("One interval [t, t + h) with v held, ``substeps`` RK4 steps, the phase (pc, ps) at t "
-                     "advanced by (cr, sr); returns (x1, x2, pc, ps) at t + h.")
+                     "advanced by (cr, sr) a substep, its midpoints from hm; returns (x1, x2, pc, ps) at t + h.")
