@@ -63,14 +63,16 @@ def _jit_callee(fn: Callable[..., Any]) -> Any:
 
 
 #: the observer updates compiled, by kind
+_jit_callee(_obs.innovation)
 han_update = jit(_obs.han_update)
 plain_update = jit(_obs.plain_update)
 #: the observer updates for errors inside both fal zones (fal_zoned's linear branch, :func:`gear_adrc.fal.fal_in_zone`):
 #: the same doubles as han_update / plain_update there, with no branch or power left, so that the
 #: batched kernel's loop over a block of lanes vectorises
 fal_in_zone_nb = _jit_plain(_fal.fal_in_zone)
-han_update_in_zone = jit(_obs.han_update, callees={_fal.fal_zoned: fal_in_zone_nb})
-plain_update_in_zone = jit(_obs.plain_update, callees={_fal.fal_zoned: fal_in_zone_nb})
+_in_zone = {_obs.innovation: jit(_obs.innovation, callees={_fal.fal_zoned: fal_in_zone_nb})}
+han_update_in_zone = jit(_obs.han_update, callees=_in_zone)
+plain_update_in_zone = jit(_obs.plain_update, callees=_in_zone)
 #: the law compiled
 control_law = jit(_law.control_law)
 
@@ -87,8 +89,8 @@ phase_anchor = jit(_plain.phase_anchor)
 phase_rotation = jit(_plain.phase_rotation)
 
 #: the pure-Python functions compiled here (their source goes into the kernels' cache key)
-SOURCES = (_fal.fal, _fal.fal_zoned, _fal.fal_in_zone, unit_backlash, _obs.han_update, _obs.plain_update,
-           _law.control_law, _win._error, _win._ratio, _win.window_start, _win.window_add,
+SOURCES = (_fal.fal, _fal.fal_zoned, _fal.fal_in_zone, unit_backlash, _obs.innovation, _obs.han_update,
+           _obs.plain_update, _law.control_law, _win._error, _win._ratio, _win.window_start, _win.window_add,
            _win.window_finish, _plain.phase_anchor, _plain.phase_rotation)
 
 

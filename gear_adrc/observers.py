@@ -27,12 +27,17 @@ GAINS = ("h", "b1", "b2", "b3", "a1", "a2", "d1", "d2", "s1", "s2", "xi2", "fav"
 Z3 = tuple[float, float, float]
 
 
+def innovation(z1: float, y: float, g: tuple) -> Z3:
+    """The output error e = z1 - y and its two fal terms (fal(e, alpha1, delta1), fal(e, alpha2, delta2))."""
+    h, b1, b2, b3, a1, a2, d1, d2, s1, s2, xi2, fav, b0 = g
+    e = z1 - y
+    return e, fal_zoned(e, a1, d1, s1), fal_zoned(e, a2, d2, s2)
+
+
 def han_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) -> Z3:
     """Han's model-assisted ESO: the new (z1, z2, z3) from measurement y_k and input v_{k-1}."""
     h, b1, b2, b3, a1, a2, d1, d2, s1, s2, xi2, fav, b0 = g
-    e = z1 - y
-    fe1 = fal_zoned(e, a1, d1, s1)
-    fe2 = fal_zoned(e, a2, d2, s2)
+    e, fe1, fe2 = innovation(z1, y, g)
     return (z1 + h * (z2 - b1 * e),
             z2 + h * (z3 - b2 * fe1 - xi2 * z2 - unit_backlash(z1) + fav + b0 * v),
             z3 - h * b3 * fe2)
@@ -41,9 +46,7 @@ def han_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) ->
 def plain_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) -> Z3:
     """Han's ESO without the plant model: the new (z1, z2, z3)."""
     h, b1, b2, b3, a1, a2, d1, d2, s1, s2, xi2, fav, b0 = g
-    e = z1 - y
-    fe1 = fal_zoned(e, a1, d1, s1)
-    fe2 = fal_zoned(e, a2, d2, s2)
+    e, fe1, fe2 = innovation(z1, y, g)
     return (z1 + h * (z2 - b1 * e),
             z2 + h * (z3 - b2 * fe1 + b0 * v),
             z3 - h * b3 * fe2)

@@ -232,9 +232,6 @@ class ControllerNode(LifecycleNode):
         self._diag_slot.slack()  # the control is out: the sample's slack
 
     # ------------------------------------------------------------------ diagnostics, end
-    def _publish_diagnostics(self) -> None:
-        self._diag_slot.now()
-
     def _diagnostics_steps(self) -> Iterator[None]:
         self.loop.take_counters()
         return self._diag.steps(self.stats, lambda: state_label(self))
@@ -243,7 +240,7 @@ class ControllerNode(LifecycleNode):
         if self._budget is not None:
             self._budget.stop()
         if self.context.ok():
-            self._publish_diagnostics()
+            self._diag_slot.now()
             # the last controls and estimates reach a recorder that is behind before this writer is gone
             wait_for_acks((self._pub_v, self._pub_obs, self._diag.row, self._diag.status))
         self.loop.take_counters()

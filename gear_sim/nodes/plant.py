@@ -219,7 +219,7 @@ class PlantNode(LifecycleNode):
                 if self.loop.run():  # until stopped, finished or deactivated
                     # the run is over: say so at once (a session then stops the controller before the silence
                     # looks like a lost plant to its watchdog), then let the subscribers acknowledge
-                    self._publish_diagnostics()
+                    self._diag_slot.now()
                     self._wait_acked()
                     self._stop.set(f"finished max_samples = {self.p['max_samples']}")
         except Exception as exc:  # the node reports and stops instead of dying silently
@@ -266,9 +266,6 @@ class PlantNode(LifecycleNode):
         """Before a planned exit: give reliable subscribers (a recorder) time to acknowledge the last samples."""
         wait_for_acks((self._pub_y, self._pub_state, self._pub_applied, self._pub_clock), timeout_s)
 
-    def _publish_diagnostics(self) -> None:
-        self._diag_slot.now()
-
     def _diagnostics_steps(self) -> Iterator[None]:
         self.loop.take_answer_counts()
         return self._diag.steps(self.stats, lambda: state_label(self))
@@ -292,7 +289,7 @@ class PlantNode(LifecycleNode):
                 self.loop.send_confirmations()
             except Exception:
                 pass
-            self._publish_diagnostics()
+            self._diag_slot.now()
         print(self.loop.final_statistics(PROG, reason, self.resolve_topic_name(C.APPLIED_INPUT.name)), flush=True)
         if self._budget is not None:
             print(self._budget.json_line(PROG, self.stats.samples), flush=True)
