@@ -361,15 +361,23 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
                               out=str(tmp_path / "late"), timeout=None, stop_timeout=10.0, no_report=False)
     said = []
     outcome = run_session(plan_from_args(args), say=said.append)
-    assert outcome.status == 0, "\n".join(said)
+    logs = tmp_path / "late" / "logs"
+    story = "\n".join(said + [f"{n}: {final_stats((logs / f'{n}.log').read_text())}" for n in ("plant", "controller")
+                              if (logs / f"{n}.log").is_file()])
+    assert outcome.status == 0, story
     items = {c.topic: c for c in topic_completeness(load_session(outcome.mcap))}
+    ctl = final_stats((logs / "controller.log").read_text())
     for t in (C.DISPLACEMENT, C.CONTROL, C.PLANT_STATE, C.OBSERVER_STATE, C.CLOCK_TOPIC):
         c = items.get(t.resolve())
-        assert c is not None, (t.resolve(), said)
-        assert c.missing == 0 and c.gaps == () and c.recorded == c.published, (c, said)
-        # the plant published all 601 samples; the controller answers what reached it (in real time on a
-        # loaded machine it may lose some: it predicts through them and counts them)
-        assert c.published == 601 if t.publisher == "plant" else c.published >= 540, (c, said)
+        assert c is not None, (t.resolve(), story)
+        assert c.missing == 0 and c.gaps == () and c.recorded == c.published, (c, story)
+        # the plant published all 601 samples; the controller one control a measurement that reached it
+        assert c.published == (601 if t.publisher == "plant" else ctl["controls_published"]), (c, story)
+    # every measurement but the last (sent as the plant stopped) reached the controller and was answered,
+    # or was counted lost (a loaded machine may deschedule it for longer than its queue holds: it predicts
+    # through them)
+    assert ctl["controls_published"] == ctl["meas_received"], story
+    assert ctl["meas_received"] + ctl["meas_lost"] >= 600, story
     # whatever else was published before the recorder listened (the controller's diagnostics) is named
     line = next(s for s in outcome.report_lines if s.startswith("recording "))
     lacking = [c.topic for c in items.values() if c.missing]
