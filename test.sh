@@ -5,16 +5,15 @@
 #      GEAR_TEST_WORKERS pytest-xdist workers (default 4: most of these tests wait on processes and
 #      discovery), handed out one by one, the longest modules first (conftest.py: LONG_MODULES_FIRST),
 #      but the modules that share an expensive fixture, which one worker runs together (marker xdist_group);
-#   2. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, on GEAR_TEST_JAZZY_WORKERS
+#   2. Kilted, the real-time loops (marker 'realtime'), one at a time: their assertions depend on
+#      the loop getting the CPU when it asks.  Beside them, the offline tests (marker 'offline',
+#      set by conftest.py: no ROS 2 participant; the numerics, the offline verbs, the files) on 2
+#      workers in the idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the
+#      CPU the loops leave and send nothing over DDS; their output follows the real-time part's;
+#   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, on GEAR_TEST_JAZZY_WORKERS
 #      workers (default: one more than GEAR_TEST_WORKERS), and but the
 #      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
 #      tested by the other session tests);
-#   3. Kilted, the real-time loops (marker 'realtime'), one at a time: their assertions depend on
-#      the loop getting the CPU when it asks.
-#   Beside parts 2 and 3, the offline tests (marker 'offline', set by conftest.py: no ROS 2
-#      participant; the numerics, the offline verbs, the files) on 2 workers in the idle scheduling
-#      class (scripts/idle.py: SCHED_IDLE), so that they use only the CPU the others leave and send
-#      nothing over DDS; their output follows part 3's;
 #   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time, alone.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
@@ -78,9 +77,7 @@ installs=$!
 run "ROS 2 Kilted: the tests with ROS 2 nodes or participants without the real-time loops ($workers workers)" \
   "$kilted/bin/python" -n "$workers" --dist loadgroup --no-loadscope-reorder -m "not realtime and not offline" test "$@"
 # (a process group of its own, for the trap; started only now: in the idle class beside the CPU-bound
-# part above it would get no CPU for minutes, and its tests' timeouts would run out; beside the two parts
-# below it gets the CPU they leave: Jazzy's integration tests mostly wait on processes and discovery, and
-# the real-time loops run one at a time)
+# part above it would get no CPU for minutes, and its tests' timeouts would run out)
 offline_t0=$SECONDS
 setsid "$kilted/bin/python" scripts/idle.py "$kilted/bin/python" -m pytest -p no:cacheprovider -n 2 \
   --dist loadgroup --no-loadscope-reorder -m offline test "$@" >"$offline_log" 2>&1 &
@@ -89,19 +86,19 @@ wait "$installs" || true  # (its failures are printed below and show again in th
 installs=""
 if [ -s "$installs_log" ]; then echo "test.sh: installing the package for the ros2 tools tests said:" >&2
   cat "$installs_log" >&2; fi
-run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($jazzy_workers workers; the offline tests beside them, idle class)" \
-  "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
-  --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
-  --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
 run "ROS 2 Kilted: the real-time loops, one at a time (the offline tests beside them, idle class)" \
   "$kilted/bin/python" -m realtime test "$@"
 offline_status=0
 wait "$offline_run" || offline_status=$?
 offline_run=""
-echo "=== ROS 2 Kilted: the offline tests (2 workers, idle class, beside the two parts above) ==="
+echo "=== ROS 2 Kilted: the offline tests (2 workers, idle class, beside the real-time loops) ==="
 cat "$offline_log"
 echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
 keep $offline_status
+run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($jazzy_workers workers)" \
+  "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
+  --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
+  --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
 # alone, last: Jazzy's 1 kHz loop needs more CPU per sample than Kilted's (docs/benchmarks.md, the budget) and
 # takes most of both cores; beside the offline part, even in the idle class, it was not served
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \
