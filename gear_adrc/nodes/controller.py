@@ -53,8 +53,8 @@ from gear_sim.loop.rows import RowReader
 from gear_sim.loop.schedule import SlackPublisher
 from gear_sim.loop.stats import ControllerLoopStats, stats_json_line
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, measurement_qos, packed_array, packed_float64,
-                                   publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, MatchedReaders, measurement_qos, packed_array,
+                                   packed_float64, publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
 from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -91,7 +91,10 @@ class ControllerNode(LifecycleNode):
         self._read_y = RowReader(C.DISPLACEMENT.type, 1)
         pub = self.create_publisher
         self._pub_v = pub(Float64, C.CONTROL.name, publisher_qos(C.CONTROL))
-        self._pub_obs = pub(Float64MultiArray, C.OBSERVER_STATE.name, publisher_qos(C.OBSERVER_STATE))
+        self._obs_readers = MatchedReaders()
+        self._pub_obs = self._obs_readers.attach(pub(Float64MultiArray, C.OBSERVER_STATE.name,
+                                                     publisher_qos(C.OBSERVER_STATE),
+                                                     event_callbacks=self._obs_readers.callbacks()))
         self._diag = LoopDiagnosticsPublisher(self, C.CONTROLLER_DIAGNOSTICS, ControllerLoopStats.LABELS, "controller")
         self._diag_slot = SlackPublisher(self._diagnostics_steps, lambda: self.stats.measurements_received)
         self._budget = Budget.from_env()
@@ -225,7 +228,7 @@ class ControllerNode(LifecycleNode):
         self._pub_v.publish(self._pack_v(0.0 if v is None else v))
         self.stats.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
         # unconfigured: no observer, no observer state; volatile, so written only while a reader is matched
-        if v is not None and self._pub_obs.get_subscription_count():
+        if v is not None and self._obs_readers.count:
             ctl = self.ctl
             z1, z2, z3 = ctl.z
             self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))

@@ -43,8 +43,9 @@ from gear_sim.plant import GearPlant
 from gear_sim.loop.progress import RecorderLag
 from gear_sim.ros.clock import other_publishers
 from gear_sim.ros.lifecycle import guard_change_state, start_up, state_label
-from gear_sim.ros.messages import (LoopDiagnosticsPublisher, packed_array, packed_clock, packed_float64, packed_rows,
-                                   publisher_qos, qos_profile, wait_for_acks, warm_up_messages)
+from gear_sim.ros.messages import (LoopDiagnosticsPublisher, MatchedReaders, packed_array, packed_clock,
+                                   packed_float64, packed_rows, publisher_qos, qos_profile, wait_for_acks,
+                                   warm_up_messages)
 from gear_sim.ros.parameters import StartupError, declare_parameters
 from gear_sim.ros.runtime import StopFlag, run_node
 
@@ -74,10 +75,15 @@ class PlantNode(LifecycleNode):
 
         pub = self.create_publisher
         self._pub_y = pub(Float64, C.DISPLACEMENT.name, publisher_qos(C.DISPLACEMENT))
-        self._pub_state = pub(Float64MultiArray, C.PLANT_STATE.name, publisher_qos(C.PLANT_STATE))
+        self._state_readers, self._clock_readers = MatchedReaders(), MatchedReaders()
+        self._pub_state = self._state_readers.attach(pub(Float64MultiArray, C.PLANT_STATE.name,
+                                                         publisher_qos(C.PLANT_STATE),
+                                                         event_callbacks=self._state_readers.callbacks()))
         self._pub_applied = pub(Float64MultiArray, C.APPLIED_INPUT.name, qos_profile(C.APPLIED_INPUT))
         # no /clock publisher at all without publish_clock: another loop's plant may then be the clock
-        self._pub_clock = pub(ClockMsg, C.CLOCK_TOPIC.name, publisher_qos(C.CLOCK_TOPIC)) if p["publish_clock"] else None
+        self._pub_clock = self._clock_readers.attach(pub(ClockMsg, C.CLOCK_TOPIC.name, publisher_qos(C.CLOCK_TOPIC),
+                                                         event_callbacks=self._clock_readers.callbacks())
+                                                     ) if p["publish_clock"] else None
         self._diag = LoopDiagnosticsPublisher(self, C.PLANT_DIAGNOSTICS, PlantLoopStats.LABELS, "plant")
         # raw: v is read from the control's CDR bytes, no message object is built (gear_sim.loop.rows)
         self._read_v = RowReader(C.CONTROL.type, 1)
@@ -216,6 +222,8 @@ class PlantNode(LifecycleNode):
                         return
                 if self._budget is not None and not self.loop.started:
                     self._budget.start()
+                self._state_readers.refresh()  # the gates counted them; their matched events may still wait
+                self._clock_readers.refresh()
                 if self.loop.run():  # until stopped, finished or deactivated
                     # the run is over: say so at once (a session then stops the controller before the silence
                     # looks like a lost plant to its watchdog), then let the subscribers acknowledge
@@ -230,19 +238,19 @@ class PlantNode(LifecycleNode):
     # ------------------------------------------------------------------ topics out (the loop's ports)
     # /clock and the state rows are volatile: a reader gets only what is written once it is matched, so
     # they are built and written only while one is (a write no one reads costs the plant about 35 us a
-    # sample at 1 kHz; the check 2 us)
+    # sample at 1 kHz; gear_sim.ros.messages.MatchedReaders)
     def measurement(self, y: float, t: float) -> None:
         self._pub_y.publish(self._pack_y(y))
         self._published[self._topic_y] += 1
         clock = self._pub_clock
-        if clock is not None and clock.get_subscription_count():
+        if clock is not None and self._clock_readers.count:
             clock.publish(self._pack_clock(t))
             self._published[self._topic_clock] += 1
         if not self.loop.policy.answered:  # no control came for the last sample: no round trip to wait for
             self._diag_slot.slack()
 
     def state(self, row: tuple) -> None:
-        if self._pub_state.get_subscription_count():
+        if self._state_readers.count:
             self._pub_state.publish(self._pack_state(*row))
             self._published[self._topic_state] += 1
 

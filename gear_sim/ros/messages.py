@@ -148,6 +148,41 @@ def diagnostic_array(statuses: "list[Status] | tuple[Status, ...]", stamp: Any) 
     return msg
 
 
+class MatchedReaders:
+    """How many readers a publisher has matched, kept by its matched event instead of asked every sample.
+
+    A volatile topic's message reaches only the readers matched when it is written, so the nodes write
+    /clock and the state rows only while one is.  Asking the middleware
+    (``get_subscription_count``) costs about 2.4 µs a call; the matched event costs nothing per sample.
+    :meth:`refresh` asks at once (a loop's start, after its start-up gates counted the readers, when the
+    event may still wait in the executor).
+
+    Use: ``readers = MatchedReaders()``, ``pub = readers.attach(node.create_publisher(...,
+    event_callbacks=readers.callbacks()))``; then ``readers.count``.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._publisher: Any = None
+
+    def callbacks(self) -> Any:
+        """The publisher's event callbacks: its matched event refreshes the count."""
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        return PublisherEventCallbacks(matched=lambda info: self.refresh())
+
+    def attach(self, publisher: Any) -> Any:
+        """Count ``publisher``'s readers (created with :meth:`callbacks`); returns it."""
+        self._publisher = publisher
+        self.refresh()
+        return publisher
+
+    def refresh(self) -> None:
+        """Ask the middleware now."""
+        if self._publisher is not None:
+            self.count = self._publisher.get_subscription_count()
+
+
 def warm_up_messages() -> None:
     """Serialise one message of each type the nodes publish, now, at start-up.
 
