@@ -341,8 +341,10 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
     from gear_loop.session import supervisor
     from gear_loop.session.plan import plan_from_args
     from gear_loop.session.run import run_session
+    from gear_adrc.nodes.params import NODE_PARAMETERS
     from gear_sim import contract as C
 
+    queue_depth = next(s.default for s in NODE_PARAMETERS if s.name == "measurement_queue_depth")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     children = {}
     real_start = supervisor.Child.start
@@ -373,11 +375,11 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
         assert c.missing == 0 and c.gaps == () and c.recorded == c.published, (c, story)
         # the plant published all 601 samples; the controller one control a measurement that reached it
         assert c.published == (601 if t.publisher == "plant" else ctl["controls_published"]), (c, story)
-    # every measurement but the last (sent as the plant stopped) reached the controller and was answered,
-    # or was counted lost (a loaded machine may deschedule it for longer than its queue holds: it predicts
-    # through them)
+    # every measurement the controller took was answered; the others were counted lost (a loaded machine
+    # may deschedule it for longer than its queue holds: it predicts through them), but for those still
+    # in its queue when it was stopped (at most the queue's depth) and the last, sent as the plant stopped
     assert ctl["controls_published"] == ctl["meas_received"], story
-    assert ctl["meas_received"] + ctl["meas_lost"] >= 600, story
+    assert ctl["meas_received"] + ctl["meas_lost"] >= 600 - queue_depth, story
     # whatever else was published before the recorder listened (the controller's diagnostics) is named
     line = next(s for s in outcome.report_lines if s.startswith("recording "))
     lacking = [c.topic for c in items.values() if c.missing]

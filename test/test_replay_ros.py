@@ -122,12 +122,12 @@ def test_replay_loops_and_drives_clock(tmp_path, ros_env, recording):
     rep = start(replay_cmd(recording, "--loop", "--rate", "4", "--clock", "50", "--topics", "/gear/displacement", "/clock"),
                 ros_env, tmp_path, "rep", stdout=subprocess.PIPE)
     try:
-        while True:  # wait for the playing to start, then let it run about four passes (0.5 s each)
-            line = rep.stdout.readline()
+        while True:  # wait for the playing to start, then let it run about six passes (0.5 s each): at
+            line = rep.stdout.readline()  # least three where the machine runs it at half the rate
             assert line, text_of(tmp_path, "rep")
             if "playing" in line:
                 break
-        time.sleep(2.2)
+        time.sleep(3.2)
         signal_group(rep, signal.SIGINT)
         out, _ = rep.communicate(timeout=30)
         assert rep.returncode == 0
