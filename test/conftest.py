@@ -79,6 +79,17 @@ def ros_domain_id():
 
 
 @pytest.fixture
+def rclpy_context(ros_domain_id: int):
+    """An rclpy context of the test's own, initialised on its domain, shut down after it."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain_id)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
 def ros_env(ros_domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

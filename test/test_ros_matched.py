@@ -15,14 +15,6 @@ from gear_sim.ros.runtime import make_executor  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def context(ros_domain_id):
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain_id)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _spin_until(executor, condition, timeout_s: float = 20.0) -> bool:
     end = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < end:
@@ -31,10 +23,10 @@ def _spin_until(executor, condition, timeout_s: float = 20.0) -> bool:
 
 
 @pytest.mark.parametrize("kind", ["events", "single"])
-def test_the_count_follows_readers_that_come_and_go_without_asking_each_time(context, kind):
-    pub_node = rclpy.create_node("gear_test_matched_pub", context=context)
-    sub_node = rclpy.create_node("gear_test_matched_sub", context=context)
-    executor = make_executor(kind, context)
+def test_the_count_follows_readers_that_come_and_go_without_asking_each_time(rclpy_context, kind):
+    pub_node = rclpy.create_node("gear_test_matched_pub", context=rclpy_context)
+    sub_node = rclpy.create_node("gear_test_matched_sub", context=rclpy_context)
+    executor = make_executor(kind, rclpy_context)
     executor.add_node(pub_node)
     executor.add_node(sub_node)
     try:

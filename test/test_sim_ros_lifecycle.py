@@ -12,14 +12,6 @@ from gear_sim.ros.lifecycle import AUTOSTART, guard_change_state, start_up, stat
 from gear_sim.ros.parameters import StartupError  # noqa: E402
 
 
-@pytest.fixture
-def context(ros_domain_id):
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain_id)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _node(context, refuse_configure: bool = False):
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
@@ -40,8 +32,8 @@ def test_autostart_is_a_read_only_bool_defaulting_to_true():
     assert (AUTOSTART.name, AUTOSTART.type, AUTOSTART.default, AUTOSTART.read_only) == ("autostart", bool, True, True)
 
 
-def test_start_up_configures_and_activates_or_leaves_the_node_unconfigured(context):
-    node = _node(context)
+def test_start_up_configures_and_activates_or_leaves_the_node_unconfigured(rclpy_context):
+    node = _node(rclpy_context)
     try:
         start_up(node, autostart=False)
         assert _state(node) == "unconfigured" == state_label(node)
@@ -51,8 +43,8 @@ def test_start_up_configures_and_activates_or_leaves_the_node_unconfigured(conte
         node.destroy_node()
 
 
-def test_start_up_names_the_transition_that_failed(context):
-    node = _node(context, refuse_configure=True)
+def test_start_up_names_the_transition_that_failed(rclpy_context):
+    node = _node(rclpy_context, refuse_configure=True)
     try:
         with pytest.raises(StartupError, match=r"autostart: the lifecycle transition 'configure' of "
                                                r"/gear_test_lifecycle did not succeed"):
@@ -62,11 +54,11 @@ def test_start_up_names_the_transition_that_failed(context):
         node.destroy_node()
 
 
-def test_a_transition_that_does_not_exist_is_answered_false_and_the_state_stays(context):
+def test_a_transition_that_does_not_exist_is_answered_false_and_the_state_stays(rclpy_context):
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
 
-    node = _node(context)
+    node = _node(rclpy_context)
     try:
         guard_change_state(node)
         start_up(node, autostart=True)
