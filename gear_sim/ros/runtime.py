@@ -20,7 +20,9 @@ with either executor.
 Hung processes: :func:`enable_stack_dumps` (called first thing by
 :func:`run_node` and by the record / replay / session commands) makes
 SIGUSR1 write the Python stack of every thread to stderr (``faulthandler``);
-the process carries on.  ``kill -USR1 PID`` shows where a node is stuck.
+the process carries on.  ``kill -USR1 PID`` shows where a node is stuck.  A ROS teardown
+(``destroy_node``, rclpy's shutdown) that hangs after the node has finished is cut off after
+:data:`TEARDOWN_TIMEOUT_S`: the stacks go to stderr and the process exits with the node's status.
 """
 from __future__ import annotations
 
@@ -37,6 +39,8 @@ from gear_sim.ros.parameters import StartupError
 
 #: the signal that makes a node or tool write all its threads' Python stacks to stderr
 STACK_DUMP_SIGNAL = signal.SIGUSR1
+#: wall seconds the ROS teardown after a node's finish may take before the process exits without it
+TEARDOWN_TIMEOUT_S = 10.0
 
 
 def enable_stack_dumps() -> None:
@@ -168,7 +172,8 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
             node = build(args, stop, context)
         except StartupError as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr)
-            return 2
+            status = 2
+            return status
         executor = make_executor(node.executor_kind, context)
         executor.add_node(node)
         # everything built so far lives for the whole run: keep it out of the cyclic garbage
@@ -197,6 +202,12 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
             except Exception as exc:  # never lose the clean exit for a reporting problem
                 print(f"{prog}: error while finishing: {type(exc).__name__}: {exc}", file=sys.stderr)
                 status = status or 1
+        # the node has finished (its files closed, its statistics out): a middleware teardown that
+        # hangs must not keep the process (and whoever waits for it) from exiting with its status
+        watchdog = threading.Timer(TEARDOWN_TIMEOUT_S, _exit_after_hung_teardown, (prog, status))
+        watchdog.daemon = True
+        watchdog.start()
+        if node is not None:
             if executor is not None:
                 try:
                     executor.remove_node(node)
@@ -205,6 +216,16 @@ def run_node(prog: str, build: Callable[[list[str], StopFlag, Any], Any],
                     pass
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+        watchdog.cancel()
         for s, h in old.items():
             signal.signal(s, h)
     return status
+
+
+def _exit_after_hung_teardown(prog: str, status: int) -> None:
+    """The teardown hung: say so with every thread's stack, then exit with the node's status."""
+    print(f"{prog}: the ROS teardown did not finish within {TEARDOWN_TIMEOUT_S:g} s (stacks below); "
+          f"exiting with status {status} without it (the node had finished)", file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    sys.stdout.flush()
+    os._exit(status)
