@@ -13,12 +13,9 @@ layout, label, lengths, padding), and then takes all the values of the group
 in one gather.  A message that differs anywhere outside its values is parsed on
 its own, so the result never depends on the layout being fixed.
 
-Kept because ``bench/bench_record.py`` decodes a session this way (behind
-``read_columns``) 6.7-7.5x faster than rosbags' ``deserialize`` per message and
-13-36x faster than mcap-ros2-support's decoder: the report's read of a
-10-minute session at 1 kHz (4.8 M messages) projects to 30-44 s, against
-228-308 s (rosbags), 639-772 s (rclpy's ``deserialize_message`` per message)
-and 535-1099 s (mcap-ros2-support).
+Kept for the report's read of long sessions, which ``bench/bench_record.py``
+measures against rosbags', rclpy's and mcap-ros2-support's decoders per
+message (docs/recording.md, "What is on the ``mcap`` library").
 
 Values, per message: ``Float64`` -> ``[data]``; ``Clock`` -> ``[sec + nanosec * 1e-9]``
 (seconds); ``Float64MultiArray`` -> its ``data`` (and the label of the first

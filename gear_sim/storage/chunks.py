@@ -11,12 +11,9 @@ record, so a message missing from an index is still read, and a chunk whose
 records do not tile is damaged.  The header fields of all messages of a chunk
 are then taken with one numpy gather.
 
-Kept because ``bench/bench_record.py`` reads a session with mcap's
-``make_reader`` (a record object per message) 5.1-7.2x slower than
-``iter_messages`` does on these blocks: projected to a 10-minute session at
-1 kHz (4.8 M messages), 247-287 s against 34-49 s.  Finding the messages from
-the message indexes, rather than walking every record, makes the report's
-``read_columns`` 1.1-1.5x faster (30-44 s against 45-52 s projected).
+Kept for the report's read of long sessions, which ``bench/bench_record.py``
+measures against mcap's ``make_reader`` (a record object per message), and
+against walking every record instead of the message indexes (docs/recording.md, "What is on the ``mcap`` library").
 
 Chunks whose message time ranges overlap are merged into one :class:`Block`
 and sorted by log time (stable: file order among equal times), so that the

@@ -5,11 +5,9 @@ all indexes, statistics, summary offsets, repeated schemas and channels and
 CRCs (chunk, data section, summary), for the same calls; but
 :meth:`McapBatchWriter.add_messages` builds a whole batch of message records
 with one ``struct`` pack and one ``join`` per chunk, and its message indexes
-with numpy, instead of mcap's per-message record objects.  Kept because
-``bench/bench_record.py`` measures it 2.2-2.7x mcap's ``Writer`` with the
-1 kHz recorder's chunks: at the loop's 8 topics at 1 kHz the writing takes
-14-18 % of one CPU with it and 36-49 % with mcap's ``Writer`` (loaded runs), on
-a 2-core machine that the plant and the controller nearly fill.
+with numpy, instead of mcap's per-message record objects: kept for the
+recorder's CPU at 1 kHz, which ``bench/bench_record.py`` measures against
+mcap's ``Writer`` (docs/recording.md, "What is on the ``mcap`` library").
 
 Records other than messages (header, schemas, channels, chunk, indexes,
 statistics, footer) are few and written with ``mcap.records``.

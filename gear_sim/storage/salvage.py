@@ -8,10 +8,8 @@ plausible record to resynchronise on after damage.  What a recovery found is
 a :class:`RecoveryResult`, with a :class:`SkippedRange` per damaged stretch.
 The record headers are walked by :mod:`.records`, as everywhere else.
 
-Kept because mcap's ``StreamReader`` stops at the first damaged record: in
-``bench/bench_record.py``, one flipped byte in the middle chunk of a
-100 000-message session leaves it 50 000 messages, and ``recover`` 98 750
-(all but that chunk's 1 250).
+Kept because mcap's ``StreamReader`` stops at the first damaged record, where
+``recover`` goes on past it (``bench/bench_record.py``; docs/recording.md, "What is on the ``mcap`` library").
 """
 from __future__ import annotations
 
