@@ -73,9 +73,7 @@ def _reliable(depth: int) -> QosRecord:
 #: recorder descheduled for a while.  Lockstep flow control keeps a writer at most
 #: ``lockstep_recorder_lag`` + 2 messages ahead of what the recorder received, so the lag is bounded
 #: by this depth less :data:`LAG_MARGIN`.  Not deeper: Fast DDS does work proportional to the depth
-#: once every depth messages of a writer, in the publishing thread (at 1000 the plant's publish
-#: stalled for 6.7-8 ms once a second, several 1 kHz deadlines; at 250 its work per tick stayed under
-#: 0.6 ms; docs/ros.md, "QoS")
+#: once every depth messages of a writer, in the publishing thread (docs/ros.md, "QoS", has the figures)
 PUBLISHER_HISTORY_DEPTH = 256
 #: what a lockstep recorder's lag must stay below a writer's history by (the messages in flight)
 LAG_MARGIN = 8

@@ -342,9 +342,10 @@ def test_a_recorder_that_is_late_for_the_controller_loses_nothing(tmp_path, scen
     from gear_loop.session.plan import plan_from_args
     from gear_loop.session.run import run_session
     from gear_adrc.nodes.params import NODE_PARAMETERS
+    from gear_sim.spec import defaults
     from gear_sim import contract as C
 
-    queue_depth = next(s.default for s in NODE_PARAMETERS if s.name == "measurement_queue_depth")
+    queue_depth = defaults(NODE_PARAMETERS)["measurement_queue_depth"]
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     children = {}
     real_start = supervisor.Child.start
