@@ -8,6 +8,7 @@ into a dump.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
 from pathlib import Path
@@ -27,7 +28,9 @@ def test_sigusr1_dumps_a_running_node_s_stacks_and_the_node_keeps_running(ros_en
         ctl.wait_for("controller ready", 60)
         dump = collect_stacks(ctl.proc, ctl.text)
         assert "SIGUSR1" in dump, dump
-        assert "Current thread" in dump and 'File "' in dump, dump
+        # faulthandler heads a thread's stack "Current thread 0x..." when the signal finds it holding
+        # the GIL, and "Thread 0x..." otherwise: either is the node's stack
+        assert re.search(r"(Current thread|Thread) 0x[0-9a-f]+", dump) and 'File "' in dump, dump
         assert "run_node" in dump, dump           # where the node spins
         assert ctl.proc.poll() is None             # still running ...
         ctl.wait_for("controller ready", 5)
