@@ -148,6 +148,16 @@ PLANT_STATE = Topic("plant_state", "gear/plant_state", FLOAT64_ARRAY, STATE_QOS,
 OBSERVER_STATE = Topic("observer_state", "gear/observer_state", FLOAT64_ARRAY, STATE_QOS, "controller",
                        labels=("t", "z1", "z2", "z3", "v"),
                        description="t_k, the estimates after the update with y_k, and v_k")
+
+
+def state_row_due(k: int, every: int) -> bool:
+    """Whether sample k's row goes on gear/plant_state when the state is published every ``every`` samples
+    (``state_publish_every``): the samples with k % every == 0.  The controller's row made from y_k holds
+    estimates that refer to sample k + 1, so it goes out where ``state_row_due(k + 1, every)``: the two
+    topics then have the same samples, and every estimate recorded has its truth."""
+    return every == 1 or k % every == 0
+
+
 CLOCK_TOPIC = Topic("clock", "/clock", CLOCK, CLOCK_QOS, "plant",
                     description="simulation time t_k (the plant is the clock source)")
 PLANT_DIAGNOSTICS = Topic("plant_diagnostics", "gear/plant/diagnostics", FLOAT64_ARRAY, DIAGNOSTICS_QOS,
@@ -196,5 +206,5 @@ __all__ = ["Topic", "TOPICS", "TOPIC_NAMES", "BY_ROLE", "DISPLACEMENT", "CONTROL
            "CLOCK_TOPIC", "PLANT_DIAGNOSTICS", "CONTROLLER_DIAGNOSTICS", "DIAGNOSTICS", "ANY_NODE",
            "DIAGNOSTIC_ARRAY", "RECORDER_PROGRESS", "LOOP_QOS", "STATE_QOS", "CLOCK_QOS", "PUBLISHER_HISTORY_DEPTH",
            "LAG_MARGIN", "DIAGNOSTICS_QOS", "CLOCK_SUBSCRIPTION_QOS", "APPLIED_INPUT", "APPLIED_INPUT_QOS", "FLOAT64",
-           "FLOAT64_ARRAY", "CLOCK", "resolve_name",
+           "FLOAT64_ARRAY", "CLOCK", "resolve_name", "state_row_due",
            "topics_of"]

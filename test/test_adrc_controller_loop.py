@@ -277,3 +277,40 @@ def test_real_time_tells_every_samples_applied_input_once_confirmations_in_block
     assert ports.ctl.ctl.input_corrections == news  # a confirmation changes nothing
     # every answered sample was integrated when its answer came, before its tick
     assert plant.prepared_steps == n - news
+
+
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_state_publish_every_n_sends_the_rows_of_every_nth_sample_and_changes_nothing_else(lockstep):
+    """state_publish_every = 7: the state rows of the samples k % 7 == 0 go out, with the values the
+    per-sample run sends for them; the trajectory and (real time) every sample's confirmation stay."""
+    n, every = 150, 7
+    runs = {}
+    for each in (1, every):
+        settings = {s.name: s.default for s in PLANT_PARAMETERS}
+        settings.update(lockstep=lockstep, omega=1.6, max_samples=n, rate_hz=250.0, busy_wait_us=0,
+                        state_publish_every=each)
+        plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
+
+        class Ports(Wire):
+            def __init__(self, ctl):
+                super().__init__(ctl)
+                self.told = []
+
+            def applied(self, rows):
+                self.told += [rows[i] for i in range(0, len(rows), 2)]
+                super().applied(rows)
+
+        ports = Ports(controller_loop())
+        ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=250.0), ports, LOG,
+                                            lockstep=lockstep, stopped=lambda: False, trajectory=Trajectory())
+        assert loop.run() is True
+        runs[each] = (ports, {c: np.frombuffer(a) for c, a in loop.trajectory._cols.items()}, plant.h)
+    (full, traj_full, h), (thin, traj_thin, _) = runs[1], runs[every]
+    assert len(full.states) == n
+    assert [round(r[0] / h) for r in thin.states] == list(range(0, n, every))
+    if lockstep:  # deterministic: the same rows, bit for bit, and the same samples
+        assert thin.states == [r for r in full.states if round(r[0] / h) % every == 0]
+        for c in ("t", "y", "x1", "x2", "x3", "v"):
+            assert np.array_equal(traj_thin[c], traj_full[c]), c
+    else:  # every sample's v applied still reaches the controller once
+        assert sorted(thin.told) == list(traj_thin["t"])

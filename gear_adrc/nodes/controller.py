@@ -4,7 +4,8 @@ One observer update per displacement received (docs/model.md): ``v_k =
 Controller.step(y_k)``, published on ``gear/control`` (exactly one control per
 displacement, so the plant can match answers to samples by order), then
 ``gear/observer_state`` = [t_k, z1, z2, z3, v_k] (t_k: the sample processed;
-the estimates z refer to t_k + h, see docs/adrc.md).
+the estimates z refer to t_k + h, see docs/adrc.md; with ``state_publish_every`` N only where
+k + 1 is a multiple of N, :func:`gear_sim.contract.state_row_due`).
 
 Every :class:`gear_adrc.config.ControllerConfig` field is a ROS parameter
 (with its range and description from :data:`gear_adrc.config.PARAMETERS`);
@@ -48,6 +49,7 @@ from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.controller_loop import ControllerLoop
 from gear_adrc.nodes.params import CONFIG_FIELDS, CONTROLLER_NODE_PARAMETERS, NODE_PARAMETERS  # noqa: F401
 from gear_sim import contract as C
+from gear_sim.contract import state_row_due
 from gear_sim.loop.budget import CONTROLLER_PARTS, Budget
 from gear_sim.loop.rows import RowReader
 from gear_sim.loop.schedule import SlackPublisher
@@ -82,6 +84,7 @@ class ControllerNode(LifecycleNode):
         self.p = {s.name: values[s.name] for s in NODE_PARAMETERS}
         self.executor_kind = self.p["executor"]
         self.busy_poll = bool(self.p["busy_poll"])
+        self._state_every = int(self.p["state_publish_every"])
         self.stats = ControllerLoopStats()
         self.loop = ControllerLoop(config, self.p, self.stats, self.get_logger(), take_news=self._take_waiting_news,
                                    on_config=self._subscribe_applied_input)
@@ -227,11 +230,14 @@ class ControllerNode(LifecycleNode):
             v = self.loop.measure(y, None)
         self._pub_v.publish(self._pack_v(0.0 if v is None else v))
         self.stats.compute.add((time.perf_counter_ns() - t_in) * 1e-3)
-        # unconfigured: no observer, no observer state; volatile, so written only while a reader is matched
+        # unconfigured: no observer, no observer state; volatile, so written only while a reader is matched;
+        # with state_publish_every N, only where the estimates refer to a sample whose truth the plant publishes
         if v is not None and self._obs_readers.count:
             ctl = self.ctl
-            z1, z2, z3 = ctl.z
-            self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))
+            every = self._state_every
+            if every == 1 or state_row_due(round(ctl.t_last / ctl.config.h) + 1, every):
+                z1, z2, z3 = ctl.z
+                self._pub_obs.publish(self._pack_obs(ctl.t_last, z1, z2, z3, v))
         self._diag_slot.slack()  # the control is out: the sample's slack
 
     # ------------------------------------------------------------------ diagnostics, end

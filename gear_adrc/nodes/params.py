@@ -10,7 +10,7 @@ from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES
 from gear_sim import contract as C
 from gear_sim.ros.lifecycle import AUTOSTART
-from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR
+from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, STATE_PUBLISH_EVERY
 from gear_sim.spec import ParamSpec, join, names
 
 #: settings of the node itself (the ControllerConfig fields come from gear_adrc.config.PARAMETERS)
@@ -33,6 +33,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
                           "that enable_time and observer_state t are the plant's simulation time even when the "
                           "controller starts late (costs one more message per sample; false: t0 = 0)"),
     DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.CONTROLLER_DIAGNOSTICS.name}"),
+    STATE_PUBLISH_EVERY.with_(description=f"publish {C.OBSERVER_STATE.name} only for the measurements y_k whose "
+                                          f"estimates refer to a sample the plant publishes the state of "
+                                          f"((k + 1) % N == 0; 1: every measurement); give the plant the same N"),
     ParamSpec("busy_poll", bool, False, read_only=True,
               description="poll for measurements without sleeping: lower and steadier latency for one busy CPU "
                           "core"),

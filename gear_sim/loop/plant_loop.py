@@ -28,6 +28,7 @@ import threading
 import time
 from typing import Any, Callable, Mapping, Optional, Protocol
 
+from gear_sim.contract import state_row_due
 from gear_sim.loop.answers import MAX_OUTSTANDING_ANSWERS, AnswerMatcher, spin_until
 from gear_sim.loop.policy import ControlPolicy, Log
 from gear_sim.loop.schedule import DeadlineSchedule
@@ -65,7 +66,9 @@ class PlantLoop:
     ----------
     plant : the simulated gear pair.
     settings : the plant's parameters, read when used (``rate_hz``, ``busy_wait_us``, ``max_samples``,
-        ``lockstep_max_rate_hz``, ``wait_for_controller`` and the policy's).
+        ``lockstep_max_rate_hz``, ``wait_for_controller`` and the policy's); ``state_publish_every`` (default 1)
+        once: the state rows of the samples k = round(t_k / h) with k % N == 0 go to ``ports.state``, the
+        others are only kept (:func:`gear_sim.contract.state_row_due`).
     stats : the loop statistics it keeps.
     ports : publishers and ``spin_once``.
     log : info / warning messages.
@@ -93,6 +96,8 @@ class PlantLoop:
         self._first_answer_wait = False  # waiting for the answer to y_0: its round trip is no loop latency
         self._paused_ns: Optional[int] = None
         self._state_row = (0.0, 0.0, 0.0, 0.0, 0.0)
+        self.state_every = int(settings.get("state_publish_every", 1))
+        self._state_row_due = True  # the kept row's sample is one whose state is published
         self.state_due = False  # the state row of the last integrated sample is not published yet
         self._news_due = False  # real time: its v applied is a confirmation to send
         self._confirm: list[float] = []  # real time: confirmations not sent yet, t_a, v_a, t_b, v_b, ...
@@ -260,7 +265,8 @@ class PlantLoop:
             confirm += (self._state_row[0], self._state_row[4])
             if len(confirm) >= 2 * CONFIRM_ROWS:
                 self.send_confirmations()
-        self.ports.state(self._state_row)
+        if self._state_row_due:
+            self.ports.state(self._state_row)
 
     def send_confirmations(self) -> None:
         """Send the confirmations not sent yet (at a pause, at the end, with a row of news)."""
@@ -287,5 +293,7 @@ class PlantLoop:
         st.controls_clamped = plant.clamped_count
         st.interlock_samples = plant.interlocked_count
         self._state_row = (t, x1, x2, x3, v)
+        if self.state_every != 1:
+            self._state_row_due = state_row_due(round(t / plant.h), self.state_every)
         if self.trajectory is not None:
             self.trajectory.add(t, self._y, x1, x2, x3, v, policy.answered, policy.control_age)

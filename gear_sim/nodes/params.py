@@ -10,7 +10,7 @@ from gear_sim import contract as C
 from gear_sim.params import GEAR_PARAMETERS
 from gear_sim.plant import PLANT_SETTINGS
 from gear_sim.ros.lifecycle import AUTOSTART
-from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR
+from gear_sim.ros.parameters import DIAGNOSTICS_PERIOD, EXECUTOR, STATE_PUBLISH_EVERY
 from gear_sim.spec import INT64_MAX, ParamSpec, join, names
 
 P = ParamSpec
@@ -70,6 +70,10 @@ NODE_SETTINGS: tuple[ParamSpec, ...] = (
       description="publish the simulation time on /clock (one message per sample); false: no /clock publisher, "
                   "for every loop in a ROS domain but one (a plant that should publish refuses while another does)"),
     DIAGNOSTICS_PERIOD.with_(description=f"wall seconds between loop statistics on {C.PLANT_DIAGNOSTICS.name}"),
+    STATE_PUBLISH_EVERY.with_(description=f"publish {C.PLANT_STATE.name} for the samples k with k % N == 0 only "
+                                          f"(1: every sample; at rate_hz samples/s the state goes out at "
+                                          f"rate_hz / N Hz, as ros2_control's state_publish_rate); give the "
+                                          f"controller the same N"),
     P("trajectory_file", str, "", read_only=True,
       description="if set, write every sample (t, y, x1, x2, x3, v, answered, control_age: real time, the "
                   "age of the last valid control in sample periods) to this .npz file at shutdown"),

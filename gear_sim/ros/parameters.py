@@ -1,8 +1,8 @@
 """Declared ROS parameters from :mod:`gear_sim.spec` specs (imports rclpy lazily).
 
 :func:`descriptor` turns a :class:`~gear_sim.spec.ParamSpec` into a ROS
-descriptor with its range; :data:`EXECUTOR` and :data:`DIAGNOSTICS_PERIOD` are
-the settings both nodes have.
+descriptor with its range; :data:`EXECUTOR`, :data:`DIAGNOSTICS_PERIOD` and
+:data:`STATE_PUBLISH_EVERY` are the settings both nodes have.
 
 :func:`declare_parameters` checks the overrides a parameter file or ``-p``
 gave before declaring (unknown key, wrong type, out of range:
@@ -31,6 +31,11 @@ EXECUTOR = ParamSpec("executor", str, "events", choices=("events", "single"), re
                                  "(SingleThreadedExecutor)")
 DIAGNOSTICS_PERIOD = ParamSpec("diagnostics_period", float, 1.0, 0.05, 3600.0, read_only=True,
                                description="wall seconds between loop statistics on the node's diagnostics topic")
+STATE_PUBLISH_EVERY = ParamSpec("state_publish_every", int, 1, 1, 1_000_000, read_only=True,
+                                description="publish the node's state row for every N-th sample only (1: every "
+                                            "sample; at rate_hz samples/s the state then goes out at rate_hz / N "
+                                            "Hz, as ros2_control's state_publish_rate); give the plant and the "
+                                            "controller the same N")
 
 
 class StartupError(RuntimeError):
