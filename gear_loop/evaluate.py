@@ -21,6 +21,7 @@ from gear_loop.report.figures import save_figure
 from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
+from gear_loop.report.matching import row_spacing, sample_numbers
 from gear_loop.report.samples import assemble_samples
 from gear_loop.rerun import ErrorStats, ObserverRun, as_result, error_stats, fill_measurements, rerun_observer
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
@@ -119,7 +120,8 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
              recorded_v: np.ndarray, recorded_config: ControllerConfig, candidate: ControllerConfig,
              plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *,
              feed: str = "applied", candidate_name: str = "re-tuned", fresh_start: bool = True,
-             noise_free: bool = False, unseen: Optional[np.ndarray] = None) -> Evaluation:
+             noise_free: bool = False, unseen: Optional[np.ndarray] = None,
+             first_update: Optional[int] = None) -> Evaluation:
     """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``.
 
     Parameters
@@ -141,6 +143,9 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         is then reconstructed from the truth (see :func:`fill_measurements`).
     unseen : rows whose measurement the recorded controller never received (shape (n,) bool);
         the re-runs skip them too, so that they see the stream it saw.
+    first_update : the row of the recorded controller's first update (default: its first recorded
+        estimate, else the first measurement); an observer_state recorded for every N-th sample
+        only begins after it.
 
     Missing rows: a control missing from ``v_applied`` is replaced by the one the recorded
     controller published for that sample, and if that is lost too (for the re-tuned run) by
@@ -164,7 +169,10 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         raise EvaluationError(f"the recording holds no measurement ({C.DISPLACEMENT.resolve()}) matched to a "
                               "plant sample")
     # start where the recorded controller started, so that 'same gains' reproduces it
-    start = int(started[0]) if len(started) else int(have_y[0])
+    if first_update is not None:
+        start = int(first_update)
+    else:
+        start = int(started[0]) if len(started) else int(have_y[0])
     if feed == "applied":
         v_feed = np.where(np.isfinite(v_applied), v_applied, recorded_v)
     else:
@@ -296,11 +304,16 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     # the controller's publisher counts from 1: a first recorded sequence number above 1 means the
     # recording started after the controller's first update
     fresh = int(obs.seq[0]) <= 1
+    first_update = None
+    if fresh and row_spacing(sample_numbers(obs.column("t"), s.h)) > 1:
+        # observer_state every N-th sample: the controller's first update is that of its first control
+        controls = np.flatnonzero(np.isfinite(s.v_cmd) & np.isfinite(s.y))
+        first_update = int(controls[0]) if len(controls) else None
     noise = (session.scenario.get("plant") or {}).get("noise_std", 0.0)
     noise_free = noise in (0, 0.0, None)
     ev = evaluate(s.t, s.y, s.x1, s.x2, s.x3, s.v, (s.z1, s.z2, s.z3), s.v_cmd, rec_cfg, cand, plant, windows,
                   feed=feed, fresh_start=fresh, noise_free=noise_free,
-                  unseen=s.unseen if len(s.unseen) == len(s.t) else None)
+                  unseen=s.unseen if len(s.unseen) == len(s.t) else None, first_update=first_update)
     ev.meta.update(fresh_start=fresh, noise_free=noise_free, session=str(session.path),
                    controller_missed=int(np.count_nonzero(s.unseen)), controller_match=s.controller_match,
                    scenario=session.scenario.get("scenario"),

@@ -22,7 +22,8 @@ DIAGNOSTICS_LABEL = "samples,rate_hz,late_samples"
 
 def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, rate_hz: float = 100.0,
                           latency_s: float = 2e-4, start_ns: int = 1_700_000_000_000_000_000,
-                          diagnostics_every: int = 100, drop: dict[str, set[int]] | None = None) -> Path:
+                          diagnostics_every: int = 100, drop: dict[str, set[int]] | None = None,
+                          state_every: int = 1) -> Path:
     """Write an offline closed-loop run as the ROS loop's topics into an MCAP file (real CDR messages).
 
     Per sample k, in this order, with source times ``start + k/rate_hz``
@@ -34,7 +35,9 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
     row.  Sequence numbers count from 1 per topic.  Useful to compare an
     offline run with a ROS session through the same report.  ``drop``: role -> the samples k
     whose message of that role is left out (its sequence number is used all the same, as for
-    a message the recorder missed).
+    a message the recorder missed).  ``state_every`` N > 1: as the nodes with ``state_publish_every`` N,
+    plant_state only for the samples k % N == 0, written after y_{k+1}, and observer_state only where
+    (k + 1) % N == 0.
     """
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
@@ -63,6 +66,11 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
         if sample[0] not in drop.get(name, ()):
             w.write(ids[name], data, pub + 50_000, pub, seq[name])
 
+    def state(k: int, pub: int) -> None:
+        sample[0] = k
+        put("plant_state", arr(C.PLANT_STATE.label, (float(result.t[k]), result.x1[k], result.x2[k], result.x3[k],
+                                                     result.v[k])), pub)
+
     try:
         for k in range(len(result.t)):
             sample[0] = k
@@ -73,13 +81,21 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
             c.clock.sec, c.clock.nanosec = sec, int(round((tk - sec) * 1e9))
             put("clock", serialize_message(c), base)
             put("displacement", serialize_message(Float64(data=float(result.y[k]))), base + 1000)
-            put("plant_state", arr(C.PLANT_STATE.label, (tk, result.x1[k], result.x2[k], result.x3[k],
-                                                         result.v[k])), base + 2000)
+            if state_every == 1:
+                put("plant_state", arr(C.PLANT_STATE.label, (tk, result.x1[k], result.x2[k], result.x3[k],
+                                                             result.v[k])), base + 2000)
+            elif k >= 1 and (k - 1) % state_every == 0:  # the row of sample k - 1 goes out after y_k
+                state(k - 1, base + 2000)
+                sample[0] = k
             put("control", serialize_message(Float64(data=float(result.v_cmd[k]))), base + 1000 + lat_ns)
-            put("observer_state", arr(C.OBSERVER_STATE.label, (tk, result.z1[k], result.z2[k], result.z3[k],
-                                                               result.v_cmd[k])), base + 2000 + lat_ns)
+            if state_every == 1 or (k + 1) % state_every == 0:
+                put("observer_state", arr(C.OBSERVER_STATE.label, (tk, result.z1[k], result.z2[k], result.z3[k],
+                                                                   result.v_cmd[k])), base + 2000 + lat_ns)
             if diagnostics_every and k % diagnostics_every == diagnostics_every - 1:
                 put("plant_diagnostics", arr(DIAGNOSTICS_LABEL, (k + 1, rate_hz, 0.0)), base + 3000)
+        last = len(result.t) - 1
+        if state_every > 1 and last % state_every == 0:  # the last sample's row, after its y (no y_{k+1})
+            state(last, start_ns + last * dt_ns + 4000)
     except BaseException:
         w.abort()
         raise

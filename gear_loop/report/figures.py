@@ -42,15 +42,17 @@ def save_figure(fig: Any, path: str | os.PathLike, suptitle: str = "", top: floa
 
 
 def _seg_mask(samples: SessionSamples, w: SegmentWindow, *, window_only: bool) -> np.ndarray:
+    """The rows of a segment (or of its metrics window) that have the plant's truth."""
     a = w.window_start if window_only else w.start
     eps = 1e-9 * samples.h
-    return (samples.t >= a - eps) & (samples.t <= w.stop + eps)
+    return (samples.t >= a - eps) & (samples.t <= w.stop + eps) & np.isfinite(samples.x1)
 
 
 def _last_span(samples: SessionSamples, start: float, stop: float, span: float) -> tuple[float, np.ndarray]:
-    """The start of the last ``span`` time units of [start, stop], and the mask of its samples."""
+    """The start of the last ``span`` time units of [start, stop], and the mask of its rows with the truth
+    (every row, or every ``state_every``-th: lines drawn through them, not broken at the rows between)."""
     a = max(start, stop - span)
-    return a, (samples.t >= a - 1e-9) & (samples.t <= stop + 1e-9)
+    return a, (samples.t >= a - 1e-9) & (samples.t <= stop + 1e-9) & np.isfinite(samples.x1)
 
 
 def plot_time_history(samples: SessionSamples, windows: Mapping[str, SegmentWindow], path: str | os.PathLike,

@@ -13,7 +13,7 @@ from typing import Optional
 
 import numpy as np
 
-from gear_loop.report.matching import controller_rows, match_by_sequence, sample_numbers
+from gear_loop.report.matching import controller_rows, displacement_samples, sample_numbers
 from gear_loop.report.recording import RecordedSession, TopicData
 from gear_loop.report.samples import SessionSamples
 
@@ -70,7 +70,7 @@ def loop_latency(session: RecordedSession, samples: SessionSamples) -> LatencySt
         return empty
     h = samples.h
     k_ps = sample_numbers(ps.column("t"), h)
-    k_disp, _ = match_by_sequence(ps.seq, k_ps, disp.seq)
+    k_disp = displacement_samples(ps.seq, ps.pub_ns, k_ps, disp, samples.state_every)
     k_ctl = controller_rows(session, h, k_disp if not np.all(k_disp < 0) else None).k_ctl
     if k_ctl is None:
         return empty

@@ -86,7 +86,7 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
     if not metrics.windows:
         raise ReportError(f"{session.path}: no segment of 2 samples or more")
     sections = {name: sampled_poincare_section(samples.t, samples.x1, samples.x2, plant.omega,
-                                       start=w.window_start, stop=w.stop, h=samples.h)
+                                       start=w.window_start, stop=w.stop, h=samples.h * samples.state_every)
                 for name, w in metrics.windows.items()}
     lat = loop_latency(session, samples)
     files: dict[str, Path] = {}
@@ -101,7 +101,8 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
                                      "gaps": [list(g) for g in c.gaps]} for c in completeness}
     doc["scenario"] = session.scenario
     doc["scenario_source"] = session.scenario_source
-    doc["samples"] = {"n": len(samples), "h": samples.h, "gaps": samples.gaps, "matched": samples.matched,
+    doc["samples"] = {"n": len(samples), "h": samples.h, "state_every": samples.state_every,
+                      "state_rows": samples.state_rows, "gaps": samples.gaps, "matched": samples.matched,
                       "controller_match": samples.controller_match,
                       "controller_missed": int(np.count_nonzero(samples.unseen)),
                       "control_on_time": samples.control_on_time, "control_on_source": samples.control_on_source}

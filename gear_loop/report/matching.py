@@ -1,9 +1,10 @@
 """Which plant sample k each recorded message belongs to.
 
-The plant publishes one displacement and one plant_state per sample, the
-controller one control and one observer_state per measurement it processes;
+The plant publishes one displacement per sample and one plant_state per sample
+(with ``state_publish_every`` N, per N-th sample), the controller one control
+per measurement it processes and one observer_state with it (or per N-th);
 publisher sequence numbers, the t columns and the source time stamps tie
-them together (see :func:`controller_rows`).
+them together (see :func:`displacement_samples`, :func:`controller_rows`).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from typing import Optional
 import numpy as np
 
 from gear_loop.errors import ReportError
-from gear_loop.report.recording import RecordedSession
+from gear_loop.report.recording import RecordedSession, TopicData
 
 
 def sample_numbers(t: np.ndarray, h: float) -> np.ndarray:
@@ -27,6 +28,36 @@ def match_by_sequence(seq_a: np.ndarray, k_a: np.ndarray, seq_b: np.ndarray) -> 
         return np.full(len(seq_b), -1, dtype=np.int64), 0
     offset = int(np.median(seq_a - k_a))
     return seq_b - offset, offset
+
+
+def row_spacing(k: np.ndarray) -> int:
+    """N of a topic published for every N-th sample (``state_publish_every``): the greatest common divisor
+    of the steps between its sample numbers ``k`` (1 for fewer than two distinct samples)."""
+    d = np.diff(np.unique(k))
+    return int(np.gcd.reduce(d)) if len(d) else 1
+
+
+def displacement_samples(ps_seq: np.ndarray, ps_pub_ns: np.ndarray, k_ps: np.ndarray, disp: TopicData,
+                         every: int = 1) -> np.ndarray:
+    """Sample numbers of the displacements (-1 each when they cannot be told) from the plant's sequence
+    numbers.
+
+    ``ps_seq``, ``ps_pub_ns``, ``k_ps``: the plant_state messages' sequence numbers, source times and
+    sample numbers, published every ``every`` samples.  Every sample: plant_state and displacement count one message a sample, so the offset of
+    sequence number to sample is the same (:func:`match_by_sequence`).  Every N-th: the state row of
+    sample k goes out after y_{k+1} and before y_{k+2}, so the last displacement published before it
+    (source time stamps, one process's clock) is y_{k+1}; the offset is the median over those pairs.
+    """
+    if every == 1:
+        return match_by_sequence(ps_seq, k_ps, disp.seq)[0]
+    unknown = np.full(len(disp), -1, dtype=np.int64)
+    if not (len(ps_pub_ns) and np.any(ps_pub_ns) and np.any(disp.pub_ns) and np.any(disp.seq)):
+        return unknown
+    seq_next = last_published_before(ps_pub_ns, disp.pub_ns, disp.seq)
+    ok = seq_next > 0
+    if not np.any(ok):
+        return unknown
+    return disp.seq - int(np.median(seq_next[ok] - (k_ps[ok] + 1)))
 
 
 def last_published_before(pub_ns: np.ndarray, ref_pub_ns: np.ndarray, ref_k: np.ndarray) -> np.ndarray:
@@ -85,6 +116,13 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
     fell behind for a while and caught up again missed nothing: its t column is exact.)
     A control belongs to the observer_state with the same publisher sequence number
     (both are published once per processed measurement).
+
+    With ``state_publish_every`` N (observer_state every N-th sample, :func:`row_spacing`), the t
+    column is exact as ever; a skipped sample shows as a step of more than N, and only the skipped
+    samples on that grid count as unseen.  A control belongs to the sample of the observer_state
+    published next after it (the same callback sends the control, then the state), and the controls
+    between two such anchors to the samples between them, counted on, where the anchors are as many
+    samples apart as controls (no measurement skipped between them); otherwise they stay unknown (-1).
     """
     obs, ctl = session.get("observer_state"), session.get("control")
     disp = session.get("displacement")
@@ -98,9 +136,10 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
         except KeyError as exc:
             raise ReportError(str(exc)) from None
         k_obs = k_t
+        every = row_spacing(k_t)
         missed = 0
         order = np.argsort(obs.seq, kind="stable")
-        follows_plant = bool(np.any((np.diff(obs.seq[order]) == 1) & (np.diff(k_t[order]) > 1)))
+        follows_plant = every > 1 or bool(np.any((np.diff(obs.seq[order]) == 1) & (np.diff(k_t[order]) > 1)))
         if stamps and not follows_plant and np.any(obs.seq) and np.any(disp.seq):
             # the displacement numbered like the controller's first update is the first it processed
             first_k = int(k_t[np.argmin(obs.seq)]) - int(obs.seq.min()) + 1
@@ -120,12 +159,14 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
         # samples the controller skipped: between two of its consecutive updates (sequence +1)
         order = np.argsort(obs.seq, kind="stable")
         sq, kk = obs.seq[order], k_obs[order]
-        step = (np.diff(sq) == 1) & (np.diff(kk) > 1)
+        step = (np.diff(sq) == 1) & (np.diff(kk) > every)
         if np.any(step):
-            unseen = np.concatenate([np.arange(a + 1, b) for a, b in zip(kk[:-1][step], kk[1:][step])])
+            unseen = np.concatenate([np.arange(a + every, b, every) for a, b in zip(kk[:-1][step], kk[1:][step])])
     k_ctl = None
     if ctl is not None:
-        if obs is not None and np.any(obs.seq) and np.any(ctl.seq):
+        if obs is not None and every > 1:
+            k_ctl = _controls_between_anchors(obs, k_obs, ctl)
+        elif obs is not None and np.any(obs.seq) and np.any(ctl.seq):
             by_seq = dict(zip(obs.seq.tolist(), k_obs.tolist()))
             k_ctl = np.array([by_seq.get(q, -1) for q in ctl.seq.tolist()], dtype=np.int64)
             miss = k_ctl < 0
@@ -136,3 +177,23 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
             k_ctl = last_published_before(ctl.pub_ns, disp.pub_ns, k_disp)
             method = "time stamps"
     return ControllerRows(k_obs, k_ctl, method, unseen)
+
+
+def _controls_between_anchors(obs: TopicData, k_obs: np.ndarray, ctl: TopicData) -> np.ndarray:
+    """Sample numbers of the controls when observer_state comes every N-th sample (see :func:`controller_rows`)."""
+    out = np.full(len(ctl), -1, dtype=np.int64)
+    if not (np.any(obs.pub_ns) and np.any(ctl.pub_ns) and np.any(ctl.seq)):
+        return out
+    anchor_seq = last_published_before(obs.pub_ns, ctl.pub_ns, ctl.seq)  # the control sent just before each state
+    ok = anchor_seq > 0
+    if not np.any(ok):
+        return out
+    a_seq, first = np.unique(anchor_seq[ok], return_index=True)
+    a_k = k_obs[ok][first]
+    i = np.clip(np.searchsorted(a_seq, ctl.seq, side="right") - 1, 0, len(a_seq) - 1)  # the anchor at or before
+    k = a_k[i] + (ctl.seq - a_seq[i])
+    # counted on only where the next anchor agrees (no measurement skipped in between)
+    nxt = np.minimum(i + 1, len(a_seq) - 1)
+    agrees = (nxt == i) | (a_k[nxt] - a_k[i] == a_seq[nxt] - a_seq[i]) | (ctl.seq == a_seq[i])
+    out[agrees] = k[agrees]
+    return out

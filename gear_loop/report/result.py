@@ -40,8 +40,12 @@ class Report:
     def count_text(self) -> str:
         """'N of M plant samples recorded (K missing)', or 'N samples, K missing' without a known M."""
         s = self.samples
-        recorded = len(s) - s.gaps
         exp = self.expected_samples
+        if s.state_every > 1:  # rows of every N-th sample: count those
+            n = s.state_every
+            of = "" if exp is None else f" of {(exp - 1) // n + 1}"
+            return f"{s.state_rows}{of} plant state rows recorded (every {n}th sample of {len(s)}; {s.gaps} missing)"
+        recorded = len(s) - s.gaps
         if exp is not None:
             return f"{recorded} of {exp} plant samples recorded ({max(exp - recorded, 0)} missing)"
         return f"{len(s)} samples, {s.gaps} missing"

@@ -18,7 +18,7 @@ import numpy as np
 from gear_adrc.closed_loop import ClosedLoopResult
 from gear_adrc.config import ControllerConfig
 from gear_loop.errors import ReportError
-from gear_loop.report.matching import controller_rows, match_by_sequence, sample_numbers
+from gear_loop.report.matching import controller_rows, displacement_samples, row_spacing, sample_numbers
 from gear_loop.report.recording import RecordedSession
 from gear_loop.scenario import scenario_h
 from gear_sim.params import GearParams
@@ -40,10 +40,14 @@ class SessionSamples:
     control_on_time : first t_k with the control law on (inf: never), from the scenario or
         the first non-zero v_cmd.
     control_on_source : where ``control_on_time`` came from.
-    gaps : number of missing plant samples between the first and the last.
+    gaps : number of plant_state rows missing between the first and the last (on the grid of every
+        ``state_every``-th sample).
     matched : messages matched to a sample, per topic.
     controller_match : how the controller's messages were matched (see :func:`controller_rows`).
-    unseen : rows whose measurement the controller never processed.
+    unseen : rows whose measurement the controller never processed (with ``state_every`` N > 1:
+        of the samples on that grid).
+    state_every : the plant's ``state_publish_every`` N (1: a state row every sample; else the truth
+        and the estimates are there for every N-th sample, the other rows NaN).
     """
 
     h: float
@@ -64,28 +68,35 @@ class SessionSamples:
     matched: dict[str, int] = field(default_factory=dict)
     controller_match: str = "t column"
     unseen: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    state_every: int = 1
 
     def __len__(self) -> int:
         return len(self.t)
+
+    @property
+    def state_rows(self) -> int:
+        """The plant_state rows recorded (one per sample, or per ``state_every``-th)."""
+        return int(self.matched.get("plant_state", 0))
 
     def result(self, mask: np.ndarray, plant_params: GearParams, config: ControllerConfig,
                control_on_time: Optional[float] = None) -> ClosedLoopResult:
         """The rows in ``mask`` that have the plant's truth, as a :class:`ClosedLoopResult`
         (for :func:`compute_metrics`).
 
-        Rows without truth (a lost ``plant_state``) are left out; an estimate whose
-        target sample t_{k+1} is missing is set to NaN, so that the one-row shift of
-        :meth:`ClosedLoopResult.estimates` never pairs an estimate with the wrong sample.
+        Rows without truth (a lost ``plant_state``, or one not published with ``state_every`` > 1)
+        are left out.  The one-row shift of :meth:`ClosedLoopResult.estimates` pairs the estimate in
+        row i with the truth of row i + 1, so row i holds the estimate that refers to the sample of
+        row i + 1 (made from the measurement just before it), NaN where that was not recorded: an
+        estimate is never paired with the wrong sample.
         """
         have = np.isfinite(self.x1)
-        target_missing = np.ones(len(have), bool)
-        target_missing[:-1] = ~have[1:]
         rows = mask & have
         sl = {c: getattr(self, c)[rows].copy() for c in ("t", "y", "x1", "x2", "x3", "v", "v_cmd")}
+        idx = np.flatnonzero(rows)
+        made_before_next = np.append(idx[1:] - 1, -1)  # the row whose estimate refers to the next row's sample
         for c in ("z1", "z2", "z3"):
-            z = getattr(self, c).copy()
-            z[target_missing] = np.nan
-            sl[c] = z[rows]
+            z = getattr(self, c)
+            sl[c] = np.where(made_before_next >= 0, z[made_before_next], np.nan) if len(idx) else z[idx]
         on = self.control_on_time if control_on_time is None else control_on_time
         return ClosedLoopResult(plant_params=plant_params, config=config, control_on_time=on,
                                 meta={"source": "session"}, **sl)
@@ -112,13 +123,13 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
     """The per-sample rows of a session (see :class:`SessionSamples`).
 
     ``/gear/plant_state`` gives the time grid (its t column; h from the
-    scenario, else the median spacing).  The displacement y_k is matched to
-    sample k through the plant's publisher sequence numbers (the plant
-    publishes one displacement and one plant_state per sample), checked
-    against x1 when there is no measurement noise; the estimates through the
-    t column of ``/gear/observer_state`` (the sample the controller
-    processed); the published control through the controller's sequence
-    numbers (one control and one observer_state per sample).
+    scenario, else the median spacing; published for every N-th sample, its
+    rows hold every N-th sample, :func:`~gear_loop.report.matching.row_spacing`).
+    The displacement y_k is matched to sample k through the plant's publisher
+    sequence numbers (:func:`~gear_loop.report.matching.displacement_samples`);
+    the estimates through the t column of ``/gear/observer_state`` (the sample
+    the controller processed); the published control through the controller's
+    sequence numbers (:func:`~gear_loop.report.matching.controller_rows`).
 
     Raises ReportError if there is no plant_state.
     """
@@ -135,6 +146,9 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
         if not len(d):
             raise ReportError(f"{session.path}: a single plant sample; cannot work out the sample time h")
         h = float(np.median(d))
+        if row_spacing(sample_numbers(t_raw, h)) != 1:  # the median is N h: one sample of N
+            raise ReportError(f"{session.path}: cannot work out the sample time h of a plant_state published "
+                              f"every few samples without the scenario; give the scenario (--scenario)")
     k_raw = sample_numbers(t_raw, h)
     # one row per sample number (a re-sent sample keeps its first copy)
     k_unique, first = np.unique(k_raw, return_index=True)
@@ -144,15 +158,16 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
     rows = {name: _scatter(n, idx_ps, c[first]) for name, c in zip(("x1", "x2", "x3", "v"), cols)}
     k = np.arange(k0, k1 + 1, dtype=np.int64)
     t = k * h
-    gaps = n - len(k_unique)
+    every = row_spacing(k_unique)
+    gaps = (n - 1) // every + 1 - len(k_unique)
     matched = {"plant_state": len(k_unique)}
 
     y = np.full(n, np.nan)
     disp = session.get("displacement")
     k_disp = None
     if disp is not None:
-        k_disp, _ = match_by_sequence(ps.seq[first], k_unique, disp.seq)
-        if np.all(k_disp < 0):  # no sequence numbers: assume one per sample from the first plant sample
+        k_disp = displacement_samples(ps.seq[first], ps.pub_ns[first], k_unique, disp, every)
+        if np.all(k_disp < 0) and every == 1:  # no sequence numbers: assume one per sample from the first plant sample
             k_disp = k0 + np.arange(len(disp), dtype=np.int64)
         y = _scatter(n, k_disp - k0, disp.values[:, 0])
         matched["displacement"] = int(np.count_nonzero(np.isfinite(y)))
@@ -195,7 +210,7 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
             on, src = (float(t[nz[0]]), "first non-zero control") if len(nz) else (math.inf, "no control seen")
     return SessionSamples(h=float(h), k=k, t=t, y=y, v_cmd=v_cmd, z1=z[0], z2=z[1], z3=z[2],
                           control_on_time=on, control_on_source=src, gaps=gaps, matched=matched,
-                          controller_match=rows_c.method, unseen=unseen, **rows)
+                          controller_match=rows_c.method, unseen=unseen, state_every=every, **rows)
 
 
 def aligned_estimates(samples: SessionSamples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
