@@ -47,9 +47,10 @@ def _python(share: Path) -> str:
 
 
 def _wiring(share: Path, params_file: Path, output: str, lockstep: str, control_on: str,
-            publish_clock: str) -> dict:
+            publish_clock: str, state_every: str) -> dict:
     cmd = [_python(share), "-m", "gear_loop.session.wiring", "--params-file", str(params_file),
-           "--output", output, "--lockstep", lockstep, "--control-on", control_on, "--publish-clock", publish_clock]
+           "--output", output, "--lockstep", lockstep, "--control-on", control_on, "--publish-clock", publish_clock,
+           "--state-publish-every", state_every]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     if r.returncode != 0:
         last = (r.stderr.strip().splitlines() or [""])[-1]
@@ -72,7 +73,8 @@ def _loop(context):
     params_file = share / "msg_configs" / f"{cfg['scenario']}.yaml"
     output = cfg["output"]
     Path(output).parent.mkdir(parents=True, exist_ok=True)
-    wiring = _wiring(share, params_file, output, cfg["lockstep"], cfg["control_on"], cfg["publish_clock"])
+    wiring = _wiring(share, params_file, output, cfg["lockstep"], cfg["control_on"], cfg["publish_clock"],
+                     cfg["state_publish_every"])
     namespace = cfg["namespace"]
     nodes = [
         Node(package="gear_sim", executable="record", name="gear_record", namespace=namespace, output="screen",
@@ -102,5 +104,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("publish_clock", default_value="true", choices=BOOLEAN,
                               description="the plant publishes the simulation time on /clock (one loop per "
                                           "domain should: /clock is absolute)"),
+        DeclareLaunchArgument("state_publish_every", default_value="1",
+                              description="both nodes publish their state rows (gear/plant_state, "
+                                          "gear/observer_state) for every N-th sample only (1: every sample)"),
         OpaqueFunction(function=_loop),
     ])

@@ -123,6 +123,42 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert b.err_rms[2] < 0.9 * a.err_rms[2] and b.err_max[0] < 1e-4
 
 
+def test_a_session_with_the_state_every_nth_sample_records_and_reports_the_same_loop(ros_env, tmp_path):
+    """--state-every 10: plant_state for the samples k % 10 == 0, observer_state where its estimates refer
+    to those; every displacement and control still there, each matched to its sample, and the report's
+    and evaluate's numbers those of the offline loop on the recorded rows."""
+    out, every, n = tmp_path / "thin", 10, 6001
+    r = _session(ros_env, "--scenario", "band4", "--lockstep", "--duration", "60", "--control-on", "30",
+                 "--state-every", str(every), "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert f"601 of 601 plant state rows recorded (every {every}th sample of {n}; 0 missing)" in r.stdout, r.stdout
+    assert "recording complete: every message the publishers numbered is in the file (7 topics)" in r.stdout
+    counts = {t: s.message_count for t, s in read_summary(out / "session.mcap").topics.items()}
+    assert counts["/gear/plant_state"] == 601 and counts["/gear/observer_state"] == 600, counts
+    assert counts["/gear/displacement"] == n and counts["/gear/control"] == n, counts
+
+    z = np.load(out / "report" / "samples.npz")
+    res = simulate(GearParams(omega=1.6), ControllerConfig(), n - 1, control_on_time=30.0)
+    k = z["k"]
+    assert np.array_equal(k, np.arange(n))
+    state, estimate = k % every == 0, (k + 1) % every == 0
+    for c, rows in (("x1", state), ("x2", state), ("x3", state), ("v", state), ("y", k >= 0),
+                    ("v_cmd", k >= 0), ("z1", estimate), ("z2", estimate), ("z3", estimate)):
+        assert np.array_equal(np.isfinite(z[c]), rows), c
+        np.testing.assert_array_equal(z[c][rows], getattr(res, c)[k[rows]], err_msg=c)
+    doc = json.loads((out / "report" / "metrics.json").read_text())
+    assert doc["samples"]["state_every"] == every and doc["samples"]["state_rows"] == 601
+    w0 = doc["windows"]["controlled"]["window_start"]
+    w = (z["t"] >= w0 - 1e-9) & state
+    assert doc["controlled"]["u_ptp"] == float(np.ptp(z["x1"][w]))
+    # every estimate recorded is paired with its truth, one sample later
+    pair = w[1:] & estimate[:-1]
+    assert doc["controlled"]["err_max"][0] == float(np.max(np.abs(z["z1"][:-1][pair] - z["x1"][1:][pair])))
+    assert doc["latency"]["source"]["count"] == n
+    same = evaluate_recording(out / "session.mcap", {})
+    assert same.reproduction_max_abs == (0.0, 0.0, 0.0)
+
+
 def _assert_observer_integrated_the_applied_input(out: Path) -> dict:
     """The recorded observer rows against a re-run of the observer on the recorded applied controls; the
     controller's final statistics."""

@@ -66,6 +66,11 @@ def test_the_wiring_sets_only_parameters_the_nodes_declare():
             assert ("lockstep_recorder_lag" in w.plant) is lockstep
             assert ("measurement_timeout" in w.controller) is lockstep
             assert w.recorder[:2] == ["-o", "x.mcap"]
+    # --state-every / state_publish_every:=N: the same N for both nodes, under the user's own settings
+    w = loop_wiring(output="x.mcap", lockstep=True, control_on=10.0, state_every=4,
+                    controller_overrides={"state_publish_every": 2})
+    assert w.plant["state_publish_every"] == 4 and w.controller["state_publish_every"] == 2
+    assert "state_publish_every" not in loop_wiring(output="x.mcap", lockstep=True, control_on=10.0).plant
 
 
 def test_the_launch_file_takes_the_nodes_settings_from_the_wiring():

@@ -59,6 +59,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       help="real time at the scenario's rate_hz (or --rate) samples per wall second")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="samples per wall second in real time (default: the scenario's rate_hz)")
+    p.add_argument("--state-every", type=int, default=None, metavar="N",
+                   help="the plant and the controller publish their state rows (gear/plant_state, "
+                        "gear/observer_state) for every N-th sample only (state_publish_every; default: every "
+                        "sample); the report then takes the truth and the estimates from those samples")
     p.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],
                    metavar="NAME=VALUE", help="override a plant node parameter (repeatable)")
     p.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[], metavar="NAME=VALUE",

@@ -21,6 +21,7 @@ from gear_loop.paramfiles import yaml_value
 from gear_loop.scenario import ScenarioFile, read_scenario, resolve_scenario
 from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, LoopWiring, loop_wiring  # noqa: F401 (re-export)
 from gear_sim.cli.common import UsageError, parse_control_on
+from gear_sim.ros.parameters import STATE_PUBLISH_EVERY
 
 PLANT_MODULE = "gear_sim.nodes.plant"
 CONTROLLER_MODULE = "gear_adrc.nodes.controller"
@@ -54,6 +55,8 @@ class SessionPlan:
     startup_timeout_s: float = 30.0
     report: bool = True
     python: str = sys.executable
+    #: ``--state-every N``: both nodes publish their state rows for every N-th sample (None: every sample)
+    state_every: Optional[int] = None
     #: ``--live [PORT]``: serve the loop to Foxglove on 127.0.0.1:PORT (0: a free port), None: no live view
     live_port: Optional[int] = None
 
@@ -89,6 +92,7 @@ class SessionPlan:
         """The nodes' parameters and the recorder's arguments (:func:`~gear_loop.session.wiring.loop_wiring`)."""
         return loop_wiring(output=str(self.mcap), lockstep=self.lockstep, control_on=self.control_on,
                            scenario_plant=self.scenario.plant, rate_hz=self.rate_hz, max_samples=self.n_samples,
+                           state_every=self.state_every,
                            live=self.live_port is not None, plant_overrides=self.plant_overrides,
                            controller_overrides=self.controller_overrides)
 
@@ -285,9 +289,14 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
     if live is not None and not 0 <= live <= 65535:
         raise UsageError(f"--live must be a TCP port in 0..65535 (0: a free one), got {live}")
     plant_over, ctl_over = check_overrides(args.plant_sets, args.ctl_sets, scn)
+    every = getattr(args, "state_every", None)
+    if every is not None and not STATE_PUBLISH_EVERY.min <= every <= STATE_PUBLISH_EVERY.max:
+        raise UsageError(f"--state-every must be a whole number of samples in {STATE_PUBLISH_EVERY.min}.."
+                         f"{STATE_PUBLISH_EVERY.max}, got {every}")
     return SessionPlan(scenario_name=name, scenario=scn, duration=float(duration), control_on=float(on),
                        lockstep=lockstep, rate_hz=rate, h=h, out=out.resolve(), domain_id=domain,
                        plant_overrides=plant_over, controller_overrides=ctl_over, timeout_s=float(timeout),
-                       stop_timeout_s=float(args.stop_timeout), report=not args.no_report, live_port=live)
+                       stop_timeout_s=float(args.stop_timeout), report=not args.no_report, live_port=live,
+                       state_every=every)
 
 

@@ -64,7 +64,7 @@ def measurement_timeout(plant: Mapping[str, Any]) -> float:
 
 def loop_wiring(*, output: str, lockstep: bool, control_on: float, scenario_plant: Mapping[str, Any] = {},
                 rate_hz: Optional[float] = None, max_samples: Optional[int] = None,
-                publish_clock: Optional[bool] = None,
+                publish_clock: Optional[bool] = None, state_every: Optional[int] = None,
                 live: bool = False, plant_overrides: Mapping[str, Any] = {},
                 controller_overrides: Mapping[str, Any] = {}) -> LoopWiring:
     """The nodes' parameters and the recorder's arguments for one loop.
@@ -78,6 +78,8 @@ def loop_wiring(*, output: str, lockstep: bool, control_on: float, scenario_plan
     rate_hz : real-time samples per wall second (None: the scenario's).
     max_samples : the plant stops after this many samples (0: when stopped; None: the node's default).
     publish_clock : the plant publishes /clock (one loop per ROS domain should; None: the node's default).
+    state_every : both nodes' ``state_publish_every`` (the state rows of every N-th sample; None: the
+        nodes' default, every sample).
     live : a live view (gear-sim live) also reads the plant's topics.
     plant_overrides, controller_overrides : the user's own settings, applied last.
     """
@@ -94,9 +96,13 @@ def loop_wiring(*, output: str, lockstep: bool, control_on: float, scenario_plan
         plant["lockstep_recorder_lag"] = LOCKSTEP_RECORDER_LAG
     if rate_hz is not None:
         plant["rate_hz"] = float(rate_hz)
+    if state_every is not None:
+        plant["state_publish_every"] = int(state_every)
     plant.update(plant_overrides)
     on = float(control_on)
     controller: dict[str, Any] = {"enabled": True, "enable_time": on} if math.isfinite(on) else {"enabled": False}
+    if state_every is not None:
+        controller["state_publish_every"] = int(state_every)
     if lockstep:
         controller["measurement_timeout"] = measurement_timeout({**scenario_plant, **plant})
     controller.update(controller_overrides)
@@ -120,6 +126,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--lockstep", type=_bool, required=True)
     p.add_argument("--control-on", default="0.0", help="simulation time, or never")
     p.add_argument("--publish-clock", type=_bool, required=True)
+    p.add_argument("--state-publish-every", type=int, default=None, metavar="N",
+                   help="both nodes' state_publish_every (default: the nodes' own, every sample)")
     args = p.parse_args(argv)
     from pathlib import Path
 
@@ -132,7 +140,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except UsageError as exc:
         p.error(str(exc))
     wiring = loop_wiring(output=args.output, lockstep=args.lockstep, control_on=on,
-                         scenario_plant=scn.plant, publish_clock=args.publish_clock)
+                         scenario_plant=scn.plant, publish_clock=args.publish_clock,
+                         state_every=args.state_publish_every)
     json.dump(asdict(wiring), sys.stdout)
     print()
     return 0
