@@ -37,7 +37,8 @@ ping's and echo's, and each node's RSS (the targets of issue 26: at 1 kHz misses
 <= 1.0x and p99 <= 1.2x, at 2 kHz <= 1.5x and <= 1.3x the ping-pong's);
 ``--sweep-only`` skips the other runs.  ``--budget`` runs only the per-sample
 budget: the loop with each part of each node timed (``GEAR_LOOP_BUDGET=1``,
-:mod:`gear_sim.loop.budget`) beside the bare ping-pong.  ``--rounds R`` runs R rounds at ``--rate``
+:mod:`gear_sim.loop.budget`) beside the bare ping-pong; with ``--record`` a recorder reads the loop's
+topics as in a session, and ``--state-every N`` sets both nodes' ``state_publish_every``.  ``--rounds R`` runs R rounds at ``--rate``
 (``--round-seconds`` each) of the bare ping-pong, the loop, and a work-matched
 ping-pong (it spends per sample, busy, the CPU the loop's two nodes used beyond
 the bare ping and echo), and reports each round's ratios and their medians:
@@ -55,6 +56,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(1, str(Path(__file__).resolve().parents[1]))  # this checkout's packages, as the nodes get them
 from loop_rounds import budget_table, paired_rounds, rate_sweep  # noqa: E402
 from loop_runs import REPO, busy_processes, run_baseline, run_loop  # noqa: E402
 
@@ -138,6 +140,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the per-sample budget: the loop at --rate with each part of each node timed "
                          "(GEAR_LOOP_BUDGET=1) beside the bare ping-pong, --budget-seconds each")
     ap.add_argument("--budget-seconds", type=float, default=10.0, help="wall seconds of the --budget runs (default 10)")
+    ap.add_argument("--record", action="store_true",
+                    help="with --budget: a recorder reads the loop's topics, wired as a session wires it")
+    ap.add_argument("--state-every", type=int, default=None, metavar="N",
+                    help="with --budget: both nodes publish their state rows for every N-th sample "
+                         "(state_publish_every)")
     a = ap.parse_args(argv)
     if a.load < 0:
         ap.error(f"--load must be >= 0, got {a.load}")
@@ -145,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--rounds must be >= 0, got {a.rounds}")
     if a.sweep_rounds < 1:
         ap.error(f"--sweep-rounds must be >= 1, got {a.sweep_rounds}")
+    if a.state_every is not None and a.state_every < 1:
+        ap.error(f"--state-every must be >= 1, got {a.state_every}")
     if a.round_seconds <= 0:
         ap.error(f"--round-seconds must be > 0, got {a.round_seconds:g}")
     a.out.mkdir(parents=True, exist_ok=True)
@@ -164,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
 
     results: dict = {"rclpy": rclpy_version, "cpus": os.cpu_count()}
     if a.budget:
-        results["budget"] = budget_table(python, env, a.out, a.rate, a.budget_seconds)
+        results["budget"] = budget_table(python, env, a.out, a.rate, a.budget_seconds, record=a.record,
+                                         state_every=a.state_every)
         (a.out / "bench_loop.json").write_text(json.dumps(results, indent=2))
         return 0
     if a.rate_sweep and a.sweep_only:

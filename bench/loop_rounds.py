@@ -124,14 +124,31 @@ BUDGET_ROWS = ("take control: match, policy", "take applied_input news", "sample
                "diagnostics", "trajectory file", "executor and the rest", "timer", "middleware threads")
 
 
-def budget_table(python: str, env: dict, out: Path, rate: float, seconds: float) -> dict:
+def budget_table(python: str, env: dict, out: Path, rate: float, seconds: float, *, record: bool = False,
+                 state_every: int | None = None) -> dict:
     """The loop with ``GEAR_LOOP_BUDGET=1`` and the bare ping-pong at ``rate`` for ``seconds`` each: µs of
-    CPU per sample of each part of each node, their totals against the bare ping's and echo's, RSS."""
+    CPU per sample of each part of each node, their totals against the bare ping's and echo's, RSS.
+
+    ``record``: a recorder reads the loop's topics, wired as a session wires it
+    (:func:`gear_loop.session.wiring.loop_wiring`); ``state_every``: both nodes' ``state_publish_every``."""
     n = int(rate * seconds)
-    print(f"[budget] {rate:g} Hz: ping-pong and the loop with its parts timed, {n} samples each", flush=True)
+    setup = (", with a recorder" if record else "") + (f", state every {state_every} samples" if state_every else "")
+    print(f"[budget] {rate:g} Hz{setup}: ping-pong and the loop with its parts timed, {n} samples each", flush=True)
     base = run_baseline(python, env, out, rate, n)
-    loop = run_loop(python, env, out, {"rate_hz": rate, "max_samples": n, "wait_for_controller": True},
-                    f"budget{rate:g}", budget=True)
+    plant = {"rate_hz": rate, "max_samples": n, "wait_for_controller": True}
+    controller: dict = {}
+    recorder = None
+    if record:
+        from gear_loop.session.wiring import loop_wiring
+
+        w = loop_wiring(output=str(out / f"budget{rate:g}.mcap"), lockstep=False, control_on=0.0, rate_hz=rate,
+                        max_samples=n, state_every=state_every)
+        (out / f"budget{rate:g}.mcap").unlink(missing_ok=True)
+        plant, controller, recorder = w.plant, w.controller, w.recorder
+    elif state_every:
+        plant["state_publish_every"] = controller["state_publish_every"] = state_every
+    loop = run_loop(python, env, out, plant, f"budget{rate:g}", controller_params=controller or None, budget=True,
+                    recorder=recorder)
     bp, bc = loop["budget_plant"], loop["budget_controller"]
 
     def cell(d: dict, key: str) -> str:

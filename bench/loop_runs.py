@@ -124,12 +124,15 @@ def _param_args(params: dict) -> list[str]:
 
 
 def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str,
-             controller_params: dict | None = None, budget: bool = False) -> dict:
+             controller_params: dict | None = None, budget: bool = False, recorder: list[str] | None = None) -> dict:
     """One plant + controller run until the plant's max_samples; returns its figures, the CPU per sample
     and the peak resident memory (MB, sampled every 0.2 s while running) of each node, and with
-    ``budget`` each node's per-sample budget (``budget_plant``, ``budget_controller``)."""
+    ``budget`` each node's per-sample budget (``budget_plant``, ``budget_controller``).  ``recorder``:
+    the arguments of a recorder (``gear_sim.cli.record``) started first, reading the loop's topics."""
     if budget:
         env = dict(env, GEAR_LOOP_BUDGET="1")
+    rec = None if recorder is None else Proc(f"{tag}_recorder", [python, "-m", "gear_sim.cli.record", *recorder],
+                                             env, logdir)
     args = _param_args(plant_params)
     ctl_args = ["--ros-args", *_param_args(controller_params)] if controller_params else []
     ctl = Proc(f"{tag}_controller", [python, "-m", "gear_adrc.nodes.controller", *ctl_args], env, logdir)
@@ -171,6 +174,8 @@ def run_loop(python: str, env: dict, logdir: Path, plant_params: dict, tag: str,
     finally:
         plant.stop()
         ctl.stop()
+        if rec is not None:
+            rec.stop()
     if budget:
         out["budget_plant"], out["budget_controller"] = parse_budget(plant.text()), parse_budget(ctl.text())
     return out
