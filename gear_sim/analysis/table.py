@@ -16,8 +16,6 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from gear_sim.analysis import cells
-
 #: the formats a result can be written in
 FORMATS = ("csv", "parquet")
 
@@ -57,6 +55,10 @@ def _python_cells(texts: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _render(col: Column) -> tuple[np.ndarray, np.ndarray]:
+    # the compiled kernels are imported when a table is rendered: numba costs 0.4 s an import, which a
+    # command that only reads its arguments (and builds its Columns' specs) should not pay
+    from gear_sim.analysis import cells
+
     if col.labels is not None:
         chars, lens = _python_cells([_csv_text(k) for k in col.labels])
         codes = np.asarray(col.values, dtype=np.int64)
@@ -89,6 +91,8 @@ def csv_bytes(columns: Sequence[Column], header: bool = True) -> bytes:
     lens = np.concatenate([ln for _, ln in rendered])
     start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     every = np.array([c.every for c in columns], np.int64)
+    from gear_sim.analysis import cells
+
     return head + cells.join_rows(chars, lens, start, every, counts, n).tobytes()
 
 

@@ -18,7 +18,6 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gear_sim.analysis.table import Column
-from gear_sim.backlash_axis import backlash_param
 from gear_sim.cli.common import UsageError
 from gear_sim.cli.meshargs import cli_tables
 from gear_sim.gearpair import GearPair, load_gear_pair
@@ -81,6 +80,9 @@ class GearContext:
     @property
     def backlash_param(self) -> str:
         """The parameter the backlash moves: fe (the pair has an STE) or fav (:func:`backlash_param`)."""
+        # imported here: the backlash system is compiled (numba), which reading the arguments should not load
+        from gear_sim.backlash_axis import backlash_param
+
         try:
             return backlash_param(self.pair.ste_amplitude_m, self.pair.static_force_N(self.torque_Nm))
         except ValueError as exc:

@@ -8,11 +8,14 @@ is (ε(θ) in its own unit), and the kernels take its second derivative ε''(θ)
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from gear_sim.mesh.reading import MeshTable, TableError
+
+if TYPE_CHECKING:  # scipy.interpolate is imported where a spline is made (0.6 s an import, which a
+    from scipy.interpolate import CubicSpline  # command that only reads its arguments should not pay)
 
 #: points of the uniform grid a non-uniform table is resampled onto before its Fourier series is taken
 FIT_POINTS = 1024
@@ -27,6 +30,8 @@ def _is_uniform(table: MeshTable) -> bool:
 
 def _periodic_spline(table: MeshTable) -> CubicSpline:
     """The periodic cubic spline through the table's points, over θ in radians."""
+    from scipy.interpolate import CubicSpline
+
     theta = 2.0 * math.pi * np.append(table.phase, table.phase[0] + 1.0)
     return CubicSpline(theta, np.append(table.values, table.values[0]), bc_type="periodic")
 
@@ -80,6 +85,8 @@ def spline_knots(table: MeshTable, points: int) -> tuple[np.ndarray, np.ndarray]
     if points < 8:
         raise TableError(f"{table.path}: a resampled table needs at least 8 points, got {points}")
     y = _normalised(table, uniform_samples(table, points))
+    from scipy.interpolate import CubicSpline
+
     theta = 2.0 * math.pi * np.arange(points + 1) / points
     s = CubicSpline(theta, np.append(y, y[0]), bc_type="periodic")
     m = s(theta[:-1], 2)
