@@ -23,6 +23,7 @@ picklable.  The command-line verbs add ``--workers``, ``--scheduler`` and
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
@@ -52,11 +53,13 @@ class Backend:
     kind: ``"serial"``, ``"pool"`` or ``"dask"``.
     workers: processes for ``pool`` and for a local Dask cluster (None: all CPUs).
     scheduler: for ``dask``, ``"tcp://HOST:PORT"`` of a running scheduler or ``"local"``.
+    connect_timeout_s: seconds to wait for a running scheduler to answer.
     """
 
     kind: str = "pool"
     workers: int | None = None
     scheduler: str | None = None
+    connect_timeout_s: float = DASK_CONNECT_TIMEOUT_S
 
     def __post_init__(self) -> None:
         if self.kind not in BACKEND_KINDS:
@@ -70,6 +73,9 @@ class Backend:
                 raise BackendError(f"--scheduler must look like tcp://HOST:PORT, got {self.scheduler!r}")
         elif self.scheduler is not None:
             raise BackendError(f"scheduler is only for the dask backend, got kind={self.kind!r}")
+        if not (0 < self.connect_timeout_s < math.inf):
+            raise BackendError(f"--scheduler-timeout must be a finite number of seconds > 0, got "
+                               f"{self.connect_timeout_s!r}")
 
     @property
     def n_workers(self) -> int:
@@ -129,10 +135,11 @@ def _dask_client(backend: Backend):
                                    host="127.0.0.1", dashboard_address=None)
         return Client(cluster), cluster
     try:
-        client = Client(backend.scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+        client = Client(backend.scheduler, timeout=f"{backend.connect_timeout_s}s")
     except (OSError, TimeoutError) as exc:
         raise BackendError(f"--scheduler {backend.scheduler}: cannot reach the Dask scheduler "
-                           f"within {DASK_CONNECT_TIMEOUT_S:g} s ({exc})") from None
+                           f"within {backend.connect_timeout_s:g} s ({exc}; --scheduler-timeout gives it "
+                           f"longer)") from None
     return client, None
 
 
@@ -202,6 +209,8 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
                        help="worker processes (default: all CPUs); for --dask local, the cluster's workers")
     group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                        help="run on an existing Dask distributed cluster")
+    group.add_argument("--scheduler-timeout", type=float, default=DASK_CONNECT_TIMEOUT_S, metavar="S",
+                       help=f"seconds to wait for --scheduler to answer (default {DASK_CONNECT_TIMEOUT_S:g})")
     group.add_argument("--dask", choices=("local",), default=None,
                        help="'local': start a Dask LocalCluster on this machine")
 
@@ -218,7 +227,8 @@ def backend_from_args(args: argparse.Namespace) -> Backend:
     if scheduler:
         if "://" not in scheduler:
             raise BackendError(f"--scheduler must look like tcp://HOST:PORT, got {scheduler!r}")
-        return Backend("dask", scheduler=scheduler)
+        return Backend("dask", scheduler=scheduler,
+                       connect_timeout_s=getattr(args, "scheduler_timeout", DASK_CONNECT_TIMEOUT_S))
     if dask == "local":
         return Backend("dask", workers=workers, scheduler="local")
     return as_backend(None, workers=workers)

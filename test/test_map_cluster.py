@@ -94,7 +94,8 @@ def test_a_map_survives_a_killed_worker_and_equals_the_pool_bit_for_bit(tmp_path
 
 def test_an_unreachable_scheduler_is_named_and_exits_non_zero(tmp_path):
     port = _free_port()  # nothing listens there
-    r = run_or_dump(_gear_sim(*MAP_ARGS, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path)),
+    r = run_or_dump(_gear_sim(*MAP_ARGS, "--scheduler", f"tcp://127.0.0.1:{port}", "--scheduler-timeout", "2",
+                              "--out", str(tmp_path)),
                     timeout=120, env=_env(), cwd=str(REPO))
     assert r.returncode == 2
-    assert f"--scheduler tcp://127.0.0.1:{port}: cannot reach the Dask scheduler" in r.stderr
+    assert f"--scheduler tcp://127.0.0.1:{port}: cannot reach the Dask scheduler within 2 s" in r.stderr

@@ -90,8 +90,10 @@ def test_bad_backends_are_refused_naming_the_setting():
         as_backend(None, workers=0)
 
 
-def test_an_unreachable_scheduler_is_named(monkeypatch):
-    import gear_sim.execution as ex
-    monkeypatch.setattr(ex, "DASK_CONNECT_TIMEOUT_S", 1.0)
-    with pytest.raises(BackendError, match=r"--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler"):
-        map_tasks(_square_after, _tasks(2), backend=Backend("dask", scheduler="tcp://127.0.0.1:9"))
+def test_an_unreachable_scheduler_is_named():
+    with pytest.raises(BackendError, match=r"--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler "
+                                           r"within 1 s .*--scheduler-timeout gives it longer"):
+        map_tasks(_square_after, _tasks(2), backend=Backend("dask", scheduler="tcp://127.0.0.1:9",
+                                                            connect_timeout_s=1.0))
+    with pytest.raises(BackendError, match=r"--scheduler-timeout must be a finite number of seconds > 0, got 0"):
+        Backend("dask", scheduler="tcp://127.0.0.1:9", connect_timeout_s=0)
