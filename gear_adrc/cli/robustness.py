@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import argparse
 
-from gear_adrc.cli.table import _assignment, add_loop_arguments, design_problem, loop_settings, progress_bar
+from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings, progress_bar
 from gear_adrc.design import SettingError
 from gear_adrc.plotting import plot_histograms
 from gear_adrc.robustness import MISMATCH_PARAMS, SUMMARY_METRICS, format_summary, monte_carlo
-from gear_sim.cli.common import UsageError, add_figures_argument, positive_int
+from gear_sim.cli.common import UsageError, add_figures_argument, name_value, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
 from gear_sim.params import ParameterError
 
@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Monte Carlo")
     g.add_argument("--runs", type=positive_int("--runs"), default=200, help="runs per band (default %(default)s)")
     g.add_argument("--seed", type=positive_int("--seed", 0), default=0, help="seed of the draws (default 0)")
-    g.add_argument("--mismatch", action="append", type=_assignment, default=[], metavar="NAME=FRACTION",
+    g.add_argument("--mismatch", action="append", type=name_value, default=[], metavar="NAME=FRACTION",
                    help="relative plant error drawn uniformly in +-FRACTION, NAME one of "
                         f"{' '.join(MISMATCH_PARAMS)} (default: xi=0.2 fav=0.2 k1=0.2 fe=0.1)")
     g.add_argument("--delay-max", type=positive_int("--delay-max", 0), default=0,

@@ -17,7 +17,7 @@ from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
-from gear_sim.cli.common import Progress, UsageError, output_dir, parse_control_on, positive_float, positive_int
+from gear_sim.cli.common import Progress, UsageError, name_value, output_dir, parse_control_on, positive_float, positive_int
 from gear_sim.cli.gearargs import sampling_lines
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS
@@ -30,13 +30,6 @@ DESCRIPTION = ("Run the closed loop (plant + observer + control law, sampled as 
                "control effort, estimation errors. Writes metrics.json and metrics.csv in --out.")
 
 _TYPES = {p.name: p.type for p in PARAMETERS}
-
-
-def _assignment(text: str) -> tuple[str, str]:
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    name, value = text.split("=", 1)
-    return name.strip(), value.strip()
 
 
 def _controller_value(name: str, text: str) -> Any:
@@ -84,14 +77,14 @@ def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_o
                    help="|v| clamp in the plant (default %(default)g)")
     g.add_argument("--delay", type=positive_int("--delay", 0), default=0,
                    help="extra transport delay of the control, in samples (default 0)")
-    g.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],
+    g.add_argument("--plant", dest="plant_sets", action="append", type=name_value, default=[],
                    metavar="NAME=VALUE", help="plant parameter other than omega, e.g. --plant fav=0.3 "
                    f"(defaults {defaults_text(GEAR_PARAMETERS, exclude=('omega',))}); the observer's model keeps its own xi, fav")
     c = p.add_argument_group("controller")
     c.add_argument("--observer", choices=("han", "linear", "plain"), default=None,
                    help="han: paper's model-assisted nonlinear ESO (default); linear: Gao bandwidth ESO; "
                         "plain: ESO without model + PD to the set point")
-    c.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[],
+    c.add_argument("--set", dest="ctl_sets", action="append", type=name_value, default=[],
                    metavar="NAME=VALUE", help="controller parameter, e.g. --set beta3=6e4 --set omega_o=40 "
                    "(see docs/adrc.md for all)")
     c.add_argument("--config", default=None, metavar="YAML",

@@ -13,11 +13,11 @@ import argparse
 
 import numpy as np
 
-from gear_adrc.cli.table import _assignment, controller_changes
+from gear_adrc.cli.table import controller_changes
 from gear_adrc.config import ConfigError
 from gear_loop.cli.recorded import add_recording_arguments, recorded_session
 from gear_sim import contract as C
-from gear_sim.cli.common import UsageError, output_dir, positive_float
+from gear_sim.cli.common import UsageError, name_value, output_dir, positive_float
 
 DESCRIPTION = ("Re-run a differently tuned observer/controller offline on a recorded session's measurements "
                f"({C.DISPLACEMENT.resolve()}, with the applied control from {C.PLANT_STATE.resolve()}) and "
@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c = p.add_argument_group("the re-tuned controller (changes to the recorded configuration)")
     c.add_argument("--observer", choices=("han", "linear", "plain"), default=None,
                    help="observer of the re-tuned controller (default: the recorded one)")
-    c.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[], metavar="NAME=VALUE",
+    c.add_argument("--set", dest="ctl_sets", action="append", type=name_value, default=[], metavar="NAME=VALUE",
                    help="controller parameter to change, e.g. --set beta3=7e4 (repeatable; see docs/adrc.md)")
     c.add_argument("--config", default=None, metavar="YAML",
                    help="parameters to change from a YAML mapping (plain or a ROS parameter file); "

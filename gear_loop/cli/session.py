@@ -30,10 +30,9 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
-from gear_adrc.cli.table import _assignment
 from gear_loop.session.plan import plan_from_args
 from gear_loop.session.run import run_session
-from gear_sim.cli.common import run_standalone
+from gear_sim.cli.common import name_value, run_standalone
 from gear_sim.ros.runtime import enable_stack_dumps
 
 DESCRIPTION = ("Run one recorded loop session: plant, controller and recorder as separate processes for a "
@@ -63,9 +62,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the plant and the controller publish their state rows (gear/plant_state, "
                         "gear/observer_state) for every N-th sample only (state_publish_every; default: every "
                         "sample); the report then takes the truth and the estimates from those samples")
-    p.add_argument("--plant", dest="plant_sets", action="append", type=_assignment, default=[],
+    p.add_argument("--plant", dest="plant_sets", action="append", type=name_value, default=[],
                    metavar="NAME=VALUE", help="override a plant node parameter (repeatable)")
-    p.add_argument("--set", dest="ctl_sets", action="append", type=_assignment, default=[], metavar="NAME=VALUE",
+    p.add_argument("--set", dest="ctl_sets", action="append", type=name_value, default=[], metavar="NAME=VALUE",
                    help="override a controller node parameter, e.g. --set beta3=7e4 (repeatable)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",
                    help="ROS_DOMAIN_ID for all processes (0..232; default: $ROS_DOMAIN_ID, else 100 + pid %% 100)")

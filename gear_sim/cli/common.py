@@ -33,6 +33,14 @@ def parse_control_on(text: Optional[str]) -> Optional[float]:
     return v
 
 
+def name_value(text: str) -> tuple[str, str]:
+    """An argparse type for ``NAME=VALUE`` (``--set``, ``--plant``, ``--mismatch``): the two texts, stripped."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    name, value = text.split("=", 1)
+    return name.strip(), value.strip()
+
+
 def run_standalone(prog: str, verb: ModuleType, argv: Optional[Sequence[str]] = None) -> int:
     """A verb module (``DESCRIPTION``, ``add_arguments``, ``run``) as a command of its own, e.g. for
     ``ros2 run``: parse ``argv`` (default: the process's), run, exit status 2 with ``prog: error: ...``
