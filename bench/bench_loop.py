@@ -37,8 +37,9 @@ ping's and echo's, and each node's RSS (the targets of issue 26: at 1 kHz misses
 <= 1.0x and p99 <= 1.2x, at 2 kHz <= 1.5x and <= 1.3x the ping-pong's);
 ``--sweep-only`` skips the other runs.  ``--budget`` runs only the per-sample
 budget: the loop with each part of each node timed (``GEAR_LOOP_BUDGET=1``,
-:mod:`gear_sim.loop.budget`) beside the bare ping-pong; with ``--record`` a recorder reads the loop's
-topics as in a session, and ``--state-every N`` sets both nodes' ``state_publish_every``.  ``--rounds R`` runs R rounds at ``--rate``
+:mod:`gear_sim.loop.budget`) beside the bare ping-pong; with ``--record`` a
+recorder reads the loop's topics as in a session, and ``--state-every N`` sets
+both nodes' ``state_publish_every``.  ``--rounds R`` runs R rounds at ``--rate``
 (``--round-seconds`` each) of the bare ping-pong, the loop, and a work-matched
 ping-pong (it spends per sample, busy, the CPU the loop's two nodes used beyond
 the bare ping and echo), and reports each round's ratios and their medians:

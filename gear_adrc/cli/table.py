@@ -17,7 +17,8 @@ from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
-from gear_sim.cli.common import Progress, UsageError, name_value, output_dir, parse_control_on, positive_float, positive_int
+from gear_sim.cli.common import (Progress, UsageError, name_value, output_dir, parse_control_on, positive_float,
+                                 positive_int)
 from gear_sim.cli.gearargs import sampling_lines
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS

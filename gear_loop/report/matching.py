@@ -43,10 +43,11 @@ def displacement_samples(ps_seq: np.ndarray, ps_pub_ns: np.ndarray, k_ps: np.nda
     numbers.
 
     ``ps_seq``, ``ps_pub_ns``, ``k_ps``: the plant_state messages' sequence numbers, source times and
-    sample numbers, published every ``every`` samples.  Every sample: plant_state and displacement count one message a sample, so the offset of
-    sequence number to sample is the same (:func:`match_by_sequence`).  Every N-th: the state row of
-    sample k goes out after y_{k+1} and before y_{k+2}, so the last displacement published before it
-    (source time stamps, one process's clock) is y_{k+1}; the offset is the median over those pairs.
+    sample numbers, published every ``every`` samples.  Every sample: plant_state and displacement
+    count one message a sample, so the offset of sequence number to sample is the same
+    (:func:`match_by_sequence`).  Every N-th: the state row of sample k goes out after y_{k+1} and
+    before y_{k+2}, so the last displacement published before it (source time stamps, one process's
+    clock) is y_{k+1}; the offset is the median over those pairs.
     """
     if every == 1:
         return match_by_sequence(ps_seq, k_ps, disp.seq)[0]
