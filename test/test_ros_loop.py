@@ -376,6 +376,10 @@ def test_controller_gone_plant_fails_safe_then_resumes(ros_env, python_exe, tmp_
     assert c2["ctl_samples"] > 100
 
 
+#: samples of the second plant in test_plant_gone_controller_watchdog_then_reinitialises
+P2_SAMPLES = 1000
+
+
 @pytest.mark.realtime
 def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, tmp_path):
     ctl = p1 = p2 = None
@@ -391,7 +395,8 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
         # it takes the participant ID of the plant that left; docs/ros.md); with wait_for_controller it
         # waits for the answer to y_0 before its clock starts, so it is served from sample 0
         time.sleep(0.3)
-        p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": 300,
+        # 2 s of samples: a stall of the machine for a tenth of a second leaves most of them served
+        p2 = NodeProcess("plant2", plant_cmd(python_exe, {"rate_hz": 500.0, "max_samples": P2_SAMPLES,
                                                           "wait_for_controller": True}), ros_env, tmp_path)
         assert p2.wait(30) == 0, p2.text()
         p2_text = p2.text()
@@ -413,9 +418,10 @@ def test_plant_gone_controller_watchdog_then_reinitialises(ros_env, python_exe, 
     if s["watchdog_trips"] == 3:
         assert "the plant's samples continuing where they stopped" in text, text[-3000:]
     # one control per measurement; (nearly) every sample of both plants arrived
-    assert s["controls_published"] == s["meas_received"] and 0.95 * 700 <= s["meas_received"] <= 700
+    n = 400 + P2_SAMPLES
+    assert s["controls_published"] == s["meas_received"] and 0.95 * n <= s["meas_received"] <= n
     p2s = final_stats(p2_text)
-    assert p2s["samples"] == 300
+    assert p2s["samples"] == P2_SAMPLES
     assert_served(p2s, why=p2_text[-3000:] + "\n" + text[-3000:])
 
 
