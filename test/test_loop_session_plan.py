@@ -26,7 +26,7 @@ def _session_cli(*argv, cwd):
     (["--duration", "10", "--control-on", "12"], "--control-on 12 is beyond --duration 10"),
     (["--control-on", "later"], "--control-on must be a time >= 0 or 'never'"),
     (["--domain-id", "999"], "--domain-id must be in 0..232"),
-    (["--state-every", "0"], "--state-every must be a whole number of samples in 1..1000000, got 0"),
+    (["--state-every", "0"], "--state-every 0: parameter 'state_publish_every' must be >= 1, got 0"),
     (["--rate", "0"], "--rate must be a finite number > 0"),
     (["--set", "enable_time=3"], "use --control-on"),
     (["--set", "beta9=2"], "--set beta9: unknown controller parameter"),

@@ -22,6 +22,7 @@ from gear_loop.scenario import ScenarioFile, read_scenario, resolve_scenario
 from gear_loop.session.wiring import LOCKSTEP_RECORDER_LAG, LoopWiring, loop_wiring  # noqa: F401 (re-export)
 from gear_sim.cli.common import UsageError, parse_control_on
 from gear_sim.ros.parameters import STATE_PUBLISH_EVERY
+from gear_sim.spec import coerce
 
 PLANT_MODULE = "gear_sim.nodes.plant"
 CONTROLLER_MODULE = "gear_adrc.nodes.controller"
@@ -189,7 +190,6 @@ def check_overrides(plant_sets: Sequence[tuple[str, str]], ctl_sets: Sequence[tu
     from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
     from gear_adrc.config import ConfigError, ControllerConfig
     from gear_sim.nodes.params import PLANT_PARAMETERS
-    from gear_sim.spec import coerce
 
     try:
         from gear_adrc.nodes.controller import NODE_PARAMETERS
@@ -290,9 +290,11 @@ def plan_from_args(args: argparse.Namespace) -> SessionPlan:
         raise UsageError(f"--live must be a TCP port in 0..65535 (0: a free one), got {live}")
     plant_over, ctl_over = check_overrides(args.plant_sets, args.ctl_sets, scn)
     every = getattr(args, "state_every", None)
-    if every is not None and not STATE_PUBLISH_EVERY.min <= every <= STATE_PUBLISH_EVERY.max:
-        raise UsageError(f"--state-every must be a whole number of samples in {STATE_PUBLISH_EVERY.min}.."
-                         f"{STATE_PUBLISH_EVERY.max}, got {every}")
+    if every is not None:
+        try:
+            every = coerce(STATE_PUBLISH_EVERY, every)  # the nodes' own range check
+        except ValueError as exc:
+            raise UsageError(f"--state-every {every}: {exc}") from None
     return SessionPlan(scenario_name=name, scenario=scn, duration=float(duration), control_on=float(on),
                        lockstep=lockstep, rate_hz=rate, h=h, out=out.resolve(), domain_id=domain,
                        plant_overrides=plant_over, controller_overrides=ctl_over, timeout_s=float(timeout),
