@@ -82,8 +82,7 @@ def write_offline_session(result: ClosedLoopResult, path: str | os.PathLike, *, 
             put("clock", serialize_message(c), base)
             put("displacement", serialize_message(Float64(data=float(result.y[k]))), base + 1000)
             if state_every == 1:
-                put("plant_state", arr(C.PLANT_STATE.label, (tk, result.x1[k], result.x2[k], result.x3[k],
-                                                             result.v[k])), base + 2000)
+                state(k, base + 2000)
             elif k >= 1 and (k - 1) % state_every == 0:  # the row of sample k - 1 goes out after y_k
                 state(k - 1, base + 2000)
                 sample[0] = k

@@ -38,13 +38,15 @@ def controller_loop(config: ControllerConfig = ControllerConfig(), **settings) -
 
 
 class Wire:
-    """The plant's ports, with the controller on the other side: sequence numbers from 1, news delivered."""
+    """The plant's ports, with the controller on the other side: sequence numbers from 1, news delivered
+    (and kept, one tuple of rows per message, in ``messages``)."""
 
     def __init__(self, ctl: ControllerLoop) -> None:
         self.ctl, self.plant_loop = ctl, None
         self.queue: deque = deque()
         self.seq = 0
         self.states: list = []
+        self.messages: list = []
 
     def measurement(self, y: float, t: float) -> None:
         self.seq += 1
@@ -54,6 +56,7 @@ class Wire:
         self.states.append(row)
 
     def applied(self, rows) -> None:
+        self.messages.append(rows)
         self.ctl.news_rows(rows)
 
     def spin_once(self, timeout_sec: float) -> None:
@@ -253,16 +256,7 @@ def test_real_time_tells_every_samples_applied_input_once_confirmations_in_block
     settings.update(lockstep=False, omega=1.6, max_samples=n, rate_hz=250.0, busy_wait_us=0)
     plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
 
-    class Ports(Wire):
-        def __init__(self, ctl):
-            super().__init__(ctl)
-            self.messages = []
-
-        def applied(self, rows):
-            self.messages.append(rows)
-            super().applied(rows)
-
-    ports = Ports(controller_loop())
+    ports = Wire(controller_loop())
     ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=250.0), ports, LOG, lockstep=False,
                                         stopped=lambda: False, trajectory=Trajectory())
     assert loop.run() is True
@@ -291,16 +285,7 @@ def test_state_publish_every_n_sends_the_rows_of_every_nth_sample_and_changes_no
                         state_publish_every=each)
         plant = GearPlant.from_settings(GearParams(omega=1.6), settings, compiled=False)
 
-        class Ports(Wire):
-            def __init__(self, ctl):
-                super().__init__(ctl)
-                self.told = []
-
-            def applied(self, rows):
-                self.told += [rows[i] for i in range(0, len(rows), 2)]
-                super().applied(rows)
-
-        ports = Ports(controller_loop())
+        ports = Wire(controller_loop())
         ports.plant_loop = loop = PlantLoop(plant, settings, PlantLoopStats(rate_hz=250.0), ports, LOG,
                                             lockstep=lockstep, stopped=lambda: False, trajectory=Trajectory())
         assert loop.run() is True
@@ -313,4 +298,5 @@ def test_state_publish_every_n_sends_the_rows_of_every_nth_sample_and_changes_no
         for c in ("t", "y", "x1", "x2", "x3", "v"):
             assert np.array_equal(traj_thin[c], traj_full[c]), c
     else:  # every sample's v applied still reaches the controller once
-        assert sorted(thin.told) == list(traj_thin["t"])
+        told = [m[i] for m in thin.messages for i in range(0, len(m), 2)]
+        assert sorted(told) == list(traj_thin["t"])
