@@ -96,8 +96,30 @@ def _check(args: list[str], needle: str, cwd: Path, env: dict) -> None:
     assert not list(cwd.iterdir()), f"bad input left files behind: {sorted(p.name for p in cwd.iterdir())}"
 
 
-@pytest.mark.parametrize("args, needle", [pytest.param(a, n, id=i) for i, a, n in OFFLINE])
-def test_bad_input_exits_2_naming_it(args: list[str], needle: str, tmp_path: Path) -> None:
+def _check_in_process(args: list[str], needle: str, cwd: Path, capfd) -> None:
+    """As :func:`_check`, with the verb's ``main`` called in this process (test/cli_run.py)."""
+    import cli_run
+
+    run = {tuple(SIM): cli_run.gear_sim, tuple(ADRC): cli_run.gear_adrc}[tuple(args[:2])]
+    r = run(args[2:], capfd, cwd=cwd)
+    lines = [line for line in r.stderr.strip().splitlines() if line.strip()]
+    assert r.returncode == 2, f"exit {r.returncode}, expected 2:\n{r.stderr[-3000:]}"
+    assert lines and needle in lines[-1], f"the last line should name the problem ({needle!r}):\n{r.stderr[-3000:]}"
+    assert "Traceback" not in r.stderr, r.stderr[-3000:]
+    assert not list(cwd.iterdir()), f"bad input left files behind: {sorted(p.name for p in cwd.iterdir())}"
+
+
+#: the commands run as processes, as a user runs them: the exit status is the process's
+AS_PROCESSES = ("gear-sim report", "gear-adrc evaluate", "gear-record", "gear-replay")
+
+
+@pytest.mark.parametrize("args, needle", [pytest.param(a, n, id=i) for i, a, n in OFFLINE if i not in AS_PROCESSES])
+def test_bad_input_exits_2_naming_it(args: list[str], needle: str, tmp_path: Path, capfd) -> None:
+    _check_in_process(args, needle, tmp_path, capfd)
+
+
+@pytest.mark.parametrize("args, needle", [pytest.param(a, n, id=i) for i, a, n in OFFLINE if i in AS_PROCESSES])
+def test_a_command_given_bad_input_exits_2_naming_it(args: list[str], needle: str, tmp_path: Path) -> None:
     _check(args, needle, tmp_path, dict(os.environ))
 
 

@@ -1,21 +1,18 @@
 """gear-sim report (gear_loop.cli.report): the table printed, the folder written, bad input refused."""
 from __future__ import annotations
 
-import subprocess
-import sys
+import pytest
 
 
-def _run_cli(*argv, cwd=None):
-    import os
-    env = dict(os.environ)
-    from pathlib import Path
-    repo = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([repo] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_loop.cli", *argv], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=300)
+@pytest.fixture
+def _run_cli(capfd):
+    """``gear-sim ARGV`` run in this process (test/cli_run.py): its exit status and output."""
+    from cli_run import gear_sim
+
+    return lambda *argv, cwd=None: gear_sim(argv, capfd, cwd)
 
 
-def test_cli_prints_the_table_and_writes_the_folder(small, tmp_path):
+def test_cli_prints_the_table_and_writes_the_folder(_run_cli, small, tmp_path):
     d, path, res = small
     out = tmp_path / "rep"
     r = _run_cli("report", str(path), "--out", str(out), "--quiet")
@@ -25,7 +22,7 @@ def test_cli_prints_the_table_and_writes_the_folder(small, tmp_path):
     assert r.stderr == ""
 
 
-def test_cli_bad_input_names_the_option(small, tmp_path):
+def test_cli_bad_input_names_the_option(_run_cli, small, tmp_path):
     d, path, res = small
     r = _run_cli("report", str(tmp_path / "missing.mcap"))
     assert r.returncode == 2 and "missing.mcap: no such file" in r.stderr
@@ -47,7 +44,7 @@ def test_cli_bad_input_names_the_option(small, tmp_path):
     assert "control on at t = 15 (given)" in r.stdout
 
 
-def test_cli_cut_off_file_one_line_error_and_no_report_folder(small, tmp_path):
+def test_cli_cut_off_file_one_line_error_and_no_report_folder(_run_cli, small, tmp_path):
     """A finished file cut in the middle (not a .part): one line naming the byte and the recover
     command, and no report/ folder (or --out folders) left behind; an existing folder is kept as it was."""
     import re

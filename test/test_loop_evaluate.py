@@ -8,9 +8,6 @@ test_loop_session.py.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -109,15 +106,15 @@ def test_rerun_skips_missing_measurements():
     assert np.all(np.isfinite(r.z1[43:]))
 
 
-def _cli(*argv):
-    env = dict(os.environ)
-    repo = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([repo] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return subprocess.run([sys.executable, "-m", "gear_loop.cli.adrc", "evaluate", *argv], capture_output=True,
-                          text=True, env=env, timeout=300)
+@pytest.fixture
+def _cli(capfd):
+    """``gear-adrc evaluate ARGV`` run in this process (test/cli_run.py): its exit status and output."""
+    from cli_run import gear_adrc
+
+    return lambda *argv: gear_adrc(["evaluate", *argv], capfd)
 
 
-def test_cli_table_json_png(recorded, tmp_path):
+def test_cli_table_json_png(_cli, recorded, tmp_path):
     path, res = recorded
     r = _cli(str(path), "--set", "beta3=7e4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -132,7 +129,7 @@ def test_cli_table_json_png(recorded, tmp_path):
     np.testing.assert_array_equal(z["run0_z1"], res.z1)
 
 
-def test_cli_bad_input(recorded, tmp_path):
+def test_cli_bad_input(_cli, recorded, tmp_path):
     path, res = recorded
     r = _cli(str(path), "--set", "beta9=1", "--out", str(tmp_path))
     assert r.returncode == 2 and "--set beta9" in r.stderr

@@ -7,12 +7,16 @@ import numpy as np
 import pytest
 
 
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+@pytest.fixture
+def run_cli(capfd):
+    """``gear-sim ARGS`` run in this process (test/cli_run.py): its exit status and output."""
+    from cli_run import run_main
+    from gear_sim.cli import main
+
+    return lambda *args, cwd=None: run_main(main, args, capfd, cwd)
 
 
-def test_bifurcation_writes_png_npz_csv(tmp_path):
+def test_bifurcation_writes_png_npz_csv(run_cli, tmp_path):
     out = tmp_path / "bif"
     r = run_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "20", "--transient", "100",
                 "--record", "16", "--out", str(out), "--workers", "2")
@@ -30,7 +34,7 @@ def test_bifurcation_writes_png_npz_csv(tmp_path):
     assert meta["settings"]["n_transient"] == 100
 
 
-def test_format_parquet_writes_the_tables_as_parquet(tmp_path):
+def test_format_parquet_writes_the_tables_as_parquet(run_cli, tmp_path):
     import pyarrow.parquet as pq
     out = tmp_path / "bif"
     r = run_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "6", "--transient", "20",
@@ -47,7 +51,7 @@ def test_format_parquet_writes_the_tables_as_parquet(tmp_path):
     assert bad.returncode == 2 and "--format" in bad.stderr
 
 
-def test_bands_prints_table_and_check_passes(tmp_path):
+def test_bands_prints_table_and_check_passes(run_cli, tmp_path):
     r = run_cli("bands", "--num", "300", "--refine", "2", "--out", str(tmp_path), "--quiet", "--check")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Five-band story (matches the paper)" in r.stdout
@@ -56,7 +60,7 @@ def test_bands_prints_table_and_check_passes(tmp_path):
     assert (tmp_path / "bands.png").stat().st_size > 10_000
 
 
-def test_response_default_values(tmp_path):
+def test_response_default_values(run_cli, tmp_path):
     r = run_cli("response", "--omega", "0.5", "1.6", "--periods", "30", "--transient", "150",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -64,7 +68,7 @@ def test_response_default_values(tmp_path):
     assert (tmp_path / "responses.png").exists() and (tmp_path / "response_omega_1.6.png").exists()
 
 
-def test_lyapunov_sum_check_printed(tmp_path):
+def test_lyapunov_sum_check_printed(run_cli, tmp_path):
     r = run_cli("lyapunov", "--start", "1.5", "--stop", "1.7", "--num", "8", "--periods", "100",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -82,20 +86,20 @@ def test_lyapunov_sum_check_printed(tmp_path):
     (["physical", "--Ip", "-1", "--Ig", "1", "--Rp", "1", "--Rg", "1", "--k0", "1", "--k1", "0", "--C", "0",
       "--b", "1", "--em", "0", "--Tp", "0", "--Tg", "0", "--omega_h", "1"], "Ip must be > 0, got -1"),
 ])
-def test_bad_input_is_refused_with_a_clear_message(tmp_path, args, message):
+def test_bad_input_is_refused_with_a_clear_message(run_cli, tmp_path, args, message):
     r = run_cli(*args, "--out", str(tmp_path)) if args[0] != "physical" else run_cli(*args)
     assert r.returncode == 2
     assert message in r.stderr
 
 
-def test_unwritable_output_folder(tmp_path):
+def test_unwritable_output_folder(run_cli, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     r = run_cli("bifurcation", "--num", "2", "--out", str(blocker / "sub"))
     assert r.returncode == 2 and "cannot create output folder" in r.stderr
 
 
-def test_basins_writes_image_numbers_and_fractions(tmp_path):
+def test_basins_writes_image_numbers_and_fractions(run_cli, tmp_path):
     r = run_cli("basins", "--system", "duffing", "--set", "gamma=0.05", "--box", "-2", "2", "-2", "2",
                 "--grid", "40", "30", "--workers", "2", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -108,7 +112,7 @@ def test_basins_writes_image_numbers_and_fractions(tmp_path):
     assert (tmp_path / "basins.png").stat().st_size > 10_000
 
 
-def test_continuation_prints_coexistence_and_writes_files(tmp_path):
+def test_continuation_prints_coexistence_and_writes_files(run_cli, tmp_path):
     r = run_cli("continuation", "--start", "0.5", "--stop", "0.8", "--num", "16", "--ics", "16",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -121,7 +125,7 @@ def test_continuation_prints_coexistence_and_writes_files(tmp_path):
         assert z["up_present"].shape[1] == 16
 
 
-def test_map_writes_png_npz_csv_and_resumes(tmp_path):
+def test_map_writes_png_npz_csv_and_resumes(run_cli, tmp_path):
     args = ["map", "--num1", "8", "--num2", "6", "--steps-per-period", "100", "--transient", "50", "--record", "16",
             "--periods", "50", "--ics", "2", "--tile", "4", "--out", str(tmp_path)]
     r = run_cli(*args)
@@ -157,13 +161,13 @@ def test_map_writes_png_npz_csv_and_resumes(tmp_path):
     (["map", "--range2", "0", "inf"], "--range2 must be finite"),
     (["map", "--p1", "fe", "--p2", "fe"], "--p1 and --p2 must differ"),
 ])
-def test_attractor_verbs_refuse_bad_input_naming_it(tmp_path, args, message):
+def test_attractor_verbs_refuse_bad_input_naming_it(run_cli, tmp_path, args, message):
     r = run_cli(*args, "--out", str(tmp_path / "out"))
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr
 
 
-def test_bands_gains_the_coexistence_windows_of_a_continuation(tmp_path):
+def test_bands_gains_the_coexistence_windows_of_a_continuation(run_cli, tmp_path):
     r = run_cli("bands", "--start", "0.4", "--stop", "1.0", "--num", "31", "--refine", "0", "--periods", "100",
                 "--coexistence", "16", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -178,7 +182,7 @@ def test_bands_gains_the_coexistence_windows_of_a_continuation(tmp_path):
     (["live", "--queue-depth", "0"], "--queue-depth must be >= 1"),
     (["live", "--status-interval", "0"], "--status-interval must be > 0"),
 ])
-def test_live_refuses_bad_input_naming_it(args, message):
+def test_live_refuses_bad_input_naming_it(run_cli, args, message):
     r = run_cli(*args)
     assert r.returncode == 2 and message in r.stderr, r.stderr
 

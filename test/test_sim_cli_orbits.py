@@ -1,19 +1,21 @@
 """``gear-sim orbits`` as a user runs it: branches and bifurcations printed, files written, bad input refused."""
 import csv
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli", *args], capture_output=True, text=True,
-                          timeout=300)
+@pytest.fixture
+def run_cli(capfd):
+    """``gear-sim ARGS`` run in this process (test/cli_run.py): its exit status and output."""
+    from cli_run import run_main
+    from gear_sim.cli import main
+
+    return lambda *args: run_main(main, args, capfd)
 
 
-def test_orbits_follows_the_s_curve_and_writes_the_branch_table(tmp_path):
+def test_orbits_follows_the_s_curve_and_writes_the_branch_table(run_cli, tmp_path):
     r = run_cli("orbits", "--start-omega", "0.66", "--param", "omega", "--to", "0.5", "0.8", "--diagram", "20",
                 "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -36,7 +38,7 @@ def test_orbits_follows_the_s_curve_and_writes_the_branch_table(tmp_path):
     assert (tmp_path / "orbits.png").stat().st_size > 20_000
 
 
-def test_orbits_switches_onto_the_period_2_branch(tmp_path):
+def test_orbits_switches_onto_the_period_2_branch(run_cli, tmp_path):
     r = run_cli("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
                 "--switch-doublings", "--diagram", "0", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -47,7 +49,7 @@ def test_orbits_switches_onto_the_period_2_branch(tmp_path):
     assert abs(float(lines[1].split("omega = ")[1].split()[0]) - 1.3511) < 0.002
 
 
-def test_orbits_fold_curves_over_a_second_parameter(tmp_path):
+def test_orbits_fold_curves_over_a_second_parameter(run_cli, tmp_path):
     r = run_cli("orbits", "--start-omega", "0.66", "--to", "0.5", "0.8", "--fold-curve", "fe", "0.2", "0.3",
                 "--curve-points", "20", "--diagram", "0", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -62,7 +64,7 @@ def test_orbits_fold_curves_over_a_second_parameter(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
 
-def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(tmp_path):
+def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(run_cli, tmp_path):
     common = ("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
               "--switch-doublings", "--fold-curve", "fe", "0.24", "0.26", "--curve-points", "6", "--diagram", "0",
               "--quiet")
@@ -74,7 +76,7 @@ def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(tmp_
         assert (tmp_path / "serial" / name).read_text() == (tmp_path / "pool" / name).read_text()
 
 
-def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(tmp_path):
+def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(run_cli, tmp_path):
     """The symmetric double well (see test_sim_analysis_switching): its branch point labelled, both new
     branches followed as tasks, the same files from a Dask cluster as from this process."""
     common = ("orbits", "--system", "duffing", "--set", "delta=0.3", "--set", "alpha=-1", "--set", "beta=1",
@@ -100,7 +102,7 @@ def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(tmp_pat
     assert (tmp_path / "serial" / "orbits.png").stat().st_size > 20_000
 
 
-def test_orbits_says_where_newton_failed(tmp_path):
+def test_orbits_says_where_newton_failed(run_cli, tmp_path):
     r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
                 "--diagram", "0", "--out", str(tmp_path))
     assert r.returncode == 1
@@ -121,7 +123,7 @@ def test_orbits_says_where_newton_failed(tmp_path):
     (["--to", "0.5", "0.8", "--start-omega", "0.6", "--fold-curve", "fe", "0.1", "0.4", "--map", "/nonexistent"],
      "--map /nonexistent: not a finished map folder"),
 ])
-def test_orbits_refuses_bad_input_naming_it(tmp_path, args, message):
+def test_orbits_refuses_bad_input_naming_it(run_cli, tmp_path, args, message):
     r = run_cli("orbits", *args, "--out", str(tmp_path / "out"))
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr

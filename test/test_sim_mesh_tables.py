@@ -159,12 +159,16 @@ def test_harmonics_above_the_tables_resolution_are_refused(tmp_path):
         mesh_model(k, harmonics=8)
 
 
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "gear_sim.cli", *args], capture_output=True, text=True,
-                          cwd=cwd or REPO, timeout=300)
+@pytest.fixture
+def run_cli(capfd):
+    """``gear-sim ARGS`` run in this process from ``cwd`` (default: the checkout; test/cli_run.py)."""
+    from cli_run import run_main
+    from gear_sim.cli import main
+
+    return lambda *args, cwd=None: run_main(main, args, capfd, cwd or REPO)
 
 
-def test_cli_bad_table_exits_2_naming_file_line_and_bound(tmp_path):
+def test_cli_bad_table_exits_2_naming_file_line_and_bound(run_cli, tmp_path):
     bad = _write(tmp_path, _rows(10, lambda i: -1.0 if i == 3 else 1.0))
     r = run_cli("bifurcation", "--mesh-table", str(bad), "--out", str(tmp_path / "a"))
     assert r.returncode == 2, r.stderr
@@ -183,7 +187,7 @@ def test_cli_bad_table_exits_2_naming_file_line_and_bound(tmp_path):
             "['k_n_per_m', 'k_n_per_um'], got 'k'") in r.stderr
 
 
-def test_cli_runs_a_sweep_with_a_table(tmp_path):
+def test_cli_runs_a_sweep_with_a_table(run_cli, tmp_path):
     out = tmp_path / "bif"
     r = run_cli("bifurcation", "--mesh-table", str(EXAMPLE), "--harmonics", "1", "--start", "0.5", "--stop", "0.6",
                 "--num", "4", "--transient", "20", "--record", "4", "--out", str(out), "--workers", "1", "--quiet")
