@@ -11,9 +11,10 @@
 #      workers in the idle scheduling class (scripts/idle.py: SCHED_IDLE), so that they use only the
 #      CPU the loops leave and send nothing over DDS; their output follows the real-time part's;
 #   3. Jazzy, the ROS integration tests (marker 'ros') but the real-time ones, on GEAR_TEST_JAZZY_WORKERS
-#      workers (default: one more than GEAR_TEST_WORKERS), and but the
-#      README's session lines (run as written on Kilted, which run.sh sets up; Jazzy's sessions are
-#      tested by the other session tests);
+#      workers (default: one more than GEAR_TEST_WORKERS), and but those marked 'kilted_only': the
+#      project's own logic over nodes that Jazzy's other tests start (the README's session lines, run
+#      as written on Kilted, which run.sh sets up; the session's supervision and state thinning; the
+#      tests' own ros2 daemon handling);
 #   4. Jazzy, the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time, alone.
 # Extra arguments go to pytest (every run); a run that selects no test is not a failure.
 set -euo pipefail
@@ -96,9 +97,8 @@ cat "$offline_log"
 echo "=== ROS 2 Kilted: the offline tests: exit $offline_status after $((SECONDS - offline_t0)) s ==="
 keep $offline_status
 run "ROS 2 Jazzy: the ROS integration tests without the real-time loops ($jazzy_workers workers)" \
-  "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder -m "ros and not realtime" \
-  --deselect test/test_loop_session.py::test_readme_lockstep_session_report_and_evaluate_as_written \
-  --deselect test/test_loop_session.py::test_readme_realtime_session_as_written test "$@"
+  "$jazzy/bin/python" -n "$jazzy_workers" --dist loadgroup --no-loadscope-reorder \
+  -m "ros and not realtime and not kilted_only" test "$@"
 # alone, last: Jazzy's 1 kHz loop needs more CPU per sample than Kilted's (docs/benchmarks.md, the budget) and
 # takes most of both cores; beside the offline part, even in the idle class, it was not served
 run "ROS 2 Jazzy: the real-time tests of test_ros_loop.py and test_ros_tools.py, one at a time" \

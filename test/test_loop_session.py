@@ -123,6 +123,7 @@ def test_lockstep_session_records_the_offline_loop_exactly_and_reports(ros_env, 
     assert b.err_rms[2] < 0.9 * a.err_rms[2] and b.err_max[0] < 1e-4
 
 
+@pytest.mark.kilted_only
 def test_a_session_with_the_state_every_nth_sample_records_and_reports_the_same_loop(ros_env, tmp_path):
     """--state-every 10: plant_state for the samples k % 10 == 0, observer_state where its estimates refer
     to those; every displacement and control still there, each matched to its sample, and the report's
@@ -321,6 +322,7 @@ def _cleanup(p: subprocess.Popen) -> None:
                   f"and output:\n{out[-3000:]}\n{err[-6000:]}")
 
 
+@pytest.mark.kilted_only
 def test_a_child_dying_early_is_named_and_the_recording_kept(ros_env, tmp_path):
     out = tmp_path / "dies"
     p = _start(ros_env, "--scenario", str(_scenario(tmp_path)), "--realtime", "--duration", "200", "--out", str(out))
@@ -457,6 +459,7 @@ def _plant_states(recording: Path) -> int:
 # lockstep loop runs as fast as it can, the 500 Hz loop uses about one core), so one worker runs them
 # one after the other (one xdist group) rather than two workers at once beside the other ROS tests.
 @pytest.mark.xdist_group("readme_sessions")
+@pytest.mark.kilted_only
 def test_readme_lockstep_session_report_and_evaluate_as_written(ros_env, tmp_path):
     """The README's lockstep session, then its report and evaluate lines on that recording, in a fresh
     folder: each exits 0 and leaves what it says (a recording with every sample, the session's report and
@@ -470,6 +473,7 @@ def test_readme_lockstep_session_report_and_evaluate_as_written(ros_env, tmp_pat
 
 
 @pytest.mark.xdist_group("readme_sessions")
+@pytest.mark.kilted_only
 def test_readme_realtime_session_as_written(ros_env, tmp_path):
     """The README's real-time session line in a fresh folder: it exits 0, with no settling warning, and
     records the most of the 300 time units' samples."""

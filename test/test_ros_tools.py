@@ -325,6 +325,7 @@ def test_param_dump_loads_back_into_the_same_node_infinite_defaults_too(ros2, en
 
 
 # =========================================================================== the ros2 daemon, wedged
+@pytest.mark.kilted_only
 def test_a_wedged_ros2_daemon_is_killed_with_its_stacks_and_the_command_goes_again(ros2, env, tmp_path):
     """What a user at a terminal does with a ros2 daemon that stopped answering (ros2/ros2cli#737): kill it;
     the next command starts a fresh one (:class:`ros_peers.Ros2Daemon`).  The wedge is made here:
