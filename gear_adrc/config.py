@@ -32,6 +32,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from gear_adrc.fal import fal_slope
 from gear_sim.params import GEAR_PARAMETERS, ParameterError
 from gear_sim.plant import PLANT_SETTINGS
 from gear_sim.spec import INF, ParamSpec, by_name, spec_dataclass
@@ -101,12 +102,29 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 _SPECS = by_name(PARAMETERS)
 
 
-def observer_gains(config: "ControllerConfig") -> tuple[float, float, float]:
-    """The (β1, β2, β3) the selected observer uses: the configured ones, or 3ωo, 3ωo², ωo³ for 'linear'."""
-    if config.observer == "linear":
+def observer_gains(config: "ControllerConfig", kind: str | None = None) -> tuple[float, float, float]:
+    """The (β1, β2, β3) of observer ``kind`` (default ``config.observer``): the configured ones, or
+    3ωo, 3ωo², ωo³ for 'linear'."""
+    if (kind or config.observer) == "linear":
         w = config.omega_o
         return 3.0 * w, 3.0 * w * w, w * w * w
     return config.beta1, config.beta2, config.beta3
+
+
+#: the gains tuple ``g`` every observer update takes (:mod:`gear_adrc.observers`), in this order: sample
+#: time, β1..β3, fal exponents, linear zones and zone slopes δ^(α-1), the observer model's 2ξ and fav, b0
+GAINS = ("h", "b1", "b2", "b3", "a1", "a2", "d1", "d2", "s1", "s2", "xi2", "fav", "b0")
+
+
+def observer_gains_tuple(config: "ControllerConfig", kind: str | None = None) -> tuple[float, ...]:
+    """The :data:`GAINS` tuple of observer ``kind`` (default ``config.observer``) with the config's gains.
+
+    For 'linear' β = (3ωo, 3ωo², ωo³) and α = 1 (fal(e) = e); else the configured β and α.
+    """
+    c = config
+    a1, a2 = (1.0, 1.0) if (kind or c.observer) == "linear" else (c.alpha1, c.alpha2)
+    return (c.h, *observer_gains(c, kind), a1, a2, c.delta1, c.delta2, fal_slope(a1, c.delta1),
+            fal_slope(a2, c.delta2), 2.0 * c.xi, c.fav, c.b0)
 
 
 def linearised_spectral_radius(config: "ControllerConfig") -> float:
@@ -118,16 +136,9 @@ def linearised_spectral_radius(config: "ControllerConfig") -> float:
     (g_i = δ_i^(α_i-1), or 1 for 'linear'; m = 1 for the model-assisted
     observers, 0 for 'plain').  A value >= 1 means the observer cannot converge.
     """
-    b1, b2, b3 = observer_gains(config)
-    if config.observer == "linear":
-        g1 = g2 = 1.0
-    else:
-        g1 = config.delta1 ** (config.alpha1 - 1.0)
-        g2 = config.delta2 ** (config.alpha2 - 1.0)
+    h, b1, b2, b3, _, _, _, _, g1, g2, xi2, _, _ = observer_gains_tuple(config)
     m = 0.0 if config.observer == "plain" else 1.0
-    a = np.eye(3) + config.h * np.array([[-b1, 1.0, 0.0],
-                                         [-b2 * g1, -2.0 * config.xi * m, 1.0],
-                                         [-b3 * g2, 0.0, 0.0]])
+    a = np.eye(3) + h * np.array([[-b1, 1.0, 0.0], [-b2 * g1, -xi2 * m, 1.0], [-b3 * g2, 0.0, 0.0]])
     return float(np.max(np.abs(np.linalg.eigvals(a))))
 
 
@@ -170,17 +181,11 @@ class ControllerConfig:
         """Build from a mapping (YAML, ROS parameters); unknown keys, wrong types and bad values raise ConfigError."""
         if not isinstance(m, Mapping):
             raise ConfigError(f"controller configuration must be a mapping, got {type(m).__name__}")
-        unknown = sorted(str(k) for k in m if k not in _SPECS)
-        if unknown:
-            raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
-        return cls(**m)
+        return cls(**_known(m))
 
     def replace(self, **changes: Any) -> "ControllerConfig":
         """A validated copy with some fields changed (unknown names raise ConfigError)."""
-        unknown = sorted(k for k in changes if k not in _SPECS)
-        if unknown:
-            raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
-        return dc_replace(self, **changes)
+        return dc_replace(self, **_known(changes))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of all fields (JSON-friendly except that the limits may be inf)."""
@@ -190,3 +195,11 @@ class ControllerConfig:
     def gains(self) -> tuple[float, float, float]:
         """The observer gains (β1, β2, β3) actually used by the selected observer."""
         return observer_gains(self)
+
+
+def _known(values: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``values`` if every key names a controller parameter, else ConfigError listing the unknown ones."""
+    unknown = sorted(str(k) for k in values if k not in _SPECS)
+    if unknown:
+        raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(_SPECS)}")
+    return values

@@ -5,24 +5,20 @@ State (z1, z2, z3) estimates (x1, x2, x3) = (u, u', disturbance); ``v`` is the c
 over the interval that just ended (v_{k-1}).  ``linear`` is :func:`han_update` with
 α1 = α2 = 1 (fal(e, 1, δ) = e exactly) and Gao's bandwidth gains.
 
-Each update is defined once, as a pure function of floats and the gains tuple
-``g`` (:data:`GAINS`, :func:`observer_gains_tuple`) calling the one :func:`gear_adrc.fal.fal_zoned`
-and the one backlash :func:`gear_sim.plain.unit_backlash`.  The observer classes call
-them per sample (pure Python: a call into compiled code would cost more than the update,
-see bench/bench_eso.py); the batched kernel calls the same functions compiled with
-numba (:mod:`gear_adrc.compiled`).
+Each update is defined once, as a pure function of floats and the gains tuple ``g``
+(:data:`gear_adrc.config.GAINS`, :func:`gear_adrc.config.observer_gains_tuple`) calling the one
+:func:`gear_adrc.fal.fal_zoned` and the one backlash :func:`gear_sim.plain.unit_backlash`.  The observer
+classes call them per sample (pure Python: a call into compiled code would cost more than the update,
+see bench/bench_eso.py); the batched kernel calls the same functions compiled with numba
+(:mod:`gear_adrc.compiled`).
 """
 from __future__ import annotations
 
 from typing import Callable
 
-from gear_adrc.config import ControllerConfig
-from gear_adrc.fal import fal_slope, fal_zoned
+from gear_adrc.config import GAINS, ControllerConfig, observer_gains_tuple
+from gear_adrc.fal import fal_zoned
 from gear_sim.plain import unit_backlash
-
-#: the gains tuple ``g`` every update takes, in this order: sample time, β1..β3, fal exponents,
-#: linear zones and zone slopes δ^(α-1), the observer model's 2ξ and fav, the input gain b0
-GAINS = ("h", "b1", "b2", "b3", "a1", "a2", "d1", "d2", "s1", "s2", "xi2", "fav", "b0")
 
 Z3 = tuple[float, float, float]
 
@@ -57,21 +53,6 @@ def plain_update(z1: float, z2: float, z3: float, y: float, v: float, g: tuple) 
 UPDATES: dict[str, Callable[..., Z3]] = {"han": han_update, "linear": han_update, "plain": plain_update}
 
 
-def observer_gains_tuple(config: ControllerConfig, kind: str | None = None) -> tuple[float, ...]:
-    """The :data:`GAINS` tuple of observer ``kind`` (default ``config.observer``) with the config's gains.
-
-    For 'linear' β = (3ωo, 3ωo², ωo³) and α = 1 (fal(e) = e); else the configured β and α.
-    """
-    c = config
-    linear = (kind or c.observer) == "linear"
-    w = float(c.omega_o)
-    b1, b2, b3 = (3.0 * w, 3.0 * w * w, w * w * w) if linear else (float(c.beta1), float(c.beta2), float(c.beta3))
-    a1, a2 = (1.0, 1.0) if linear else (float(c.alpha1), float(c.alpha2))
-    d1, d2 = float(c.delta1), float(c.delta2)
-    return (float(c.h), b1, b2, b3, a1, a2, d1, d2, fal_slope(a1, d1), fal_slope(a2, d2),
-            2.0 * float(c.xi), float(c.fav), float(c.b0))
-
-
 class ExtendedStateObserver:
     """One observer's state and gains; :meth:`update` advances it by one sample.
 
@@ -90,23 +71,21 @@ class ExtendedStateObserver:
     """
 
     kind = "han"
-    __slots__ = ("z1", "z2", "z3", "initialised", "h", "b0", "g", "update_fn")
+    __slots__ = ("z1", "z2", "z3", "initialised", "g", "update_fn")
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
         c = config if config is not None else ControllerConfig()
         self.g = observer_gains_tuple(c, self.kind)
-        self.h = float(c.h)
-        self.b0 = float(c.b0)
         self.update_fn = UPDATES[self.kind]
         self.z1 = 0.0
         self.z2 = 0.0
         self.z3 = 0.0
         self.initialised = False
 
-    def reset(self, y0: float | None = None, z2: float = 0.0, z3: float = 0.0) -> None:
-        """Re-initialise: z1 = y0 (or the next measurement if None), z2, z3 given (default 0)."""
-        self.z2 = float(z2)
-        self.z3 = float(z3)
+    def reset(self, y0: float | None = None) -> None:
+        """Re-initialise: z1 = y0 (or the next measurement if None), z2 = z3 = 0."""
+        self.z2 = 0.0
+        self.z3 = 0.0
         if y0 is None:
             self.z1 = 0.0
             self.initialised = False
