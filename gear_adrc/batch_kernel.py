@@ -29,8 +29,8 @@ from __future__ import annotations
 from typing import Callable
 
 from gear_adrc.batch_stage import FAST_STAGE, FAST_WINDOW, SCALAR_STAGE
+from gear_adrc.config import GAINS
 from gear_adrc.law import LAW
-from gear_adrc.observers import GAINS
 from gear_adrc.window import ACCUMULATOR, STATISTICS
 from gear_sim.plant import PLANT_DEFAULTS
 
@@ -175,24 +175,7 @@ def closed_loop(n, substeps, h, PL, G, K, noise, settle, blowup, M, R):
                     slow += 0 if (inz or dead) else 1
                 if slow > 0:
                     kind = SCALAR
-            if kind == FAST_HAN and in_win and wp == 0:
-                for i in range(BLOCK):
-{fast_han_win0}
-            elif kind == FAST_HAN and in_win:
-                for i in range(BLOCK):
-{fast_han_win1}
-            elif kind == FAST_HAN:
-                for i in range(BLOCK):
-{fast_han}
-            elif kind == FAST_PLAIN and in_win and wp == 0:
-                for i in range(BLOCK):
-{fast_plain_win0}
-            elif kind == FAST_PLAIN and in_win:
-                for i in range(BLOCK):
-{fast_plain_win1}
-            elif kind == FAST_PLAIN:
-                for i in range(BLOCK):
-{fast_plain}
+{fast}
             else:
                 for i in range(BLOCK):
 {scalar}
@@ -302,22 +285,25 @@ def kernel_source() -> str:
     acc_of = lambda fs: ", ".join(f"S[b, {f} + i]" for f in fs)  # noqa: E731
     acc = ", ".join(f"S[b, ca + {m * BLOCK} + i]" for m in range(len(ACCUMULATOR)))
     store = "\n".join(f"    S[b, na + {m * BLOCK} + i] = a[{m}]" for m in range(len(ACCUMULATOR)))
-    fast = {}
+    # the vectorised stages: each kind in the window with either accumulator set read, and outside it
+    fast = []
     for kind, update, plain, ext in (("han", "_han_z", "False", "x3"),
                                      ("plain", "_plain_z", "True",
                                       "S[b, F_M2XI + i] * x2 - _backlash(x1) + S[b, F_FAV + i] + x3")):
         body = FAST_STAGE.format(update=update, plain=plain, gains=lane(GAINS), law=lane(LAW))
-        fast[f"fast_{kind}"] = _indent(body, 20)
-        for w, (src, dst) in enumerate((sets, sets[::-1])):
-            select = "\n".join(f"S[b, {d} + i] = a[{m}]" for m, d in enumerate(dst))
-            win = FAST_WINDOW.format(ext=ext, acc=acc_of(src), acc_select=select)
-            fast[f"fast_{kind}_win{w}"] = _indent(body + win, 20)
+        wins = [body + FAST_WINDOW.format(ext=ext, acc=acc_of(src),
+                                          acc_select="\n".join(f"S[b, {d} + i] = a[{m}]" for m, d in enumerate(dst)))
+                for src, dst in (sets, sets[::-1])]
+        for cond, text in ((" and in_win and wp == 0", wins[0]), (" and in_win", wins[1]), ("", body)):
+            fast.append(f"{' ' * 12}{'elif' if fast else 'if'} kind == FAST_{kind.upper()}{cond}:\n"
+                        f"{' ' * 16}for i in range(BLOCK):\n{_indent(text, 20)}")
     scalar = SCALAR_STAGE.format(gains=row(GAINS), law=row(LAW), acc=acc, acc_store=store)
     constants = _constants() + [f"PHASE_ANCHOR_SAMPLES = {PHASE_ANCHOR_SAMPLES}",
                                 f"UNROLLED_SUBSTEPS = {UNROLLED_SUBSTEPS}"]
     return _TEMPLATE.format(digest=source_digest(), constants="\n".join(constants), acc=acc,
                             scalar=_indent(scalar, 20), block_step="\n".join(_block_source(1, 24)),
-                            block_unrolled="\n".join(_block_source(UNROLLED_SUBSTEPS, 20)), **fast)
+                            block_unrolled="\n".join(_block_source(UNROLLED_SUBSTEPS, 20)),
+                            fast="\n".join(fast))
 
 
 _module = None
