@@ -9,8 +9,9 @@ measurement noise.  Lanes that share the sample time advance in lock-step inside
 compiled kernel (:mod:`gear_adrc.batch_kernel`), each at its own ω, stepped as the plant steps
 (the excitation's phase carried by angle addition, :mod:`gear_sim.plain`).  The kernel
 calls the observers' and the law's own functions compiled, so a lane computes what
-``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  The per-run
-inputs are built by :func:`gear_adrc.lanes.lane_settings`.
+``simulate`` computes bit for bit (``test/test_adrc_batch.py``).  :func:`lane_settings` turns
+per-run (or shared) plants, configs and ``simulate``'s options into the arrays the kernel reads
+(columns by name); :func:`noise_array` is the plant's seeded measurement noise of every run.
 
 Metrics are accumulated in the kernel over t_k >= ``settle_time`` by :mod:`gear_adrc.window`'s
 functions, the ones :func:`gear_adrc.metrics.compute_metrics` runs over a trace, so memory holds one
@@ -26,16 +27,128 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_adrc.batch_kernel import M_COLUMNS, kernel
+from gear_adrc.batch_kernel import G_COLUMNS, K_COLUMNS, M_COLUMNS, OBSERVER_CODES, kernel
 from gear_adrc.closed_loop import COLUMNS as TRACE_COLUMNS
-from gear_adrc.config import ControllerConfig
-from gear_adrc.lanes import LaneSettings, lane_settings, noise_array
+from gear_adrc.closed_loop import X0
+from gear_adrc.config import ControllerConfig, observer_gains_tuple
+from gear_adrc.law import law_gains
 from gear_sim.execution import Backend, map_tasks
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS as _PD
 
 #: |u| beyond which a lane counts as diverged (default)
 BLOWUP = 1e6
+
+
+# -- the runs' inputs -------------------------------------------------------------------------
+
+
+@dataclass
+class LaneSettings:
+    """The kernel's inputs for R runs (arrays, picklable): see :func:`lane_settings`."""
+
+    PL: np.ndarray          # (R, 5) plant parameters
+    G: np.ndarray           # (R, len(G_COLUMNS))
+    K: np.ndarray           # (R, len(K_COLUMNS)) int64: observer code, delay, 1 if the observer integrates the applied input
+    h: np.ndarray           # (R,)
+    noise_std: np.ndarray   # (R,)
+    noise_seed: np.ndarray  # (R,) int64
+
+    def __len__(self) -> int:
+        return len(self.h)
+
+    def take(self, idx: np.ndarray) -> "LaneSettings":
+        return LaneSettings(self.PL[idx], self.G[idx], self.K[idx], self.h[idx], self.noise_std[idx],
+                            self.noise_seed[idx])
+
+
+def _per_run(name: str, value: Any, n: int, dtype: Any = float) -> np.ndarray:
+    a = np.asarray(value, dtype=dtype)
+    if a.ndim == 0:
+        return np.full(n, a, dtype=dtype)
+    if a.shape != (n,):
+        raise ParameterError(f"{name} must be a scalar or have one entry per run ({n}), got shape {a.shape}")
+    return a
+
+
+def _as_list(name: str, value: Any, n: int | None, cls: type) -> list:
+    if isinstance(value, cls):
+        return [value] * (n or 1)
+    out = list(value)
+    for v in out:
+        if not isinstance(v, cls):
+            raise TypeError(f"{name} must hold {cls.__name__} objects, got {type(v).__name__}")
+    return out
+
+
+def lane_settings(plants: GearParams | Sequence[GearParams], configs: ControllerConfig | Sequence[ControllerConfig],
+                  *, x0: Sequence[float] = X0,
+                  noise_std: Any = _PD["noise_std"], noise_seed: Any = _PD["noise_seed"],
+                  actuator_limit: Any = _PD["actuator_limit"], control_enable_time: Any = _PD["control_enable_time"],
+                  delay_samples: Any = 0, control_on_time: Any = None) -> LaneSettings:
+    """Per-run kernel inputs from per-run (or shared) plants, configs and the options of ``simulate``.
+
+    ``plants`` and ``configs``: one object (shared) or a sequence, one per run (equal lengths).
+    Scalars apply to every run, arrays of shape (R,) give one value per run.
+    ``control_on_time``: None keeps each config's ``enabled``/``enable_time``; a time (inf: never).
+    """
+    n_p = None if isinstance(plants, GearParams) else len(plants)
+    n_c = None if isinstance(configs, ControllerConfig) else len(configs)
+    if n_p is not None and n_c is not None and n_p != n_c:
+        raise ParameterError(f"plants and configs must have the same length, got {n_p} and {n_c}")
+    n = n_p or n_c or 1
+    for name, val in (("noise_std", noise_std), ("noise_seed", noise_seed), ("actuator_limit", actuator_limit),
+                      ("control_enable_time", control_enable_time), ("delay_samples", delay_samples),
+                      ("control_on_time", control_on_time)):
+        a = np.asarray(val if val is not None else 0.0, dtype=float)
+        if a.ndim == 1 and n_p is None and n_c is None:
+            n = len(a)
+            break
+    ps = _as_list("plants", plants, n, GearParams)
+    cs = _as_list("configs", configs, n, ControllerConfig)
+    if len(ps) != n or len(cs) != n:
+        raise ParameterError(f"expected {n} plants and configs, got {len(ps)} and {len(cs)}")
+    std = _per_run("noise_std", noise_std, n)
+    if np.any(~(std >= 0)) or np.any(~np.isfinite(std)):
+        raise ParameterError(f"noise_std must be finite and >= 0, got {std[~(std >= 0) | ~np.isfinite(std)][0]!r}")
+    seed = _per_run("noise_seed", noise_seed, n, np.int64)
+    lim = _per_run("actuator_limit", actuator_limit, n)
+    if np.any(~(lim > 0)):
+        raise ParameterError(f"actuator_limit must be > 0 (inf: none), got {lim[~(lim > 0)][0]!r}")
+    cet = _per_run("control_enable_time", control_enable_time, n)
+    if np.any(~(cet >= 0)):
+        raise ParameterError(f"control_enable_time must be >= 0, got {cet[~(cet >= 0)][0]!r}")
+    dl = np.asarray(delay_samples)
+    if np.any(dl != np.round(dl)) or np.any(dl < 0):
+        raise ParameterError(f"delay_samples must be integers >= 0, got {delay_samples!r}")
+    delay = _per_run("delay_samples", dl, n, np.int64)
+    on = None if control_on_time is None else _per_run("control_on_time", control_on_time, n)
+    if on is not None and np.any(~(on >= 0)):
+        raise ParameterError(f"control_on_time must be >= 0 (inf: never), got {on[~(on >= 0)][0]!r}")
+    PL = np.array([p.as_array() for p in ps]).reshape(n, 5)
+    G = np.empty((n, len(G_COLUMNS)))
+    K = np.empty((n, len(K_COLUMNS)), dtype=np.int64)
+    h = np.empty(n)
+    for i, c in enumerate(cs):
+        if on is None:
+            t_on = c.enable_time if c.enabled else math.inf
+        else:
+            t_on = float(on[i])
+        G[i] = (*observer_gains_tuple(c), *law_gains(c), t_on, lim[i], cet[i], float(x0[0]), float(x0[1]))
+        K[i] = (OBSERVER_CODES[c.observer], delay[i], 1 if c.observer_input == "applied" else 0)
+        h[i] = c.h
+    return LaneSettings(PL, G, K, h, std, seed)
+
+
+def noise_array(noise_std: np.ndarray, noise_seed: np.ndarray, n_samples: int) -> np.ndarray:
+    """The measurement noise of each run, shape (R, n_samples + 1): sample k of run i is the k-th
+    ``numpy.random.default_rng(noise_seed[i]).standard_normal()`` times noise_std[i] (GearPlant's)."""
+    out = np.zeros((len(noise_std), n_samples + 1))
+    for i, (s, seed) in enumerate(zip(noise_std, noise_seed)):
+        if s != 0.0:
+            out[i] = s * np.random.default_rng(int(seed)).standard_normal(n_samples + 1)
+    return out
+
 
 
 # -- the runs ------------------------------------------------------------------------------
@@ -106,30 +219,22 @@ class BatchResult:
             return getattr(self, name)
         raise KeyError(f"unknown metric {name!r}; known: {sorted(METRIC_NAMES)}")
 
-    def row(self, i: int) -> dict[str, float]:
-        """Run i's metrics as a flat dict."""
-        return {n: float(self.metric(n)[i]) for n in METRIC_NAMES}
+    def take(self, idx: np.ndarray) -> "BatchResult":
+        """The runs ``idx`` (an index array), in that order."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        return BatchResult(**{k: v[idx] if isinstance(v, np.ndarray) else v for k, v in kw.items()})
 
     @classmethod
     def concatenate(cls, parts: Sequence["BatchResult"]) -> "BatchResult":
-        first = parts[0]
-        kw: dict[str, Any] = {}
-        for f in fields(cls):
-            if f.name in ("n_samples", "settle_time"):
-                kw[f.name] = getattr(first, f.name)
-            elif f.name == "traces":
-                kw[f.name] = None if first.traces is None else np.concatenate([p.traces for p in parts])
-            else:
-                kw[f.name] = np.concatenate([getattr(p, f.name) for p in parts])
-        return cls(**kw)
+        """The runs of ``parts`` one after the other (n_samples and settle_time: the first's)."""
+        kw = {f.name: getattr(parts[0], f.name) for f in fields(cls)}
+        return cls(**{k: np.concatenate([getattr(p, k) for p in parts]) if isinstance(v, np.ndarray) else v
+                      for k, v in kw.items()})
 
 
 METRIC_FIELDS = tuple(f.name for f in fields(BatchResult) if f.name not in ("n_samples", "settle_time", "traces"))
-#: scalar metric names of :meth:`BatchResult.metric`
-METRIC_NAMES = ("u_mean", "u_rms", "u_rms_vib", "u_min", "u_max", "u_ptp", "mesh_fraction", "separations",
-                "backside_impacts", "backside_fraction", "v_rms", "v_max_abs", "err_max_1", "err_max_2",
-                "err_max_3", "err_rms_1", "err_rms_2", "err_rms_3", "x3_max_abs", "n_window", "diverged",
-                "diverged_time")
+#: scalar metric names of :meth:`BatchResult.metric`: the kernel's columns and u_ptp
+METRIC_NAMES = (*M_COLUMNS, "u_ptp")
 
 
 def _empty_result(n_samples: int, settle_time: float) -> BatchResult:
@@ -168,14 +273,12 @@ def run_lanes(lanes: LaneSettings, n_samples: int, substeps: int, settle_time: f
         M[idx] = Mg
         if record:
             traces[idx] = Rg
-    col = {c: M[:, i] for i, c in enumerate(M_COLUMNS)}
-    return BatchResult(
-        u_mean=col["u_mean"], u_rms=col["u_rms"], u_rms_vib=col["u_rms_vib"], u_min=col["u_min"],
-        u_max=col["u_max"], mesh_fraction=col["mesh_fraction"], separations=col["separations"].astype(np.int64),
-        backside_impacts=col["backside_impacts"].astype(np.int64), backside_fraction=col["backside_fraction"],
-        v_rms=col["v_rms"], v_max_abs=col["v_max_abs"], err_max=M[:, 11:14].copy(), err_rms=M[:, 14:17].copy(),
-        x3_max_abs=col["x3_max_abs"], n_window=col["n_window"].astype(np.int64), diverged=col["diverged"] > 0,
-        diverged_time=col["diverged_time"], n_samples=n, settle_time=float(settle_time), traces=traces)
+    col = dict(zip(M_COLUMNS, M.T))
+    kw = {c: col[c] for c in METRIC_FIELDS if c in col}
+    kw.update({c: col[c].astype(np.int64) for c in ("separations", "backside_impacts", "n_window")})
+    kw.update({key: np.column_stack([col[f"{key}_{i}"] for i in (1, 2, 3)]) for key in ("err_max", "err_rms")})
+    kw["diverged"] = col["diverged"] > 0
+    return BatchResult(**kw, n_samples=n, settle_time=float(settle_time), traces=traces)
 
 
 #: runs per task handed to a backend (fixed, so results never depend on the worker count)

@@ -31,6 +31,8 @@ from gear_sim.plant import GearPlant
 
 INF = float("inf")
 
+#: the plant's initial state (u, u') a run starts from by default
+X0 = (_PD["initial_u"], _PD["initial_du"])
 #: column order of :meth:`ClosedLoopResult.table`
 COLUMNS = ("t", "y", "x1", "x2", "x3", "v", "v_cmd", "z1", "z2", "z3")
 
@@ -80,13 +82,8 @@ class ClosedLoopResult:
 
         Row 0 is NaN (no estimate precedes the first measurement).  Shapes (n_samples + 1,).
         """
-        out = []
-        for z in (self.z1, self.z2, self.z3):
-            a = np.empty_like(z)
-            a[0] = np.nan
-            a[1:] = z[:-1]
-            out.append(a)
-        return out[0], out[1], out[2]
+        e1, e2, e3 = (np.concatenate(([np.nan], z[:-1])) for z in (self.z1, self.z2, self.z3))
+        return e1, e2, e3
 
     def extended_state(self) -> np.ndarray:
         """The true value of what z3 estimates, shape (n_samples + 1,).
@@ -143,7 +140,7 @@ def _json_safe(obj: Any) -> Any:
 
 
 def simulate(plant_params: GearParams, config: ControllerConfig, n_samples: int, *,
-             substeps: int = _PD["substeps"], x0: Sequence[float] = (_PD["initial_u"], _PD["initial_du"]),
+             substeps: int = _PD["substeps"], x0: Sequence[float] = X0,
              noise_std: float = _PD["noise_std"], noise_seed: int = _PD["noise_seed"],
              actuator_limit: float = _PD["actuator_limit"], control_enable_time: float = _PD["control_enable_time"],
              delay_samples: int = 0, control_on_time: float | None = None, progress: Any = None) -> ClosedLoopResult:

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gear_adrc.batch import BatchResult, lane_settings, run_lane_settings
+from gear_adrc.closed_loop import X0
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_sim.execution import Backend
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
@@ -183,7 +184,7 @@ def evaluate(problem: Problem, points: Sequence[DesignPoint], *, chunk: int = 25
     """
     pb = problem
     duration, settle_time, substeps, backend = pb.duration, pb.settle_time, pb.substeps, pb.backend
-    x0 = tuple(pb.x0) if pb.x0 is not None else (PLANT_DEFAULTS["initial_u"], PLANT_DEFAULTS["initial_du"])
+    x0 = tuple(pb.x0) if pb.x0 is not None else X0
     R = len(points)
     hs = np.array([p.config.h for p in points])
     parts: list[tuple[np.ndarray, BatchResult]] = []
@@ -219,22 +220,11 @@ def evaluate(problem: Problem, points: Sequence[DesignPoint], *, chunk: int = 25
     if len(parts) == 1:
         result = parts[0][1]
     else:
-        order = np.concatenate([i for i, _ in parts])
-        merged = BatchResult.concatenate([r for _, r in parts])
-        inv = np.empty(R, dtype=np.int64)
-        inv[order] = np.arange(R)
-        result = _take(merged, inv)
+        order = np.concatenate([i for i, _ in parts])       # the points' positions in the merged runs
+        result = BatchResult.concatenate([r for _, r in parts]).take(np.argsort(order))
     with np.errstate(divide="ignore", invalid="ignore"):
         red = 1.0 - result.u_ptp / base_ptp
     return Evaluation(result, base_ptp, red, base_mesh)
-
-
-def _take(r: BatchResult, idx: np.ndarray) -> BatchResult:
-    kw = {}
-    for name in r.__dataclass_fields__:
-        v = getattr(r, name)
-        kw[name] = v[idx] if isinstance(v, np.ndarray) else v
-    return BatchResult(**kw)
 
 
 def try_points(base: DesignPoint, values: Sequence[dict[str, float]]) -> tuple[list[DesignPoint | None], list[str]]:
