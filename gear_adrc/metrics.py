@@ -120,6 +120,15 @@ class RunMetrics(EstimationStats):
         return _json_safe(d)
 
 
+def window_statistics(u: np.ndarray, v: np.ndarray, x3: np.ndarray, errors: Sequence[np.ndarray],
+                      mask: np.ndarray) -> dict[str, float]:
+    """:mod:`gear_adrc.window`'s statistics (by :data:`gear_adrc.window.STATISTICS` name) of the samples
+    with ``mask``: u, the applied v, the extended state x3 and the three estimation errors, arrays of one length."""
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    return dict(zip(STATISTICS, window_of_trace(f64(u), f64(v), f64(x3), *(f64(e) for e in errors),
+                                                np.ascontiguousarray(mask))))
+
+
 def compute_metrics(result: ClosedLoopResult, settle_time: float,
                     baseline: ClosedLoopResult | None = None) -> RunMetrics:
     """Metrics of ``result`` over t >= settle_time, with ratios against ``baseline`` if given.
@@ -136,9 +145,7 @@ def compute_metrics(result: ClosedLoopResult, settle_time: float,
     if nw < 2:
         raise ValueError(f"settle_time = {st:g} leaves {nw} sample(s) of a run lasting {result.t[-1]:g}; "
                          f"use a smaller settle_time or a longer run")
-    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-    s = dict(zip(STATISTICS, window_of_trace(f64(result.x1), f64(result.v), f64(result.extended_state()),
-                                             *(f64(e) for e in result.errors()), np.ascontiguousarray(w))))
+    s = window_statistics(result.x1, result.v, result.extended_state(), result.errors(), w)
     omega = result.plant_params.omega
     m = RunMetrics(
         omega=omega, band=band_of(omega), observer=result.config.observer,

@@ -22,9 +22,7 @@ import numpy as np
 from gear_adrc.closed_loop import ClosedLoopResult
 from gear_adrc.config import ControllerConfig
 from gear_adrc.controller import MAX_PREDICTION_SAMPLES, Controller, MeasurementError, ObserverDivergedError
-from gear_adrc.compiled import window_of_trace
-from gear_adrc.metrics import EstimationStats
-from gear_adrc.window import STATISTICS
+from gear_adrc.metrics import EstimationStats, window_statistics
 from gear_sim.params import GearParams
 
 
@@ -166,9 +164,8 @@ def error_stats(errors: Sequence[np.ndarray], t: np.ndarray, truth3: np.ndarray,
     by :mod:`gear_adrc.window`'s definitions; the RMS of ``v_cmd`` over its finite rows among them."""
     ok = (t >= start - 1e-9) & (t <= stop + 1e-9) & np.isfinite(errors[0])
     n = int(np.count_nonzero(ok))
-    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
     zero = np.zeros(len(t))
-    s = dict(zip(STATISTICS, window_of_trace(zero, zero, f64(truth3), *(f64(e) for e in errors), ok)))
+    s = window_statistics(zero, zero, truth3, errors, ok)
     vv = v_cmd[ok & np.isfinite(v_cmd)]
     return ErrorStats(tuple(s[f"err_max_{i}"] for i in (1, 2, 3)), tuple(s[f"err_rms_{i}"] for i in (1, 2, 3)),
                       s["x3_max_abs"] if n else math.nan, float(np.sqrt(np.mean(vv ** 2))) if len(vv) else math.nan,
