@@ -272,13 +272,8 @@ def plot_tradeoff(noise_amp: np.ndarray, reduction: np.ndarray, path: str | Path
     ax.scatter(na[ok & feasible], 100 * rd[ok & feasible], s=8, c="tab:green", label="meets the other targets")
     order = np.argsort(na[ok])
     xs, ys = na[ok][order], rd[ok][order]
-    front_x, front_y, top = [], [], -np.inf
-    for a, b in zip(xs, ys):
-        if b > top:
-            top = b
-            front_x.append(a)
-            front_y.append(b)
-    ax.plot(front_x, 100 * np.array(front_y), "k-", lw=1.2, label="trade-off (non-dominated)")
+    front = ys > np.maximum.accumulate(np.concatenate(([-np.inf], ys)))[:-1]   # above every point before it
+    ax.plot(xs[front], 100 * ys[front], "k-", lw=1.2, label="trade-off (non-dominated)")
     ax.axhline(100 * reduction_target, color="tab:red", ls="--", lw=0.8)
     ax.axvline(noise_bound, color="tab:red", ls="--", lw=0.8)
     if best is not None:

@@ -84,7 +84,6 @@ def draw_points(base: DesignPoint, omegas: Sequence[float], runs: int, seed: int
     if int(delay_max) != delay_max or delay_max < 0:
         raise SettingError(f"delay_max: must be an integer >= 0, got {delay_max}")
     pts: list[DesignPoint] = []
-    draws: dict[str, list[float]] = {k: [] for k in ("omega", *MISMATCH_PARAMS, "delay", "noise_seed")}
     for b, om in enumerate(omegas, start=1):
         for i in range(int(runs)):
             rng = np.random.default_rng([int(seed), b, i])
@@ -99,11 +98,8 @@ def draw_points(base: DesignPoint, omegas: Sequence[float], runs: int, seed: int
             plant = base.plant.with_(omega=float(om), **vals)
             pts.append(DesignPoint(plant, base.config, noise_std=base.noise_std, noise_seed=nseed,
                                    delay=base.delay + extra, actuator_limit=base.actuator_limit))
-            for k in MISMATCH_PARAMS:
-                draws[k].append(vals[k])
-            draws["omega"].append(float(om))
-            draws["delay"].append(base.delay + extra)
-            draws["noise_seed"].append(nseed)
+    draws = {k: [getattr(p.plant, k) for p in pts] for k in ("omega", *MISMATCH_PARAMS)}
+    draws.update(delay=[p.delay for p in pts], noise_seed=[p.noise_seed for p in pts])
     return pts, {k: np.asarray(v, dtype=float) for k, v in draws.items()}
 
 

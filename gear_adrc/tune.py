@@ -171,6 +171,8 @@ def recheck(problem: Problem, config: ControllerConfig, targets: Targets, *,
     return out
 
 
+#: what :attr:`TuneResult.history` holds of every evaluated gain set
+HISTORY = ("score", "feasible", "worst_reduction", "noise_amp", "all_mesh", "delay_ok", "valid")
 #: the problem :func:`tune` solves by default: the paper's plant and controller, 200 time units, metrics after 100
 DEFAULT_PROBLEM = Problem(DesignPoint(GearParams(), ControllerConfig()), duration=200.0, settle_time=100.0)
 
@@ -192,8 +194,7 @@ def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str 
     bounds = [(math.log10(lo), math.log10(hi)) if log else (lo, hi) for _, lo, hi, log in space]
     baselines: dict = {}
     hist_x: list[np.ndarray] = []
-    hist: dict[str, list] = {k: [] for k in ("score", "feasible", "worst_reduction", "noise_amp", "all_mesh",
-                                             "delay_ok", "valid")}
+    hist: dict[str, list] = {k: [] for k in HISTORY}
 
     def objective(X: np.ndarray) -> np.ndarray:
         X = X.T if X.ndim == 2 else X.reshape(1, -1)
@@ -216,8 +217,7 @@ def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str 
         for i, x in enumerate(X):
             hist_x.append(np.array(x))
             feas, wr, na, am, dok = rows.get(i, (False, math.nan, math.nan, False, False))
-            for k, v in zip(("score", "feasible", "worst_reduction", "noise_amp", "all_mesh", "delay_ok", "valid"),
-                            (scores[i], feas, wr, na, am, dok, valid[i])):
+            for k, v in zip(HISTORY, (scores[i], feas, wr, na, am, dok, valid[i])):
                 hist[k].append(v)
         if progress is not None:
             progress(len(X))
