@@ -62,12 +62,16 @@ class LaneSettings:
                             self.noise_seed[idx])
 
 
-def _per_run(name: str, value: Any, n: int, dtype: Any = float) -> np.ndarray:
+def _per_run(name: str, value: Any, n: int, dtype: Any = float,
+             ok: Callable[[np.ndarray], np.ndarray] | None = None, what: str = "") -> np.ndarray:
+    """``value`` as one entry per run (a scalar repeated), each ``ok`` (else ParameterError: ``name must be what``)."""
     a = np.asarray(value, dtype=dtype)
     if a.ndim == 0:
-        return np.full(n, a, dtype=dtype)
-    if a.shape != (n,):
+        a = np.full(n, a, dtype=dtype)
+    elif a.shape != (n,):
         raise ParameterError(f"{name} must be a scalar or have one entry per run ({n}), got shape {a.shape}")
+    if ok is not None and not np.all(good := ok(a)):
+        raise ParameterError(f"{name} must be {what}, got {a[~good][0]!r}")
     return a
 
 
@@ -108,23 +112,16 @@ def lane_settings(plants: GearParams | Sequence[GearParams], configs: Controller
     cs = _as_list("configs", configs, n, ControllerConfig)
     if len(ps) != n or len(cs) != n:
         raise ParameterError(f"expected {n} plants and configs, got {len(ps)} and {len(cs)}")
-    std = _per_run("noise_std", noise_std, n)
-    if np.any(~(std >= 0)) or np.any(~np.isfinite(std)):
-        raise ParameterError(f"noise_std must be finite and >= 0, got {std[~(std >= 0) | ~np.isfinite(std)][0]!r}")
+    std = _per_run("noise_std", noise_std, n, ok=lambda a: (a >= 0) & np.isfinite(a), what="finite and >= 0")
     seed = _per_run("noise_seed", noise_seed, n, np.int64)
-    lim = _per_run("actuator_limit", actuator_limit, n)
-    if np.any(~(lim > 0)):
-        raise ParameterError(f"actuator_limit must be > 0 (inf: none), got {lim[~(lim > 0)][0]!r}")
-    cet = _per_run("control_enable_time", control_enable_time, n)
-    if np.any(~(cet >= 0)):
-        raise ParameterError(f"control_enable_time must be >= 0, got {cet[~(cet >= 0)][0]!r}")
+    lim = _per_run("actuator_limit", actuator_limit, n, ok=lambda a: a > 0, what="> 0 (inf: none)")
+    cet = _per_run("control_enable_time", control_enable_time, n, ok=lambda a: a >= 0, what=">= 0")
     dl = np.asarray(delay_samples)
     if np.any(dl != np.round(dl)) or np.any(dl < 0):
         raise ParameterError(f"delay_samples must be integers >= 0, got {delay_samples!r}")
     delay = _per_run("delay_samples", dl, n, np.int64)
-    on = None if control_on_time is None else _per_run("control_on_time", control_on_time, n)
-    if on is not None and np.any(~(on >= 0)):
-        raise ParameterError(f"control_on_time must be >= 0 (inf: never), got {on[~(on >= 0)][0]!r}")
+    on = None if control_on_time is None else _per_run("control_on_time", control_on_time, n,
+                                                        ok=lambda a: a >= 0, what=">= 0 (inf: never)")
     PL = np.array([p.as_array() for p in ps]).reshape(n, 5)
     G = np.empty((n, len(G_COLUMNS)))
     K = np.empty((n, len(K_COLUMNS)), dtype=np.int64)

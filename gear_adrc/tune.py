@@ -112,6 +112,12 @@ def _checks(targets: Targets, red, mesh, amp, dmesh) -> tuple[float, bool]:
     return (score if np.isfinite(score) else 1e6), feasible
 
 
+def _amplification(v_rms_noisy: float, v_rms_clean: float, targets: Targets) -> float:
+    """The noise amplification: the RMS of the noise-driven part of v per unit noise std (inf if not finite)."""
+    amp2 = v_rms_noisy ** 2 - v_rms_clean ** 2
+    return math.sqrt(max(amp2, 0.0)) / targets.probe_noise_std if np.isfinite(amp2) else math.inf
+
+
 def evaluate_gains(problem: Problem, configs: Sequence[ControllerConfig], targets: Targets, *,
                    omegas: Sequence[float], baselines: dict,
                    progress: Callable[[int], None] | None = None) -> list[list[BandCheck]]:
@@ -132,10 +138,7 @@ def evaluate_gains(problem: Problem, configs: Sequence[ControllerConfig], target
         bands = []
         for om in omegas:
             clean, noisy, late = k, k + 1, k + 2
-            amp2 = r.v_rms[noisy] ** 2 - r.v_rms[clean] ** 2
-            amp = math.sqrt(max(amp2, 0.0)) / targets.probe_noise_std if np.isfinite(amp2) else math.inf
-            if r.diverged[noisy]:
-                amp = math.inf
+            amp = math.inf if r.diverged[noisy] else _amplification(r.v_rms[noisy], r.v_rms[clean], targets)
             bands.append(BandCheck(float(om), bool(r.in_mesh[clean]), float(ev.ptp_reduction[clean]), amp,
                                    bool(r.in_mesh[late]), float(r.v_rms[clean]), float(r.u_min[clean])))
             k += 3
@@ -165,7 +168,7 @@ def recheck(problem: Problem, config: ControllerConfig, targets: Targets, *,
                                          noise_seed=7), settle_time)
         late = compute_metrics(simulate(p, config, n, control_on_time=0.0, delay_samples=int(targets.delay)),
                                settle_time)
-        amp = math.sqrt(max(noisy.v_rms ** 2 - m.v_rms ** 2, 0.0)) / targets.probe_noise_std
+        amp = _amplification(noisy.v_rms, m.v_rms, targets)
         out.append(BandCheck(float(om), m.always_in_mesh, float(m.ptp_reduction), amp, late.always_in_mesh,
                              m.v_rms, m.u_min))
     return out
