@@ -147,7 +147,6 @@ def noise_array(noise_std: np.ndarray, noise_seed: np.ndarray, n_samples: int) -
     return out
 
 
-
 # -- the runs ------------------------------------------------------------------------------
 
 

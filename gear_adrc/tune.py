@@ -208,23 +208,19 @@ def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str 
                 idx.append(i)
             except (ConfigError, ParameterError):
                 pass
-        scores = np.full(len(X), 1e3)
         checks = evaluate_gains(problem, configs, targets, omegas=omegas, baselines=baselines) if configs else []
-        valid = np.zeros(len(X), dtype=bool)
-        rows = {}
+        rows = {}   # the HISTORY row of each valid candidate; an invalid one scores 1e3
         for i, bands in zip(idx, checks):
             red, mesh, amp, dmesh = _arrays(bands)
-            scores[i], feas = _checks(targets, red, mesh, amp, dmesh)
-            valid[i] = True
-            rows[i] = (feas, float(red.min()), float(np.max(amp)), bool(mesh.all()), bool(dmesh.all()))
+            rows[i] = (*_checks(targets, red, mesh, amp, dmesh), float(red.min()), float(np.max(amp)),
+                       bool(mesh.all()), bool(dmesh.all()), True)
         for i, x in enumerate(X):
             hist_x.append(np.array(x))
-            feas, wr, na, am, dok = rows.get(i, (False, math.nan, math.nan, False, False))
-            for k, v in zip(HISTORY, (scores[i], feas, wr, na, am, dok, valid[i])):
+            for k, v in zip(HISTORY, rows.get(i, (1e3, False, math.nan, math.nan, False, False, False))):
                 hist[k].append(v)
         if progress is not None:
             progress(len(X))
-        return scores
+        return np.array(hist["score"][-len(X):], dtype=float)
 
     res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=1e-6,
                                  polish=False, vectorized=True, updating="deferred", init="sobol")
