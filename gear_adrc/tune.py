@@ -112,6 +112,12 @@ def _checks(targets: Targets, red, mesh, amp, dmesh) -> tuple[float, bool]:
     return (score if np.isfinite(score) else 1e6), feasible
 
 
+def _amplification(v_rms_noisy: float, v_rms_clean: float, targets: Targets) -> float:
+    """The noise amplification: the RMS of the noise-driven part of v per unit noise std (inf if not finite)."""
+    amp2 = v_rms_noisy ** 2 - v_rms_clean ** 2
+    return math.sqrt(max(amp2, 0.0)) / targets.probe_noise_std if np.isfinite(amp2) else math.inf
+
+
 def evaluate_gains(problem: Problem, configs: Sequence[ControllerConfig], targets: Targets, *,
                    omegas: Sequence[float], baselines: dict,
                    progress: Callable[[int], None] | None = None) -> list[list[BandCheck]]:
@@ -132,10 +138,7 @@ def evaluate_gains(problem: Problem, configs: Sequence[ControllerConfig], target
         bands = []
         for om in omegas:
             clean, noisy, late = k, k + 1, k + 2
-            amp2 = r.v_rms[noisy] ** 2 - r.v_rms[clean] ** 2
-            amp = math.sqrt(max(amp2, 0.0)) / targets.probe_noise_std if np.isfinite(amp2) else math.inf
-            if r.diverged[noisy]:
-                amp = math.inf
+            amp = math.inf if r.diverged[noisy] else _amplification(r.v_rms[noisy], r.v_rms[clean], targets)
             bands.append(BandCheck(float(om), bool(r.in_mesh[clean]), float(ev.ptp_reduction[clean]), amp,
                                    bool(r.in_mesh[late]), float(r.v_rms[clean]), float(r.u_min[clean])))
             k += 3
@@ -165,12 +168,14 @@ def recheck(problem: Problem, config: ControllerConfig, targets: Targets, *,
                                          noise_seed=7), settle_time)
         late = compute_metrics(simulate(p, config, n, control_on_time=0.0, delay_samples=int(targets.delay)),
                                settle_time)
-        amp = math.sqrt(max(noisy.v_rms ** 2 - m.v_rms ** 2, 0.0)) / targets.probe_noise_std
+        amp = _amplification(noisy.v_rms, m.v_rms, targets)
         out.append(BandCheck(float(om), m.always_in_mesh, float(m.ptp_reduction), amp, late.always_in_mesh,
                              m.v_rms, m.u_min))
     return out
 
 
+#: what :attr:`TuneResult.history` holds of every evaluated gain set
+HISTORY = ("score", "feasible", "worst_reduction", "noise_amp", "all_mesh", "delay_ok", "valid")
 #: the problem :func:`tune` solves by default: the paper's plant and controller, 200 time units, metrics after 100
 DEFAULT_PROBLEM = Problem(DesignPoint(GearParams(), ControllerConfig()), duration=200.0, settle_time=100.0)
 
@@ -192,8 +197,7 @@ def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str 
     bounds = [(math.log10(lo), math.log10(hi)) if log else (lo, hi) for _, lo, hi, log in space]
     baselines: dict = {}
     hist_x: list[np.ndarray] = []
-    hist: dict[str, list] = {k: [] for k in ("score", "feasible", "worst_reduction", "noise_amp", "all_mesh",
-                                             "delay_ok", "valid")}
+    hist: dict[str, list] = {k: [] for k in HISTORY}
 
     def objective(X: np.ndarray) -> np.ndarray:
         X = X.T if X.ndim == 2 else X.reshape(1, -1)
@@ -204,24 +208,19 @@ def tune(targets: Targets, problem: Problem = DEFAULT_PROBLEM, *, observer: str 
                 idx.append(i)
             except (ConfigError, ParameterError):
                 pass
-        scores = np.full(len(X), 1e3)
         checks = evaluate_gains(problem, configs, targets, omegas=omegas, baselines=baselines) if configs else []
-        valid = np.zeros(len(X), dtype=bool)
-        rows = {}
+        rows = {}   # the HISTORY row of each valid candidate; an invalid one scores 1e3
         for i, bands in zip(idx, checks):
             red, mesh, amp, dmesh = _arrays(bands)
-            scores[i], feas = _checks(targets, red, mesh, amp, dmesh)
-            valid[i] = True
-            rows[i] = (feas, float(red.min()), float(np.max(amp)), bool(mesh.all()), bool(dmesh.all()))
+            rows[i] = (*_checks(targets, red, mesh, amp, dmesh), float(red.min()), float(np.max(amp)),
+                       bool(mesh.all()), bool(dmesh.all()), True)
         for i, x in enumerate(X):
             hist_x.append(np.array(x))
-            feas, wr, na, am, dok = rows.get(i, (False, math.nan, math.nan, False, False))
-            for k, v in zip(("score", "feasible", "worst_reduction", "noise_amp", "all_mesh", "delay_ok", "valid"),
-                            (scores[i], feas, wr, na, am, dok, valid[i])):
+            for k, v in zip(HISTORY, rows.get(i, (1e3, False, math.nan, math.nan, False, False, False))):
                 hist[k].append(v)
         if progress is not None:
             progress(len(X))
-        return scores
+        return np.array(hist["score"][-len(X):], dtype=float)
 
     res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=1e-6,
                                  polish=False, vectorized=True, updating="deferred", init="sobol")
