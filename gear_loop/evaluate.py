@@ -21,8 +21,7 @@ from gear_loop.report.figures import save_figure
 from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
-from gear_loop.report.matching import row_spacing, sample_numbers
-from gear_loop.report.samples import assemble_samples
+from gear_loop.report.samples import SessionSamples, assemble_samples, delayed
 from gear_loop.rerun import ErrorStats, ObserverRun, as_result, error_stats, fill_measurements, rerun_observer
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
 from gear_sim import contract as C
@@ -44,7 +43,6 @@ class Evaluation:
     runs: list[ObserverRun]
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
     stats: dict[str, list[ErrorStats]]
-    reproduction_max_abs: tuple[float, float, float]
     feed: str
     plant_params: GearParams
     meta: dict[str, Any] = field(default_factory=dict)
@@ -58,6 +56,11 @@ class Evaluation:
         what the recorded controller saw."""
         idx = np.flatnonzero(self.reconstructed)
         return float(self.t[idx[0]]) if len(idx) else math.inf
+
+    @property
+    def reproduction_max_abs(self) -> tuple[float, float, float]:
+        """max |z_recorded - z_re-run| (recorded gains) over the rows that have both."""
+        return self.reproduction_before(math.inf)
 
     def reproduction_before(self, t_stop: float) -> tuple[float, float, float]:
         """max |z_recorded - z_re-run| (recorded gains) over rows with t < t_stop."""
@@ -77,7 +80,7 @@ class Evaluation:
                       "skipped": r.skipped, "diverged_at": r.diverged_at,
                       "windows": [dict(window=s.window, start=s.start, stop=s.stop, n=s.n,
                                        err_max=list(s.err_max), err_rms=list(s.err_rms),
-                                       x3_max_abs=s.x3_max_abs, e3_rel=s.e3_rel, v_cmd_rms=s.v_rms)
+                                       x3_max_abs=s.x3_max_abs, e3_rel=s.x3_err_max_rel, v_cmd_rms=s.v_rms)
                                   for s in self.stats[r.name]]}
                      for r in self.runs],
             **self.meta,
@@ -93,7 +96,7 @@ class Evaluation:
             for s in self.stats[r.name]:
                 rows.append((r.name, r.config.observer, f"{g[0]:g}/{g[1]:g}/{g[2]:g}", s.window, str(s.n),
                              *(f"{x:.2e}" for pair in zip(s.err_max, s.err_rms) for x in pair),
-                             f"{100 * s.e3_rel:.1f}%", f"{s.v_rms:.3f}"))
+                             f"{100 * s.x3_err_max_rel:.1f}%", f"{s.v_rms:.3f}"))
         widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
         lines = ["  ".join(c.ljust(widths[i]) if i < 4 else c.rjust(widths[i]) for i, c in enumerate(row))
                  for row in rows]
@@ -115,21 +118,18 @@ class Evaluation:
         return path
 
 
-def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
-             v_applied: np.ndarray, recorded_z: tuple[np.ndarray, np.ndarray, np.ndarray],
-             recorded_v: np.ndarray, recorded_config: ControllerConfig, candidate: ControllerConfig,
-             plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *,
-             feed: str = "applied", candidate_name: str = "re-tuned", fresh_start: bool = True,
-             noise_free: bool = False, unseen: Optional[np.ndarray] = None,
-             first_update: Optional[int] = None) -> Evaluation:
-    """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``.
+def evaluate(samples: SessionSamples, recorded_config: ControllerConfig, candidate: ControllerConfig,
+             plant_params: GearParams, windows: Mapping[str, tuple[float, float]], *, feed: str = "applied",
+             fresh_start: bool = True, noise_free: bool = False, first_update: Optional[int] = None) -> Evaluation:
+    """Compare the recorded estimates, a re-run with the recorded gains and a re-run with ``candidate``
+    ('re-tuned').
 
     Parameters
     ----------
-    t, y, x1, x2, x3, v_applied : per-sample rows of the session (shape (n,)), see
-        :class:`gear_loop.report.samples.SessionSamples`.
-    recorded_z : the recorded controller's estimates after its update with y_k.
-    recorded_v : the control it published at sample k.
+    samples : the session's rows: y, the truth x1..x3, the applied v, the recorded controller's
+        estimates z1..z3 after its update with y_k and the control v_cmd it published at sample k,
+        and the rows whose measurement it never received (``unseen``: the re-runs skip them too, so
+        that they see the stream it saw).
     recorded_config, candidate : configurations of the recorded controller and of the one to evaluate.
     plant_params : the plant (for the 'plain' observer's extended state).
     windows : name -> (start, stop) time windows for the statistics.
@@ -141,13 +141,11 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         at the first recorded sample.
     noise_free : True if the measurement had no noise (y = x1): a missing displacement
         is then reconstructed from the truth (see :func:`fill_measurements`).
-    unseen : rows whose measurement the recorded controller never received (shape (n,) bool);
-        the re-runs skip them too, so that they see the stream it saw.
     first_update : the row of the recorded controller's first update (default: its first recorded
         estimate, else the first measurement); an observer_state recorded for every N-th sample
         only begins after it.
 
-    Missing rows: a control missing from ``v_applied`` is replaced by the one the recorded
+    Missing rows: a control missing from the applied v is replaced by the one the recorded
     controller published for that sample, and if that is lost too (for the re-tuned run) by
     the re-run of the recorded controller's output; a measurement that is still missing is skipped.
 
@@ -157,13 +155,14 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     """
     if feed not in FEEDS:
         raise ValueError(f"feed must be one of {FEEDS}, got {feed!r}")
-    rz1 = recorded_z[0]
+    t, y, x1, x2, x3 = samples.t, samples.y, samples.x1, samples.x2, samples.x3
+    recorded_z, recorded_v = (samples.z1, samples.z2, samples.z3), samples.v_cmd
     reconstructed = np.zeros(len(t), bool)
     n_filled = 0
     if noise_free:
         n_filled = int(np.count_nonzero(~np.isfinite(y) & np.isfinite(x1)))
         y, reconstructed = fill_measurements(t, y, x1, x2)
-    started = np.flatnonzero(np.isfinite(rz1))
+    started = np.flatnonzero(np.isfinite(samples.z1))
     have_y = np.flatnonzero(np.isfinite(y))
     if not len(have_y):
         raise EvaluationError(f"the recording holds no measurement ({C.DISPLACEMENT.resolve()}) matched to a "
@@ -174,21 +173,21 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
     else:
         start = int(started[0]) if len(started) else int(have_y[0])
     if feed == "applied":
-        v_feed = np.where(np.isfinite(v_applied), v_applied, recorded_v)
+        v_feed = np.where(np.isfinite(samples.v), samples.v, recorded_v)
     else:
-        v_feed = np.where(np.isfinite(recorded_v), recorded_v, v_applied)
+        v_feed = np.where(np.isfinite(recorded_v), recorded_v, samples.v)
     initial = None
     if not fresh_start and len(started) and start + 1 < len(t):
-        initial = (float(rz1[start]), float(recorded_z[1][start]), float(recorded_z[2][start]),
+        initial = (*(float(z[start]) for z in recorded_z),
                    float(recorded_v[start]) if math.isfinite(recorded_v[start]) else 0.0)
-    rec = ObserverRun("recorded controller", recorded_config, rz1, recorded_z[1], recorded_z[2], recorded_v,
-                      start)
+    rec = ObserverRun("recorded controller", recorded_config, *recorded_z, recorded_v, start)
+    unseen = samples.unseen if len(samples.unseen) == len(t) else None
     same = rerun_observer(y, v_feed, t, recorded_config, start_index=start, name="re-run, recorded gains",
                           initial=initial, skip=unseen)
     # a control lost from the recording altogether: what the recorded controller computed there,
     # as its re-run (which reproduces it) tells, is the best estimate of what was applied
     v_feed = np.where(np.isfinite(v_feed), v_feed, same.v_cmd)
-    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name=candidate_name, initial=initial,
+    cand = rerun_observer(y, v_feed, t, candidate, start_index=start, name="re-tuned", initial=initial,
                           skip=unseen)
     runs = [rec, same, cand]
     errors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -198,10 +197,7 @@ def evaluate(t: np.ndarray, y: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: n
         e = errors[r.name] = res.errors()
         truth3 = res.extended_state()
         stats[r.name] = [error_stats(e, t, truth3, r.v_cmd, name, a, b) for name, (a, b) in windows.items()]
-    both = np.isfinite(rz1) & np.isfinite(same.z1)
-    repro = tuple(float(np.max(np.abs(a[both] - b[both]))) if np.any(both) else math.nan
-                  for a, b in zip(recorded_z, (same.z1, same.z2, same.z3)))
-    ev = Evaluation(t, (x1, x2, x3), runs, errors, stats, repro, feed, plant_params)
+    ev = Evaluation(t, (x1, x2, x3), runs, errors, stats, feed, plant_params)
     ev.reconstructed = reconstructed
     ev.meta["measurements_taken_from_x1"] = n_filled
     return ev
@@ -238,9 +234,7 @@ def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, tit
         truth = ev.x[i]
         ax.plot(t[m], truth[m], color="k", lw=1.6, label="truth")
         for r, col, ls in ((rec, "tab:blue", "--"), (cand, "tab:orange", ":")):
-            zi = getattr(r, f"z{i + 1}")
-            shifted = np.full_like(zi, np.nan)
-            shifted[1:] = zi[:-1]
+            shifted = delayed(getattr(r, f"z{i + 1}"))
             ax.plot(t[m], shifted[m], color=col, lw=1.1, ls=ls, label=r.name)
         ax.set_ylabel(names[i])
         if i == 0:
@@ -305,15 +299,14 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     # recording started after the controller's first update
     fresh = int(obs.seq[0]) <= 1
     first_update = None
-    if fresh and row_spacing(sample_numbers(obs.column("t"), s.h)) > 1:
+    if fresh and s.estimate_every > 1:
         # observer_state every N-th sample: the controller's first update is that of its first control
         controls = np.flatnonzero(np.isfinite(s.v_cmd) & np.isfinite(s.y))
         first_update = int(controls[0]) if len(controls) else None
     noise = (session.scenario.get("plant") or {}).get("noise_std", 0.0)
     noise_free = noise in (0, 0.0, None)
-    ev = evaluate(s.t, s.y, s.x1, s.x2, s.x3, s.v, (s.z1, s.z2, s.z3), s.v_cmd, rec_cfg, cand, plant, windows,
-                  feed=feed, fresh_start=fresh, noise_free=noise_free,
-                  unseen=s.unseen if len(s.unseen) == len(s.t) else None, first_update=first_update)
+    ev = evaluate(s, rec_cfg, cand, plant, windows, feed=feed, fresh_start=fresh, noise_free=noise_free,
+                  first_update=first_update)
     ev.meta.update(fresh_start=fresh, noise_free=noise_free, session=str(session.path),
                    controller_missed=int(np.count_nonzero(s.unseen)), controller_match=s.controller_match,
                    scenario=session.scenario.get("scenario"),

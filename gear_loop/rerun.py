@@ -56,8 +56,7 @@ class ObserverRun:
 def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: ControllerConfig, *,
                    start_index: int = 0, name: str = "re-run",
                    initial: Optional[tuple[float, float, float, float]] = None,
-                   skip: Optional[np.ndarray] = None,
-                   max_prediction_samples: int = MAX_PREDICTION_SAMPLES) -> ObserverRun:
+                   skip: Optional[np.ndarray] = None) -> ObserverRun:
     """Run a fresh :class:`Controller` over a recorded measurement stream.
 
     Parameters
@@ -77,9 +76,9 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         continues from those estimates with row ``start_index + 1``.  None: a fresh observer
         (z1 = y, z2 = z3 = 0) at ``start_index``.
     skip : rows not to process, shape (n,) bool (e.g. measurements the recorded controller
-        never received), handled like missing measurements.
-    max_prediction_samples : a gap of more missing rows in a row re-initialises the observer at the
-        next measurement, as the controller node does (its parameter of that name).
+        never received), handled like missing measurements.  A gap of more missing rows in a row than
+        the controller node's default ``max_prediction_samples`` re-initialises the observer at the next
+        measurement, as the node does.
 
     Returns
     -------
@@ -121,7 +120,7 @@ def rerun_observer(y: np.ndarray, v_applied: np.ndarray, t: np.ndarray, config: 
         if gap:
             # as the controller node does when the next measurement shows the gap: predict through
             # it (its model, Controller.predict), or re-initialise after more than max_prediction_samples
-            if len(gap) > max_prediction_samples:
+            if len(gap) > MAX_PREDICTION_SAMPLES:
                 ctl.reset(None, t0=float(t[k]))
             else:
                 for _, v_gap in gap:
@@ -145,10 +144,6 @@ class ErrorStats(EstimationStats):
     start: float
     stop: float
     n: int
-
-    @property
-    def e3_rel(self) -> float:
-        return self.x3_err_max_rel
 
 
 def as_result(run: ObserverRun, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,

@@ -83,7 +83,7 @@ def test_linear_observer_is_compared_on_the_same_stream(recorded):
     ev = evaluate_recording(path, {"observer": "linear", "omega_o": 40.0})
     s = _stats(ev, "re-tuned", "controlled")
     assert ev.runs[2].config.observer == "linear" and ev.runs[2].config.gains == (120.0, 4800.0, 64000.0)
-    assert 0 < s.err_max[0] < 1e-3 and 0 < s.e3_rel < 0.5
+    assert 0 < s.err_max[0] < 1e-3 and 0 < s.x3_err_max_rel < 0.5
 
 
 def test_applied_control_feed_differs_from_commanded_under_a_clamp(tmp_path):

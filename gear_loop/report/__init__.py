@@ -18,9 +18,9 @@ from gear_loop.report.matching import ControllerRows, controller_rows
 from gear_loop.report.metrics import (SegmentWindow, SessionMetrics, format_session_table, segment_windows,
                                       session_metrics)
 from gear_loop.report.recording import RecordedSession, TopicData, load_session
-from gear_loop.report.samples import SAMPLE_COLUMNS, SessionSamples, aligned_estimates, assemble_samples
+from gear_loop.report.samples import SAMPLE_COLUMNS, SessionSamples, assemble_samples
 
 __all__ = ["ReportError", "LatencyStats", "loop_latency", "Report", "make_report", "write_markdown",
            "ControllerRows", "controller_rows", "SegmentWindow", "SessionMetrics", "format_session_table",
            "segment_windows", "session_metrics", "RecordedSession", "TopicData", "load_session",
-           "SAMPLE_COLUMNS", "SessionSamples", "aligned_estimates", "assemble_samples"]
+           "SAMPLE_COLUMNS", "SessionSamples", "assemble_samples"]

@@ -10,7 +10,7 @@ import numpy as np
 
 from gear_loop.report.latency import LatencyStats
 from gear_loop.report.metrics import SegmentWindow, SessionMetrics
-from gear_loop.report.samples import SessionSamples, aligned_estimates
+from gear_loop.report.samples import SessionSamples, delayed
 from gear_sim.analysis.section import PoincareSection
 from gear_sim.figure import pyplot, save
 
@@ -155,7 +155,7 @@ def plot_observer(samples: SessionSamples, windows: Mapping[str, SegmentWindow],
     """
     names = list(windows)
     fig, axes = pyplot().subplots(3, max(len(names), 1), figsize=(5.0 * max(len(names), 1), 7.2), squeeze=False)
-    est = aligned_estimates(samples)
+    est = [delayed(z) for z in (samples.z1, samples.z2, samples.z3)]
     truth = (samples.x1, samples.x2, samples.x3 if extended is None else extended)
     labels = (("x1 = u", "z1"), ("x2 = u'", "z2"), ("x3", "z3"))
     for j, name in enumerate(names):

@@ -13,7 +13,6 @@ from typing import Optional
 
 import numpy as np
 
-from gear_loop.report.matching import controller_rows, displacement_samples, sample_numbers
 from gear_loop.report.recording import RecordedSession, TopicData
 from gear_loop.report.samples import SessionSamples
 
@@ -55,27 +54,14 @@ def _last_row(d: Optional[TopicData]) -> dict[str, float]:
 
 
 def loop_latency(session: RecordedSession, samples: SessionSamples) -> LatencyStats:
-    """Latency of every control message that can be matched to its displacement.
-
-    The control of sample k is identified through ``/gear/observer_state``
-    (its t column, same publisher as the control) or, without it, through
-    the controller's sequence numbers; the displacement of sample k through
-    the plant's sequence numbers (see :func:`assemble_samples`).
-    """
+    """Latency of every control message that can be matched to its displacement: both matched to
+    their sample numbers by :func:`assemble_samples` (``samples.k_ctl``, ``samples.k_disp``)."""
     diag = _last_row(session.get("plant_diagnostics"))
     cdiag = _last_row(session.get("controller_diagnostics"))
-    empty = LatencyStats(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), diag, cdiag)
-    disp, ctl, ps = session.get("displacement"), session.get("control"), session.get("plant_state")
-    if disp is None or ctl is None or ps is None:
-        return empty
-    h = samples.h
-    k_ps = sample_numbers(ps.column("t"), h)
-    k_disp = displacement_samples(ps.seq, ps.pub_ns, k_ps, disp, samples.state_every)
-    k_ctl = controller_rows(session, h, k_disp if not np.all(k_disp < 0) else None).k_ctl
-    if k_ctl is None:
-        return empty
-    if np.all(k_disp < 0) or np.all(k_ctl < 0):
-        return empty
+    k_disp, k_ctl = samples.k_disp, samples.k_ctl
+    if k_disp is None or k_ctl is None or np.all(k_ctl < 0):
+        return LatencyStats(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), diag, cdiag)
+    disp, ctl = session.require("displacement"), session.require("control")
     # first displacement of each sample number
     kd, first = np.unique(k_disp, return_index=True)
     pos = np.searchsorted(kd, k_ctl)

@@ -13,21 +13,11 @@ from typing import Optional
 
 import numpy as np
 
-from gear_loop.errors import ReportError
 from gear_loop.report.recording import RecordedSession, TopicData
 
 
 def sample_numbers(t: np.ndarray, h: float) -> np.ndarray:
     return np.rint(t / h).astype(np.int64)
-
-
-def match_by_sequence(seq_a: np.ndarray, k_a: np.ndarray, seq_b: np.ndarray) -> tuple[np.ndarray, int]:
-    """Sample numbers of messages b from their sequence numbers, given messages a of the same
-    publisher-side cadence with known sample numbers: k_b = seq_b - median(seq_a - k_a)."""
-    if len(seq_a) == 0 or not np.any(seq_a) or not np.any(seq_b):
-        return np.full(len(seq_b), -1, dtype=np.int64), 0
-    offset = int(np.median(seq_a - k_a))
-    return seq_b - offset, offset
 
 
 def row_spacing(k: np.ndarray) -> int:
@@ -44,14 +34,16 @@ def displacement_samples(ps_seq: np.ndarray, ps_pub_ns: np.ndarray, k_ps: np.nda
 
     ``ps_seq``, ``ps_pub_ns``, ``k_ps``: the plant_state messages' sequence numbers, source times and
     sample numbers, published every ``every`` samples.  Every sample: plant_state and displacement
-    count one message a sample, so the offset of sequence number to sample is the same
-    (:func:`match_by_sequence`).  Every N-th: the state row of sample k goes out after y_{k+1} and
+    count one message a sample, so the offset of sequence number to sample is the same: the median of
+    the plant_state messages'.  Every N-th: the state row of sample k goes out after y_{k+1} and
     before y_{k+2}, so the last displacement published before it (source time stamps, one process's
     clock) is y_{k+1}; the offset is the median over those pairs.
     """
-    if every == 1:
-        return match_by_sequence(ps_seq, k_ps, disp.seq)[0]
     unknown = np.full(len(disp), -1, dtype=np.int64)
+    if every == 1:
+        if len(ps_seq) == 0 or not np.any(ps_seq) or not np.any(disp.seq):
+            return unknown
+        return disp.seq - int(np.median(ps_seq - k_ps))
     if not (len(ps_pub_ns) and np.any(ps_pub_ns) and np.any(disp.pub_ns) and np.any(disp.seq)):
         return unknown
     seq_next = last_published_before(ps_pub_ns, disp.pub_ns, disp.seq)
@@ -90,12 +82,14 @@ def nondecreasing_fit(d: np.ndarray) -> np.ndarray:
 @dataclass
 class ControllerRows:
     """Sample numbers of the controller's messages (``k_obs`` per observer_state, ``k_ctl`` per control;
-    -1: unknown), how they were found, and the plant samples the controller never processed."""
+    -1: unknown), how they were found, the plant samples the controller never processed, and the
+    spacing of the observer_state rows (:func:`row_spacing`; 1 without them)."""
 
     k_obs: Optional[np.ndarray]
     k_ctl: Optional[np.ndarray]
     method: str
     unseen: np.ndarray  # sample numbers
+    every: int = 1
 
 
 def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndarray]) -> ControllerRows:
@@ -104,13 +98,12 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
     The observer_state t column is the controller's own clock.  This package's controller
     follows the plant's sample index (the displacement's sequence number): a measurement it
     never got is a jump in its t column, which is then exact and used as it is.  A controller
-    that counts the measurements it got instead (this package's before issue 13, and what a
-    recording made with it holds) lags when it missed measurements (a reader that falls more
-    than the loop topics' history behind loses samples), and its t column shows no jump.
-    Only for such a clock (measurements missed, no jump) are the rows corrected.  How many it missed is the plant's last displacement sequence number minus
-    the controller's last observer_state sequence number (each counts one message per
-    sample / per processed measurement from 1).  Only then are the rows corrected: an
-    observer_state belongs to the last displacement published before it (source time
+    that counts the measurements it got instead (older recordings) lags when it missed
+    measurements (a reader that falls more than the loop topics' history behind loses samples),
+    and its t column shows no jump.  How many it missed is the plant's last displacement sequence
+    number minus the controller's last observer_state sequence number (each counts one message per
+    sample / per processed measurement from 1).  Only for such a clock (measurements missed, no
+    jump) are the rows corrected: an observer_state belongs to the last displacement published before it (source time
     stamps), so the lag (stamp-based minus t-based sample number) is a non-decreasing
     step function from 0 to the number missed; its least-squares non-decreasing fit,
     rounded and bounded, is added to the t-based numbers.  (A controller that merely
@@ -128,18 +121,16 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
     obs, ctl = session.get("observer_state"), session.get("control")
     disp = session.get("displacement")
     k_obs = None
+    every = 1
     method = "t column"
     unseen = np.zeros(0, dtype=np.int64)
     stamps = disp is not None and k_disp is not None and np.any(disp.pub_ns) and np.all(k_disp >= 0)
     if obs is not None:
-        try:
-            k_t = sample_numbers(obs.column("t"), h)
-        except KeyError as exc:
-            raise ReportError(str(exc)) from None
+        k_t = sample_numbers(session.columns("observer_state", "t")[0], h)
         k_obs = k_t
         every = row_spacing(k_t)
         missed = 0
-        order = np.argsort(obs.seq, kind="stable")
+        order = np.argsort(obs.seq, kind="stable")  # the controller's updates in its own order
         follows_plant = every > 1 or bool(np.any((np.diff(obs.seq[order]) == 1) & (np.diff(k_t[order]) > 1)))
         if stamps and not follows_plant and np.any(obs.seq) and np.any(disp.seq):
             # the displacement numbered like the controller's first update is the first it processed
@@ -148,7 +139,6 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
             missed = max(0, plant_last + 1 - int(obs.seq.max()))
         if missed and np.any(obs.pub_ns):
             k_ts = last_published_before(obs.pub_ns, disp.pub_ns, k_disp)
-            order = np.argsort(obs.seq, kind="stable")
             d = np.where(k_ts >= 0, k_ts - k_t, 0)[order]
             lag_sorted = np.clip(np.rint(nondecreasing_fit(d)), 0, missed).astype(np.int64)
             lag = np.empty_like(lag_sorted)
@@ -158,14 +148,13 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
                 method = (f"t column corrected by the time stamps (the controller missed {missed} "
                           f"measurement(s); its clock lagged the plant's)")
         # samples the controller skipped: between two of its consecutive updates (sequence +1)
-        order = np.argsort(obs.seq, kind="stable")
         sq, kk = obs.seq[order], k_obs[order]
         step = (np.diff(sq) == 1) & (np.diff(kk) > every)
         if np.any(step):
             unseen = np.concatenate([np.arange(a + every, b, every) for a, b in zip(kk[:-1][step], kk[1:][step])])
     k_ctl = None
     if ctl is not None:
-        if obs is not None and every > 1:
+        if every > 1:
             k_ctl = _controls_between_anchors(obs, k_obs, ctl)
         elif obs is not None and np.any(obs.seq) and np.any(ctl.seq):
             by_seq = dict(zip(obs.seq.tolist(), k_obs.tolist()))
@@ -177,7 +166,7 @@ def controller_rows(session: RecordedSession, h: float, k_disp: Optional[np.ndar
         elif stamps and np.any(ctl.pub_ns):
             k_ctl = last_published_before(ctl.pub_ns, disp.pub_ns, k_disp)
             method = "time stamps"
-    return ControllerRows(k_obs, k_ctl, method, unseen)
+    return ControllerRows(k_obs, k_ctl, method, unseen, every)
 
 
 def _controls_between_anchors(obs: TopicData, k_obs: np.ndarray, ctl: TopicData) -> np.ndarray:

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+import numpy as np
+
 from gear_loop.errors import ReportError
 from gear_loop.scenario import find_scenario, read_scenario_file
 from gear_sim import contract as C
@@ -49,6 +51,14 @@ class RecordedSession:
             raise ReportError(f"{self.path}: no messages on {self.topic_name(role)} (recorded topics: "
                               f"{', '.join(sorted(self.topics)) or 'none'})")
         return d
+
+    def columns(self, role: str, *labels: str) -> list[np.ndarray]:
+        """The columns ``labels`` of a loop role's data (ReportError when the role or a column is missing)."""
+        d = self.require(role)
+        try:
+            return [d.column(c) for c in labels]
+        except KeyError as exc:
+            raise ReportError(str(exc)) from None
 
 
 _LOOP_TYPES = (C.FLOAT64, C.FLOAT64_ARRAY, C.CLOCK)

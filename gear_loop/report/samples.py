@@ -3,7 +3,7 @@
 :func:`assemble_samples` lays the plant_state, displacement, observer_state and control topics
 out in the rows of :class:`gear_adrc.closed_loop.ClosedLoopResult`, so that
 :func:`gear_adrc.metrics.compute_metrics` applies unchanged.  The estimates published after y_k
-refer to t_{k+1} (docs/adrc.md; :func:`aligned_estimates` lines them up).
+refer to t_{k+1} (docs/adrc.md; :func:`delayed` lines them up).
 """
 from __future__ import annotations
 
@@ -48,6 +48,11 @@ class SessionSamples:
         of the samples on that grid).
     state_every : the plant's ``state_publish_every`` N (1: a state row every sample; else the truth
         and the estimates are there for every N-th sample, the other rows NaN).
+    estimate_every : the spacing of the recorded observer_state rows (N as well, or 1).
+    k_disp : the sample number of each displacement message, from the plant's sequence numbers
+        (-1: unknown); None when those cannot tell (or there is no displacement).
+    k_ctl : the sample number of each control message (-1: unknown, :func:`controller_rows`); None
+        when there is none or it cannot be matched.
     """
 
     h: float
@@ -69,6 +74,9 @@ class SessionSamples:
     controller_match: str = "t column"
     unseen: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     state_every: int = 1
+    estimate_every: int = 1
+    k_disp: Optional[np.ndarray] = None
+    k_ctl: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -118,8 +126,7 @@ def _scatter(n: int, index: np.ndarray, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
-                     control_on_time: Optional[float] = None) -> SessionSamples:
+def assemble_samples(session: RecordedSession, *, control_on_time: Optional[float] = None) -> SessionSamples:
     """The per-sample rows of a session (see :class:`SessionSamples`).
 
     ``/gear/plant_state`` gives the time grid (its t column; h from the
@@ -134,13 +141,8 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
     Raises ReportError if there is no plant_state.
     """
     ps = session.require("plant_state")
-    try:
-        t_raw = ps.column("t")
-        cols = [ps.column(c) for c in ("x1", "x2", "x3", "v")]
-    except KeyError as exc:
-        raise ReportError(str(exc)) from None
-    if h is None:
-        h = scenario_h(session.scenario)
+    t_raw, *cols = session.columns("plant_state", "t", "x1", "x2", "x3", "v")
+    h = scenario_h(session.scenario)
     if h is None:
         d = np.diff(np.unique(t_raw))
         if not len(d):
@@ -164,24 +166,22 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
 
     y = np.full(n, np.nan)
     disp = session.get("displacement")
-    k_disp = None
+    k_disp = k_y = None  # k_y: what y is placed by (k_disp, or an assumption when the numbers cannot tell)
     if disp is not None:
-        k_disp = displacement_samples(ps.seq[first], ps.pub_ns[first], k_unique, disp, every)
-        if np.all(k_disp < 0) and every == 1:  # no sequence numbers: assume one per sample from the first plant sample
-            k_disp = k0 + np.arange(len(disp), dtype=np.int64)
-        y = _scatter(n, k_disp - k0, disp.values[:, 0])
+        k_y = displacement_samples(ps.seq[first], ps.pub_ns[first], k_unique, disp, every)
+        if np.any(k_y >= 0):
+            k_disp = k_y
+        elif every == 1:  # no sequence numbers: assume one per sample from the first plant sample
+            k_y = k0 + np.arange(len(disp), dtype=np.int64)
+        y = _scatter(n, k_y - k0, disp.values[:, 0])
         matched["displacement"] = int(np.count_nonzero(np.isfinite(y)))
 
     z = [np.full(n, np.nan) for _ in range(3)]
     v_cmd = np.full(n, np.nan)
-    rows_c = controller_rows(session, h, k_disp)
+    rows_c = controller_rows(session, h, k_y)
     obs, ctl = session.get("observer_state"), session.get("control")
     if obs is not None:
-        try:
-            zc = [obs.column(c) for c in ("z1", "z2", "z3")]
-            vc = obs.column("v")
-        except KeyError as exc:
-            raise ReportError(str(exc)) from None
+        *zc, vc = session.columns("observer_state", "z1", "z2", "z3", "v")
         z = [_scatter(n, rows_c.k_obs - k0, c) for c in zc]
         v_cmd = _scatter(n, rows_c.k_obs - k0, vc)
         matched["observer_state"] = int(np.count_nonzero(np.isfinite(z[0])))
@@ -210,14 +210,13 @@ def assemble_samples(session: RecordedSession, *, h: Optional[float] = None,
             on, src = (float(t[nz[0]]), "first non-zero control") if len(nz) else (math.inf, "no control seen")
     return SessionSamples(h=float(h), k=k, t=t, y=y, v_cmd=v_cmd, z1=z[0], z2=z[1], z3=z[2],
                           control_on_time=on, control_on_source=src, gaps=gaps, matched=matched,
-                          controller_match=rows_c.method, unseen=unseen, state_every=every, **rows)
+                          controller_match=rows_c.method, unseen=unseen, state_every=every,
+                          estimate_every=rows_c.every, k_disp=k_disp, k_ctl=rows_c.k_ctl, **rows)
 
 
-def aligned_estimates(samples: SessionSamples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Estimates shifted to the time they refer to: row k = estimate of x(t_k) made from y_{k-1}."""
-    out = []
-    for z in (samples.z1, samples.z2, samples.z3):
-        a = np.full_like(z, np.nan)
-        a[1:] = z[:-1]
-        out.append(a)
-    return out[0], out[1], out[2]
+def delayed(z: np.ndarray) -> np.ndarray:
+    """``z`` one row later (row k holds row k - 1, row 0 NaN): an estimate made from y_{k-1} at the
+    sample t_k it refers to."""
+    out = np.full_like(z, np.nan)
+    out[1:] = z[:-1]
+    return out
