@@ -46,14 +46,8 @@ class TopicCompleteness:
 
 
 def _gaps(seq: np.ndarray) -> tuple[tuple[int, int], ...]:
-    present = np.unique(seq)
-    starts = np.concatenate(([0], present))  # 0: before the first number, 1
-    ends = np.concatenate((present, [present[-1] + 1]))
-    out = []
-    for prev, nxt in zip(starts, ends):
-        if nxt - prev > 1:
-            out.append((int(prev + 1), int(nxt - 1)))
-    return tuple(g for g in out if g[0] <= present[-1])
+    edges = np.concatenate(([0], np.unique(seq)))  # 0: before the first number, 1
+    return tuple((int(a + 1), int(b - 1)) for a, b in zip(edges[:-1], edges[1:]) if b - a > 1)
 
 
 def topic_completeness(session: RecordedSession) -> list[TopicCompleteness]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -29,24 +29,6 @@ def _write_csv(path: Path, header: Sequence[str], columns: Sequence[np.ndarray])
     """Columns under ``header``, floats to 10 significant digits."""
     return write_table(path, [Column(h, c, ".10g" if np.asarray(c).dtype.kind == "f" else "r")
                               for h, c in zip(header, columns)])
-
-
-def _write_figures(files: dict[str, Path], out: Path, session: Any, samples: Any, metrics: Any, sections: Any,
-                   lat: Any, plant: Any, config: Any, span: float) -> None:
-    """The report's six figures into ``out``, entered in ``files``."""
-    title = (f"session {session.path.name}: ω = {plant.omega:g} (band {band_of(plant.omega)}), observer "
-             f"{config.observer}")
-    files["time history"] = plot_time_history(samples, metrics.windows, out / "time_history.png", title)
-    files["phase diagram"] = plot_phase(samples, metrics.windows, out / "phase.png", sections)
-    files["Poincaré section"] = plot_poincare(sections, out / "poincare.png")
-    files["uncontrolled against controlled"] = plot_segments(samples, metrics.windows, metrics,
-                                                             out / "segments.png", span=span)
-    extended = None
-    if config.observer == "plain":
-        extended = samples.result(np.ones(len(samples), bool), plant, config).extended_state()
-    files["observer estimates against truth"] = plot_observer(samples, metrics.windows, out / "observer.png",
-                                                              span=min(span, 20.0), extended=extended)
-    files["loop latency"] = plot_latency(lat, out / "latency.png")
 
 
 def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, omega: Optional[float] = None,
@@ -92,7 +74,19 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
     files: dict[str, Path] = {}
     if figures:
         log("writing figures")
-        _write_figures(files, out, session, samples, metrics, sections, lat, plant, config, span)
+        title = (f"session {session.path.name}: ω = {plant.omega:g} (band {band_of(plant.omega)}), observer "
+                 f"{config.observer}")
+        w = metrics.windows
+        files["time history"] = plot_time_history(samples, w, out / "time_history.png", title)
+        files["phase diagram"] = plot_phase(samples, w, out / "phase.png", sections)
+        files["Poincaré section"] = plot_poincare(sections, out / "poincare.png")
+        files["uncontrolled against controlled"] = plot_segments(samples, w, metrics, out / "segments.png", span=span)
+        extended = None
+        if config.observer == "plain":
+            extended = samples.result(np.ones(len(samples), bool), plant, config).extended_state()
+        files["observer estimates against truth"] = plot_observer(samples, w, out / "observer.png",
+                                                                  span=min(span, 20.0), extended=extended)
+        files["loop latency"] = plot_latency(lat, out / "latency.png")
     files["samples"] = samples.save_npz(out / "samples.npz")
     completeness = topic_completeness(session)
     doc = metrics.to_dict()
@@ -112,16 +106,12 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
                       "plant_diagnostics": lat.diagnostics, "controller_diagnostics": lat.controller_diagnostics}
     files["metrics (JSON)"] = out / "metrics.json"
     files["metrics (JSON)"].write_text(json.dumps(_json_safe(doc), indent=2, default=str) + "\n")
-    runs = metrics.runs()
-    files["metrics (CSV)"] = save_csv(runs, out / "metrics.csv")
-    pc_rows = [(name, s) for name, s in sections.items()]
+    files["metrics (CSV)"] = save_csv(metrics.runs(), out / "metrics.csv")
+    secs = list(sections.values())  # one per metrics window: never empty
     files["Poincaré points"] = _write_csv(
         out / "poincare.csv", ("segment", "n", "t", "u", "du"),
-        (np.concatenate([[name] * len(s.n) for name, s in pc_rows]) if pc_rows else [],
-         np.concatenate([s.n for _, s in pc_rows]) if pc_rows else [],
-         np.concatenate([s.t for _, s in pc_rows]) if pc_rows else [],
-         np.concatenate([s.u for _, s in pc_rows]) if pc_rows else [],
-         np.concatenate([s.du for _, s in pc_rows]) if pc_rows else []))
+        [np.concatenate([[name] * len(s.n) for name, s in sections.items()])]
+        + [np.concatenate([getattr(s, c) for s in secs]) for c in ("n", "t", "u", "du")])
     files["latency per sample"] = _write_csv(out / "latency.csv", ("k", "source_s", "receive_s"),
                                              (lat.k, lat.source_s, lat.receive_s))
     rep = Report(session, samples, metrics, sections, lat, files, completeness)

@@ -39,10 +39,6 @@ class SegmentWindow:
     stop: float
     window_start: float
 
-    @property
-    def length(self) -> float:
-        return self.stop - self.start
-
 
 @dataclass
 class SessionMetrics:
