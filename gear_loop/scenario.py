@@ -59,14 +59,6 @@ def scenario_dirs() -> list[Path]:
     return list(dict.fromkeys(out))  # each once, in order
 
 
-def available_scenarios() -> list[str]:
-    names: set[str] = set()
-    for d in scenario_dirs():
-        if d.is_dir():
-            names.update(p.stem for p in d.glob("*.yaml"))
-    return sorted(names)
-
-
 def resolve_scenario(text: str) -> Path:
     """A scenario name (``band4``) or a path to a YAML file -> the file; UsageError naming --scenario."""
     p = Path(text)
@@ -78,7 +70,7 @@ def resolve_scenario(text: str) -> Path:
         cand = d / f"{text}.yaml"
         if cand.is_file():
             return cand.resolve()
-    known = available_scenarios()
+    known = sorted({f.stem for d in scenario_dirs() if d.is_dir() for f in d.glob("*.yaml")})
     raise UsageError(f"--scenario {text}: unknown scenario; known: {', '.join(known) or '(none found)'} "
                      f"(searched {', '.join(str(d) for d in scenario_dirs())}), or give a path to a YAML file")
 
@@ -97,14 +89,6 @@ class ScenarioFile:
     path: Path
     plant: dict[str, Any]
     controller: dict[str, Any]
-
-
-def _is_plant_section(key: str, params: dict) -> bool:
-    return "plant" in key.lower() or ("omega" in params and "beta1" not in params)
-
-
-def _is_controller_section(key: str, params: dict) -> bool:
-    return "controller" in key.lower() or "beta1" in params or "observer" in params
 
 
 _OPTION_MESSAGES = {
@@ -128,9 +112,9 @@ def read_scenario(path: Path) -> ScenarioFile:
             plant.update(params)
             controller.update(params)
             continue
-        if _is_plant_section(key, params):
+        if "plant" in key.lower() or ("omega" in params and "beta1" not in params):
             plant.update(params)
-        elif _is_controller_section(key, params):
+        elif "controller" in key.lower() or "beta1" in params or "observer" in params:
             controller.update(params)
     return ScenarioFile(path, plant, controller)
 
@@ -169,8 +153,6 @@ def find_scenario(mcap_path: str | os.PathLike) -> tuple[dict[str, Any], Optiona
                     doc = yaml.safe_load(att.data.decode("utf-8"))
                     if isinstance(doc, dict):
                         return doc, f"{p} (attachment {SCENARIO_FILE})"
-            f.seek(0)
-            reader = make_reader(f)
             for md in reader.iter_metadata():
                 if md.name == SCENARIO_RECORD and "scenario_yaml" in md.metadata:
                     doc = yaml.safe_load(md.metadata["scenario_yaml"])
