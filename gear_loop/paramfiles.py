@@ -3,7 +3,8 @@
 Every value and every description comes from the ParamSpec tables
 (:data:`gear_sim.nodes.params.PLANT_PARAMETERS`, which joins the gear pair's,
 the sampled plant's and the node's own, and
-:data:`gear_adrc.nodes.controller.CONTROLLER_NODE_PARAMETERS`); a scenario
+:data:`gear_adrc.nodes.params.CONTROLLER_NODE_PARAMETERS`: every ControllerConfig
+field, then the node's own settings); a scenario
 only names the values it changes (a band's ``omega``).  ``scripts/gen_params.py``
 writes the files and the tables; ``test/test_shipped_params.py`` checks that
 the shipped ones equal what this module makes.
@@ -15,6 +16,8 @@ import textwrap
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
+from gear_adrc.nodes.params import CONTROLLER_NODE_PARAMETERS, NODE_PARAMETERS
+from gear_sim.nodes.params import PLANT_PARAMETERS
 from gear_sim.spec import ParamSpec, range_text
 
 #: the plant keys a parameter file lists (the mode, the pace, the model and the sampled plant)
@@ -44,28 +47,6 @@ SCENARIOS: tuple[Scenario, ...] = (
     Scenario("band4", "band 4 (1.5 - 1.75): chaos", {"omega": 1.6}),
     Scenario("band5", "band 5 (1.75 - 2.0): anti period doubling back to period-1", {"omega": 2.0}),
 )
-
-
-def plant_specs() -> tuple[ParamSpec, ...]:
-    """The plant node's parameter table."""
-    from gear_sim.nodes.params import PLANT_PARAMETERS
-
-    return PLANT_PARAMETERS
-
-
-def controller_node_specs() -> tuple[ParamSpec, ...]:
-    """The controller node's own settings (beside the ControllerConfig fields)."""
-    from gear_adrc.nodes.controller import NODE_PARAMETERS
-
-    return NODE_PARAMETERS
-
-
-def controller_specs() -> tuple[ParamSpec, ...]:
-    """The controller node's parameter table: every ControllerConfig field, then the node's own settings."""
-    from gear_adrc.config import PARAMETERS
-    from gear_sim.spec import join
-
-    return join(PARAMETERS, controller_node_specs())
 
 
 def yaml_value(v: Any) -> str:
@@ -111,8 +92,8 @@ def parameter_file(scenario: Scenario) -> str:
         "# a key a node does not know makes it refuse to start.",
         "# Floating-point values need a decimal point (1.0, not 1): ROS parameters are strictly typed.",
     ]
-    body = (_section("plant", plant_specs(), PLANT_FILE_KEYS, scenario.plant)
-            + _section("controller", controller_specs(), CONTROLLER_FILE_KEYS, scenario.controller))
+    body = (_section("plant", PLANT_PARAMETERS, PLANT_FILE_KEYS, scenario.plant)
+            + _section("controller", CONTROLLER_NODE_PARAMETERS, CONTROLLER_FILE_KEYS, scenario.controller))
     return "\n".join(head + body) + "\n"
 
 
@@ -138,7 +119,7 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
 
 
 #: the generated tables of docs/ros.md, by the marker around each
-DOC_TABLES = {"plant parameters": plant_specs, "controller node parameters": controller_node_specs}
+DOC_TABLES = {"plant parameters": PLANT_PARAMETERS, "controller node parameters": NODE_PARAMETERS}
 
 
 def marker(name: str) -> tuple[str, str]:
@@ -154,5 +135,5 @@ def replace_tables(doc: str) -> str:
         i, j = doc.find(begin), doc.find(end)
         if i < 0 or j < i:
             raise ValueError(f"the markers of the {name} table are missing: {begin!r} ... {end!r}")
-        doc = doc[:i + len(begin)] + "\n" + markdown_table(specs()) + doc[j:]
+        doc = doc[:i + len(begin)] + "\n" + markdown_table(specs) + doc[j:]
     return doc

@@ -33,8 +33,8 @@ def test_the_shipped_files_are_the_scenarios():
 def test_values_are_the_defaults_but_what_the_scenario_changes(scenario):
     doc = yaml.safe_load(PF.parameter_file(scenario))
     assert set(doc) == {"/**/plant", "/**/controller"}
-    for section, specs, keys, changed in (("/**/plant", PF.plant_specs(), PF.PLANT_FILE_KEYS, scenario.plant),
-                                          ("/**/controller", PF.controller_specs(), PF.CONTROLLER_FILE_KEYS,
+    for section, specs, keys, changed in (("/**/plant", PF.PLANT_PARAMETERS, PF.PLANT_FILE_KEYS, scenario.plant),
+                                          ("/**/controller", PF.CONTROLLER_NODE_PARAMETERS, PF.CONTROLLER_FILE_KEYS,
                                            scenario.controller)):
         values = doc[section]["ros__parameters"]
         assert list(values) == list(keys)
@@ -62,15 +62,16 @@ def test_docs_tables_are_the_generated_ones():
         begin, end = PF.marker(name)
         table = doc[doc.index(begin) + len(begin):doc.index(end)]
         rows = [r for r in table.strip().splitlines()[2:]]
-        assert [r.split("|")[1].strip().removesuffix(" (r/o)") for r in rows] == [s.name for s in specs()]
+        assert [r.split("|")[1].strip().removesuffix(" (r/o)") for r in rows] == [s.name for s in specs]
 
 
 def test_a_changed_default_is_caught(monkeypatch):
     """The comparison sees a spec's default change: the generated file then differs from the shipped one."""
     from gear_sim.nodes import params
 
+    assert PF.PLANT_PARAMETERS is params.PLANT_PARAMETERS  # the files are made from the node's own table
     specs = tuple(s.with_(default=0.07) if s.name == "xi" else s for s in params.PLANT_PARAMETERS)
-    monkeypatch.setattr(params, "PLANT_PARAMETERS", specs)
+    monkeypatch.setattr(PF, "PLANT_PARAMETERS", specs)
     shipped = (REPO / "msg_configs" / "band4.yaml").read_text()
     made = PF.parameter_file(next(s for s in PF.SCENARIOS if s.name == "band4"))
     assert made != shipped and "xi: 0.07" in made
