@@ -197,10 +197,8 @@ def evaluate(samples: SessionSamples, recorded_config: ControllerConfig, candida
         e = errors[r.name] = res.errors()
         truth3 = res.extended_state()
         stats[r.name] = [error_stats(e, t, truth3, r.v_cmd, name, a, b) for name, (a, b) in windows.items()]
-    ev = Evaluation(t, (x1, x2, x3), runs, errors, stats, feed, plant_params)
-    ev.reconstructed = reconstructed
-    ev.meta["measurements_taken_from_x1"] = n_filled
-    return ev
+    return Evaluation(t, (x1, x2, x3), runs, errors, stats, feed, plant_params,
+                      meta={"measurements_taken_from_x1": n_filled}, reconstructed=reconstructed)
 
 
 def _block_max(t: np.ndarray, e: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -258,8 +256,7 @@ def plot_evaluation(ev: Evaluation, path: str | Path, *, span: float = 20.0, tit
 
 def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, omega: Optional[float] = None,
                        feed: str = "applied", settle: Optional[float] = None, namespace: str = "",
-                       scenario_path: Optional[str | Path] = None,
-                       recorded_config: Optional[ControllerConfig] = None) -> Evaluation:
+                       scenario_path: Optional[str | Path] = None) -> Evaluation:
     """:func:`evaluate` on a recorded session: the recorded controller against ``recorded.replace(**changes)``.
 
     Parameters
@@ -271,7 +268,6 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     feed : see :func:`evaluate`.
     settle : time units skipped at the start of each segment (see
         :func:`gear_loop.report.metrics.segment_windows`; default half of it).
-    recorded_config : the recorded controller's configuration (default: from the scenario).
 
     Windows of the statistics: ``all`` (every sample), and the metrics windows
     of the ``uncontrolled`` and ``controlled`` segments.
@@ -282,19 +278,19 @@ def evaluate_recording(session_path: str | Path, changes: Mapping[str, Any], *, 
     """
     session = load_session(session_path, namespace=namespace, scenario_path=scenario_path)
     plant = scenario_plant_params(session.scenario, omega)
-    rec_cfg = recorded_config if recorded_config is not None else scenario_controller_config(session.scenario)
+    rec_cfg = scenario_controller_config(session.scenario)
     s = assemble_samples(session)
     # the switch-on of the session (what the recorded controller did), unless the changes say otherwise
     on = s.control_on_time
     rec_cfg = rec_cfg.replace(enabled=False) if math.isinf(on) else rec_cfg.replace(enabled=True, enable_time=on)
     cand = rec_cfg.replace(**dict(changes))
-    if session.get("observer_state") is None:
+    obs = session.get("observer_state")
+    if obs is None:
         raise EvaluationError(f"{session.path}: no {session.topic_name('observer_state')} recorded, "
                               "nothing to compare with")
     windows = {"all": (float(s.t[0]), float(s.t[-1]))}
     for name, w in segment_windows(s, settle).items():
         windows[name] = (w.window_start, w.stop)
-    obs = session.require("observer_state")
     # the controller's publisher counts from 1: a first recorded sequence number above 1 means the
     # recording started after the controller's first update
     fresh = int(obs.seq[0]) <= 1

@@ -41,13 +41,6 @@ def save_figure(fig: Any, path: str | os.PathLike, suptitle: str = "", top: floa
     return save(fig, path, dpi=120)
 
 
-def _seg_mask(samples: SessionSamples, w: SegmentWindow, *, window_only: bool) -> np.ndarray:
-    """The rows of a segment (or of its metrics window) that have the plant's truth."""
-    a = w.window_start if window_only else w.start
-    eps = 1e-9 * samples.h
-    return (samples.t >= a - eps) & (samples.t <= w.stop + eps) & np.isfinite(samples.x1)
-
-
 def _last_span(samples: SessionSamples, start: float, stop: float, span: float) -> tuple[float, np.ndarray]:
     """The start of the last ``span`` time units of [start, stop], and the mask of its rows with the truth
     (every row, or every ``state_every``-th: lines drawn through them, not broken at the rows between)."""
@@ -60,7 +53,7 @@ def plot_time_history(samples: SessionSamples, windows: Mapping[str, SegmentWind
     """u(t) and the applied v(t) over the whole session; switch-on and metrics windows marked."""
     fig, (a1, a2) = pyplot().subplots(2, 1, figsize=(10, 5.6), sharex=True)
     for name, w in windows.items():
-        m = _seg_mask(samples, w, window_only=False)
+        m = samples.rows(w.start, w.stop)
         col = _colour(name)
         a1.plot(samples.t[m], samples.x1[m], color=col, lw=0.7, label=f"u, {name}")
         a2.plot(samples.t[m], samples.v[m], color=col, lw=0.7)
@@ -85,7 +78,7 @@ def plot_phase(samples: SessionSamples, windows: Mapping[str, SegmentWindow], pa
     """Phase diagram (u, u') of each segment's metrics window, Poincaré points on top."""
     fig, ax = pyplot().subplots(figsize=(6.4, 5.2))
     for name, w in windows.items():
-        m = _seg_mask(samples, w, window_only=True)
+        m = samples.rows(w.window_start, w.stop)
         ax.plot(samples.x1[m], samples.x2[m], color=_colour(name), lw=0.6, label=name)
         if sections and name in sections and len(sections[name].u):
             s = sections[name]

@@ -91,8 +91,7 @@ def make_report(mcap_path: str | os.PathLike, out_dir: str | os.PathLike, *, ome
     completeness = topic_completeness(session)
     doc = metrics.to_dict()
     doc["session"] = str(session.path)
-    doc["completeness"] = {c.topic: {"recorded": c.recorded, "published": c.published, "missing": c.missing,
-                                     "gaps": [list(g) for g in c.gaps]} for c in completeness}
+    doc["completeness"] = {c.topic: {k: v for k, v in vars(c).items() if k != "topic"} for c in completeness}
     doc["scenario"] = session.scenario
     doc["scenario_source"] = session.scenario_source
     doc["samples"] = {"n": len(samples), "h": samples.h, "state_every": samples.state_every,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Optional
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -16,10 +16,6 @@ from gear_sim import contract as C
 
 if TYPE_CHECKING:
     from gear_loop.report.result import Report
-
-
-def _fmt_pct(x: Optional[float]) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
 
 
 def write_markdown(report: Report, path: str | os.PathLike) -> Path:
@@ -72,8 +68,8 @@ def write_markdown(report: Report, path: str | os.PathLike) -> Path:
     ]
     cm = m.controlled
     if cm is not None and cm.ptp_reduction is not None:
-        lines += ["", f"Controlled against uncontrolled segment: peak-to-peak {_fmt_pct(cm.ptp_reduction)} smaller, "
-                      f"RMS about the mean {_fmt_pct(cm.rms_vib_reduction)} smaller."]
+        lines += ["", f"Controlled against uncontrolled segment: peak-to-peak {100 * cm.ptp_reduction:.1f} % smaller, "
+                      f"RMS about the mean {100 * cm.rms_vib_reduction:.1f} % smaller."]
     st = lat.stats("source")
     lines += ["", "## Loop latency", ""]
     if st.get("count"):

@@ -142,9 +142,8 @@ def session_metrics(samples: SessionSamples, plant_params: GearParams, config: C
     windows = segment_windows(samples, settle)
     ms: dict[str, RunMetrics] = {}
     for name, w in windows.items():
-        mask = (samples.t >= w.start - 1e-9 * samples.h) & (samples.t <= w.stop + 1e-9 * samples.h)
         on = math.inf if name == "uncontrolled" else samples.control_on_time
-        r = samples.result(mask, plant_params, config, control_on_time=on)
+        r = samples.result(samples.rows(w.start, w.stop), plant_params, config, control_on_time=on)
         ms[name] = compute_metrics(r, w.window_start)
     c, u = ms.get("controlled"), ms.get("uncontrolled")
     if c is not None and u is not None:
@@ -158,7 +157,4 @@ def format_session_table(m: SessionMetrics) -> str:
     table = format_table(m.runs()).splitlines()
     names = [n for n in ("uncontrolled", "controlled") if getattr(m, n) is not None]
     width = max(len(n) for n in ("segment", *names))
-    out = ["segment".ljust(width) + "  " + table[0], "-" * width + "  " + table[1]]
-    for n, line in zip(names, table[2:]):
-        out.append(n.ljust(width) + "  " + line)
-    return "\n".join(out)
+    return "\n".join(n.ljust(width) + "  " + line for n, line in zip(("segment", "-" * width, *names), table))

@@ -86,6 +86,11 @@ class SessionSamples:
         """The plant_state rows recorded (one per sample, or per ``state_every``-th)."""
         return int(self.matched.get("plant_state", 0))
 
+    def rows(self, start: float, stop: float) -> np.ndarray:
+        """The rows with start <= t <= stop (to within 1e-9 h) that have the plant's truth, shape (n,) bool."""
+        eps = 1e-9 * self.h
+        return (self.t >= start - eps) & (self.t <= stop + eps) & np.isfinite(self.x1)
+
     def result(self, mask: np.ndarray, plant_params: GearParams, config: ControllerConfig,
                control_on_time: Optional[float] = None) -> ClosedLoopResult:
         """The rows in ``mask`` that have the plant's truth, as a :class:`ClosedLoopResult`
