@@ -7,9 +7,9 @@ as the controller node calls it::
     v = controller.step(y_k, v_applied=v_{k-1})     # v_{k-1}: applied over [t_{k-1}, t_k)
 
 After ``step(y_k)`` the estimates refer to t_{k+1} (docs/adrc.md); errors are
-taken against the truth at t_{k+1} (:func:`as_result`, :func:`error_stats`).  :func:`fill_measurements` restores the measurements a
-noise-free recording lost, from the plant's truth.  :mod:`gear_loop.evaluate`
-compares such runs on a session.
+taken against the truth at t_{k+1} (:func:`as_result`, :func:`error_stats`).
+:func:`fill_measurements` restores the measurements a noise-free recording lost,
+from the plant's truth.  :mod:`gear_loop.evaluate` compares such runs on a session.
 """
 from __future__ import annotations
 

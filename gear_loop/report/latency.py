@@ -64,8 +64,7 @@ def loop_latency(session: RecordedSession, samples: SessionSamples) -> LatencySt
     disp, ctl = session.require("displacement"), session.require("control")
     # first displacement of each sample number
     kd, first = np.unique(k_disp, return_index=True)
-    pos = np.searchsorted(kd, k_ctl)
-    pos = np.clip(pos, 0, len(kd) - 1)
+    pos = np.clip(np.searchsorted(kd, k_ctl), 0, len(kd) - 1)
     ok = kd[pos] == k_ctl
     j = first[pos[ok]]
     src = (ctl.pub_ns[ok] - disp.pub_ns[j]) * 1e-9
