@@ -245,6 +245,7 @@ def test_parameter_changes_are_checked_as_a_whole_and_set_in_force_at_the_next_m
     assert loop.pending_config is None and settings["measurement_timeout"] == 3.0
 
 
+@pytest.mark.realtime
 def test_real_time_tells_every_samples_applied_input_once_confirmations_in_blocks():
     """Real time (a short run against the wall clock): each sample's v applied reaches the controller
     exactly once, as news (a message before the next measurement) or as a confirmation; confirmations
