@@ -23,10 +23,9 @@ backend (:mod:`gear_sim.execution`), so the labels are bit-identical on every
 backend and for every number of workers.
 
 The pieces: :mod:`~gear_sim.analysis.attractor_types` (Box, SearchSettings,
-Attractor, basin fractions), :mod:`~gear_sim.analysis.identification` (the kernel
-over chunks), :mod:`~gear_sim.analysis.grouping` (trajectories into attractors);
-this module characterises the attractors and holds :func:`find_attractors`, and
-every name of the search is importable from here.
+Attractor, basin fractions), :mod:`~gear_sim.analysis.grouping` (trajectories into
+attractors); this module runs the kernel over chunks, characterises the attractors
+and holds :func:`find_attractors`, and every name of the search is importable from here.
 """
 from __future__ import annotations
 
@@ -39,14 +38,58 @@ from gear_sim.analysis.attractor_types import (DIVERGED, UNRESOLVED, Attractor, 
                                                basin_fractions, default_grid_box)
 from gear_sim.analysis.classify import PERIODIC, MotionClass, classify_motion
 from gear_sim.analysis.grouping import count_distinct, cycle_distance, group_trajectories
-from gear_sim.analysis.identification import CHUNK, run_identification
-from gear_sim.analysis.sweep import run_sweep
+from gear_sim.analysis.sweep import LANES, run_batches, run_sweep
 from gear_sim.execution import Backend
 from gear_sim.params import ParameterError
 
 __all__ = ["CHUNK", "DIVERGED", "UNRESOLVED", "Attractor", "AttractorSearch", "Box", "Fractions", "SearchSettings",
-           "basin_fractions", "characterise", "characterise_many", "count_distinct", "cycle_distance",
-           "default_grid_box", "find_attractors", "group_trajectories", "run_identification"]
+           "basin_fractions", "characterise_many", "count_distinct", "cycle_distance",
+           "default_grid_box", "find_attractors", "group_trajectories", "identify", "run_identification"]
+
+#: initial conditions per task (fixed, so results do not depend on the backend)
+CHUNK = 512
+
+
+def _known_tables(attractors: Sequence[Attractor], s: SearchSettings) -> tuple[np.ndarray, ...]:
+    """The kernel's capture tables: cycle points (K, 2), their radii (K,) and labels (K,); the label of
+    each grid cell (G * G, or empty); the periods (n,) in a row that identify each attractor."""
+    pts, rad, lab = [], [], []
+    cells = np.full(0, -1, np.int64)
+    periods = np.zeros(len(attractors), np.int64)
+    for k, a in enumerate(attractors):
+        if a.periodic:
+            pts.append(a.points)
+            rad.append(np.full(len(a.points), s.capture_radius))
+            lab.append(np.full(len(a.points), k, np.int64))
+            periods[k] = s.capture_periods * max(a.period, 1)
+        else:
+            if cells.size == 0:
+                cells = np.full(s.grid_cells * s.grid_cells, -1, np.int64)
+            cells[a.cells] = k
+            periods[k] = s.set_capture_periods
+    if pts:
+        return np.ascontiguousarray(np.vstack(pts)), np.concatenate(rad), np.concatenate(lab), cells, periods
+    return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), cells, periods
+
+
+def run_identification(system: Any, P: np.ndarray, X0: np.ndarray, settings: SearchSettings, grid_box: Box,
+                       known: Sequence[Attractor] = (), *, backend: Backend | None = None,
+                       progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, ...]:
+    """The kernel's verdict on every row of (P (M, n_params), X0 (M, 2)), in chunks of :data:`CHUNK`.
+
+    Returns (status, period, label, periods used, count, sample) as the kernel does; the
+    ``known`` attractors (indices 0..K-1) may capture trajectories (label = their index).
+    """
+    s = settings
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    X0 = np.ascontiguousarray(X0, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != system.n_params or X0.shape != (P.shape[0], 2):
+        raise ParameterError(f"P must be (M, {system.n_params}) and X0 (M, 2), got {P.shape} and {X0.shape}")
+    box = np.array([grid_box.lo[0], grid_box.hi[0], grid_box.lo[1], grid_box.hi[1], s.radius])
+    args = (s.steps_per_period, s.phase, LANES, s.max_periods, s.max_period, s.tol, s.n_recur, s.n_sample, box,
+            s.grid_cells, *_known_tables(known, s))
+    return run_batches(system, "find_attractors", P, X0, args, size=CHUNK, pad=False, backend=backend,
+                       progress=progress)
 
 
 @dataclass
@@ -81,17 +124,10 @@ class AttractorSearch:
 
 
 
-def characterise(system: Any, p: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings,
-                 start: int = 0, *, backend: Backend | None = None) -> list[Attractor]:
-    """Motion class, regime and Lyapunov exponents of attractors[start:] from a point on each."""
-    todo = list(attractors[start:])
-    done = characterise_many(system, np.tile(p, (len(todo), 1)), todo, settings, backend=backend)
-    return list(attractors[:start]) + done
-
-
 def characterise_many(system: Any, P: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings, *,
                       backend: Backend | None = None) -> list[Attractor]:
-    """:func:`characterise` for attractors at parameter rows P (one row each, shape (m, n_params)).
+    """Motion class, regime and Lyapunov exponents of attractors at parameter rows P (one row each,
+    shape (m, n_params)).
 
     The tangent dynamics run from the last point of each for ``n_lyap`` periods (batches of
     LANES on ``backend``, serial by default); the motion is classified from the recorded section
@@ -117,6 +153,20 @@ def characterise_many(system: Any, P: np.ndarray, attractors: Sequence[Attractor
                                      max_period=s.max_period)
         out.append(replace(a, motion=motion))
     return out
+
+
+def identify(system: Any, p: np.ndarray, X0: np.ndarray, settings: SearchSettings, grid_box: Box,
+             known: Sequence[Attractor] = (), *, backend: Backend | None = None,
+             progress: Callable[[int], None] | None = None
+             ) -> tuple[tuple[np.ndarray, ...], np.ndarray, list[Attractor]]:
+    """The attractors of initial conditions X0 (M, 2) at parameters p: (the kernel's verdict
+    (:func:`run_identification` on ``backend``), labels (M,), attractors): the ``known`` ones first,
+    then the new ones, characterised (:func:`characterise_many`, serial)."""
+    verdict = run_identification(system, np.tile(p, (len(X0), 1)), X0, settings, grid_box, known, backend=backend,
+                                 progress=progress)
+    labels, atts = group_trajectories(system, p, verdict, settings, grid_box, known)
+    new = atts[len(known):]
+    return verdict, labels, atts[:len(known)] + characterise_many(system, np.tile(p, (len(new), 1)), new, settings)
 
 
 def find_attractors(system: Any, params: Mapping[str, float] | Any = None, ics: np.ndarray | None = None, *,
@@ -147,10 +197,7 @@ def find_attractors(system: Any, params: Mapping[str, float] | Any = None, ics: 
         pad = np.maximum(hi - lo, 1.0) * 0.05
         box = Box(tuple(lo - pad), tuple(hi + pad), "ics' bounding box")
     gbox = settings.grid_box or default_grid_box(box)
-    verdict = run_identification(system, np.tile(p, (len(X0), 1)), X0, settings, gbox, known,
-                                 backend=backend, progress=progress)
-    labels, atts = group_trajectories(system, p, verdict, settings, gbox, known)
-    atts = characterise(system, p, atts, settings, start=len(known))
+    verdict, labels, atts = identify(system, p, X0, settings, gbox, known, backend=backend, progress=progress)
     return AttractorSearch(system=system.name, params=p, param_names=system.param_names, ics=X0, labels=labels,
                            status=verdict[0], periods_used=verdict[3], attractors=atts, settings=settings,
                            grid_box=gbox)

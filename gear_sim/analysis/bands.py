@@ -8,8 +8,7 @@ five-band story off that table.
 """
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -82,9 +81,6 @@ class BandTable:
                     edges=[asdict(e) | {"resolution": e.resolution} for e in self.edges],
                     story=[asdict(b) for b in self.story], story_ok=self.story_ok,
                     story_problems=self.story_problems, coexistence=self.coexistence)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2)
 
     def edge_table(self) -> list[Column]:
         """One row per edge: at, low, high (6 decimals), event, left, right."""
@@ -181,17 +177,12 @@ def settle_marginal(diagram: OrbitDiagram, system: Any, *, marginal: float = 0.0
     idx = np.flatnonzero((lam > -marginal) & (lam < marginal))
     if idx.size == 0:
         return diagram, 0
-    s = diagram.settings
-    from gear_sim.analysis.orbit import SweepSettings
-
-    longer = SweepSettings(s.steps_per_period, s.n_transient * factor, s.n_record, s.n_lyap)
-    out = sweep_params(system, diagram.params[idx], x0=np.asarray(diagram.x0), settings=longer, workers=workers)
-    pts, ext, exps = out
-    new = OrbitDiagram(system=diagram.system, param_name=diagram.param_name, values=diagram.values,
-                       points=diagram.points.copy(), extremes=diagram.extremes.copy(), params=diagram.params,
-                       param_names=diagram.param_names, settings=diagram.settings,
-                       exponents=diagram.exponents.copy(), x0=diagram.x0,
-                       meta=dict(diagram.meta, settled=idx.tolist(), settle_factor=factor))
+    longer = replace(diagram.settings, n_transient=diagram.settings.n_transient * factor)
+    pts, ext, exps = sweep_params(system, diagram.params[idx], x0=np.asarray(diagram.x0), settings=longer,
+                                  workers=workers)
+    new = replace(diagram, points=diagram.points.copy(), extremes=diagram.extremes.copy(),
+                  exponents=diagram.exponents.copy(),
+                  meta=dict(diagram.meta, settled=idx.tolist(), settle_factor=factor))
     new.points[idx], new.extremes[idx], new.exponents[idx] = pts, ext, exps
     return new, int(idx.size)
 
@@ -244,9 +235,7 @@ def band_table(diagram: OrbitDiagram, system: Any, *, refine: int = 6, settle: b
     if refine and raw:
         settings = diagram.settings
         if settle and diagram.exponents is not None:
-            factor = int(diagram.meta.get("settle_factor", 4))
-            settings = type(settings)(settings.steps_per_period, settings.n_transient * factor,
-                                      settings.n_record, settings.n_lyap)
+            settings = replace(settings, n_transient=settings.n_transient * int(diagram.meta.get("settle_factor", 4)))
         _refine(raw, diagram, system, refine, workers, classify_kw, progress, settings)
     edges = [Edge(at=0.5 * (r["lo"] + r["hi"]), low=r["lo"], high=r["hi"], event=r["event"],
                   left=r["left"].label, right=r["right"].label) for r in raw]
@@ -265,9 +254,8 @@ def _refine(raw: list[dict], diagram: OrbitDiagram, system: Any, steps: int, wor
         mids = np.array([0.5 * (r["lo"] + r["hi"]) for r in raw])
         P = np.array([base_rows[r["i"]] for r in raw])
         P[:, j] = mids
-        out = sweep_params(system, P, x0=x0, settings=settings, workers=workers)
-        pts, ext = out[0], out[1]
-        exps = out[2] if len(out) > 2 else None
+        pts, ext, *exps = sweep_params(system, P, x0=x0, settings=settings, workers=workers)
+        exps = exps[0] if exps else None
         for k, r in enumerate(raw):
             c = classify_motion(pts[k], None if exps is None else exps[k], ext[k], system.regime, **classify_kw)
             left, right = r["left"], r["right"]

@@ -14,8 +14,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from gear_sim.analysis.attractors import (Attractor, Box, Fractions, SearchSettings, basin_fractions, characterise,
-                                          default_grid_box, group_trajectories, run_identification)
+from gear_sim.analysis.attractors import (Attractor, Box, Fractions, SearchSettings, basin_fractions,
+                                          default_grid_box, find_attractors, identify)
 from gear_sim.analysis.table import Column, write_table
 from gear_sim.execution import Backend
 from gear_sim.params import ParameterError
@@ -122,16 +122,10 @@ def basins_of_attraction(system: Any, params: Mapping[str, float] | Any = None, 
     X = np.column_stack([np.tile(g1, len(g2)), np.repeat(g2, len(g1))])  # row-major over (x2, x1)
     gbox = settings.grid_box or default_grid_box(box)
     known: list[Attractor] = []
-    P = np.tile(p, (len(X), 1))
     if pilot and early_stopping:
         sel = pilot_indices(len(X), int(pilot))
-        verdict = run_identification(system, P[sel], X[sel], settings, gbox, backend=backend, progress=progress)
-        _, known = group_trajectories(system, p, verdict, settings, gbox)
-        known = characterise(system, p, known, settings)
-    verdict = run_identification(system, P, X, settings, gbox, known if early_stopping else (),
-                                 backend=backend, progress=progress)
-    labels, atts = group_trajectories(system, p, verdict, settings, gbox, known)
-    atts = characterise(system, p, atts, settings, start=len(known))
+        _, _, known = identify(system, p, X[sel], settings, gbox, backend=backend, progress=progress)
+    verdict, labels, atts = identify(system, p, X, settings, gbox, known, backend=backend, progress=progress)
     return Basins(system=system.name, params=p, param_names=system.param_names, box=box, x1=g1, x2=g2,
                   labels=labels.reshape(len(g2), len(g1)), periods_used=verdict[3].reshape(len(g2), len(g1)),
                   attractors=atts, fractions=basin_fractions(labels, len(atts)), settings=settings,
@@ -142,6 +136,5 @@ def basins_fractions(system: Any, params: Mapping[str, float] | Any = None, *, b
                      seed: int = 0, settings: SearchSettings = SearchSettings(),
                      backend: Backend | None = None) -> tuple[Fractions, list[Attractor]]:
     """Basin fractions from n seeded random initial conditions in ``box`` (with binomial standard errors)."""
-    from gear_sim.analysis.attractors import find_attractors
     r = find_attractors(system, params, box.sample(n, seed), box=box, settings=settings, backend=backend)
     return r.fractions(), r.attractors

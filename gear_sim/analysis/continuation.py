@@ -53,12 +53,12 @@ class Branch:
     stderr: np.ndarray
     members: dict[int, Attractor] = field(default_factory=dict)
 
-    def labels(self) -> list[str]:
-        """Distinct motion labels along the branch, in order."""
+    def labels(self, lo: int = 0, hi: int | None = None) -> list[str]:
+        """Distinct motion labels along the branch (value indices lo..hi), in order."""
         out: list[str] = []
         for i in sorted(self.members):
             lab = self.members[i].label
-            if not out or out[-1] != lab:
+            if lo <= i and (hi is None or i <= hi) and (not out or out[-1] != lab):
                 out.append(lab)
         return out
 
@@ -97,9 +97,6 @@ class CoexistenceTable:
         lines = [f"sweeping {self.param_name} {self.direction}:"]
         lines += [f"  {e.text}" for e in self.events] or ["  (nothing)"]
         return "\n".join(lines)
-
-    def windows(self) -> list[Event]:
-        return [e for e in self.events if e.kind == "coexist"]
 
 
 @dataclass
@@ -316,22 +313,12 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b] (inclusive) of True."""
-    out, start = [], None
-    for i, m in enumerate(list(mask) + [False]):
-        if m and start is None:
-            start = i
-        elif not m and start is not None:
-            out.append((start, i - 1))
-            start = None
-    return out
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
 def _describe(b: Branch, lo: int, hi: int) -> str:
-    labs: list[str] = []
-    for i in range(lo, hi + 1):
-        if i in b.members and (not labs or labs[-1] != b.members[i].label):
-            labs.append(b.members[i].label)
-    return f"#{b.id} ({' -> '.join(labs)})"
+    return f"#{b.id} ({' -> '.join(b.labels(lo, hi))})"
 
 
 def coexistence_table(c: Continuation) -> CoexistenceTable:

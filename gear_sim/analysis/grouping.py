@@ -62,6 +62,21 @@ def _trace_set(system: Any, p: np.ndarray, x: np.ndarray, s: SearchSettings) -> 
     return pts[0]
 
 
+def _identified(verdict: tuple[np.ndarray, ...], s: SearchSettings):
+    """(i, points, recurrent, n) of each trajectory i that found a cycle or an aperiodic set, in index order:
+    a periodic one's cycle at its shortest period (n its length); a recurrent one's recorded points, or
+    their last n if they repeat with period n (a slowly converging cycle), else n = 0 (a set)."""
+    status, period, _, _, count, sample = verdict
+    for i in np.flatnonzero((status == STATUS_PERIODIC) | (status == STATUS_RECURRENT)):
+        if status[i] == STATUS_PERIODIC:
+            pts = _minimal_cycle(sample[i, :int(period[i])], s.match_tol)
+            yield int(i), pts, False, len(pts)
+        else:
+            pts = sample[i, :count[i]]
+            n = detect_period(pts, max_period=s.max_period, rtol=1e-4)
+            yield int(i), pts[-n:] if n else pts, True, n
+
+
 def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ...], settings: SearchSettings,
                        grid_box: Box, known: Sequence[Attractor] = ()) -> tuple[np.ndarray, list[Attractor]]:
     """Labels (M,) and attractors (the known ones first, then new ones by first initial condition).
@@ -71,29 +86,22 @@ def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ..
     A recurrent trajectory whose recorded points repeat is a slowly converging cycle.
     """
     s = settings
-    status, period, klabel, _, count, sample = verdict
+    status, _, klabel, _, count, sample = verdict
     M = status.size
     labels = np.full(M, UNRESOLVED, np.int64)
     labels[status == STATUS_DIVERGED] = DIVERGED
     cap = status == STATUS_CAPTURED
     labels[cap] = klabel[cap]
     attractors = list(known)
-    # cycles: (index, period, points)
-    cycles: dict[int, list[int]] = {}
+    cycles: dict[int, list[int]] = {}  # period -> trajectories
     cyc_pts: dict[int, np.ndarray] = {}
-    for i in np.flatnonzero(status == STATUS_PERIODIC):
-        pts = _minimal_cycle(sample[i, :int(period[i])], s.match_tol)
-        cycles.setdefault(len(pts), []).append(int(i))
-        cyc_pts[int(i)] = pts
     sets = []
-    for i in np.flatnonzero(status == STATUS_RECURRENT):
-        pts = sample[i, :count[i]]
-        n = detect_period(pts, max_period=s.max_period, rtol=1e-4)
+    for i, pts, _, n in _identified(verdict, s):
         if n:
-            cycles.setdefault(n, []).append(int(i))
-            cyc_pts[int(i)] = pts[-n:]
+            cycles.setdefault(n, []).append(i)
+            cyc_pts[i] = pts
         else:
-            sets.append(int(i))
+            sets.append(i)
     first_of: dict[int, int] = {}  # attractor index -> first initial condition (new ones)
     for n in sorted(cycles):
         idx = np.array(sorted(cycles[n]), dtype=np.int64)
@@ -155,23 +163,16 @@ def count_distinct(verdict: tuple[np.ndarray, ...], settings: SearchSettings) ->
     Cycles are told apart as in :func:`group_trajectories`; aperiodic sets by their recorded points'
     bounding boxes (overlapping boxes are one set).  Diverged and unresolved trajectories do not count.
     """
-    status, period, _, _, count, sample = verdict
     cycles: list[np.ndarray] = []
     boxes: list[np.ndarray] = []
-    for i in range(status.size):
-        if status[i] == STATUS_PERIODIC:
-            pts = _minimal_cycle(sample[i, :int(period[i])], settings.match_tol)
-        elif status[i] == STATUS_RECURRENT:
-            pts = sample[i, :count[i]]
-            n = detect_period(pts, max_period=settings.max_period, rtol=1e-4)
-            if not n:
-                bb = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
-                if not any(np.all(bb[:2] <= o[2:]) and np.all(o[:2] <= bb[2:]) for o in boxes):
-                    boxes.append(bb)
-                continue
-            pts = _minimal_cycle(pts[-n:], settings.match_tol)
-        else:
+    for _, pts, recurrent, n in _identified(verdict, settings):
+        if not n:
+            bb = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
+            if not any(np.all(bb[:2] <= o[2:]) and np.all(o[:2] <= bb[2:]) for o in boxes):
+                boxes.append(bb)
             continue
+        if recurrent:
+            pts = _minimal_cycle(pts, settings.match_tol)
         tol = settings.match_tol * (1.0 + np.abs(pts).max())
         if not any(len(c) == len(pts) and cycle_distance(pts[None], c)[0] <= tol for c in cycles):
             cycles.append(pts)

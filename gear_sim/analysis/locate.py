@@ -25,7 +25,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, orbit_from_flow
+from gear_sim.analysis.arclength import BranchProblem
+from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow
 from gear_sim.params import ParameterError
 
 POINT_KINDS = ("fold", "period doubling", "grazing")
@@ -46,11 +47,8 @@ class Point:
     residual: float
 
 
-def _residual(system: Any, p0: np.ndarray, index: int, y: np.ndarray, period: int, settings: ShootingSettings,
-              kind: str, side: str, s: float) -> tuple[np.ndarray, Any]:
-    p = p0.copy()
-    p[index] = y[2]
-    f = flow(system, p, y[:2], period, settings)
+def _residual(prob: BranchProblem, y: np.ndarray, kind: str, side: str, s: float) -> tuple[np.ndarray, Any]:
+    f = flow(prob.system, prob.params(float(y[2])), y[:2], prob.period, prob.shooting)
     M = f.monodromy
     if kind == "fold":
         g = (M[0, 0] - 1.0) * (M[1, 1] - 1.0) - M[0, 1] * M[1, 0]
@@ -87,23 +85,18 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
             switching = min(system.switching, key=lambda v: abs(v - extreme))
         s = float(switching)
     index = system.param_names.index(param)
-    settings = orbit.extra.get("shooting", ShootingSettings())
-    p0 = orbit.params.copy()
+    prob = BranchProblem(system, orbit.params.copy(), index, orbit.period,
+                         orbit.extra.get("shooting", ShootingSettings()), fd_step)
     y = np.array([orbit.x[0], orbit.x[1], orbit.params[index]])
     step = float("nan")
     res = float("nan")
-    args = (orbit.period, settings, kind, side, s)
     for it in range(max_iter + 1):
-        F, f = _residual(system, p0, index, y, *args)
+        F, f = _residual(prob, y, kind, side, s)
         res = float(np.max(np.abs(F)))
         if not np.isfinite(res):
             break
         if res <= tol and it > 0 and step <= 100 * tol:
-            p = p0.copy()
-            p[index] = y[2]
-            o = orbit_from_flow(system, p, y[:2], orbit.period, f, it, res, settings)
-            o.extra.update(value=float(y[2]), shooting=settings)
-            return Point(kind, float(y[2]), o, it, res)
+            return Point(kind, float(y[2]), prob.orbit(y, f, it, res), it, res)
         if it == max_iter:
             break
         J = np.empty((3, 3))
@@ -111,8 +104,7 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
             h = fd_step * (1.0 + abs(y[k]))
             e = np.zeros(3)
             e[k] = h
-            J[:, k] = (_residual(system, p0, index, y + e, *args)[0] - _residual(system, p0, index, y - e, *args)[0]
-                       ) / (2 * h)
+            J[:, k] = (_residual(prob, y + e, kind, side, s)[0] - _residual(prob, y - e, kind, side, s)[0]) / (2 * h)
         J[:2, :2] = f.monodromy - np.eye(2)  # the exact monodromy for the state columns of G
         try:
             dy = np.linalg.solve(J, -F)
@@ -122,10 +114,10 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
         if step > max_step:
             dy *= max_step / step
         y = y + dy
-    ps = ", ".join(f"{n}={v:.6g}" for n, v in zip(system.param_names, p0) if n != param)
+    ps = ", ".join(f"{n}={v:.6g}" for n, v in zip(system.param_names, prob.base) if n != param)
     raise ShootingError(f"{system.name} {kind} in {param} near {param} = {y[2]:.8g} ({ps}), x = ({y[0]:.6g}, "
                         f"{y[1]:.6g}): Newton did not converge in {it} iterations: last residual {res:.3g}, "
-                        f"last step {step:.3g} (tol {tol:g})", params=p0, x=y[:2], residual=res, step=step,
+                        f"last step {step:.3g} (tol {tol:g})", params=prob.base, x=y[:2], residual=res, step=step,
                         iterations=it)
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -125,9 +125,6 @@ class SpeedSweep:
     chain_s: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    def run(self, direction: str) -> SpeedRun:
-        return self.up if direction == "up" else self.down
-
     def rows(self) -> list[dict]:
         """One row per direction and speed (ascending speed in each direction)."""
         out = []
@@ -149,10 +146,7 @@ class SpeedSweep:
                     natural_frequency=self.natural_frequency,
                     resonances=[dict(k=k, value=v) for k, v in self.resonances],
                     band=None if self.band is None else list(self.band),
-                    jumps=[dict(direction=j.direction, before=j.before, after=j.after, ptp_before=j.ptp_before,
-                                ptp_after=j.ptp_after, motion_before=j.motion_before, motion_after=j.motion_after,
-                                cause=j.cause, cause_value=j.cause_value, detail=j.detail, note=j.note)
-                               for j in self.jumps],
+                    jumps=[{k: v for k, v in asdict(j).items() if k != "index"} for j in self.jumps],
                     rk4_steps=self.rk4_steps, wall_s=self.wall_s, chain_s=self.chain_s,
                     ns_per_step=self.chain_s / max(self.rk4_steps, 1) * 1e9, **self.extra)
 

@@ -30,10 +30,6 @@ def cache_dir() -> Path:
 _loaded: dict[str, ModuleType] = {}
 
 
-
-_loaded: dict[str, ModuleType] = {}
-
-
 def load_generated(prefix: str, source: str) -> ModuleType:
     """Import generated Python ``source`` as a module named ``{prefix}_{digest}`` kept in :func:`cache_dir`
     (so that numba's ``cache=True`` works for it and every process reuses its machine code)."""
