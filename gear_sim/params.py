@@ -48,6 +48,12 @@ def check_range(name: str, value: Any, low: float | None = None, high: float | N
     return v
 
 
+def check_int(name: str, value: Any, low: int) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is an integer >= ``low``; the error names both."""
+    if int(value) != value or value < low:
+        raise ParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
 #: the gear pair's dimensionless parameters (docs/model.md, paper defaults); also the plant node's ROS parameters
 GEAR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("xi", float, 0.06, 0.0, None, description="damping ratio of the gear pair (>= 0)"),

@@ -18,8 +18,7 @@ from gear_sim.analysis.shooting import PeriodicOrbit, ShootingSettings, flow, or
 
 def null_vector(A: np.ndarray) -> np.ndarray:
     """The unit null vector of a 2 x 3 matrix: the cross product of its rows."""
-    a, b = A[0], A[1]
-    t = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    t = np.cross(A[0], A[1])
     return t / math.sqrt(t @ t)
 
 

@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from gear_sim.analysis.classify import MotionClass
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: label of an initial condition whose trajectory diverged
 DIVERGED = -1
@@ -114,9 +114,7 @@ class SearchSettings:
         for name, low in (("steps_per_period", 4), ("max_periods", 2), ("max_period", 1), ("n_recur", 1),
                           ("n_sample", 1), ("grid_cells", 2), ("capture_periods", 1),
                           ("set_capture_periods", 1), ("set_periods", 1), ("n_lyap", 0)):
-            v = getattr(self, name)
-            if int(v) != v or v < low:
-                raise ParameterError(f"{name} must be an integer >= {low}, got {v!r}")
+            check_int(name, getattr(self, name), low)
         for name in ("tol", "radius", "capture_radius", "match_tol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):

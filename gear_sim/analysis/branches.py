@@ -19,6 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from gear_sim.analysis.attractors import Box, find_attractors
 from gear_sim.analysis.catalog import resolve_system, system_ref
 from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
 from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit
@@ -41,8 +42,6 @@ class Seed:
 def attractor_seeds(system: Any, params: Mapping[str, float] | Any, *, box: Any = None, grid: int = 8,
                     max_period: int = 8) -> list[Seed]:
     """A point of every periodic attractor (period <= max_period) from a grid x grid of initial conditions."""
-    from gear_sim.analysis.attractors import Box, find_attractors
-    from gear_sim.execution import Backend
     box = box or Box((-3.0, -3.0), (3.0, 3.0), "seed box")
     g1 = np.linspace(box.lo[0], box.hi[0], grid)
     g2 = np.linspace(box.lo[1], box.hi[1], grid)

@@ -119,9 +119,8 @@ class ContinuationResult:
         arrays: dict[str, np.ndarray] = dict(values=self.values, params=self.params)
         meta: dict[str, Any] = dict(system=self.system, param_name=self.param_name, n_ics=self.n_ics, runs={})
         for d, c in self.runs.items():
-            arrays[f"{d}_present"] = np.array([b.present for b in c.branches]).reshape(len(c.branches), -1)
-            arrays[f"{d}_fraction"] = np.array([b.fraction for b in c.branches]).reshape(len(c.branches), -1)
-            arrays[f"{d}_stderr"] = np.array([b.stderr for b in c.branches]).reshape(len(c.branches), -1)
+            for name in ("present", "fraction", "stderr"):
+                arrays[f"{d}_{name}"] = np.array([getattr(b, name) for b in c.branches]).reshape(len(c.branches), -1)
             meta["runs"][d] = [dict(id=b.id, labels=b.labels()) for b in c.branches]
         np.savez_compressed(path, **arrays, meta=json.dumps(meta))
         return Path(path)
@@ -288,6 +287,7 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
     cache = dict(zip(keys, done))
     if UP in runs_raw and DOWN in runs_raw:
         _align_ids(runs_raw[UP][0], *runs_raw[DOWN])
+    fractions = [basin_fractions(labels, len(atts)) for labels, atts in fresh]
     runs = {}
     for d, (members, where) in runs_raw.items():
         ids = sorted({i for m in members for i in m})
@@ -299,10 +299,10 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
             mem = {}
             for i in range(n):
                 if bid in members[i]:
-                    f = basin_fractions(fresh[i][0], len(fresh[i][1]))
                     c = where[i][bid]
-                    frac[i] = f.fraction[c] if c < len(fresh[i][1]) else 0.0
-                    err[i] = f.stderr[c] if c < len(fresh[i][1]) else 0.0
+                    fresh_one = c < len(fresh[i][1])  # else found by a seed only: no basin in the samples
+                    frac[i] = fractions[i].fraction[c] if fresh_one else 0.0
+                    err[i] = fractions[i].stderr[c] if fresh_one else 0.0
                     a = cache[(i, members[i][bid].points.tobytes())]
                     mem[i] = Attractor(bid, a.motion, a.points, a.cells)
             branches.append(Branch(bid, present, frac, err, mem))

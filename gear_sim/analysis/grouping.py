@@ -145,11 +145,9 @@ def group_trajectories(system: Any, p: np.ndarray, verdict: tuple[np.ndarray, ..
     # new attractors numbered in the order of their first initial condition
     n_known = len(known)
     new = sorted(first_of, key=first_of.get)
-    remap = {old: n_known + r for r, old in enumerate(new)}
-    if remap:
+    if new:
         lut = np.arange(len(attractors))
-        for old, nw in remap.items():
-            lut[old] = nw
+        lut[new] = np.arange(n_known, len(attractors))
         ok = labels >= 0
         labels[ok] = lut[labels[ok]]
         ordered = list(known) + [attractors[old] for old in new]

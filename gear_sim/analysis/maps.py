@@ -40,7 +40,7 @@ from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.analysis.table import Column, write_blocks
 from gear_sim.analysis.sweep import run_sweep
 from gear_sim.execution import Backend, as_backend, iter_results
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: the arrays of a map: name -> dtype
 FIELDS = {"motion": np.int16, "period": np.int16, "max_exponent": np.float64, "attractors": np.int16}
@@ -74,10 +74,8 @@ class MapSettings:
     def __post_init__(self) -> None:
         if not self.sweep.n_lyap:
             raise ParameterError("a map needs the Lyapunov exponent: sweep.n_lyap must be > 0")
-        if int(self.n_ics) != self.n_ics or self.n_ics < 0:
-            raise ParameterError(f"n_ics must be an integer >= 0, got {self.n_ics!r}")
-        if int(self.tile) != self.tile or self.tile < 1:
-            raise ParameterError(f"tile must be an integer >= 1, got {self.tile!r}")
+        check_int("n_ics", self.n_ics, 0)
+        check_int("tile", self.tile, 1)
         if self.search.steps_per_period != self.sweep.steps_per_period:
             object.__setattr__(self, "search", replace(self.search, steps_per_period=self.sweep.steps_per_period))
 
@@ -126,14 +124,12 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
     pts, ext, exps = run_sweep(system, "poincare_lyapunov", P, X0, (s.steps_per_period, s.n_transient, s.n_record,
                                                                      s.n_lyap), backend=Backend("serial"))
     steps = len(P) * s.steps_per_period * (s.n_transient + s.n_lyap)
-    labels: list[str] = []
+    codes: dict[str, int] = {}  # motion label -> its index in this tile
     motion = np.empty(len(P), np.int16)
     period = np.empty(len(P), np.int16)
     for k in range(len(P)):
         m = classify_motion(pts[k], exps[k], ext[k], system.regime)
-        if m.label not in labels:
-            labels.append(m.label)
-        motion[k] = labels.index(m.label)
+        motion[k] = codes.setdefault(m.label, len(codes))
         period[k] = m.period
     natt = np.full(len(P), -1, np.int16)
     if settings.n_ics:
@@ -145,7 +141,7 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
         steps += int(v[3].sum()) * s.steps_per_period
         for k in range(len(P)):
             natt[k] = count_distinct(tuple(a[k * n:(k + 1) * n] for a in v), settings.search)
-    return dict(labels=labels, motion=motion.reshape(n2, n1), period=period.reshape(n2, n1),
+    return dict(labels=list(codes), motion=motion.reshape(n2, n1), period=period.reshape(n2, n1),
                 max_exponent=exps[:, 0].reshape(n2, n1).copy(), attractors=natt.reshape(n2, n1), steps=steps)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from gear_sim.analysis.sweep import run_sweep
 from gear_sim.analysis.table import Column, write_table
 from gear_sim.execution import Backend
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 
 @dataclass(frozen=True)
@@ -33,9 +33,7 @@ class SweepSettings:
 
     def __post_init__(self) -> None:
         for name, low in (("steps_per_period", 4), ("n_transient", 0), ("n_record", 1), ("n_lyap", 0)):
-            v = getattr(self, name)
-            if int(v) != v or v < low:
-                raise ParameterError(f"{name} must be an integer >= {low}, got {v!r}")
+            check_int(name, getattr(self, name), low)
         if self.n_lyap and self.n_lyap < self.n_record:
             raise ParameterError(f"n_lyap must be >= n_record = {self.n_record} (or 0), got {self.n_lyap}")
 

@@ -35,7 +35,7 @@ import numpy as np
 from gear_sim.analysis.arclength import BranchProblem, null_vector
 from gear_sim.analysis.locate import FD_STEP, NEWTON_TOL, locate_point
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 KINDS = ("fold", "period doubling", "neimark-sacker", "grazing", "branch point")
 
@@ -70,8 +70,7 @@ class ContinuationSettings:
         if not 0 < self.ds_min <= self.ds <= self.ds_max:
             raise ParameterError(f"need 0 < ds_min <= ds <= ds_max, got {self.ds_min!r}, {self.ds!r}, "
                                  f"{self.ds_max!r}")
-        if int(self.max_points) != self.max_points or self.max_points < 1:
-            raise ParameterError(f"max_points must be an integer >= 1, got {self.max_points!r}")
+        check_int("max_points", self.max_points, 1)
         for name in ("newton_tol", "locate_tol", "fd_step"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be > 0, got {getattr(self, name)!r}")

@@ -23,17 +23,15 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from gear_sim.integrate import RK4_C, rk4_step_source
-from gear_sim.kernels import kernel_spec, load_generated
-from gear_sim.kernels.sweeps import HEADER
-from gear_sim.params import ParameterError
+from gear_sim.kernels import kernel_header, kernel_spec, load_generated, param_tuple
+from gear_sim.params import ParameterError, check_int
 
-#: the shooting kernel of a system, after the sweep kernels' header (its imports of the system's functions)
+#: the shooting kernel of a system, after the kernels' header (:func:`gear_sim.kernels.kernel_header`)
 SHOOTING_TEMPLATE = '''\
 INSET = 1e-12  # how far inside its side a piece's Jacobian is read at a switching value
 
@@ -168,22 +166,17 @@ def _template_step() -> str:
     return "\n".join(rk4_step_source(state, out, "dt", rate, "", " " * 4))
 
 
-@lru_cache(maxsize=None)
-def _kernel(spec_items: tuple) -> Any:
-    spec = dict(spec_items)
-    n = spec["n_params"]
-    source = HEADER.format(**spec) + SHOOTING_TEMPLATE.format(
-        step=_template_step(), ptuple=", ".join(f"p_row[{i}]" for i in range(n)) + ("," if n == 1 else ""), **spec)
-    return load_generated(f"gear_sim_shooting_{spec['name']}", source).flow
-
-
 _by_system: dict[int, tuple[Any, Any, np.ndarray]] = {}
 
 
 def _kernel_and_switching(system: Any) -> tuple[Any, np.ndarray]:
+    """The compiled ``flow`` of a system and its switching values, sorted (cached per system object)."""
     hit = _by_system.get(id(system))
     if hit is None or hit[0] is not system:  # keyed by id, checked by identity
-        hit = (system, _kernel(tuple(sorted(kernel_spec(system).items()))),
+        spec = kernel_spec(system)
+        source = kernel_header(spec) + SHOOTING_TEMPLATE.format(
+            step=_template_step(), ptuple=param_tuple("p_row[{}]", system.n_params), **spec)
+        hit = (system, load_generated(f"gear_sim_shooting_{spec['name']}", source).flow,
                np.asarray(sorted(system.switching), dtype=np.float64))
         _by_system[id(system)] = hit
     return hit[1], hit[2]
@@ -207,12 +200,10 @@ class ShootingSettings:
     max_step: float = 1.0
 
     def __post_init__(self) -> None:
-        if int(self.steps_per_period) != self.steps_per_period or self.steps_per_period < 4:
-            raise ParameterError(f"steps_per_period must be an integer >= 4, got {self.steps_per_period!r}")
+        check_int("steps_per_period", self.steps_per_period, 4)
         if not (self.tol > 0 and math.isfinite(self.tol)):
             raise ParameterError(f"tol must be > 0, got {self.tol!r}")
-        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
-            raise ParameterError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
+        check_int("max_iter", self.max_iter, 1)
         if not self.max_step > 0:
             raise ParameterError(f"max_step must be > 0, got {self.max_step!r}")
 
@@ -305,8 +296,7 @@ def shoot(system: Any, params: Mapping[str, float] | Any = None, x0: Sequence[fl
     x0 : the starting guess (default: the system's ``default_x0``).
     Raises :class:`ShootingError` (with the last residual and step) if Newton does not converge.
     """
-    if int(period) != period or period < 1:
-        raise ParameterError(f"period must be an integer >= 1, got {period!r}")
+    check_int("period", period, 1)
     if isinstance(params, np.ndarray):
         p = np.asarray(params, dtype=np.float64)
         if p.shape != (system.n_params,):

@@ -18,9 +18,8 @@ import textwrap
 from types import ModuleType
 from typing import Any
 
-from gear_sim.kernels import kernel_spec, load_generated
+from gear_sim.kernels import kernel_header, kernel_spec, load_generated, param_tuple
 from gear_sim.kernels.steps import STEPS
-from gear_sim.kernels.sweeps import HEADER
 
 #: the columns of the statistics the chain returns per row, in order
 STATS = ("x1_mean", "x1_rms", "x1_min", "x1_max", "x2_min", "x2_max", "force_max", "force_mean",
@@ -42,17 +41,12 @@ def speed_chain(P, x0, N, n_first, n_transient, n_record, lo, hi):
     x2 = np.empty(1)
     x1[0] = x0[0]
     x2[0] = x0[1]
-    q0 = np.empty((2 * N + 1, 1))
-    q1 = np.empty((2 * N + 1, 1))
     j = 0
     M = n_record * N
     for i in range(S):
         p = ({ptuple_i})
-        hj = 2.0 * math.pi / P[i, W] / N
-        for k in range(2 * N + 1):
-            a, b = _forcing(0.5 * k * hj, p)
-            q0[k, 0] = a
-            q1[k, 0] = b
+        h, q0, q1 = _tables(P[i:i + 1], N)
+        hj = h[0]
         for per in range(n_first if i == 0 else n_transient):
             for k in range(N):
 {forcing}
@@ -97,12 +91,10 @@ def speed_chain(P, x0, N, n_first, n_transient, n_record, lo, hi):
 
 def chain_source(spec: dict[str, Any]) -> str:
     """The Python source of the speed-chain module of a system spec (:func:`gear_sim.kernels.kernel_spec`)."""
-    n = spec["n_params"]
     deeper = lambda s: textwrap.indent(s, " " * 8)  # noqa: E731  (the steps are written for 8 spaces)
-    body = _TEMPLATE.format(ptuple_i=", ".join(f"P[i, {k}]" for k in range(n)) + ("," if n == 1 else ""),
-                            n_stats=len(STATS), forcing=deeper(STEPS["tabulated_forcing"]),
-                            step=deeper(STEPS["advance_step"]))
-    return HEADER.format(**spec) + body
+    body = _TEMPLATE.format(ptuple_i=param_tuple("P[i, {}]", spec["n_params"]), n_stats=len(STATS),
+                            forcing=deeper(STEPS["tabulated_forcing"]), step=deeper(STEPS["advance_step"]))
+    return kernel_header(spec) + body
 
 
 def speed_chain_kernel(system: Any) -> Any:

@@ -31,7 +31,7 @@ import numpy as np
 
 from gear_sim.analysis.classify import MotionClass, classify_motion
 from gear_sim.analysis.speed_kernel import STATS, speed_chain_kernel
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: the two directions, in the order they run
 DIRECTIONS = ("up", "down")
@@ -250,10 +250,8 @@ def speed_sweep(system: Any, values: Sequence[float], *, param: str | None = Non
     if v.ndim != 1 or v.size < 2 or not np.all(np.isfinite(v)) or not np.all(np.diff(v) > 0):
         raise ParameterError("values must be at least 2 finite numbers in ascending order")
     for name, n, low in (("steps_per_period", steps_per_period, 4), ("n_first", n_first, 0),
-                         ("n_transient", n_transient, 0),
-                         ("n_record", n_record, 2)):
-        if int(n) != n or n < low:
-            raise ParameterError(f"{name} must be an integer >= {low}, got {n!r}")
+                         ("n_transient", n_transient, 0), ("n_record", n_record, 2)):
+        check_int(name, n, low)
     if not 0 < jump_fraction < 1:
         raise ParameterError(f"jump_fraction must be in (0, 1), got {jump_fraction!r}")
     P = system.param_grid(param, v, base)

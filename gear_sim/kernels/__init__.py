@@ -27,8 +27,8 @@ from gear_sim.kernels.steps import STEPS, forcing_at_nodes, node_name
 from gear_sim.kernels.sweeps import HEADER, HELD_TEMPLATE, LANE_STEP_HEAD, SWEEP_TEMPLATE
 
 __all__ = ["STATUS_CAPTURED", "STATUS_DIVERGED", "STATUS_PERIODIC", "STATUS_RECURRENT", "STATUS_UNRESOLVED",
-           "cache_dir", "forcing_at_nodes", "kernel_spec", "kernels_for", "load_generated", "load_kernels",
-           "node_name", "kernel_source", "plant_step"]
+           "cache_dir", "forcing_at_nodes", "kernel_header", "kernel_spec", "kernels_for", "load_generated",
+           "load_kernels", "node_name", "kernel_source", "param_tuple", "plant_step"]
 
 #: the whole template of a system's kernel module (both families share the lane stepping)
 KERNEL_TEMPLATE = HEADER + "\n" + SWEEP_TEMPLATE + "\n" + SEARCH_TEMPLATE + "\n" + HELD_TEMPLATE
@@ -53,14 +53,22 @@ def kernel_spec(system: Any) -> dict[str, Any]:
                 freq_index=system.frequency_index)
 
 
+def param_tuple(item: str, n: int) -> str:
+    """Source of the tuple of the n parameters ``item.format(i)``, e.g. ``PT[0, j], PT[1, j]`` (one keeps its comma)."""
+    return ", ".join(item.format(i) for i in range(n)) + ("," if n == 1 else "")
+
+
+def kernel_header(spec: dict[str, Any]) -> str:
+    """The start of every generated module of a system spec: imports, constants, the forcing tables ``_tables``."""
+    return HEADER.format(ptuple_j=param_tuple("PT[{}, j]", spec["n_params"]), **spec)
+
+
 def kernel_source(spec: dict[str, Any]) -> str:
     """The Python source of the kernel module of a system spec (:func:`kernel_spec`)."""
-    n = spec["n_params"]
-    ptuple_j = ", ".join(f"PT[{i}, j]" for i in range(n)) + ("," if n == 1 else "")
+    ptuple_j = param_tuple("PT[{}, j]", spec["n_params"])
     head = LANE_STEP_HEAD.format(ptuple_j=ptuple_j, tabulated_forcing=STEPS["tabulated_forcing"])
-    return KERNEL_TEMPLATE.format(
-        ptuple_j=ptuple_j, ptuple_row=", ".join(f"p_row[{i}]" for i in range(n)) + ("," if n == 1 else ""),
-        lane_step_head=head, **STEPS, **spec)
+    return KERNEL_TEMPLATE.format(ptuple_j=ptuple_j, ptuple_row=param_tuple("p_row[{}]", spec["n_params"]),
+                                  lane_step_head=head, **STEPS, **spec)
 
 
 def load_kernels(spec: dict[str, Any]) -> ModuleType:

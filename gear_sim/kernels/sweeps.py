@@ -25,19 +25,11 @@ W = {freq_index}
 #: section states a sweep keeps to find a lane's exact cycle in its transient (periods up to RING - 1)
 RING = 33
 
-'''
 
-#: ``{lane_step_head}``: the start of one RK4 step of every lane (parameters, forcing, state)
-LANE_STEP_HEAD = '''\
-    for j in range(L):
-        p = ({ptuple_j})
-        hj = h[j]
-{tabulated_forcing}
-        y1 = x1[j]; y2 = x2[j]'''
-
-SWEEP_TEMPLATE = '''\
 @nb.njit(cache=True)
 def _tables(P, N):
+    """Step h (L,) and the forcing channels q0, q1 (2N + 1, L) at the stage nodes k h/2 of one period,
+    of each row of P (L, NP)."""
     L = P.shape[0]
     PT = P.T
     h = np.empty(L)
@@ -53,7 +45,17 @@ def _tables(P, N):
             q1[k, j] = b
     return h, q0, q1
 
+'''
 
+#: ``{lane_step_head}``: the start of one RK4 step of every lane (parameters, forcing, state)
+LANE_STEP_HEAD = '''\
+    for j in range(L):
+        p = ({ptuple_j})
+        hj = h[j]
+{tabulated_forcing}
+        y1 = x1[j]; y2 = x2[j]'''
+
+SWEEP_TEMPLATE = '''\
 @nb.njit(cache=True, inline="always")
 def _advance(x1, x2, h, q0, q1, PT, k, L):
     """One RK4 step of every lane (state only)."""
@@ -209,14 +211,8 @@ def trajectory(p_row, x0, N, n_transient, n_periods):
     step costs the same whatever the forcing (a cosine or a mesh table) and the section points of
     the trajectory are those of ``poincare``."""
     p = ({ptuple_row})
-    T = 2.0 * math.pi / p_row[W]
-    h = T / N
-    q0 = np.empty((2 * N + 1, 1))
-    q1 = np.empty((2 * N + 1, 1))
-    for k in range(2 * N + 1):
-        a, b = _forcing(0.5 * k * h, p)
-        q0[k, 0] = a
-        q1[k, 0] = b
+    hs, q0, q1 = _tables(np.ascontiguousarray(p_row).reshape((1, NP)), N)
+    h = hs[0]
     j = 0
     x1 = x0[0]; x2 = x0[1]
     M = n_periods * N + 1
