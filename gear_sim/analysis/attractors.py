@@ -1,31 +1,11 @@
-"""Attractors of the stroboscopic map of any :class:`~gear_sim.systems.ForcedSystem`, found by recurrences.
+"""Attractors of the stroboscopic map of any :class:`~gear_sim.systems.ForcedSystem`, found by recurrences
+(Attractors.jl's ``AttractorsViaRecurrences``; docs/dynamics.md, "Finding attractors").
 
-Modelled on Attractors.jl's ``AttractorsViaRecurrences``: every initial condition
-is iterated on the period map x -> x(T) by the compiled ``find_attractors`` kernel
-(:mod:`gear_sim.kernels`) only until its attractor is identified, so that most
-trajectories stop after a few tens of periods:
-
-* a periodic orbit, when its last n section points repeat within a tolerance;
-* an aperiodic (chaotic or quasi-periodic) set, after a long run of recurrences
-  to cells of a state-space grid the trajectory visited before;
-* divergence, when it leaves ``|x1|, |x2| <= radius``;
-* a known attractor (found before, e.g. by a pilot run), when it stays next to it
-  for a few periods in a row (a capture).
-
-:func:`find_attractors` then groups the identified trajectories into distinct
-attractors (cycles by their points, sets by their grid cells), gives every initial
-condition the index of its attractor (or :data:`DIVERGED` / :data:`UNRESOLVED`)
-and characterises each attractor (motion class, maximal Lyapunov exponent and,
-for the gear pair, contact regime) with the sweep kernels.
-
-Work is cut into chunks of :data:`CHUNK` initial conditions, whatever the
-backend (:mod:`gear_sim.execution`), so the labels are bit-identical on every
-backend and for every number of workers.
-
-The pieces: :mod:`~gear_sim.analysis.attractor_types` (Box, SearchSettings,
-Attractor, basin fractions), :mod:`~gear_sim.analysis.grouping` (trajectories into
-attractors); this module runs the kernel over chunks, characterises the attractors
-and holds :func:`find_attractors`, and every name of the search is importable from here.
+The compiled ``find_attractors`` kernel iterates every initial condition only until its attractor
+is identified, in chunks of :data:`CHUNK` whatever the backend (so the labels are bit-identical on
+every backend and worker count); :mod:`~gear_sim.analysis.grouping` groups the trajectories into
+attractors, which this module characterises.  Every name of the search
+(:mod:`~gear_sim.analysis.attractor_types` too) is importable from here.
 """
 from __future__ import annotations
 

@@ -1,23 +1,11 @@
-"""Global continuation of attractors and basin fractions over one parameter (Attractors.jl's ``global_continuation``).
+"""Global continuation of attractors and basin fractions over one parameter (Attractors.jl's
+``global_continuation``; docs/dynamics.md, "Global continuation").
 
-At every value the attractors are found from fresh seeded samples of the box
-(:func:`gear_sim.analysis.attractors.find_attractors`); sweeping in one direction,
-the previous value's attractors also seed the search (a point of each is
-iterated at the new value), so that a branch is followed even where its basin is
-too small for the samples to find.  Attractors are matched across values, so that
-each keeps one identity (and colour):
-
-1. by seed: the attractor the seed of previous attractor ``i`` lands on continues ``i``
-   (if several land on one, the nearest continues it and the others die there);
-2. by distance: a left-over attractor continues the nearest left-over previous one
-   within ``match_distance`` (distance of their centres on the section);
-3. otherwise it is born with a new identity.
-
-Sweeping up and down (:data:`DIRECTIONS`) shows hysteresis.  The fresh samples are
-the same in both directions and are computed once, in parallel over every value
-(chunks of :data:`gear_sim.analysis.attractors.CHUNK`, so results do not depend on
-the backend); the seeded steps are sequential.  :func:`coexistence_table` lists each
-attractor's birth and death and the windows where attractors coexist.
+At every value the attractors are found from fresh seeded samples of the box, computed once for
+both directions, in parallel; sweeping up or down (:data:`DIRECTIONS`), the previous value's
+attractors also seed the search, and attractors are matched across values (by seed, then by the
+distance of their centres, else born), so that each keeps one identity.  :func:`coexistence_table`
+lists births, deaths and the windows where attractors coexist.
 """
 from __future__ import annotations
 

@@ -1,19 +1,10 @@
 """Two-parameter maps: per cell the motion class, the maximal Lyapunov exponent and the number of
-coexisting attractors, computed in tiles that are written as they finish.
+coexisting attractors (docs/dynamics.md, "Two-parameter maps").
 
-The map over (p1, p2) is cut into square tiles of ``tile`` x ``tile`` cells.  A tile is one
-task (:mod:`gear_sim.execution`: the process pool, or Dask) that needs nothing but its own
-parameter values, so a worker that dies costs only its tiles and the cluster re-runs them.
-The coordinating process writes each finished tile to ``<folder>/tiles/`` (atomically) and
-into the map's arrays, ``.npy`` files opened as memory maps for one tile at a time; nothing it
-holds grows with the map's size.  A map started again in the same folder with the same
-specification reuses the tiles on disk (resume after an interruption).
-
-Per cell, from the system's default initial state: section points after ``n_transient``
-periods and the exponents over ``n_lyap`` periods (the sweep kernel ``poincare_lyapunov``),
-classified by :func:`gear_sim.analysis.classify.classify_motion` (with the system's regime);
-and, from ``n_ics`` seeded initial conditions in ``box`` (the same for every cell), the number of
-distinct bounded attractors found by the ``find_attractors`` kernel.
+The map is cut into tiles, one task each (:mod:`gear_sim.execution`), each needing only its own
+parameter values.  This process writes every finished tile to ``<folder>/tiles/`` (atomically) and
+into the map's ``.npy`` arrays, memory-mapped one tile at a time, so nothing it holds grows with the
+map; a map run again in the same folder reuses its tiles (resume).
 
 Files in the folder: ``map.json`` (specification, motion labels, timings), ``motion.npy``
 (index into the labels, int16), ``period.npy`` (int16), ``max_exponent.npy`` (float64),

@@ -1,28 +1,14 @@
-"""Pseudo-arclength continuation of periodic orbits of any ForcedSystem, with their bifurcations.
+"""Pseudo-arclength continuation of periodic orbits of any ForcedSystem, with their bifurcations
+(docs/dynamics.md, "Periodic orbits by shooting": "Continuation").
 
-A branch is a curve of solutions (x1, x2, λ) of G(x, λ) = P^n(x; λ) - x = 0
-(:mod:`gear_sim.analysis.arclength`); each step predicts along its unit tangent and
-corrects on G = 0 and the arclength condition.  So folds are passed, and stable and
-unstable orbits are followed alike.
-
-Test functions, evaluated at every point, whose sign changes mark a bifurcation
-between two points.  It is then located by Newton's method on G = 0 and the test
-function (:func:`gear_sim.analysis.locate.locate_point`) from the nearer point;
-should that fail, by the Illinois (regula falsi) method on the arclength until the
-parameter is known to ``locate_tol``:
-
-* fold:            det(M - I) = (1 - μ1)(1 - μ2)   (a multiplier through +1, where the
-  branch turns back in λ: the tangent's λ component changes sign);
-* branch point:    the same sign change where the branch runs on in λ (the tangent's λ
-  component keeps its sign): another branch crosses this one, e.g. the symmetry-breaking
-  pitchfork of a symmetric orbit (:func:`gear_sim.analysis.switching.switch_branch_point`
-  follows the branches born there).  Newton on (G = 0, det(M - I) = 0) is singular at such a
-  point, so it is located by the Illinois method on λ, each iterate solved at fixed λ;
-* period doubling: det(M + I) = (1 + μ1)(1 + μ2)   (through -1);
-* Neimark-Sacker:  det M - 1 while the multipliers are a complex pair (for a
-  planar system of constant divergence, such as the three built in, det M is
-  exp(∫ div) < 1, so it cannot occur there);
-* grazing:         min x1 - s and max x1 - s for each switching value s.
+A branch solves G(x, λ) = P^n(x; λ) - x = 0 (:mod:`gear_sim.analysis.arclength`), so folds are
+passed and stable and unstable orbits are followed alike.  The test functions of an orbit
+(:func:`indicators`: det(M - I), det(M + I), det M - 1 for a complex pair, min/max x1 - s per
+switching value s) change sign between two points at a bifurcation (:data:`KINDS`; a multiplier
+through +1 is a fold where the branch turns back in λ, a branch point where it runs on).  It is
+located by Newton's method on G = 0 and the test function
+(:func:`gear_sim.analysis.locate.locate_point`), else by the Illinois method on the arclength
+(on λ, each iterate solved at fixed λ, for a branch point, where that Newton system is singular).
 """
 from __future__ import annotations
 

@@ -1,22 +1,12 @@
-"""Periodic orbits of any :class:`~gear_sim.systems.ForcedSystem` by shooting on the stroboscopic map.
+"""Periodic orbits of any :class:`~gear_sim.systems.ForcedSystem` by shooting on the stroboscopic map
+(docs/dynamics.md, "Periodic orbits by shooting").
 
-A period-n orbit is a fixed point of P^n, P the map x(t0) -> x(t0 + T) (T = 2π/ω).
-:func:`shoot` solves P^n(x) - x = 0 by Newton's method; the Jacobian is the
-monodromy matrix M = dP^n/dx, integrated with the state as the variational
-equation M' = J(x(t), t) M by the classical RK4 tableau of
-:mod:`gear_sim.integrate` (the one the sweep kernels use), in a kernel compiled
-(numba, cached on disk) for each system.  M's eigenvalues are the orbit's Floquet
-multipliers.
-
-Kinks: where the field's slope jumps (``ForcedSystem.switching``, e.g. u = ±1 for
-the gear pair), a fixed RK4 step over the kink carries an O(h²) local error into
-the orbit and O(h) into M.  With ``locate_kinks`` every step whose end lies on
-the other side of a switching value is split at the crossing: the crossing time
-is found by Newton's method on the step fraction θ (x1 of an RK4 step of θh
-equals the switching value, to rounding), and each piece is integrated with the
-Jacobian of its own side.  The field is continuous there, so the saltation matrix
-is the identity and M needs no jump.  :func:`kink_error` reports how far the
-fixed-step orbit and multipliers lie from the located ones.
+:func:`shoot` solves P^n(x) - x = 0 by Newton's method, P the map x(t0) -> x(t0 + T); the Jacobian,
+the monodromy matrix M = dP^n/dx, is integrated with the state (M' = J(x(t), t) M, the RK4 tableau of
+:mod:`gear_sim.integrate`) in a kernel compiled for each system.  With ``locate_kinks`` every RK4
+step that crosses a switching value of x1 (``ForcedSystem.switching``) is split at the crossing
+(Newton on the step fraction), each piece integrated with the Jacobian of its own side; the field is
+continuous there, so M needs no jump.  :func:`kink_error` compares with fixed steps.
 """
 from __future__ import annotations
 

@@ -1,24 +1,11 @@
-"""Run-up / run-down speed sweep, as a test rig does it: the state carries from one speed to the next.
+"""Run-up / run-down speed sweep, as a test rig does it: the state carries from one speed to the next
+(docs/dynamics.md, "Run-up / run-down speed sweeps", says what each quantity is).
 
-:func:`speed_sweep` steps the forcing frequency up through the values and then back down, one
-trajectory per direction (:mod:`gear_sim.analysis.speed_kernel`), the run-down starting where the
-run-up ended.  It settles ``n_first`` periods at the first speed, then at each speed
-``n_transient`` periods (the state is already close) and records ``n_record``: the
-response x1 (for the gear pair u, the dynamic transmission error over the backlash b) gives
-
-* ``dte_rms`` (RMS of x1 about its mean) and ``dte_ptp`` (max - min);
-* ``dynamic_factor``: the largest |force| over the static force (:mod:`~gear_sim.analysis.speed_kernel`:
-  for the gear pair the dynamic mesh force (1 + k1 cos ωt) f(u) + 2ξ u' over fav; the static force
-  is ``static_force`` if given, else the mean force of the window, which equals fav in a steady motion);
-* ``out_of_contact``: the fraction of samples inside the system's switching band ([-1, 1]:
-  teeth separated); ``back_impacts``: entries into the back side (x1 < -1) per forcing period;
-* the motion class of the section points (:func:`gear_sim.analysis.classify.classify_motion`).
-
-Jumps are steps of ``dte_ptp`` larger than ``jump_fraction`` of its range; the band between the
-jump speeds of the two directions is the hysteresis the sweep shows.  The cause of each jump is
-the bifurcation that ends the branch it left: the orbit at the last speed before the jump is
-solved by shooting and continued in the sweep's direction (:func:`gear_sim.analysis.orbits.continue_orbit`);
-the first fold or period doubling it meets is reported, else the first grazing.
+:func:`speed_sweep` runs the forcing frequency up through the values and back down, one trajectory
+per direction (:mod:`gear_sim.analysis.speed_kernel`), and classifies the section points at each
+speed.  Jumps are steps of ``dte_ptp`` larger than ``jump_fraction`` of its range; the cause of each
+is the first fold or period doubling (else grazing) met by continuing the orbit before it
+(:func:`gear_sim.analysis.orbits.continue_orbit`) in the sweep's direction.
 """
 from __future__ import annotations
 
