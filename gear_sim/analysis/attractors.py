@@ -103,7 +103,6 @@ class AttractorSearch:
         return basin_fractions(self.labels, len(self.attractors))
 
 
-
 def characterise_many(system: Any, P: np.ndarray, attractors: Sequence[Attractor], settings: SearchSettings, *,
                       backend: Backend | None = None) -> list[Attractor]:
     """Motion class, regime and Lyapunov exponents of attractors at parameter rows P (one row each,

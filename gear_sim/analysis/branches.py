@@ -20,14 +20,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.attractors import Box, find_attractors
-from gear_sim.analysis.catalog import resolve_system, system_ref
+from gear_sim.analysis.catalog import param_index, resolve_system, system_ref
 from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
 from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
 from gear_sim.analysis.switching import switch_branch_point, switch_period_doubling
 from gear_sim.analysis.table import write_rows
 from gear_sim.execution import Backend, map_tasks
-from gear_sim.params import ParameterError
 
 
 @dataclass
@@ -91,10 +90,8 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
     backend : where the switched-onto branches run, one task each (serial by default); the
         seeds' branches run here, one after the other, as each must know the ones before it.
     """
-    if param not in system.param_names:
-        raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
+    index = param_index(system, param)
     p = system.param_vector(params)
-    index = system.param_names.index(param)
     if x0 is not None:
         seeds = [Seed((float(x0[0]), float(x0[1])), int(period), "given point")]
     elif seeds is None:

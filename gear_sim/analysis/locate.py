@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gear_sim.analysis.arclength import BranchProblem
+from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow
 from gear_sim.params import ParameterError
 
@@ -70,8 +71,7 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
     max_step : the largest Newton step taken (max-norm); longer ones are scaled down.
     Raises :class:`ShootingError` naming the last residual and step if Newton does not converge.
     """
-    if param not in system.param_names:
-        raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
+    index = param_index(system, param)
     if kind not in POINT_KINDS:
         raise ParameterError(f"kind must be one of {POINT_KINDS}, got {kind!r}")
     if side not in ("min", "max"):
@@ -84,7 +84,6 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
             extreme = orbit.x1_min if side == "min" else orbit.x1_max
             switching = min(system.switching, key=lambda v: abs(v - extreme))
         s = float(switching)
-    index = system.param_names.index(param)
     prob = BranchProblem(system, orbit.params.copy(), index, orbit.period,
                          orbit.extra.get("shooting", ShootingSettings()), fd_step)
     y = np.array([orbit.x[0], orbit.x[1], orbit.params[index]])

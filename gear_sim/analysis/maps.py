@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.attractors import Box, SearchSettings, count_distinct, run_identification
-from gear_sim.analysis.catalog import resolve_system, system_ref
+from gear_sim.analysis.catalog import param_index, resolve_system, system_ref
 from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED,
                                         classify_motion)
 from gear_sim.analysis.orbit import SweepSettings
@@ -243,8 +243,7 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
         raise ParameterError(f"the two parameters must differ, got {name1!r} twice")
     vecs = []
     for nm, vals in ((name1, values1), (name2, values2)):
-        if nm not in system.param_names:
-            raise ParameterError(f"unknown parameter {nm!r} for {system.name}; known: {list(system.param_names)}")
+        param_index(system, nm)
         v = np.asarray(vals, dtype=np.float64)
         if v.ndim != 1 or v.size < 2:
             raise ParameterError(f"{nm} needs at least 2 values (a grid of one cell is not a map), got {v.size}")

@@ -19,6 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.arclength import BranchProblem, null_vector
+from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.locate import FD_STEP, NEWTON_TOL, locate_point
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
 from gear_sim.params import ParameterError, check_int
@@ -250,12 +251,10 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
         at the start mark no bifurcation on the first step.
     Returns a :class:`Branch` with the located bifurcations.
     """
-    if param not in system.param_names:
-        raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
+    index = param_index(system, param)
     lo, hi = float(min(bounds)), float(max(bounds))
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ParameterError(f"bounds must be two finite, different numbers, got {bounds!r}")
-    index = system.param_names.index(param)
     shooting = orbit.extra.get("shooting", ShootingSettings())
     prob = BranchProblem(system, orbit.params.copy(), index, orbit.period, shooting, settings.fd_step)
     sw = tuple(sorted(system.switching))
