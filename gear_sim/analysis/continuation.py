@@ -126,13 +126,6 @@ class ContinuationResult:
         return out
 
 
-def _seed_points(atts: Sequence[Attractor]) -> tuple[np.ndarray, np.ndarray]:
-    """One seed per attractor: its last point; (points (m, 2), attractor index (m,))."""
-    if not atts:
-        return np.zeros((0, 2)), np.zeros(0, np.int64)
-    return np.stack([a.points[-1] for a in atts]), np.arange(len(atts))
-
-
 def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tuple[np.ndarray, list[Attractor]]],
               settings: SearchSettings, gbox: Box, match_distance: float) -> tuple[list[dict[int, Attractor]],
                                                                                    list[dict[int, int]], int]:
@@ -147,10 +140,10 @@ def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tupl
         p = P[vi]
         _, f_atts = fresh[vi]
         prev_ids = list(prev)
-        seeds, owner = _seed_points([prev[i] for i in prev_ids])
         atts = list(f_atts)
-        seed_lab = np.zeros(0, np.int64)
-        if len(seeds):
+        seed_lab = np.zeros(0, np.int64)  # the label of each previous attractor's seed (its last point)
+        if prev_ids:
+            seeds = np.stack([prev[i].points[-1] for i in prev_ids])
             verdict = run_identification(system, np.tile(p, (len(seeds), 1)), seeds, settings, gbox, atts,
                                          backend=Backend("serial"))
             steps += int(verdict[3].sum()) * settings.steps_per_period
@@ -158,9 +151,9 @@ def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tupl
         assign: dict[int, int] = {}  # current index -> id
         # 1. by seed
         claims: dict[int, list[int]] = {}
-        for s, lab in zip(owner, seed_lab):
+        for s, lab in enumerate(seed_lab):
             if lab >= 0:
-                claims.setdefault(int(lab), []).append(prev_ids[int(s)])
+                claims.setdefault(int(lab), []).append(prev_ids[s])
         for c, ids in claims.items():
             best = min(ids, key=lambda i: (float(np.abs(prev[i].centre - atts[c].centre).max()), i))
             assign[c] = best

@@ -341,10 +341,8 @@ def _write_npz(folder: Path, v1: np.ndarray, v2: np.ndarray) -> None:
         for nm in FIELDS:
             z.write(folder / f"{nm}.npy", arcname=f"{nm}.npy")
         for nm, v in (("values1", v1), ("values2", v2)):
-            path = folder / f".{nm}.npy"
-            np.save(path, v)
-            z.write(path, arcname=f"{nm}.npy")
-            path.unlink()
+            with z.open(f"{nm}.npy", "w") as fh:
+                np.lib.format.write_array(fh, v)
     os.replace(tmp, folder / "map.npz")
 
 
