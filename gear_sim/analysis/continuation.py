@@ -1,23 +1,11 @@
-"""Global continuation of attractors and basin fractions over one parameter (Attractors.jl's ``global_continuation``).
+"""Global continuation of attractors and basin fractions over one parameter (Attractors.jl's
+``global_continuation``; docs/dynamics.md, "Global continuation").
 
-At every value the attractors are found from fresh seeded samples of the box
-(:func:`gear_sim.analysis.attractors.find_attractors`); sweeping in one direction,
-the previous value's attractors also seed the search (a point of each is
-iterated at the new value), so that a branch is followed even where its basin is
-too small for the samples to find.  Attractors are matched across values, so that
-each keeps one identity (and colour):
-
-1. by seed: the attractor the seed of previous attractor ``i`` lands on continues ``i``
-   (if several land on one, the nearest continues it and the others die there);
-2. by distance: a left-over attractor continues the nearest left-over previous one
-   within ``match_distance`` (distance of their centres on the section);
-3. otherwise it is born with a new identity.
-
-Sweeping up and down (:data:`DIRECTIONS`) shows hysteresis.  The fresh samples are
-the same in both directions and are computed once, in parallel over every value
-(chunks of :data:`gear_sim.analysis.attractors.CHUNK`, so results do not depend on
-the backend); the seeded steps are sequential.  :func:`coexistence_table` lists each
-attractor's birth and death and the windows where attractors coexist.
+At every value the attractors are found from fresh seeded samples of the box, computed once for
+both directions, in parallel; sweeping up or down (:data:`DIRECTIONS`), the previous value's
+attractors also seed the search, and attractors are matched across values (by seed, then by the
+distance of their centres, else born), so that each keeps one identity.  :func:`coexistence_table`
+lists births, deaths and the windows where attractors coexist.
 """
 from __future__ import annotations
 
@@ -53,12 +41,12 @@ class Branch:
     stderr: np.ndarray
     members: dict[int, Attractor] = field(default_factory=dict)
 
-    def labels(self) -> list[str]:
-        """Distinct motion labels along the branch, in order."""
+    def labels(self, lo: int = 0, hi: int | None = None) -> list[str]:
+        """Distinct motion labels along the branch (value indices lo..hi), in order."""
         out: list[str] = []
         for i in sorted(self.members):
             lab = self.members[i].label
-            if not out or out[-1] != lab:
+            if lo <= i and (hi is None or i <= hi) and (not out or out[-1] != lab):
                 out.append(lab)
         return out
 
@@ -98,9 +86,6 @@ class CoexistenceTable:
         lines += [f"  {e.text}" for e in self.events] or ["  (nothing)"]
         return "\n".join(lines)
 
-    def windows(self) -> list[Event]:
-        return [e for e in self.events if e.kind == "coexist"]
-
 
 @dataclass
 class ContinuationResult:
@@ -122,9 +107,8 @@ class ContinuationResult:
         arrays: dict[str, np.ndarray] = dict(values=self.values, params=self.params)
         meta: dict[str, Any] = dict(system=self.system, param_name=self.param_name, n_ics=self.n_ics, runs={})
         for d, c in self.runs.items():
-            arrays[f"{d}_present"] = np.array([b.present for b in c.branches]).reshape(len(c.branches), -1)
-            arrays[f"{d}_fraction"] = np.array([b.fraction for b in c.branches]).reshape(len(c.branches), -1)
-            arrays[f"{d}_stderr"] = np.array([b.stderr for b in c.branches]).reshape(len(c.branches), -1)
+            for name in ("present", "fraction", "stderr"):
+                arrays[f"{d}_{name}"] = np.array([getattr(b, name) for b in c.branches]).reshape(len(c.branches), -1)
             meta["runs"][d] = [dict(id=b.id, labels=b.labels()) for b in c.branches]
         np.savez_compressed(path, **arrays, meta=json.dumps(meta))
         return Path(path)
@@ -142,13 +126,6 @@ class ContinuationResult:
         return out
 
 
-def _seed_points(atts: Sequence[Attractor]) -> tuple[np.ndarray, np.ndarray]:
-    """One seed per attractor: its last point; (points (m, 2), attractor index (m,))."""
-    if not atts:
-        return np.zeros((0, 2)), np.zeros(0, np.int64)
-    return np.stack([a.points[-1] for a in atts]), np.arange(len(atts))
-
-
 def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tuple[np.ndarray, list[Attractor]]],
               settings: SearchSettings, gbox: Box, match_distance: float) -> tuple[list[dict[int, Attractor]],
                                                                                    list[dict[int, int]], int]:
@@ -163,10 +140,10 @@ def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tupl
         p = P[vi]
         _, f_atts = fresh[vi]
         prev_ids = list(prev)
-        seeds, owner = _seed_points([prev[i] for i in prev_ids])
         atts = list(f_atts)
-        seed_lab = np.zeros(0, np.int64)
-        if len(seeds):
+        seed_lab = np.zeros(0, np.int64)  # the label of each previous attractor's seed (its last point)
+        if prev_ids:
+            seeds = np.stack([prev[i].points[-1] for i in prev_ids])
             verdict = run_identification(system, np.tile(p, (len(seeds), 1)), seeds, settings, gbox, atts,
                                          backend=Backend("serial"))
             steps += int(verdict[3].sum()) * settings.steps_per_period
@@ -174,9 +151,9 @@ def _continue(system: Any, P: np.ndarray, order: Sequence[int], fresh: list[tupl
         assign: dict[int, int] = {}  # current index -> id
         # 1. by seed
         claims: dict[int, list[int]] = {}
-        for s, lab in zip(owner, seed_lab):
+        for s, lab in enumerate(seed_lab):
             if lab >= 0:
-                claims.setdefault(int(lab), []).append(prev_ids[int(s)])
+                claims.setdefault(int(lab), []).append(prev_ids[s])
         for c, ids in claims.items():
             best = min(ids, key=lambda i: (float(np.abs(prev[i].centre - atts[c].centre).max()), i))
             assign[c] = best
@@ -291,6 +268,7 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
     cache = dict(zip(keys, done))
     if UP in runs_raw and DOWN in runs_raw:
         _align_ids(runs_raw[UP][0], *runs_raw[DOWN])
+    fractions = [basin_fractions(labels, len(atts)) for labels, atts in fresh]
     runs = {}
     for d, (members, where) in runs_raw.items():
         ids = sorted({i for m in members for i in m})
@@ -302,10 +280,10 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
             mem = {}
             for i in range(n):
                 if bid in members[i]:
-                    f = basin_fractions(fresh[i][0], len(fresh[i][1]))
                     c = where[i][bid]
-                    frac[i] = f.fraction[c] if c < len(fresh[i][1]) else 0.0
-                    err[i] = f.stderr[c] if c < len(fresh[i][1]) else 0.0
+                    fresh_one = c < len(fresh[i][1])  # else found by a seed only: no basin in the samples
+                    frac[i] = fractions[i].fraction[c] if fresh_one else 0.0
+                    err[i] = fractions[i].stderr[c] if fresh_one else 0.0
                     a = cache[(i, members[i][bid].points.tobytes())]
                     mem[i] = Attractor(bid, a.motion, a.points, a.cells)
             branches.append(Branch(bid, present, frac, err, mem))
@@ -316,22 +294,12 @@ def global_continuation(system: Any, param_name: str, values: Sequence[float], *
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b] (inclusive) of True."""
-    out, start = [], None
-    for i, m in enumerate(list(mask) + [False]):
-        if m and start is None:
-            start = i
-        elif not m and start is not None:
-            out.append((start, i - 1))
-            start = None
-    return out
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
 def _describe(b: Branch, lo: int, hi: int) -> str:
-    labs: list[str] = []
-    for i in range(lo, hi + 1):
-        if i in b.members and (not labs or labs[-1] != b.members[i].label):
-            labs.append(b.members[i].label)
-    return f"#{b.id} ({' -> '.join(labs)})"
+    return f"#{b.id} ({' -> '.join(b.labels(lo, hi))})"
 
 
 def coexistence_table(c: Continuation) -> CoexistenceTable:

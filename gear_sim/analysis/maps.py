@@ -1,19 +1,10 @@
 """Two-parameter maps: per cell the motion class, the maximal Lyapunov exponent and the number of
-coexisting attractors, computed in tiles that are written as they finish.
+coexisting attractors (docs/dynamics.md, "Two-parameter maps").
 
-The map over (p1, p2) is cut into square tiles of ``tile`` x ``tile`` cells.  A tile is one
-task (:mod:`gear_sim.execution`: the process pool, or Dask) that needs nothing but its own
-parameter values, so a worker that dies costs only its tiles and the cluster re-runs them.
-The coordinating process writes each finished tile to ``<folder>/tiles/`` (atomically) and
-into the map's arrays, ``.npy`` files opened as memory maps for one tile at a time; nothing it
-holds grows with the map's size.  A map started again in the same folder with the same
-specification reuses the tiles on disk (resume after an interruption).
-
-Per cell, from the system's default initial state: section points after ``n_transient``
-periods and the exponents over ``n_lyap`` periods (the sweep kernel ``poincare_lyapunov``),
-classified by :func:`gear_sim.analysis.classify.classify_motion` (with the system's regime);
-and, from ``n_ics`` seeded initial conditions in ``box`` (the same for every cell), the number of
-distinct bounded attractors found by the ``find_attractors`` kernel.
+The map is cut into tiles, one task each (:mod:`gear_sim.execution`), each needing only its own
+parameter values.  This process writes every finished tile to ``<folder>/tiles/`` (atomically) and
+into the map's ``.npy`` arrays, memory-mapped one tile at a time, so nothing it holds grows with the
+map; a map run again in the same folder reuses its tiles (resume).
 
 Files in the folder: ``map.json`` (specification, motion labels, timings), ``motion.npy``
 (index into the labels, int16), ``period.npy`` (int16), ``max_exponent.npy`` (float64),
@@ -33,14 +24,14 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.attractors import Box, SearchSettings, count_distinct, run_identification
-from gear_sim.analysis.catalog import resolve_system, system_ref
+from gear_sim.analysis.catalog import param_index, resolve_system, system_ref
 from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED,
                                         classify_motion)
 from gear_sim.analysis.orbit import SweepSettings
 from gear_sim.analysis.table import Column, write_blocks
 from gear_sim.analysis.sweep import run_sweep
 from gear_sim.execution import Backend, as_backend, iter_results
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: the arrays of a map: name -> dtype
 FIELDS = {"motion": np.int16, "period": np.int16, "max_exponent": np.float64, "attractors": np.int16}
@@ -74,10 +65,8 @@ class MapSettings:
     def __post_init__(self) -> None:
         if not self.sweep.n_lyap:
             raise ParameterError("a map needs the Lyapunov exponent: sweep.n_lyap must be > 0")
-        if int(self.n_ics) != self.n_ics or self.n_ics < 0:
-            raise ParameterError(f"n_ics must be an integer >= 0, got {self.n_ics!r}")
-        if int(self.tile) != self.tile or self.tile < 1:
-            raise ParameterError(f"tile must be an integer >= 1, got {self.tile!r}")
+        check_int("n_ics", self.n_ics, 0)
+        check_int("tile", self.tile, 1)
         if self.search.steps_per_period != self.sweep.steps_per_period:
             object.__setattr__(self, "search", replace(self.search, steps_per_period=self.sweep.steps_per_period))
 
@@ -126,14 +115,12 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
     pts, ext, exps = run_sweep(system, "poincare_lyapunov", P, X0, (s.steps_per_period, s.n_transient, s.n_record,
                                                                      s.n_lyap), backend=Backend("serial"))
     steps = len(P) * s.steps_per_period * (s.n_transient + s.n_lyap)
-    labels: list[str] = []
+    codes: dict[str, int] = {}  # motion label -> its index in this tile
     motion = np.empty(len(P), np.int16)
     period = np.empty(len(P), np.int16)
     for k in range(len(P)):
         m = classify_motion(pts[k], exps[k], ext[k], system.regime)
-        if m.label not in labels:
-            labels.append(m.label)
-        motion[k] = labels.index(m.label)
+        motion[k] = codes.setdefault(m.label, len(codes))
         period[k] = m.period
     natt = np.full(len(P), -1, np.int16)
     if settings.n_ics:
@@ -145,7 +132,7 @@ def compute_tile(ref: str, base: np.ndarray, i1: int, i2: int, v1: np.ndarray, v
         steps += int(v[3].sum()) * s.steps_per_period
         for k in range(len(P)):
             natt[k] = count_distinct(tuple(a[k * n:(k + 1) * n] for a in v), settings.search)
-    return dict(labels=labels, motion=motion.reshape(n2, n1), period=period.reshape(n2, n1),
+    return dict(labels=list(codes), motion=motion.reshape(n2, n1), period=period.reshape(n2, n1),
                 max_exponent=exps[:, 0].reshape(n2, n1).copy(), attractors=natt.reshape(n2, n1), steps=steps)
 
 
@@ -256,8 +243,7 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
         raise ParameterError(f"the two parameters must differ, got {name1!r} twice")
     vecs = []
     for nm, vals in ((name1, values1), (name2, values2)):
-        if nm not in system.param_names:
-            raise ParameterError(f"unknown parameter {nm!r} for {system.name}; known: {list(system.param_names)}")
+        param_index(system, nm)
         v = np.asarray(vals, dtype=np.float64)
         if v.ndim != 1 or v.size < 2:
             raise ParameterError(f"{nm} needs at least 2 values (a grid of one cell is not a map), got {v.size}")
@@ -355,10 +341,8 @@ def _write_npz(folder: Path, v1: np.ndarray, v2: np.ndarray) -> None:
         for nm in FIELDS:
             z.write(folder / f"{nm}.npy", arcname=f"{nm}.npy")
         for nm, v in (("values1", v1), ("values2", v2)):
-            path = folder / f".{nm}.npy"
-            np.save(path, v)
-            z.write(path, arcname=f"{nm}.npy")
-            path.unlink()
+            with z.open(f"{nm}.npy", "w") as fh:
+                np.lib.format.write_array(fh, v)
     os.replace(tmp, folder / "map.npz")
 
 

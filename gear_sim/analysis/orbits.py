@@ -1,28 +1,14 @@
-"""Pseudo-arclength continuation of periodic orbits of any ForcedSystem, with their bifurcations.
+"""Pseudo-arclength continuation of periodic orbits of any ForcedSystem, with their bifurcations
+(docs/dynamics.md, "Periodic orbits by shooting": "Continuation").
 
-A branch is a curve of solutions (x1, x2, λ) of G(x, λ) = P^n(x; λ) - x = 0
-(:mod:`gear_sim.analysis.arclength`); each step predicts along its unit tangent and
-corrects on G = 0 and the arclength condition.  So folds are passed, and stable and
-unstable orbits are followed alike.
-
-Test functions, evaluated at every point, whose sign changes mark a bifurcation
-between two points.  It is then located by Newton's method on G = 0 and the test
-function (:func:`gear_sim.analysis.locate.locate_point`) from the nearer point;
-should that fail, by the Illinois (regula falsi) method on the arclength until the
-parameter is known to ``locate_tol``:
-
-* fold:            det(M - I) = (1 - μ1)(1 - μ2)   (a multiplier through +1, where the
-  branch turns back in λ: the tangent's λ component changes sign);
-* branch point:    the same sign change where the branch runs on in λ (the tangent's λ
-  component keeps its sign): another branch crosses this one, e.g. the symmetry-breaking
-  pitchfork of a symmetric orbit (:func:`gear_sim.analysis.switching.switch_branch_point`
-  follows the branches born there).  Newton on (G = 0, det(M - I) = 0) is singular at such a
-  point, so it is located by the Illinois method on λ, each iterate solved at fixed λ;
-* period doubling: det(M + I) = (1 + μ1)(1 + μ2)   (through -1);
-* Neimark-Sacker:  det M - 1 while the multipliers are a complex pair (for a
-  planar system of constant divergence, such as the three built in, det M is
-  exp(∫ div) < 1, so it cannot occur there);
-* grazing:         min x1 - s and max x1 - s for each switching value s.
+A branch solves G(x, λ) = P^n(x; λ) - x = 0 (:mod:`gear_sim.analysis.arclength`), so folds are
+passed and stable and unstable orbits are followed alike.  The test functions of an orbit
+(:func:`indicators`: det(M - I), det(M + I), det M - 1 for a complex pair, min/max x1 - s per
+switching value s) change sign between two points at a bifurcation (:data:`KINDS`; a multiplier
+through +1 is a fold where the branch turns back in λ, a branch point where it runs on).  It is
+located by Newton's method on G = 0 and the test function
+(:func:`gear_sim.analysis.locate.locate_point`), else by the Illinois method on the arclength
+(on λ, each iterate solved at fixed λ, for a branch point, where that Newton system is singular).
 """
 from __future__ import annotations
 
@@ -33,9 +19,10 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.arclength import BranchProblem, null_vector
+from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.locate import FD_STEP, NEWTON_TOL, locate_point
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 KINDS = ("fold", "period doubling", "neimark-sacker", "grazing", "branch point")
 
@@ -70,8 +57,7 @@ class ContinuationSettings:
         if not 0 < self.ds_min <= self.ds <= self.ds_max:
             raise ParameterError(f"need 0 < ds_min <= ds <= ds_max, got {self.ds_min!r}, {self.ds!r}, "
                                  f"{self.ds_max!r}")
-        if int(self.max_points) != self.max_points or self.max_points < 1:
-            raise ParameterError(f"max_points must be an integer >= 1, got {self.max_points!r}")
+        check_int("max_points", self.max_points, 1)
         for name in ("newton_tol", "locate_tol", "fd_step"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be > 0, got {getattr(self, name)!r}")
@@ -265,12 +251,10 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
         at the start mark no bifurcation on the first step.
     Returns a :class:`Branch` with the located bifurcations.
     """
-    if param not in system.param_names:
-        raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
+    index = param_index(system, param)
     lo, hi = float(min(bounds)), float(max(bounds))
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ParameterError(f"bounds must be two finite, different numbers, got {bounds!r}")
-    index = system.param_names.index(param)
     shooting = orbit.extra.get("shooting", ShootingSettings())
     prob = BranchProblem(system, orbit.params.copy(), index, orbit.period, shooting, settings.fd_step)
     sw = tuple(sorted(system.switching))

@@ -1,37 +1,25 @@
-"""Run-up / run-down speed sweep, as a test rig does it: the state carries from one speed to the next.
+"""Run-up / run-down speed sweep, as a test rig does it: the state carries from one speed to the next
+(docs/dynamics.md, "Run-up / run-down speed sweeps", says what each quantity is).
 
-:func:`speed_sweep` steps the forcing frequency up through the values and then back down, one
-trajectory per direction (:mod:`gear_sim.analysis.speed_kernel`), the run-down starting where the
-run-up ended.  It settles ``n_first`` periods at the first speed, then at each speed
-``n_transient`` periods (the state is already close) and records ``n_record``: the
-response x1 (for the gear pair u, the dynamic transmission error over the backlash b) gives
-
-* ``dte_rms`` (RMS of x1 about its mean) and ``dte_ptp`` (max - min);
-* ``dynamic_factor``: the largest |force| over the static force (:mod:`~gear_sim.analysis.speed_kernel`:
-  for the gear pair the dynamic mesh force (1 + k1 cos ωt) f(u) + 2ξ u' over fav; the static force
-  is ``static_force`` if given, else the mean force of the window, which equals fav in a steady motion);
-* ``out_of_contact``: the fraction of samples inside the system's switching band ([-1, 1]:
-  teeth separated); ``back_impacts``: entries into the back side (x1 < -1) per forcing period;
-* the motion class of the section points (:func:`gear_sim.analysis.classify.classify_motion`).
-
-Jumps are steps of ``dte_ptp`` larger than ``jump_fraction`` of its range; the band between the
-jump speeds of the two directions is the hysteresis the sweep shows.  The cause of each jump is
-the bifurcation that ends the branch it left: the orbit at the last speed before the jump is
-solved by shooting and continued in the sweep's direction (:func:`gear_sim.analysis.orbits.continue_orbit`);
-the first fold or period doubling it meets is reported, else the first grazing.
+:func:`speed_sweep` runs the forcing frequency up through the values and back down, one trajectory
+per direction (:mod:`gear_sim.analysis.speed_kernel`), and classifies the section points at each
+speed.  Jumps are steps of ``dte_ptp`` larger than ``jump_fraction`` of its range; the cause of each
+is the first fold or period doubling (else grazing) met by continuing the orbit before it
+(:func:`gear_sim.analysis.orbits.continue_orbit`) in the sweep's direction.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.classify import MotionClass, classify_motion
 from gear_sim.analysis.speed_kernel import STATS, speed_chain_kernel
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: the two directions, in the order they run
 DIRECTIONS = ("up", "down")
@@ -125,9 +113,6 @@ class SpeedSweep:
     chain_s: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    def run(self, direction: str) -> SpeedRun:
-        return self.up if direction == "up" else self.down
-
     def rows(self) -> list[dict]:
         """One row per direction and speed (ascending speed in each direction)."""
         out = []
@@ -149,10 +134,7 @@ class SpeedSweep:
                     natural_frequency=self.natural_frequency,
                     resonances=[dict(k=k, value=v) for k, v in self.resonances],
                     band=None if self.band is None else list(self.band),
-                    jumps=[dict(direction=j.direction, before=j.before, after=j.after, ptp_before=j.ptp_before,
-                                ptp_after=j.ptp_after, motion_before=j.motion_before, motion_after=j.motion_after,
-                                cause=j.cause, cause_value=j.cause_value, detail=j.detail, note=j.note)
-                               for j in self.jumps],
+                    jumps=[{k: v for k, v in asdict(j).items() if k != "index"} for j in self.jumps],
                     rk4_steps=self.rk4_steps, wall_s=self.wall_s, chain_s=self.chain_s,
                     ns_per_step=self.chain_s / max(self.rk4_steps, 1) * 1e9, **self.extra)
 
@@ -250,16 +232,13 @@ def speed_sweep(system: Any, values: Sequence[float], *, param: str | None = Non
     """
     t_all = time.monotonic()
     param = param or system.frequency_param
-    if param not in system.param_names:
-        raise ParameterError(f"unknown parameter {param!r} for {system.name}; known: {list(system.param_names)}")
+    param_index(system, param)
     v = np.asarray(values, dtype=np.float64)
     if v.ndim != 1 or v.size < 2 or not np.all(np.isfinite(v)) or not np.all(np.diff(v) > 0):
         raise ParameterError("values must be at least 2 finite numbers in ascending order")
     for name, n, low in (("steps_per_period", steps_per_period, 4), ("n_first", n_first, 0),
-                         ("n_transient", n_transient, 0),
-                         ("n_record", n_record, 2)):
-        if int(n) != n or n < low:
-            raise ParameterError(f"{name} must be an integer >= {low}, got {n!r}")
+                         ("n_transient", n_transient, 0), ("n_record", n_record, 2)):
+        check_int(name, n, low)
     if not 0 < jump_fraction < 1:
         raise ParameterError(f"jump_fraction must be in (0, 1), got {jump_fraction!r}")
     P = system.param_grid(param, v, base)
