@@ -5,7 +5,6 @@ adds ``evaluate`` (it reads recorded sessions, so it lives in gear_loop).
 """
 from __future__ import annotations
 
-import sys
 from typing import Sequence
 
 from gear_sim.cli import dispatch
@@ -26,7 +25,3 @@ DESCRIPTION = "ADRC of the gear pair: offline closed loop, figures and metrics."
 def main(argv: Sequence[str] | None = None) -> int:
     """gear_adrc's own verbs; the ``gear-adrc`` command adds ``evaluate`` (:mod:`gear_loop.cli`)."""
     return dispatch("gear-adrc", VERBS, DESCRIPTION, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

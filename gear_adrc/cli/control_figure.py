@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from gear_adrc.cli.table import add_loop_arguments, describe, loop_settings, print_claims, run_loops, run_meta
+from gear_adrc.cli.table import add_loop_arguments, loop_settings, print_claims, run_loops, run_meta
 from gear_adrc.metrics import format_table, save_csv, save_json
 from gear_adrc.plotting import plot_control_figure
 from gear_sim.cli.common import positive_float
@@ -25,7 +25,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     s = loop_settings(args, default_out="results/adrc_control", settle_after_on=150.0)
-    print(describe(s))
     runs = run_loops(s, args, "control runs")
     png = plot_control_figure(runs, s.out / "fig10_control.png", window=min(args.window, s.n_samples * s.config.h))
     for r in runs:

@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import argparse
 
-from gear_adrc.design import SETTINGS, SettingError
+from gear_adrc.design import SETTINGS
 from gear_adrc.gainmap import MAP_METRICS, axis_values, gain_map
 from gear_adrc.plotting import plot_map
 from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings, progress_bar
 from gear_sim.cli.common import UsageError, add_figures_argument
 from gear_sim.execution import add_backend_arguments, backend_from_args
-from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Map the closed loop over a grid of two settings: controller gains (beta1 beta2 beta3 omega_o "
                "alpha alpha1 alpha2 delta delta1 delta2 h), plant (omega fe fav xi k1) or disturbances "
@@ -45,10 +44,7 @@ def parse_axis(flag: str, spec: list[str], log: bool):
         n = int(count)
     except ValueError:
         raise UsageError(f"--{flag} {name}: COUNT must be an integer, got {count!r}") from None
-    try:
-        return name, axis_values(name, a, b, n, log, label=f"--{flag}")
-    except SettingError as exc:
-        raise UsageError(str(exc)) from None
+    return name, axis_values(name, a, b, n, log, label=f"--{flag}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,10 +62,7 @@ def run(args: argparse.Namespace) -> int:
           f"observer {s.config.observer}, omega = {s.omegas[0]:g}, metrics over t >= {s.settle_time:g}, "
           f"on {backend.describe()}")
     with progress_bar(args, cells, "map") as bar:
-        try:
-            gm = gain_map(problem, xn, xs, yn, ys, progress=None if bar is None else bar.update)
-        except ParameterError as exc:
-            raise UsageError(str(exc)) from None
+        gm = gain_map(problem, xn, xs, yn, ys, progress=None if bar is None else bar.update)
     paths = [gm.save_npz(s.out / "map.npz"), gm.save_csv(s.out / "map.csv")]
     for name, label in MAP_METRICS if args.figures else ():
         paths.append(plot_map(gm, name, label, s.out / f"map_{name}.png", log_x=args.log_x, log_y=args.log_y))

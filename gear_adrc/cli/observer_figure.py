@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from gear_adrc.cli.table import add_loop_arguments, describe, loop_settings, run_loops, run_meta
+from gear_adrc.cli.table import add_loop_arguments, loop_settings, run_loops, run_meta
 from gear_adrc.closed_loop import COLUMNS
 from gear_adrc.metrics import save_csv, save_json
 from gear_adrc.plotting import plot_observer_figure
@@ -26,7 +26,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     s = loop_settings(args, default_out="results/adrc_observer")
-    print(describe(s))
     runs = run_loops(s, args, "observer runs")
     shown = [r.controlled for r in runs]   # the run as asked (control never on by default)
     ms = [r.metrics for r in runs]

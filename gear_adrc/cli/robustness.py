@@ -4,12 +4,10 @@ from __future__ import annotations
 import argparse
 
 from gear_adrc.cli.table import add_loop_arguments, design_problem, loop_settings, progress_bar
-from gear_adrc.design import SettingError
 from gear_adrc.plotting import plot_histograms
 from gear_adrc.robustness import MISMATCH_PARAMS, SUMMARY_METRICS, format_summary, monte_carlo
-from gear_sim.cli.common import UsageError, add_figures_argument, name_value, positive_int
+from gear_sim.cli.common import add_figures_argument, name_value, number, positive_int
 from gear_sim.execution import add_backend_arguments, backend_from_args
-from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Monte Carlo robustness: N seeded closed loops per band, the plant's xi, fav, k1, fe drawn "
                "within +-fractions of nominal (the observer keeps its model), a noise seed and a random extra "
@@ -34,16 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_figures_argument(p)
 
 
-def parse_mismatch(items) -> dict[str, float]:
+def parse_mismatch(items: list[tuple[str, str]]) -> dict[str, float]:
+    """The fractions of ``--mismatch NAME=FRACTION`` (default xi=0.2 fav=0.2 k1=0.2 fe=0.1)."""
     if not items:
         return dict(xi=0.2, fav=0.2, k1=0.2, fe=0.1)
-    out = {}
-    for name, text in items:
-        try:
-            out[name] = float(text)
-        except ValueError:
-            raise UsageError(f"--mismatch {name}: the fraction must be a number, got {text!r}") from None
-    return out
+    return {name: number("--mismatch", name, text, "the fraction ") for name, text in items}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,11 +51,8 @@ def run(args: argparse.Namespace) -> int:
           f"noise std {base.noise_std:g}, delay {base.delay}+U(0..{args.delay_max}), actuator limit "
           f"{base.actuator_limit:g}; observer {s.config.observer}; on {backend.describe()}")
     with progress_bar(args, total, "robustness") as bar:
-        try:
-            r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max,
-                            omegas=s.omegas, progress=None if bar is None else bar.update)
-        except (SettingError, ParameterError) as exc:
-            raise UsageError(str(exc)) from None
+        r = monte_carlo(problem, args.runs, args.seed, mismatch=mismatch, delay_max=args.delay_max,
+                        omegas=s.omegas, progress=None if bar is None else bar.update)
     print(format_summary(r))
     labels = {"ptp_reduction": "peak-to-peak reduction", "mesh_fraction": "time in mesh", "v_rms": "v RMS",
               "u_min": "min u (mesh: > 1)", "err_max_3": "max |z3 - x3|", "err_rms_3": "RMS z3 - x3",

@@ -10,7 +10,6 @@ from gear_adrc.config import ConfigError, ControllerConfig
 from gear_adrc.speed_sweep import controlled_run
 from gear_sim.cli import speed_sweep as open_loop
 from gear_sim.cli.common import UsageError, positive_int
-from gear_sim.params import ParameterError
 
 DESCRIPTION = ("The run-up / run-down speed sweep of 'gear-sim speed-sweep' (the same options), and over the "
                "same speeds the closed loop of the controller in --controlled CONFIG (one batched lane per "
@@ -38,10 +37,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--controlled: the controller drives the gear pair, not --system {args.system}")
     r, ph, out = open_loop.compute(args)
     t0 = time.monotonic()
-    try:
-        run_, batch = controlled_run(r, config, n_settle=args.loop_settle, n_record=args.loop_record)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    run_, batch = controlled_run(r, config, n_settle=args.loop_settle, n_record=args.loop_record)
     wall = time.monotonic() - t0
     lanes = len(batch)
     print(f"closed loop: {lanes} lanes x {batch.n_samples:,} samples in {wall:.2f} s "

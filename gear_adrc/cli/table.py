@@ -17,9 +17,9 @@ from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import PARAMETERS, ConfigError, ControllerConfig
 from gear_adrc.design import DesignPoint, Problem
 from gear_adrc.metrics import BandRun, format_table, run_bands, save_csv, save_json
-from gear_sim.cli.common import (Progress, UsageError, name_value, output_dir, parse_control_on, positive_float,
-                                 positive_int)
-from gear_sim.cli.gearargs import sampling_lines
+from gear_sim.cli.common import (Progress, UsageError, name_value, number, output_dir, parse_control_on,
+                                 positive_float, positive_int)
+from gear_sim.cli.gearargs import add_sampling_argument, sampling_lines
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.plant import PLANT_DEFAULTS
 from gear_sim.spec import defaults_text
@@ -44,12 +44,7 @@ def _controller_value(name: str, text: str) -> Any:
         if low in ("false", "0", "no", "off"):
             return False
         raise UsageError(f"--set {name}: must be true or false, got {text!r}")
-    if typ is str:
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        raise UsageError(f"--set {name}: must be a number, got {text!r}") from None
+    return text if typ is str else number("--set", name, text)
 
 
 def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_on: float | None,
@@ -92,9 +87,7 @@ def add_loop_arguments(p: argparse.ArgumentParser, *, duration: float, control_o
                    help="controller parameters from a YAML mapping (plain, or a ROS parameter file "
                         "'<node>: {ros__parameters: {...}}'); --observer/--set override it")
     o = p.add_argument_group("output")
-    o.add_argument("--gear", default=None, metavar="FILE",
-                   help="a gear file (docs/units.md): also print the real sample rate of h for that gear pair "
-                        "and its ratio to the mesh frequency and its harmonics (a warning if it cannot resolve them)")
+    add_sampling_argument(o)
     o.add_argument("--out", default=None, help="output folder")
     o.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -159,10 +152,7 @@ def loop_settings(args: argparse.Namespace, *, default_out: str, settle_after_on
     for name, text in args.plant_sets:
         if name not in ("xi", "k1", "fe", "fav"):
             raise UsageError(f"--plant {name}: unknown plant parameter; known: xi k1 fe fav (omega: use --omega)")
-        try:
-            plant_values[name] = float(text)
-        except ValueError:
-            raise UsageError(f"--plant {name}: must be a number, got {text!r}") from None
+        plant_values[name] = number("--plant", name, text)
     try:
         plant = GearParams(**plant_values)
     except ParameterError as exc:
@@ -215,7 +205,9 @@ def progress_bar(args: argparse.Namespace, total: int, label: str) -> Iterator[O
 
 
 def run_loops(s: LoopSettings, args: argparse.Namespace, label: str) -> list[BandRun]:
-    """Run every ω (with its uncontrolled twin), with progress lines on stderr."""
+    """Print the settings (:func:`describe`), run every ω (with its uncontrolled twin), with progress lines
+    on stderr."""
+    print(describe(s))
     with progress_bar(args, 2 * (s.n_samples + 1) * len(s.omegas), label) as bar:
         try:
             return run_bands(s.omegas, s.config, s.n_samples, settle_time=s.settle_time, plant_base=s.plant,
@@ -265,7 +257,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     s = loop_settings(args, default_out="results/adrc_table")
-    print(describe(s))
     runs = run_loops(s, args, "closed loop")
     ms = [r.metrics for r in runs]
     print(format_table(ms))

@@ -5,16 +5,17 @@ import argparse
 import json
 from dataclasses import replace
 
+import numpy as np
 
 from gear_adrc.cli.table import progress_bar
 from gear_adrc.closed_loop import BAND_OMEGAS
 from gear_adrc.config import ControllerConfig
 from gear_adrc.plotting import plot_tradeoff
 from gear_adrc.tune import DEFAULT_PROBLEM, Targets, tune, tuned_yaml
+from gear_sim.analysis.table import Column, write_table
 from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, positive_float, positive_int
-from gear_sim.cli.gearargs import sampling_lines
+from gear_sim.cli.gearargs import add_sampling_argument, sampling_lines
 from gear_sim.execution import add_backend_arguments, backend_from_args
-from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Find observer gains (han: beta1 beta2 beta3, with --tune-fal also alpha delta1 delta2; linear: "
                "omega_o) that meet in all five bands at once: teeth in mesh, peak-to-peak reduction >= "
@@ -47,9 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--settle", type=float, default=100.0, help="metrics over t >= T (default 100)")
     o = p.add_argument_group("output")
     o.add_argument("--out", default="results/adrc_tune")
-    o.add_argument("--gear", default=None, metavar="FILE",
-                   help="a gear file (docs/units.md): also print the real sample rate of the tuned h for that "
-                        "gear pair in each band, against the mesh frequency and its harmonics")
+    add_sampling_argument(o, "the tuned h (in each band)")
     o.add_argument("--quiet", action="store_true")
     add_figures_argument(o)
     add_backend_arguments(p)
@@ -81,21 +80,17 @@ def run(args: argparse.Namespace) -> int:
     targets = Targets(args.reduction, args.probe_noise_std, args.noise_bound, args.delay)
     backend = backend_from_args(args)
     out = output_dir(args.out)
-    n_par = 3 if args.observer == "han" else 1
-    n_par = 6 if args.tune_fal else n_par
+    n_par = 6 if args.tune_fal else 3 if args.observer == "han" else 1
     total = args.popsize * n_par * (args.maxiter + 1)
     print(f"tune {args.observer} gains for the five bands: in mesh, reduction >= {100 * args.reduction:g} %, noise "
           f"amplification <= {args.noise_bound:g} at noise std {args.probe_noise_std:g}, in mesh with {args.delay} "
           f"samples of delay; DE seed {args.seed}, population {args.popsize * n_par}, up to {args.maxiter} "
           f"generations; on {backend.describe()}")
     with progress_bar(args, total, "tune (gain sets)") as bar:
-        try:
-            problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
-            r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
-                     popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
-                     progress=None if bar is None else bar.update)
-        except ParameterError as exc:
-            raise UsageError(str(exc)) from None
+        problem = replace(DEFAULT_PROBLEM, duration=args.duration, settle_time=args.settle, backend=backend)
+        r = tune(targets, problem, observer=args.observer, tune_fal=args.tune_fal, seed=args.seed,
+                 popsize=args.popsize, maxiter=args.maxiter, omegas=BAND_OMEGAS,
+                 progress=None if bar is None else bar.update)
     c = r.config
     gains = (f"beta1 = {c.beta1:.6g}, beta2 = {c.beta2:.6g}, beta3 = {c.beta3:.6g}"
              + (f", alpha = {c.alpha1:.4g}, delta1 = {c.delta1:.4g}, delta2 = {c.delta2:.4g}" if args.tune_fal else "")
@@ -115,15 +110,11 @@ def run(args: argparse.Namespace) -> int:
                       best=(max(b.noise_amplification for b in r.recheck), worst.ptp_reduction),
                       noise_bound=args.noise_bound, reduction_target=args.reduction,
                       title=f"gear-adrc tune ({c.observer}): every evaluated gain set, worst of the five bands")
-    names = r.meta["space"]
-    with open(out / "tradeoff.csv", "w") as fh:
-        fh.write(",".join([f"x_{n}" for n in names] + ["noise_amp", "worst_reduction", "all_mesh", "delay_ok",
-                                                        "feasible", "score"]) + "\n")
-        for i in range(len(h["score"])):
-            fh.write(",".join([repr(float(v)) for v in r.history_x[i]]
-                              + [repr(float(h["noise_amp"][i])), repr(float(h["worst_reduction"][i])),
-                                 str(int(h["all_mesh"][i])), str(int(h["delay_ok"][i])), str(int(h["feasible"][i])),
-                                 repr(float(h["score"][i]))]) + "\n")
+    x = np.asarray(r.history_x, dtype=np.float64).reshape(len(h["score"]), len(r.meta["space"]))
+    write_table(out / "tradeoff", [Column(f"x_{n}", x[:, j].tolist()) for j, n in enumerate(r.meta["space"])]
+                + [Column(k, np.asarray(h[k], dtype=np.float64).tolist()) for k in ("noise_amp", "worst_reduction")]
+                + [Column(k, np.asarray(h[k], dtype=np.int64), "d") for k in ("all_mesh", "delay_ok", "feasible")]
+                + [Column("score", np.asarray(h["score"], dtype=np.float64).tolist())])
     doc = dict(feasible=r.feasible, recheck_feasible=r.recheck_feasible, controller=c.to_dict(),
                targets=dict(reduction=args.reduction, probe_noise_std=args.probe_noise_std, noise_bound=args.noise_bound,
                             delay=args.delay),

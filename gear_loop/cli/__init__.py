@@ -28,6 +28,3 @@ def sim_main(argv: Sequence[str] | None = None) -> int:
 def adrc_main(argv: Sequence[str] | None = None) -> int:
     """``gear-adrc VERB ...`` (and ``python -m gear_loop.cli.adrc VERB ...``)."""
     return sim_cli.dispatch("gear-adrc", ADRC_VERBS, adrc_cli.DESCRIPTION, argv)
-
-
-main = sim_main

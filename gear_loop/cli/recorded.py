@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from gear_sim.cli.common import UsageError, positive_float
@@ -14,17 +13,12 @@ def add_recording_arguments(g: argparse._ActionsContainer, omega_help: str, sett
     g.add_argument("--scenario", default=None, metavar="YAML",
                    help="the session's scenario file (default: found in or beside the recording)")
     g.add_argument("--namespace", default="", help="namespace the loop ran in (default: none, /gear/...)")
-    g.add_argument("--settle", type=float, default=None, metavar="T", help=settle_help)
+    g.add_argument("--settle", type=positive_float("--settle", inclusive=True), default=None, metavar="T",
+                   help=settle_help)
 
 
 def recorded_session(args: argparse.Namespace) -> Path:
-    """``args.session`` checked to be a file (with a hint at its ``.part``) and ``--settle`` checked.
-
-    Raises
-    ------
-    UsageError
-        If the file is missing or ``--settle`` is not a finite time >= 0.
-    """
+    """``args.session`` checked to be a file; UsageError if it is not (with a hint at its ``.part``)."""
     session = Path(args.session)
     if not session.is_file():
         hint = ""
@@ -32,6 +26,4 @@ def recorded_session(args: argparse.Namespace) -> Path:
         if part.is_file():
             hint = f" (there is {part.name}: turn it into a valid file with 'gear-sim recover {part}')"
         raise UsageError(f"SESSION {session}: no such file{hint}")
-    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
-        raise UsageError(f"--settle must be a finite time >= 0, got {args.settle:g}")
     return session

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from gear_loop.cli.recorded import add_recording_arguments, recorded_session
 from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, parse_control_on, positive_float
-from gear_sim.cli.gearargs import sampling_lines
+from gear_sim.cli.gearargs import add_sampling_argument, sampling_lines
 
 DESCRIPTION = ("Report on one recorded session (MCAP): metrics of the uncontrolled and the controlled segment "
                "(RMS, peak-to-peak and mean of u, time in mesh, separations, back-side impacts, control "
@@ -32,30 +32,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "the first non-zero control)")
     p.add_argument("--span", type=positive_float("--span"), default=40.0,
                    help="time units shown in the zoomed figures (default 40)")
-    p.add_argument("--gear", default=None, metavar="FILE",
-                   help="a gear file (docs/units.md): also say what real sample rate the session's h is for that "
-                        "gear pair, and its ratio to the mesh frequency and its harmonics")
+    add_sampling_argument(p, "the session's h")
     p.add_argument("--out", default=None, help="output folder (default: <session folder>/report)")
     add_figures_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def _missing_folders(target: Path) -> list[Path]:
-    """The folders ``output_dir(target)`` will create, outermost first (none if it exists)."""
-    missing = []
-    p = target
-    while not p.exists() and p != p.parent:
-        missing.append(p)
-        p = p.parent
-    return missing[::-1]
-
-
-def _remove_what_this_run_made(out: Path, created: list[Path], before: set[Path]) -> None:
-    """After a failed report: remove the folders this run created, or else the entries of ``out``
+def _remove_what_this_run_made(out: Path, created: Path | None, before: set[Path]) -> None:
+    """After a failed report: remove the outermost folder this run created, or else the entries of ``out``
     that were not there before (a folder that existed before is never removed)."""
     try:
-        if created:
-            shutil.rmtree(created[0], ignore_errors=True)
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
             return
         for entry in out.iterdir():
             if entry not in before:
@@ -76,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
     if args.gear is not None:
         sampling_lines(args.gear, 0.01, [])  # a bad gear file is bad input: before any file is written
     target = Path(args.out or session.parent / "report")
-    created = _missing_folders(target)
-    before = set(target.iterdir()) if not created and target.is_dir() else set()
+    created = next((p for p in reversed((target, *target.parents)) if not p.exists()), None)  # by output_dir
+    before = set(target.iterdir()) if created is None and target.is_dir() else set()
     out = output_dir(target)
     log = (lambda s: None) if args.quiet else (lambda s: print(f"report: {s}", file=sys.stderr, flush=True))
     try:

@@ -1,28 +1,8 @@
 """``gear-sim session`` / ``gear-session`` / ``ros2 run gear_sim session``: one recorded loop session.
 
-Starts the plant, the controller and the recorder as three separate
-processes (``python -m`` of the package's own modules: no ROS install beyond
-the package's requirements), for a scenario from ``msg_configs/`` (a band's
-ROS parameter file) or a YAML path, with the control switched on part-way.
-Shows the simulation time as it advances, stops everything cleanly when the
-duration is reached (SIGINT to each process group, wait, then SIGTERM and
-SIGKILL with a message), and leaves in the output folder::
-
-    session.mcap        the recording (rosbag2-compatible)
-    scenario.yaml       what was run (scenario, parameters, mode, commands), read by 'gear-sim report'
-    logs/*.log          each process's output
-    report/             'gear-sim report' of the recording (metrics, figures, report.md)
-
-Every child gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and one
-ROS_DOMAIN_ID (``--domain-id``; default: $ROS_DOMAIN_ID if set, else an id
-in 100..199 derived from the process id).
-
-Exit status: 0 on success; 1 if a process died early, did not stop on
-SIGINT, the loop stalled, or the report failed (the recording is kept in all
-these cases); 2 for bad input (nothing is started); 130 when interrupted.
-
-The verb only parses and prints: the plan is :mod:`gear_loop.session.plan`,
-the run :mod:`gear_loop.session.run`.
+The plant, the controller and the recorder as three processes, then the report (docs/session.md: the
+output folder, the stop and the exit status).  The verb only parses and prints: the plan is
+:mod:`gear_loop.session.plan`, the run :mod:`gear_loop.session.run`.
 """
 from __future__ import annotations
 

@@ -7,7 +7,8 @@ never imports gear_adrc or gear_loop.
 
 Each verb module defines ``DESCRIPTION``, ``add_arguments(parser)`` and
 ``run(args) -> int``.  Errors of the user's making raise
-:class:`gear_sim.cli.common.UsageError` (exit status 2, message on stderr).
+:class:`gear_sim.cli.common.UsageError` (or a ParameterError or BackendError of what the verb calls:
+exit status 2, message on stderr; :func:`gear_sim.cli.common.run_verb`).
 """
 from __future__ import annotations
 
@@ -37,16 +38,15 @@ DESCRIPTION = "Gear pair simulation, nonlinear-dynamics analysis and session too
 
 
 def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequence[str] | None) -> int:
-    from gear_sim.cli.common import UsageError
-    from gear_sim.execution import BackendError
+    from gear_sim.cli.common import run_verb
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog=prog, description=description)
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
     modules = {}
-    # Build sub-parsers lazily: only import the verb that was asked for,
-    # but list every verb in --help.
+    # Build sub-parsers lazily: only import the verb that was asked for (the first word that is not an
+    # option: the top-level parser has no option taking a value), but list every verb in --help.
     wanted = next((a for a in argv if not a.startswith("-")), None)
     for verb, modname in verbs.items():
         if verb == wanted:
@@ -57,17 +57,8 @@ def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequen
         else:
             sub.add_parser(verb, help=f"(see '{prog} {verb} --help')", add_help=False)
     args = parser.parse_args(argv)
-    mod = modules.get(args.verb)
-    if mod is None:  # e.g. 'gear-sim --x bifurcation'
-        mod = importlib.import_module(verbs[args.verb])
-        p = argparse.ArgumentParser(prog=f"{prog} {args.verb}", description=mod.DESCRIPTION)
-        mod.add_arguments(p)
-        args = p.parse_args(argv[argv.index(args.verb) + 1:])
     try:
-        return int(mod.run(args) or 0)
-    except (UsageError, BackendError) as exc:
-        print(f"{prog} {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
+        return run_verb(f"{prog} {args.verb}", modules[args.verb], args)
     except KeyboardInterrupt:
         print(f"{prog} {args.verb}: interrupted", file=sys.stderr)
         return 130
@@ -82,7 +73,3 @@ def dispatch(prog: str, verbs: Mapping[str, str], description: str, argv: Sequen
 def main(argv: Sequence[str] | None = None) -> int:
     """gear_sim's own verbs; the ``gear-sim`` command adds the session verbs (:mod:`gear_loop.cli`)."""
     return dispatch("gear-sim", VERBS, DESCRIPTION, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -8,10 +8,8 @@ from gear_sim.analysis.attractors import Box, SearchSettings
 from gear_sim.cli.gearargs import add_gear_arguments
 from gear_sim.cli.common import UsageError, positive_float, positive_int
 from gear_sim.cli.meshargs import add_table_arguments
-from gear_sim.cli.sweepargs import add_format_argument, parse_assignment
-from gear_sim.execution import add_backend_arguments
-from gear_sim.params import GEAR_PARAMETERS, ParameterError
-from gear_sim.spec import defaults_text
+from gear_sim.cli.sweepargs import add_model_arguments, resolve_system
+from gear_sim.params import ParameterError
 
 #: the initial-condition box every verb starts from unless told: (u0, u0') in [-3, 3] x [-3, 3]
 DEFAULT_BOX = (-3.0, 3.0, -3.0, 3.0)
@@ -20,10 +18,7 @@ DEFAULT_BOX = (-3.0, 3.0, -3.0, 3.0)
 def add_system_arguments(p: argparse.ArgumentParser, *, gear_axes: bool = True) -> None:
     """--system, --set and the gear pair's --gear/--rpm/--torque/--backlash-um (``gear_axes``: the
     physical flags may take START STOP)."""
-    p.add_argument("--system", default="gear_pair", help="gear_pair (default), duffing or linear_oscillator")
-    p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[],
-                   metavar="NAME=VALUE", help="a parameter, e.g. --set omega=0.65 "
-                   f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS)})")
+    add_model_arguments(p, "a parameter, e.g. --set omega=0.65")
     add_gear_arguments(p, axes=gear_axes)
     add_table_arguments(p)
 
@@ -52,24 +47,14 @@ def add_search_arguments(p: argparse.ArgumentParser, *, box_help: str = "initial
                    help=f"periods for each attractor's Lyapunov exponent (default {d.n_lyap}; 0: none)")
 
 
-def add_output_arguments(p: argparse.ArgumentParser, default_out: str = "results") -> None:
-    """Execution backend, --out, --format and --quiet."""
-    add_backend_arguments(p)
-    p.add_argument("--out", default=default_out, help=f"output folder (default ./{default_out})")
-    add_format_argument(p)
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-
-
 def box_of(args: argparse.Namespace, attr: str = "box", flag: str = "--box") -> Box:
-    try:
-        return Box.from_bounds(getattr(args, attr), name=flag)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    """The box of ``--box`` (or of ``flag``, ``args.<attr>``); ParameterError naming the flag."""
+    return Box.from_bounds(getattr(args, attr), name=flag)
 
 
 def settings_of(args: argparse.Namespace) -> SearchSettings:
+    gbox = box_of(args, "grid_box", "--grid-box") if args.grid_box is not None else None
     try:
-        gbox = box_of(args, "grid_box", "--grid-box") if args.grid_box is not None else None
         return SearchSettings(steps_per_period=args.steps_per_period, max_periods=args.max_periods,
                               max_period=args.max_period, tol=args.tol, n_recur=args.recurrences,
                               n_sample=max(SearchSettings().n_sample, args.max_period),
@@ -81,7 +66,6 @@ def settings_of(args: argparse.Namespace) -> SearchSettings:
 
 def resolve_params(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
     """The system and its parameters (defaults with --set), checked: UsageError naming a bad one."""
-    from gear_sim.cli.sweepargs import resolve_system
     system, base = resolve_system(args)
     try:
         system.param_vector(base)

@@ -6,12 +6,12 @@ import time
 
 from gear_sim.analysis.basins import DEFAULT_PILOT, attractor_row, basins_of_attraction
 from gear_sim.analysis.table import write_rows, write_table
-from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
-                                        resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_search_arguments, add_system_arguments, box_of, resolve_params,
+                                        settings_of)
 from gear_sim.cli.gearargs import gear_context
-from gear_sim.cli.common import UsageError, output_dir, positive_int
-from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
-from gear_sim.params import ParameterError
+from gear_sim.cli.common import output_dir, positive_int
+from gear_sim.cli.sweepargs import add_output_arguments, progress_for, write_json
+from gear_sim.execution import backend_from_args
 from gear_sim.plotting import plot_basins
 
 DESCRIPTION = ("Basins of attraction: the attractor of every initial condition of an N1 x N2 grid over "
@@ -36,17 +36,14 @@ def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
     box = box_of(args)
     settings = settings_of(args)
-    backend = backend_of(args)
+    backend = backend_from_args(args)
     out = output_dir(args.out)
     n1, n2 = args.grid
     pilot = 0 if args.no_early_stopping else min(args.pilot, n1 * n2)
-    bar, cb = progress_for(args, n1 * n2 + pilot, "basins")
+    cb = progress_for(args, n1 * n2 + pilot, "basins")
     t0 = time.monotonic()
-    try:
-        b = basins_of_attraction(system, base, box=box, shape=(n1, n2), settings=settings, pilot=pilot,
-                                 early_stopping=not args.no_early_stopping, backend=backend, progress=cb)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    b = basins_of_attraction(system, base, box=box, shape=(n1, n2), settings=settings, pilot=pilot,
+                             early_stopping=not args.no_early_stopping, backend=backend, progress=cb)
     wall = time.monotonic() - t0
     print(f"{n1} x {n2} initial conditions of {system.name} in {wall:.2f} s "
           f"({b.rk4_steps:,} RK4 steps, {b.periods_used.mean():.1f} periods per trajectory on average)")

@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     s = sweep_of(args)
     name, values, out = s.name, s.values, s.out
-    bar, cb = progress_for(args, len(values), f"bifurcation over {name}")
+    cb = progress_for(args, len(values), f"bifurcation over {name}")
     t0 = time.monotonic()
     d = orbit_diagram(s.system, name, values, base=s.base, x0=args.x0, steps_per_period=args.steps_per_period,
                       n_transient=args.transient, n_record=args.record, lyapunov=args.lyapunov,

@@ -11,7 +11,6 @@ from types import ModuleType
 from typing import Optional, Sequence
 
 
-
 class UsageError(Exception):
     """An error in what the user asked for; the verb exits with status 2."""
 
@@ -41,18 +40,33 @@ def name_value(text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-def run_standalone(prog: str, verb: ModuleType, argv: Optional[Sequence[str]] = None) -> int:
-    """A verb module (``DESCRIPTION``, ``add_arguments``, ``run``) as a command of its own, e.g. for
-    ``ros2 run``: parse ``argv`` (default: the process's), run, exit status 2 with ``prog: error: ...``
-    for a UsageError."""
-    parser = argparse.ArgumentParser(prog=prog, description=verb.DESCRIPTION)
-    verb.add_arguments(parser)
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+def number(flag: str, name: str, text: str, what: str = "") -> float:
+    """The value of ``flag NAME=TEXT`` as a float; UsageError ``flag name: <what>must be a number`` if it is not."""
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"{flag} {name}: {what}must be a number, got {text!r}") from None
+
+
+def run_verb(label: str, verb: ModuleType, args: argparse.Namespace) -> int:
+    """``verb.run(args)``'s exit status; an error of the user's making (UsageError, or a ParameterError or
+    BackendError raised by what the verb called) prints ``label: error: ...`` on stderr and gives 2."""
+    from gear_sim.execution import BackendError
+    from gear_sim.params import ParameterError
+
     try:
         return int(verb.run(args) or 0)
-    except UsageError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except (UsageError, ParameterError, BackendError) as exc:
+        print(f"{label}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def run_standalone(prog: str, verb: ModuleType, argv: Optional[Sequence[str]] = None) -> int:
+    """A verb module (``DESCRIPTION``, ``add_arguments``, ``run``) as a command of its own, e.g. for
+    ``ros2 run``: parse ``argv`` (default: the process's) and :func:`run_verb`."""
+    parser = argparse.ArgumentParser(prog=prog, description=verb.DESCRIPTION)
+    verb.add_arguments(parser)
+    return run_verb(prog, verb, parser.parse_args(list(sys.argv[1:] if argv is None else argv)))
 
 
 def _number(name: str, text: str) -> float:

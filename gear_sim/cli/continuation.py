@@ -8,11 +8,12 @@ import numpy as np
 
 from gear_sim.analysis.continuation import DIRECTIONS, global_continuation
 from gear_sim.analysis.table import write_rows
-from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
-                                        resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_search_arguments, add_system_arguments, box_of, resolve_params,
+                                        settings_of)
 from gear_sim.cli.gearargs import gear_context, physical_axis
 from gear_sim.cli.common import UsageError, output_dir, positive_int
-from gear_sim.cli.sweepargs import add_param_argument, backend_of, param_of, progress_for, write_json
+from gear_sim.cli.sweepargs import add_output_arguments, add_param_argument, param_of, progress_for, write_json
+from gear_sim.execution import backend_from_args
 from gear_sim.params import ParameterError
 from gear_sim.plotting import plot_continuation
 
@@ -55,16 +56,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--start/--stop: {exc}") from None
     box = box_of(args)
     settings = settings_of(args)
-    backend = backend_of(args)
+    backend = backend_from_args(args)
     out = output_dir(args.out)
     dirs = DIRECTIONS if args.direction == "both" else (args.direction,)
-    bar, cb = progress_for(args, len(values) * args.ics, f"continuation over {name}")
+    cb = progress_for(args, len(values) * args.ics, f"continuation over {name}")
     t0 = time.monotonic()
-    try:
-        r = global_continuation(system, name, values, base=base, box=box, n_ics=args.ics, seed=args.seed,
-                                settings=settings, directions=dirs, backend=backend, progress=cb)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    r = global_continuation(system, name, values, base=base, box=box, n_ics=args.ics, seed=args.seed,
+                            settings=settings, directions=dirs, backend=backend, progress=cb)
     wall = time.monotonic() - t0
     tables = r.tables()
     text = "\n\n".join(t.format() for t in tables.values())

@@ -94,11 +94,17 @@ class GearContext:
         g = self.pair
         return g.static_force_N(self.torque_Nm) / (g.stiffness_N_per_m * g.ste_amplitude_m)
 
+    @property
+    def backlash_scale_m(self) -> float:
+        """The backlash parameter times b [m]: em (it is fe = em / b) or F / k0 (fav = F / (k0 b))."""
+        g = self.pair
+        if self.backlash_param == "fe":
+            return g.ste_amplitude_m
+        return g.static_force_N(self.torque_Nm) / g.stiffness_N_per_m
+
     def half_backlash_um(self, values: np.ndarray) -> np.ndarray:
         """b [µm] of the backlash parameter's values: em / fe, or F / (k0 fav)."""
-        g = self.pair
-        num = g.ste_amplitude_m if self.backlash_param == "fe" else g.static_force_N(self.torque_Nm) / g.stiffness_N_per_m
-        return num / np.asarray(values, dtype=np.float64) * 1e6
+        return self.backlash_scale_m / np.asarray(values, dtype=np.float64) * 1e6
 
     def model_values(self, flag: str, values: Sequence[float]) -> tuple[str, np.ndarray]:
         """A physical axis (``flag`` rpm, torque or backlash_um) as (parameter, dimensionless values)."""
@@ -106,9 +112,7 @@ class GearContext:
         if flag == "rpm":
             return "omega", np.asarray(g.omega_at(v), dtype=np.float64)
         if flag == "backlash_um":
-            name = self.backlash_param
-            num = g.ste_amplitude_m if name == "fe" else g.static_force_N(self.torque_Nm) / g.stiffness_N_per_m
-            return name, num / (v * 1e-6 / 2.0)
+            return self.backlash_param, self.backlash_scale_m / (v * 1e-6 / 2.0)
         if self.backlash_sweep and self.backlash_param == "fe":
             return "load_ratio", v / g.base_radius_m / (g.stiffness_N_per_m * g.ste_amplitude_m)
         return "fav", np.asarray(g.fav_at(v, self.backlash_um), dtype=np.float64)
@@ -188,16 +192,14 @@ class GearContext:
             out.append(new)
         return out
 
-    def view(self, result: Any, pairs: Sequence[tuple[str, str]] = (("values", "param_name"),)) -> Any:
-        """A copy of a result dataclass for plotting: each (values field, name field) against the
-        physical axis of that parameter, labelled in its unit."""
+    def view(self, result: Any) -> Any:
+        """A copy of a result dataclass for plotting: its ``values`` (of ``param_name``), or a map's
+        ``values1``/``values2`` (of ``names``), against the physical axis of that parameter, labelled in its unit."""
         changes: dict[str, Any] = {}
         names = {f.name for f in fields(result)}
-        for vals, name in pairs:
-            if name in names:  # one name field
-                a = self.axis(getattr(result, name))
-                if a:
-                    changes[vals], changes[name] = a.to_physical(np.asarray(getattr(result, vals))), a.label
+        a = self.axis(result.param_name) if "param_name" in names else None
+        if a:
+            changes["values"], changes["param_name"] = a.to_physical(np.asarray(result.values)), a.label
         if "names" in names:  # a map: names (p1, p2), values1, values2
             labels = list(result.names)
             for k, vals in enumerate(("values1", "values2")):
@@ -235,10 +237,7 @@ def _gear_context(args: argparse.Namespace, system_name: str, rpm_list: bool) ->
         return None
     if system_name != "gear_pair":
         raise UsageError(f"--gear describes a gear pair, not the system {system_name!r}")
-    try:
-        pair = load_gear_pair(path, tables=cli_tables(args))
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    pair = load_gear_pair(path, tables=cli_tables(args))
     for flag, name, low in (("--rpm", "rpm", 0.0), ("--torque", "torque", None), ("--backlash-um", "backlash_um", 0.0)):
         vs = _values(args, name)
         if len(vs) > 2 and not (rpm_list and name == "rpm"):
@@ -282,15 +281,19 @@ def physical_axis(args: argparse.Namespace, ctx: GearContext | None, param: str 
     return name, values
 
 
+def add_sampling_argument(p: argparse._ActionsContainer, h: str = "h") -> None:
+    """``--gear FILE`` of the closed-loop verbs, for :func:`sampling_lines` (``h``: which sample step)."""
+    p.add_argument("--gear", default=None, metavar="FILE",
+                   help=f"a gear file (docs/units.md): also print the real sample rate of {h} for that gear pair "
+                        "and its ratio to the mesh frequency and its harmonics (a warning if it cannot resolve them)")
+
+
 def sampling_lines(path: str | None, h: float, omegas: Sequence[float]) -> list[str]:
     """With a gear file: per mesh frequency ω, the real sample rate of h and its ratio to the mesh
     frequency and its harmonics, and a 'warning: ...' line for a rate that cannot resolve it; [] without."""
     if path is None:
         return []
-    try:
-        pair = load_gear_pair(path)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    pair = load_gear_pair(path)
     lines = [f"physical time ({pair.name}, omega0 = {pair.omega0:.6g} rad/s): a sample h = {h:g} is "
              f"{h / pair.omega0:.4g} s"]
     for w in omegas:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from gear_sim.cli.common import UsageError
+from gear_sim.cli.common import UsageError, positive_int
 
 DESCRIPTION = ("Serve the loop's topics live to Foxglove (Foxglove WebSocket protocol on 127.0.0.1, no C++ "
                "bridge); open ws://127.0.0.1:PORT in Foxglove with the layout share/gear_sim/foxglove/gear_loop.json.")
@@ -16,7 +16,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="TCP port on 127.0.0.1 (default 8765, Foxglove's; 0: a free port, printed at start)")
     p.add_argument("--namespace", default="", metavar="NS",
                    help="the loop's namespace (e.g. /robot1): its relative topic names resolve in it")
-    p.add_argument("--queue-depth", type=int, default=1000, metavar="N", help="subscription depth per topic")
+    p.add_argument("--queue-depth", type=positive_int("--queue-depth"), default=1000, metavar="N",
+                   help="subscription depth per topic")
     p.add_argument("--status-interval", type=float, default=5.0, metavar="S",
                    help="a status line every S seconds (default 5)")
     p.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None,
@@ -26,8 +27,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be in 0..65535, got {args.port}")
-    if args.queue_depth < 1:
-        raise UsageError(f"--queue-depth must be >= 1, got {args.queue_depth}")
     if not args.status_interval > 0:
         raise UsageError(f"--status-interval must be > 0, got {args.status_interval}")
     ros_args = ["--ros-args", *args.ros_args] if args.ros_args is not None else []

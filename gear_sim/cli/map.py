@@ -9,12 +9,12 @@ import numpy as np
 from gear_sim.analysis.maps import DEFAULT_TILE, MapSettings, map_blocks, parameter_map, write_csv
 from gear_sim.analysis.table import write_blocks
 from gear_sim.analysis.orbit import SweepSettings
-from gear_sim.cli.attractorargs import (add_output_arguments, add_search_arguments, add_system_arguments, box_of,
-                                        resolve_params, settings_of)
+from gear_sim.cli.attractorargs import (add_search_arguments, add_system_arguments, box_of, resolve_params,
+                                        settings_of)
 from gear_sim.cli.gearargs import AXIS_FLAGS, gear_context
 from gear_sim.cli.common import UsageError, finite_float, output_dir, positive_int
-from gear_sim.cli.sweepargs import backend_of, progress_for, write_json
-from gear_sim.params import ParameterError
+from gear_sim.cli.sweepargs import add_output_arguments, progress_for, write_json
+from gear_sim.execution import backend_from_args
 from gear_sim.plotting import plot_parameter_map
 
 DESCRIPTION = ("Two-parameter map (e.g. omega x fe): per cell the motion class (period-n, quasi-periodic, "
@@ -85,21 +85,15 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--p1 and --p2 must differ, got {args.p1!r} twice")
     v1 = np.linspace(*args.range1, args.num1)
     v2 = np.linspace(*args.range2, args.num2)
-    try:
-        settings = MapSettings(sweep=SweepSettings(args.steps_per_period, args.transient, min(args.record, args.periods),
-                                                   args.periods),
-                               n_ics=args.ics, box=box_of(args), seed=args.seed, search=settings_of(args), tile=args.tile)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    backend = backend_of(args)
+    settings = MapSettings(sweep=SweepSettings(args.steps_per_period, args.transient, min(args.record, args.periods),
+                                               args.periods),
+                           n_ics=args.ics, box=box_of(args), seed=args.seed, search=settings_of(args), tile=args.tile)
+    backend = backend_from_args(args)
     out = output_dir(args.out)
-    bar, cb = progress_for(args, len(v1) * len(v2), f"map {args.p1} x {args.p2}")
+    cb = progress_for(args, len(v1) * len(v2), f"map {args.p1} x {args.p2}")
     t0 = time.monotonic()
-    try:
-        m = parameter_map(system, args.p1, v1, args.p2, v2, folder=out, base=base, settings=settings,
-                          backend=backend, restart=args.restart, progress=cb)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    m = parameter_map(system, args.p1, v1, args.p2, v2, folder=out, base=base, settings=settings,
+                      backend=backend, restart=args.restart, progress=cb)
     wall = time.monotonic() - t0
     if args.figures:
         plot_parameter_map(gear.view(m) if gear else m, out / "map.png")

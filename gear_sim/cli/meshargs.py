@@ -28,10 +28,6 @@ def add_table_arguments(p: argparse.ArgumentParser) -> None:
                       help="hold the tables as periodic cubic splines resampled on M points instead")
 
 
-def tables_given(args: argparse.Namespace) -> bool:
-    return getattr(args, "mesh_table", None) is not None or getattr(args, "ste_table", None) is not None
-
-
 def cli_tables(args: argparse.Namespace) -> dict[str, Path]:
     """The tables of ``--mesh-table``/``--ste-table`` as kind -> path (they replace a gear file's)."""
     return {kind: Path(v) for kind, v in (("stiffness", getattr(args, "mesh_table", None)),

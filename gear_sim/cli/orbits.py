@@ -13,9 +13,9 @@ from gear_sim.analysis.orbits import ContinuationSettings
 from gear_sim.analysis.shooting import ShootingError, ShootingSettings
 from gear_sim.cli.attractorargs import add_system_arguments, resolve_params
 from gear_sim.cli.gearargs import gear_context, physical_axis
-from gear_sim.cli.common import UsageError, add_figures_argument, output_dir, positive_float, positive_int
-from gear_sim.cli.sweepargs import add_param_argument, backend_of, param_of
-from gear_sim.execution import Backend, add_backend_arguments
+from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
+from gear_sim.cli.sweepargs import add_output_arguments, add_param_argument, param_of
+from gear_sim.execution import Backend, backend_from_args
 from gear_sim.params import ParameterError
 
 DESCRIPTION = ("Periodic orbits by shooting (Newton on the stroboscopic map with the monodromy matrix, kink "
@@ -68,10 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="values of NAME along each two-parameter curve (default 100)")
     p.add_argument("--map", default=None, metavar="FOLDER",
                    help="a finished 'gear-sim map' folder over the same two parameters to draw the curves over")
-    add_backend_arguments(p)
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
-    add_figures_argument(p)
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p, formats=False)
 
 
 def _progress(args: argparse.Namespace):
@@ -100,14 +97,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"the start value {name} = {base[name]:g} is outside --to [{lo:g}, {hi:g}]")
     if args.ds > args.ds_max:
         raise UsageError(f"--ds must be <= --ds-max = {args.ds_max:g}, got {args.ds:g}")
-    try:
-        for v in (lo, hi):
-            system.param_vector(base, **{name: v})
-        shooting = ShootingSettings(steps_per_period=args.steps_per_period, locate_kinks=not args.no_kinks)
-        settings = ContinuationSettings(ds=args.ds, ds_max=args.ds_max, max_points=args.max_points,
-                                        locate_tol=args.locate_tol, ds_min=min(1e-6, args.ds))
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    for v in (lo, hi):
+        system.param_vector(base, **{name: v})
+    shooting = ShootingSettings(steps_per_period=args.steps_per_period, locate_kinks=not args.no_kinks)
+    settings = ContinuationSettings(ds=args.ds, ds_max=args.ds_max, max_points=args.max_points,
+                                    locate_tol=args.locate_tol, ds_min=min(1e-6, args.ds))
     curve_spec = _curve_spec(args, system, name, base)
     param_map = None
     if args.map is not None:
@@ -119,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         if curve_spec is None or set(param_map.names) != {name, curve_spec[0]}:
             raise UsageError(f"--map {args.map}: its parameters {list(param_map.names)} are not --param and "
                              f"--fold-curve's NAME")
-    backend = backend_of(args) if (args.workers or args.scheduler or args.dask) else Backend("serial")
+    backend = backend_from_args(args) if (args.workers or args.scheduler or args.dask) else Backend("serial")
     out = output_dir(args.out)
     progress = _progress(args)
     t0 = time.monotonic()

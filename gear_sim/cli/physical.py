@@ -6,7 +6,7 @@ import json
 
 from gear_sim.cli.common import UsageError
 from gear_sim.cli.gearargs import add_gear_arguments, gear_context
-from gear_sim.params import ParameterError, from_physical
+from gear_sim.params import from_physical
 
 DESCRIPTION = ("Convert physical gear pair quantities (SI units), or a gear file (--gear FILE, docs/units.md), "
                "to the dimensionless model: prints xi, k1, fe, fav, omega, the natural frequency omega0 "
@@ -43,10 +43,7 @@ def run(args: argparse.Namespace) -> int:
         missing = [f"--{name}" for name, _ in FIELDS if getattr(args, name) is None]
         if missing:
             raise UsageError(f"missing {' '.join(missing)} (or give --gear FILE)")
-        try:
-            nd = from_physical(**{name: getattr(args, name) for name, _ in FIELDS})
-        except ParameterError as exc:
-            raise UsageError(str(exc)) from None
+        nd = from_physical(**{name: getattr(args, name) for name, _ in FIELDS})
         extra = {}
     out = nd.params.to_dict() | {"omega0": nd.omega0, "time_scale_s": nd.time_scale,
                                  "equivalent_mass_kg": nd.equivalent_mass, "mean_force_N": nd.mean_force} | extra

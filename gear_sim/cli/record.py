@@ -1,24 +1,9 @@
 """``ros2 run gear_sim record`` / ``gear-record``: record ROS 2 topics to one MCAP file.
 
-The recorder node (:mod:`gear_sim.transport.recorder`) subscribes to the
-chosen topics once they have publishers and writes them in rosbag2's MCAP
-format.  Default topics: the topic contract (:data:`gear_sim.contract.TOPIC_NAMES`),
-relative to the node's namespace, so ``--ros-args -r __ns:=/robot`` records
-``/robot/gear/...``.
-
-Each topic's middleware sample pool holds ``--queue-depth`` samples from the
-start (:mod:`gear_sim.transport.reader_pools`, Fast DDS profiles written before ROS
-starts; ``--no-preallocate`` turns it off), so a stalled recorder's backlog
-does not grow its memory.
-
-SIGINT / SIGTERM: stop, take what is still queued, finish the file,
-rename ``FILE.mcap.part`` to ``FILE.mcap`` and write rosbag2's
-``metadata.yaml`` beside it (unless the folder holds another bag's);
-per-topic counts are printed.  Messages are written in log-time order
-(see :mod:`gear_sim.storage.ordering`).
-Exit status (docs/recording.md, "Exit status"): 0 on success, 2 for bad
-arguments or an output that exists, 1 if the file cannot be created or
-written (disk full, I/O error: the ``.part`` is left for ``gear-sim recover``).
+Parses the arguments, preallocates the readers' sample pools (:mod:`gear_sim.transport.reader_pools`) and
+runs the recorder node (:mod:`gear_sim.transport.recorder`) into a
+:class:`~gear_sim.storage.writer.McapSessionWriter`.  What is written, the stop on SIGINT/SIGTERM and the
+exit status (0; 2 for bad arguments or an output that exists; 1 if the file cannot be written): docs/recording.md.
 """
 from __future__ import annotations
 

@@ -1,13 +1,8 @@
 """``gear-sim recover FILE.mcap.part`` / ``ros2 run gear_sim recover FILE.mcap.part``.
 
-Turns a recording cut off by a crash or a kill (no summary, no footer, a
-partly written last chunk), or a file with damaged chunks, into a valid MCAP
-file holding every intact chunk, and says which byte ranges were skipped:
-see :mod:`gear_sim.storage.recover`.
-
-Exit status (docs/recording.md, "Exit status"): 0 when a valid file was
-written, 2 for an input it cannot recover (missing, not MCAP, no complete
-message) or an output that exists, 1 if writing the output fails.
+A valid MCAP file of every intact chunk of a cut-off or damaged recording (:mod:`gear_sim.storage.recover`),
+and what was skipped.  Exit status (docs/recording.md): 0 when a valid file was written, 2 for an input it
+cannot recover or an output that exists, 1 if writing the output fails.
 """
 from __future__ import annotations
 
@@ -38,18 +33,15 @@ def run(args: argparse.Namespace) -> int:
     from gear_sim.storage.recover import RecoveryError, RecoveryInputError, default_output, recover
 
     output = args.output or default_output(args.part)
-    progress = None
-    bar: list[Progress] = []
-    if not args.quiet:
-        def progress(done: int, total: int) -> None:
-            if total < PROGRESS_MIN_BYTES:
-                return
+    bar: list[Progress] = []  # made at the first report of a file large enough to show it
+
+    def progress(done: int, total: int) -> None:
+        if total >= PROGRESS_MIN_BYTES:
             if not bar:
                 bar.append(Progress(total, "recover (bytes)"))
-            p = bar[0]
-            p.update(done - p.done)
+            bar[0].update(done - bar[0].done)
     try:
-        res = recover(args.part, output, overwrite=args.overwrite, progress=progress)
+        res = recover(args.part, output, overwrite=args.overwrite, progress=None if args.quiet else progress)
     except RecoveryError as exc:
         print(f"recover: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, RecoveryInputError) else 1

@@ -1,19 +1,8 @@
 """``ros2 run gear_sim replay FILE`` / ``gear-replay FILE``: republish a recorded session.
 
-Publishes the recorded (serialized) messages on their topics with their
-recorded spacing (log times; or publish times, ``--message-order sent``, as
-``ros2 bag play``), optionally faster or slower (``--rate``), from
-an offset into the recording (``--start-offset``), for some topics only
-(``--topics``), repeatedly (``--loop``).  Each topic's publisher uses the QoS
-the recording says its publishers offered (``offered_qos_profiles``, adapted
-as rosbag2's player does).  ``--clock [HZ]`` publishes the recording time on
-``/clock`` (as ``ros2 bag play --clock``); the recorded ``/clock`` topic is
-then not republished, so that there is one clock source.
-
-Exit status (docs/recording.md, "Exit status"): 0 when done (or stopped by
-SIGINT/SIGTERM), 2 for bad arguments or a file that is missing, cut off or
-damaged (also when the damage is found while playing), 1 for a failure while
-running (no subscribers within ``--wait-timeout``, ROS not starting).
+Parses the arguments, reads the summary and plans the topics, then runs the player node
+(:mod:`gear_sim.transport.player`).  Options, timing and the exit status (0; 2 for bad arguments or a file
+that is missing, cut off or damaged; 1 for a failure while running): docs/recording.md.
 """
 from __future__ import annotations
 
@@ -21,7 +10,7 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
-from gear_sim.cli.common import positive_float
+from gear_sim.cli.common import positive_float, positive_int
 from gear_sim.storage.reader import BagReadError, read_summary
 from gear_sim.transport.playback import MESSAGE_ORDERS, READ_AHEAD
 
@@ -40,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", type=positive_float("--clock"), nargs="?", const=40.0, default=None,
                    metavar="HZ", help="publish the recording time on /clock, HZ times per second "
                                       "(default 40 when given); the recorded /clock is then not replayed")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+    p.add_argument("--wait-for-subscribers", type=positive_int("--wait-for-subscribers", 0), default=0, metavar="N",
                    help="before playing, wait until every replayed topic has at least N matched "
                         "subscriptions (default 0: do not wait; DDS discovery can take a second or two)")
     p.add_argument("--wait-timeout", type=positive_float("--wait-timeout"), default=30.0, metavar="S",
@@ -53,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="received (default): in the order and with the spacing of the log (receive) times, as "
                         "the recorder got them; sent: of the publish times, as the publishers sent them (what "
                         "a controller fed a replay needs, where a recorder got some messages late)")
-    p.add_argument("--read-ahead-queue-size", type=int, default=READ_AHEAD, metavar="N",
+    p.add_argument("--read-ahead-queue-size", type=positive_int("--read-ahead-queue-size"), default=READ_AHEAD,
+                   metavar="N",
                    help=f"--message-order sent: messages read ahead to sort them (>= 1; default {READ_AHEAD})")
     p.add_argument("--quiet", action="store_true", help="no status lines, only the final summary")
     return p
@@ -66,13 +56,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     enable_stack_dumps()
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.wait_for_subscribers < 0:
-        parser.error(f"--wait-for-subscribers must be >= 0, got {args.wait_for_subscribers}")
-    if args.read_ahead_queue_size < 1:
-        parser.error(f"--read-ahead-queue-size must be >= 1, got {args.read_ahead_queue_size}")
-
+    args = build_parser().parse_args(argv)
     try:
         summary = read_summary(args.file)
     except BagReadError as exc:

@@ -10,7 +10,8 @@ from gear_sim.analysis.response import REPRESENTATIVE_OMEGAS, representative_res
 from gear_sim.analysis.table import write_rows
 from gear_sim.cli.common import UsageError, output_dir, positive_int
 from gear_sim.cli.gearargs import add_gear_arguments, gear_context
-from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, progress_for, resolve_system, write_json
+from gear_sim.cli.sweepargs import (add_output_arguments, add_system_arguments, progress_for, resolve_system,
+                                   write_json)
 from gear_sim.params import GearParams, ParameterError
 from gear_sim.plotting import plot_responses
 
@@ -27,9 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--periods", type=positive_int("--periods"), default=100,
                    help="periods recorded after the transient (default 100)")
     add_gear_arguments(p)
-    p.add_argument("--out", default="results/response", help="output folder")
-    add_format_argument(p)
-    p.add_argument("--quiet", action="store_true")
+    add_output_arguments(p, "results/response", backend=False)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         if not w > 0:
             raise UsageError(f"--omega must be > 0, got {w:g}")
     out = output_dir(args.out)
-    bar, cb = progress_for(args, len(args.omega), "responses")
+    cb = progress_for(args, len(args.omega), "responses")
     rs = representative_responses(system, args.omega, base=base, x0=args.x0,
                                   steps_per_period=args.steps_per_period, n_transient=args.transient,
                                   n_periods=args.periods, progress=cb)

@@ -12,8 +12,7 @@ from gear_sim.analysis.speed_sweep import QUANTITIES, SpeedRun, SpeedSweep, spee
 from gear_sim.analysis.table import Column, write_table
 from gear_sim.cli.common import UsageError, output_dir, positive_float, positive_int
 from gear_sim.cli.gearargs import add_gear_arguments, gear_context
-from gear_sim.cli.sweepargs import add_format_argument, add_system_arguments, resolve_system, write_json
-from gear_sim.params import ParameterError
+from gear_sim.cli.sweepargs import add_output_arguments, add_system_arguments, resolve_system, write_json
 from gear_sim.speedplot import SpeedAxes, plot_speed_sweep
 
 DESCRIPTION = ("Run-up / run-down speed sweep as a test rig does it: the forcing frequency steps up through "
@@ -40,9 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a step is a jump if DTE peak-to-peak changes by more than this fraction of its range "
                         "(default 0.2)")
     p.add_argument("--no-causes", action="store_true", help="do not continue the orbits to find the jumps' causes")
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
-    add_format_argument(p)
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p, backend=False)
 
 
 def sweep_columns(param: str, runs: Sequence[SpeedRun]) -> list[Column]:
@@ -156,13 +153,10 @@ def compute(args: argparse.Namespace) -> tuple[SpeedSweep, Physical | None, Path
     values = _check_range("--omega", args.omega or (0.5, 0.9), args.num) if ph is None else ph.pair.omega_at(ph.rpm)
     out = output_dir(args.out)
     progress = None if args.quiet else (lambda line: print(line, flush=True))
-    try:
-        r = speed_sweep(system, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
-                        n_first=args.transient, n_transient=args.settle, n_record=args.record,
-                        jump_fraction=args.jump_fraction, causes=not args.no_causes, progress=progress,
-                        static_force=base.get("fav"))  # the gear pair's, with or without tables
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    r = speed_sweep(system, values, base=base, x0=args.x0, steps_per_period=args.steps_per_period,
+                    n_first=args.transient, n_transient=args.settle, n_record=args.record,
+                    jump_fraction=args.jump_fraction, causes=not args.no_causes, progress=progress,
+                    static_force=base.get("fav"))  # the gear pair's, with or without tables
     for line in report(r, None if ph is None else ph.at):
         print(line)
     return r, ph, out

@@ -6,14 +6,14 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from gear_sim.cli.common import Progress, UsageError, add_figures_argument, output_dir, positive_int
 from gear_sim.cli.gearargs import GearContext, add_gear_arguments, gear_context, physical_axis
-from gear_sim.cli.meshargs import add_table_arguments, resolve_table_system, tables_given
-from gear_sim.execution import Backend, BackendError, add_backend_arguments, backend_from_args
+from gear_sim.cli.meshargs import add_table_arguments, cli_tables, resolve_table_system
+from gear_sim.execution import Backend, add_backend_arguments, backend_from_args
 from gear_sim.params import GEAR_PARAMETERS, GearParams, ParameterError
 from gear_sim.spec import defaults_text
 from gear_sim.analysis.catalog import get_system
@@ -33,11 +33,16 @@ def parse_assignment(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--set {name}: value must be a number, got {value!r}") from None
 
 
-def add_system_arguments(p: argparse.ArgumentParser) -> None:
+def add_model_arguments(p: argparse.ArgumentParser, set_help: str, exclude: tuple[str, ...] = ()) -> None:
+    """``--system`` and ``--set NAME=VALUE`` (``set_help``, then the gear pair's defaults but ``exclude``)."""
     p.add_argument("--system", default="gear_pair", help="gear_pair (default), duffing or linear_oscillator")
-    p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[],
-                   metavar="NAME=VALUE", help="a parameter other than the swept one, e.g. --set xi=0.05 "
-                   f"(gear pair defaults: {defaults_text(GEAR_PARAMETERS, exclude=('omega',))})")
+    p.add_argument("--set", dest="sets", action="append", type=parse_assignment, default=[], metavar="NAME=VALUE",
+                   help=f"{set_help} (gear pair defaults: {defaults_text(GEAR_PARAMETERS, exclude=exclude)})")
+
+
+def add_system_arguments(p: argparse.ArgumentParser) -> None:
+    """The system, its parameters but the swept one, the start and the integration of the sweep verbs."""
+    add_model_arguments(p, "a parameter other than the swept one, e.g. --set xi=0.05", exclude=("omega",))
     p.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"), default=None,
                    help="initial state (default for the gear pair: 1.2 0)")
     p.add_argument("--steps-per-period", type=positive_int("--steps-per-period", 4), default=400,
@@ -57,10 +62,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser, *, default_num: int = 1000) 
     p.add_argument("--record", type=positive_int("--record"), default=100,
                    help="periods recorded on the section (default 100)")
     add_gear_arguments(p)
-    add_backend_arguments(p)
-    p.add_argument("--out", default="results", help="output folder (default ./results)")
-    add_format_argument(p)
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_output_arguments(p)
 
 
 def add_lyapunov_arguments(p: argparse.ArgumentParser, periods_help: str) -> None:
@@ -69,19 +71,12 @@ def add_lyapunov_arguments(p: argparse.ArgumentParser, periods_help: str) -> Non
     p.add_argument("--periods", type=positive_int("--periods"), default=300, help=f"{periods_help} (default 300)")
 
 
-def backend_of(args: argparse.Namespace) -> Backend:
-    """The execution backend of ``--workers/--scheduler/--dask`` (UsageError if inconsistent)."""
-    try:
-        return backend_from_args(args)
-    except BackendError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
     """The system and its parameters of ``--system``, ``--gear`` (its operating point), the mesh tables
-    (of the flags or of the gear file) and ``--set``: UsageError naming a bad one."""
+    (of the flags or of the gear file) and ``--set``: UsageError (or the ParameterError of an unknown
+    system or gear file) naming a bad one."""
     gear = gear_context(args, args.system) if getattr(args, "gear", None) is not None else None
-    tabled = tables_given(args) or (gear is not None and (gear.pair.stiffness_table or gear.pair.ste_table))
+    tabled = bool(cli_tables(args)) or (gear is not None and (gear.pair.stiffness_table or gear.pair.ste_table))
     if gear is not None and gear.backlash_sweep and gear.backlash_param == "fe":
         if tabled:
             raise UsageError("--backlash-um as an axis moves fe and fav together; with mesh tables it is not "
@@ -89,10 +84,7 @@ def resolve_system(args: argparse.Namespace) -> tuple[Any, dict[str, float]]:
         return _with_sets(args, GEAR_PAIR_BACKLASH, params_of(gear.params.to_dict(), gear.load_ratio))
     if tabled:
         return resolve_table_system(args, gear)
-    try:
-        system = get_system(args.system)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
+    system = get_system(args.system)
     base = dict(zip(system.param_names, system.defaults))
     gear = gear_context(args, system.name)
     if gear is not None:
@@ -161,12 +153,19 @@ def param_of(args: argparse.Namespace, system: Any) -> str:
     return name
 
 
-def add_format_argument(p: argparse.ArgumentParser) -> None:
-    """``--format``: the file format of the result tables."""
-    p.add_argument("--format", choices=FORMATS, default="csv",
-                   help="result tables as csv (default) or parquet (the float64 values unrounded, with types: "
-                        "smaller and faster to load for large results)")
+def add_output_arguments(p: argparse.ArgumentParser, default_out: str = "results", *, backend: bool = True,
+                         formats: bool = True) -> None:
+    """The execution backend (``backend``: ``--workers/--scheduler/--dask``), ``--out``, ``--format``
+    (``formats``: the file format of the result tables), ``--no-figures`` and ``--quiet``."""
+    if backend:
+        add_backend_arguments(p)
+    p.add_argument("--out", default=default_out, help=f"output folder (default ./{default_out})")
+    if formats:
+        p.add_argument("--format", choices=FORMATS, default="csv",
+                       help="result tables as csv (default) or parquet (the float64 values unrounded, with types: "
+                            "smaller and faster to load for large results)")
     add_figures_argument(p)
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 @dataclass
@@ -199,12 +198,13 @@ def sweep_of(args: argparse.Namespace) -> Sweep:
     """The sweep of a sweep verb's arguments (UsageError if they are inconsistent); creates --out."""
     system, base = resolve_system(args)
     name, values = sweep_values(args, system, base)
-    return Sweep(system, base, name, values, backend_of(args), output_dir(args.out), gear_context(args, system.name))
+    return Sweep(system, base, name, values, backend_from_args(args), output_dir(args.out),
+                 gear_context(args, system.name))
 
 
 def timed_lyapunov_sweep(args: argparse.Namespace, s: Sweep, label: str) -> tuple[OrbitDiagram, float]:
     """The exponents (and section points) over the sweep, with a progress bar; (diagram, wall time s)."""
-    bar, cb = progress_for(args, len(s.values), f"{label} over {s.name}")
+    cb = progress_for(args, len(s.values), f"{label} over {s.name}")
     t0 = time.monotonic()
     d = lyapunov_sweep(s.system, s.name, s.values, base=s.base, x0=args.x0, steps_per_period=args.steps_per_period,
                        n_transient=args.transient, n_periods=args.periods, n_record=min(args.record, args.periods),
@@ -212,11 +212,9 @@ def timed_lyapunov_sweep(args: argparse.Namespace, s: Sweep, label: str) -> tupl
     return d, time.monotonic() - t0
 
 
-def progress_for(args: argparse.Namespace, total: int, label: str):
-    if args.quiet:
-        return None, None
-    bar = Progress(total, label)
-    return bar, bar.update
+def progress_for(args: argparse.Namespace, total: int, label: str) -> Callable[[int], None] | None:
+    """The progress callback (``n`` more done) of a bar on stderr, or None with ``--quiet``."""
+    return None if args.quiet else Progress(total, label).update
 
 
 def write_json(path, obj: Any) -> None:
