@@ -71,12 +71,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_output_arguments(p, formats=False)
 
 
-def _progress(args: argparse.Namespace):
-    if args.quiet:
-        return None
-    return lambda line: print(f"orbits: {line}", file=sys.stderr, flush=True)
-
-
 def run(args: argparse.Namespace) -> int:
     system, base = resolve_params(args)
     gear = gear_context(args, system.name)
@@ -115,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
                              f"--fold-curve's NAME")
     backend = backend_from_args(args) if (args.workers or args.scheduler or args.dask) else Backend("serial")
     out = output_dir(args.out)
-    progress = _progress(args)
+    progress = None if args.quiet else (lambda line: print(f"orbits: {line}", file=sys.stderr, flush=True))
     t0 = time.monotonic()
     try:
         branches = orbit_branches(system, name, (lo, hi), params=base, x0=args.x0, period=args.period,
