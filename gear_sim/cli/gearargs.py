@@ -281,10 +281,11 @@ def physical_axis(args: argparse.Namespace, ctx: GearContext | None, param: str 
     return name, values
 
 
-def add_sampling_argument(p: argparse._ActionsContainer, h: str = "h") -> None:
-    """``--gear FILE`` of the closed-loop verbs, for :func:`sampling_lines` (``h``: which sample step)."""
+def add_sampling_argument(p: argparse._ActionsContainer, step: str = "h") -> None:
+    """``--gear FILE`` of the closed-loop verbs, for :func:`sampling_lines` (``step``: which sample step, in
+    the help text)."""
     p.add_argument("--gear", default=None, metavar="FILE",
-                   help=f"a gear file (docs/units.md): also print the real sample rate of {h} for that gear pair "
+                   help=f"a gear file (docs/units.md): also print the real sample rate of {step} for that gear pair "
                         "and its ratio to the mesh frequency and its harmonics (a warning if it cannot resolve them)")
 
 
