@@ -87,13 +87,17 @@ def _run(args: list[str], cwd: Path, env: dict) -> tuple[int, str]:
     return r.returncode, r.stderr
 
 
-def _check(args: list[str], needle: str, cwd: Path, env: dict) -> None:
-    rc, err = _run(args, cwd, env)
+def _assert_refused(rc: int, err: str, needle: str, cwd: Path) -> None:
+    """Exit status 2, the last line of stderr naming the problem, no traceback, nothing left in ``cwd``."""
     lines = [line for line in err.strip().splitlines() if line.strip()]
     assert rc == 2, f"exit {rc}, expected 2:\n{err[-3000:]}"
     assert lines and needle in lines[-1], f"the last line should name the problem ({needle!r}):\n{err[-3000:]}"
     assert "Traceback" not in err, err[-3000:]
     assert not list(cwd.iterdir()), f"bad input left files behind: {sorted(p.name for p in cwd.iterdir())}"
+
+
+def _check(args: list[str], needle: str, cwd: Path, env: dict) -> None:
+    _assert_refused(*_run(args, cwd, env), needle, cwd)
 
 
 def _check_in_process(args: list[str], needle: str, cwd: Path, capfd) -> None:
@@ -102,11 +106,7 @@ def _check_in_process(args: list[str], needle: str, cwd: Path, capfd) -> None:
 
     run = {tuple(SIM): cli_run.gear_sim, tuple(ADRC): cli_run.gear_adrc}[tuple(args[:2])]
     r = run(args[2:], capfd, cwd=cwd)
-    lines = [line for line in r.stderr.strip().splitlines() if line.strip()]
-    assert r.returncode == 2, f"exit {r.returncode}, expected 2:\n{r.stderr[-3000:]}"
-    assert lines and needle in lines[-1], f"the last line should name the problem ({needle!r}):\n{r.stderr[-3000:]}"
-    assert "Traceback" not in r.stderr, r.stderr[-3000:]
-    assert not list(cwd.iterdir()), f"bad input left files behind: {sorted(p.name for p in cwd.iterdir())}"
+    _assert_refused(r.returncode, r.stderr, needle, cwd)
 
 
 #: the commands run as processes, as a user runs them: the exit status is the process's
