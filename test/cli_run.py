@@ -9,17 +9,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-from dataclasses import dataclass
 from pathlib import Path
+from subprocess import CompletedProcess
 from typing import Callable, Sequence
 
-
-@dataclass
-class Ran:
-    """What a command gave back: its exit status and what it printed (as ``subprocess.run`` names them)."""
-    returncode: int
-    stdout: str
-    stderr: str
+#: what a command gave back, named as ``subprocess.run`` names it (returncode, stdout, stderr)
+Ran = CompletedProcess
 
 
 def run_main(main: Callable[[Sequence[str]], int], argv: Sequence[str], capfd, cwd: Path | str | None = None) -> Ran:
@@ -37,7 +32,7 @@ def run_main(main: Callable[[Sequence[str]], int], argv: Sequence[str], capfd, c
     out, err = capfd.readouterr()
     if isinstance(status, str):  # sys.exit("message"): the interpreter prints it and exits 1
         err, status = err + status + "\n", 1
-    return Ran(0 if status is None else int(status), out, err)
+    return CompletedProcess(list(argv), 0 if status is None else int(status), out, err)
 
 
 def gear_sim(argv: Sequence[str], capfd, cwd: Path | str | None = None) -> Ran:
