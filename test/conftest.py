@@ -105,6 +105,22 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
 
 
 @pytest.fixture
+def sim_cli(capfd):
+    """``gear-sim ARGV`` run in this process (test/cli_run.py), from ``cwd``: a ``CompletedProcess``."""
+    import cli_run
+
+    return lambda *argv, cwd=None: cli_run.gear_sim(argv, capfd, cwd)
+
+
+@pytest.fixture
+def adrc_cli(capfd):
+    """``gear-adrc ARGV`` run in this process (test/cli_run.py): a ``CompletedProcess``."""
+    import cli_run
+
+    return lambda *argv, cwd=None: cli_run.gear_adrc(argv, capfd, cwd)
+
+
+@pytest.fixture
 def python_exe() -> str:
     return sys.executable
 

@@ -1,50 +1,40 @@
 """gear-sim report (gear_loop.cli.report): the table printed, the folder written, bad input refused."""
 from __future__ import annotations
 
-import pytest
 
-
-@pytest.fixture
-def _run_cli(capfd):
-    """``gear-sim ARGV`` run in this process (test/cli_run.py): its exit status and output."""
-    from cli_run import gear_sim
-
-    return lambda *argv, cwd=None: gear_sim(argv, capfd, cwd)
-
-
-def test_cli_prints_the_table_and_writes_the_folder(_run_cli, small, tmp_path):
+def test_cli_prints_the_table_and_writes_the_folder(sim_cli, small, tmp_path):
     d, path, res = small
     out = tmp_path / "rep"
-    r = _run_cli("report", str(path), "--out", str(out), "--quiet")
+    r = sim_cli("report", str(path), "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
     assert "controlled" in r.stdout and "uncontrolled" in r.stdout and "ptp_red" in r.stdout
     assert "loop latency" in r.stdout and (out / "report.md").is_file() and (out / "segments.png").is_file()
     assert r.stderr == ""
 
 
-def test_cli_bad_input_names_the_option(_run_cli, small, tmp_path):
+def test_cli_bad_input_names_the_option(sim_cli, small, tmp_path):
     d, path, res = small
-    r = _run_cli("report", str(tmp_path / "missing.mcap"))
+    r = sim_cli("report", str(tmp_path / "missing.mcap"))
     assert r.returncode == 2 and "missing.mcap: no such file" in r.stderr
     (tmp_path / "cut.mcap.part").write_bytes(b"\x89MCAP0\r\n")
-    r = _run_cli("report", str(tmp_path / "cut.mcap"))
+    r = sim_cli("report", str(tmp_path / "cut.mcap"))
     assert r.returncode == 2 and "gear-sim recover" in r.stderr
-    r = _run_cli("report", str(path), "--settle", "1000", "--out", str(tmp_path / "o"))
+    r = sim_cli("report", str(path), "--settle", "1000", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "--settle 1000" in r.stderr
-    r = _run_cli("report", str(path), "--control-on", "soon", "--out", str(tmp_path / "o"))
+    r = sim_cli("report", str(path), "--control-on", "soon", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "--control-on" in r.stderr
     # no scenario beside the file and no --omega: the error says to give --omega
     lone = tmp_path / "lone"
     lone.mkdir()
     (lone / "s.mcap").write_bytes(path.read_bytes())
-    r = _run_cli("report", str(lone / "s.mcap"))
+    r = sim_cli("report", str(lone / "s.mcap"))
     assert r.returncode == 2 and "--omega" in r.stderr
-    r = _run_cli("report", str(lone / "s.mcap"), "--omega", "1.6", "--control-on", "15", "--quiet")
+    r = sim_cli("report", str(lone / "s.mcap"), "--omega", "1.6", "--control-on", "15", "--quiet")
     assert r.returncode == 0, r.stderr
     assert "control on at t = 15 (given)" in r.stdout
 
 
-def test_cli_cut_off_file_one_line_error_and_no_report_folder(_run_cli, small, tmp_path):
+def test_cli_cut_off_file_one_line_error_and_no_report_folder(sim_cli, small, tmp_path):
     """A finished file cut in the middle (not a .part): one line naming the byte and the recover
     command, and no report/ folder (or --out folders) left behind; an existing folder is kept as it was."""
     import re
@@ -55,7 +45,7 @@ def test_cli_cut_off_file_one_line_error_and_no_report_folder(_run_cli, small, t
     cut = sess / "session.mcap"
     cut.write_bytes(data[:len(data) // 2])
     (sess / "scenario.yaml").write_bytes((d / "scenario.yaml").read_bytes())
-    r = _run_cli("report", str(cut), "--quiet")
+    r = sim_cli("report", str(cut), "--quiet")
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
@@ -63,12 +53,12 @@ def test_cli_cut_off_file_one_line_error_and_no_report_folder(_run_cli, small, t
     assert f"gear-sim recover {cut} -o FIXED.mcap" in lines[0]
     assert "opcode" not in lines[0] and "exceeds limit" not in lines[0]
     assert sorted(p.name for p in sess.iterdir()) == ["scenario.yaml", "session.mcap"]
-    r = _run_cli("report", str(cut), "--out", str(tmp_path / "a" / "b"), "--quiet")
+    r = sim_cli("report", str(cut), "--out", str(tmp_path / "a" / "b"), "--quiet")
     assert r.returncode == 2 and not (tmp_path / "a").exists()
     keep = tmp_path / "keep"
     keep.mkdir()
     (keep / "old.txt").write_text("mine")
-    r = _run_cli("report", str(cut), "--out", str(keep), "--quiet")
+    r = sim_cli("report", str(cut), "--out", str(keep), "--quiet")
     assert r.returncode == 2 and [p.name for p in keep.iterdir()] == ["old.txt"]
 
 

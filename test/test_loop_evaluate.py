@@ -106,17 +106,9 @@ def test_rerun_skips_missing_measurements():
     assert np.all(np.isfinite(r.z1[43:]))
 
 
-@pytest.fixture
-def _cli(capfd):
-    """``gear-adrc evaluate ARGV`` run in this process (test/cli_run.py): its exit status and output."""
-    from cli_run import gear_adrc
-
-    return lambda *argv: gear_adrc(["evaluate", *argv], capfd)
-
-
-def test_cli_table_json_png(_cli, recorded, tmp_path):
+def test_cli_table_json_png(adrc_cli, recorded, tmp_path):
     path, res = recorded
-    r = _cli(str(path), "--set", "beta3=7e4", "--out", str(tmp_path))
+    r = adrc_cli("evaluate", str(path), "--set", "beta3=7e4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "beta3 = 50000.0 -> 70000.0" in r.stdout
     assert "re-tuned" in r.stdout and "recorded controller" in r.stdout
@@ -129,11 +121,11 @@ def test_cli_table_json_png(_cli, recorded, tmp_path):
     np.testing.assert_array_equal(z["run0_z1"], res.z1)
 
 
-def test_cli_bad_input(_cli, recorded, tmp_path):
+def test_cli_bad_input(adrc_cli, recorded, tmp_path):
     path, res = recorded
-    r = _cli(str(path), "--set", "beta9=1", "--out", str(tmp_path))
+    r = adrc_cli("evaluate", str(path), "--set", "beta9=1", "--out", str(tmp_path))
     assert r.returncode == 2 and "--set beta9" in r.stderr
-    r = _cli(str(path), "--set", "beta3=1e7", "--out", str(tmp_path))
+    r = adrc_cli("evaluate", str(path), "--set", "beta3=1e7", "--out", str(tmp_path))
     assert r.returncode == 2 and "unstable" in r.stderr and "beta" in r.stderr
-    r = _cli(str(tmp_path / "none.mcap"))
+    r = adrc_cli("evaluate", str(tmp_path / "none.mcap"))
     assert r.returncode == 2 and "none.mcap: no such file" in r.stderr

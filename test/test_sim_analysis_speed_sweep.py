@@ -98,18 +98,9 @@ def test_bad_arguments_name_themselves(kw, word):
         speed_sweep(GEAR_PAIR, args.pop("values"), **args)
 
 
-@pytest.fixture
-def run_cli(capfd):
-    """``gear-sim speed-sweep ARGS`` run in this process (test/cli_run.py): its exit status and output."""
-    from cli_run import run_main
-    from gear_sim.cli import main
-
-    return lambda *args: run_main(main, ["speed-sweep", *args], capfd)
-
-
-def test_cli_prints_the_jumps_and_writes_figure_table_and_json(run_cli, tmp_path):
-    r = run_cli("--omega", "0.55", "0.76", "--num", "22", "--settle", "60", "--record", "20", "--out", str(tmp_path),
-                "--quiet")
+def test_cli_prints_the_jumps_and_writes_figure_table_and_json(sim_cli, tmp_path):
+    r = sim_cli("speed-sweep", "--omega", "0.55", "0.76", "--num", "22", "--settle", "60", "--record", "20",
+                "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     lines = r.stdout.splitlines()
@@ -127,17 +118,17 @@ def test_cli_prints_the_jumps_and_writes_figure_table_and_json(run_cli, tmp_path
     assert (tmp_path / "speed_sweep.png").stat().st_size > 20_000
 
 
-def test_cli_refuses_a_reversed_range(run_cli):
-    r = run_cli("--omega", "0.9", "0.5", "--num", "4", "--quiet")
+def test_cli_refuses_a_reversed_range(sim_cli):
+    r = sim_cli("speed-sweep", "--omega", "0.9", "0.5", "--num", "4", "--quiet")
     assert r.returncode == 2 and "--omega" in r.stderr and "STOP must be > START" in r.stderr
 
 
-def test_cli_with_a_gear_file_speaks_rpm_hz_um_and_newton(run_cli, tmp_path):
+def test_cli_with_a_gear_file_speaks_rpm_hz_um_and_newton(sim_cli, tmp_path):
     from gear_sim.gearpair import load_gear_pair
     gear = "msg_configs/gears/nasa_spur.yaml"
     gp = load_gear_pair(gear)
-    r = run_cli("--gear", gear, "--rpm", "6000", "11000", "--num", "21", "--settle", "60", "--record", "20",
-                "--out", str(tmp_path), "--quiet")
+    r = sim_cli("speed-sweep", "--gear", gear, "--rpm", "6000", "11000", "--num", "21", "--settle", "60",
+                "--record", "20", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     with open(tmp_path / "speed_sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -168,6 +159,6 @@ def test_cli_with_a_gear_file_speaks_rpm_hz_um_and_newton(run_cli, tmp_path):
                                            (["--gear", "msg_configs/gears/nasa_spur.yaml", "--rpm", "500", "800",
                                              "--torque", "10", "20"], "--torque: one value"),
                                            (["--gear", "nope.yaml", "--rpm", "500", "800"], "nope.yaml")])
-def test_cli_refuses_mixed_or_missing_physical_input(run_cli, args, message):
-    r = run_cli(*args, "--num", "4", "--quiet")
+def test_cli_refuses_mixed_or_missing_physical_input(sim_cli, args, message):
+    r = sim_cli("speed-sweep", *args, "--num", "4", "--quiet")
     assert r.returncode == 2 and message in r.stderr

@@ -7,18 +7,9 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture
-def run_cli(capfd):
-    """``gear-sim ARGS`` run in this process (test/cli_run.py): its exit status and output."""
-    from cli_run import run_main
-    from gear_sim.cli import main
-
-    return lambda *args, cwd=None: run_main(main, args, capfd, cwd)
-
-
-def test_bifurcation_writes_png_npz_csv(run_cli, tmp_path):
+def test_bifurcation_writes_png_npz_csv(sim_cli, tmp_path):
     out = tmp_path / "bif"
-    r = run_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "20", "--transient", "100",
+    r = sim_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "20", "--transient", "100",
                 "--record", "16", "--out", str(out), "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert "20 values of omega" in r.stdout
@@ -34,10 +25,10 @@ def test_bifurcation_writes_png_npz_csv(run_cli, tmp_path):
     assert meta["settings"]["n_transient"] == 100
 
 
-def test_format_parquet_writes_the_tables_as_parquet(run_cli, tmp_path):
+def test_format_parquet_writes_the_tables_as_parquet(sim_cli, tmp_path):
     import pyarrow.parquet as pq
     out = tmp_path / "bif"
-    r = run_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "6", "--transient", "20",
+    r = sim_cli("bifurcation", "--start", "1.1", "--stop", "1.3", "--num", "6", "--transient", "20",
                 "--record", "5", "--lyapunov", "--periods", "10", "--out", str(out), "--workers", "1", "--quiet",
                 "--format", "parquet")
     assert r.returncode == 0, r.stderr
@@ -47,12 +38,12 @@ def test_format_parquet_writes_the_tables_as_parquet(run_cli, tmp_path):
     with np.load(out / "bifurcation.npz") as z:
         assert np.array_equal(t["x1"].to_numpy(), z["points"][:, :, 0].ravel())
         assert np.array_equal(t["lambda1"].to_numpy(), np.repeat(z["exponents"][:, 0], 5))
-    bad = run_cli("bifurcation", "--num", "6", "--format", "xlsx", "--out", str(out))
+    bad = sim_cli("bifurcation", "--num", "6", "--format", "xlsx", "--out", str(out))
     assert bad.returncode == 2 and "--format" in bad.stderr
 
 
-def test_bands_prints_table_and_check_passes(run_cli, tmp_path):
-    r = run_cli("bands", "--num", "300", "--refine", "2", "--out", str(tmp_path), "--quiet", "--check")
+def test_bands_prints_table_and_check_passes(sim_cli, tmp_path):
+    r = sim_cli("bands", "--num", "300", "--refine", "2", "--out", str(tmp_path), "--quiet", "--check")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Five-band story (matches the paper)" in r.stdout
     data = json.loads((tmp_path / "bands.json").read_text())
@@ -60,16 +51,16 @@ def test_bands_prints_table_and_check_passes(run_cli, tmp_path):
     assert (tmp_path / "bands.png").stat().st_size > 10_000
 
 
-def test_response_default_values(run_cli, tmp_path):
-    r = run_cli("response", "--omega", "0.5", "1.6", "--periods", "30", "--transient", "150",
+def test_response_default_values(sim_cli, tmp_path):
+    r = sim_cli("response", "--omega", "0.5", "1.6", "--periods", "30", "--transient", "150",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert "period-1, in mesh" in r.stdout and "chaotic" in r.stdout
     assert (tmp_path / "responses.png").exists() and (tmp_path / "response_omega_1.6.png").exists()
 
 
-def test_lyapunov_sum_check_printed(run_cli, tmp_path):
-    r = run_cli("lyapunov", "--start", "1.5", "--stop", "1.7", "--num", "8", "--periods", "100",
+def test_lyapunov_sum_check_printed(sim_cli, tmp_path):
+    r = sim_cli("lyapunov", "--start", "1.5", "--stop", "1.7", "--num", "8", "--periods", "100",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     err = float(r.stdout.split("max |λ1 + λ2 - trace| = ")[1].split()[0])
@@ -86,21 +77,21 @@ def test_lyapunov_sum_check_printed(run_cli, tmp_path):
     (["physical", "--Ip", "-1", "--Ig", "1", "--Rp", "1", "--Rg", "1", "--k0", "1", "--k1", "0", "--C", "0",
       "--b", "1", "--em", "0", "--Tp", "0", "--Tg", "0", "--omega_h", "1"], "Ip must be > 0, got -1"),
 ])
-def test_bad_input_is_refused_with_a_clear_message(run_cli, tmp_path, args, message):
-    r = run_cli(*args, "--out", str(tmp_path)) if args[0] != "physical" else run_cli(*args)
+def test_bad_input_is_refused_with_a_clear_message(sim_cli, tmp_path, args, message):
+    r = sim_cli(*args, "--out", str(tmp_path)) if args[0] != "physical" else sim_cli(*args)
     assert r.returncode == 2
     assert message in r.stderr
 
 
-def test_unwritable_output_folder(run_cli, tmp_path):
+def test_unwritable_output_folder(sim_cli, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    r = run_cli("bifurcation", "--num", "2", "--out", str(blocker / "sub"))
+    r = sim_cli("bifurcation", "--num", "2", "--out", str(blocker / "sub"))
     assert r.returncode == 2 and "cannot create output folder" in r.stderr
 
 
-def test_basins_writes_image_numbers_and_fractions(run_cli, tmp_path):
-    r = run_cli("basins", "--system", "duffing", "--set", "gamma=0.05", "--box", "-2", "2", "-2", "2",
+def test_basins_writes_image_numbers_and_fractions(sim_cli, tmp_path):
+    r = sim_cli("basins", "--system", "duffing", "--set", "gamma=0.05", "--box", "-2", "2", "-2", "2",
                 "--grid", "40", "30", "--workers", "2", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("period-1") == 2 and "basin fraction" in r.stdout
@@ -112,8 +103,8 @@ def test_basins_writes_image_numbers_and_fractions(run_cli, tmp_path):
     assert (tmp_path / "basins.png").stat().st_size > 10_000
 
 
-def test_continuation_prints_coexistence_and_writes_files(run_cli, tmp_path):
-    r = run_cli("continuation", "--start", "0.5", "--stop", "0.8", "--num", "16", "--ics", "16",
+def test_continuation_prints_coexistence_and_writes_files(sim_cli, tmp_path):
+    r = sim_cli("continuation", "--start", "0.5", "--stop", "0.8", "--num", "16", "--ics", "16",
                 "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert "sweeping omega up:" in r.stdout and "sweeping omega down:" in r.stdout
@@ -125,19 +116,19 @@ def test_continuation_prints_coexistence_and_writes_files(run_cli, tmp_path):
         assert z["up_present"].shape[1] == 16
 
 
-def test_map_writes_png_npz_csv_and_resumes(run_cli, tmp_path):
+def test_map_writes_png_npz_csv_and_resumes(sim_cli, tmp_path):
     args = ["map", "--num1", "8", "--num2", "6", "--steps-per-period", "100", "--transient", "50", "--record", "16",
             "--periods", "50", "--ics", "2", "--tile", "4", "--out", str(tmp_path)]
-    r = run_cli(*args)
+    r = sim_cli(*args)
     assert r.returncode == 0, r.stderr
     assert "4 tiles computed, 0 reused" in r.stdout and "map omega x fe: 48/48" in r.stderr
     with np.load(tmp_path / "map.npz") as z:
         assert z["max_exponent"].shape == (6, 8)
     assert len((tmp_path / "map.csv").read_text().splitlines()) == 1 + 48
     assert (tmp_path / "map.png").stat().st_size > 10_000
-    again = run_cli(*args, "--quiet")
+    again = sim_cli(*args, "--quiet")
     assert again.returncode == 0 and "0 tiles computed, 4 reused" in again.stdout
-    other = run_cli(*args[:-2], "--p2", "xi", "--out", str(tmp_path), "--quiet")
+    other = sim_cli(*args[:-2], "--p2", "xi", "--out", str(tmp_path), "--quiet")
     assert other.returncode == 2 and "holds a different map" in other.stderr
 
 
@@ -161,14 +152,14 @@ def test_map_writes_png_npz_csv_and_resumes(run_cli, tmp_path):
     (["map", "--range2", "0", "inf"], "--range2 must be finite"),
     (["map", "--p1", "fe", "--p2", "fe"], "--p1 and --p2 must differ"),
 ])
-def test_attractor_verbs_refuse_bad_input_naming_it(run_cli, tmp_path, args, message):
-    r = run_cli(*args, "--out", str(tmp_path / "out"))
+def test_attractor_verbs_refuse_bad_input_naming_it(sim_cli, tmp_path, args, message):
+    r = sim_cli(*args, "--out", str(tmp_path / "out"))
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr
 
 
-def test_bands_gains_the_coexistence_windows_of_a_continuation(run_cli, tmp_path):
-    r = run_cli("bands", "--start", "0.4", "--stop", "1.0", "--num", "31", "--refine", "0", "--periods", "100",
+def test_bands_gains_the_coexistence_windows_of_a_continuation(sim_cli, tmp_path):
+    r = sim_cli("bands", "--start", "0.4", "--stop", "1.0", "--num", "31", "--refine", "0", "--periods", "100",
                 "--coexistence", "16", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert "Coexisting attractors (global continuation" in r.stdout
@@ -182,8 +173,8 @@ def test_bands_gains_the_coexistence_windows_of_a_continuation(run_cli, tmp_path
     (["live", "--queue-depth", "0"], "--queue-depth must be >= 1"),
     (["live", "--status-interval", "0"], "--status-interval must be > 0"),
 ])
-def test_live_refuses_bad_input_naming_it(run_cli, args, message):
-    r = run_cli(*args)
+def test_live_refuses_bad_input_naming_it(sim_cli, args, message):
+    r = sim_cli(*args)
     assert r.returncode == 2 and message in r.stderr, r.stderr
 
 

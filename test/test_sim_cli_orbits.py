@@ -6,17 +6,8 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture
-def run_cli(capfd):
-    """``gear-sim ARGS`` run in this process (test/cli_run.py): its exit status and output."""
-    from cli_run import run_main
-    from gear_sim.cli import main
-
-    return lambda *args: run_main(main, args, capfd)
-
-
-def test_orbits_follows_the_s_curve_and_writes_the_branch_table(run_cli, tmp_path):
-    r = run_cli("orbits", "--start-omega", "0.66", "--param", "omega", "--to", "0.5", "0.8", "--diagram", "20",
+def test_orbits_follows_the_s_curve_and_writes_the_branch_table(sim_cli, tmp_path):
+    r = sim_cli("orbits", "--start-omega", "0.66", "--param", "omega", "--to", "0.5", "0.8", "--diagram", "20",
                 "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     # the two attractors at 0.66 lie on one branch: one branch, found once
@@ -38,8 +29,8 @@ def test_orbits_follows_the_s_curve_and_writes_the_branch_table(run_cli, tmp_pat
     assert (tmp_path / "orbits.png").stat().st_size > 20_000
 
 
-def test_orbits_switches_onto_the_period_2_branch(run_cli, tmp_path):
-    r = run_cli("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
+def test_orbits_switches_onto_the_period_2_branch(sim_cli, tmp_path):
+    r = sim_cli("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
                 "--switch-doublings", "--diagram", "0", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
@@ -49,8 +40,8 @@ def test_orbits_switches_onto_the_period_2_branch(run_cli, tmp_path):
     assert abs(float(lines[1].split("omega = ")[1].split()[0]) - 1.3511) < 0.002
 
 
-def test_orbits_fold_curves_over_a_second_parameter(run_cli, tmp_path):
-    r = run_cli("orbits", "--start-omega", "0.66", "--to", "0.5", "0.8", "--fold-curve", "fe", "0.2", "0.3",
+def test_orbits_fold_curves_over_a_second_parameter(sim_cli, tmp_path):
+    r = sim_cli("orbits", "--start-omega", "0.66", "--to", "0.5", "0.8", "--fold-curve", "fe", "0.2", "0.3",
                 "--curve-points", "20", "--diagram", "0", "--out", str(tmp_path), "--quiet")
     assert r.returncode == 0, r.stderr
     assert "3 two-parameter curve(s) over fe in [0.2, 0.3]" in r.stdout
@@ -64,26 +55,26 @@ def test_orbits_fold_curves_over_a_second_parameter(run_cli, tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
 
-def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(run_cli, tmp_path):
+def test_orbits_curves_and_period_2_branches_are_the_same_on_a_process_pool(sim_cli, tmp_path):
     common = ("orbits", "--x0", "0.2", "0.4", "--settle", "300", "--set", "omega=1.0", "--to", "0.9", "1.6",
               "--switch-doublings", "--fold-curve", "fe", "0.24", "0.26", "--curve-points", "6", "--diagram", "0",
               "--quiet")
-    serial = run_cli(*common, "--out", str(tmp_path / "serial"))
-    pool = run_cli(*common, "--workers", "2", "--out", str(tmp_path / "pool"))
+    serial = sim_cli(*common, "--out", str(tmp_path / "serial"))
+    pool = sim_cli(*common, "--workers", "2", "--out", str(tmp_path / "pool"))
     assert serial.returncode == 0 and pool.returncode == 0, serial.stderr + pool.stderr
     assert "2 two-parameter curve(s) over fe" in serial.stdout   # the period-2 branch's two folds
     for name in ("orbits.csv", "curves.csv", "orbits_bifurcations.csv"):
         assert (tmp_path / "serial" / name).read_text() == (tmp_path / "pool" / name).read_text()
 
 
-def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(run_cli, tmp_path):
+def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(sim_cli, tmp_path):
     """The symmetric double well (see test_sim_analysis_switching): its branch point labelled, both new
     branches followed as tasks, the same files from a Dask cluster as from this process."""
     common = ("orbits", "--system", "duffing", "--set", "delta=0.3", "--set", "alpha=-1", "--set", "beta=1",
               "--set", "omega=1", "--set", "gamma=1.24", "--x0", "-0.82", "0.19", "--param", "gamma",
               "--to", "1.1", "1.3", "--switch-branch-points", "--diagram", "0")
-    serial = run_cli(*common, "--out", str(tmp_path / "serial"))
-    dask = run_cli(*common, "--dask", "local", "--workers", "1", "--quiet", "--out", str(tmp_path / "dask"))
+    serial = sim_cli(*common, "--out", str(tmp_path / "serial"))
+    dask = sim_cli(*common, "--dask", "local", "--workers", "1", "--quiet", "--out", str(tmp_path / "dask"))
     assert serial.returncode == 0 and dask.returncode == 0, serial.stderr + dask.stderr
     assert serial.stdout.startswith("3 branch(es) of duffing over gamma in [1.1, 1.3]")
     bp = [line for line in serial.stdout.splitlines() if "branch point" in line]
@@ -102,8 +93,8 @@ def test_orbits_switches_onto_both_branches_of_a_pitchfork_alike_on_dask(run_cli
     assert (tmp_path / "serial" / "orbits.png").stat().st_size > 20_000
 
 
-def test_orbits_says_where_newton_failed(run_cli, tmp_path):
-    r = run_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
+def test_orbits_says_where_newton_failed(sim_cli, tmp_path):
+    r = sim_cli("orbits", "--system", "duffing", "--x0", "1e6", "1e6", "--to", "1", "1.5", "--set", "omega=1.2",
                 "--diagram", "0", "--out", str(tmp_path))
     assert r.returncode == 1
     assert "duffing period-1 orbit at" in r.stderr and "omega=1.2" in r.stderr and "diverged" in r.stderr
@@ -123,7 +114,7 @@ def test_orbits_says_where_newton_failed(run_cli, tmp_path):
     (["--to", "0.5", "0.8", "--start-omega", "0.6", "--fold-curve", "fe", "0.1", "0.4", "--map", "/nonexistent"],
      "--map /nonexistent: not a finished map folder"),
 ])
-def test_orbits_refuses_bad_input_naming_it(run_cli, tmp_path, args, message):
-    r = run_cli("orbits", *args, "--out", str(tmp_path / "out"))
+def test_orbits_refuses_bad_input_naming_it(sim_cli, tmp_path, args, message):
+    r = sim_cli("orbits", *args, "--out", str(tmp_path / "out"))
     assert r.returncode == 2, r.stdout + r.stderr
     assert message in r.stderr

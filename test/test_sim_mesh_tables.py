@@ -159,37 +159,28 @@ def test_harmonics_above_the_tables_resolution_are_refused(tmp_path):
         mesh_model(k, harmonics=8)
 
 
-@pytest.fixture
-def run_cli(capfd):
-    """``gear-sim ARGS`` run in this process from ``cwd`` (default: the checkout; test/cli_run.py)."""
-    from cli_run import run_main
-    from gear_sim.cli import main
-
-    return lambda *args, cwd=None: run_main(main, args, capfd, cwd or REPO)
-
-
-def test_cli_bad_table_exits_2_naming_file_line_and_bound(run_cli, tmp_path):
+def test_cli_bad_table_exits_2_naming_file_line_and_bound(sim_cli, tmp_path):
     bad = _write(tmp_path, _rows(10, lambda i: -1.0 if i == 3 else 1.0))
-    r = run_cli("bifurcation", "--mesh-table", str(bad), "--out", str(tmp_path / "a"))
+    r = sim_cli("bifurcation", "--mesh-table", str(bad), "--out", str(tmp_path / "a"))
     assert r.returncode == 2, r.stderr
     assert f"{bad}: line 5: stiffness must be > 0, got -1" in r.stderr
-    r = run_cli("basins", "--ste-table", str(EXAMPLE), "--out", str(tmp_path / "b"))
+    r = sim_cli("basins", "--ste-table", str(EXAMPLE), "--out", str(tmp_path / "b"))
     assert r.returncode == 2, r.stderr
     assert f"{EXAMPLE}: line 6: the STE column must be one of ['e', 'e_um'], got 'k_n_per_m'" in r.stderr
-    r = run_cli("continuation", "--mesh-table", str(EXAMPLE), "--set", "k1=0.1", "--out", str(tmp_path / "c"))
+    r = sim_cli("continuation", "--mesh-table", str(EXAMPLE), "--set", "k1=0.1", "--out", str(tmp_path / "c"))
     assert r.returncode == 2 and "--set k1: --mesh-table gives it" in r.stderr
     # with a gear pair the stiffness is physical: its column must name the unit
     gear = REPO / "msg_configs" / "gears" / "nasa_spur.yaml"
     rel = _write(tmp_path, _rows(10), "relative.csv")
-    r = run_cli("bifurcation", "--mesh-table", str(rel), "--gear", str(gear), "--out", str(tmp_path / "d"))
+    r = sim_cli("bifurcation", "--mesh-table", str(rel), "--gear", str(gear), "--out", str(tmp_path / "d"))
     assert r.returncode == 2, r.stderr
     assert (f"{rel}: line 1: a gear pair's stiffness table names its unit: the value column must be one of "
             "['k_n_per_m', 'k_n_per_um'], got 'k'") in r.stderr
 
 
-def test_cli_runs_a_sweep_with_a_table(run_cli, tmp_path):
+def test_cli_runs_a_sweep_with_a_table(sim_cli, tmp_path):
     out = tmp_path / "bif"
-    r = run_cli("bifurcation", "--mesh-table", str(EXAMPLE), "--harmonics", "1", "--start", "0.5", "--stop", "0.6",
+    r = sim_cli("bifurcation", "--mesh-table", str(EXAMPLE), "--harmonics", "1", "--start", "0.5", "--stop", "0.6",
                 "--num", "4", "--transient", "20", "--record", "4", "--out", str(out), "--workers", "1", "--quiet")
     assert r.returncode == 0, r.stderr
     with np.load(out / "bifurcation.npz") as z:
