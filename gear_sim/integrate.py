@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from gear_sim.params import ParameterError
+from gear_sim.params import ParameterError, check_int
 
 #: Butcher tableau of the classical RK4 method: stage matrix A, nodes C, weights B = WEIGHTS / DENOMINATOR
 RK4_A = np.array([[0.0, 0.0, 0.0, 0.0],
@@ -93,8 +93,7 @@ def integrate_held(f: Callable[..., np.ndarray], t0: float, y0: np.ndarray, h: f
     """
     if not h > 0:
         raise ParameterError(f"h must be > 0, got {h!r}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ParameterError(f"substeps must be an integer >= 1, got {substeps!r}")
+    check_int("substeps", substeps, 1)
     y = np.asarray(y0, dtype=np.float64).copy()
     ts = t0 + h * np.arange(n_intervals + 1)
     ys = np.empty((n_intervals + 1, y.size))

@@ -80,13 +80,17 @@ class ForcedSystem:
             raise ParameterError(f"{self.frequency_param} must be > 0, got {out[self.frequency_index]:g}")
         return out
 
-    def param_grid(self, name: str, values: Sequence[float], base: Mapping[str, float] | Any = None) -> np.ndarray:
-        """Parameter matrix, shape (len(values), n_params), varying ``name`` over ``values``."""
+    def param_index(self, name: str) -> int:
+        """The index of parameter ``name``; the error names the known ones."""
         if name not in self.param_names:
             raise ParameterError(f"unknown parameter {name!r} for {self.name}; known: {list(self.param_names)}")
-        base_vec = self.param_vector(base)
-        grid = np.tile(base_vec, (len(values), 1))
-        grid[:, self.param_names.index(name)] = np.asarray(values, dtype=np.float64)
+        return self.param_names.index(name)
+
+    def param_grid(self, name: str, values: Sequence[float], base: Mapping[str, float] | Any = None) -> np.ndarray:
+        """Parameter matrix, shape (len(values), n_params), varying ``name`` over ``values``."""
+        index = self.param_index(name)
+        grid = np.tile(self.param_vector(base), (len(values), 1))
+        grid[:, index] = np.asarray(values, dtype=np.float64)
         if np.any(grid[:, self.frequency_index] <= 0):
             raise ParameterError(f"{self.frequency_param} must be > 0 over the whole grid")
         return grid

@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.attractors import Box, find_attractors
-from gear_sim.analysis.catalog import param_index, resolve_system, system_ref
+from gear_sim.analysis.catalog import resolve_system, system_ref
 from gear_sim.analysis.locate import PointCurve, locate_point, point_curve
 from gear_sim.analysis.orbits import Branch, ContinuationSettings, continue_orbit, find_orbit
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
@@ -90,7 +90,7 @@ def orbit_branches(system: Any, param: str, bounds: tuple[float, float], *,
     backend : where the switched-onto branches run, one task each (serial by default); the
         seeds' branches run here, one after the other, as each must know the ones before it.
     """
-    index = param_index(system, param)
+    index = system.param_index(param)
     p = system.param_vector(params)
     if x0 is not None:
         seeds = [Seed((float(x0[0]), float(x0[1])), int(period), "given point")]

@@ -23,13 +23,6 @@ def get_system(name: str) -> ForcedSystem:
         raise ParameterError(f"unknown system {name!r}; choose one of {sorted(SYSTEMS)}") from None
 
 
-def param_index(system: ForcedSystem, name: str) -> int:
-    """The index of parameter ``name`` of ``system``; the error names the known ones."""
-    if name not in system.param_names:
-        raise ParameterError(f"unknown parameter {name!r} for {system.name}; known: {list(system.param_names)}")
-    return system.param_names.index(name)
-
-
 def system_ref(system: ForcedSystem) -> str:
     """A picklable reference to a system, for tasks run elsewhere: its name if built in,
     else ``module:attribute`` of the module-level variable holding it (the module of its field)."""

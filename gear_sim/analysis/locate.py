@@ -26,7 +26,6 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gear_sim.analysis.arclength import BranchProblem
-from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow
 from gear_sim.params import ParameterError
 
@@ -71,7 +70,7 @@ def locate_point(system: Any, param: str, orbit: PeriodicOrbit, kind: str = "fol
     max_step : the largest Newton step taken (max-norm); longer ones are scaled down.
     Raises :class:`ShootingError` naming the last residual and step if Newton does not converge.
     """
-    index = param_index(system, param)
+    index = system.param_index(param)
     if kind not in POINT_KINDS:
         raise ParameterError(f"kind must be one of {POINT_KINDS}, got {kind!r}")
     if side not in ("min", "max"):

@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.attractors import Box, SearchSettings, count_distinct, run_identification
-from gear_sim.analysis.catalog import param_index, resolve_system, system_ref
+from gear_sim.analysis.catalog import resolve_system, system_ref
 from gear_sim.analysis.classify import (APERIODIC, CHAOTIC, PERIODIC, QUASI_PERIODIC, UNRESOLVED,
                                         classify_motion)
 from gear_sim.analysis.orbit import SweepSettings
@@ -241,9 +241,9 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
     """
     if name1 == name2:
         raise ParameterError(f"the two parameters must differ, got {name1!r} twice")
-    vecs = []
+    vecs, index = [], []
     for nm, vals in ((name1, values1), (name2, values2)):
-        param_index(system, nm)
+        index.append(system.param_index(nm))
         v = np.asarray(vals, dtype=np.float64)
         if v.ndim != 1 or v.size < 2:
             raise ParameterError(f"{nm} needs at least 2 values (a grid of one cell is not a map), got {v.size}")
@@ -251,8 +251,8 @@ def parameter_map(system: Any, name1: str, values1: Sequence[float], name2: str,
             raise ParameterError(f"values of {nm} must be finite")
         vecs.append(v)
     v1, v2 = vecs
+    i1, i2 = index
     basev = system.param_vector(base)
-    i1, i2 = system.param_names.index(name1), system.param_names.index(name2)
     for nm, v in ((name1, v1), (name2, v2)):  # the extreme values must be valid parameters
         for a in (v.min(), v.max()):
             system.param_vector(dict(zip(system.param_names, basev)), **{nm: float(a)})

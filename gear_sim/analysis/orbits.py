@@ -19,7 +19,6 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gear_sim.analysis.arclength import BranchProblem, null_vector
-from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.locate import FD_STEP, NEWTON_TOL, locate_point
 from gear_sim.analysis.shooting import PeriodicOrbit, ShootingError, ShootingSettings, flow, shoot
 from gear_sim.params import ParameterError, check_int
@@ -251,7 +250,7 @@ def continue_orbit(system: Any, param: str, orbit: PeriodicOrbit, bounds: tuple[
         at the start mark no bifurcation on the first step.
     Returns a :class:`Branch` with the located bifurcations.
     """
-    index = param_index(system, param)
+    index = system.param_index(param)
     lo, hi = float(min(bounds)), float(max(bounds))
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ParameterError(f"bounds must be two finite, different numbers, got {bounds!r}")

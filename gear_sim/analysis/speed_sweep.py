@@ -16,7 +16,6 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from gear_sim.analysis.catalog import param_index
 from gear_sim.analysis.classify import MotionClass, classify_motion
 from gear_sim.analysis.speed_kernel import STATS, speed_chain_kernel
 from gear_sim.params import ParameterError, check_int
@@ -232,7 +231,7 @@ def speed_sweep(system: Any, values: Sequence[float], *, param: str | None = Non
     """
     t_all = time.monotonic()
     param = param or system.frequency_param
-    param_index(system, param)
+    system.param_index(param)
     v = np.asarray(values, dtype=np.float64)
     if v.ndim != 1 or v.size < 2 or not np.all(np.isfinite(v)) or not np.all(np.diff(v) > 0):
         raise ParameterError("values must be at least 2 finite numbers in ascending order")
