@@ -37,6 +37,14 @@ X0 = (_PD["initial_u"], _PD["initial_du"])
 COLUMNS = ("t", "y", "x1", "x2", "x3", "v", "v_cmd", "z1", "z2", "z3")
 
 
+def delayed(z: np.ndarray) -> np.ndarray:
+    """``z`` one row later (row k holds row k - 1, row 0 NaN): an estimate made from y_{k-1} at the
+    sample t_k it refers to."""
+    out = np.full_like(z, np.nan)
+    out[1:] = z[:-1]
+    return out
+
+
 @dataclass
 class ClosedLoopResult:
     """One closed-loop run, one row per sample k = 0 .. n_samples (arrays of shape (n_samples + 1,)).
@@ -82,7 +90,7 @@ class ClosedLoopResult:
 
         Row 0 is NaN (no estimate precedes the first measurement).  Shapes (n_samples + 1,).
         """
-        e1, e2, e3 = (np.concatenate(([np.nan], z[:-1])) for z in (self.z1, self.z2, self.z3))
+        e1, e2, e3 = (delayed(z) for z in (self.z1, self.z2, self.z3))
         return e1, e2, e3
 
     def extended_state(self) -> np.ndarray:

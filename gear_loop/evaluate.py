@@ -15,13 +15,13 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from gear_adrc.closed_loop import _json_safe
+from gear_adrc.closed_loop import _json_safe, delayed
 from gear_adrc.config import ControllerConfig
 from gear_loop.report.figures import save_figure
 from gear_sim.figure import pyplot
 from gear_loop.report.metrics import segment_windows
 from gear_loop.report.recording import load_session
-from gear_loop.report.samples import SessionSamples, assemble_samples, delayed
+from gear_loop.report.samples import SessionSamples, assemble_samples
 from gear_loop.rerun import ErrorStats, ObserverRun, as_result, error_stats, fill_measurements, rerun_observer
 from gear_loop.scenario import scenario_controller_config, scenario_plant_params
 from gear_sim import contract as C

@@ -8,9 +8,10 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from gear_adrc.closed_loop import delayed
 from gear_loop.report.latency import LatencyStats
 from gear_loop.report.metrics import SegmentWindow, SessionMetrics
-from gear_loop.report.samples import SessionSamples, delayed
+from gear_loop.report.samples import SessionSamples
 from gear_sim.analysis.section import PoincareSection
 from gear_sim.figure import pyplot, save
 

@@ -217,11 +217,3 @@ def assemble_samples(session: RecordedSession, *, control_on_time: Optional[floa
                           control_on_time=on, control_on_source=src, gaps=gaps, matched=matched,
                           controller_match=rows_c.method, unseen=unseen, state_every=every,
                           estimate_every=rows_c.every, k_disp=k_disp, k_ctl=rows_c.k_ctl, **rows)
-
-
-def delayed(z: np.ndarray) -> np.ndarray:
-    """``z`` one row later (row k holds row k - 1, row 0 NaN): an estimate made from y_{k-1} at the
-    sample t_k it refers to."""
-    out = np.full_like(z, np.nan)
-    out[1:] = z[:-1]
-    return out
