@@ -189,12 +189,9 @@ def check_overrides(plant_sets: Sequence[tuple[str, str]], ctl_sets: Sequence[tu
     the controller, as a whole configuration; returns (plant, controller) overrides typed for ROS."""
     from gear_adrc.config import PARAMETERS as CONFIG_PARAMETERS
     from gear_adrc.config import ConfigError, ControllerConfig
+    from gear_adrc.nodes.params import CONTROLLER_NODE_PARAMETERS
     from gear_sim.nodes.params import PLANT_PARAMETERS
 
-    try:
-        from gear_adrc.nodes.controller import NODE_PARAMETERS
-    except ImportError:  # pragma: no cover - rclpy missing: only the ControllerConfig fields are known
-        NODE_PARAMETERS = ()
     reserved = {"plant": {"lockstep": "--lockstep/--realtime", "rate_hz": "--rate", "max_samples": "--duration"},
                 "controller": {"enabled": "--control-on T|never", "enable_time": "--control-on T|never"}}
 
@@ -223,7 +220,7 @@ def check_overrides(plant_sets: Sequence[tuple[str, str]], ctl_sets: Sequence[tu
         return out
 
     plant = typed("--plant", "plant", PLANT_PARAMETERS, plant_sets)
-    ctl = typed("--set", "controller", list(CONFIG_PARAMETERS) + list(NODE_PARAMETERS), ctl_sets)
+    ctl = typed("--set", "controller", CONTROLLER_NODE_PARAMETERS, ctl_sets)
     fields = {sp.name for sp in CONFIG_PARAMETERS}
     merged = {k: v for k, v in scn.controller.items() if k in fields}
     merged.update({k: v for k, v in ctl.items() if k in fields})
